@@ -1,0 +1,1 @@
+//! The controller: ARMA functional-link predictor and optimal controller (in progress).

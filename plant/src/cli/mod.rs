@@ -1,0 +1,86 @@
+//! The `plant` command line: one subcommand per module.
+//!
+//! Exit codes: 0 success, 2 bad input (arguments, vessel file), 1 other failures.
+
+pub mod maneuver;
+
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+
+use shared::{ConfigError, VesselConfig};
+
+/// Top-level arguments.
+#[derive(Debug, Parser)]
+#[command(
+    name = "plant",
+    version,
+    about = "Mariner-class ship simulation and plant process"
+)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Standard manoeuvring trials (turning circle, zigzag).
+    #[command(subcommand)]
+    Maneuver(maneuver::Maneuver),
+}
+
+/// Options shared by commands that simulate the vessel.
+#[derive(Debug, Clone, clap::Args)]
+pub struct VesselArgs {
+    /// Vessel file (TOML); the built-in Mariner if omitted.
+    #[arg(long, value_name = "FILE")]
+    pub vessel: Option<PathBuf>,
+}
+
+impl VesselArgs {
+    /// Loads the vessel file or the built-in Mariner.
+    pub fn load(&self) -> Result<VesselConfig, ConfigError> {
+        match &self.vessel {
+            Some(p) => VesselConfig::load(p),
+            None => Ok(VesselConfig::mariner()),
+        }
+    }
+}
+
+/// A command failure, classified for the exit code.
+#[derive(Debug, thiserror::Error)]
+pub enum CliError {
+    /// Bad input: exit code 2.
+    #[error("{0}")]
+    BadInput(String),
+    /// Anything else: exit code 1.
+    #[error("{0}")]
+    Failed(String),
+}
+
+impl CliError {
+    /// The process exit code for this error.
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            CliError::BadInput(_) => 2,
+            CliError::Failed(_) => 1,
+        }
+    }
+}
+
+impl From<ConfigError> for CliError {
+    fn from(e: ConfigError) -> Self {
+        match e {
+            ConfigError::Io { .. } => CliError::BadInput(e.to_string()),
+            _ => CliError::BadInput(e.to_string()),
+        }
+    }
+}
+
+/// Runs a parsed command line.
+pub fn run(cli: Cli) -> Result<(), CliError> {
+    match cli.command {
+        Command::Maneuver(m) => maneuver::run(m),
+    }
+}

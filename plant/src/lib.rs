@@ -1,0 +1,17 @@
+//! The plant: a Mariner-class ship simulation and the process that runs it.
+//!
+//! * [`model`]: the 3-DOF manoeuvring equations.
+//! * [`integrator`]: Runge–Kutta–Fehlberg 4(5) with error control, and fixed-step paths.
+//! * [`environment`]: uniform current and disturbance harmonics.
+//! * [`simulator`]: one step of simulated time with inputs ramping across it.
+//! * [`manoeuvre`]: the turning circle and zigzag trials.
+//! * [`cli`]: the `plant` command line.
+
+pub mod cli;
+pub mod environment;
+pub mod integrator;
+pub mod manoeuvre;
+pub mod model;
+pub mod simulator;
+
+pub use model::{Inputs, Mariner, ShipState};

@@ -1,0 +1,11 @@
+//! `plant`: thin binary over [`plant::cli`].
+
+use clap::Parser;
+
+fn main() {
+    let cli = plant::cli::Cli::parse();
+    if let Err(e) = plant::cli::run(cli) {
+        eprintln!("error: {e}");
+        std::process::exit(e.exit_code());
+    }
+}

@@ -1,0 +1,19 @@
+//! Types and helpers that more than one DP process needs.
+//!
+//! * [`sample`]: the fixed-layout samples exchanged over iceoryx2 shared memory.
+//! * [`service`]: iceoryx2 service names per instance.
+//! * [`clock`]: CLOCK_MONOTONIC and thread-CPU clocks in nanoseconds, valid across processes.
+//! * [`units`]: conversions between SI and the non-dimensional (prime) system of a vessel.
+//! * [`config`]: the vessel file (TOML) and its validation.
+//!
+//! Light dependencies only: this crate is linked by every process.
+
+pub mod clock;
+pub mod config;
+pub mod sample;
+pub mod service;
+pub mod units;
+
+pub use config::{ConfigError, VesselConfig};
+pub use sample::{CommandSample, StateSample, TimingSample};
+pub use units::Units;

@@ -1,0 +1,195 @@
+//! The fixed-layout samples exchanged between processes over iceoryx2.
+//!
+//! Each is `#[repr(C)]`, holds no pointers, and carries an explicit iceoryx2 type name
+//! (with a layout version) so that binaries built separately still match, and binaries
+//! built with a different layout are refused by iceoryx2 instead of misreading memory.
+//! SI units on the wire.
+
+use iceoryx2::prelude::*;
+
+/// Bit flags of [`StateSample::flags`].
+pub mod state_flags {
+    /// The state comes from the simulated plant.
+    pub const SOURCE_SIM: u32 = 1 << 0;
+    /// The state comes from the NMEA sensor bridge.
+    pub const SOURCE_BRIDGE: u32 = 1 << 1;
+    /// All fields are valid.
+    pub const VALID: u32 = 1 << 2;
+    /// Some inputs are missing or estimated.
+    pub const DEGRADED: u32 = 1 << 3;
+    /// The plant applies its safe command (too many consecutive deadline misses).
+    pub const SAFE_MODE: u32 = 1 << 4;
+    /// At least one input is older than its freshness limit.
+    pub const STALE: u32 = 1 << 5;
+    /// The command for the previous tick arrived in time.
+    pub const LAST_COMMAND_IN_TIME: u32 = 1 << 6;
+    /// The plant is about to stop; this is the last state of the run.
+    pub const FINAL: u32 = 1 << 7;
+}
+
+/// Vessel state published by the plant (or the sensor bridge) every tick.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("dp::StateSample/v1")]
+#[repr(C)]
+pub struct StateSample {
+    /// Tick number k.
+    pub seq: u64,
+    /// Simulated time (s).
+    pub t_sim: f64,
+    /// CLOCK_MONOTONIC at publication (ns).
+    pub t_pub_ns: u64,
+    /// Ground position along the scenario's x axis (m).
+    pub x: f64,
+    /// Ground position along the scenario's y axis, to starboard (m).
+    pub y: f64,
+    /// Heading ψ (rad), positive clockwise from +x.
+    pub psi: f64,
+    /// Surge speed through the water (m/s).
+    pub u: f64,
+    /// Sway speed through the water (m/s), positive to starboard.
+    pub v: f64,
+    /// Yaw rate (rad/s), positive turning to starboard.
+    pub r: f64,
+    /// Rudder angle actually applied at `t_sim` (rad), positive = starboard turn.
+    pub rudder: f64,
+    /// Thrust increase actually applied at `t_sim` (non-dimensional X°).
+    pub thrust: f64,
+    /// Lateness of the plant's wake-up for this tick (ns): now − due.
+    pub wake_late_ns: u64,
+    /// Consecutive deadline misses up to and including the previous tick.
+    pub consecutive_misses: u32,
+    /// Bit set of [`state_flags`].
+    pub flags: u32,
+}
+
+/// Controller modes of [`CommandSample::mode`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u32)]
+pub enum Mode {
+    /// The controller is filling its training window; it asks to hold.
+    WarmingUp = 0,
+    /// Normal automatic control.
+    Auto = 1,
+    /// Hold the last command (e.g. the state was rejected).
+    Hold = 2,
+    /// Apply the safe command.
+    Safe = 3,
+}
+
+impl Mode {
+    /// Decodes a wire value; unknown values are `None`.
+    pub fn from_wire(v: u32) -> Option<Self> {
+        match v {
+            0 => Some(Mode::WarmingUp),
+            1 => Some(Mode::Auto),
+            2 => Some(Mode::Hold),
+            3 => Some(Mode::Safe),
+            _ => None,
+        }
+    }
+}
+
+/// Command published by the controller in answer to one [`StateSample`].
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("dp::CommandSample/v1")]
+#[repr(C)]
+pub struct CommandSample {
+    /// `seq` of the state this command answers.
+    pub seq: u64,
+    /// The state's publication time (ns, CLOCK_MONOTONIC), copied from the state.
+    pub t_state_pub_ns: u64,
+    /// When the controller received the state (ns).
+    pub t_state_recv_ns: u64,
+    /// When the controller published this command (ns).
+    pub t_cmd_pub_ns: u64,
+    /// Rudder order (rad), positive = starboard turn.
+    pub rudder: f64,
+    /// Thrust-increase order (non-dimensional X°).
+    pub thrust: f64,
+    /// [`Mode`] as `u32`.
+    pub mode: u32,
+    /// Reserved, zero.
+    pub reserved: u32,
+}
+
+/// Why a controller step did not produce a fresh optimised command.
+pub mod rejection {
+    /// No rejection.
+    pub const NONE: u32 = 0;
+    /// The state contained NaN/inf or out-of-range values.
+    pub const NON_FINITE: u32 = 1;
+    /// The state jumped implausibly from the previous one.
+    pub const IMPLAUSIBLE_JUMP: u32 = 2;
+    /// The state arrived out of sequence.
+    pub const OUT_OF_SEQUENCE: u32 = 3;
+    /// Training failed (e.g. a singular system).
+    pub const TRAINING_FAILED: u32 = 4;
+}
+
+/// Per-step timing of the controller's core, published after each command.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("dp::TimingSample/v1")]
+#[repr(C)]
+pub struct TimingSample {
+    /// `seq` of the state this step answered.
+    pub seq: u64,
+    /// Wall time spent training (ns).
+    pub train_ns: u64,
+    /// Wall time spent in predictions (ns).
+    pub predict_ns: u64,
+    /// Wall time spent optimising (ns), predictions inside it included.
+    pub optimise_ns: u64,
+    /// Wall time of the whole core: train → predict → optimise (ns).
+    pub core_ns: u64,
+    /// Thread CPU time of the whole core (ns); far below `core_ns` means preemption.
+    pub core_cpu_ns: u64,
+    /// Optimiser iterations (or candidates evaluated).
+    pub optimiser_iterations: u32,
+    /// One of [`rejection`].
+    pub rejection: u32,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use core::mem::{align_of, size_of};
+
+    /// A layout change must be a conscious act: bump the `/vN` type name and this test.
+    #[test]
+    fn sample_layouts_are_fixed() {
+        assert_eq!(size_of::<StateSample>(), 104);
+        assert_eq!(align_of::<StateSample>(), 8);
+        assert_eq!(size_of::<CommandSample>(), 56);
+        assert_eq!(align_of::<CommandSample>(), 8);
+        assert_eq!(size_of::<TimingSample>(), 56);
+        assert_eq!(align_of::<TimingSample>(), 8);
+    }
+
+    #[test]
+    fn type_names_carry_a_layout_version() {
+        // SAFETY: type_name only returns the static string set by the derive.
+        let names = unsafe {
+            [
+                <StateSample as ZeroCopySend>::type_name(),
+                <CommandSample as ZeroCopySend>::type_name(),
+                <TimingSample as ZeroCopySend>::type_name(),
+            ]
+        };
+        assert_eq!(
+            names,
+            [
+                "dp::StateSample/v1",
+                "dp::CommandSample/v1",
+                "dp::TimingSample/v1"
+            ]
+        );
+    }
+
+    #[test]
+    fn mode_round_trips_and_rejects_unknown_values() {
+        for m in [Mode::WarmingUp, Mode::Auto, Mode::Hold, Mode::Safe] {
+            assert_eq!(Mode::from_wire(m as u32), Some(m));
+        }
+        assert_eq!(Mode::from_wire(99), None);
+    }
+}
