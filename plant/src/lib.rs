@@ -4,11 +4,13 @@
 //! * [`integrator`]: Runge–Kutta–Fehlberg 4(5) with error control, and fixed-step paths.
 //! * [`environment`]: uniform current and disturbance harmonics.
 //! * [`simulator`]: one step of simulated time with inputs ramping across it.
+//! * [`identify`]: the step test that measures the one-step input sensitivities.
 //! * [`manoeuvre`]: the turning circle and zigzag trials.
 //! * [`cli`]: the `plant` command line.
 
 pub mod cli;
 pub mod environment;
+pub mod identify;
 pub mod integrator;
 pub mod manoeuvre;
 pub mod model;

@@ -182,7 +182,27 @@ impl VesselConfig {
                 max_thrust: 0.05,
             },
             thrust_model: ThrustModel::Acceleration,
-            sensitivity: None,
+            // Measured by `plant identify` on the built-in Mariner (a plant test checks
+            // these against a fresh measurement).
+            sensitivity: Some(Sensitivity {
+                dt_nd: DEFAULT_DT_ND,
+                rudder: [
+                    0.000_181_638_771_333_569_7,
+                    -0.006_792_260_569_227_985_5,
+                    0.000_426_452_193_515_136_6,
+                    0.000_656_701_355_431_775_4,
+                    -0.027_108_912_383_190_752,
+                    0.001_525_126_303_966_202_6,
+                ],
+                thrust: [
+                    0.042_820_757_693_906_586,
+                    0.000_000_795_329_022_258_706_2,
+                    0.000_000_020_908_388_966_059_49,
+                    0.153_899_851_238_555_26,
+                    0.000_003_666_446_521_388_7,
+                    0.000_000_099_659_828_076_986_1,
+                ],
+            }),
             hydrodynamics: toml::Table::new(),
         }
     }

@@ -2,6 +2,7 @@
 //!
 //! Exit codes: 0 success, 2 bad input (arguments, vessel file), 1 other failures.
 
+pub mod identify;
 pub mod maneuver;
 
 use clap::{Parser, Subcommand};
@@ -28,6 +29,8 @@ pub enum Command {
     /// Standard manoeuvring trials (turning circle, zigzag).
     #[command(subcommand)]
     Maneuver(maneuver::Maneuver),
+    /// Measure the one-step rudder and thrust sensitivities (vessel file format).
+    Identify(identify::IdentifyArgs),
 }
 
 /// Options shared by commands that simulate the vessel.
@@ -71,10 +74,7 @@ impl CliError {
 
 impl From<ConfigError> for CliError {
     fn from(e: ConfigError) -> Self {
-        match e {
-            ConfigError::Io { .. } => CliError::BadInput(e.to_string()),
-            _ => CliError::BadInput(e.to_string()),
-        }
+        CliError::BadInput(e.to_string())
     }
 }
 
@@ -82,5 +82,6 @@ impl From<ConfigError> for CliError {
 pub fn run(cli: Cli) -> Result<(), CliError> {
     match cli.command {
         Command::Maneuver(m) => maneuver::run(m),
+        Command::Identify(a) => identify::run(a),
     }
 }
