@@ -1,7 +1,8 @@
 //! Advancing the ship by one step of simulated time.
 //!
 //! Within a step the rudder and thrust ramp linearly from the previous command to the
-//! new one (paper §3), the current is constant and the disturbances follow time.
+//! new one (paper §3), the current is the one in force at the step's start and the
+//! disturbances follow time.
 //! Every trial, the plant process and the bench's in-process runs use this one path,
 //! so they produce identical trajectories.
 
@@ -51,11 +52,12 @@ impl Simulator {
         let model = &self.model;
         let env = &self.env;
         let ts = model.units().time_scale_s();
+        let current = env.current_at(t0);
         let mut f = |t: f64, y: &[f64; 6]| {
             let s = ((t - t0) / dt_s).clamp(0.0, 1.0);
             let inp = from.lerp(next, s);
             let d = env.disturbance(t / ts);
-            model.derivatives(&ShipState::from_array(*y), inp, env.current_mps, d)
+            model.derivatives(&ShipState::from_array(*y), inp, current, d)
         };
         let y = integrate(
             &mut f,

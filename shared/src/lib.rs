@@ -5,15 +5,18 @@
 //! * [`clock`]: CLOCK_MONOTONIC and thread-CPU clocks in nanoseconds, valid across processes.
 //! * [`units`]: conversions between SI and the non-dimensional (prime) system of a vessel.
 //! * [`config`]: the vessel file (TOML) and its validation.
+//! * [`scenario`]: station-keeping scenarios (TOML or built-in).
 //!
 //! Light dependencies only: this crate is linked by every process.
 
 pub mod clock;
 pub mod config;
 pub mod sample;
+pub mod scenario;
 pub mod service;
 pub mod units;
 
 pub use config::{ConfigError, VesselConfig};
 pub use sample::{CommandSample, StateSample, TimingSample};
+pub use scenario::Scenario;
 pub use units::Units;
