@@ -89,6 +89,19 @@ impl Environment {
     }
 }
 
+/// The ship's state at t = 0 of a scenario (SI).
+pub fn initial_state(sc: &Scenario, units: Units) -> ShipState {
+    let i = &sc.initial;
+    ShipState {
+        x: units.length_to_si(i.x),
+        y: units.length_to_si(i.y),
+        psi: i.psi_deg.to_radians(),
+        du: units.speed_to_si(i.u - 1.0),
+        v: units.speed_to_si(i.v),
+        r: units.yaw_rate_to_si(i.r),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -131,18 +144,5 @@ mod tests {
         assert!((e.current_mps[0] + 7.7175).abs() < 1e-12 && e.current_mps[1].abs() < 1e-12);
         let e = Environment::calm().with_current(u, 0.5, 90.0);
         assert!(e.current_mps[0].abs() < 1e-12 && (e.current_mps[1] - 3.85875).abs() < 1e-12);
-    }
-}
-
-/// The ship's state at t = 0 of a scenario (SI).
-pub fn initial_state(sc: &Scenario, units: Units) -> ShipState {
-    let i = &sc.initial;
-    ShipState {
-        x: units.length_to_si(i.x),
-        y: units.length_to_si(i.y),
-        psi: i.psi_deg.to_radians(),
-        du: units.speed_to_si(i.u - 1.0),
-        v: units.speed_to_si(i.v),
-        r: units.yaw_rate_to_si(i.r),
     }
 }
