@@ -1,1 +1,13 @@
-//! placeholder
+//! The HIL test bench: in-process closed-loop runs, baselines, metrics and the paper's
+//! experiments (the multi-process launcher, logger and report come with the runtime).
+//!
+//! * [`sim`]: deterministic in-process closed-loop runs.
+//! * [`metrics`]: station-keeping quality figures.
+//! * [`exact`]: the exact-model baseline controller (links the plant; bench only).
+//! * [`cli`]: the `bench` command line.
+
+pub mod cli;
+pub mod exact;
+pub mod keepers;
+pub mod metrics;
+pub mod sim;

@@ -10,6 +10,13 @@ use crate::environment::Environment;
 use crate::integrator::{integrate, IntegrateError, Integration};
 use crate::model::{Inputs, Mariner, ShipState};
 
+/// Integration of the closed-loop runs (plant process and `bench sim`): four RKF45
+/// (fifth-order) sub-steps per control step, a fixed and bounded cost.
+pub const LOOP_INTEGRATION: Integration = Integration::Fixed {
+    substeps: 4,
+    method: crate::integrator::FixedMethod::Rkf45,
+};
+
 /// A ship, its environment and the clock of simulated time.
 #[derive(Debug, Clone)]
 pub struct Simulator {

@@ -1,0 +1,105 @@
+//! The `exact` baseline: the product's optimiser fed by the plant's own equations of
+//! motion instead of the learned predictor (the paper's validation step, §3). It lives in
+//! the bench because only the bench may link the plant.
+
+use controller::cost::{intermediate_heading, phi, CostWeights, Target};
+use controller::optimiser::{minimise, ActuatorLimits, Search};
+use controller::station::{is_finite, Decision, Observation, StationKeeper};
+use plant::simulator::Simulator;
+use plant::Inputs;
+use shared::sample::{rejection, Mode};
+use shared::Units;
+
+use crate::sim::{nd_outputs, si_state};
+
+/// Exact-model receding-horizon controller.
+pub struct Exact {
+    scratch: Simulator,
+    units: Units,
+    dt_s: f64,
+    limits: ActuatorLimits,
+    search: Search,
+    weights: CostWeights,
+    target: Target,
+    horizon: usize,
+}
+
+impl Exact {
+    /// `model_sim` carries the model and environment (its state is overwritten each step).
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        model_sim: Simulator,
+        dt_nd: f64,
+        limits: ActuatorLimits,
+        search: Search,
+        weights: CostWeights,
+        target: Target,
+        horizon: usize,
+    ) -> Self {
+        let units = model_sim.model.units();
+        Self {
+            scratch: model_sim,
+            units,
+            dt_s: units.time_to_si(dt_nd),
+            limits,
+            search,
+            weights,
+            target,
+            horizon: horizon.max(1),
+        }
+    }
+}
+
+impl StationKeeper for Exact {
+    fn name(&self) -> &'static str {
+        "exact"
+    }
+
+    fn step(&mut self, obs: &Observation) -> Decision {
+        if !is_finite(obs) {
+            return Decision::hold(obs.applied, Mode::Hold, rejection::NON_FINITE);
+        }
+        let t0 = std::time::Instant::now();
+        let s0 = si_state(self.units, &obs.y);
+        let t_s = self.units.time_to_si(obs.t);
+        let prev = obs.applied;
+        let psi_d = intermediate_heading(&self.target, obs.y[0], obs.y[1], self.weights.x_ahead);
+        let (scratch, units, dt_s, horizon) =
+            (&mut self.scratch, self.units, self.dt_s, self.horizon);
+        let (w, target) = (self.weights, self.target);
+        let sol = minimise(&self.limits, self.search, prev, |u| {
+            scratch.state = s0;
+            scratch.t_s = t_s;
+            scratch.inputs = Inputs {
+                rudder: prev[0],
+                thrust: prev[1],
+            };
+            let next = Inputs {
+                rudder: u[0],
+                thrust: u[1],
+            };
+            for _ in 0..horizon {
+                if scratch.step(next, dt_s).is_err() {
+                    return f64::INFINITY;
+                }
+            }
+            phi(
+                &w,
+                &target,
+                psi_d,
+                &nd_outputs(units, &scratch.state),
+                u[0] - prev[0],
+            )
+        });
+        let ns = t0.elapsed().as_nanos() as u64;
+        Decision {
+            u: sol.u,
+            mode: Mode::Auto,
+            evaluations: sol.evaluations,
+            rejection: rejection::NONE,
+            train_ns: 0,
+            predict_ns: ns,
+            optimise_ns: ns,
+        }
+    }
+}

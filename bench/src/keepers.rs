@@ -1,0 +1,104 @@
+//! Building the controllers the bench can run, by name, for a scenario and vessel.
+
+use controller::arma::{decomposition_from, Arma, ArmaConfig};
+use controller::cost::{CostWeights, Target};
+use controller::optimiser::{ActuatorLimits, Search};
+use controller::pid::{Pid, PidGains};
+use controller::station::StationKeeper;
+use shared::{ConfigError, Scenario, VesselConfig};
+
+use crate::exact::Exact;
+use crate::sim::scenario_simulator;
+
+/// The controllers the bench knows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Kind {
+    /// ARMA-FLN predictor + optimiser (the product).
+    Arma,
+    /// The same optimiser on the plant's own equations (the paper's validation).
+    Exact,
+    /// Conventional PID on position and heading.
+    Pid,
+}
+
+/// Settings shared by the optimising controllers.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Tuning {
+    /// Steps each candidate is held for.
+    pub horizon: usize,
+    /// Cost weights.
+    pub weights: CostWeights,
+    /// Search method.
+    pub search: Search,
+}
+
+/// The scenario's target in the controllers' non-dimensional terms.
+pub fn target_of(sc: &Scenario) -> Target {
+    Target {
+        x: sc.target.x,
+        y: sc.target.y,
+        psi: sc.target.psi_deg.to_radians(),
+    }
+}
+
+/// Builds controller `kind` for a scenario.
+pub fn build(
+    kind: Kind,
+    sc: &Scenario,
+    vessel: &VesselConfig,
+    tuning: Tuning,
+) -> Result<Box<dyn StationKeeper>, ConfigError> {
+    let limits = ActuatorLimits::default();
+    let target = target_of(sc);
+    Ok(match kind {
+        Kind::Pid => Box::new(Pid::new(
+            PidGains::default(),
+            limits,
+            target,
+            sc.scenario.dt,
+        )),
+        Kind::Exact => Box::new(Exact::new(
+            scenario_simulator(sc, vessel)?,
+            sc.scenario.dt,
+            limits,
+            tuning.search,
+            tuning.weights,
+            target,
+            tuning.horizon,
+        )),
+        Kind::Arma => {
+            let sens = vessel
+                .sensitivity
+                .as_ref()
+                .ok_or_else(|| ConfigError::Invalid {
+                    field: "sensitivity".into(),
+                    reason: "the vessel file has no [sensitivity] table: run `plant identify`"
+                        .into(),
+                })?;
+            if (sens.dt_nd - sc.scenario.dt).abs() > 1e-12 {
+                return Err(ConfigError::Invalid {
+                    field: "sensitivity.dt_nd".into(),
+                    reason: format!(
+                        "measured over {} but the scenario steps {}: run `plant identify --dt {}`",
+                        sens.dt_nd, sc.scenario.dt, sc.scenario.dt
+                    ),
+                });
+            }
+            let cfg = ArmaConfig {
+                weights: tuning.weights,
+                search: tuning.search,
+                horizon: tuning.horizon,
+                limits,
+                ..ArmaConfig::default()
+            };
+            let d = decomposition_from(sens, vessel.units());
+            Box::new(
+                Arma::new(cfg, Some(d), target).map_err(|e| ConfigError::Invalid {
+                    field: "controller".into(),
+                    reason: e.to_string(),
+                })?,
+            )
+        }
+    })
+}

@@ -1,0 +1,175 @@
+//! Station-keeping quality of a run: the figures `bench sim` and the report print.
+//!
+//! Position error d (ship lengths) and heading error h from the target; the holding
+//! phase is the last third of the run; E = mean of d + 0.75^d·h (h in rad) is the
+//! VRX-style mean pose error.
+
+use serde::Serialize;
+
+/// One step of a closed-loop run (non-dimensional; rudder in rad).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Step {
+    /// Time (L/U0).
+    pub t: f64,
+    /// Ground x (L).
+    pub x: f64,
+    /// Ground y (L).
+    pub y: f64,
+    /// Heading (rad).
+    pub psi: f64,
+    /// Surge speed (U0).
+    pub u: f64,
+    /// Sway speed (U0).
+    pub v: f64,
+    /// Yaw rate (r·L/U0).
+    pub r: f64,
+    /// Rudder in force over the step that ends here (rad).
+    pub rudder: f64,
+    /// Thrust in force over the step that ends here (X°).
+    pub thrust: f64,
+}
+
+/// Station-keeping figures (JSON keys as documented in the README).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Quality {
+    /// Position error at the end (L).
+    #[serde(rename = "final_pos_err_L")]
+    pub final_pos_err_l: f64,
+    /// Heading error at the end (deg).
+    pub final_heading_err_deg: f64,
+    /// Time after which position error < 0.1 L and heading error < 2° for good (L/U0).
+    pub settling_time: Option<f64>,
+    /// Max position error over the last third (L).
+    #[serde(rename = "hold_max_pos_err_L")]
+    pub hold_max_pos_err_l: f64,
+    /// Max heading error over the last third (deg).
+    pub hold_max_heading_err_deg: f64,
+    /// RMS position error over the last third (L).
+    #[serde(rename = "hold_rms_pos_err_L")]
+    pub hold_rms_pos_err_l: f64,
+    /// Mean of d + 0.75^d·h over the run.
+    #[serde(rename = "mean_pose_error_E")]
+    pub mean_pose_error_e: f64,
+    /// Largest |rudder| (deg).
+    pub max_abs_rudder_deg: f64,
+    /// Reversals of the rudder's direction of motion (moves under 0.05° ignored).
+    pub rudder_reversals: u32,
+}
+
+/// Wraps into (−π, π].
+fn wrap(a: f64) -> f64 {
+    controller::cost::wrap_pi(a)
+}
+
+/// Computes the figures for a run toward target (x, y in L, ψ in rad).
+pub fn quality(steps: &[Step], target: (f64, f64, f64)) -> Quality {
+    let d = |s: &Step| (s.x - target.0).hypot(s.y - target.1);
+    let h = |s: &Step| wrap(s.psi - target.2).abs();
+    let n = steps.len();
+    if n == 0 {
+        return Quality {
+            final_pos_err_l: f64::NAN,
+            final_heading_err_deg: f64::NAN,
+            settling_time: None,
+            hold_max_pos_err_l: f64::NAN,
+            hold_max_heading_err_deg: f64::NAN,
+            hold_rms_pos_err_l: f64::NAN,
+            mean_pose_error_e: f64::NAN,
+            max_abs_rudder_deg: f64::NAN,
+            rudder_reversals: 0,
+        };
+    }
+    let last = &steps[n - 1];
+    let inside = |s: &Step| d(s) < 0.1 && h(s) < 2f64.to_radians();
+    let settling_time = match steps.iter().rposition(|s| !inside(s)) {
+        None => Some(steps[0].t),
+        Some(i) if i + 1 < n => Some(steps[i + 1].t),
+        Some(_) => None,
+    };
+    let hold = &steps[n - n / 3..];
+    let hold_max_pos = hold.iter().map(d).fold(0.0, f64::max);
+    let hold_max_h = hold.iter().map(h).fold(0.0, f64::max);
+    let hold_rms =
+        (hold.iter().map(|s| d(s).powi(2)).sum::<f64>() / hold.len().max(1) as f64).sqrt();
+    let e = steps
+        .iter()
+        .map(|s| d(s) + 0.75f64.powf(d(s)) * h(s))
+        .sum::<f64>()
+        / n as f64;
+    let max_rudder = steps.iter().map(|s| s.rudder.abs()).fold(0.0, f64::max);
+    let mut reversals = 0;
+    let mut last_dir = 0.0f64;
+    for w in steps.windows(2) {
+        let dd = w[1].rudder - w[0].rudder;
+        if dd.abs() < 0.05f64.to_radians() {
+            continue;
+        }
+        let dir = dd.signum();
+        if last_dir != 0.0 && dir != last_dir {
+            reversals += 1;
+        }
+        last_dir = dir;
+    }
+    Quality {
+        final_pos_err_l: d(last),
+        final_heading_err_deg: h(last).to_degrees(),
+        settling_time,
+        hold_max_pos_err_l: hold_max_pos,
+        hold_max_heading_err_deg: hold_max_h.to_degrees(),
+        hold_rms_pos_err_l: hold_rms,
+        mean_pose_error_e: e,
+        max_abs_rudder_deg: max_rudder.to_degrees(),
+        rudder_reversals: reversals,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn step(t: f64, x: f64, y: f64, psi: f64, rudder: f64) -> Step {
+        Step {
+            t,
+            x,
+            y,
+            psi,
+            u: 1.0,
+            v: 0.0,
+            r: 0.0,
+            rudder,
+            thrust: 0.0,
+        }
+    }
+
+    #[test]
+    fn figures_of_a_known_run() {
+        // 9 steps: far away for 3, then at 0.05 L, heading 1°, rudder wiggling.
+        let mut s = Vec::new();
+        for k in 0..9 {
+            let (x, psi) = if k < 3 {
+                (1.0, 0.5)
+            } else {
+                (0.05, 1f64.to_radians())
+            };
+            let rudder = if k % 2 == 0 { 0.01 } else { -0.01 };
+            s.push(step(k as f64, x, 0.0, psi, rudder));
+        }
+        let q = quality(&s, (0.0, 0.0, 0.0));
+        assert_eq!(q.settling_time, Some(3.0));
+        assert!((q.final_pos_err_l - 0.05).abs() < 1e-12);
+        assert!((q.final_heading_err_deg - 1.0).abs() < 1e-9);
+        assert!((q.hold_rms_pos_err_l - 0.05).abs() < 1e-12);
+        assert!((q.hold_max_heading_err_deg - 1.0).abs() < 1e-9);
+        assert_eq!(q.rudder_reversals, 7);
+        assert!((q.max_abs_rudder_deg - 0.01f64.to_degrees()).abs() < 1e-9);
+        let e_far = 1.0 + 0.75 * 0.5;
+        let e_near = 0.05 + 0.75f64.powf(0.05) * 1f64.to_radians();
+        assert!((q.mean_pose_error_e - (3.0 * e_far + 6.0 * e_near) / 9.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn never_settling_gives_none() {
+        let s: Vec<Step> = (0..5).map(|k| step(k as f64, 1.0, 0.0, 0.0, 0.0)).collect();
+        assert_eq!(quality(&s, (0.0, 0.0, 0.0)).settling_time, None);
+    }
+}

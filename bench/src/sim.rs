@@ -1,0 +1,140 @@
+//! In-process closed-loop runs: the plant's simulator and a station-keeping controller
+//! stepped alternately in one thread, deterministic.
+//!
+//! This is the reference the multi-process runtime must reproduce: the same scenario,
+//! the same integration path ([`plant::simulator::LOOP_INTEGRATION`]), the same
+//! controller code.
+
+use controller::station::{Decision, Observation, StationKeeper};
+use plant::environment::{initial_state, Environment};
+use plant::integrator::IntegrateError;
+use plant::simulator::{Simulator, LOOP_INTEGRATION};
+use plant::{Inputs, Mariner, ShipState};
+use shared::{Scenario, Units, VesselConfig};
+
+use crate::metrics::{quality, Quality, Step};
+
+/// A finished run.
+#[derive(Debug, Clone)]
+pub struct Run {
+    /// Every step, from t = 0 to the end.
+    pub steps: Vec<Step>,
+    /// The controller's decision at each step (one fewer than `steps`).
+    pub decisions: Vec<Decision>,
+    /// Station-keeping figures.
+    pub quality: Quality,
+}
+
+/// The observation a controller gets of a ship state (non-dimensional).
+pub fn observe(units: Units, s: &ShipState, applied: Inputs, t_s: f64) -> Observation {
+    Observation {
+        t: units.time_to_nd(t_s),
+        y: nd_outputs(units, s),
+        applied: [applied.rudder, applied.thrust],
+    }
+}
+
+/// `(x_g, y_g, ψ, u, v, r)` non-dimensional.
+pub fn nd_outputs(units: Units, s: &ShipState) -> [f64; 6] {
+    [
+        units.length_to_nd(s.x),
+        units.length_to_nd(s.y),
+        s.psi,
+        units.speed_to_nd(units.speed_mps + s.du),
+        units.speed_to_nd(s.v),
+        units.yaw_rate_to_nd(s.r),
+    ]
+}
+
+/// The SI ship state of non-dimensional outputs.
+pub fn si_state(units: Units, y: &[f64; 6]) -> ShipState {
+    ShipState {
+        x: units.length_to_si(y[0]),
+        y: units.length_to_si(y[1]),
+        psi: y[2],
+        du: units.speed_to_si(y[3] - 1.0),
+        v: units.speed_to_si(y[4]),
+        r: units.yaw_rate_to_si(y[5]),
+    }
+}
+
+/// The plant-side simulator of a scenario at t = 0, rudder and thrust at zero.
+pub fn scenario_simulator(
+    sc: &Scenario,
+    vessel: &VesselConfig,
+) -> Result<Simulator, shared::ConfigError> {
+    let model = Mariner::from_config(vessel)?;
+    let units = vessel.units();
+    Ok(Simulator::new(
+        model,
+        Environment::from_scenario(sc, units),
+        LOOP_INTEGRATION,
+        initial_state(sc, units),
+        Inputs::default(),
+    ))
+}
+
+/// Clamps a command to the vessel's physical limits (the plant's last line of defence).
+pub fn clamp_to_vessel(vessel: &VesselConfig, u: [f64; 2]) -> Inputs {
+    let r = vessel.limits.max_rudder_deg.to_radians();
+    let t = vessel.limits.max_thrust;
+    let f = |v: f64, m: f64| if v.is_finite() { v.clamp(-m, m) } else { 0.0 };
+    Inputs {
+        rudder: f(u[0], r),
+        thrust: f(u[1], t),
+    }
+}
+
+/// Runs `keeper` on scenario `sc` for the scenario's duration.
+pub fn run(
+    sc: &Scenario,
+    vessel: &VesselConfig,
+    keeper: &mut dyn StationKeeper,
+) -> Result<Run, RunError> {
+    let mut sim = scenario_simulator(sc, vessel)?;
+    let units = vessel.units();
+    let dt_s = units.time_to_si(sc.scenario.dt);
+    let n = sc.steps() as usize;
+    let mut steps = Vec::with_capacity(n + 1);
+    let mut decisions = Vec::with_capacity(n);
+    let record = |sim: &Simulator| {
+        let y = nd_outputs(units, &sim.state);
+        Step {
+            t: units.time_to_nd(sim.t_s),
+            x: y[0],
+            y: y[1],
+            psi: y[2],
+            u: y[3],
+            v: y[4],
+            r: y[5],
+            rudder: sim.inputs.rudder,
+            thrust: sim.inputs.thrust,
+        }
+    };
+    for _ in 0..n {
+        steps.push(record(&sim));
+        let obs = observe(units, &sim.state, sim.inputs, sim.t_s);
+        let d = keeper.step(&obs);
+        decisions.push(d);
+        sim.step(clamp_to_vessel(vessel, d.u), dt_s)?;
+    }
+    steps.push(record(&sim));
+    let t = &sc.target;
+    let q = quality(&steps, (t.x, t.y, t.psi_deg.to_radians()));
+    Ok(Run {
+        steps,
+        decisions,
+        quality: q,
+    })
+}
+
+/// Why a run failed.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// Bad vessel or scenario.
+    #[error(transparent)]
+    Config(#[from] shared::ConfigError),
+    /// The plant's integration failed (the state blew up).
+    #[error("plant integration failed: {0}")]
+    Integrate(#[from] IntegrateError),
+}

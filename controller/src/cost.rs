@@ -1,0 +1,181 @@
+//! The station-keeping cost Φ of paper eq. (21) and the intermediate heading of eq. (22),
+//! generalised to any target position and heading.
+//!
+//! All quantities are non-dimensional: positions in ship lengths, speeds as fractions of
+//! U0, yaw rate r·L/U0, angles in rad. Eq. (22) steers toward the *target line* (the line
+//! through the target along the target heading): ψ_d(t) = ψ_t − atan(e/X_ahead), with e
+//! the cross-track offset from that line. For the paper's target (heading 0, line y = y_d)
+//! this is exactly ψ_d − atan((y_g − y_d)/X_ahead).
+
+use serde::{Deserialize, Serialize};
+
+/// Outputs are ordered `(x_g, y_g, ψ, u, v, r)`.
+pub const X: usize = 0;
+/// Index of y_g.
+pub const Y: usize = 1;
+/// Index of ψ.
+pub const PSI: usize = 2;
+/// Index of u.
+pub const U: usize = 3;
+/// Index of v.
+pub const V: usize = 4;
+/// Index of r.
+pub const R: usize = 5;
+
+/// Where to keep station (non-dimensional).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Target {
+    /// Ground x (L).
+    pub x: f64,
+    /// Ground y (L).
+    pub y: f64,
+    /// Heading (rad).
+    pub psi: f64,
+}
+
+impl Target {
+    /// Along-track and cross-track offsets of a position from the target, in the frame of
+    /// the target heading (L).
+    pub fn offsets(&self, x: f64, y: f64) -> (f64, f64) {
+        let (s, c) = self.psi.sin_cos();
+        let (dx, dy) = (x - self.x, y - self.y);
+        (c * dx + s * dy, -s * dx + c * dy)
+    }
+}
+
+/// Weights of eq. (21) and the look-ahead of eq. (22).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CostWeights {
+    /// Weight of (ũ − u1)².
+    pub c1: f64,
+    /// Weight of r̃².
+    pub c2: f64,
+    /// Weight of (δR(t+dt) − δR(t))².
+    pub c3: f64,
+    /// Weight of ṽ² (1 in the paper).
+    pub cv: f64,
+    /// Weight of the heading error (1 in the paper).
+    pub cpsi: f64,
+    /// The speed through the water the u-term pulls toward (fraction of U0).
+    pub u1: f64,
+    /// Look-ahead distance X_ahead of eq. (22) (L).
+    pub x_ahead: f64,
+}
+
+impl Default for CostWeights {
+    fn default() -> Self {
+        Self {
+            c1: 0.1,
+            c2: 1.0,
+            c3: 1.0,
+            cv: 1.0,
+            cpsi: 1.0,
+            u1: 1.0,
+            x_ahead: 4.0,
+        }
+    }
+}
+
+/// Wraps an angle into (−π, π].
+pub fn wrap_pi(a: f64) -> f64 {
+    let t = std::f64::consts::TAU;
+    let w = a - t * (a / t).round();
+    if w <= -std::f64::consts::PI {
+        w + t
+    } else {
+        w
+    }
+}
+
+/// Eq. (22) on the target line: ψ_t − atan(e / X_ahead).
+pub fn intermediate_heading(target: &Target, x: f64, y: f64, x_ahead: f64) -> f64 {
+    let (_, cross) = target.offsets(x, y);
+    target.psi - (cross / x_ahead).atan()
+}
+
+/// Eq. (21): Φ for a predicted output `pred`, intermediate heading `psi_d` and rudder
+/// change `d_rudder` (rad).
+pub fn phi(w: &CostWeights, target: &Target, psi_d: f64, pred: &[f64; 6], d_rudder: f64) -> f64 {
+    let ex = pred[X] - target.x;
+    let ey = pred[Y] - target.y;
+    let epsi = wrap_pi(pred[PSI] - psi_d);
+    let eu = pred[U] - w.u1;
+    ex * ex
+        + ey * ey
+        + w.cpsi * epsi * epsi
+        + w.c1 * eu * eu
+        + w.cv * pred[V] * pred[V]
+        + w.c2 * pred[R] * pred[R]
+        + w.c3 * d_rudder * d_rudder
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::PI;
+
+    #[test]
+    fn wrap_keeps_angles_in_half_open_interval() {
+        for (a, e) in [
+            (0.0, 0.0),
+            (PI, PI),
+            (-PI, PI),
+            (3.0 * PI, PI),
+            (7.0, 7.0 - 2.0 * PI),
+        ] {
+            assert!((wrap_pi(a) - e).abs() < 1e-12, "{a} → {}", wrap_pi(a));
+        }
+    }
+
+    #[test]
+    fn intermediate_heading_matches_eq22_for_the_papers_target() {
+        let t = Target {
+            x: 5.0,
+            y: 0.0,
+            psi: 0.0,
+        };
+        let psi_d = intermediate_heading(&t, 0.0, 4.0, 4.0);
+        assert!((psi_d - -(4.0f64 / 4.0).atan()).abs() < 1e-15);
+        // Ship to starboard of the line steers to port (negative heading), and vice versa.
+        assert!(intermediate_heading(&t, 1.0, -2.0, 4.0) > 0.0);
+    }
+
+    #[test]
+    fn intermediate_heading_follows_a_rotated_target_line() {
+        // Target heading 90° (+y): a ship at larger x is to port of the line... offset
+        // e = −(x − x_t)·1 < 0 → steer to starboard of 90°.
+        let t = Target {
+            x: 0.0,
+            y: 0.0,
+            psi: PI / 2.0,
+        };
+        let psi_d = intermediate_heading(&t, 1.0, 0.0, 4.0);
+        assert!(
+            (psi_d - (PI / 2.0 + (0.25f64).atan())).abs() < 1e-12,
+            "{psi_d}"
+        );
+    }
+
+    #[test]
+    fn cost_is_zero_at_the_target_and_grows_with_each_term() {
+        let w = CostWeights::default();
+        let t = Target {
+            x: 5.0,
+            y: 0.0,
+            psi: 0.0,
+        };
+        let at = [5.0, 0.0, 0.0, w.u1, 0.0, 0.0];
+        assert_eq!(phi(&w, &t, 0.0, &at, 0.0), 0.0);
+        for i in 0..6 {
+            let mut p = at;
+            p[i] += 0.1;
+            assert!(phi(&w, &t, 0.0, &p, 0.0) > 0.0, "term {i}");
+        }
+        assert!(phi(&w, &t, 0.0, &at, 0.01) > 0.0);
+        // Heading error wraps: 2π − ε is a small error.
+        let mut p = at;
+        p[PSI] = 2.0 * PI - 0.01;
+        assert!(phi(&w, &t, 0.0, &p, 0.0) < 2e-4);
+    }
+}

@@ -1,0 +1,407 @@
+//! The bounded search for the optimal command (paper §3): minimise a cost over
+//! (δR, X°) inside the box set by the actuator limits and the per-step rate limits.
+//!
+//! Both methods have a fixed worst-case number of cost evaluations, allocate nothing,
+//! and always return a feasible command: a NaN or infinite cost counts as +∞, and if no
+//! candidate is finite the result is the feasible point nearest the previous command
+//! (hold).
+//!
+//! * [`Search::Grid`]: an exhaustive n×n grid over the box, then `refinements` rounds of
+//!   an n×n grid over a shrunken box around the best point.
+//! * [`Search::Newton`]: a 3×3 grid to start, then projected Newton steps with
+//!   finite-difference gradient and Hessian, clamped to the box, with a backtracking
+//!   safeguard (a step is kept only if it lowers the cost).
+
+use serde::{Deserialize, Serialize};
+
+/// Actuator limits the controller respects (non-dimensional X°, rudder in rad).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ActuatorLimits {
+    /// |δR| ≤ this (rad).
+    pub max_rudder: f64,
+    /// |ΔδR| per step ≤ this (rad).
+    pub max_rudder_step: f64,
+    /// |X°| ≤ this.
+    pub max_thrust: f64,
+    /// |ΔX°| per step ≤ this.
+    pub max_thrust_step: f64,
+}
+
+impl Default for ActuatorLimits {
+    /// The paper's limits: 30°, 2°/step, 0.05, 0.005/step.
+    fn default() -> Self {
+        Self {
+            max_rudder: 30f64.to_radians(),
+            max_rudder_step: 2f64.to_radians(),
+            max_thrust: 0.05,
+            max_thrust_step: 0.005,
+        }
+    }
+}
+
+/// The feasible interval of one input given its previous value.
+///
+/// Inside the absolute limit the interval is `[prev − step, prev + step] ∩ [−max, max]`.
+/// If `prev` lies outside the absolute limit (e.g. after a manual or safe command), the
+/// only feasible move is back toward the range at the rate limit: the rate limit is the
+/// steering gear's physical limit and is never exceeded.
+pub fn feasible_interval(prev: f64, step: f64, max: f64) -> (f64, f64) {
+    let lo = (prev - step).max(-max);
+    let hi = (prev + step).min(max);
+    if lo <= hi {
+        (lo, hi)
+    } else if prev > max {
+        let v = prev - step;
+        (v, v)
+    } else {
+        let v = prev + step;
+        (v, v)
+    }
+}
+
+impl ActuatorLimits {
+    /// The feasible box `[(δ_lo, δ_hi), (X_lo, X_hi)]` after command `prev`.
+    pub fn feasible_box(&self, prev: [f64; 2]) -> [(f64, f64); 2] {
+        [
+            feasible_interval(prev[0], self.max_rudder_step, self.max_rudder),
+            feasible_interval(prev[1], self.max_thrust_step, self.max_thrust),
+        ]
+    }
+
+    /// Whether `u` is a feasible successor of `prev` (with a rounding allowance).
+    pub fn is_feasible(&self, prev: [f64; 2], u: [f64; 2]) -> bool {
+        let b = self.feasible_box(prev);
+        (0..2).all(|i| {
+            let tol = 1e-12 * (1.0 + b[i].1.abs());
+            u[i].is_finite() && u[i] >= b[i].0 - tol && u[i] <= b[i].1 + tol
+        })
+    }
+}
+
+/// Which search, and its fixed budget.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "method", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Search {
+    /// n×n grid, then `refinements` rounds of n×n grids on a shrunken box.
+    Grid {
+        /// Points per axis (≥ 2).
+        n: usize,
+        /// Refinement rounds.
+        refinements: usize,
+    },
+    /// 3×3 grid start, then projected Newton iterations.
+    Newton {
+        /// Newton iterations.
+        iterations: usize,
+    },
+}
+
+impl Default for Search {
+    fn default() -> Self {
+        Search::Grid {
+            n: 7,
+            refinements: 3,
+        }
+    }
+}
+
+impl Search {
+    /// Worst-case number of cost evaluations per call.
+    pub fn max_evaluations(&self) -> usize {
+        match *self {
+            Search::Grid { n, refinements } => 1 + n.max(2) * n.max(2) * (1 + refinements),
+            // hold + 9 start points; per iteration 8 for derivatives + up to 4 trials.
+            Search::Newton { iterations } => 10 + iterations * 12,
+        }
+    }
+}
+
+/// The optimiser's answer.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Solution {
+    /// The command (δR rad, X°), always feasible.
+    pub u: [f64; 2],
+    /// Its cost (+∞ if no candidate had a finite cost).
+    pub cost: f64,
+    /// Cost evaluations spent.
+    pub evaluations: u32,
+}
+
+fn clean(c: f64) -> f64 {
+    if c.is_nan() {
+        f64::INFINITY
+    } else {
+        c
+    }
+}
+
+fn clamp_box(u: [f64; 2], b: &[(f64, f64); 2]) -> [f64; 2] {
+    [u[0].clamp(b[0].0, b[0].1), u[1].clamp(b[1].0, b[1].1)]
+}
+
+/// Counts evaluations and maps NaN to +∞.
+struct Evaluator<F> {
+    cost: F,
+    evals: u32,
+}
+
+impl<F: FnMut([f64; 2]) -> f64> Evaluator<F> {
+    fn eval(&mut self, u: [f64; 2]) -> f64 {
+        self.evals += 1;
+        clean((self.cost)(u))
+    }
+
+    /// Evaluates an n×n grid over [lo, hi] and keeps the best point in `best`.
+    fn grid(&mut self, lo: [f64; 2], hi: [f64; 2], n: usize, best: &mut ([f64; 2], f64)) {
+        let n = n.max(2);
+        for i in 0..n {
+            let a = lo[0] + (hi[0] - lo[0]) * i as f64 / (n - 1) as f64;
+            for j in 0..n {
+                let t = lo[1] + (hi[1] - lo[1]) * j as f64 / (n - 1) as f64;
+                let u = [a, t];
+                let c = self.eval(u);
+                if c < best.1 {
+                    *best = (u, c);
+                }
+            }
+        }
+    }
+}
+
+/// Minimises `cost` over the feasible box after `prev`, with a fixed budget.
+pub fn minimise<F>(limits: &ActuatorLimits, search: Search, prev: [f64; 2], cost: F) -> Solution
+where
+    F: FnMut([f64; 2]) -> f64,
+{
+    let b = limits.feasible_box(prev);
+    let hold = clamp_box(prev, &b);
+    let mut ev = Evaluator { cost, evals: 0 };
+    let mut best = (hold, ev.eval(hold));
+    match search {
+        Search::Grid { n, refinements } => {
+            let n = n.max(2);
+            let mut half = [(b[0].1 - b[0].0) / 2.0, (b[1].1 - b[1].0) / 2.0];
+            let mut centre = [(b[0].0 + b[0].1) / 2.0, (b[1].0 + b[1].1) / 2.0];
+            for _ in 0..=refinements {
+                let lo = [
+                    (centre[0] - half[0]).max(b[0].0),
+                    (centre[1] - half[1]).max(b[1].0),
+                ];
+                let hi = [
+                    (centre[0] + half[0]).min(b[0].1),
+                    (centre[1] + half[1]).min(b[1].1),
+                ];
+                ev.grid(lo, hi, n, &mut best);
+                // Next round: ±one grid spacing around the best point.
+                half = [
+                    2.0 * half[0] / (n - 1) as f64,
+                    2.0 * half[1] / (n - 1) as f64,
+                ];
+                centre = best.0;
+            }
+        }
+        Search::Newton { iterations } => {
+            ev.grid([b[0].0, b[1].0], [b[0].1, b[1].1], 3, &mut best);
+            let span = [(b[0].1 - b[0].0).max(1e-12), (b[1].1 - b[1].0).max(1e-12)];
+            for _ in 0..iterations {
+                let (x, fx) = best;
+                if !fx.is_finite() {
+                    break;
+                }
+                let h = [span[0] * 1e-3, span[1] * 1e-3];
+                let mut at =
+                    |d0: f64, d1: f64| ev.eval(clamp_box([x[0] + d0 * h[0], x[1] + d1 * h[1]], &b));
+                let (fp0, fm0) = (at(1.0, 0.0), at(-1.0, 0.0));
+                let (fp1, fm1) = (at(0.0, 1.0), at(0.0, -1.0));
+                let (fpp, fpm, fmp, fmm) =
+                    (at(1.0, 1.0), at(1.0, -1.0), at(-1.0, 1.0), at(-1.0, -1.0));
+                let g = [(fp0 - fm0) / (2.0 * h[0]), (fp1 - fm1) / (2.0 * h[1])];
+                let h00 = (fp0 - 2.0 * fx + fm0) / (h[0] * h[0]);
+                let h11 = (fp1 - 2.0 * fx + fm1) / (h[1] * h[1]);
+                let h01 = (fpp - fpm - fmp + fmm) / (4.0 * h[0] * h[1]);
+                if !(g[0].is_finite() && g[1].is_finite() && h01.is_finite()) {
+                    break;
+                }
+                let det = h00 * h11 - h01 * h01;
+                let mut step = if h00 > 0.0 && det > 0.0 {
+                    [
+                        -(h11 * g[0] - h01 * g[1]) / det,
+                        -(h00 * g[1] - h01 * g[0]) / det,
+                    ]
+                } else {
+                    // Not convex here: a steepest-descent step (in box-scaled coordinates)
+                    // half the box long.
+                    let gs = [g[0] * span[0], g[1] * span[1]];
+                    let n = (gs[0] * gs[0] + gs[1] * gs[1]).sqrt();
+                    if n == 0.0 {
+                        break;
+                    }
+                    [-0.5 * gs[0] / n * span[0], -0.5 * gs[1] / n * span[1]]
+                };
+                let mut improved = false;
+                for _ in 0..4 {
+                    let cand = clamp_box([x[0] + step[0], x[1] + step[1]], &b);
+                    let c = ev.eval(cand);
+                    if c < fx {
+                        best = (cand, c);
+                        improved = true;
+                        break;
+                    }
+                    step = [step[0] * 0.5, step[1] * 0.5];
+                }
+                if !improved {
+                    break;
+                }
+            }
+        }
+    }
+    Solution {
+        u: best.0,
+        cost: best.1,
+        evaluations: ev.evals,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A tiny deterministic generator for the fuzz tests.
+    struct Lcg(u64);
+    impl Lcg {
+        fn next(&mut self) -> f64 {
+            self.0 = self
+                .0
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (self.0 >> 11) as f64 / (1u64 << 53) as f64
+        }
+        fn range(&mut self, lo: f64, hi: f64) -> f64 {
+            lo + (hi - lo) * self.next()
+        }
+    }
+
+    const METHODS: [Search; 3] = [
+        Search::Grid {
+            n: 7,
+            refinements: 3,
+        },
+        Search::Grid {
+            n: 2,
+            refinements: 0,
+        },
+        Search::Newton { iterations: 6 },
+    ];
+
+    #[test]
+    fn finds_the_minimum_of_a_quadratic_inside_the_box() {
+        let l = ActuatorLimits::default();
+        let target = [0.01, 0.002];
+        for s in [METHODS[0], METHODS[2]] {
+            let sol = minimise(&l, s, [0.0, 0.0], |u| {
+                (u[0] - target[0]).powi(2) * 100.0 + (u[1] - target[1]).powi(2) * 1e4
+            });
+            assert!((sol.u[0] - target[0]).abs() < 2e-4, "{s:?}: {sol:?}");
+            assert!((sol.u[1] - target[1]).abs() < 1e-4, "{s:?}: {sol:?}");
+            assert!(
+                sol.evaluations as usize <= s.max_evaluations(),
+                "{s:?}: {sol:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn clamps_to_the_rate_limit_when_the_optimum_is_outside() {
+        let l = ActuatorLimits::default();
+        for s in METHODS {
+            let sol = minimise(&l, s, [0.1, 0.0], |u| {
+                (u[0] - 1.0).powi(2) + (u[1] + 1.0).powi(2)
+            });
+            assert!(
+                (sol.u[0] - (0.1 + l.max_rudder_step)).abs() < 1e-12,
+                "{s:?} {sol:?}"
+            );
+            assert!(
+                (sol.u[1] + l.max_thrust_step).abs() < 1e-12,
+                "{s:?} {sol:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn all_nan_costs_hold_the_previous_command() {
+        let l = ActuatorLimits::default();
+        for s in METHODS {
+            let sol = minimise(&l, s, [0.05, 0.01], |_| f64::NAN);
+            assert_eq!(sol.u, [0.05, 0.01], "{s:?}");
+            assert!(sol.cost.is_infinite());
+        }
+    }
+
+    #[test]
+    fn outside_the_absolute_limit_moves_back_at_the_rate_limit() {
+        let l = ActuatorLimits::default();
+        let prev = [40f64.to_radians(), -0.2];
+        let sol = minimise(&l, METHODS[0], prev, |u| u[0] * u[0]);
+        assert!(
+            (sol.u[0] - (prev[0] - l.max_rudder_step)).abs() < 1e-12,
+            "{sol:?}"
+        );
+        assert!(
+            (sol.u[1] - (prev[1] + l.max_thrust_step)).abs() < 1e-12,
+            "{sol:?}"
+        );
+        assert!(l.is_feasible(prev, sol.u));
+    }
+
+    /// Fuzz: random limits, previous commands and nasty cost surfaces (multi-modal, NaN
+    /// patches, infinities, huge values): the result is always feasible and within budget.
+    #[test]
+    fn never_returns_an_infeasible_command() {
+        let mut rng = Lcg(0x5eed);
+        for case in 0..4000 {
+            let l = ActuatorLimits {
+                max_rudder: rng.range(0.05, 0.7),
+                max_rudder_step: rng.range(1e-4, 0.1),
+                max_thrust: rng.range(0.001, 0.2),
+                max_thrust_step: rng.range(1e-5, 0.02),
+            };
+            let prev = [
+                rng.range(-1.0, 1.0) * l.max_rudder * 1.3,
+                rng.range(-1.0, 1.0) * l.max_thrust * 1.3,
+            ];
+            let (a, b, c, d) = (
+                rng.range(-50.0, 50.0),
+                rng.range(-50.0, 50.0),
+                rng.range(0.0, 1e3),
+                rng.range(-1.0, 1.0),
+            );
+            let kind = case % 4;
+            let s = METHODS[case % 3];
+            let sol = minimise(&l, s, prev, |u| match kind {
+                0 => (a * u[0]).sin() * (b * u[1]).cos() * c,
+                1 if u[0] > d * l.max_rudder => f64::NAN,
+                1 => -u[0] * a,
+                2 if u[1] < 0.0 => f64::NEG_INFINITY,
+                2 => u[1],
+                _ => c * 1e300 * (u[0] - d).abs(),
+            });
+            assert!(
+                l.is_feasible(prev, sol.u),
+                "case {case}: {l:?} prev {prev:?} → {sol:?}"
+            );
+            assert!(
+                sol.evaluations as usize <= s.max_evaluations(),
+                "case {case}: {sol:?}"
+            );
+            let inside = prev[0].abs() <= l.max_rudder && prev[1].abs() <= l.max_thrust;
+            if inside {
+                assert!(
+                    sol.u[0].abs() <= l.max_rudder + 1e-15
+                        && sol.u[1].abs() <= l.max_thrust + 1e-15
+                );
+            }
+        }
+    }
+}

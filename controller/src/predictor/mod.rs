@@ -1,0 +1,627 @@
+//! The ARMA functional-link neural-network predictor (paper eqs. 9–12, with eq. 20).
+//!
+//! Per output `m`, the network is
+//!
+//! ```text
+//! õ_m(k) = c_m + Σ_{r=0..m_u} Σ_n w_u(m,n,r) Û_n(k−r) + Σ_{q=1..m_y} Σ_l w_y(m,l,q) Ŷ_l(k−q)
+//!              + Σ_j β_mj tanh(A_j·Û(k) + b_j)
+//! Y_m(k) = Y_m(k−1) + [linear rudder/thrust term of eq. 20] + s_m · tanh(õ_m(k))
+//! ```
+//!
+//! where `Û`, `Ŷ` are the window-normalised signals (see the `features` module) and `s_m`
+//! scales the largest one-step increment in the window to `target_amplitude` inside `tanh`'s
+//! range.
+//! The network's output node is thus the paper's `g(õ)`; it learns the scaled one-step
+//! **increment** rather than the absolute value. This is still eq. 11 (the `Y_m(k−1)` term is
+//! one of its lagged outputs with a fixed unit weight), and with the unpenalised bias the
+//! ridge shrinks toward "the window's mean increment" instead of toward "the state is zero".
+//!
+//! Training every step on the latest `K + max(m_u, m_y)` samples gives `K` rows. Targets are
+//! linearised with `atanh`, so training is a linear least-squares problem, regularised
+//! (ridge, `λ`, with an unpenalised bias) because it is under-determined (47 weights,
+//! 15 rows with the paper's sizes). See the `solve` module and [`TrainingMethod`] for the
+//! methods.
+//!
+//! Nothing allocates after [`Predictor::new`].
+
+mod config;
+mod features;
+mod lag;
+mod rng;
+mod solve;
+mod window;
+
+pub use config::{
+    ConfigError, PredictorConfig, SampleLimits, TrainingMethod, INPUT_NAMES, MAX_FEATURES, MAX_K,
+    MAX_MEM, MAX_NF, N_INPUTS, N_OUTPUTS, OUTPUT_NAMES,
+};
+pub use lag::LagState;
+pub use rng::SplitMix64;
+
+use crate::decomposition::Decomposition;
+use features::{fill_row, Enhancements, Layout, Scaling};
+use solve::{dot, Solver};
+use thiserror::Error;
+use window::{wrap_pi, Window, PSI};
+
+/// Why the predictor could not be built or trained.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum PredictorError {
+    /// A configuration field is out of range.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// A decomposition sensitivity is not finite or absurdly large.
+    #[error("`{field}` is not finite or exceeds 1e3 in magnitude")]
+    Decomposition {
+        /// The offending field.
+        field: &'static str,
+    },
+    /// The window does not yet hold `K + max(m_u, m_y)` samples.
+    #[error("not enough samples to train: have {have}, need {need}")]
+    NotReady {
+        /// Samples in the window.
+        have: usize,
+        /// Samples needed.
+        need: usize,
+    },
+    /// The training system was not numerically positive definite; the previous weights stay.
+    #[error("training failed: the {method:?} system is not positive definite")]
+    Singular {
+        /// The method that failed.
+        method: TrainingMethod,
+    },
+    /// Training produced non-finite weights; the previous weights stay.
+    #[error("training produced non-finite weights")]
+    NonFinite,
+}
+
+/// Why a sample was rejected by [`Predictor::push`]. A rejected sample is not stored and
+/// not trained on; the predictor keeps predicting from its last valid window.
+#[derive(Debug, Clone, Copy, PartialEq, Error)]
+pub enum Rejection {
+    /// A value is NaN or infinite.
+    #[error("sample rejected: `{field}` is not finite")]
+    NonFinite {
+        /// The offending input or output.
+        field: &'static str,
+    },
+    /// A value exceeds its plausibility limit.
+    #[error("sample rejected: |{field}| = {value} exceeds {limit}")]
+    OutOfRange {
+        /// The offending input or output.
+        field: &'static str,
+        /// Its value.
+        value: f64,
+        /// The limit.
+        limit: f64,
+    },
+    /// An output changed implausibly since the previous accepted sample.
+    #[error("sample rejected: `{field}` jumped by {step} since the last sample (limit {limit})")]
+    Jump {
+        /// The offending output.
+        field: &'static str,
+        /// The change.
+        step: f64,
+        /// The limit.
+        limit: f64,
+    },
+}
+
+/// What does not depend on the candidate input, precomputed for the current lag state.
+#[derive(Debug, Clone, Copy)]
+struct Cache {
+    /// Any sample at all.
+    valid: bool,
+    /// A trained network is available.
+    net: bool,
+    /// Latest output, ψ in the caller's frame.
+    base: [f64; N_OUTPUTS],
+    /// Latest input.
+    u_latest: [f64; N_INPUTS],
+    /// Ground-frame decomposition columns at the latest heading (zero without decomposition).
+    lin_rudder: [f64; N_OUTPUTS],
+    lin_thrust: [f64; N_OUTPUTS],
+    /// Bias plus all candidate-independent feature contributions, per output.
+    c: [f64; N_OUTPUTS],
+    /// Weights of the candidate input `Û(k+1)`, per output.
+    w_u0: [[f64; N_INPUTS]; N_OUTPUTS],
+    /// Weights of the enhancement nodes, per output.
+    w_enh: [[f64; MAX_NF]; N_OUTPUTS],
+}
+
+impl Default for Cache {
+    fn default() -> Self {
+        Self {
+            valid: false,
+            net: false,
+            base: [0.0; N_OUTPUTS],
+            u_latest: [0.0; N_INPUTS],
+            lin_rudder: [0.0; N_OUTPUTS],
+            lin_thrust: [0.0; N_OUTPUTS],
+            c: [0.0; N_OUTPUTS],
+            w_u0: [[0.0; N_INPUTS]; N_OUTPUTS],
+            w_enh: [[0.0; MAX_NF]; N_OUTPUTS],
+        }
+    }
+}
+
+/// The trained network.
+#[derive(Debug, Clone)]
+struct Model {
+    trained: bool,
+    sc: Scaling,
+    /// Increment scale per output.
+    st: [f64; N_OUTPUTS],
+    /// Weights on the raw (uncentred) normalised features, output-major `6×P`.
+    w: Vec<f64>,
+    /// `õ = bias + φ·w`.
+    bias: [f64; N_OUTPUTS],
+}
+
+/// The on-line trained ARMA functional-link predictor.
+///
+/// Typical use, once per control step:
+/// 1. [`push`](Self::push) the sample `(U(k), Y(k))` just measured, where `U(k)` is the
+///    command that was in force over the step that ended at `Y(k)`;
+/// 2. [`train`](Self::train) when [`is_ready`](Self::is_ready);
+/// 3. [`predict`](Self::predict) `Y(k+1)` for as many candidate commands `U(k+1)` as the
+///    optimiser wants (each costs `O(N_f)` per output).
+#[derive(Debug, Clone)]
+pub struct Predictor {
+    cfg: PredictorConfig,
+    decomposition: Option<Decomposition>,
+    layout: Layout,
+    enh: Enhancements,
+    window: Window,
+    solver: Solver,
+    /// Training design matrix `K×P` (centred in place during training).
+    phi: Vec<f64>,
+    /// Column means of `phi`.
+    mu: Vec<f64>,
+    /// Centred `atanh` targets, `6×K`.
+    z: Vec<f64>,
+    /// `tanh`-space targets, `6×K`.
+    tau: Vec<f64>,
+    /// Weights being computed, `6×P` (swapped into the model on success).
+    w_new: Vec<f64>,
+    model: Model,
+    cache: Cache,
+    rejected: u64,
+    jump_streak: u32,
+    resets: u64,
+}
+
+impl Predictor {
+    /// Builds a predictor; allocates every buffer it will ever use.
+    ///
+    /// `decomposition` enables the output decomposition of eq. 20.
+    pub fn new(
+        cfg: PredictorConfig,
+        decomposition: Option<Decomposition>,
+    ) -> Result<Self, PredictorError> {
+        cfg.validate()?;
+        if let Some(d) = &decomposition {
+            d.validate()
+                .map_err(|field| PredictorError::Decomposition { field })?;
+        }
+        let layout = Layout::new(&cfg);
+        let (k, p) = (cfg.k, layout.p);
+        Ok(Self {
+            enh: Enhancements::new(cfg.n_f, cfg.seed),
+            window: Window::new(cfg.window_len()),
+            solver: Solver::new(k, p),
+            phi: vec![0.0; k * p],
+            mu: vec![0.0; p],
+            z: vec![0.0; N_OUTPUTS * k],
+            tau: vec![0.0; N_OUTPUTS * k],
+            w_new: vec![0.0; N_OUTPUTS * p],
+            model: Model {
+                trained: false,
+                sc: Scaling::default(),
+                st: [0.0; N_OUTPUTS],
+                w: vec![0.0; N_OUTPUTS * p],
+                bias: [0.0; N_OUTPUTS],
+            },
+            cache: Cache::default(),
+            rejected: 0,
+            jump_streak: 0,
+            resets: 0,
+            layout,
+            decomposition,
+            cfg,
+        })
+    }
+
+    /// The configuration in force.
+    pub fn config(&self) -> &PredictorConfig {
+        &self.cfg
+    }
+
+    /// The output decomposition in force, if any.
+    pub fn decomposition(&self) -> Option<&Decomposition> {
+        self.decomposition.as_ref()
+    }
+
+    /// Samples currently in the window.
+    pub fn samples(&self) -> usize {
+        self.window.len()
+    }
+
+    /// The window holds `K + max(m_u, m_y)` samples, so [`train`](Self::train) can run.
+    pub fn is_ready(&self) -> bool {
+        self.window.is_full()
+    }
+
+    /// A trained network is in use (otherwise [`predict`](Self::predict) falls back to
+    /// persistence plus the decomposition's linear terms).
+    pub fn is_trained(&self) -> bool {
+        self.model.trained
+    }
+
+    /// Samples rejected by [`push`](Self::push) so far.
+    pub fn rejected_count(&self) -> u64 {
+        self.rejected
+    }
+
+    /// Times the window was restarted after a persistent jump (see [`SampleLimits`]).
+    pub fn reset_count(&self) -> u64 {
+        self.resets
+    }
+
+    /// Forgets the window and the trained network (counters are kept).
+    pub fn reset(&mut self) {
+        self.window.clear();
+        self.model.trained = false;
+        self.jump_streak = 0;
+        self.refresh_cache();
+    }
+
+    /// Offers sample `(U(k), Y(k))`: `u = (δR, X°)` in force over the step that ended at
+    /// `y = (x_g, y_g, ψ, u, v, r)`, all non-dimensional, ψ in rad (wrapped or not).
+    ///
+    /// A sample with a non-finite or implausible value is rejected, counted and not stored.
+    pub fn push(&mut self, u: [f64; N_INPUTS], y: [f64; N_OUTPUTS]) -> Result<(), Rejection> {
+        if let Err(rej) = self.check(&u, &y) {
+            self.rejected += 1;
+            if matches!(rej, Rejection::Jump { .. }) {
+                self.jump_streak += 1;
+                if self.jump_streak >= self.cfg.limits.jump_reset_after {
+                    // The jump persists: take it as real and start a new window.
+                    self.resets += 1;
+                    self.reset();
+                    self.window.push(u, y);
+                    self.refresh_cache();
+                    return Ok(());
+                }
+            }
+            return Err(rej);
+        }
+        self.jump_streak = 0;
+        self.window.push(u, y);
+        self.refresh_cache();
+        Ok(())
+    }
+
+    fn check(&self, u: &[f64; N_INPUTS], y: &[f64; N_OUTPUTS]) -> Result<(), Rejection> {
+        let lim = &self.cfg.limits;
+        for (v, field) in u.iter().zip(INPUT_NAMES).chain(y.iter().zip(OUTPUT_NAMES)) {
+            if !v.is_finite() {
+                return Err(Rejection::NonFinite { field });
+            }
+        }
+        for ((v, field), limit) in u.iter().zip(INPUT_NAMES).zip(lim.input_abs_max) {
+            if v.abs() > limit {
+                let value = *v;
+                return Err(Rejection::OutOfRange {
+                    field,
+                    value,
+                    limit,
+                });
+            }
+        }
+        for ((v, field), limit) in y.iter().zip(OUTPUT_NAMES).zip(lim.output_abs_max) {
+            if v.abs() > limit {
+                let value = *v;
+                return Err(Rejection::OutOfRange {
+                    field,
+                    value,
+                    limit,
+                });
+            }
+        }
+        if let Some(prev) = self.window.latest_y() {
+            for l in 0..N_OUTPUTS {
+                let step = if l == PSI {
+                    wrap_pi(y[l] - self.window.last_raw_psi()).abs()
+                } else {
+                    (y[l] - prev[l]).abs()
+                };
+                if step > lim.max_step[l] {
+                    return Err(Rejection::Jump {
+                        field: OUTPUT_NAMES[l],
+                        step,
+                        limit: lim.max_step[l],
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Trains the network on the current window (`K` rows). On error the previous network,
+    /// if any, stays in use.
+    pub fn train(&mut self) -> Result<(), PredictorError> {
+        if !self.window.is_full() {
+            return Err(PredictorError::NotReady {
+                have: self.window.len(),
+                need: self.window.capacity(),
+            });
+        }
+        let (k, p) = (self.cfg.k, self.layout.p);
+        let mem = self.cfg.memory();
+        let sc = Scaling::from_window(&self.window, &self.cfg);
+        let w = &self.window;
+
+        // Design matrix.
+        for i in 0..k {
+            let t = mem + i;
+            fill_row(
+                &self.layout,
+                &self.enh,
+                &sc,
+                |r| w.u(t - r),
+                |q| w.y(t - q),
+                &mut self.phi[i * p..(i + 1) * p],
+            );
+        }
+
+        // Targets: one-step increments less the linear decomposition terms.
+        let mut st = self.cfg.output_spread_floor;
+        for i in 0..k {
+            let t = mem + i;
+            let (y, yp) = (w.y(t), w.y(t - 1));
+            let lin = self.linear(yp[PSI], w.u(t), w.u(t - 1));
+            for l in 0..N_OUTPUTS {
+                let d = y[l] - yp[l] - lin[l];
+                self.tau[l * k + i] = d;
+                st[l] = st[l].max(d.abs());
+            }
+        }
+        let amp = self.cfg.target_amplitude;
+        for s in st.iter_mut() {
+            *s /= amp;
+        }
+        let mut zbar = [0.0; N_OUTPUTS];
+        for l in 0..N_OUTPUTS {
+            let inv = 1.0 / st[l];
+            for i in 0..k {
+                let tau = self.tau[l * k + i] * inv;
+                self.tau[l * k + i] = tau;
+                let z = tau.atanh();
+                self.z[l * k + i] = z;
+                zbar[l] += z;
+            }
+            zbar[l] /= k as f64;
+            for i in 0..k {
+                self.z[l * k + i] -= zbar[l];
+            }
+        }
+
+        // Centre the columns (unpenalised bias).
+        self.mu.fill(0.0);
+        for i in 0..k {
+            for (m, x) in self.mu.iter_mut().zip(&self.phi[i * p..(i + 1) * p]) {
+                *m += x;
+            }
+        }
+        for m in self.mu.iter_mut() {
+            *m /= k as f64;
+        }
+        for i in 0..k {
+            for (x, m) in self.phi[i * p..(i + 1) * p].iter_mut().zip(&self.mu) {
+                *x -= m;
+            }
+        }
+
+        let lambda = self.cfg.ridge;
+        let method = self.cfg.method;
+        let mut c = zbar;
+        let singular = |_| PredictorError::Singular { method };
+        match method {
+            TrainingMethod::DualRidge => {
+                self.solver.gram(&self.phi);
+                self.solver
+                    .dual_ridge(&self.phi, &self.z, lambda, &mut self.w_new)
+                    .map_err(singular)?;
+            }
+            TrainingMethod::PrimalRidge => {
+                self.solver
+                    .primal_ridge(&self.phi, &self.z, lambda, &mut self.w_new)
+                    .map_err(singular)?;
+            }
+            TrainingMethod::GaussNewton => {
+                self.solver.gram(&self.phi);
+                self.solver
+                    .dual_ridge(&self.phi, &self.z, lambda, &mut self.w_new)
+                    .map_err(singular)?;
+                self.solver
+                    .gauss_newton(
+                        &self.phi,
+                        &self.tau,
+                        lambda,
+                        self.cfg.gauss_newton_steps,
+                        &mut self.w_new,
+                        &mut c,
+                    )
+                    .map_err(singular)?;
+            }
+        }
+
+        let mut bias = [0.0; N_OUTPUTS];
+        for l in 0..N_OUTPUTS {
+            bias[l] = c[l] - dot(&self.mu, &self.w_new[l * p..(l + 1) * p]);
+        }
+        if !(self.w_new.iter().all(|x| x.is_finite()) && bias.iter().all(|x| x.is_finite())) {
+            return Err(PredictorError::NonFinite);
+        }
+        std::mem::swap(&mut self.model.w, &mut self.w_new);
+        self.model.bias = bias;
+        self.model.sc = sc;
+        self.model.st = st;
+        self.model.trained = true;
+        self.refresh_cache();
+        Ok(())
+    }
+
+    /// Linear decomposition term for the step from input `u_prev` to `u` starting at `psi`.
+    #[inline]
+    fn linear(&self, psi: f64, u: [f64; N_INPUTS], u_prev: [f64; N_INPUTS]) -> [f64; N_OUTPUTS] {
+        match &self.decomposition {
+            Some(d) => d.linear_response(psi, [u[0] - u_prev[0], u[1] - u_prev[1]]),
+            None => [0.0; N_OUTPUTS],
+        }
+    }
+
+    /// Recomputes the candidate-independent part of the next prediction.
+    fn refresh_cache(&mut self) {
+        let (Some(y), Some(u)) = (self.window.latest_y(), self.window.latest_u()) else {
+            self.cache = Cache::default();
+            return;
+        };
+        let mut cache = Cache {
+            valid: true,
+            u_latest: u,
+            base: y,
+            ..Cache::default()
+        };
+        cache.base[PSI] = self.window.last_raw_psi();
+        if let Some(d) = &self.decomposition {
+            (cache.lin_rudder, cache.lin_thrust) = d.ground_frame(y[PSI]);
+        }
+        if self.model.trained {
+            let p = self.layout.p;
+            let mut row = [0.0; MAX_FEATURES];
+            let w = &self.window;
+            let n = w.len();
+            // Candidate slot filled with the reference: its features are overwritten below.
+            let sc = &self.model.sc;
+            fill_row(
+                &self.layout,
+                &self.enh,
+                sc,
+                |r| if r == 0 { sc.ref_u } else { w.u(n - r) },
+                |q| w.y(n - q),
+                &mut row[..p],
+            );
+            let es = self.layout.enh_start();
+            for l in 0..N_OUTPUTS {
+                let wl = &self.model.w[l * p..(l + 1) * p];
+                cache.c[l] = self.model.bias[l] + dot(&row[N_INPUTS..es], &wl[N_INPUTS..es]);
+                cache.w_u0[l] = [wl[0], wl[1]];
+                cache.w_enh[l][..self.layout.n_f].copy_from_slice(&wl[es..p]);
+            }
+            cache.net = true;
+        }
+        self.cache = cache;
+    }
+
+    /// Predicts `Y(k+1) = (x_g, y_g, ψ, u, v, r)` for the candidate command `u_next = U(k+1)`,
+    /// where `k` is the latest accepted sample. ψ is continuous with the last pushed ψ.
+    ///
+    /// Before the first successful [`train`](Self::train) this is persistence of the latest
+    /// sample plus the decomposition's linear terms; with no sample at all it is zero.
+    /// Costs `N_f + 6` `tanh` evaluations and about `6·(N_f + 4)` multiply-adds.
+    #[inline]
+    pub fn predict(&self, u_next: [f64; N_INPUTS]) -> [f64; N_OUTPUTS] {
+        let c = &self.cache;
+        if !c.valid {
+            return [0.0; N_OUTPUTS];
+        }
+        let du = [u_next[0] - c.u_latest[0], u_next[1] - c.u_latest[1]];
+        let mut y = c.base;
+        for ((yl, a), b) in y.iter_mut().zip(c.lin_rudder).zip(c.lin_thrust) {
+            *yl += a * du[0] + b * du[1];
+        }
+        if c.net {
+            let uh = self.model.sc.u_hat(u_next);
+            let nf = self.layout.n_f;
+            let mut e = [0.0; MAX_NF];
+            self.enh.eval(uh, &mut e[..nf]);
+            for (l, yl) in y.iter_mut().enumerate() {
+                let o = c.c[l]
+                    + c.w_u0[l][0] * uh[0]
+                    + c.w_u0[l][1] * uh[1]
+                    + dot(&c.w_enh[l][..nf], &e[..nf]);
+                *yl += self.model.st[l] * o.tanh();
+            }
+        }
+        y
+    }
+
+    /// The current lag state (the latest samples), or `None` with an empty window.
+    pub fn lag_state(&self) -> Option<LagState> {
+        let n = self.window.len();
+        if n == 0 {
+            return None;
+        }
+        let mut lag = LagState {
+            u: [[0.0; N_INPUTS]; MAX_MEM],
+            y: [[0.0; N_OUTPUTS]; MAX_MEM],
+            psi_offset: self.window.psi_offset(),
+        };
+        for i in 0..n.min(MAX_MEM) {
+            lag.u[i] = self.window.u(n - 1 - i);
+            lag.y[i] = self.window.y(n - 1 - i);
+        }
+        Some(lag)
+    }
+
+    /// Predicts the output one step after `lag` for the candidate `u_next`, in the internal
+    /// frame (ψ unwrapped).
+    fn predict_internal(&self, lag: &LagState, u_next: [f64; N_INPUTS]) -> [f64; N_OUTPUTS] {
+        let mut y = lag.y[0];
+        let lin = self.linear(lag.y[0][PSI], u_next, lag.u[0]);
+        for (a, b) in y.iter_mut().zip(lin) {
+            *a += b;
+        }
+        if self.model.trained {
+            let p = self.layout.p;
+            let mut row = [0.0; MAX_FEATURES];
+            fill_row(
+                &self.layout,
+                &self.enh,
+                &self.model.sc,
+                |r| if r == 0 { u_next } else { lag.u[r - 1] },
+                |q| lag.y[q - 1],
+                &mut row[..p],
+            );
+            for (l, yl) in y.iter_mut().enumerate() {
+                let o = self.model.bias[l] + dot(&row[..p], &self.model.w[l * p..(l + 1) * p]);
+                *yl += self.model.st[l] * o.tanh();
+            }
+        }
+        y
+    }
+
+    /// Predicts the output one step after a (possibly hypothetical) lag state, with the
+    /// trained weights. `predict_from(&lag_state(), u)` equals [`predict`](Self::predict)`(u)`
+    /// up to rounding; this path rebuilds the whole feature row (`O(P)` per output).
+    pub fn predict_from(&self, lag: &LagState, u_next: [f64; N_INPUTS]) -> [f64; N_OUTPUTS] {
+        let mut y = self.predict_internal(lag, u_next);
+        y[PSI] += lag.psi_offset;
+        y
+    }
+
+    /// Predicts one step after `lag` for `u_next` and advances `lag` by that predicted step
+    /// (for recursive multi-step prediction). The trained weights are not touched.
+    pub fn rollout_step(&self, lag: &mut LagState, u_next: [f64; N_INPUTS]) -> [f64; N_OUTPUTS] {
+        let y = self.predict_internal(lag, u_next);
+        lag.shift(u_next, y);
+        let mut out = y;
+        out[PSI] += lag.psi_offset;
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,486 @@
+//! Unit tests of the predictor against a small toy nonlinear ship (never the real plant).
+
+use super::*;
+
+/// Toy non-dimensional ship: first-order nonlinear Nomoto yaw, surge decay with turn speed
+/// loss, a first-order sway lag, and the ground kinematics (eqs. 16–18).
+mod toy {
+    pub const DT: f64 = 0.04;
+    const K: f64 = 1.0;
+    const T: f64 = 1.5;
+    const ALPHA: f64 = 2.0;
+    const DU: f64 = 0.1;
+    const CUR: f64 = 0.3;
+    const TV: f64 = 0.5;
+    const CVR: f64 = 0.3;
+    const YD: f64 = 0.05;
+
+    pub fn deriv(s: &[f64; 6], d: f64, x0: f64) -> [f64; 6] {
+        let [_, _, psi, u, v, r] = *s;
+        let (sn, cs) = psi.sin_cos();
+        [
+            u * cs - v * sn,
+            u * sn + v * cs,
+            r,
+            x0 + DU * (1.0 - u) - CUR * r * r,
+            (-v - CVR * r + YD * d) / TV,
+            (K * u * u * d - u * r - ALPHA * r * r * r) / T,
+        ]
+    }
+
+    /// One RK4 step with the inputs held over the step.
+    pub fn step(s: &[f64; 6], d: f64, x0: f64) -> [f64; 6] {
+        let add = |a: &[f64; 6], k: &[f64; 6], h: f64| {
+            let mut o = *a;
+            for i in 0..6 {
+                o[i] += h * k[i];
+            }
+            o
+        };
+        let k1 = deriv(s, d, x0);
+        let k2 = deriv(&add(s, &k1, DT / 2.0), d, x0);
+        let k3 = deriv(&add(s, &k2, DT / 2.0), d, x0);
+        let k4 = deriv(&add(s, &k3, DT), d, x0);
+        let mut o = *s;
+        for i in 0..6 {
+            o[i] += DT / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+        }
+        o
+    }
+
+    pub const START: [f64; 6] = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0];
+
+    /// The decomposition a step test on the toy gives, at steady straight sailing.
+    pub fn decomposition() -> crate::Decomposition {
+        let base = step(&START, 0.0, 0.0);
+        let h = 1e-4;
+        let dr = step(&START, h, 0.0);
+        let dt = step(&START, 0.0, h);
+        let mut rudder = [0.0; 6];
+        let mut thrust = [0.0; 6];
+        for i in 0..6 {
+            rudder[i] = (dr[i] - base[i]) / h;
+            thrust[i] = (dt[i] - base[i]) / h;
+        }
+        crate::Decomposition { rudder, thrust }
+    }
+}
+
+const DEG: f64 = std::f64::consts::PI / 180.0;
+const RUDDER_RATE: f64 = 2.0 * DEG;
+
+#[derive(Debug, Clone, Copy)]
+enum Manoeuvre {
+    /// 15°/10° zigzag after a straight run; thrust pulses to excite surge.
+    Zigzag,
+    /// Rudder to 15° and held (turning circle).
+    Turn,
+    /// Straight, then hold rudder at a constant angle.
+    Hold(f64),
+}
+
+#[derive(Debug, Default, Clone)]
+struct Stats {
+    n: usize,
+    sum: [f64; 6],
+    max: [f64; 6],
+    /// Mean |error| of x, y, ψ per quarter of the run.
+    quarter: [[f64; 3]; 4],
+    quarter_n: [usize; 4],
+}
+
+impl Stats {
+    fn mean(&self, l: usize) -> f64 {
+        self.sum[l] / self.n as f64
+    }
+}
+
+/// Runs the toy ship through a manoeuvre, predicting every step one step ahead.
+fn run(
+    cfg: &PredictorConfig,
+    dec: Option<Decomposition>,
+    man: Manoeuvre,
+    steps: usize,
+    wrap: bool,
+) -> (Stats, Predictor, [f64; 6], [f64; 2]) {
+    let mut p = Predictor::new(cfg.clone(), dec).unwrap();
+    let mut s = toy::START;
+    let (mut d, mut dsign) = (0.0_f64, 1.0);
+    let mut st = Stats::default();
+    let mut x0 = 0.0_f64;
+    for k in 0..steps {
+        let target = match man {
+            Manoeuvre::Zigzag if k < 100 => 0.0,
+            Manoeuvre::Zigzag => {
+                if s[2] > 10.0 * DEG && dsign > 0.0 {
+                    dsign = -1.0;
+                } else if s[2] < -10.0 * DEG && dsign < 0.0 {
+                    dsign = 1.0;
+                }
+                15.0 * DEG * dsign
+            }
+            Manoeuvre::Turn => {
+                if k < 100 {
+                    0.0
+                } else {
+                    15.0 * DEG
+                }
+            }
+            Manoeuvre::Hold(a) => {
+                if k < 50 {
+                    0.0
+                } else {
+                    a
+                }
+            }
+        };
+        d += (target - d).clamp(-RUDDER_RATE, RUDDER_RATE);
+        if let Manoeuvre::Zigzag = man {
+            // Slow thrust pulses within ±0.05, changing at most 0.005 per step.
+            let xt = if (k / 700) % 2 == 1 { 0.03 } else { 0.0 };
+            x0 += (xt - x0).clamp(-0.002, 0.002);
+        }
+        let pred = p.is_trained().then(|| p.predict([d, x0]));
+        s = toy::step(&s, d, x0);
+        if let Some(pr) = pred {
+            st.n += 1;
+            let qi = (4 * k / steps).min(3);
+            st.quarter_n[qi] += 1;
+            for l in 0..6 {
+                let mut e = pr[l] - s[l];
+                if l == 2 {
+                    e = wrap_pi(e);
+                }
+                let e = e.abs();
+                st.sum[l] += e;
+                st.max[l] = st.max[l].max(e);
+                if l < 3 {
+                    st.quarter[qi][l] += e;
+                }
+            }
+        }
+        let mut meas = s;
+        if wrap {
+            meas[2] = wrap_pi(meas[2]);
+        }
+        p.push([d, x0], meas).unwrap();
+        if p.is_ready() {
+            p.train().unwrap();
+        }
+    }
+    for q in 0..4 {
+        for l in 0..3 {
+            st.quarter[q][l] /= st.quarter_n[q].max(1) as f64;
+        }
+    }
+    (st, p, s, [d, x0])
+}
+
+fn cfg_with(method: TrainingMethod) -> PredictorConfig {
+    PredictorConfig {
+        method,
+        ..Default::default()
+    }
+}
+
+const METHODS: [TrainingMethod; 3] = [
+    TrainingMethod::DualRidge,
+    TrainingMethod::PrimalRidge,
+    TrainingMethod::GaussNewton,
+];
+
+fn print_stats(name: &str, st: &Stats) {
+    println!(
+        "{name:<34} mean|e| x {:.2e} y {:.2e} psi {:.2e} u {:.2e} v {:.2e} r {:.2e} | max x {:.2e} y {:.2e} psi {:.2e}",
+        st.mean(0), st.mean(1), st.mean(2), st.mean(3), st.mean(4), st.mean(5),
+        st.max[0], st.max[1], st.max[2]
+    );
+}
+
+#[test]
+fn zigzag_one_step_prediction_is_accurate_for_every_method() {
+    for m in METHODS {
+        for dec in [None, Some(toy::decomposition())] {
+            let (st, p, _, _) = run(&cfg_with(m), dec, Manoeuvre::Zigzag, 3000, false);
+            print_stats(&format!("zigzag {m:?} dec={}", dec.is_some()), &st);
+            assert_eq!(p.rejected_count(), 0);
+            // Paper: mean |e_y| 0.29 % L, max ≈ 1 % L; mean |e_ψ| 0.0038 rad, max 0.045.
+            // Here: well under 0.1 % L and 1 mrad at worst.
+            assert!(st.max[0] < 1e-3 && st.max[1] < 1e-3, "{m:?}: {st:?}");
+            assert!(st.max[2] < 1e-3, "{m:?}: {st:?}");
+            assert!(st.mean(0) < 5e-5 && st.mean(1) < 5e-5, "{m:?}: {st:?}");
+            assert!(st.mean(2) < 5e-5, "{m:?}: {st:?}");
+        }
+    }
+}
+
+#[test]
+fn turning_circle_one_step_prediction_is_accurate_across_the_heading_cut() {
+    for m in METHODS {
+        // ψ fed wrapped into (−π, π]: the window must unwrap it.
+        let (st, _, s, _) = run(&cfg_with(m), None, Manoeuvre::Turn, 3000, true);
+        print_stats(&format!("turn {m:?}"), &st);
+        assert!(
+            s[2] > 4.0 * std::f64::consts::PI,
+            "the toy must turn twice: {}",
+            s[2]
+        );
+        assert!(st.max[0] < 1e-3 && st.max[1] < 1e-3, "{m:?}: {st:?}");
+        assert!(st.max[2] < 1e-3, "{m:?}: {st:?}");
+        assert!(st.mean(0) < 5e-5 && st.mean(1) < 5e-5 && st.mean(2) < 5e-5);
+    }
+}
+
+#[test]
+fn error_stays_bounded_over_a_long_run() {
+    let (st, ..) = run(
+        &PredictorConfig::default(),
+        None,
+        Manoeuvre::Zigzag,
+        24_000,
+        true,
+    );
+    print_stats("zigzag 24000 steps", &st);
+    for q in &st.quarter {
+        println!(
+            "quarter mean |e| x {:.2e} y {:.2e} psi {:.2e}",
+            q[0], q[1], q[2]
+        );
+    }
+    for l in 0..3 {
+        // No growth: the last quarter is no worse than twice the second (the first holds
+        // the straight-run warm-up).
+        assert!(
+            st.quarter[3][l] <= 2.0 * st.quarter[1][l] + 1e-9,
+            "output {l}: {:?}",
+            st.quarter
+        );
+    }
+    assert!(
+        st.max[0] < 1e-3 && st.max[1] < 1e-3 && st.max[2] < 1e-3,
+        "{st:?}"
+    );
+}
+
+#[test]
+fn dual_and_primal_ridge_give_the_same_predictions() {
+    let (a, pa, _, u) = run(
+        &cfg_with(TrainingMethod::DualRidge),
+        None,
+        Manoeuvre::Zigzag,
+        800,
+        false,
+    );
+    let (b, pb, _, _) = run(
+        &cfg_with(TrainingMethod::PrimalRidge),
+        None,
+        Manoeuvre::Zigzag,
+        800,
+        false,
+    );
+    let (ya, yb) = (pa.predict(u), pb.predict(u));
+    for l in 0..6 {
+        assert!((ya[l] - yb[l]).abs() < 1e-9, "{ya:?} vs {yb:?}");
+        assert!((a.mean(l) - b.mean(l)).abs() <= 1e-3 * a.mean(l) + 1e-12);
+    }
+}
+
+#[test]
+fn predict_from_and_rollout_agree_with_predict() {
+    let (_, p, s, u) = run(
+        &PredictorConfig::default(),
+        None,
+        Manoeuvre::Zigzag,
+        700,
+        true,
+    );
+    let lag = p.lag_state().unwrap();
+    for du in [-2.0 * DEG, 0.0, 1.0 * DEG] {
+        let cand = [u[0] + du, u[1] + 0.001];
+        let a = p.predict(cand);
+        let b = p.predict_from(&lag, cand);
+        for l in 0..6 {
+            assert!((a[l] - b[l]).abs() < 1e-12, "{a:?} vs {b:?}");
+        }
+    }
+    // Ten steps ahead, holding the command: recursive roll-out tracks the toy.
+    let mut lag2 = lag;
+    let mut truth = s;
+    let mut first = [0.0; 6];
+    for h in 0..10 {
+        let y = p.rollout_step(&mut lag2, u);
+        if h == 0 {
+            first = y;
+        }
+        truth = toy::step(&truth, u[0], u[1]);
+        assert!((y[0] - truth[0]).abs() < 1e-3, "h={h}: {y:?} vs {truth:?}");
+        assert!((y[1] - truth[1]).abs() < 1e-3, "h={h}: {y:?} vs {truth:?}");
+        assert!(
+            wrap_pi(y[2] - truth[2]).abs() < 1e-3,
+            "h={h}: {y:?} vs {truth:?}"
+        );
+    }
+    assert_eq!(first, p.predict_from(&lag, u));
+    // The roll-out did not touch the predictor.
+    assert_eq!(p.lag_state().unwrap(), lag);
+    assert_eq!(lag.latest_input(), u);
+    assert!(wrap_pi(lag.latest_output()[2] - s[2]).abs() < 1e-12);
+}
+
+/// The failure described under eq. 20 and its cure: after more than `K + max(m_u, m_y)`
+/// steps with constant inputs, a network without decomposition no longer responds to the
+/// rudder; with the decomposition it does, with the right sign and size.
+#[test]
+fn decomposition_restores_the_response_to_the_rudder_after_constant_inputs() {
+    let cfg = PredictorConfig::default();
+    let hold = 10.0 * DEG;
+    let steps = 50 + 5 + 3 * cfg.window_len() + 200;
+    let dec = toy::decomposition();
+    let mut errs = [0.0; 2];
+    for with in [false, true] {
+        let (_, p, s, u) = run(
+            &cfg,
+            with.then_some(dec),
+            Manoeuvre::Hold(hold),
+            steps,
+            false,
+        );
+        assert_eq!(u[0], hold);
+        let h = 1.0 * DEG;
+        let (yp, ym) = (p.predict([hold + h, 0.0]), p.predict([hold - h, 0.0]));
+        let (tp, tm) = (toy::step(&s, hold + h, 0.0), toy::step(&s, hold - h, 0.0));
+        let sens: Vec<f64> = (0..6).map(|l| (yp[l] - ym[l]) / (2.0 * h)).collect();
+        let truth: Vec<f64> = (0..6).map(|l| (tp[l] - tm[l]) / (2.0 * h)).collect();
+        println!("decomposition {with}: d/dδ predicted {sens:?}\n   true {truth:?}");
+        // The next actual command step (+2°) after the hold: error in the predicted r.
+        let step = hold + 2.0 * DEG;
+        let err_r = (p.predict([step, 0.0])[5] - toy::step(&s, step, 0.0)[5]).abs();
+        println!("  |error in r| one step after a 2° rudder step: {err_r:.3e}");
+        if with {
+            errs[1] = err_r;
+        } else {
+            errs[0] = err_r;
+        }
+        if !with {
+            for l in 0..6 {
+                assert!(sens[l].abs() < 1e-12, "output {l} still responds: {sens:?}");
+            }
+        } else {
+            // ψ, v, r: the rudder's direct effects. (u's response to the rudder in a turn is
+            // a state-dependent speed loss that a constant decomposition does not hold.)
+            for l in [2, 4, 5] {
+                assert_eq!(sens[l].signum(), truth[l].signum(), "output {l}");
+                let ratio = sens[l] / truth[l];
+                assert!((0.7..1.3).contains(&ratio), "output {l}: ratio {ratio}");
+            }
+            let ex = ((sens[0] - truth[0]).powi(2) + (sens[1] - truth[1]).powi(2)).sqrt();
+            let nx = (truth[0].powi(2) + truth[1].powi(2)).sqrt();
+            assert!(ex < 0.3 * nx, "position sensitivity {ex} vs {nx}");
+            // Thrust, too: the surge response to X°.
+            let hx = 0.005;
+            let su = (p.predict([hold, hx])[3] - p.predict([hold, -hx])[3]) / (2.0 * hx);
+            let tu = (toy::step(&s, hold, hx)[3] - toy::step(&s, hold, -hx)[3]) / (2.0 * hx);
+            assert!((0.7..1.3).contains(&(su / tu)), "surge {su} vs {tu}");
+        }
+    }
+    assert!(
+        errs[1] < 0.2 * errs[0],
+        "decomposition must cut the error: {errs:?}"
+    );
+}
+
+#[test]
+fn ship_holding_still_does_not_divide_by_zero() {
+    let mut p = Predictor::new(PredictorConfig::default(), Some(toy::decomposition())).unwrap();
+    let y = [3.0, -2.0, 0.5, 0.0, 0.0, 0.0];
+    for _ in 0..40 {
+        p.push([0.0, 0.0], y).unwrap();
+        if p.is_ready() {
+            p.train().unwrap();
+        }
+    }
+    let pred = p.predict([0.0, 0.0]);
+    for l in 0..6 {
+        assert!(pred[l].is_finite());
+        assert!((pred[l] - y[l]).abs() < 1e-12, "{pred:?}");
+    }
+    let moved = p.predict([2.0 * DEG, 0.0]);
+    assert!(moved.iter().all(|v| v.is_finite()));
+    assert!(
+        moved[5] > 0.0,
+        "starboard rudder must give r > 0: {moved:?}"
+    );
+}
+
+#[test]
+fn bad_samples_are_rejected_counted_and_not_trained_on() {
+    let (_, mut p, s, u) = run(
+        &PredictorConfig::default(),
+        None,
+        Manoeuvre::Zigzag,
+        600,
+        false,
+    );
+    let before = p.predict(u);
+    let lag = p.lag_state();
+    let mut bad = s;
+    bad[4] = f64::NAN;
+    assert_eq!(p.push(u, bad), Err(Rejection::NonFinite { field: "v" }));
+    assert!(matches!(
+        p.push([f64::INFINITY, 0.0], s),
+        Err(Rejection::NonFinite { field: "rudder" })
+    ));
+    let mut absurd = s;
+    absurd[5] = 1e9;
+    assert!(matches!(
+        p.push(u, absurd),
+        Err(Rejection::OutOfRange { field: "r", .. })
+    ));
+    let mut jump = s;
+    jump[0] += 50.0;
+    assert!(matches!(
+        p.push(u, jump),
+        Err(Rejection::Jump { field: "x_g", .. })
+    ));
+    assert_eq!(p.rejected_count(), 4);
+    assert_eq!(p.lag_state(), lag);
+    assert_eq!(p.predict(u), before);
+    p.train().unwrap();
+    assert_eq!(p.predict(u), before, "retraining on the unchanged window");
+    assert!(p.predict(u).iter().all(|v| v.is_finite()));
+    // A persistent jump (re-datumed position) restarts the window.
+    for _ in 0..p.config().limits.jump_reset_after - 2 {
+        assert!(p.push(u, jump).is_err());
+    }
+    assert!(p.push(u, jump).is_ok());
+    assert_eq!(p.reset_count(), 1);
+    assert_eq!(p.samples(), 1);
+    assert!(!p.is_trained());
+    assert_eq!(p.predict(u), jump, "persistence until retrained");
+}
+
+#[test]
+fn errors_are_reported() {
+    let cfg = PredictorConfig {
+        n_f: 17,
+        ..Default::default()
+    };
+    let e = Predictor::new(cfg, None).unwrap_err();
+    assert!(e.to_string().contains("n_f"), "{e}");
+    let mut d = toy::decomposition();
+    d.rudder[5] = f64::INFINITY;
+    assert!(matches!(
+        Predictor::new(PredictorConfig::default(), Some(d)),
+        Err(PredictorError::Decomposition {
+            field: "decomposition.rudder[5] (r)"
+        })
+    ));
+    let mut p = Predictor::new(PredictorConfig::default(), None).unwrap();
+    assert_eq!(p.predict([0.0, 0.0]), [0.0; 6]);
+    assert!(p.lag_state().is_none());
+    p.push([0.0, 0.0], toy::START).unwrap();
+    assert_eq!(
+        p.train(),
+        Err(PredictorError::NotReady { have: 1, need: 20 })
+    );
+}

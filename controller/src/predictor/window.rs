@@ -1,0 +1,138 @@
+//! The sliding training window: the latest `K + max(m_u, m_y)` accepted samples, oldest
+//! dropped when a new one arrives, with the heading unwrapped across the window.
+//!
+//! Storage is allocated once, at construction; pushing never allocates.
+
+use super::config::{N_INPUTS, N_OUTPUTS};
+
+/// Index of ψ in the output vector.
+pub(crate) const PSI: usize = 2;
+
+/// Wraps an angle difference into `(−π, π]`.
+pub(crate) fn wrap_pi(a: f64) -> f64 {
+    use std::f64::consts::{PI, TAU};
+    let w = a - TAU * (a / TAU).round();
+    if w <= -PI {
+        w + TAU
+    } else if w > PI {
+        w - TAU
+    } else {
+        w
+    }
+}
+
+/// Ring buffer of samples `(U(k), Y(k))`, ψ stored unwrapped (continuous).
+#[derive(Debug, Clone)]
+pub(crate) struct Window {
+    u: Vec<[f64; N_INPUTS]>,
+    y: Vec<[f64; N_OUTPUTS]>,
+    /// Physical index of the oldest sample.
+    head: usize,
+    len: usize,
+    /// ψ of the latest sample as the caller gave it.
+    last_raw_psi: f64,
+}
+
+impl Window {
+    /// An empty window holding at most `cap` samples (`cap ≥ 1`).
+    pub(crate) fn new(cap: usize) -> Self {
+        Self {
+            u: vec![[0.0; N_INPUTS]; cap],
+            y: vec![[0.0; N_OUTPUTS]; cap],
+            head: 0,
+            len: 0,
+            last_raw_psi: 0.0,
+        }
+    }
+
+    pub(crate) fn capacity(&self) -> usize {
+        self.u.len()
+    }
+
+    pub(crate) fn len(&self) -> usize {
+        self.len
+    }
+
+    pub(crate) fn is_full(&self) -> bool {
+        self.len == self.capacity()
+    }
+
+    pub(crate) fn clear(&mut self) {
+        self.head = 0;
+        self.len = 0;
+    }
+
+    /// Appends a sample (ψ as the caller gives it), dropping the oldest when full.
+    pub(crate) fn push(&mut self, u: [f64; N_INPUTS], mut y: [f64; N_OUTPUTS]) {
+        let raw = y[PSI];
+        if let Some(prev) = self.latest_y() {
+            y[PSI] = prev[PSI] + wrap_pi(raw - self.last_raw_psi);
+        }
+        self.last_raw_psi = raw;
+        let cap = self.capacity();
+        let slot = if self.len < cap {
+            self.len += 1;
+            (self.head + self.len - 1) % cap
+        } else {
+            let s = self.head;
+            self.head = (self.head + 1) % cap;
+            s
+        };
+        self.u[slot] = u;
+        self.y[slot] = y;
+    }
+
+    /// Input of logical sample `i` (0 = oldest).
+    pub(crate) fn u(&self, i: usize) -> [f64; N_INPUTS] {
+        self.u[(self.head + i) % self.capacity()]
+    }
+
+    /// Output of logical sample `i` (0 = oldest), ψ unwrapped.
+    pub(crate) fn y(&self, i: usize) -> [f64; N_OUTPUTS] {
+        self.y[(self.head + i) % self.capacity()]
+    }
+
+    pub(crate) fn latest_y(&self) -> Option<[f64; N_OUTPUTS]> {
+        (self.len > 0).then(|| self.y(self.len - 1))
+    }
+
+    pub(crate) fn latest_u(&self) -> Option<[f64; N_INPUTS]> {
+        (self.len > 0).then(|| self.u(self.len - 1))
+    }
+
+    /// `raw ψ − unwrapped ψ` of the latest sample (a multiple of 2π).
+    pub(crate) fn psi_offset(&self) -> f64 {
+        self.latest_y().map_or(0.0, |y| self.last_raw_psi - y[PSI])
+    }
+
+    /// ψ of the latest sample as the caller gave it.
+    pub(crate) fn last_raw_psi(&self) -> f64 {
+        self.last_raw_psi
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::PI;
+
+    #[test]
+    fn drops_oldest_and_unwraps_heading() {
+        let mut w = Window::new(3);
+        let psis = [3.0, -3.0, -2.9, 3.1];
+        for (i, p) in psis.iter().enumerate() {
+            w.push([i as f64, 0.0], [0.0, 0.0, *p, 0.0, 0.0, 0.0]);
+        }
+        assert!(w.is_full());
+        assert_eq!(w.u(0)[0], 1.0);
+        assert_eq!(w.u(2)[0], 3.0);
+        // -3.0 follows 3.0 across the ±π cut: unwrapped it is 2π − 3.
+        assert!((w.y(0)[PSI] - (2.0 * PI - 3.0)).abs() < 1e-12);
+        assert!((w.y(1)[PSI] - (2.0 * PI - 2.9)).abs() < 1e-12);
+        // 3.1 after -2.9 goes back down across the cut.
+        assert!((w.y(2)[PSI] - 3.1).abs() < 1e-12);
+        assert!(w.psi_offset().abs() < 1e-12);
+        assert!((wrap_pi(3.0 * PI) - PI).abs() < 1e-12);
+        assert!((wrap_pi(-PI) - PI).abs() < 1e-12);
+    }
+}
