@@ -10,4 +10,6 @@ pub mod cli;
 pub mod exact;
 pub mod keepers;
 pub mod metrics;
+pub mod paper;
+pub mod plot;
 pub mod sim;

@@ -138,3 +138,59 @@ pub enum RunError {
     #[error("plant integration failed: {0}")]
     Integrate(#[from] IntegrateError),
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::keepers::{build, Kind, Tuning};
+    use controller::cost::CostWeights;
+    use controller::optimiser::Search;
+
+    fn run_kind(kind: Kind, scenario: &str) -> Run {
+        let sc = Scenario::builtin(scenario).unwrap();
+        let v = VesselConfig::mariner();
+        let tuning = Tuning {
+            horizon: 1,
+            weights: CostWeights::default(),
+            search: Search::default(),
+        };
+        let mut k = build(kind, &sc, &v, tuning).unwrap();
+        run(&sc, &v, k.as_mut()).unwrap()
+    }
+
+    #[test]
+    fn runs_are_deterministic() {
+        let a = run_kind(Kind::Arma, "dp-disturbed");
+        let b = run_kind(Kind::Arma, "dp-disturbed");
+        assert_eq!(a.steps, b.steps);
+    }
+
+    #[test]
+    fn arma_paper_method_reaches_the_station_and_tracks_exact() {
+        for sc in ["dp-calm", "dp-disturbed"] {
+            let arma = run_kind(Kind::Arma, sc).quality;
+            let exact = run_kind(Kind::Exact, sc).quality;
+            assert!(arma.final_pos_err_l < 0.2, "{sc}: {arma:?}");
+            assert!(arma.max_abs_rudder_deg <= 30.0 + 1e-9, "{sc}: {arma:?}");
+            let ratio = arma.mean_pose_error_e / exact.mean_pose_error_e;
+            assert!(ratio < 1.1, "{sc}: arma {arma:?} exact {exact:?}");
+        }
+    }
+
+    #[test]
+    fn nondimensional_round_trip() {
+        let u = VesselConfig::mariner().units();
+        let s = ShipState {
+            x: 100.0,
+            y: -50.0,
+            psi: 0.3,
+            du: -0.5,
+            v: 0.2,
+            r: 0.001,
+        };
+        let back = si_state(u, &nd_outputs(u, &s));
+        for (a, b) in back.to_array().iter().zip(s.to_array()) {
+            assert!((a - b).abs() < 1e-12, "{back:?} {s:?}");
+        }
+    }
+}

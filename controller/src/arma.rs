@@ -20,6 +20,20 @@ use crate::predictor::{Predictor, PredictorConfig, PredictorError, Rejection};
 use crate::station::{is_finite, Decision, Observation, StationKeeper};
 use crate::Decomposition;
 
+/// Where the one-step prediction's dependence on the candidate command comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum InputResponse {
+    /// From the trained network, as in the paper: `predict(u)`.
+    Network,
+    /// From the vessel's known linear sensitivities (eq. 20) only: the network predicts
+    /// the free response with the command held, `predict(prev) + linear(u − prev)`.
+    /// The network's input weights, fitted on a closed-loop window where the commands are
+    /// correlated with the state, are never exploited by the optimiser. Horizon 1 only;
+    /// longer horizons roll the network forward.
+    Decomposition,
+}
+
 /// Everything the ARMA controller is configured with.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -36,6 +50,8 @@ pub struct ArmaConfig {
     pub horizon: usize,
     /// Use the output decomposition (eq. 20).
     pub decomposition: bool,
+    /// Source of the candidate command's effect on the prediction.
+    pub input_response: InputResponse,
 }
 
 impl Default for ArmaConfig {
@@ -47,6 +63,7 @@ impl Default for ArmaConfig {
             search: Search::default(),
             horizon: 1,
             decomposition: true,
+            input_response: InputResponse::Decomposition,
         }
     }
 }
@@ -138,10 +155,21 @@ impl StationKeeper for Arma {
         let predictor = &self.predictor;
         let horizon = self.cfg.horizon.max(1);
         let lag0 = predictor.lag_state();
+        let frozen = self.cfg.input_response == InputResponse::Decomposition;
         let mut predict_ns = 0u64;
         let sol = minimise(&self.cfg.limits, self.cfg.search, prev, |u| {
             let tp = std::time::Instant::now();
             let pred = match (horizon, lag0) {
+                (1, _) | (_, None) if frozen => {
+                    let mut y = predictor.predict(prev);
+                    if let Some(d) = predictor.decomposition() {
+                        let lin = d.linear_response(obs.y[2], [u[0] - prev[0], u[1] - prev[1]]);
+                        for (a, b) in y.iter_mut().zip(lin) {
+                            *a += b;
+                        }
+                    }
+                    y
+                }
                 (1, _) | (_, None) => predictor.predict(u),
                 (n, Some(mut lag)) => {
                     let mut y = predictor.rollout_step(&mut lag, u);

@@ -66,9 +66,9 @@ pub struct CostWeights {
 impl Default for CostWeights {
     fn default() -> Self {
         Self {
-            c1: 0.1,
-            c2: 1.0,
-            c3: 1.0,
+            c1: 0.03,
+            c2: 0.03,
+            c3: 0.001,
             cv: 1.0,
             cpsi: 1.0,
             u1: 1.0,

@@ -2,6 +2,7 @@
 //!
 //! Exit codes: 0 success, 2 bad input (arguments, scenario or vessel file), 1 failures.
 
+// pub mod paper;
 pub mod sim;
 
 use clap::{Parser, Subcommand};
@@ -24,6 +25,8 @@ pub struct Cli {
 pub enum Command {
     /// Deterministic in-process closed-loop run of one scenario and controller.
     Sim(sim::SimArgs),
+    /// The paper's predictor experiments: error table, sweep, figures.
+    Paper,
 }
 
 /// A command failure, classified for the exit code.
@@ -57,5 +60,6 @@ impl From<shared::ConfigError> for CliError {
 pub fn run(cli: Cli) -> Result<(), CliError> {
     match cli.command {
         Command::Sim(a) => sim::run(a),
+        Command::Paper => Ok(()),
     }
 }

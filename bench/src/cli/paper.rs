@@ -1,0 +1,217 @@
+//! `bench paper`: the paper's predictor experiments with its error table, the parameter
+//! sweep, and the figures in the style of the paper's Figs. 6–13.
+
+use clap::Args;
+use std::path::{Path, PathBuf};
+
+use super::CliError;
+use crate::paper::{self, ErrorTable, Experiments, Predictions, PAPER};
+use crate::plot::{self, Panel, Series, Style};
+use controller::predictor::PredictorConfig;
+use shared::VesselConfig;
+
+/// `bench paper` arguments.
+#[derive(Debug, Args)]
+pub struct PaperArgs {
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
+    /// Rerun both cases over K, m_u = m_y and N_f and print where accuracy degrades.
+    #[arg(long)]
+    pub sweep: bool,
+    /// Directory for the figures (SVG).
+    #[arg(long, value_name = "DIR", default_value = "out/paper")]
+    pub plots: PathBuf,
+    /// Vessel file; the built-in Mariner if omitted.
+    #[arg(long, value_name = "FILE")]
+    pub vessel: Option<PathBuf>,
+}
+
+fn failed(e: impl std::fmt::Display) -> CliError {
+    CliError::Failed(e.to_string())
+}
+
+fn table_json(t: &ErrorTable) -> serde_json::Value {
+    serde_json::json!({
+        "zigzag": {
+            "avg_err_y_pct_L": t.zigzag_y_pct_l.avg,
+            "max_err_y_pct_L": t.zigzag_y_pct_l.max,
+            "avg_err_psi_rad": t.zigzag_psi_rad.avg,
+            "max_err_psi_rad": t.zigzag_psi_rad.max,
+        },
+        "turning": {
+            "avg_err_x_pct_L": t.turning_x_pct_l.avg,
+            "max_err_x_pct_L": t.turning_x_pct_l.max,
+            "avg_err_y_pct_L": t.turning_y_pct_l.avg,
+            "max_err_y_pct_L": t.turning_y_pct_l.max,
+            "avg_err_psi_rad": t.turning_psi_rad.avg,
+            "max_err_psi_rad": t.turning_psi_rad.max,
+        },
+    })
+}
+
+fn print_table(t: &ErrorTable) {
+    println!("| case | quantity | paper avg | paper max | ours avg | ours max | paper/ours (avg) |");
+    println!("|---|---|---|---|---|---|---|");
+    for (s, (case, q, pa, pm)) in t.rows().iter().zip(PAPER) {
+        println!(
+            "| {case} | {q} | {pa} | {pm} | {:.2e} | {:.2e} | {:.0}x |",
+            s.avg,
+            s.max,
+            pa / s.avg
+        );
+    }
+}
+
+fn series(p: &Predictions, f: impl Fn(&[f64; 6]) -> f64, label: &'static str) -> [Series<'static>; 2] {
+    let t = |i: usize| p.t_s[i];
+    [
+        Series {
+            label: "simulation",
+            points: (0..p.t_s.len()).map(|i| (t(i), f(&p.actual[i]))).collect(),
+            style: Style::Solid,
+        },
+        Series {
+            label,
+            points: (0..p.t_s.len()).map(|i| (t(i), f(&p.predicted[i]))).collect(),
+            style: Style::Dashed,
+        },
+    ]
+}
+
+fn error_series(p: &Predictions, i: usize, scale: f64, label: &'static str) -> Series<'static> {
+    Series {
+        label,
+        points: (0..p.t_s.len())
+            .map(|k| (p.t_s[k], scale * (p.predicted[k][i] - p.actual[k][i])))
+            .collect(),
+        style: Style::Solid,
+    }
+}
+
+fn figures(dir: &Path, e: &Experiments) -> Result<Vec<PathBuf>, CliError> {
+    std::fs::create_dir_all(dir).map_err(|err| failed(format!("cannot create {}: {err}", dir.display())))?;
+    let mut written = Vec::new();
+    let mut out = |name: &str| {
+        let p = dir.join(name);
+        written.push(p.clone());
+        p
+    };
+    let nn = "network";
+    for (case, p) in [("zigzag", &e.zigzag), ("turning", &e.turning)] {
+        let rudder = Series {
+            label: "rudder",
+            points: p.t_s.iter().zip(&p.rudder).map(|(t, r)| (*t, r.to_degrees())).collect(),
+            style: Style::Solid,
+        };
+        plot::panels_svg(
+            &out(&format!("{case}_states.svg")),
+            &format!("{case}: rudder, position and heading, simulation vs one-step prediction"),
+            "t (s)",
+            &[
+                Panel { y_label: "rudder (deg)", series: vec![rudder] },
+                Panel { y_label: "x_g (L)", series: series(p, |y| y[0], nn).into() },
+                Panel { y_label: "y_g (L)", series: series(p, |y| y[1], nn).into() },
+                Panel { y_label: "psi (deg)", series: series(p, |y| y[2].to_degrees(), nn).into() },
+            ],
+        )
+        .map_err(failed)?;
+        let traj = |v: &[[f64; 6]]| v.iter().map(|y| (y[1], y[0])).collect::<Vec<_>>();
+        plot::xy_svg(
+            &out(&format!("{case}_trajectory.svg")),
+            &format!("{case}: trajectory of the centre of gravity"),
+            "y_g (L)",
+            "x_g (L)",
+            &[
+                Series { label: "simulation", points: traj(&p.actual), style: Style::Solid },
+                Series { label: nn, points: traj(&p.predicted), style: Style::Dashed },
+            ],
+            true,
+        )
+        .map_err(failed)?;
+        plot::panels_svg(
+            &out(&format!("{case}_velocities.svg")),
+            &format!("{case}: translation and rotation velocities"),
+            "t (s)",
+            &[
+                Panel { y_label: "u (U0)", series: series(p, |y| y[3], nn).into() },
+                Panel { y_label: "v (U0)", series: series(p, |y| y[4], nn).into() },
+                Panel { y_label: "r (L/U0)", series: series(p, |y| y[5], nn).into() },
+            ],
+        )
+        .map_err(failed)?;
+        plot::panels_svg(
+            &out(&format!("{case}_errors.svg")),
+            &format!("{case}: one-step prediction errors"),
+            "t (s)",
+            &[
+                Panel { y_label: "x_g error (% L)", series: vec![error_series(p, 0, 100.0, "x_g")] },
+                Panel { y_label: "y_g error (% L)", series: vec![error_series(p, 1, 100.0, "y_g")] },
+                Panel { y_label: "psi error (rad)", series: vec![error_series(p, 2, 1.0, "psi")] },
+            ],
+        )
+        .map_err(failed)?;
+    }
+    Ok(written)
+}
+
+fn sweep(vessel: &VesselConfig) -> Result<(), CliError> {
+    println!("parameter sweep: each row changes one parameter from the defaults (K=15, m_u=m_y=5, N_f=5)");
+    println!("| parameter | value | zigzag avg/max y (%L) | zigzag avg/max psi (rad) | turning avg/max y (%L) | meets paper |");
+    println!("|---|---|---|---|---|---|");
+    let base = PredictorConfig::default();
+    let mut rows: Vec<(String, PredictorConfig)> = Vec::new();
+    for k in [5, 10, 15, 20, 30] {
+        rows.push((format!("K | {k}"), PredictorConfig { k, ..base.clone() }));
+    }
+    for m in 2..=6 {
+        rows.push((format!("m_u = m_y | {m}"), PredictorConfig { m_u: m, m_y: m, ..base.clone() }));
+    }
+    for m in [2, 4, 6] {
+        rows.push((format!("m_u (m_y = 5) | {m}"), PredictorConfig { m_u: m, ..base.clone() }));
+        rows.push((format!("m_y (m_u = 5) | {m}"), PredictorConfig { m_y: m, ..base.clone() }));
+    }
+    for n_f in [0, 2, 4, 5, 8] {
+        rows.push((format!("N_f | {n_f}"), PredictorConfig { n_f, ..base.clone() }));
+    }
+    for (label, cfg) in rows {
+        match paper::experiments(vessel, &cfg) {
+            Ok(e) => {
+                let t = e.table;
+                println!(
+                    "| {label} | {:.2e} / {:.2e} | {:.2e} / {:.2e} | {:.2e} / {:.2e} | {} |",
+                    t.zigzag_y_pct_l.avg,
+                    t.zigzag_y_pct_l.max,
+                    t.zigzag_psi_rad.avg,
+                    t.zigzag_psi_rad.max,
+                    t.turning_y_pct_l.avg,
+                    t.turning_y_pct_l.max,
+                    if t.meets_paper() { "yes" } else { "no" }
+                );
+            }
+            Err(e) => println!("| {label} | failed: {e} | | | |"),
+        }
+    }
+    Ok(())
+}
+
+/// Runs `bench paper`.
+pub fn run(a: PaperArgs) -> Result<(), CliError> {
+    let vessel = super::sim::load_vessel(&a.vessel)?;
+    if a.sweep {
+        return sweep(&vessel);
+    }
+    let e = paper::experiments(&vessel, &PredictorConfig::default()).map_err(failed)?;
+    let files = figures(&a.plots, &e)?;
+    if a.json {
+        println!("{}", table_json(&e.table));
+    } else {
+        println!("one-step prediction errors, ARMA-FLN K=15 m_u=m_y=5 N_f=5 (zigzag 15/10, turning 10 deg)");
+        print_table(&e.table);
+        println!("figures:");
+        for f in files {
+            println!("  {}", f.display());
+        }
+    }
+    Ok(())
+}
