@@ -221,20 +221,18 @@ pub struct Experiments {
     pub table: ErrorTable,
 }
 
-/// Runs both experiments with predictor configuration `cfg`.
+/// Runs both experiments with predictor configuration `cfg`, with the output
+/// decomposition (eq. 20) on or off.
 pub fn experiments(
     vessel: &VesselConfig,
     cfg: &PredictorConfig,
+    decomposition: bool,
 ) -> Result<Experiments, PaperError> {
     let units = vessel.units();
-    let zz = predict_history(
-        &zigzag_history(vessel, 15.0, 10.0, 5)?,
-        units,
-        cfg,
-        vessel,
-        true,
-    )?;
-    let tc = predict_history(&turning_history(vessel, 10.0)?, units, cfg, vessel, true)?;
+    let zz = zigzag_history(vessel, 15.0, 10.0, 5)?;
+    let zz = predict_history(&zz, units, cfg, vessel, decomposition)?;
+    let tc = turning_history(vessel, 10.0)?;
+    let tc = predict_history(&tc, units, cfg, vessel, decomposition)?;
     let table = ErrorTable {
         zigzag_y_pct_l: pct(zz.stats(1)),
         zigzag_psi_rad: zz.stats(2),
@@ -255,9 +253,97 @@ mod tests {
 
     #[test]
     fn every_error_is_at_or_below_the_papers() {
-        let e = experiments(&VesselConfig::mariner(), &PredictorConfig::default()).unwrap();
+        let e = experiments(&VesselConfig::mariner(), &PredictorConfig::default(), true).unwrap();
         assert!(e.table.meets_paper(), "{:?}", e.table);
         assert!(e.zigzag.t_s.len() > 300 && e.turning.t_s.len() > 1000);
+    }
+
+    #[test]
+    fn ten_times_below_the_paper_on_average() {
+        let e = experiments(&VesselConfig::mariner(), &PredictorConfig::default(), true).unwrap();
+        for (s, (case, q, avg, _)) in e.table.rows().iter().zip(PAPER) {
+            assert!(s.avg * 10.0 <= avg, "{case} {q}: {} vs paper {avg}", s.avg);
+        }
+    }
+
+    /// The paper's failure and cure (§2.4, eq. 20) on the Mariner: after the inputs were
+    /// held constant for longer than the window, the network alone predicts no response to
+    /// a rudder step; with the decomposition the predicted response matches the plant's.
+    #[test]
+    fn decomposition_restores_the_rudder_response_after_a_long_hold() {
+        use plant::environment::Environment;
+        use plant::simulator::Simulator;
+        use plant::{Inputs, ShipState};
+        let v = VesselConfig::mariner();
+        let units = v.units();
+        let model = Mariner::from_config(&v).unwrap();
+        let (neutral, sway) = model.neutral_rudder();
+        let hold = Inputs {
+            rudder: neutral,
+            thrust: 0.0,
+        };
+        let start = ShipState {
+            v: sway,
+            ..Default::default()
+        };
+        let mut sim = Simulator::new(
+            model,
+            Environment::calm(),
+            Integration::default(),
+            start,
+            hold,
+        );
+        let dt_s = units.time_to_si(DEFAULT_DT_ND);
+        let cfg = PredictorConfig::default();
+        let d = decomposition_from(v.sensitivity.as_ref().unwrap(), units);
+        let mut on = Predictor::new(cfg.clone(), Some(d)).unwrap();
+        let mut off = Predictor::new(cfg.clone(), None).unwrap();
+        let nd = |s: &ShipState| {
+            [
+                units.length_to_nd(s.x),
+                units.length_to_nd(s.y),
+                s.psi,
+                units.speed_to_nd(units.speed_mps + s.du),
+                units.speed_to_nd(s.v),
+                units.yaw_rate_to_nd(s.r),
+            ]
+        };
+        for _ in 0..2 * cfg.window_len() {
+            sim.step(hold, dt_s).unwrap();
+            for p in [&mut on, &mut off] {
+                p.push([hold.rudder, 0.0], nd(&sim.state)).unwrap();
+                if p.is_ready() {
+                    p.train().unwrap();
+                }
+            }
+        }
+        // True one-step response of r to a 2° starboard rudder step.
+        let step = 2f64.to_radians();
+        let mut a = sim.clone();
+        let mut b = sim.clone();
+        a.step(hold, dt_s).unwrap();
+        b.step(
+            Inputs {
+                rudder: neutral + step,
+                thrust: 0.0,
+            },
+            dt_s,
+        )
+        .unwrap();
+        let truth = nd(&b.state)[5] - nd(&a.state)[5];
+        let resp =
+            |p: &Predictor| p.predict([neutral + step, 0.0])[5] - p.predict([neutral, 0.0])[5];
+        assert!(truth > 0.0);
+        assert!(
+            resp(&off).abs() < 1e-3 * truth,
+            "off: {} vs {truth}",
+            resp(&off)
+        );
+        assert!(
+            (resp(&on) - truth).abs() < 0.05 * truth,
+            "on: {} vs {truth}",
+            resp(&on)
+        );
     }
 
     #[test]

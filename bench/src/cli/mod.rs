@@ -2,7 +2,7 @@
 //!
 //! Exit codes: 0 success, 2 bad input (arguments, scenario or vessel file), 1 failures.
 
-// pub mod paper;
+pub mod paper;
 pub mod sim;
 
 use clap::{Parser, Subcommand};
@@ -26,7 +26,7 @@ pub enum Command {
     /// Deterministic in-process closed-loop run of one scenario and controller.
     Sim(sim::SimArgs),
     /// The paper's predictor experiments: error table, sweep, figures.
-    Paper,
+    Paper(paper::PaperArgs),
 }
 
 /// A command failure, classified for the exit code.
@@ -60,6 +60,6 @@ impl From<shared::ConfigError> for CliError {
 pub fn run(cli: Cli) -> Result<(), CliError> {
     match cli.command {
         Command::Sim(a) => sim::run(a),
-        Command::Paper => Ok(()),
+        Command::Paper(a) => paper::run(a),
     }
 }

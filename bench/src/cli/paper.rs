@@ -51,7 +51,9 @@ fn table_json(t: &ErrorTable) -> serde_json::Value {
 }
 
 fn print_table(t: &ErrorTable) {
-    println!("| case | quantity | paper avg | paper max | ours avg | ours max | paper/ours (avg) |");
+    println!(
+        "| case | quantity | paper avg | paper max | ours avg | ours max | paper/ours (avg) |"
+    );
     println!("|---|---|---|---|---|---|---|");
     for (s, (case, q, pa, pm)) in t.rows().iter().zip(PAPER) {
         println!(
@@ -63,7 +65,11 @@ fn print_table(t: &ErrorTable) {
     }
 }
 
-fn series(p: &Predictions, f: impl Fn(&[f64; 6]) -> f64, label: &'static str) -> [Series<'static>; 2] {
+fn series(
+    p: &Predictions,
+    f: impl Fn(&[f64; 6]) -> f64,
+    label: &'static str,
+) -> [Series<'static>; 2] {
     let t = |i: usize| p.t_s[i];
     [
         Series {
@@ -73,7 +79,9 @@ fn series(p: &Predictions, f: impl Fn(&[f64; 6]) -> f64, label: &'static str) ->
         },
         Series {
             label,
-            points: (0..p.t_s.len()).map(|i| (t(i), f(&p.predicted[i]))).collect(),
+            points: (0..p.t_s.len())
+                .map(|i| (t(i), f(&p.predicted[i])))
+                .collect(),
             style: Style::Dashed,
         },
     ]
@@ -90,7 +98,8 @@ fn error_series(p: &Predictions, i: usize, scale: f64, label: &'static str) -> S
 }
 
 fn figures(dir: &Path, e: &Experiments) -> Result<Vec<PathBuf>, CliError> {
-    std::fs::create_dir_all(dir).map_err(|err| failed(format!("cannot create {}: {err}", dir.display())))?;
+    std::fs::create_dir_all(dir)
+        .map_err(|err| failed(format!("cannot create {}: {err}", dir.display())))?;
     let mut written = Vec::new();
     let mut out = |name: &str| {
         let p = dir.join(name);
@@ -101,7 +110,12 @@ fn figures(dir: &Path, e: &Experiments) -> Result<Vec<PathBuf>, CliError> {
     for (case, p) in [("zigzag", &e.zigzag), ("turning", &e.turning)] {
         let rudder = Series {
             label: "rudder",
-            points: p.t_s.iter().zip(&p.rudder).map(|(t, r)| (*t, r.to_degrees())).collect(),
+            points: p
+                .t_s
+                .iter()
+                .zip(&p.rudder)
+                .map(|(t, r)| (*t, r.to_degrees()))
+                .collect(),
             style: Style::Solid,
         };
         plot::panels_svg(
@@ -109,10 +123,22 @@ fn figures(dir: &Path, e: &Experiments) -> Result<Vec<PathBuf>, CliError> {
             &format!("{case}: rudder, position and heading, simulation vs one-step prediction"),
             "t (s)",
             &[
-                Panel { y_label: "rudder (deg)", series: vec![rudder] },
-                Panel { y_label: "x_g (L)", series: series(p, |y| y[0], nn).into() },
-                Panel { y_label: "y_g (L)", series: series(p, |y| y[1], nn).into() },
-                Panel { y_label: "psi (deg)", series: series(p, |y| y[2].to_degrees(), nn).into() },
+                Panel {
+                    y_label: "rudder (deg)",
+                    series: vec![rudder],
+                },
+                Panel {
+                    y_label: "x_g (L)",
+                    series: series(p, |y| y[0], nn).into(),
+                },
+                Panel {
+                    y_label: "y_g (L)",
+                    series: series(p, |y| y[1], nn).into(),
+                },
+                Panel {
+                    y_label: "psi (deg)",
+                    series: series(p, |y| y[2].to_degrees(), nn).into(),
+                },
             ],
         )
         .map_err(failed)?;
@@ -123,8 +149,16 @@ fn figures(dir: &Path, e: &Experiments) -> Result<Vec<PathBuf>, CliError> {
             "y_g (L)",
             "x_g (L)",
             &[
-                Series { label: "simulation", points: traj(&p.actual), style: Style::Solid },
-                Series { label: nn, points: traj(&p.predicted), style: Style::Dashed },
+                Series {
+                    label: "simulation",
+                    points: traj(&p.actual),
+                    style: Style::Solid,
+                },
+                Series {
+                    label: nn,
+                    points: traj(&p.predicted),
+                    style: Style::Dashed,
+                },
             ],
             true,
         )
@@ -134,9 +168,18 @@ fn figures(dir: &Path, e: &Experiments) -> Result<Vec<PathBuf>, CliError> {
             &format!("{case}: translation and rotation velocities"),
             "t (s)",
             &[
-                Panel { y_label: "u (U0)", series: series(p, |y| y[3], nn).into() },
-                Panel { y_label: "v (U0)", series: series(p, |y| y[4], nn).into() },
-                Panel { y_label: "r (L/U0)", series: series(p, |y| y[5], nn).into() },
+                Panel {
+                    y_label: "u (U0)",
+                    series: series(p, |y| y[3], nn).into(),
+                },
+                Panel {
+                    y_label: "v (U0)",
+                    series: series(p, |y| y[4], nn).into(),
+                },
+                Panel {
+                    y_label: "r (L/U0)",
+                    series: series(p, |y| y[5], nn).into(),
+                },
             ],
         )
         .map_err(failed)?;
@@ -145,9 +188,18 @@ fn figures(dir: &Path, e: &Experiments) -> Result<Vec<PathBuf>, CliError> {
             &format!("{case}: one-step prediction errors"),
             "t (s)",
             &[
-                Panel { y_label: "x_g error (% L)", series: vec![error_series(p, 0, 100.0, "x_g")] },
-                Panel { y_label: "y_g error (% L)", series: vec![error_series(p, 1, 100.0, "y_g")] },
-                Panel { y_label: "psi error (rad)", series: vec![error_series(p, 2, 1.0, "psi")] },
+                Panel {
+                    y_label: "x_g error (% L)",
+                    series: vec![error_series(p, 0, 100.0, "x_g")],
+                },
+                Panel {
+                    y_label: "y_g error (% L)",
+                    series: vec![error_series(p, 1, 100.0, "y_g")],
+                },
+                Panel {
+                    y_label: "psi error (rad)",
+                    series: vec![error_series(p, 2, 1.0, "psi")],
+                },
             ],
         )
         .map_err(failed)?;
@@ -165,17 +217,55 @@ fn sweep(vessel: &VesselConfig) -> Result<(), CliError> {
         rows.push((format!("K | {k}"), PredictorConfig { k, ..base.clone() }));
     }
     for m in 2..=6 {
-        rows.push((format!("m_u = m_y | {m}"), PredictorConfig { m_u: m, m_y: m, ..base.clone() }));
+        rows.push((
+            format!("m_u = m_y | {m}"),
+            PredictorConfig {
+                m_u: m,
+                m_y: m,
+                ..base.clone()
+            },
+        ));
     }
     for m in [2, 4, 6] {
-        rows.push((format!("m_u (m_y = 5) | {m}"), PredictorConfig { m_u: m, ..base.clone() }));
-        rows.push((format!("m_y (m_u = 5) | {m}"), PredictorConfig { m_y: m, ..base.clone() }));
+        rows.push((
+            format!("m_u (m_y = 5) | {m}"),
+            PredictorConfig {
+                m_u: m,
+                ..base.clone()
+            },
+        ));
+        rows.push((
+            format!("m_y (m_u = 5) | {m}"),
+            PredictorConfig {
+                m_y: m,
+                ..base.clone()
+            },
+        ));
     }
     for n_f in [0, 2, 4, 5, 8] {
-        rows.push((format!("N_f | {n_f}"), PredictorConfig { n_f, ..base.clone() }));
+        rows.push((
+            format!("N_f | {n_f}"),
+            PredictorConfig {
+                n_f,
+                ..base.clone()
+            },
+        ));
     }
+    let off = paper::experiments(vessel, &base, false)
+        .map_err(failed)?
+        .table;
+    println!(
+        "| decomposition | off | {:.2e} / {:.2e} | {:.2e} / {:.2e} | {:.2e} / {:.2e} | {} |",
+        off.zigzag_y_pct_l.avg,
+        off.zigzag_y_pct_l.max,
+        off.zigzag_psi_rad.avg,
+        off.zigzag_psi_rad.max,
+        off.turning_y_pct_l.avg,
+        off.turning_y_pct_l.max,
+        if off.meets_paper() { "yes" } else { "no" }
+    );
     for (label, cfg) in rows {
-        match paper::experiments(vessel, &cfg) {
+        match paper::experiments(vessel, &cfg, true) {
             Ok(e) => {
                 let t = e.table;
                 println!(
@@ -201,7 +291,7 @@ pub fn run(a: PaperArgs) -> Result<(), CliError> {
     if a.sweep {
         return sweep(&vessel);
     }
-    let e = paper::experiments(&vessel, &PredictorConfig::default()).map_err(failed)?;
+    let e = paper::experiments(&vessel, &PredictorConfig::default(), true).map_err(failed)?;
     let files = figures(&a.plots, &e)?;
     if a.json {
         println!("{}", table_json(&e.table));
