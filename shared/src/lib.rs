@@ -2,6 +2,7 @@
 //!
 //! * [`sample`]: the fixed-layout samples exchanged over iceoryx2 shared memory.
 //! * [`service`]: iceoryx2 service names per instance.
+//! * [`ipc`]: opening the instance's iceoryx2 services with agreed settings.
 //! * [`clock`]: CLOCK_MONOTONIC and thread-CPU clocks in nanoseconds, valid across processes.
 //! * [`units`]: conversions between SI and the non-dimensional (prime) system of a vessel.
 //! * [`config`]: the vessel file (TOML) and its validation.
@@ -11,12 +12,13 @@
 
 pub mod clock;
 pub mod config;
+pub mod ipc;
 pub mod sample;
 pub mod scenario;
 pub mod service;
 pub mod units;
 
 pub use config::{ConfigError, VesselConfig};
-pub use sample::{CommandSample, StateSample, TimingSample};
+pub use sample::{CommandSample, StateSample, TickSample, TimingSample};
 pub use scenario::Scenario;
 pub use units::Units;

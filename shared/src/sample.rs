@@ -112,6 +112,46 @@ pub struct CommandSample {
     pub reserved: u32,
 }
 
+/// Outcome of one plant tick, [`TickSample::outcome`].
+pub mod outcome {
+    /// The matching command arrived before the deadline and was applied.
+    pub const IN_TIME: u32 = 0;
+    /// No matching command by the deadline: the last command was held (deadline miss).
+    pub const MISSED_HOLD: u32 = 1;
+    /// Missed, and too many consecutive misses: the safe command was applied.
+    pub const MISSED_SAFE: u32 = 2;
+}
+
+/// The plant's own record of one tick (plant → logger), published after the tick.
+///
+/// Together with the [`CommandSample`] and [`TimingSample`] of the same `seq`, it lets
+/// the report attribute every deadline miss to its cause.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("dp::TickSample/v1")]
+#[repr(C)]
+pub struct TickSample {
+    /// Tick number k.
+    pub seq: u64,
+    /// When the tick was due (ns, CLOCK_MONOTONIC); 0 in lock-step mode.
+    pub due_ns: u64,
+    /// When the plant woke for it (ns).
+    pub wake_ns: u64,
+    /// When the state was published (ns).
+    pub state_pub_ns: u64,
+    /// The deadline for the command (ns, absolute).
+    pub deadline_ns: u64,
+    /// When the matching command was received (ns), 0 if not by the deadline.
+    pub cmd_recv_ns: u64,
+    /// Rudder applied for the step after this tick (rad).
+    pub rudder: f64,
+    /// Thrust applied for the step after this tick (X°).
+    pub thrust: f64,
+    /// One of [`outcome`].
+    pub outcome: u32,
+    /// Late commands (for earlier ticks) received and dropped while waiting.
+    pub late_dropped: u32,
+}
+
 /// Why a controller step did not produce a fresh optimised command.
 pub mod rejection {
     /// No rejection.
@@ -163,6 +203,8 @@ mod tests {
         assert_eq!(align_of::<CommandSample>(), 8);
         assert_eq!(size_of::<TimingSample>(), 56);
         assert_eq!(align_of::<TimingSample>(), 8);
+        assert_eq!(size_of::<TickSample>(), 72);
+        assert_eq!(align_of::<TickSample>(), 8);
     }
 
     #[test]
@@ -173,6 +215,7 @@ mod tests {
                 <StateSample as ZeroCopySend>::type_name(),
                 <CommandSample as ZeroCopySend>::type_name(),
                 <TimingSample as ZeroCopySend>::type_name(),
+                <TickSample as ZeroCopySend>::type_name(),
             ]
         };
         assert_eq!(
@@ -180,7 +223,8 @@ mod tests {
             [
                 "dp::StateSample/v1",
                 "dp::CommandSample/v1",
-                "dp::TimingSample/v1"
+                "dp::TimingSample/v1",
+                "dp::TickSample/v1"
             ]
         );
     }

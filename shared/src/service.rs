@@ -15,6 +15,8 @@ pub enum Topic {
     Command,
     /// Controller → logger: [`crate::TimingSample`].
     Timing,
+    /// Plant → logger: [`crate::sample::TickSample`].
+    Tick,
     /// Event service paired with `State` (wake-ups).
     StateEvent,
     /// Event service paired with `Command` (wake-ups).
@@ -27,6 +29,7 @@ impl Topic {
             Topic::State => "state",
             Topic::Command => "command",
             Topic::Timing => "timing",
+            Topic::Tick => "tick",
             Topic::StateEvent => "state/event",
             Topic::CommandEvent => "command/event",
         }

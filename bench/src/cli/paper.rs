@@ -214,8 +214,18 @@ fn sweep(vessel: &VesselConfig) -> Result<(), CliError> {
     let base = PredictorConfig::default();
     let mut rows: Vec<(String, PredictorConfig)> = Vec::new();
     use controller::predictor::TrainingMethod;
-    for method in [TrainingMethod::DualRidge, TrainingMethod::PrimalRidge, TrainingMethod::GaussNewton] {
-        rows.push((format!("method | {method:?}"), PredictorConfig { method, ..base.clone() }));
+    for method in [
+        TrainingMethod::DualRidge,
+        TrainingMethod::PrimalRidge,
+        TrainingMethod::GaussNewton,
+    ] {
+        rows.push((
+            format!("method | {method:?}"),
+            PredictorConfig {
+                method,
+                ..base.clone()
+            },
+        ));
     }
     for k in [5, 10, 15, 20, 30] {
         rows.push((format!("K | {k}"), PredictorConfig { k, ..base.clone() }));
