@@ -5,12 +5,11 @@
 //! the same integration path ([`plant::simulator::LOOP_INTEGRATION`]), the same
 //! controller code.
 
-use controller::station::{Decision, Observation, StationKeeper};
-use plant::environment::{initial_state, Environment};
+use controller::station::{observation_from_state, Decision, Observation, StationKeeper};
 use plant::integrator::IntegrateError;
-use plant::simulator::{Simulator, LOOP_INTEGRATION};
-use plant::{Inputs, Mariner, ShipState};
-use shared::{Scenario, Units, VesselConfig};
+use plant::simulator::{clamp_to_vessel, Simulator};
+use plant::{Inputs, ShipState};
+use shared::{Scenario, StateSample, Units, VesselConfig};
 
 use crate::metrics::{quality, Quality, Step};
 
@@ -25,13 +24,26 @@ pub struct Run {
     pub quality: Quality,
 }
 
-/// The observation a controller gets of a ship state (non-dimensional).
-pub fn observe(units: Units, s: &ShipState, applied: Inputs, t_s: f64) -> Observation {
-    Observation {
-        t: units.time_to_nd(t_s),
-        y: nd_outputs(units, s),
-        applied: [applied.rudder, applied.thrust],
+/// The state sample the plant publishes for a ship state (SI), without timing fields.
+pub fn state_sample(units: Units, s: &ShipState, applied: Inputs, t_s: f64) -> StateSample {
+    StateSample {
+        t_sim: t_s,
+        x: s.x,
+        y: s.y,
+        psi: s.psi,
+        u: units.speed_mps + s.du,
+        v: s.v,
+        r: s.r,
+        rudder: applied.rudder,
+        thrust: applied.thrust,
+        ..Default::default()
     }
+}
+
+/// The observation a controller gets of a ship state: through the same state sample
+/// and conversion as over IPC.
+pub fn observe(units: Units, s: &ShipState, applied: Inputs, t_s: f64) -> Observation {
+    observation_from_state(&state_sample(units, s, applied, t_s), units)
 }
 
 /// `(x_g, y_g, ψ, u, v, r)` non-dimensional.
@@ -58,31 +70,9 @@ pub fn si_state(units: Units, y: &[f64; 6]) -> ShipState {
     }
 }
 
-/// The plant-side simulator of a scenario at t = 0, rudder and thrust at zero.
-pub fn scenario_simulator(
-    sc: &Scenario,
-    vessel: &VesselConfig,
-) -> Result<Simulator, shared::ConfigError> {
-    let model = Mariner::from_config(vessel)?;
-    let units = vessel.units();
-    Ok(Simulator::new(
-        model,
-        Environment::from_scenario(sc, units),
-        LOOP_INTEGRATION,
-        initial_state(sc, units),
-        Inputs::default(),
-    ))
-}
-
-/// Clamps a command to the vessel's physical limits (the plant's last line of defence).
-pub fn clamp_to_vessel(vessel: &VesselConfig, u: [f64; 2]) -> Inputs {
-    let r = vessel.limits.max_rudder_deg.to_radians();
-    let t = vessel.limits.max_thrust;
-    let f = |v: f64, m: f64| if v.is_finite() { v.clamp(-m, m) } else { 0.0 };
-    Inputs {
-        rudder: f(u[0], r),
-        thrust: f(u[1], t),
-    }
+/// The plant-side simulator of a scenario (see [`Simulator::for_scenario`]).
+pub fn scenario_simulator(sc: &Scenario, vessel: &VesselConfig) -> Result<Simulator, shared::ConfigError> {
+    Simulator::for_scenario(sc, vessel)
 }
 
 /// Runs `keeper` on scenario `sc` for the scenario's duration.

@@ -11,11 +11,13 @@
 //! of the service speed, yaw rate as `r·L/U0`, rudder in rad, thrust increase `X°`).
 
 pub mod arma;
+pub mod cli;
 pub mod cost;
 pub mod decomposition;
 pub mod optimiser;
 pub mod pid;
 pub mod predictor;
+pub mod process;
 pub mod station;
 
 pub use decomposition::Decomposition;

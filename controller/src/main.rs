@@ -1,4 +1,11 @@
-//! The controller process (placeholder): the predictor and optimiser live in the
-//! `controller` library; the process wiring comes later.
+//! `controller`: thin binary over [`controller::cli`].
 
-fn main() {}
+use clap::Parser;
+
+fn main() {
+    let cli = controller::cli::Cli::parse();
+    if let Err(e) = controller::cli::run(cli) {
+        eprintln!("error: {e}");
+        std::process::exit(e.exit_code());
+    }
+}

@@ -5,6 +5,7 @@
 //! feasible successor of the command in force.
 
 use shared::sample::{rejection, Mode};
+use shared::{StateSample, Units};
 
 /// What a controller sees each step (non-dimensional).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -57,6 +58,24 @@ pub trait StationKeeper {
     fn name(&self) -> &'static str;
     /// One control step.
     fn step(&mut self, obs: &Observation) -> Decision;
+}
+
+/// The observation of a state sample (SI on the wire → non-dimensional). The bench's
+/// in-process runs go through this same function, so a run over IPC sees bit-identical
+/// observations.
+pub fn observation_from_state(s: &StateSample, units: Units) -> Observation {
+    Observation {
+        t: units.time_to_nd(s.t_sim),
+        y: [
+            units.length_to_nd(s.x),
+            units.length_to_nd(s.y),
+            s.psi,
+            units.speed_to_nd(s.u),
+            units.speed_to_nd(s.v),
+            units.yaw_rate_to_nd(s.r),
+        ],
+        applied: [s.rudder, s.thrust],
+    }
 }
 
 /// Whether every observed value is finite.

@@ -3,6 +3,7 @@
 //! * [`model`]: the 3-DOF manoeuvring equations.
 //! * [`integrator`]: Runge–Kutta–Fehlberg 4(5) with error control, and fixed-step paths.
 //! * [`environment`]: uniform current and disturbance harmonics.
+//! * [`process`]: the plant process (timing model, IPC).
 //! * [`simulator`]: one step of simulated time with inputs ramping across it.
 //! * [`identify`]: the step test that measures the one-step input sensitivities.
 //! * [`manoeuvre`]: the turning circle and zigzag trials.
@@ -14,6 +15,7 @@ pub mod identify;
 pub mod integrator;
 pub mod manoeuvre;
 pub mod model;
+pub mod process;
 pub mod simulator;
 
 pub use model::{Inputs, Mariner, ShipState};

@@ -17,6 +17,18 @@ pub const LOOP_INTEGRATION: Integration = Integration::Fixed {
     method: crate::integrator::FixedMethod::Rkf45,
 };
 
+/// Clamps a command to the vessel's physical limits (the plant's last line of defence);
+/// a non-finite order becomes 0.
+pub fn clamp_to_vessel(vessel: &shared::VesselConfig, u: [f64; 2]) -> Inputs {
+    let r = vessel.limits.max_rudder_deg.to_radians();
+    let t = vessel.limits.max_thrust;
+    let f = |v: f64, m: f64| if v.is_finite() { v.clamp(-m, m) } else { 0.0 };
+    Inputs {
+        rudder: f(u[0], r),
+        thrust: f(u[1], t),
+    }
+}
+
 /// A ship, its environment and the clock of simulated time.
 #[derive(Debug, Clone)]
 pub struct Simulator {
@@ -35,6 +47,23 @@ pub struct Simulator {
 }
 
 impl Simulator {
+    /// The closed-loop simulator of a scenario at t = 0, rudder and thrust at zero:
+    /// used by the plant process and by the bench's in-process runs alike.
+    pub fn for_scenario(
+        sc: &shared::Scenario,
+        vessel: &shared::VesselConfig,
+    ) -> Result<Self, shared::ConfigError> {
+        let model = Mariner::from_config(vessel)?;
+        let units = vessel.units();
+        Ok(Self::new(
+            model,
+            Environment::from_scenario(sc, units),
+            LOOP_INTEGRATION,
+            crate::environment::initial_state(sc, units),
+            Inputs::default(),
+        ))
+    }
+
     /// A simulator at t = 0.
     pub fn new(
         model: Mariner,

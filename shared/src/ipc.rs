@@ -19,6 +19,17 @@ use crate::service::{service_name, InstanceNameError, Topic};
 /// The iceoryx2 service flavour used by every process (inter-process, shared memory).
 pub type Svc = ipc::Service;
 
+/// A publisher of `T`.
+pub type Pub<T> = Publisher<Svc, T, ()>;
+/// A subscriber of `T`.
+pub type Sub<T> = Subscriber<Svc, T, ()>;
+/// An event notifier.
+pub type Notif = Notifier<Svc>;
+/// An event listener.
+pub type Listen = Listener<Svc>;
+/// An iceoryx2 node.
+pub type IpcNode = Node<Svc>;
+
 /// Largest subscriber buffer any subscriber may ask for (the logger's).
 pub const MAX_BUFFER: usize = 4096;
 /// Subscribers allowed per topic (controller, logger, tools, tests).
@@ -66,6 +77,8 @@ fn other(service: &str, e: impl core::fmt::Debug) -> IpcError {
 /// Creates this process's iceoryx2 node; dead nodes of crashed processes are cleaned up
 /// by iceoryx2 when services are opened.
 pub fn node(name: &str) -> Result<Node<Svc>, IpcError> {
+    // iceoryx2 warns on stdout/stderr that no config file exists; the defaults are ours.
+    set_log_level(LogLevel::Error);
     let node_name = NodeName::new(name).map_err(|e| other("node", e))?;
     NodeBuilder::new()
         .name(&node_name)

@@ -4,6 +4,7 @@
 //! * [`service`]: iceoryx2 service names per instance.
 //! * [`ipc`]: opening the instance's iceoryx2 services with agreed settings.
 //! * [`clock`]: CLOCK_MONOTONIC and thread-CPU clocks in nanoseconds, valid across processes.
+//! * [`rt`]: real-time knobs (pinning, SCHED_FIFO, mlockall), absolute sleeps, stop flag.
 //! * [`units`]: conversions between SI and the non-dimensional (prime) system of a vessel.
 //! * [`config`]: the vessel file (TOML) and its validation.
 //! * [`scenario`]: station-keeping scenarios (TOML or built-in).
@@ -13,6 +14,7 @@
 pub mod clock;
 pub mod config;
 pub mod ipc;
+pub mod rt;
 pub mod sample;
 pub mod scenario;
 pub mod service;

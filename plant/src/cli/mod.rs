@@ -4,6 +4,7 @@
 
 pub mod identify;
 pub mod maneuver;
+pub mod run;
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
@@ -29,6 +30,8 @@ pub enum Command {
     /// Standard manoeuvring trials (turning circle, zigzag).
     #[command(subcommand)]
     Maneuver(maneuver::Maneuver),
+    /// Run the plant process (simulated vessel) on an iceoryx2 instance.
+    Run(run::RunArgs),
     /// Measure the one-step rudder and thrust sensitivities (vessel file format).
     Identify(identify::IdentifyArgs),
 }
@@ -83,5 +86,6 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
     match cli.command {
         Command::Maneuver(m) => maneuver::run(m),
         Command::Identify(a) => identify::run(a),
+        Command::Run(a) => run::run(a),
     }
 }

@@ -1,0 +1,223 @@
+//! The `controller` command line: `controller run`, the controller process.
+//!
+//! Exit codes: 0 success, 2 bad input (arguments, scenario, vessel or config file, a
+//! second controller on the instance), 1 other failures.
+
+use clap::{Args, Parser, Subcommand};
+use std::path::PathBuf;
+use std::time::Duration;
+
+use crate::arma::{decomposition_from, Arma, ArmaConfig};
+use crate::cost::Target;
+use crate::pid::{Pid, PidGains};
+use crate::process::{self, ControllerSettings};
+use crate::station::StationKeeper;
+use shared::config::check_range;
+use shared::{ConfigError, Scenario, VesselConfig};
+
+/// Top-level arguments.
+#[derive(Debug, Parser)]
+#[command(
+    name = "controller",
+    version,
+    about = "DP controller process (ARMA-FLN predictor + optimiser)"
+)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Run the controller process on an iceoryx2 instance.
+    Run(RunArgs),
+}
+
+/// Which controller runs in the process.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Kind {
+    /// ARMA-FLN predictor + optimiser.
+    Arma,
+    /// Conventional PID.
+    Pid,
+}
+
+/// `controller run` arguments.
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// Instance name (services dp/<instance>/...).
+    #[arg(long, default_value = shared::service::DEFAULT_INSTANCE)]
+    pub instance: String,
+    /// Scenario (for the target and the step): built-in name or file.
+    #[arg(long, default_value = "dp-disturbed")]
+    pub scenario: String,
+    /// Vessel file (for the sensitivities); the built-in Mariner if omitted.
+    #[arg(long, value_name = "FILE")]
+    pub vessel: Option<PathBuf>,
+    /// ARMA controller configuration (TOML, keys of `ArmaConfig`); defaults if omitted.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Controller.
+    #[arg(long, value_enum, default_value_t = Kind::Arma)]
+    pub controller: Kind,
+    /// Override the horizon of the ARMA configuration.
+    #[arg(long)]
+    pub horizon: Option<usize>,
+    /// Busy-poll for states instead of event wake-ups.
+    #[arg(long)]
+    pub busy_poll: bool,
+    /// Stop after this many seconds without a state.
+    #[arg(long, default_value_t = 30.0)]
+    pub idle_timeout: f64,
+    /// Pin to this CPU.
+    #[arg(long)]
+    pub cpu: Option<usize>,
+    /// SCHED_FIFO priority (1-99).
+    #[arg(long)]
+    pub rt_priority: Option<i32>,
+    /// mlockall.
+    #[arg(long)]
+    pub mlock: bool,
+    /// Write the real-time settings report (JSON) here.
+    #[arg(long, value_name = "FILE")]
+    pub rt_report: Option<PathBuf>,
+}
+
+/// A command failure, classified for the exit code.
+#[derive(Debug, thiserror::Error)]
+pub enum CliError {
+    /// Bad input: exit code 2.
+    #[error("{0}")]
+    BadInput(String),
+    /// Anything else: exit code 1.
+    #[error("{0}")]
+    Failed(String),
+}
+
+impl CliError {
+    /// The process exit code.
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            CliError::BadInput(_) => 2,
+            CliError::Failed(_) => 1,
+        }
+    }
+}
+
+impl From<ConfigError> for CliError {
+    fn from(e: ConfigError) -> Self {
+        CliError::BadInput(e.to_string())
+    }
+}
+
+/// Reads an ARMA configuration file.
+pub fn load_config(path: &std::path::Path) -> Result<ArmaConfig, ConfigError> {
+    let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+        path: path.display().to_string(),
+        source,
+    })?;
+    let origin = path.display().to_string();
+    let cfg: ArmaConfig =
+        toml::from_str(&text).map_err(|e| shared::config::parse_error(&text, &origin, &e))?;
+    cfg.predictor.validate().map_err(|e| ConfigError::Invalid {
+        field: "predictor".into(),
+        reason: e.to_string(),
+    })?;
+    check_range("horizon", cfg.horizon as f64, 1.0, 200.0, false)?;
+    Ok(cfg)
+}
+
+/// The scenario's target in non-dimensional terms.
+pub fn target_of(sc: &Scenario) -> Target {
+    Target {
+        x: sc.target.x,
+        y: sc.target.y,
+        psi: sc.target.psi_deg.to_radians(),
+    }
+}
+
+/// Builds the ARMA station keeper for a scenario and vessel from `cfg`.
+pub fn build_arma(
+    cfg: ArmaConfig,
+    sc: &Scenario,
+    vessel: &VesselConfig,
+) -> Result<Arma, ConfigError> {
+    let sens = vessel
+        .sensitivity
+        .as_ref()
+        .ok_or_else(|| ConfigError::Invalid {
+            field: "sensitivity".into(),
+            reason: "the vessel file has no [sensitivity] table: run `plant identify`".into(),
+        })?;
+    if (sens.dt_nd - sc.scenario.dt).abs() > 1e-12 {
+        return Err(ConfigError::Invalid {
+            field: "sensitivity.dt_nd".into(),
+            reason: format!(
+                "measured over {} but the scenario steps {}: run `plant identify --dt {}`",
+                sens.dt_nd, sc.scenario.dt, sc.scenario.dt
+            ),
+        });
+    }
+    let d = decomposition_from(sens, vessel.units());
+    Arma::new(cfg, Some(d), target_of(sc)).map_err(|e| ConfigError::Invalid {
+        field: "controller".into(),
+        reason: e.to_string(),
+    })
+}
+
+/// Runs `controller run`.
+pub fn run_process(a: RunArgs) -> Result<(), CliError> {
+    shared::service::validate_instance(&a.instance)
+        .map_err(|e| CliError::BadInput(e.to_string()))?;
+    let sc = Scenario::resolve(&a.scenario)?;
+    let vessel = match &a.vessel {
+        Some(p) => VesselConfig::load(p)?,
+        None => VesselConfig::mariner(),
+    };
+    let mut cfg = match &a.config {
+        Some(p) => load_config(p)?,
+        None => ArmaConfig::default(),
+    };
+    if let Some(h) = a.horizon {
+        check_range("--horizon", h as f64, 1.0, 200.0, false)?;
+        cfg.horizon = h;
+    }
+    check_range("--idle-timeout (s)", a.idle_timeout, 0.0, 86_400.0, true)?;
+    if let Some(p) = a.rt_priority {
+        check_range("--rt-priority", p as f64, 1.0, 99.0, false)?;
+    }
+    let mut keeper: Box<dyn StationKeeper> = match a.controller {
+        Kind::Arma => Box::new(build_arma(cfg, &sc, &vessel)?),
+        Kind::Pid => Box::new(Pid::new(
+            PidGains::default(),
+            cfg.limits,
+            target_of(&sc),
+            sc.scenario.dt,
+        )),
+    };
+    shared::rt::stop::install();
+    let rt = shared::rt::apply("controller", a.cpu, a.rt_priority, a.mlock, a.busy_poll);
+    if let Some(p) = &a.rt_report {
+        let text = serde_json::to_string_pretty(&rt).unwrap_or_default();
+        std::fs::write(p, text)
+            .map_err(|e| CliError::Failed(format!("cannot write {}: {e}", p.display())))?;
+    }
+    let settings = ControllerSettings {
+        instance: a.instance,
+        busy_poll: a.busy_poll,
+        idle_timeout: Duration::from_secs_f64(a.idle_timeout),
+    };
+    let s = process::run(keeper.as_mut(), vessel.units(), &settings)
+        .map_err(|e| CliError::BadInput(e.to_string()))?;
+    println!("{}", serde_json::to_string(&s).unwrap_or_default());
+    Ok(())
+}
+
+/// Runs a parsed command line.
+pub fn run(cli: Cli) -> Result<(), CliError> {
+    match cli.command {
+        Command::Run(a) => run_process(a),
+    }
+}

@@ -1,0 +1,117 @@
+//! `plant run`: the plant process (simulated vessel) on an iceoryx2 instance.
+
+use clap::Args;
+use std::time::Duration;
+
+use super::{CliError, VesselArgs};
+use crate::process::{self, Pacing, PlantError, PlantSettings};
+use shared::config::check_range;
+use shared::Scenario;
+
+/// `plant run` arguments.
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// Built-in scenario (dp-calm, dp-disturbed) or a scenario file.
+    #[arg(long, default_value = "dp-disturbed")]
+    pub scenario: String,
+    #[command(flatten)]
+    pub vessel: VesselArgs,
+    /// Fixed tick rate (Hz).
+    #[arg(long, conflicts_with_all = ["realtime", "lockstep"], allow_negative_numbers = true)]
+    pub rate_hz: Option<f64>,
+    /// Real time: one tick per dt of simulated time (dt·L/U0 seconds).
+    #[arg(long, conflicts_with = "lockstep")]
+    pub realtime: bool,
+    /// Lock-step: no clock, every tick waits for its command.
+    #[arg(long)]
+    pub lockstep: bool,
+    /// Deadline after the due time, as a fraction of the period.
+    #[arg(long, default_value_t = 0.8, allow_negative_numbers = true)]
+    pub deadline_fraction: f64,
+    /// Ticks to run (default: the scenario's duration / dt).
+    #[arg(long)]
+    pub steps: Option<u64>,
+    /// Instance name (services dp/<instance>/...).
+    #[arg(long, default_value = shared::service::DEFAULT_INSTANCE)]
+    pub instance: String,
+    /// Consecutive misses before the safe command (rudder 0, thrust 0).
+    #[arg(long, default_value_t = 5)]
+    pub safe_after: u32,
+    /// Seconds tick 0 waits for a controller (and a lock-step tick for its command).
+    #[arg(long, default_value_t = 10.0)]
+    pub startup_timeout: f64,
+    /// Pin to this CPU.
+    #[arg(long)]
+    pub cpu: Option<usize>,
+    /// SCHED_FIFO priority (1-99).
+    #[arg(long)]
+    pub rt_priority: Option<i32>,
+    /// mlockall.
+    #[arg(long)]
+    pub mlock: bool,
+    /// Busy-poll for commands instead of waiting on the event.
+    #[arg(long)]
+    pub busy_poll: bool,
+    /// Write the real-time settings report (JSON) here.
+    #[arg(long, value_name = "FILE")]
+    pub rt_report: Option<std::path::PathBuf>,
+    /// Print a progress line.
+    #[arg(long)]
+    pub progress: bool,
+}
+
+/// Runs `plant run`.
+pub fn run(a: RunArgs) -> Result<(), CliError> {
+    let sc = Scenario::resolve(&a.scenario)?;
+    let vessel = a.vessel.load()?;
+    shared::service::validate_instance(&a.instance)
+        .map_err(|e| CliError::BadInput(e.to_string()))?;
+    let dt_s = vessel.units().time_to_si(sc.scenario.dt);
+    let pacing = if a.lockstep {
+        Pacing::LockStep
+    } else if a.realtime {
+        Pacing::Period((dt_s * 1e9) as u64)
+    } else {
+        let hz = a.rate_hz.unwrap_or(100.0);
+        check_range("--rate-hz", hz, 0.0, 100_000.0, true)?;
+        Pacing::Period((1e9 / hz) as u64)
+    };
+    check_range("--deadline-fraction", a.deadline_fraction, 0.0, 1.0, true)?;
+    check_range(
+        "--startup-timeout (s)",
+        a.startup_timeout,
+        0.0,
+        3600.0,
+        true,
+    )?;
+    if let Some(p) = a.rt_priority {
+        check_range("--rt-priority", p as f64, 1.0, 99.0, false)?;
+    }
+    let settings = PlantSettings {
+        instance: a.instance.clone(),
+        pacing,
+        deadline_fraction: a.deadline_fraction,
+        steps: a.steps.unwrap_or_else(|| sc.steps()),
+        safe_after: a.safe_after.max(1),
+        safe_command: [0.0, 0.0],
+        startup_timeout: Duration::from_secs_f64(a.startup_timeout),
+        busy_poll: a.busy_poll,
+        progress: a.progress,
+    };
+    shared::rt::stop::install();
+    let rt = shared::rt::apply("plant", a.cpu, a.rt_priority, a.mlock, a.busy_poll);
+    if let Some(p) = &a.rt_report {
+        let text = serde_json::to_string_pretty(&rt).unwrap_or_default();
+        std::fs::write(p, text)
+            .map_err(|e| CliError::Failed(format!("cannot write {}: {e}", p.display())))?;
+    }
+    match process::run(&sc, &vessel, &settings) {
+        Ok(s) => {
+            println!("{}", serde_json::to_string(&s).unwrap_or_default());
+            Ok(())
+        }
+        Err(PlantError::Ipc(e)) => Err(CliError::BadInput(e.to_string())),
+        Err(PlantError::Config(e)) => Err(e.into()),
+        Err(e) => Err(CliError::Failed(e.to_string())),
+    }
+}
