@@ -9,7 +9,11 @@
 pub mod cli;
 pub mod exact;
 pub mod keepers;
+pub mod launcher;
+pub mod logger;
 pub mod metrics;
 pub mod paper;
 pub mod plot;
+pub mod report;
+pub mod runlog;
 pub mod sim;

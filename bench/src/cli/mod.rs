@@ -2,7 +2,11 @@
 //!
 //! Exit codes: 0 success, 2 bad input (arguments, scenario or vessel file), 1 failures.
 
+pub mod export;
+pub mod logger;
 pub mod paper;
+pub mod report;
+pub mod run;
 pub mod sim;
 
 use clap::{Parser, Subcommand};
@@ -23,10 +27,22 @@ pub struct Cli {
 /// Subcommands.
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    /// The HIL run: plant, controller and logger as separate processes, then the report.
+    Run(run::RunArgs),
     /// Deterministic in-process closed-loop run of one scenario and controller.
     Sim(sim::SimArgs),
     /// The paper's predictor experiments: error table, sweep, figures.
     Paper(paper::PaperArgs),
+    /// The logger process: writes an instance's samples to a run log (launcher use).
+    Logger(logger::LoggerArgs),
+    /// Report of a run directory: latencies, deadline misses by cause, quality, plots.
+    Report(report::ReportArgs),
+    /// Export a run log as CSV files (state, command, timing, tick).
+    Export(export::ExportArgs),
+    /// The plant process (same command line as the `plant` binary; launcher use).
+    Plant(run::PassThrough),
+    /// The controller process (same command line as the `controller` binary).
+    Controller(run::PassThrough),
 }
 
 /// A command failure, classified for the exit code.
@@ -59,7 +75,13 @@ impl From<shared::ConfigError> for CliError {
 /// Runs a parsed command line.
 pub fn run(cli: Cli) -> Result<(), CliError> {
     match cli.command {
+        Command::Run(a) => run::run(a),
+        Command::Plant(a) => run::plant(a),
+        Command::Controller(a) => run::controller(a),
         Command::Sim(a) => sim::run(a),
         Command::Paper(a) => paper::run(a),
+        Command::Logger(a) => logger::run(a),
+        Command::Report(a) => report::run(a),
+        Command::Export(a) => export::run(a),
     }
 }

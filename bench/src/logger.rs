@@ -1,0 +1,463 @@
+//! The logger process: subscribes to an instance's four topics and writes every sample
+//! to a [run log](crate::runlog).
+//!
+//! It is not real-time and must never slow the control loop: the publishers use
+//! iceoryx2's safe overflow (the oldest unread sample is overwritten, see
+//! [`shared::ipc`]), so a slow logger loses samples instead of blocking anyone. iceoryx2
+//! 0.10 does not count overwritten samples for a subscriber, so loss is inferred from the
+//! samples' `seq`: a jump from `a` to `b > a + 1` on one topic is written as
+//! `SeqGap { from: a + 1, to: b − 1 }`. Ticks the plant published after the last one
+//! received (seen from the final state's `seq`) are written as `Dropped`.
+//!
+//! Subscriber buffers hold 0.2 s of samples at the run's rate
+//! ([`buffer_for_rate`]); the logger drains all four every [`LoggerConfig::poll`]
+//! (2 ms by default). It stops when the stop flag is set (SIGINT/SIGTERM through
+//! [`install_signal_handlers`]), or [`LoggerConfig::final_grace`] after a state with
+//! [`state_flags::FINAL`], or after [`LoggerConfig::max_duration`]; then it writes the
+//! `End` trailer.
+
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use shared::ipc::{self, Sub, MAX_BUFFER};
+use shared::sample::state_flags;
+use shared::service::Topic;
+use shared::{CommandSample, StateSample, TickSample, TimingSample};
+
+use crate::runlog::{EndSummary, Header, LogTopic, LogWriter, Record, RunLogError};
+
+/// Seconds of samples each subscriber buffer holds.
+pub const BUFFER_SECONDS: f64 = 0.2;
+/// Smallest subscriber buffer.
+pub const MIN_BUFFER: usize = 64;
+
+/// Logger failures.
+#[derive(Debug, thiserror::Error)]
+pub enum LoggerError {
+    /// Opening a subscriber failed.
+    #[error("logger: {0}")]
+    Ipc(#[from] ipc::IpcError),
+    /// Writing the log failed.
+    #[error("logger: {0}")]
+    Log(#[from] RunLogError),
+    /// A bad setting.
+    #[error("logger: {field}: {reason}")]
+    Invalid {
+        /// The setting.
+        field: String,
+        /// Why.
+        reason: String,
+    },
+}
+
+/// Subscriber buffer for a publication rate: `clamp(rate × 0.2 s, 64, MAX_BUFFER)`.
+pub fn buffer_for_rate(rate_hz: f64) -> usize {
+    if !rate_hz.is_finite() || rate_hz <= 0.0 {
+        return MAX_BUFFER;
+    }
+    ((rate_hz * BUFFER_SECONDS).ceil() as usize).clamp(MIN_BUFFER, MAX_BUFFER)
+}
+
+static STOP: AtomicBool = AtomicBool::new(false);
+
+extern "C" fn on_signal(_: libc::c_int) {
+    STOP.store(true, Ordering::SeqCst);
+}
+
+/// Installs SIGINT/SIGTERM handlers that set the returned flag.
+pub fn install_signal_handlers() -> &'static AtomicBool {
+    // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
+    unsafe {
+        libc::signal(libc::SIGINT, on_signal as *const () as libc::sighandler_t);
+        libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
+    }
+    &STOP
+}
+
+/// What the logger does.
+#[derive(Debug, Clone)]
+pub struct LoggerConfig {
+    /// iceoryx2 instance.
+    pub instance: String,
+    /// Output file.
+    pub out: PathBuf,
+    /// Header to write (stamped with version and time where unset).
+    pub header: Header,
+    /// Publication rate, for the buffer size (Hz).
+    pub rate_hz: f64,
+    /// Sleep between polls.
+    pub poll: Duration,
+    /// Time to wait after the final state for the last command, timing and tick.
+    pub final_grace: Duration,
+    /// Stop after this long regardless (none: run until stopped or final).
+    pub max_duration: Option<Duration>,
+}
+
+impl LoggerConfig {
+    /// Defaults: rate from the header's period (1 kHz if none), 2 ms polls, 200 ms grace.
+    pub fn new(instance: &str, out: PathBuf, header: Header) -> Self {
+        let rate_hz = if header.period_ns > 0 {
+            1e9 / header.period_ns as f64
+        } else {
+            1000.0
+        };
+        Self {
+            instance: instance.to_string(),
+            out,
+            header,
+            rate_hz,
+            poll: Duration::from_millis(2),
+            final_grace: Duration::from_millis(200),
+            max_duration: None,
+        }
+    }
+}
+
+/// Why the logger stopped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub enum StopReason {
+    /// The stop flag (a signal).
+    Signal,
+    /// The final state plus the grace period.
+    Final,
+    /// `max_duration` elapsed.
+    Timeout,
+}
+
+/// What the logger wrote.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct LoggerSummary {
+    /// The trailer's counts.
+    pub end: EndSummary,
+    /// Samples per topic (state, command, timing, tick).
+    pub samples: [u64; 4],
+    /// Receive errors (each skipped).
+    pub receive_errors: u64,
+    /// Why it stopped.
+    pub stopped_by: StopReason,
+}
+
+/// Per-topic `seq` gap detection.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct SeqTracker {
+    last: Option<u64>,
+}
+
+impl SeqTracker {
+    /// Observes `seq`; returns the missing range `from..=to` if it skipped some.
+    /// A `seq` at or below the last one (a restarted publisher) resets the tracker.
+    pub fn observe(&mut self, seq: u64) -> Option<(u64, u64)> {
+        let gap = match self.last {
+            Some(last) if seq > last.saturating_add(1) => Some((last + 1, seq - 1)),
+            _ => None,
+        };
+        self.last = Some(seq);
+        gap
+    }
+
+    /// The last `seq` seen.
+    pub fn last(&self) -> Option<u64> {
+        self.last
+    }
+}
+
+/// An open logger: subscribers created, log file written up to its header.
+pub struct Logger {
+    cfg: LoggerConfig,
+    state: Sub<StateSample>,
+    command: Sub<CommandSample>,
+    timing: Sub<TimingSample>,
+    tick: Sub<TickSample>,
+    writer: LogWriter<std::fs::File>,
+    seq: [SeqTracker; 4],
+    samples: [u64; 4],
+    receive_errors: u64,
+    final_state: Option<(u64, Instant)>,
+    // Keep the node alive as long as its ports.
+    _node: ipc::IpcNode,
+}
+
+impl Logger {
+    /// Creates the subscribers (before the publishers send: there is no history) and the
+    /// log file with its header.
+    pub fn open(mut cfg: LoggerConfig) -> Result<Self, LoggerError> {
+        if !(cfg.rate_hz.is_finite() && cfg.rate_hz > 0.0) {
+            return Err(LoggerError::Invalid {
+                field: "--rate-hz".into(),
+                reason: format!("{} is not a positive rate", cfg.rate_hz),
+            });
+        }
+        cfg.header.stamp();
+        if cfg.header.instance.is_empty() {
+            cfg.header.instance = cfg.instance.clone();
+        }
+        let buffer = buffer_for_rate(cfg.rate_hz);
+        let node = ipc::node("dp-logger")?;
+        let inst = cfg.instance.as_str();
+        let state = ipc::subscriber::<StateSample>(&node, inst, Topic::State, buffer)?;
+        let command = ipc::subscriber::<CommandSample>(&node, inst, Topic::Command, buffer)?;
+        let timing = ipc::subscriber::<TimingSample>(&node, inst, Topic::Timing, buffer)?;
+        let tick = ipc::subscriber::<TickSample>(&node, inst, Topic::Tick, buffer)?;
+        let writer = LogWriter::create(&cfg.out, &cfg.header)?;
+        Ok(Self {
+            cfg,
+            state,
+            command,
+            timing,
+            tick,
+            writer,
+            seq: [SeqTracker::default(); 4],
+            samples: [0; 4],
+            receive_errors: 0,
+            final_state: None,
+            _node: node,
+        })
+    }
+
+    fn note_receive_error(&mut self, topic: LogTopic, e: impl std::fmt::Debug) {
+        if self.receive_errors == 0 {
+            eprintln!(
+                "logger: receiving {}: {e:?} (further errors counted only)",
+                topic.name()
+            );
+        }
+        self.receive_errors += 1;
+    }
+
+    fn logged(&mut self, topic: LogTopic, seq: u64, rec: Record) -> Result<(), LoggerError> {
+        let i = topic as usize;
+        if let Some((from, to)) = self.seq[i].observe(seq) {
+            self.writer.write(&Record::SeqGap { topic, from, to })?;
+        }
+        self.samples[i] += 1;
+        self.writer.write(&rec)?;
+        Ok(())
+    }
+
+    /// Drains every subscriber once; returns the samples written.
+    pub fn poll_once(&mut self) -> Result<u64, LoggerError> {
+        let mut n = 0;
+        loop {
+            match self.state.receive() {
+                Ok(Some(s)) => {
+                    let v = *s.payload();
+                    drop(s);
+                    if v.flags & state_flags::FINAL != 0 && self.final_state.is_none() {
+                        self.final_state = Some((v.seq, Instant::now()));
+                    }
+                    self.logged(LogTopic::State, v.seq, Record::State(v.into()))?;
+                    n += 1;
+                }
+                Ok(None) => break,
+                Err(e) => {
+                    self.note_receive_error(LogTopic::State, e);
+                    break;
+                }
+            }
+        }
+        loop {
+            match self.command.receive() {
+                Ok(Some(s)) => {
+                    let v = *s.payload();
+                    drop(s);
+                    self.logged(LogTopic::Command, v.seq, Record::Command(v.into()))?;
+                    n += 1;
+                }
+                Ok(None) => break,
+                Err(e) => {
+                    self.note_receive_error(LogTopic::Command, e);
+                    break;
+                }
+            }
+        }
+        loop {
+            match self.timing.receive() {
+                Ok(Some(s)) => {
+                    let v = *s.payload();
+                    drop(s);
+                    self.logged(LogTopic::Timing, v.seq, Record::Timing(v.into()))?;
+                    n += 1;
+                }
+                Ok(None) => break,
+                Err(e) => {
+                    self.note_receive_error(LogTopic::Timing, e);
+                    break;
+                }
+            }
+        }
+        loop {
+            match self.tick.receive() {
+                Ok(Some(s)) => {
+                    let v = *s.payload();
+                    drop(s);
+                    self.logged(LogTopic::Tick, v.seq, Record::Tick(v.into()))?;
+                    n += 1;
+                }
+                Ok(None) => break,
+                Err(e) => {
+                    self.note_receive_error(LogTopic::Tick, e);
+                    break;
+                }
+            }
+        }
+        self.writer.flush_if_due()?;
+        Ok(n)
+    }
+
+    /// Polls until stopped (see the module doc), then closes the log.
+    pub fn run(mut self, stop: &AtomicBool) -> Result<LoggerSummary, LoggerError> {
+        let started = Instant::now();
+        let reason = loop {
+            self.poll_once()?;
+            if stop.load(Ordering::Relaxed) {
+                break StopReason::Signal;
+            }
+            if let Some((_, at)) = self.final_state {
+                if at.elapsed() >= self.cfg.final_grace {
+                    break StopReason::Final;
+                }
+            }
+            if let Some(max) = self.cfg.max_duration {
+                if started.elapsed() >= max {
+                    break StopReason::Timeout;
+                }
+            }
+            std::thread::sleep(self.cfg.poll);
+        };
+        self.poll_once()?;
+        // The plant publishes a tick for every state but the final one (it ends the run
+        // without a step): ticks before the final state's seq that never arrived were
+        // lost after the last one received.
+        if let Some((final_seq, _)) = self.final_state {
+            let last_tick = self.seq[LogTopic::Tick as usize].last();
+            let missing = match last_tick {
+                Some(t) => final_seq.saturating_sub(1).saturating_sub(t),
+                None => 0, // no tick at all: a plant that publishes none
+            };
+            if missing > 0 {
+                self.writer.write(&Record::Dropped {
+                    topic: LogTopic::Tick,
+                    count: missing,
+                })?;
+            }
+        }
+        let (end, _) = self.writer.finish()?;
+        Ok(LoggerSummary {
+            end,
+            samples: self.samples,
+            receive_errors: self.receive_errors,
+            stopped_by: reason,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::runlog::read_log;
+    use std::sync::mpsc;
+
+    #[test]
+    fn buffers_hold_a_fifth_of_a_second() {
+        assert_eq!(buffer_for_rate(1000.0), 200);
+        assert_eq!(buffer_for_rate(10.0), MIN_BUFFER);
+        assert_eq!(buffer_for_rate(1e9), MAX_BUFFER);
+        assert_eq!(buffer_for_rate(f64::NAN), MAX_BUFFER);
+    }
+
+    #[test]
+    fn seq_tracker_reports_gaps() {
+        let mut t = SeqTracker::default();
+        assert_eq!(t.observe(0), None);
+        assert_eq!(t.observe(1), None);
+        assert_eq!(t.observe(4), Some((2, 3)));
+        assert_eq!(t.observe(2), None); // restart
+        assert_eq!(t.observe(3), None);
+    }
+
+    #[test]
+    fn logs_every_topic_and_records_a_skipped_seq_as_a_gap() {
+        let inst = format!("t-logger-{}", std::process::id());
+        let dir = std::env::temp_dir().join(&inst);
+        std::fs::create_dir_all(&dir).unwrap();
+        let out = dir.join("run.dplog");
+        let mut header = Header::new(&inst);
+        header.mode = "rate".into();
+        let mut cfg = LoggerConfig::new(&inst, out.clone(), header);
+        cfg.max_duration = Some(Duration::from_secs(20));
+        let (ready_tx, ready_rx) = mpsc::channel();
+        let logger = std::thread::spawn(move || {
+            let stop = AtomicBool::new(false);
+            let l = Logger::open(cfg);
+            let ok = l.is_ok();
+            ready_tx.send(ok).unwrap();
+            l.unwrap().run(&stop)
+        });
+        assert!(ready_rx.recv().unwrap(), "logger did not open");
+
+        let node = ipc::node("t-logger-pub").unwrap();
+        let ps = ipc::publisher::<StateSample>(&node, &inst, Topic::State).unwrap();
+        let pc = ipc::publisher::<CommandSample>(&node, &inst, Topic::Command).unwrap();
+        let pt = ipc::publisher::<TimingSample>(&node, &inst, Topic::Timing).unwrap();
+        let pk = ipc::publisher::<TickSample>(&node, &inst, Topic::Tick).unwrap();
+        // Seq 2 of the state topic is skipped; seq 4 is final.
+        for k in 0..5u64 {
+            let flags = if k == 4 { state_flags::FINAL } else { 0 };
+            if k != 2 {
+                let s = StateSample {
+                    seq: k,
+                    x: k as f64,
+                    flags,
+                    ..Default::default()
+                };
+                ipc::send(&ps, s).unwrap();
+            }
+            ipc::send(
+                &pc,
+                CommandSample {
+                    seq: k,
+                    ..Default::default()
+                },
+            )
+            .unwrap();
+            ipc::send(
+                &pt,
+                TimingSample {
+                    seq: k,
+                    core_ns: 10 + k,
+                    ..Default::default()
+                },
+            )
+            .unwrap();
+            ipc::send(
+                &pk,
+                TickSample {
+                    seq: k,
+                    ..Default::default()
+                },
+            )
+            .unwrap();
+            std::thread::sleep(Duration::from_millis(3));
+        }
+        let summary = logger.join().unwrap().unwrap();
+        assert_eq!(summary.stopped_by, StopReason::Final);
+        assert_eq!(summary.samples, [4, 5, 5, 5]);
+        assert_eq!(summary.end.seq_gaps, 1);
+        assert_eq!(summary.end.dropped, 1);
+
+        let log = read_log(&out).unwrap();
+        assert!(!log.truncated);
+        assert_eq!(log.header.instance, inst);
+        assert_eq!(log.header.format_version, crate::runlog::FORMAT_VERSION);
+        let seqs: Vec<u64> = log.states.iter().map(|s| s.seq).collect();
+        assert_eq!(seqs, [0, 1, 3, 4]);
+        assert_eq!(log.states[3].flags & state_flags::FINAL, state_flags::FINAL);
+        assert_eq!(log.commands.len(), 5);
+        assert_eq!(log.timings[4].core_ns, 14);
+        assert_eq!(log.ticks.len(), 5);
+        assert_eq!(log.gaps, vec![(LogTopic::State, 2, 2)]);
+        assert_eq!(log.records, 4 + 5 + 5 + 5 + 1);
+        std::fs::remove_dir_all(&dir).ok();
+    }
+}

@@ -1,0 +1,156 @@
+//! End-to-end runs of the real processes: `bench run` starts logger, controller and
+//! plant as separate OS processes over iceoryx2 on a unique instance.
+
+mod common;
+
+use bench::runlog::{read_log, StateRecord};
+use common::{out_dir, run, text};
+
+fn states_by_seq(states: &[StateRecord]) -> Vec<StateRecord> {
+    // Tick 0 is republished until the controller answers it: keep one state per seq.
+    let mut v: Vec<StateRecord> = Vec::new();
+    for s in states {
+        if v.last().is_none_or(|l| s.seq > l.seq) {
+            v.push(*s);
+        }
+    }
+    v
+}
+
+#[test]
+fn a_short_run_prints_a_report_with_every_documented_key() {
+    let out = out_dir("short");
+    let inst = common::instance("short");
+    let o = run(&[
+        "run",
+        "--steps",
+        "150",
+        "--rate-hz",
+        "200",
+        "--out",
+        out.to_str().unwrap_or("."),
+        "--instance",
+        &inst,
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let j: serde_json::Value =
+        serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}: {}", text(&o)));
+    assert_eq!(j["steps"].as_u64(), Some(150), "{j}");
+    for k in ["core_overrun", "late_wakeup", "ipc", "controller_absent"] {
+        assert!(j["misses_by_cause"][k].is_u64(), "{k}: {j}");
+    }
+    for name in [
+        "train",
+        "predict",
+        "optimise",
+        "core",
+        "state_to_command",
+        "command_to_plant",
+        "wake_lateness",
+    ] {
+        for q in ["p50", "p90", "p99", "p999", "max", "mean", "count"] {
+            assert!(j["latency_ns"][name][q].is_number(), "{name}.{q}: {j}");
+        }
+        assert!(out.join(format!("{name}.hgrm")).exists(), "{name}.hgrm");
+    }
+    assert!(
+        j["latency_ns"]["core"]["count"].as_u64().unwrap_or(0) >= 100,
+        "{j}"
+    );
+    for k in ["final_pos_err_L", "hold_rms_pos_err_L", "mean_pose_error_E"] {
+        assert!(j["control"][k].is_number(), "control.{k}: {j}");
+    }
+    for k in ["records", "dropped", "seq_gaps"] {
+        assert!(j["log"][k].is_u64(), "log.{k}: {j}");
+    }
+    for k in ["pinned", "fifo", "mlock", "busy_poll"] {
+        assert!(!j["realtime"][k].is_null(), "realtime.{k}: {j}");
+    }
+    assert!(out.join("latency.hlog").exists() && out.join("report.json").exists());
+}
+
+/// Lock-step over three processes gives the same trajectory as the in-process run.
+#[test]
+fn lockstep_run_reproduces_the_in_process_trajectory() {
+    let steps = 300u64;
+    let out = out_dir("lockstep");
+    let inst = common::instance("lockstep");
+    let o = run(&[
+        "run",
+        "--lockstep",
+        "--steps",
+        &steps.to_string(),
+        "--scenario",
+        "dp-disturbed",
+        "--out",
+        out.to_str().unwrap_or("."),
+        "--instance",
+        &inst,
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let log = read_log(&out.join("run.dplog")).expect("run log");
+    let states = states_by_seq(&log.states);
+    assert_eq!(
+        states.len() as u64,
+        steps + 1,
+        "one state per tick plus the final one"
+    );
+
+    // The same scenario, vessel and controller configuration in-process.
+    let mut sc = shared::Scenario::builtin("dp-disturbed").unwrap();
+    sc.scenario.duration = steps as f64 * sc.scenario.dt;
+    let vessel = shared::VesselConfig::mariner();
+    let mut keeper =
+        controller::cli::build_arma(controller::arma::ArmaConfig::default(), &sc, &vessel).unwrap();
+    let r = bench::sim::run(&sc, &vessel, &mut keeper).unwrap();
+    assert_eq!(r.steps.len(), states.len());
+    let l = vessel.vessel.length_m;
+    let mut worst = 0.0f64;
+    for (a, b) in states.iter().zip(&r.steps) {
+        worst = worst.max((a.x / l - b.x).abs()).max((a.y / l - b.y).abs());
+        assert_eq!(a.rudder, b.rudder, "seq {}", a.seq);
+    }
+    assert!(worst <= 1e-12, "trajectories differ by {worst} L");
+}
+
+#[test]
+fn parallel_runs_do_not_interfere() {
+    let spawn = |tag: &str| {
+        let out = out_dir(tag);
+        let inst = common::instance(tag);
+        let child = common::bench()
+            .args([
+                "run",
+                "--lockstep",
+                "--steps",
+                "200",
+                "--out",
+                out.to_str().unwrap_or("."),
+                "--instance",
+                &inst,
+            ])
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .expect("spawn");
+        (out, child)
+    };
+    let (out_a, a) = spawn("par-a");
+    let (out_b, b) = spawn("par-b");
+    let (oa, ob) = (
+        a.wait_with_output().expect("a"),
+        b.wait_with_output().expect("b"),
+    );
+    assert!(oa.status.success(), "{}", text(&oa));
+    assert!(ob.status.success(), "{}", text(&ob));
+    let la = read_log(&out_a.join("run.dplog")).expect("log a");
+    let lb = read_log(&out_b.join("run.dplog")).expect("log b");
+    let (sa, sb) = (states_by_seq(&la.states), states_by_seq(&lb.states));
+    assert_eq!(sa.len(), 201);
+    assert_eq!(sb.len(), 201);
+    // Deterministic and isolated: both runs see exactly the same trajectory.
+    for (x, y) in sa.iter().zip(&sb) {
+        assert_eq!((x.seq, x.x, x.y, x.psi), (y.seq, y.x, y.y, y.psi));
+    }
+}

@@ -1,1 +1,0 @@
-//! Helpers for the multi-process tests: locating the workspace's built binaries.
