@@ -1,0 +1,177 @@
+//! Proves the controller process's per-tick path allocates nothing of its own after
+//! warm-up: receive a state over iceoryx2, convert it, run the ARMA station keeper
+//! (train → predict → optimise), publish the command and the timing sample. A counting
+//! global allocator counts allocations made on this thread, separately for our code and
+//! for the iceoryx2 calls.
+//!
+//! Measured fact about iceoryx2 0.10: `Publisher::loan_uninit` heap-allocates one small
+//! shared-state object per loaned sample (`ChunkMutSharedState::new` creates an `Arc`),
+//! so every send costs exactly one allocation inside the IPC library. Our code adds none;
+//! the test pins both numbers so a regression on either side is caught.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use controller::arma::ArmaConfig;
+use controller::station::{observation_from_state, StationKeeper};
+use shared::ipc;
+use shared::service::Topic;
+use shared::{CommandSample, Scenario, StateSample, TimingSample, VesselConfig};
+
+struct Counting;
+
+static ALLOCS: AtomicU64 = AtomicU64::new(0);
+static IPC_ALLOCS: AtomicU64 = AtomicU64::new(0);
+
+thread_local! {
+    static IPC: Cell<bool> = const { Cell::new(false) };
+}
+
+/// Runs `f` with allocations counted as the IPC library's.
+fn ipc<T>(f: impl FnOnce() -> T) -> T {
+    IPC.with(|c| c.set(true));
+    let r = f();
+    IPC.with(|c| c.set(false));
+    r
+}
+
+fn count() {
+    if IPC.try_with(Cell::get).unwrap_or(false) {
+        IPC_ALLOCS.fetch_add(1, Ordering::Relaxed);
+    } else {
+        ALLOCS.fetch_add(1, Ordering::Relaxed);
+    }
+}
+
+thread_local! {
+    static ARMED: Cell<bool> = const { Cell::new(false) };
+}
+
+fn armed() -> bool {
+    ARMED.try_with(Cell::get).unwrap_or(false)
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        if armed() {
+            count();
+        }
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        if armed() {
+            count();
+        }
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        if armed() {
+            count();
+        }
+        unsafe { System.alloc_zeroed(layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn state(k: u64) -> StateSample {
+    let t = k as f64 * 0.834;
+    StateSample {
+        seq: k,
+        t_sim: t,
+        x: 7.7 * t * 0.01,
+        y: 600.0 - 0.5 * t,
+        psi: -0.2 + 0.1 * (0.01 * t).sin(),
+        u: 7.7175 + 0.1 * (0.02 * t).sin(),
+        v: 0.05 * (0.03 * t).sin(),
+        r: 0.001 * (0.01 * t).cos(),
+        rudder: 0.02 * (0.05 * t).sin(),
+        thrust: 0.001 * (0.05 * t).cos(),
+        ..Default::default()
+    }
+}
+
+fn run_loop(steps: std::ops::Range<u64>, ctx: &mut Ctx) {
+    for k in steps {
+        // The plant's side of the exchange, not part of the controller's tick.
+        let armed_before = ARMED.with(|a| a.replace(false));
+        ipc::send(&ctx.state_pub, state(k)).expect("send state");
+        ARMED.with(|a| a.set(armed_before));
+        let s = *ipc(|| ctx.state_sub.receive())
+            .expect("receive")
+            .expect("a state")
+            .payload();
+        let cpu0 = shared::clock::thread_cpu_ns();
+        let obs = observation_from_state(&s, ctx.units);
+        let d = ctx.keeper.step(&obs);
+        let cmd = CommandSample {
+            seq: s.seq,
+            rudder: d.u[0],
+            thrust: d.u[1],
+            mode: d.mode as u32,
+            ..Default::default()
+        };
+        ipc(|| ipc::send(&ctx.cmd_pub, cmd)).expect("send command");
+        let timing = TimingSample {
+            seq: s.seq,
+            train_ns: d.train_ns,
+            core_cpu_ns: shared::clock::thread_cpu_ns() - cpu0,
+            ..Default::default()
+        };
+        ipc(|| ipc::send(&ctx.timing_pub, timing)).expect("send timing");
+        let armed_before = ARMED.with(|a| a.replace(false));
+        while let Ok(Some(_)) = ctx.cmd_sub.receive() {}
+        ARMED.with(|a| a.set(armed_before));
+    }
+}
+
+struct Ctx {
+    state_pub: ipc::Pub<StateSample>,
+    state_sub: ipc::Sub<StateSample>,
+    cmd_pub: ipc::Pub<CommandSample>,
+    cmd_sub: ipc::Sub<CommandSample>,
+    timing_pub: ipc::Pub<TimingSample>,
+    keeper: controller::arma::Arma,
+    units: shared::Units,
+}
+
+#[test]
+fn the_per_tick_path_does_not_allocate_after_warm_up() {
+    let inst = format!("t-noalloc-{}", std::process::id());
+    let node = ipc::node("noalloc").expect("node");
+    let sc = Scenario::builtin("dp-disturbed").expect("scenario");
+    let vessel = VesselConfig::mariner();
+    let mut ctx = Ctx {
+        state_sub: ipc::subscriber(&node, &inst, Topic::State, 16).expect("sub"),
+        state_pub: ipc::publisher(&node, &inst, Topic::State).expect("pub"),
+        cmd_sub: ipc::subscriber(&node, &inst, Topic::Command, 16).expect("sub"),
+        cmd_pub: ipc::publisher(&node, &inst, Topic::Command).expect("pub"),
+        timing_pub: ipc::publisher(&node, &inst, Topic::Timing).expect("pub"),
+        keeper: controller::cli::build_arma(ArmaConfig::default(), &sc, &vessel).expect("arma"),
+        units: vessel.units(),
+    };
+    // Warm-up: fills the predictor's window and touches every lazily set-up path.
+    run_loop(0..60, &mut ctx);
+    ALLOCS.store(0, Ordering::SeqCst);
+    IPC_ALLOCS.store(0, Ordering::SeqCst);
+    ARMED.with(|a| a.set(true));
+    let ticks = 500;
+    run_loop(60..60 + ticks, &mut ctx);
+    ARMED.with(|a| a.set(false));
+    assert_eq!(
+        ALLOCS.load(Ordering::SeqCst),
+        0,
+        "allocations by our per-tick code"
+    );
+    let ipc_allocs = IPC_ALLOCS.load(Ordering::SeqCst);
+    assert!(
+        ipc_allocs <= 2 * ticks,
+        "iceoryx2: {ipc_allocs} allocations for {} sends",
+        2 * ticks
+    );
+}
