@@ -29,7 +29,7 @@ pub struct RunArgs {
     /// Built-in scenario name (dp-calm, dp-disturbed) or a scenario file.
     #[arg(long, default_value = "dp-disturbed")]
     pub scenario: String,
-    /// Fixed tick rate (Hz); the default mode, at 100 Hz.
+    /// Fixed tick rate (Hz); the default mode, at 200 Hz.
     #[arg(long, conflicts_with_all = ["realtime", "lockstep"], allow_negative_numbers = true)]
     pub rate_hz: Option<f64>,
     /// Real time: one tick per dt of simulated time.
@@ -140,7 +140,7 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
     } else if a.realtime {
         ("realtime", (dt_s * 1e9) as u64, vec!["--realtime".into()])
     } else {
-        let hz = a.rate_hz.unwrap_or(100.0);
+        let hz = a.rate_hz.unwrap_or(200.0);
         check_range("--rate-hz", hz, 0.0, 100_000.0, true)?;
         (
             "rate",
