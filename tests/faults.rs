@@ -155,3 +155,63 @@ fn bad_arguments_are_named_with_exit_code_2() {
         assert!(!e.contains("panicked"), "{e}");
     }
 }
+
+/// The controller is killed with SIGKILL mid-run: the plant detects the misses, holds,
+/// then applies the safe command; a restarted controller (stale shared memory from the
+/// crash does not block it) takes over again and the run completes.
+#[test]
+fn a_killed_controller_is_survived_and_a_restarted_one_takes_over() {
+    let inst = common::instance("kill-ctl");
+    let first = spawn(&[
+        "controller",
+        "run",
+        "--instance",
+        &inst,
+        "--scenario",
+        "dp-calm",
+    ]);
+    // 100 Hz for 1200 ticks: about 12 s.
+    let plant = spawn(&[
+        "plant",
+        "run",
+        "--instance",
+        &inst,
+        "--scenario",
+        "dp-calm",
+        "--rate-hz",
+        "100",
+        "--steps",
+        "1200",
+        "--safe-after",
+        "5",
+    ]);
+    std::thread::sleep(Duration::from_secs(2));
+    let mut first = first;
+    let _ = first.kill();
+    let _ = first.wait();
+    std::thread::sleep(Duration::from_secs(2));
+    let second = spawn(&[
+        "controller",
+        "run",
+        "--instance",
+        &inst,
+        "--scenario",
+        "dp-calm",
+    ]);
+    let p = wait(plant, Duration::from_secs(120));
+    let c = wait(second, Duration::from_secs(20));
+    assert!(p.status.success(), "{}", text(&p));
+    let ps = summary(&p);
+    assert_eq!(ps["ticks"].as_u64(), Some(1200), "{ps}");
+    let misses = ps["misses"].as_u64().unwrap_or(0);
+    let safe = ps["safe_ticks"].as_u64().unwrap_or(0);
+    // About 2 s without a controller at 100 Hz: ~200 misses, nearly all on the safe command.
+    assert!((100..=700).contains(&misses), "{ps}");
+    assert!(safe > 50 && safe < misses, "{ps}");
+    assert!(c.status.success(), "{}", text(&c));
+    let cs = summary(&c);
+    assert!(
+        cs["answered"].as_u64().unwrap_or(0) > 400,
+        "restarted controller: {cs}"
+    );
+}
