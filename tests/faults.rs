@@ -80,9 +80,9 @@ fn killing_the_logger_does_not_disturb_the_loop() {
         "dp-calm",
         "--lockstep",
         "--steps",
-        "4000",
+        "20000",
     ]);
-    std::thread::sleep(Duration::from_millis(500));
+    std::thread::sleep(Duration::from_millis(300));
     let mut logger = logger;
     let _ = logger.kill();
     let _ = logger.wait();
@@ -90,7 +90,7 @@ fn killing_the_logger_does_not_disturb_the_loop() {
     let c = wait(controller, Duration::from_secs(20));
     assert!(p.status.success(), "{}", text(&p));
     let ps = summary(&p);
-    assert_eq!(ps["ticks"].as_u64(), Some(4000), "{ps}");
+    assert_eq!(ps["ticks"].as_u64(), Some(20000), "{ps}");
     assert_eq!(ps["misses"].as_u64(), Some(0), "{ps}");
     assert!(c.status.success(), "{}", text(&c));
     let l = bench::runlog::read_log(&log).expect("a killed logger leaves a readable log");

@@ -49,6 +49,18 @@ pub fn build(
     vessel: &VesselConfig,
     tuning: Tuning,
 ) -> Result<Box<dyn StationKeeper>, ConfigError> {
+    build_with(kind, sc, vessel, tuning, ArmaConfig::default())
+}
+
+/// As [`build`], with `arma` as the base of the ARMA controller's configuration (the
+/// horizon, weights, search and limits come from `tuning`, the step from the scenario).
+pub fn build_with(
+    kind: Kind,
+    sc: &Scenario,
+    vessel: &VesselConfig,
+    tuning: Tuning,
+    arma: ArmaConfig,
+) -> Result<Box<dyn StationKeeper>, ConfigError> {
     let limits = ActuatorLimits::default();
     let target = target_of(sc);
     Ok(match kind {
@@ -90,7 +102,8 @@ pub fn build(
                 search: tuning.search,
                 horizon: tuning.horizon,
                 limits,
-                ..ArmaConfig::default()
+                dt: sc.scenario.dt,
+                ..arma
             };
             let d = decomposition_from(sens, vessel.units());
             Box::new(

@@ -71,7 +71,10 @@ pub fn si_state(units: Units, y: &[f64; 6]) -> ShipState {
 }
 
 /// The plant-side simulator of a scenario (see [`Simulator::for_scenario`]).
-pub fn scenario_simulator(sc: &Scenario, vessel: &VesselConfig) -> Result<Simulator, shared::ConfigError> {
+pub fn scenario_simulator(
+    sc: &Scenario,
+    vessel: &VesselConfig,
+) -> Result<Simulator, shared::ConfigError> {
     Simulator::for_scenario(sc, vessel)
 }
 

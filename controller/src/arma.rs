@@ -14,9 +14,9 @@ use shared::config::Sensitivity;
 use shared::sample::{rejection, Mode};
 use shared::Units;
 
-use crate::cost::{intermediate_heading, phi, CostWeights, Target};
+use crate::cost::{intermediate_heading, phi, CostWeights, Target, PSI, R, U, V, X, Y};
 use crate::optimiser::{minimise, ActuatorLimits, Search};
-use crate::predictor::{Predictor, PredictorConfig, PredictorError, Rejection};
+use crate::predictor::{LagState, Predictor, PredictorConfig, PredictorError, Rejection};
 use crate::station::{is_finite, Decision, Observation, StationKeeper};
 use crate::Decomposition;
 
@@ -29,9 +29,16 @@ pub enum InputResponse {
     /// From the vessel's known linear sensitivities (eq. 20) only: the network predicts
     /// the free response with the command held, `predict(prev) + linear(u − prev)`.
     /// The network's input weights, fitted on a closed-loop window where the commands are
-    /// correlated with the state, are never exploited by the optimiser. Horizon 1 only;
-    /// longer horizons roll the network forward.
+    /// correlated with the state, are never exploited by the optimiser. Over a horizon
+    /// N > 1: free response rolled out with the command held, plus the forced response of
+    /// the held change from the sensitivities, carried forward by rigid-body kinematics
+    /// (see [`forced_kinematic`]).
     Decomposition,
+    /// As `Decomposition`, but over a horizon the held change is carried forward by the
+    /// network's own autoregressive weights (see [`forced_shadow`]). Kept for comparison:
+    /// the network's propagation of the change varies from step to step and couples the
+    /// rudder into the surge speed, and the rudder chatters (docs/tuning.md).
+    Shadow,
 }
 
 /// Everything the ARMA controller is configured with.
@@ -52,6 +59,9 @@ pub struct ArmaConfig {
     pub decomposition: bool,
     /// Source of the candidate command's effect on the prediction.
     pub input_response: InputResponse,
+    /// Control step (non-dimensional time), for the kinematics of the forced response
+    /// over a horizon; must equal the sensitivities' `dt_nd`.
+    pub dt: f64,
 }
 
 impl Default for ArmaConfig {
@@ -60,10 +70,13 @@ impl Default for ArmaConfig {
             predictor: PredictorConfig::default(),
             weights: CostWeights::default(),
             limits: ActuatorLimits::default(),
-            search: Search::default(),
+            // Same achieved cost as the 7×7 grid with 3 refinements at a fifth of the
+            // evaluations (docs/tuning.md); worst case 10 + 12·4 = 58.
+            search: Search::Newton { iterations: 4 },
             horizon: 1,
             decomposition: true,
             input_response: InputResponse::Decomposition,
+            dt: shared::config::DEFAULT_DT_ND,
         }
     }
 }
@@ -128,6 +141,128 @@ fn rejection_code(r: &Rejection) -> u32 {
     }
 }
 
+/// Ratio of the one-step response to an input held at a changed value for a whole step
+/// to the measured response to a ramp to that value over the step (first order in dt: a
+/// ramp delivers on average half the change).
+pub const HELD_OVER_RAMP: f64 = 2.0;
+
+/// The N-step prediction of eq. 20 generalised to a horizon, for a candidate change
+/// `Δu = u − prev` held for `n` steps: `Y(k+n) ≈ free + forced[0]·Δδ + forced[1]·ΔX°`.
+///
+/// `free` is the network rolled out `n` steps with the previous command held, so the
+/// network only ever sees the inputs it was trained around and its input weights are
+/// never exploited. `forced` is the response to the change, from the known one-step
+/// sensitivities ([`forced_kinematic`] or [`forced_shadow`]).
+#[allow(clippy::too_many_arguments)]
+fn free_and_forced(
+    predictor: &Predictor,
+    d: &Decomposition,
+    limits: &ActuatorLimits,
+    lag0: LagState,
+    prev: [f64; 2],
+    n: usize,
+    how: InputResponse,
+    dt: f64,
+) -> ([f64; 6], [[f64; 6]; 2]) {
+    let mut lag = lag0;
+    let mut free = [lag0.latest_output(); MAX_HORIZON + 1];
+    let n = n.min(MAX_HORIZON);
+    for f in free.iter_mut().skip(1).take(n) {
+        *f = predictor.rollout_step(&mut lag, prev);
+    }
+    let forced = match how {
+        InputResponse::Shadow => forced_shadow(predictor, d, limits, lag0, prev, n, &free[n]),
+        _ => forced_kinematic(d, &free[..=n], dt),
+    };
+    (free[n], forced)
+}
+
+/// Longest horizon the controller plans over (steps).
+pub const MAX_HORIZON: usize = 200;
+
+/// Forced response of a unit input change held for `free.len() − 1` steps, linearised
+/// about the free trajectory `free[0..=n]`, from the one-step sensitivities and
+/// rigid-body kinematics only (no hydrodynamics, nothing of the plant's equations):
+///
+/// * step 1: the measured one-step response to the ramp, `S` (ground frame at ψ0);
+/// * each later step: the input is held `Δu` away from what the free response assumes,
+///   so the speeds (u, v, r) grow by `HELD_OVER_RAMP·S` per step (undamped: a short
+///   horizon is assumed);
+/// * heading integrates the yaw-rate change, `δψ += dt·(δr_{k−1} + δr_k)/2`;
+/// * position integrates the change of the ground velocity `R(ψ)·(u, v)`,
+///   `δ(ẋ, ẏ) = R(ψ)·(δu, δv) + R'(ψ)·(u, v)·δψ`, trapezoidal over the step.
+pub fn forced_kinematic(d: &Decomposition, free: &[[f64; 6]], dt: f64) -> [[f64; 6]; 2] {
+    let mut out = [[0.0; 6]; 2];
+    let Some(first) = free.first() else {
+        return out;
+    };
+    let cols = [d.rudder, d.thrust];
+    for (i, s) in cols.iter().enumerate() {
+        let mut du = [0.0; 2];
+        du[i] = 1.0;
+        let mut p = d.linear_response(first[PSI], du);
+        let ground_vel = |f: &[f64; 6], p: &[f64; 6]| {
+            let (sn, cs) = f[PSI].sin_cos();
+            let (u, v) = (f[U], f[V]);
+            [
+                cs * p[U] - sn * p[V] + (-u * sn - v * cs) * p[PSI],
+                sn * p[U] + cs * p[V] + (u * cs - v * sn) * p[PSI],
+            ]
+        };
+        for k in 2..free.len() {
+            let before = p;
+            for l in [U, V, R] {
+                p[l] += HELD_OVER_RAMP * s[l];
+            }
+            p[PSI] += 0.5 * dt * (before[R] + p[R]);
+            let (g0, g1) = (ground_vel(&free[k - 1], &before), ground_vel(&free[k], &p));
+            p[X] += 0.5 * dt * (g0[0] + g1[0]);
+            p[Y] += 0.5 * dt * (g0[1] + g1[1]);
+        }
+        out[i] = p;
+    }
+    out
+}
+
+/// Forced response by a "shadow" rollout: the change is injected every step into a
+/// rollout whose network still sees the held command (first step `S·Δu`, later steps
+/// `HELD_OVER_RAMP·S·Δu`) and the network's autoregressive weights carry it forward.
+/// Each column is the shadow rollout minus the free one for a probe of one rate-limit
+/// step, divided by the probe.
+fn forced_shadow(
+    predictor: &Predictor,
+    d: &Decomposition,
+    limits: &ActuatorLimits,
+    lag0: LagState,
+    prev: [f64; 2],
+    n: usize,
+    free: &[f64; 6],
+) -> [[f64; 6]; 2] {
+    let probes = [limits.max_rudder_step, limits.max_thrust_step];
+    let mut forced = [[0.0; 6]; 2];
+    for (i, &h) in probes.iter().enumerate() {
+        let h = if h > 0.0 && h.is_finite() { h } else { 1e-3 };
+        let mut du = [0.0; 2];
+        du[i] = h;
+        let mut lag = lag0;
+        let mut y = lag0.latest_output();
+        for k in 0..n {
+            let psi_k = lag.latest_output()[PSI];
+            y = predictor.rollout_step(&mut lag, prev);
+            let gain = if k == 0 { 1.0 } else { HELD_OVER_RAMP };
+            let lin = d.linear_response(psi_k, du);
+            for (l, v) in lin.iter().enumerate() {
+                y[l] += gain * v;
+                lag.y[0][l] += gain * v;
+            }
+        }
+        for l in 0..6 {
+            forced[i][l] = (y[l] - free[l]) / h;
+        }
+    }
+    forced
+}
+
 impl StationKeeper for Arma {
     fn name(&self) -> &'static str {
         "arma"
@@ -155,23 +290,52 @@ impl StationKeeper for Arma {
         let predictor = &self.predictor;
         let horizon = self.cfg.horizon.max(1);
         let lag0 = predictor.lag_state();
-        let frozen = self.cfg.input_response == InputResponse::Decomposition;
+        let frozen = self.cfg.input_response != InputResponse::Network;
         let mut predict_ns = 0u64;
+        // Decomposition over a horizon: the free response and the forced-response columns
+        // do not depend on the candidate, so they are computed once per step (3·N rollout
+        // steps) and every cost evaluation is then a 6×2 multiply-add.
+        let superposed = match (frozen, horizon, lag0, predictor.decomposition()) {
+            (true, n, Some(lag), Some(d)) if n > 1 => {
+                let tp = std::time::Instant::now();
+                let r = free_and_forced(
+                    predictor,
+                    d,
+                    &self.cfg.limits,
+                    lag,
+                    prev,
+                    n,
+                    self.cfg.input_response,
+                    self.cfg.dt,
+                );
+                predict_ns += tp.elapsed().as_nanos() as u64;
+                Some(r)
+            }
+            _ => None,
+        };
         let sol = minimise(&self.cfg.limits, self.cfg.search, prev, |u| {
             let tp = std::time::Instant::now();
-            let pred = match (horizon, lag0) {
-                (1, _) | (_, None) if frozen => {
+            let du = [u[0] - prev[0], u[1] - prev[1]];
+            let pred = match (superposed, horizon, lag0) {
+                (Some((free, forced)), _, _) => {
+                    let mut y = free;
+                    for (l, yl) in y.iter_mut().enumerate() {
+                        *yl += forced[0][l] * du[0] + forced[1][l] * du[1];
+                    }
+                    y
+                }
+                (None, 1, _) | (None, _, None) if frozen => {
                     let mut y = predictor.predict(prev);
                     if let Some(d) = predictor.decomposition() {
-                        let lin = d.linear_response(obs.y[2], [u[0] - prev[0], u[1] - prev[1]]);
+                        let lin = d.linear_response(obs.y[2], du);
                         for (a, b) in y.iter_mut().zip(lin) {
                             *a += b;
                         }
                     }
                     y
                 }
-                (1, _) | (_, None) => predictor.predict(u),
-                (n, Some(mut lag)) => {
+                (None, 1, _) | (None, _, None) => predictor.predict(u),
+                (None, n, Some(mut lag)) => {
                     let mut y = predictor.rollout_step(&mut lag, u);
                     for _ in 1..n {
                         y = predictor.rollout_step(&mut lag, u);
@@ -180,7 +344,7 @@ impl StationKeeper for Arma {
                 }
             };
             predict_ns += tp.elapsed().as_nanos() as u64;
-            phi(&w, &target, psi_d, &pred, u[0] - prev[0])
+            phi(&w, &target, psi_d, &pred, du[0])
         });
         let t2 = std::time::Instant::now();
         Decision {
@@ -253,6 +417,36 @@ mod tests {
         assert_eq!(d.mode, Mode::Hold);
         assert_eq!(d.u, [0.01, 0.0]);
         assert_eq!(d.rejection, rejection::NON_FINITE);
+    }
+
+    #[test]
+    fn forced_response_of_a_held_change_grows_and_integrates() {
+        let d = Decomposition {
+            rudder: [0.0, -4e-5, 4e-4, 1e-4, -3e-3, 3e-2],
+            thrust: [2.7e-4, 0.0, 0.0, 2e-2, 0.0, 0.0],
+        };
+        let dt = 0.04;
+        // One step: exactly the measured sensitivities.
+        let at = [[0.0, 0.0, 0.0, 1.0, 0.0, 0.0]];
+        let f1 = forced_kinematic(&d, &at, dt);
+        assert_eq!(f1[0], d.linear_response(0.0, [1.0, 0.0]));
+        assert_eq!(f1[1], d.linear_response(0.0, [0.0, 1.0]));
+        // N steps along a straight free trajectory: speeds grow by 2·S per held step,
+        // heading integrates the yaw rate, the cross-track position the heading.
+        let n = 10;
+        let free = vec![[0.0, 0.0, 0.0, 1.0, 0.0, 0.0]; n + 1];
+        let f = forced_kinematic(&d, &free, dt);
+        let r_n = (2 * n - 1) as f64 * d.rudder[5];
+        assert!((f[0][5] - r_n).abs() < 1e-15, "{:?}", f[0]);
+        assert!((f[1][3] - (2 * n - 1) as f64 * d.thrust[3]).abs() < 1e-15);
+        // r_k = (2k − 1)·S_r, so ψ = S_ψ + dt·Σ_{k=2..n} (r_{k−1} + r_k)/2 = S_ψ + dt·S_r·n(n − 1).
+        let psi = d.rudder[2] + dt * d.rudder[5] * (n * (n - 1)) as f64;
+        assert!((f[0][2] - psi).abs() < 1e-12, "{} vs {psi}", f[0][2]);
+        assert!(
+            f[0][1] > 0.0,
+            "starboard rudder moves the ship to starboard (+y)"
+        );
+        assert!(f[1][0] > f1[1][0] * n as f64, "thrust moves the ship ahead");
     }
 
     #[test]

@@ -53,9 +53,9 @@ pub struct CostWeights {
     pub c2: f64,
     /// Weight of (δR(t+dt) − δR(t))².
     pub c3: f64,
-    /// Weight of ṽ² (1 in the paper).
+    /// Weight of ṽ² (1 in the paper; 0.1 by default here).
     pub cv: f64,
-    /// Weight of the heading error (1 in the paper).
+    /// Weight of the heading error (1 in the paper; 5 by default here).
     pub cpsi: f64,
     /// The speed through the water the u-term pulls toward (fraction of U0).
     pub u1: f64,
@@ -64,15 +64,19 @@ pub struct CostWeights {
 }
 
 impl Default for CostWeights {
+    /// Tuned on the two built-in cases with the paper's one-step cost (docs/tuning.md):
+    /// the paper's unit weights on ṽ² and the heading error become 0.1 and 5, C2 = 0.2
+    /// damps the yaw rate and X_ahead = 10 L makes the approach to the target line
+    /// gentle enough not to overshoot it.
     fn default() -> Self {
         Self {
             c1: 0.03,
-            c2: 0.03,
+            c2: 0.2,
             c3: 0.001,
-            cv: 1.0,
-            cpsi: 1.0,
+            cv: 0.1,
+            cpsi: 5.0,
             u1: 1.0,
-            x_ahead: 4.0,
+            x_ahead: 10.0,
         }
     }
 }
@@ -176,6 +180,6 @@ mod tests {
         // Heading error wraps: 2π − ε is a small error.
         let mut p = at;
         p[PSI] = 2.0 * PI - 0.01;
-        assert!(phi(&w, &t, 0.0, &p, 0.0) < 2e-4);
+        assert!(phi(&w, &t, 0.0, &p, 0.0) < 2e-4 * w.cpsi);
     }
 }

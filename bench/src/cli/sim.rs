@@ -4,9 +4,10 @@ use clap::Args;
 use std::path::PathBuf;
 
 use super::CliError;
-use crate::keepers::{build, Kind, Tuning};
+use crate::keepers::{build_with, target_of, Kind, Tuning};
 use crate::sim;
-use controller::cost::CostWeights;
+use controller::arma::{ArmaConfig, InputResponse};
+use controller::cost::{intermediate_heading, phi, CostWeights};
 use controller::optimiser::Search;
 use shared::config::check_range;
 use shared::{Scenario, VesselConfig};
@@ -21,8 +22,18 @@ pub struct SimArgs {
     #[arg(long, value_enum, default_value_t = Kind::Arma)]
     pub controller: Kind,
     /// Steps each candidate command is held for (1 = the paper's one-step cost).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = DEFAULT_HORIZON)]
     pub horizon: usize,
+    /// Search method of the optimiser (grid: 7×7 + 3 refinements; newton, the product's
+    /// default: 3×3 start then projected Newton steps).
+    #[arg(long, value_enum, default_value_t = SearchKind::Newton)]
+    pub search: SearchKind,
+    /// Newton iterations with `--search newton`.
+    #[arg(long, default_value_t = 4)]
+    pub newton_iterations: usize,
+    /// Where `arma` takes the candidate's effect from (see `controller::arma::InputResponse`).
+    #[arg(long, value_enum, default_value_t = ResponseKind::Decomposition)]
+    pub input_response: ResponseKind,
     /// Override cost weight C1 (surge speed).
     #[arg(long)]
     pub c1: Option<f64>,
@@ -52,6 +63,29 @@ pub struct SimArgs {
     pub csv: Option<PathBuf>,
 }
 
+/// The product's default horizon (`ArmaConfig::default().horizon`).
+pub const DEFAULT_HORIZON: usize = 1;
+
+/// `--search`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum SearchKind {
+    /// `Search::Grid { n: 7, refinements: 3 }`.
+    Grid,
+    /// `Search::Newton { iterations: --newton-iterations }`.
+    Newton,
+}
+
+/// `--input-response`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ResponseKind {
+    /// Free response from the network, the candidate's effect from the sensitivities.
+    Decomposition,
+    /// As decomposition, the held change carried by the network (comparison only).
+    Shadow,
+    /// The network's own input weights (the paper's literal method; diverges).
+    Network,
+}
+
 /// Loads the vessel of `--vessel` or the built-in one.
 pub fn load_vessel(p: &Option<PathBuf>) -> Result<VesselConfig, CliError> {
     Ok(match p {
@@ -78,13 +112,52 @@ pub fn run(a: SimArgs) -> Result<(), CliError> {
             *slot = v;
         }
     }
+    let search = match a.search {
+        SearchKind::Grid => Search::default(),
+        SearchKind::Newton => Search::Newton {
+            iterations: a.newton_iterations,
+        },
+    };
     let tuning = Tuning {
         horizon: a.horizon,
         weights,
-        search: Search::default(),
+        search,
     };
-    let mut keeper = build(a.controller, &sc, &vessel, tuning)?;
+    let arma = ArmaConfig {
+        input_response: match a.input_response {
+            ResponseKind::Decomposition => InputResponse::Decomposition,
+            ResponseKind::Shadow => InputResponse::Shadow,
+            ResponseKind::Network => InputResponse::Network,
+        },
+        ..ArmaConfig::default()
+    };
+    let mut keeper = build_with(a.controller, &sc, &vessel, tuning, arma)?;
+    let t_run = std::time::Instant::now();
     let r = sim::run(&sc, &vessel, keeper.as_mut()).map_err(|e| CliError::Failed(e.to_string()))?;
+    let wall_s = t_run.elapsed().as_secs_f64();
+    // Cost per step over the steps that optimised, and the realised Φ: eq. 21 evaluated on
+    // the state actually reached one step after each decision (what every search aims at).
+    let opt: Vec<_> = r.decisions.iter().filter(|d| d.evaluations > 0).collect();
+    let n_opt = opt.len().max(1) as f64;
+    let mean_evals = opt.iter().map(|d| d.evaluations as f64).sum::<f64>() / n_opt;
+    let max_evals = opt.iter().map(|d| d.evaluations).max().unwrap_or(0);
+    let mean_opt_us = opt.iter().map(|d| d.optimise_ns as f64).sum::<f64>() / n_opt / 1e3;
+    let max_opt_us = opt.iter().map(|d| d.optimise_ns).max().unwrap_or(0) as f64 / 1e3;
+    let mean_pred_us = opt.iter().map(|d| d.predict_ns as f64).sum::<f64>() / n_opt / 1e3;
+    let target = target_of(&sc);
+    let mut phi_sum = 0.0;
+    let mut phi_n = 0usize;
+    for (k, d) in r.decisions.iter().enumerate() {
+        if d.evaluations == 0 {
+            continue;
+        }
+        let (s0, s1) = (&r.steps[k], &r.steps[k + 1]);
+        let psi_d = intermediate_heading(&target, s0.x, s0.y, weights.x_ahead);
+        let y = [s1.x, s1.y, s1.psi, s1.u, s1.v, s1.r];
+        phi_sum += phi(&weights, &target, psi_d, &y, s1.rudder - s0.rudder);
+        phi_n += 1;
+    }
+    let mean_phi = phi_sum / phi_n.max(1) as f64;
     if let Some(p) = &a.csv {
         let mut out = String::from("t_nd,x_L,y_L,psi_rad,u_U0,v_U0,r_nd,rudder_rad,thrust_nd\n");
         for s in &r.steps {
@@ -102,6 +175,14 @@ pub fn run(a: SimArgs) -> Result<(), CliError> {
         j["scenario"] = sc.scenario.name.clone().into();
         j["controller"] = keeper.name().into();
         j["horizon"] = a.horizon.into();
+        j["search"] = format!("{search:?}").into();
+        j["mean_realised_phi"] = mean_phi.into();
+        j["mean_evaluations"] = mean_evals.into();
+        j["max_evaluations"] = max_evals.into();
+        j["mean_optimise_us"] = mean_opt_us.into();
+        j["max_optimise_us"] = max_opt_us.into();
+        j["mean_predict_us"] = mean_pred_us.into();
+        j["run_wall_s"] = wall_s.into();
         println!("{j}");
     } else {
         println!(
@@ -128,6 +209,9 @@ pub fn run(a: SimArgs) -> Result<(), CliError> {
         println!("  mean pose error E       {:8.4}", q.mean_pose_error_e);
         println!("  max |rudder|            {:8.2} deg", q.max_abs_rudder_deg);
         println!("  rudder reversals        {:8}", q.rudder_reversals);
+        println!("  mean realised Φ         {mean_phi:8.5}");
+        println!("  evaluations per step    {mean_evals:8.1} (max {max_evals})");
+        println!("  optimise time per step  {mean_opt_us:8.1} µs (max {max_opt_us:.1})");
     }
     Ok(())
 }
