@@ -18,6 +18,10 @@
 //! `A = tick.deadline_ns − tick.state_pub_ns` (the deadline offset from publication), each
 //! missed tick is attributed by the first rule that holds:
 //!
+//! 0. the plant itself woke late: its wake lateness (`wake_ns − due_ns`, timed modes
+//!    only) exceeds half the deadline offset (`deadline_ns − due_ns`), or it published
+//!    the state after the deadline → **`late_wakeup`** (whatever the controller did: it
+//!    may rightly skip a state that is already stale and answer the next one);
 //! 1. no `CommandSample` with `seq = k` in the log → **`controller_absent`**;
 //! 2. the `TimingSample` k's `core_cpu_ns > A` (the code alone needed more than the
 //!    budget) → **`core_overrun`**;
@@ -124,6 +128,13 @@ pub fn attribute(
     command: Option<&CommandRecord>,
     timing: Option<&TimingRecord>,
 ) -> Cause {
+    if tick.due_ns != 0 {
+        let plant_late = tick.wake_ns.saturating_sub(tick.due_ns);
+        let offset = tick.deadline_ns.saturating_sub(tick.due_ns);
+        if plant_late > offset / 2 || tick.state_pub_ns >= tick.deadline_ns {
+            return Cause::LateWakeup;
+        }
+    }
     let Some(cmd) = command else {
         return Cause::ControllerAbsent;
     };
@@ -215,6 +226,8 @@ pub struct LogHealth {
     pub dropped: u64,
     /// Seq gaps.
     pub seq_gaps: u64,
+    /// States without a command in the log (skipped as stale by the controller, or lost).
+    pub unanswered: u64,
     /// The log was cut short or not closed (a killed logger).
     pub truncated: bool,
 }
@@ -472,6 +485,7 @@ pub fn report_from_log(log: &RunLog, dir: &Path) -> Result<Report, ReportError> 
             records: log.records,
             dropped: log.lost(),
             seq_gaps: gaps,
+            unanswered: log.unanswered(),
             truncated: log.truncated,
         },
         // What the processes reported applying (written by the launcher after the run)
@@ -486,7 +500,7 @@ pub fn report_from_log(log: &RunLog, dir: &Path) -> Result<Report, ReportError> 
     };
     if report.log.dropped > 0 {
         report.warnings.push(format!(
-            "{} samples never reached the logger ({} seq gaps): figures miss them",
+            "{} plant samples never reached the logger ({} seq gaps in all topics): figures miss them",
             report.log.dropped, report.log.seq_gaps
         ));
     }
@@ -723,12 +737,12 @@ pub fn render(r: &Report) -> String {
     );
     let _ = writeln!(
         s,
-        "steps: {} of {} planned; log: {} records, {} samples lost, {} seq gaps, {}",
+        "steps: {} of {} planned; log: {} records, {} plant samples lost, {} states unanswered (stale, skipped), {}",
         r.steps,
         run.steps_planned,
         r.log.records,
         r.log.dropped,
-        r.log.seq_gaps,
+        r.log.unanswered,
         if r.log.truncated {
             "TRUNCATED"
         } else {
@@ -829,6 +843,30 @@ pub fn print_report(r: &Report) {
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn a_plant_that_wakes_past_its_deadline_is_a_late_wakeup_even_without_a_command() {
+        // Due at 1 ms, deadline at 5 ms, the plant wakes and publishes at 9 ms: the
+        // controller rightly skips the stale state, so there is no command k.
+        let tick = TickRecord {
+            seq: 7,
+            due_ns: 1_000_000,
+            wake_ns: 9_000_000,
+            state_pub_ns: 9_000_100,
+            deadline_ns: 5_000_000,
+            outcome: shared::sample::outcome::MISSED_HOLD,
+            ..Default::default()
+        };
+        assert_eq!(attribute(&tick, None, None), Cause::LateWakeup);
+        // The same tick on time and without a command is the controller's absence.
+        let on_time = TickRecord {
+            wake_ns: 1_000_050,
+            state_pub_ns: 1_000_100,
+            ..tick
+        };
+        assert_eq!(attribute(&on_time, None, None), Cause::ControllerAbsent);
+    }
+
     use super::*;
     use crate::runlog::{Header, Knob, LogWriter, Record, StateRecord};
 

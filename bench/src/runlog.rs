@@ -773,13 +773,32 @@ pub struct RunLog {
 impl RunLog {
     /// Samples lost: the trailer's count, or the sum over gap and drop records.
     pub fn lost(&self) -> u64 {
-        let counted = self
-            .gaps
+        // Gaps in the plant's topics (state, tick) are samples the logger lost. Gaps in
+        // the controller's topics (command, timing) are usually states the controller
+        // skipped because a newer one was pending: see [`RunLog::unanswered`].
+        let plant = |t: &LogTopic| matches!(t, LogTopic::State | LogTopic::Tick);
+        self.gaps
             .iter()
+            .filter(|(t, _, _)| plant(t))
             .map(|&(_, f, t)| t.saturating_sub(f).saturating_add(1))
             .sum::<u64>()
-            + self.dropped.iter().map(|&(_, c)| c).sum::<u64>();
-        self.end.map_or(counted, |e| e.dropped.max(counted))
+            + self
+                .dropped
+                .iter()
+                .filter(|(t, _)| plant(t))
+                .map(|&(_, c)| c)
+                .sum::<u64>()
+    }
+
+    /// Commands missing between the first and last command seen: states the controller
+    /// did not answer (it skips a state when a newer one is already pending) or commands
+    /// the logger lost.
+    pub fn unanswered(&self) -> u64 {
+        self.gaps
+            .iter()
+            .filter(|(t, _, _)| matches!(t, LogTopic::Command))
+            .map(|&(_, f, t)| t.saturating_sub(f).saturating_add(1))
+            .sum()
     }
 }
 
