@@ -22,7 +22,9 @@
 //!    only) exceeds half the deadline offset (`deadline_ns − due_ns`), or it published
 //!    the state after the deadline → **`late_wakeup`** (whatever the controller did: it
 //!    may rightly skip a state that is already stale and answer the next one);
-//! 1. no `CommandSample` with `seq = k` in the log → **`controller_absent`**;
+//! 1. no `CommandSample` with `seq = k` in the log → **`controller_absent`**, unless
+//!    (1a) the controller answered state k + 1: then it was alive and skipped state k
+//!    because a newer one was already pending → **`late_wakeup`**;
 //! 2. the `TimingSample` k's `core_cpu_ns > A` (the code alone needed more than the
 //!    budget) → **`core_overrun`**;
 //! 3. `(command.t_state_recv_ns − command.t_state_pub_ns) + (timing.core_ns −
@@ -372,7 +374,12 @@ pub fn misses(log: &RunLog) -> Misses {
             prev_missed = None;
             continue;
         }
-        let cause = attribute(t, cmds.get(&t.seq).copied(), timings.get(&t.seq).copied());
+        let mut cause = attribute(t, cmds.get(&t.seq).copied(), timings.get(&t.seq).copied());
+        if cause == Cause::ControllerAbsent && cmds.contains_key(&(t.seq + 1)) {
+            // Rule 1a: the controller answered the next state, so it was alive and skipped
+            // this one as stale: it woke too late for it.
+            cause = Cause::LateWakeup;
+        }
         m.total += 1;
         m.by_cause.add(cause);
         m.list.push((t.seq, cause));
@@ -845,6 +852,26 @@ pub fn print_report(r: &Report) {
 mod tests {
 
     #[test]
+    fn a_state_skipped_by_a_live_controller_is_its_late_wakeup() {
+        // Rule 1a: no command 7, but the controller answered 8.
+        let mut log = synthetic();
+        let t8 = log
+            .ticks
+            .iter()
+            .find(|t| t.seq == 8)
+            .copied()
+            .unwrap_or_default();
+        log.commands.push(CommandRecord {
+            seq: 8,
+            t_state_pub_ns: t8.state_pub_ns,
+            ..Default::default()
+        });
+        let m = misses(&log);
+        assert_eq!(m.by_cause.controller_absent, 0, "{:?}", m.by_cause);
+        assert!(m.list.contains(&(7, Cause::LateWakeup)), "{:?}", m.list);
+    }
+
+    #[test]
     fn a_plant_that_wakes_past_its_deadline_is_a_late_wakeup_even_without_a_command() {
         // Due at 1 ms, deadline at 5 ms, the plant wakes and publishes at 9 ms: the
         // controller rightly skips the stale state, so there is no command k.
@@ -916,7 +943,7 @@ mod tests {
     }
 
     /// 10 ticks: in time except 3 (core overrun), 5 (late wake-up: preempted core),
-    /// 6 (ipc), 7 (controller absent), 8 (late wake-up: plant woke late).
+    /// 6 (ipc), 7 (controller absent), 8 (late wake-up: plant woke late; no command).
     fn synthetic() -> RunLog {
         let mut log = RunLog::default();
         let mut h = Header::new("t-report");
@@ -959,7 +986,8 @@ mod tests {
                 }
                 _ => {}
             }
-            if k != 7 {
+            // The controller is gone for 7 and 8 (8 is also late on the plant's side).
+            if k != 7 && k != 8 {
                 log.commands.push(c);
                 log.timings.push(tm);
             }
@@ -1076,7 +1104,7 @@ mod tests {
         assert_eq!(v["misses_by_cause"]["late_wakeup"], 2);
         assert_eq!(v["longest_miss_run"], 4);
         assert_eq!(v["log"]["truncated"], true);
-        assert_eq!(v["latency_ns"]["core"]["count"], 9);
+        assert_eq!(v["latency_ns"]["core"]["count"], 8);
         assert_eq!(v["latency_ns"]["command_to_plant"]["count"], 5);
         assert_eq!(v["latency_ns"]["wake_lateness"]["count"], 10);
         assert!(v["control"]["final_pos_err_L"].is_number());
@@ -1113,7 +1141,7 @@ mod tests {
                     .deserialize(&mut &bytes[..])
                     .unwrap();
                 if i.tag().map(|t| t.as_str()) == Some("core") {
-                    assert_eq!(h.len(), 9);
+                    assert_eq!(h.len(), 8);
                 }
                 count += 1;
             }
