@@ -63,6 +63,17 @@ pub fn mlock_all() -> Result<(), String> {
     Ok(())
 }
 
+/// Sets the calling thread's timer slack (ns). Linux's default of 50 µs lets
+/// `clock_nanosleep` wake up to 50 µs late for normal (non-FIFO) threads.
+pub fn set_timer_slack_ns(ns: u64) -> Result<u64, String> {
+    // SAFETY: PR_SET_TIMERSLACK takes an integer argument.
+    let rc = unsafe { libc::prctl(libc::PR_SET_TIMERSLACK, ns as libc::c_ulong, 0, 0, 0) };
+    if rc != 0 {
+        return Err(errno());
+    }
+    Ok(ns)
+}
+
 /// Applies the requested knobs and reports each outcome.
 pub fn apply(
     role: &str,
@@ -138,6 +149,15 @@ mod tests {
         sleep_until(due);
         let now = crate::clock::monotonic_ns();
         assert!(now >= due, "woke {} ns early", due - now);
+    }
+
+    #[test]
+    fn timer_slack_can_be_set() {
+        assert_eq!(set_timer_slack_ns(1), Ok(1));
+        // SAFETY: PR_GET_TIMERSLACK takes no argument and returns the slack.
+        let now = unsafe { libc::prctl(libc::PR_GET_TIMERSLACK, 0, 0, 0, 0) };
+        assert_eq!(now, 1);
+        let _ = set_timer_slack_ns(50_000);
     }
 
     #[test]

@@ -100,6 +100,11 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
     };
     shared::rt::stop::install();
     let rt = shared::rt::apply("plant", a.cpu, a.rt_priority, a.mlock, a.busy_poll);
+    // The plant owns the clock: wake as close to each due time as the OS allows
+    // (Linux's default 50 µs timer slack would add up to 50 µs to every tick).
+    if let Err(e) = shared::rt::set_timer_slack_ns(1) {
+        eprintln!("warning: timer slack not reduced: {e}");
+    }
     if let Some(p) = &a.rt_report {
         let text = serde_json::to_string_pretty(&rt).unwrap_or_default();
         std::fs::write(p, text)
