@@ -299,6 +299,80 @@ fn sweep(vessel: &VesselConfig) -> Result<(), CliError> {
     Ok(())
 }
 
+/// The paper's two station-keeping cases (§3.1, §3.2) for every controller: figures in
+/// the style of Figs. 14–21 and the JSON `dp_case1.{arma,exact,pid,arma_h1,exact_h1}`,
+/// `dp_case2.{…}` (the first three at the product's default horizon).
+fn station_cases(
+    vessel: &VesselConfig,
+    dir: &Path,
+    print: bool,
+) -> Result<serde_json::Value, CliError> {
+    use crate::dpfigs::{station_figures, Trace};
+    use crate::keepers::{build, Kind, Tuning};
+    let default_h = super::sim::DEFAULT_HORIZON;
+    let tuning = |horizon| Tuning {
+        horizon,
+        weights: controller::cost::CostWeights::default(),
+        search: controller::arma::ArmaConfig::default().search,
+    };
+    let mut out = serde_json::Map::new();
+    if print {
+        println!();
+        println!("station keeping (paper §3; default horizon {default_h}; hold = last third of 60 L/U0):");
+        println!("| case | controller | horizon | final pos (L) | hold max pos (L) | hold max heading (deg) | hold RMS (L) | settling | E | reversals |");
+        println!("|---|---|---|---|---|---|---|---|---|---|");
+    }
+    for (key, name) in [("dp_case1", "dp-calm"), ("dp_case2", "dp-disturbed")] {
+        let sc = shared::Scenario::builtin(name).ok_or_else(|| failed(name))?;
+        let mut case = serde_json::Map::new();
+        let mut runs = Vec::new();
+        for (label, kind, h) in [
+            ("arma", Kind::Arma, default_h),
+            ("exact", Kind::Exact, default_h),
+            ("pid", Kind::Pid, 1),
+            ("arma_h1", Kind::Arma, 1),
+            ("exact_h1", Kind::Exact, 1),
+        ] {
+            let mut k = build(kind, &sc, vessel, tuning(h))?;
+            let r = crate::sim::run(&sc, vessel, k.as_mut()).map_err(failed)?;
+            let q = r.quality;
+            if print {
+                println!(
+                    "| {name} | {label} | {h} | {:.3} | {:.3} | {:.2} | {:.3} | {} | {:.3} | {} |",
+                    q.final_pos_err_l,
+                    q.hold_max_pos_err_l,
+                    q.hold_max_heading_err_deg,
+                    q.hold_rms_pos_err_l,
+                    q.settling_time
+                        .map_or("never".into(), |t| format!("{t:.1}")),
+                    q.mean_pose_error_e,
+                    q.rudder_reversals
+                );
+            }
+            case.insert(label.into(), serde_json::to_value(q).map_err(failed)?);
+            runs.push((label, r));
+        }
+        let traces: Vec<Trace<'_>> = runs
+            .iter()
+            .take(3)
+            .map(|(l, r)| Trace {
+                label: l,
+                steps: &r.steps,
+            })
+            .collect();
+        station_figures(
+            dir,
+            key,
+            &format!("{name} (paper case {})", &key[7..]),
+            &traces,
+            (sc.target.x, sc.target.y),
+        )
+        .map_err(failed)?;
+        out.insert(key.into(), serde_json::Value::Object(case));
+    }
+    Ok(serde_json::Value::Object(out))
+}
+
 /// Runs `bench paper`.
 pub fn run(a: PaperArgs) -> Result<(), CliError> {
     let vessel = super::sim::load_vessel(&a.vessel)?;
@@ -308,11 +382,17 @@ pub fn run(a: PaperArgs) -> Result<(), CliError> {
     let e = paper::experiments(&vessel, &PredictorConfig::default(), true).map_err(failed)?;
     let files = figures(&a.plots, &e)?;
     if a.json {
-        println!("{}", table_json(&e.table));
+        let mut j = table_json(&e.table);
+        let cases = station_cases(&vessel, &a.plots, false)?;
+        if let (Some(o), serde_json::Value::Object(c)) = (j.as_object_mut(), cases) {
+            o.extend(c);
+        }
+        println!("{j}");
     } else {
         println!("one-step prediction errors, ARMA-FLN K=15 m_u=m_y=5 N_f=5 (zigzag 15/10, turning 10 deg)");
         print_table(&e.table);
-        println!("figures:");
+        station_cases(&vessel, &a.plots, true)?;
+        println!("figures (with the station-keeping cases' dp_case*_{{path,actuators,states}}.svg) in {}:", a.plots.display());
         for f in files {
             println!("  {}", f.display());
         }

@@ -61,6 +61,9 @@ pub struct SimArgs {
     /// Write the time history as CSV.
     #[arg(long, value_name = "FILE")]
     pub csv: Option<PathBuf>,
+    /// Write figures (path with heading marks, rudder and thrust, x, y, ψ) into DIR.
+    #[arg(long, value_name = "DIR")]
+    pub plots: Option<PathBuf>,
 }
 
 /// The product's default horizon (`ArmaConfig::default().horizon`).
@@ -158,6 +161,22 @@ pub fn run(a: SimArgs) -> Result<(), CliError> {
         phi_n += 1;
     }
     let mean_phi = phi_sum / phi_n.max(1) as f64;
+    if let Some(dir) = &a.plots {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| CliError::Failed(format!("cannot create {}: {e}", dir.display())))?;
+        let traces = [crate::dpfigs::Trace {
+            label: keeper.name(),
+            steps: &r.steps,
+        }];
+        crate::dpfigs::station_figures(
+            dir,
+            "sim",
+            &sc.scenario.name,
+            &traces,
+            (sc.target.x, sc.target.y),
+        )
+        .map_err(|e| CliError::Failed(e.to_string()))?;
+    }
     if let Some(p) = &a.csv {
         let mut out = String::from("t_nd,x_L,y_L,psi_rad,u_U0,v_U0,r_nd,rudder_rad,thrust_nd\n");
         for s in &r.steps {
