@@ -1,7 +1,7 @@
 //! Building the controllers the bench can run, by name, for a scenario and vessel.
 
-use controller::arma::{decomposition_from, Arma, ArmaConfig};
-use controller::cost::{CostWeights, Target};
+use controller::arma::ArmaConfig;
+use controller::cost::CostWeights;
 use controller::optimiser::{ActuatorLimits, Search};
 use controller::pid::{Pid, PidGains};
 use controller::station::StationKeeper;
@@ -34,13 +34,7 @@ pub struct Tuning {
 }
 
 /// The scenario's target in the controllers' non-dimensional terms.
-pub fn target_of(sc: &Scenario) -> Target {
-    Target {
-        x: sc.target.x,
-        y: sc.target.y,
-        psi: sc.target.psi_deg.to_radians(),
-    }
-}
+pub use controller::cli::target_of;
 
 /// Builds controller `kind` for a scenario.
 pub fn build(
@@ -80,38 +74,14 @@ pub fn build_with(
             tuning.horizon,
         )),
         Kind::Arma => {
-            let sens = vessel
-                .sensitivity
-                .as_ref()
-                .ok_or_else(|| ConfigError::Invalid {
-                    field: "sensitivity".into(),
-                    reason: "the vessel file has no [sensitivity] table: run `plant identify`"
-                        .into(),
-                })?;
-            if (sens.dt_nd - sc.scenario.dt).abs() > 1e-12 {
-                return Err(ConfigError::Invalid {
-                    field: "sensitivity.dt_nd".into(),
-                    reason: format!(
-                        "measured over {} but the scenario steps {}: run `plant identify --dt {}`",
-                        sens.dt_nd, sc.scenario.dt, sc.scenario.dt
-                    ),
-                });
-            }
             let cfg = ArmaConfig {
                 weights: tuning.weights,
                 search: tuning.search,
                 horizon: tuning.horizon,
                 limits,
-                dt: sc.scenario.dt,
                 ..arma
             };
-            let d = decomposition_from(sens, vessel.units());
-            Box::new(
-                Arma::new(cfg, Some(d), target).map_err(|e| ConfigError::Invalid {
-                    field: "controller".into(),
-                    reason: e.to_string(),
-                })?,
-            )
+            Box::new(controller::cli::build_arma(cfg, sc, vessel)?)
         }
     })
 }

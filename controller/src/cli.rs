@@ -85,32 +85,7 @@ pub struct RunArgs {
     pub rt_report: Option<PathBuf>,
 }
 
-/// A command failure, classified for the exit code.
-#[derive(Debug, thiserror::Error)]
-pub enum CliError {
-    /// Bad input: exit code 2.
-    #[error("{0}")]
-    BadInput(String),
-    /// Anything else: exit code 1.
-    #[error("{0}")]
-    Failed(String),
-}
-
-impl CliError {
-    /// The process exit code.
-    pub fn exit_code(&self) -> i32 {
-        match self {
-            CliError::BadInput(_) => 2,
-            CliError::Failed(_) => 1,
-        }
-    }
-}
-
-impl From<ConfigError> for CliError {
-    fn from(e: ConfigError) -> Self {
-        CliError::BadInput(e.to_string())
-    }
-}
+pub use shared::cli::CliError;
 
 /// Reads an ARMA configuration file.
 pub fn load_config(path: &std::path::Path) -> Result<ArmaConfig, ConfigError> {

@@ -3,6 +3,7 @@
 //! * [`sample`]: the fixed-layout samples exchanged over iceoryx2 shared memory.
 //! * [`service`]: iceoryx2 service names per instance.
 //! * [`ipc`]: opening the instance's iceoryx2 services with agreed settings.
+//! * [`cli`]: the command-line error and its exit codes, shared by every binary.
 //! * [`clock`]: CLOCK_MONOTONIC and thread-CPU clocks in nanoseconds, valid across processes.
 //! * [`rt`]: real-time knobs (pinning, SCHED_FIFO, mlockall), absolute sleeps, stop flag.
 //! * [`units`]: conversions between SI and the non-dimensional (prime) system of a vessel.
@@ -11,6 +12,7 @@
 //!
 //! Light dependencies only: this crate is linked by every process.
 
+pub mod cli;
 pub mod clock;
 pub mod config;
 pub mod ipc;

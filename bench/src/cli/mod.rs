@@ -45,32 +45,7 @@ pub enum Command {
     Controller(run::PassThrough),
 }
 
-/// A command failure, classified for the exit code.
-#[derive(Debug, thiserror::Error)]
-pub enum CliError {
-    /// Bad input: exit code 2.
-    #[error("{0}")]
-    BadInput(String),
-    /// Anything else: exit code 1.
-    #[error("{0}")]
-    Failed(String),
-}
-
-impl CliError {
-    /// The process exit code.
-    pub fn exit_code(&self) -> i32 {
-        match self {
-            CliError::BadInput(_) => 2,
-            CliError::Failed(_) => 1,
-        }
-    }
-}
-
-impl From<shared::ConfigError> for CliError {
-    fn from(e: shared::ConfigError) -> Self {
-        CliError::BadInput(e.to_string())
-    }
-}
+pub use shared::cli::CliError;
 
 /// Runs a parsed command line.
 pub fn run(cli: Cli) -> Result<(), CliError> {
