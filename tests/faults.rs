@@ -109,12 +109,14 @@ fn a_second_plant_on_the_same_instance_is_refused() {
         "--idle-timeout",
         "20",
     ]);
+    // The first plant ticks gently (100 Hz) so that the test does not load the machine.
     let first = spawn(&[
         "plant",
         "run",
         "--instance",
         &inst,
-        "--lockstep",
+        "--rate-hz",
+        "100",
         "--steps",
         "100000",
     ]);

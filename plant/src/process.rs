@@ -22,7 +22,6 @@ use shared::sample::{outcome, state_flags};
 use shared::service::Topic;
 use shared::{CommandSample, Scenario, StateSample, TickSample, VesselConfig};
 
-use crate::model::Inputs;
 use crate::simulator::{clamp_to_vessel, Simulator};
 
 /// How the plant paces its ticks.
@@ -247,16 +246,19 @@ pub fn run(
             ports.publish_state(sample)?;
             break;
         }
-        // Publish, then wait for the matching command.
-        let w = if k == 0 {
+        // Publish, then wait for the matching command until the deadline (lock-step and
+        // the tick-0 handshake wait up to the startup timeout instead).
+        let patient = lockstep || k == 0;
+        let timeout_ns = settings.startup_timeout.as_nanos() as u64;
+        let (w, deadline_ns) = if k == 0 {
             // Handshake: republish state 0 until answered.
-            let give_up = monotonic_ns() + settings.startup_timeout.as_nanos() as u64;
+            let give_up = monotonic_ns() + timeout_ns;
             loop {
                 sample.t_pub_ns = monotonic_ns();
                 ports.publish_state(sample)?;
                 let w = ports.wait_for(0, (sample.t_pub_ns + 100_000_000).min(give_up), false);
                 if w.command.is_some() {
-                    break w;
+                    break (w, sample.t_pub_ns + timeout_ns);
                 }
                 if monotonic_ns() >= give_up || shared::rt::stop::requested() {
                     return Err(PlantError::NoController(settings.instance.clone()));
@@ -265,17 +267,12 @@ pub fn run(
         } else {
             sample.t_pub_ns = monotonic_ns();
             ports.publish_state(sample)?;
-            let deadline = if lockstep {
-                sample.t_pub_ns + settings.startup_timeout.as_nanos() as u64
+            let deadline = if patient {
+                sample.t_pub_ns + timeout_ns
             } else {
                 due + deadline_off
             };
-            ports.wait_for(k, deadline, settings.busy_poll)
-        };
-        let deadline_ns = if lockstep || k == 0 {
-            sample.t_pub_ns + settings.startup_timeout.as_nanos() as u64
-        } else {
-            due + deadline_off
+            (ports.wait_for(k, deadline, settings.busy_poll), deadline)
         };
         sum.late_dropped += w.late as u64;
         let (next, oc) = match w.command {
@@ -317,11 +314,10 @@ pub fn run(
                 late_dropped: w.late,
             },
         );
-        sim.step(Inputs { ..next }, dt_s)
-            .map_err(|e| PlantError::Sim {
-                tick: k,
-                message: e.to_string(),
-            })?;
+        sim.step(next, dt_s).map_err(|e| PlantError::Sim {
+            tick: k,
+            message: e.to_string(),
+        })?;
         sum.ticks += 1;
         if k == 0 && !lockstep {
             t0 = monotonic_ns();
