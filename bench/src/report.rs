@@ -41,7 +41,8 @@
 //!
 //! `report.json` (keys documented on [`Report`]); `<name>.hgrm` per histogram
 //! (HdrHistogram's percentile text format, µs, scaling ratio 1000); `latency.hlog` (V2
-//! interval log, deflate-compressed histograms tagged by name, values in ns);
+//! interval log, one interval per second of the run, deflate-compressed histograms
+//! tagged by name, values in ns);
 //! `latency.svg` (all distributions), `path.svg` (y vs x, equal aspect) and
 //! `actuators.svg` (rudder, thrust and position error vs time).
 
@@ -306,21 +307,29 @@ fn new_hist() -> Histogram<u64> {
 
 /// The seven histograms of a log, in [`LATENCY_NAMES`] order.
 pub fn histograms(log: &RunLog) -> Vec<(&'static str, Histogram<u64>)> {
+    histograms_where(log, |_| true)
+}
+
+/// [`histograms`] of the ticks whose `seq` satisfies `keep` (for interval logs).
+pub fn histograms_where(
+    log: &RunLog,
+    keep: impl Fn(u64) -> bool,
+) -> Vec<(&'static str, Histogram<u64>)> {
     let mut h: Vec<(&'static str, Histogram<u64>)> =
         LATENCY_NAMES.iter().map(|&n| (n, new_hist())).collect();
-    for t in &log.timings {
+    for t in log.timings.iter().filter(|t| keep(t.seq)) {
         h[0].1.saturating_record(t.train_ns);
         h[1].1.saturating_record(t.predict_ns);
         h[2].1.saturating_record(t.optimise_ns);
         h[3].1.saturating_record(t.core_ns);
     }
     let cmds = first_by_seq(&log.commands, |c| c.seq);
-    for c in &log.commands {
+    for c in log.commands.iter().filter(|c| keep(c.seq)) {
         if c.t_state_pub_ns != 0 && c.t_cmd_pub_ns >= c.t_state_pub_ns {
             h[4].1.saturating_record(c.t_cmd_pub_ns - c.t_state_pub_ns);
         }
     }
-    for t in &log.ticks {
+    for t in log.ticks.iter().filter(|t| keep(t.seq)) {
         if t.cmd_recv_ns != 0 {
             if let Some(c) = cmds.get(&t.seq) {
                 if c.t_cmd_pub_ns != 0 && t.cmd_recv_ns >= c.t_cmd_pub_ns {
@@ -574,31 +583,39 @@ fn write_file(report: &mut Report, name: &str, bytes: &[u8]) -> Result<(), Repor
     Ok(())
 }
 
-fn hlog_bytes(hists: &[(&'static str, Histogram<u64>)], log: &RunLog) -> Result<Vec<u8>, String> {
+/// The V2 interval log: one interval per second of the run (by the plant's state
+/// publication time of each tick), each holding one tagged histogram per latency.
+fn hlog_bytes(log: &RunLog) -> Result<Vec<u8>, String> {
+    const INTERVAL_NS: u64 = 1_000_000_000;
     let created = std::time::UNIX_EPOCH + std::time::Duration::from_secs(log.header.created_unix_s);
-    let span = {
-        let t: Vec<u64> = log
-            .states
-            .iter()
-            .map(|s| s.t_pub_ns)
-            .filter(|&t| t > 0)
-            .collect();
-        match (t.iter().min(), t.iter().max()) {
-            (Some(a), Some(b)) => std::time::Duration::from_nanos(b - a),
-            _ => std::time::Duration::ZERO,
-        }
-    };
+    let pub_ns: HashMap<u64, u64> = log
+        .ticks
+        .iter()
+        .filter(|t| t.state_pub_ns > 0)
+        .map(|t| (t.seq, t.state_pub_ns))
+        .collect();
+    let t0 = pub_ns.values().copied().min().unwrap_or(0);
+    let t1 = pub_ns.values().copied().max().unwrap_or(0);
+    let windows = (t1 - t0) / INTERVAL_NS + 1;
     let mut buf = Vec::new();
     let mut ser = V2DeflateSerializer::new();
     let mut w = IntervalLogWriterBuilder::new()
-        .add_comment("DP run latencies; values in ns; one tagged interval per histogram")
+        .add_comment("DP run latencies; values in ns; one interval per second, one tag per latency")
         .with_start_time(created)
         .with_base_time(created)
         .begin_log_with(&mut buf, &mut ser)
         .map_err(|e| e.to_string())?;
-    for (name, h) in hists {
-        w.write_histogram(h, std::time::Duration::ZERO, span, Tag::new(name))
-            .map_err(|e| format!("{e}"))?;
+    for k in 0..windows {
+        let (lo, hi) = (t0 + k * INTERVAL_NS, t0 + (k + 1) * INTERVAL_NS);
+        let hists = histograms_where(log, |seq| {
+            pub_ns.get(&seq).is_some_and(|&t| t >= lo && t < hi)
+        });
+        let start = std::time::Duration::from_nanos(k * INTERVAL_NS);
+        let span = std::time::Duration::from_nanos(INTERVAL_NS);
+        for (name, h) in &hists {
+            w.write_histogram(h, start, span, Tag::new(name))
+                .map_err(|e| format!("{e}"))?;
+        }
     }
     drop(w);
     Ok(buf)
@@ -624,8 +641,7 @@ fn write_outputs(
             hgrm_text(h, 1000.0).as_bytes(),
         )?;
     }
-    let hlog =
-        hlog_bytes(hists, log).map_err(|e| write_err(&report.dir.join("latency.hlog"), e))?;
+    let hlog = hlog_bytes(log).map_err(|e| write_err(&report.dir.join("latency.hlog"), e))?;
     write_file(report, "latency.hlog", &hlog)?;
 
     // Plots: a failure is a warning, not an error.
@@ -850,6 +866,26 @@ pub fn print_report(r: &Report) {
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn the_interval_log_has_one_interval_per_second_and_latency() {
+        let mut log = synthetic();
+        // Spread the ticks over 2.5 s of publication times: three one-second intervals.
+        let n = log.ticks.len() as u64;
+        for (i, t) in log.ticks.iter_mut().enumerate() {
+            t.state_pub_ns = 1_000 + i as u64 * 2_500_000_000 / (n - 1);
+        }
+        let bytes = hlog_bytes(&log).unwrap();
+        let intervals = hdrhistogram::serialization::interval_log::IntervalLogIterator::new(&bytes)
+            .filter(|e| {
+                matches!(
+                    e,
+                    Ok(hdrhistogram::serialization::interval_log::LogEntry::Interval(_))
+                )
+            })
+            .count();
+        assert_eq!(intervals, 3 * LATENCY_NAMES.len());
+    }
 
     #[test]
     fn a_state_skipped_by_a_live_controller_is_its_late_wakeup() {
