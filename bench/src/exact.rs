@@ -2,7 +2,7 @@
 //! motion instead of the learned predictor (the paper's validation step, §3). It lives in
 //! the bench because only the bench may link the plant.
 
-use controller::cost::{intermediate_heading, phi, CostWeights, Target};
+use controller::cost::{intermediate_heading, phi, CostWeights, StationIntegrator, Target};
 use controller::optimiser::{minimise, ActuatorLimits, Search};
 use controller::station::{is_finite, Decision, Observation, StationKeeper};
 use plant::simulator::Simulator;
@@ -22,6 +22,8 @@ pub struct Exact {
     weights: CostWeights,
     target: Target,
     horizon: usize,
+    dt_nd: f64,
+    integrator: StationIntegrator,
 }
 
 impl Exact {
@@ -46,6 +48,8 @@ impl Exact {
             weights,
             target,
             horizon: horizon.max(1),
+            dt_nd,
+            integrator: StationIntegrator::default(),
         }
     }
 }
@@ -63,10 +67,13 @@ impl StationKeeper for Exact {
         let s0 = si_state(self.units, &obs.y);
         let t_s = self.units.time_to_si(obs.t);
         let prev = obs.applied;
-        let psi_d = intermediate_heading(&self.target, obs.y[0], obs.y[1], self.weights.x_ahead);
+        let aim =
+            self.integrator
+                .update(&self.weights, &self.target, obs.y[0], obs.y[1], self.dt_nd);
+        let psi_d = intermediate_heading(&aim, obs.y[0], obs.y[1], self.weights.x_ahead);
         let (scratch, units, dt_s, horizon) =
             (&mut self.scratch, self.units, self.dt_s, self.horizon);
-        let (w, target) = (self.weights, self.target);
+        let (w, target) = (self.weights, aim);
         let sol = minimise(&self.limits, self.search, prev, |u| {
             scratch.state = s0;
             scratch.t_s = t_s;

@@ -14,7 +14,9 @@ use shared::config::Sensitivity;
 use shared::sample::{rejection, Mode};
 use shared::Units;
 
-use crate::cost::{intermediate_heading, phi, CostWeights, Target, PSI, R, U, V, X, Y};
+use crate::cost::{
+    intermediate_heading, phi, CostWeights, StationIntegrator, Target, PSI, R, U, V, X, Y,
+};
 use crate::optimiser::{minimise, ActuatorLimits, Search};
 use crate::predictor::{LagState, Predictor, PredictorConfig, PredictorError, Rejection};
 use crate::station::{is_finite, Decision, Observation, StationKeeper};
@@ -105,6 +107,7 @@ pub struct Arma {
     cfg: ArmaConfig,
     predictor: Predictor,
     target: Target,
+    integrator: StationIntegrator,
 }
 
 impl Arma {
@@ -125,6 +128,7 @@ impl Arma {
             cfg,
             predictor,
             target,
+            integrator: StationIntegrator::default(),
         })
     }
 
@@ -285,7 +289,9 @@ impl StationKeeper for Arma {
         }
         let t1 = std::time::Instant::now();
         let w = self.cfg.weights;
-        let target = self.target;
+        let target = self
+            .integrator
+            .update(&w, &self.target, obs.y[0], obs.y[1], self.cfg.dt);
         let psi_d = intermediate_heading(&target, obs.y[0], obs.y[1], w.x_ahead);
         let predictor = &self.predictor;
         let horizon = self.cfg.horizon.max(1);

@@ -61,6 +61,11 @@ pub struct CostWeights {
     pub u1: f64,
     /// Look-ahead distance X_ahead of eq. (22) (L).
     pub x_ahead: f64,
+    /// Integral action (beyond the paper): rate at which the aim point moves against the
+    /// integrated position error (per L/U0); 0 = the paper's cost. See [`StationIntegrator`].
+    pub ki: f64,
+    /// Position error (L) within which the error is integrated (no wind-up on approach).
+    pub ki_zone: f64,
 }
 
 impl Default for CostWeights {
@@ -77,6 +82,44 @@ impl Default for CostWeights {
             cpsi: 5.0,
             u1: 1.0,
             x_ahead: 10.0,
+            ki: 0.0,
+            ki_zone: 1.0,
+        }
+    }
+}
+
+/// Integral action on the station (beyond the paper): a steady current or force that the
+/// cost's speed term does not balance leaves a standing position offset. The integrator
+/// accumulates the position error (in the target's frame, only within `ki_zone` of the
+/// target) and moves the aim point against it, like the integral term of a DP
+/// controller's PID; the cost and eq. 22 then use the shifted aim point.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct StationIntegrator {
+    along: f64,
+    cross: f64,
+}
+
+impl StationIntegrator {
+    /// Largest shift of the aim point (L).
+    pub const LIMIT: f64 = 2.0;
+
+    /// Integrates the error of position (x, y) over `dt` (L/U0) and returns the aim point.
+    pub fn update(&mut self, w: &CostWeights, target: &Target, x: f64, y: f64, dt: f64) -> Target {
+        if w.ki <= 0.0 {
+            return *target;
+        }
+        let (along, cross) = target.offsets(x, y);
+        if along.hypot(cross) < w.ki_zone {
+            let lim = Self::LIMIT / w.ki;
+            self.along = (self.along + along * dt).clamp(-lim, lim);
+            self.cross = (self.cross + cross * dt).clamp(-lim, lim);
+        }
+        let (s, c) = target.psi.sin_cos();
+        let (da, dc) = (-w.ki * self.along, -w.ki * self.cross);
+        Target {
+            x: target.x + c * da - s * dc,
+            y: target.y + s * da + c * dc,
+            psi: target.psi,
         }
     }
 }
@@ -118,6 +161,35 @@ pub fn phi(w: &CostWeights, target: &Target, psi_d: f64, pred: &[f64; 6], d_rudd
 mod tests {
     use super::*;
     use std::f64::consts::PI;
+
+    #[test]
+    fn integrator_moves_the_aim_point_against_a_standing_offset() {
+        let w = CostWeights {
+            ki: 0.1,
+            ..CostWeights::default()
+        };
+        let t = Target {
+            x: 5.0,
+            y: 0.0,
+            psi: 0.0,
+        };
+        let mut i = StationIntegrator::default();
+        // The ship sits 0.3 L ahead and 0.2 L to starboard of the target for 10 L/U0.
+        let mut aim = t;
+        for _ in 0..250 {
+            aim = i.update(&w, &t, 5.3, 0.2, 0.04);
+        }
+        assert!((aim.x - (5.0 - 0.1 * 0.3 * 10.0)).abs() < 1e-9, "{aim:?}");
+        assert!((aim.y - (0.0 - 0.1 * 0.2 * 10.0)).abs() < 1e-9, "{aim:?}");
+        // Far from the target nothing is integrated; ki = 0 is the paper's cost.
+        let mut j = StationIntegrator::default();
+        assert_eq!(j.update(&w, &t, 0.0, 4.0, 0.04), t);
+        let off = CostWeights { ki: 0.0, ..w };
+        assert_eq!(
+            StationIntegrator::default().update(&off, &t, 5.3, 0.2, 0.04),
+            t
+        );
+    }
 
     #[test]
     fn wrap_keeps_angles_in_half_open_interval() {

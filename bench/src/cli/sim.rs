@@ -52,6 +52,12 @@ pub struct SimArgs {
     /// Override the look-ahead X_ahead (L).
     #[arg(long)]
     pub x_ahead: Option<f64>,
+    /// Override the integral action's rate (per L/U0; 0 = the paper's cost).
+    #[arg(long)]
+    pub ki: Option<f64>,
+    /// Override the zone (L) within which the position error is integrated.
+    #[arg(long)]
+    pub ki_zone: Option<f64>,
     /// Vessel file; the built-in Mariner if omitted.
     #[arg(long, value_name = "FILE")]
     pub vessel: Option<PathBuf>,
@@ -110,6 +116,8 @@ pub fn run(a: SimArgs) -> Result<(), CliError> {
         (&mut weights.cv, a.cv),
         (&mut weights.cpsi, a.cpsi),
         (&mut weights.x_ahead, a.x_ahead),
+        (&mut weights.ki, a.ki),
+        (&mut weights.ki_zone, a.ki_zone),
     ] {
         if let Some(v) = v {
             *slot = v;
