@@ -154,3 +154,38 @@ fn parallel_runs_do_not_interfere() {
         assert_eq!((x.seq, x.x, x.y, x.psi), (y.seq, y.x, y.y, y.psi));
     }
 }
+
+/// A run with the shipped vessel file behaves as one with the built-in vessel.
+#[test]
+fn a_run_with_a_vessel_file_matches_the_builtin_vessel() {
+    let vessel = concat!(env!("CARGO_MANIFEST_DIR"), "/../vessels/mariner.toml");
+    let mut logs = Vec::new();
+    for (tag, extra) in [("vessel-file", Some(vessel)), ("vessel-builtin", None)] {
+        let out = out_dir(tag);
+        let inst = common::instance(tag);
+        let mut args = vec![
+            "run",
+            "--lockstep",
+            "--steps",
+            "80",
+            "--out",
+            out.to_str().unwrap_or("."),
+            "--instance",
+            &inst,
+        ];
+        if let Some(v) = extra {
+            args.extend(["--vessel", v]);
+        }
+        let o = run(&args);
+        assert!(o.status.success(), "{}", text(&o));
+        logs.push(read_log(&out.join("run.dplog")).expect("log"));
+    }
+    let (a, b) = (
+        states_by_seq(&logs[0].states),
+        states_by_seq(&logs[1].states),
+    );
+    assert_eq!(a.len(), 81);
+    for (x, y) in a.iter().zip(&b) {
+        assert_eq!((x.seq, x.x, x.y, x.psi), (y.seq, y.x, y.y, y.psi));
+    }
+}

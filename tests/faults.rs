@@ -143,7 +143,11 @@ fn a_second_plant_on_the_same_instance_is_refused() {
 
 #[test]
 fn bad_arguments_are_named_with_exit_code_2() {
-    let cases: [(&[&str], &str); 4] = [
+    let cases: [(&[&str], &str); 5] = [
+        (
+            &["run", "--vessel", "/nonexistent/v.toml"],
+            "/nonexistent/v.toml",
+        ),
         (&["run", "--scenario", "dp-nowhere"], "dp-nowhere"),
         (&["run", "--rate-hz", "0"], "--rate-hz"),
         (&["plant", "run", "--rate-hz", "0"], "--rate-hz"),

@@ -402,9 +402,23 @@ pub fn misses(log: &RunLog) -> Misses {
     m
 }
 
+/// The vessel of a run: the `vessel_toml` the launcher put into the header's config, or
+/// the built-in Mariner.
+pub fn vessel_of(log: &RunLog) -> VesselConfig {
+    serde_json::from_str::<serde_json::Value>(&log.header.config)
+        .ok()
+        .and_then(|c| {
+            c.get("vessel_toml")
+                .and_then(|v| v.as_str())
+                .map(str::to_string)
+        })
+        .and_then(|t| VesselConfig::from_toml_str(&t, "run log header").ok())
+        .unwrap_or_else(VesselConfig::mariner)
+}
+
 /// Non-dimensional steps of the logged states, in seq order.
 pub fn steps_of(log: &RunLog) -> Vec<Step> {
-    let u = VesselConfig::mariner().units();
+    let u = vessel_of(log).units();
     let mut states = log.states.clone();
     states.sort_by_key(|s| s.seq);
     states.dedup_by_key(|s| s.seq);
@@ -688,7 +702,7 @@ fn write_outputs(
         let p = report.dir.join("path.svg");
         let r = plot::xy_svg(&p, "Ship path", "x (L)", "y (L)", &series, true);
         plot_warning(report, "path.svg", r);
-        let u = VesselConfig::mariner().units();
+        let u = vessel_of(log).units();
         let t = |st: &Step| u.time_to_si(st.t);
         let (tx, ty) = (s.target.x, s.target.y);
         let panels = [

@@ -53,6 +53,9 @@ pub struct RunArgs {
     /// Deadline as a fraction of the period.
     #[arg(long, default_value_t = 0.8, allow_negative_numbers = true)]
     pub deadline_fraction: f64,
+    /// Vessel file for plant, controller and report; the built-in Mariner if omitted.
+    #[arg(long, value_name = "FILE")]
+    pub vessel: Option<PathBuf>,
     /// Output directory (run log, report, plots).
     #[arg(long, default_value = "out/run")]
     pub out: PathBuf,
@@ -133,7 +136,10 @@ fn realtime_settings(
 /// Runs `bench run`.
 pub fn run(a: RunArgs) -> Result<(), CliError> {
     let sc = Scenario::resolve(&a.scenario)?;
-    let vessel = shared::VesselConfig::mariner();
+    let vessel = match &a.vessel {
+        Some(p) => shared::VesselConfig::load(p)?,
+        None => shared::VesselConfig::mariner(),
+    };
     let dt_s = vessel.units().time_to_si(sc.scenario.dt);
     let (mode, period_ns, pacing): (&str, u64, Vec<String>) = if a.lockstep {
         ("lockstep", 0, vec!["--lockstep".into()])
@@ -190,6 +196,7 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
         "horizon": a.horizon, "deadline_fraction": a.deadline_fraction,
         "cpu_plant": a.cpu_plant, "cpu_controller": a.cpu_controller,
         "rt_priority": a.rt_priority, "mlock": a.mlock, "busy_poll": a.busy_poll,
+        "vessel_toml": vessel.to_toml_string(),
     })
     .to_string();
     let header_path = out.join("header.json");
@@ -242,6 +249,9 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
     if let Some(h) = a.horizon {
         ctl_args.extend([s("--horizon"), h.to_string()]);
     }
+    if let Some(v) = &a.vessel {
+        ctl_args.extend([s("--vessel"), v.display().to_string()]);
+    }
     if let Some(c) = a.cpu_controller {
         ctl_args.extend([s("--cpu"), c.to_string()]);
     }
@@ -271,6 +281,9 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
         s("--progress"),
     ];
     plant_args.extend(pacing);
+    if let Some(v) = &a.vessel {
+        plant_args.extend([s("--vessel"), v.display().to_string()]);
+    }
     if let Some(c) = a.cpu_plant {
         plant_args.extend([s("--cpu"), c.to_string()]);
     }
