@@ -207,6 +207,20 @@ fn figures(dir: &Path, e: &Experiments) -> Result<Vec<PathBuf>, CliError> {
     Ok(written)
 }
 
+/// One row of the sweep table: `label` is "parameter | value".
+fn print_sweep_row(label: &str, t: &ErrorTable) {
+    println!(
+        "| {label} | {:.2e} / {:.2e} | {:.2e} / {:.2e} | {:.2e} / {:.2e} | {} |",
+        t.zigzag_y_pct_l.avg,
+        t.zigzag_y_pct_l.max,
+        t.zigzag_psi_rad.avg,
+        t.zigzag_psi_rad.max,
+        t.turning_y_pct_l.avg,
+        t.turning_y_pct_l.max,
+        if t.meets_paper() { "yes" } else { "no" }
+    );
+}
+
 fn sweep(vessel: &VesselConfig) -> Result<(), CliError> {
     println!("parameter sweep: each row changes one parameter from the defaults (K=15, m_u=m_y=5, N_f=5)");
     println!("| parameter | value | zigzag avg/max y (%L) | zigzag avg/max psi (rad) | turning avg/max y (%L) | meets paper |");
@@ -268,31 +282,10 @@ fn sweep(vessel: &VesselConfig) -> Result<(), CliError> {
     let off = paper::experiments(vessel, &base, false)
         .map_err(failed)?
         .table;
-    println!(
-        "| decomposition | off | {:.2e} / {:.2e} | {:.2e} / {:.2e} | {:.2e} / {:.2e} | {} |",
-        off.zigzag_y_pct_l.avg,
-        off.zigzag_y_pct_l.max,
-        off.zigzag_psi_rad.avg,
-        off.zigzag_psi_rad.max,
-        off.turning_y_pct_l.avg,
-        off.turning_y_pct_l.max,
-        if off.meets_paper() { "yes" } else { "no" }
-    );
+    print_sweep_row("decomposition | off", &off);
     for (label, cfg) in rows {
         match paper::experiments(vessel, &cfg, true) {
-            Ok(e) => {
-                let t = e.table;
-                println!(
-                    "| {label} | {:.2e} / {:.2e} | {:.2e} / {:.2e} | {:.2e} / {:.2e} | {} |",
-                    t.zigzag_y_pct_l.avg,
-                    t.zigzag_y_pct_l.max,
-                    t.zigzag_psi_rad.avg,
-                    t.zigzag_psi_rad.max,
-                    t.turning_y_pct_l.avg,
-                    t.turning_y_pct_l.max,
-                    if t.meets_paper() { "yes" } else { "no" }
-                );
-            }
+            Ok(e) => print_sweep_row(&label, &e.table),
             Err(e) => println!("| {label} | failed: {e} | | | |"),
         }
     }
