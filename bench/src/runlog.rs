@@ -1,10 +1,10 @@
 //! The versioned binary run log the logger writes and the report reads.
 //!
-//! # File format (version 1)
+//! # File format (version 2)
 //!
 //! ```text
 //! b"DPLOG"                      5 bytes magic
-//! u16 little endian             format version (FORMAT_VERSION = 1)
+//! u16 little endian             format version (FORMAT_VERSION = 2)
 //! u32 LE length + postcard      Header
 //! u32 LE length + postcard      Record      (repeated)
 //! u32 LE length + postcard      Record::End (trailer, written on a clean stop)
@@ -33,7 +33,7 @@ use shared::{CommandSample, StateSample, TickSample, TimingSample};
 /// Magic bytes at the start of every run log.
 pub const MAGIC: &[u8; 5] = b"DPLOG";
 /// The format version this build writes and reads.
-pub const FORMAT_VERSION: u16 = 1;
+pub const FORMAT_VERSION: u16 = 2;
 /// Largest header accepted (bytes): a scenario and a config, far below this.
 pub const MAX_HEADER_LEN: u32 = 16 << 20;
 /// Largest record accepted (bytes); records are ~100 bytes.
@@ -297,6 +297,7 @@ pub struct TimingRecord {
     pub optimise_ns: u64,
     pub core_ns: u64,
     pub core_cpu_ns: u64,
+    pub wait_start_ns: u64,
     pub optimiser_iterations: u32,
     pub rejection: u32,
 }
@@ -311,6 +312,9 @@ pub struct TickRecord {
     pub state_pub_ns: u64,
     pub deadline_ns: u64,
     pub cmd_recv_ns: u64,
+    pub wait_end_ns: u64,
+    pub period: u64,
+    pub skipped_before: u64,
     pub rudder: f64,
     pub thrust: f64,
     pub outcome: u32,
@@ -374,6 +378,7 @@ mirror!(
         optimise_ns,
         core_ns,
         core_cpu_ns,
+        wait_start_ns,
         optimiser_iterations,
         rejection,
     }
@@ -387,6 +392,9 @@ mirror!(
         state_pub_ns,
         deadline_ns,
         cmd_recv_ns,
+        wait_end_ns,
+        period,
+        skipped_before,
         rudder,
         thrust,
         outcome,

@@ -108,6 +108,7 @@ pub fn run(
                 optimise_ns: d.optimise_ns,
                 core_ns,
                 core_cpu_ns,
+                wait_start_ns: 0,
                 optimiser_iterations: d.evaluations,
                 rejection: d.rejection,
             },

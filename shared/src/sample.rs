@@ -127,7 +127,7 @@ pub mod outcome {
 /// Together with the [`CommandSample`] and [`TimingSample`] of the same `seq`, it lets
 /// the report attribute every deadline miss to its cause.
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("dp::TickSample/v1")]
+#[type_name("dp::TickSample/v2")]
 #[repr(C)]
 pub struct TickSample {
     /// Tick number k.
@@ -140,8 +140,18 @@ pub struct TickSample {
     pub state_pub_ns: u64,
     /// The deadline for the command (ns, absolute).
     pub deadline_ns: u64,
-    /// When the matching command was received (ns), 0 if not by the deadline.
+    /// When the matching command was received (ns), 0 if it was not received while the
+    /// plant waited for it. The command was in time iff `0 < cmd_recv_ns ≤ deadline_ns`.
     pub cmd_recv_ns: u64,
+    /// When the plant stopped waiting for the command (ns): its receipt, or the wake-up
+    /// after the deadline. `wait_end_ns − deadline_ns` of a miss is the wait's overshoot.
+    pub wait_end_ns: u64,
+    /// Index of the scheduled period this tick ran in (due = t0 + period·P). Equal to
+    /// `seq` until periods are skipped; 0 in lock-step mode.
+    pub period: u64,
+    /// Scheduled periods skipped immediately before this tick (an overrun or a stall):
+    /// periods `period − skipped_before .. period` ran no tick and are deadline misses.
+    pub skipped_before: u64,
     /// Rudder applied for the step after this tick (rad).
     pub rudder: f64,
     /// Thrust applied for the step after this tick (X°).
@@ -168,7 +178,7 @@ pub mod rejection {
 
 /// Per-step timing of the controller's core, published after each command.
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("dp::TimingSample/v1")]
+#[type_name("dp::TimingSample/v2")]
 #[repr(C)]
 pub struct TimingSample {
     /// `seq` of the state this step answered.
@@ -183,6 +193,10 @@ pub struct TimingSample {
     pub core_ns: u64,
     /// Thread CPU time of the whole core (ns); far below `core_ns` means preemption.
     pub core_cpu_ns: u64,
+    /// When the controller began waiting for the state this step answered (ns): the end
+    /// of its previous step. At or before the state's publication means the controller
+    /// was idle and waiting when the state was sent.
+    pub wait_start_ns: u64,
     /// Optimiser iterations (or candidates evaluated).
     pub optimiser_iterations: u32,
     /// One of [`rejection`].
@@ -201,9 +215,9 @@ mod tests {
         assert_eq!(align_of::<StateSample>(), 8);
         assert_eq!(size_of::<CommandSample>(), 56);
         assert_eq!(align_of::<CommandSample>(), 8);
-        assert_eq!(size_of::<TimingSample>(), 56);
+        assert_eq!(size_of::<TimingSample>(), 64);
         assert_eq!(align_of::<TimingSample>(), 8);
-        assert_eq!(size_of::<TickSample>(), 72);
+        assert_eq!(size_of::<TickSample>(), 96);
         assert_eq!(align_of::<TickSample>(), 8);
     }
 
@@ -223,8 +237,8 @@ mod tests {
             [
                 "dp::StateSample/v1",
                 "dp::CommandSample/v1",
-                "dp::TimingSample/v1",
-                "dp::TickSample/v1"
+                "dp::TimingSample/v2",
+                "dp::TickSample/v2"
             ]
         );
     }
