@@ -7,6 +7,7 @@
 
 use controller::station::{observation_from_state, Decision, Observation, StationKeeper};
 use plant::integrator::IntegrateError;
+use plant::sensors::Instruments;
 use plant::simulator::{clamp_to_vessel, Simulator};
 use plant::{Inputs, ShipState};
 use shared::{Scenario, StateSample, Units, VesselConfig};
@@ -78,7 +79,9 @@ pub fn scenario_simulator(
     Simulator::for_scenario(sc, vessel)
 }
 
-/// Runs `keeper` on scenario `sc` for the scenario's duration.
+/// Runs `keeper` on scenario `sc` for the scenario's duration. The controller sees the
+/// state through the scenario's `[sensors]` (exact when absent); the figures are of the
+/// true state.
 pub fn run(
     sc: &Scenario,
     vessel: &VesselConfig,
@@ -104,9 +107,14 @@ pub fn run(
             thrust: sim.inputs.thrust,
         }
     };
+    let mut instruments = sc.sensors.as_ref().map(Instruments::new);
     for _ in 0..n {
         steps.push(record(&sim));
-        let obs = observe(units, &sim.state, sim.inputs, sim.t_s);
+        let truth = state_sample(units, &sim.state, sim.inputs, sim.t_s);
+        let obs = match instruments.as_mut() {
+            Some(ins) => observation_from_state(&ins.observe(&truth), units),
+            None => observation_from_state(&truth, units),
+        };
         let d = keeper.step(&obs);
         decisions.push(d);
         sim.step(clamp_to_vessel(vessel, d.u), dt_s)?;
@@ -168,6 +176,28 @@ mod tests {
             let ratio = arma.mean_pose_error_e / exact.mean_pose_error_e;
             assert!(ratio < 1.1, "{sc}: arma {arma:?} exact {exact:?}");
         }
+    }
+
+    /// Catches a `[sensors]` table that never reaches the controller in `bench sim`
+    /// (noisy and exact runs identical) or that changes the truth the figures are
+    /// computed on (the first recorded step differs).
+    #[test]
+    fn sensors_reach_the_controller_not_the_truth() {
+        let v = VesselConfig::mariner();
+        let tuning = Tuning {
+            horizon: 1,
+            weights: CostWeights::default(),
+            search: Search::default(),
+        };
+        let exact_sc = Scenario::builtin("dp-disturbed").unwrap();
+        let mut noisy_sc = exact_sc.clone();
+        noisy_sc.sensors = Some(shared::scenario::Sensors::reference_noise());
+        let mut k = build(Kind::Arma, &exact_sc, &v, tuning).unwrap();
+        let exact = run(&exact_sc, &v, k.as_mut()).unwrap();
+        let mut k = build(Kind::Arma, &noisy_sc, &v, tuning).unwrap();
+        let noisy = run(&noisy_sc, &v, k.as_mut()).unwrap();
+        assert_eq!(exact.steps[0], noisy.steps[0]);
+        assert_ne!(exact.steps, noisy.steps);
     }
 
     #[test]

@@ -16,6 +16,7 @@ pub mod integrator;
 pub mod manoeuvre;
 pub mod model;
 pub mod process;
+pub mod sensors;
 pub mod simulator;
 
 pub use model::{Inputs, Mariner, ShipState};

@@ -126,6 +126,142 @@ pub struct CurrentChange {
     pub direction_deg: f64,
 }
 
+/// `[sensors.gnss]`: a satellite position fix (both ground axes).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GnssSensor {
+    /// Standard deviation of the white position noise on each axis (m).
+    pub sigma_m: f64,
+    /// Fixes per second of simulated time.
+    pub rate_hz: f64,
+    /// Delay from the fix's time of validity to its delivery (s); less than one period.
+    #[serde(default)]
+    pub latency_s: f64,
+    /// Probability that a fix is lost.
+    #[serde(default)]
+    pub dropout: f64,
+}
+
+/// `[sensors.heading]`: a gyro compass.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HeadingSensor {
+    /// Standard deviation of the white heading noise (deg).
+    pub sigma_deg: f64,
+    /// Readings per second of simulated time.
+    pub rate_hz: f64,
+    /// Delivery delay (s); less than one period.
+    #[serde(default)]
+    pub latency_s: f64,
+}
+
+/// `[sensors.rot]`: a rate-of-turn indicator.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RotSensor {
+    /// Standard deviation of the white rate noise (deg/s).
+    pub sigma_deg_s: f64,
+    /// Readings per second of simulated time.
+    pub rate_hz: f64,
+}
+
+/// `[sensors.log]`: a two-axis speed log through the water.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LogSensor {
+    /// Standard deviation of the white noise on the longitudinal and transverse speed (m/s).
+    pub sigma_mps: f64,
+    /// Readings per second of simulated time.
+    pub rate_hz: f64,
+}
+
+/// `[sensors]`: what the ship's instruments report of the true state. Every instrument
+/// left out reports the exact value every tick, so an absent table is today's exact
+/// states. Rates and delays are in simulated time; the noise is seeded.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Sensors {
+    /// Seed of the noise and dropout streams.
+    #[serde(default = "default_seed")]
+    pub seed: u64,
+    /// Position.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gnss: Option<GnssSensor>,
+    /// Heading.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub heading: Option<HeadingSensor>,
+    /// Rate of turn.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rot: Option<RotSensor>,
+    /// Speed through the water.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub log: Option<LogSensor>,
+}
+
+fn default_seed() -> u64 {
+    1
+}
+
+impl Sensors {
+    /// The issue-tracker's reference noise: GNSS 1 Hz σ 1 m with 5 % dropouts, heading
+    /// 10 Hz σ 0.1°, rate of turn 10 Hz σ 0.02°/s, speed log 1 Hz σ 0.05 m/s.
+    pub fn reference_noise() -> Self {
+        Self {
+            seed: 1,
+            gnss: Some(GnssSensor {
+                sigma_m: 1.0,
+                rate_hz: 1.0,
+                latency_s: 0.0,
+                dropout: 0.05,
+            }),
+            heading: Some(HeadingSensor {
+                sigma_deg: 0.1,
+                rate_hz: 10.0,
+                latency_s: 0.0,
+            }),
+            rot: Some(RotSensor {
+                sigma_deg_s: 0.02,
+                rate_hz: 10.0,
+            }),
+            log: Some(LogSensor {
+                sigma_mps: 0.05,
+                rate_hz: 1.0,
+            }),
+        }
+    }
+
+    /// Whether every instrument is exact (no table, or a table with no instrument).
+    pub fn is_exact(&self) -> bool {
+        self.gnss.is_none() && self.heading.is_none() && self.rot.is_none() && self.log.is_none()
+    }
+
+    /// Checks every field against its allowed range.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let rate = |f: &str, v: f64| check_range(f, v, 0.0, 1000.0, true);
+        let latency = |f: &str, v: f64, hz: f64| check_range(f, v, 0.0, 1.0 / hz, false);
+        if let Some(g) = &self.gnss {
+            check_range("sensors.gnss.sigma_m", g.sigma_m, 0.0, 1000.0, false)?;
+            rate("sensors.gnss.rate_hz", g.rate_hz)?;
+            latency("sensors.gnss.latency_s", g.latency_s, g.rate_hz)?;
+            check_range("sensors.gnss.dropout", g.dropout, 0.0, 1.0, false)?;
+        }
+        if let Some(h) = &self.heading {
+            check_range("sensors.heading.sigma_deg", h.sigma_deg, 0.0, 180.0, false)?;
+            rate("sensors.heading.rate_hz", h.rate_hz)?;
+            latency("sensors.heading.latency_s", h.latency_s, h.rate_hz)?;
+        }
+        if let Some(r) = &self.rot {
+            check_range("sensors.rot.sigma_deg_s", r.sigma_deg_s, 0.0, 100.0, false)?;
+            rate("sensors.rot.rate_hz", r.rate_hz)?;
+        }
+        if let Some(l) = &self.log {
+            check_range("sensors.log.sigma_mps", l.sigma_mps, 0.0, 100.0, false)?;
+            rate("sensors.log.rate_hz", l.rate_hz)?;
+        }
+        Ok(())
+    }
+}
+
 /// A scenario file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -144,6 +280,9 @@ pub struct Scenario {
     /// Disturbance harmonics.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub disturbance: Vec<Harmonic>,
+    /// What the instruments report (absent: the exact state).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sensors: Option<Sensors>,
 }
 
 /// Names of the built-in scenarios.
@@ -178,6 +317,7 @@ impl Scenario {
             },
             current_change: Vec::new(),
             disturbance: Vec::new(),
+            sensors: None,
         };
         match name {
             "dp-calm" => Some(calm),
@@ -294,6 +434,9 @@ impl Scenario {
             )?;
             last_t = c.t;
         }
+        if let Some(sensors) = &self.sensors {
+            sensors.validate()?;
+        }
         for (k, d) in self.disturbance.iter().enumerate() {
             for (name, v) in [("fx", d.fx), ("fy", d.fy), ("mz", d.mz)] {
                 check_range(&format!("disturbance[{k}].{name}"), v, -0.01, 0.01, false)?;
@@ -375,5 +518,34 @@ mod tests {
         ];
         let e = s.validate().unwrap_err().to_string();
         assert!(e.starts_with("current_change[1].t"), "{e}");
+    }
+
+    /// Catches a `[sensors]` table that is dropped on the way through TOML, or whose
+    /// ranges are not checked (a latency longer than the update period, a dropout > 1).
+    #[test]
+    fn sensors_round_trip_and_bad_values_are_named() {
+        let mut s = Scenario::builtin("dp-disturbed").unwrap();
+        s.sensors = Some(Sensors::reference_noise());
+        let text = s.to_toml_string();
+        assert!(text.contains("[sensors.gnss]"), "{text}");
+        assert_eq!(Scenario::from_toml_str(&text, "s").unwrap(), s);
+        let e = Scenario::from_toml_str(&text.replace("dropout = 0.05", "dropout = 1.5"), "s")
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            e,
+            "sensors.gnss.dropout = 1.5 is out of range: allowed [0, 1]"
+        );
+        let e =
+            Scenario::from_toml_str(&text.replacen("latency_s = 0.0", "latency_s = 2.0", 1), "s")
+                .unwrap_err()
+                .to_string();
+        assert!(e.starts_with("sensors.gnss.latency_s = 2"), "{e}");
+        let e = Scenario::from_toml_str(&text.replace("[sensors.rot]", "[sensors.rott]"), "s")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("rott"), "{e}");
+        assert!(Sensors::default().is_exact());
+        assert!(!Sensors::reference_noise().is_exact());
     }
 }
