@@ -14,6 +14,7 @@ pub mod arma;
 pub mod cli;
 pub mod cost;
 pub mod decomposition;
+pub mod observer;
 pub mod optimiser;
 pub mod pid;
 pub mod predictor;
