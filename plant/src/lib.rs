@@ -3,7 +3,10 @@
 //! * [`model`]: the 3-DOF manoeuvring equations.
 //! * [`integrator`]: Runge–Kutta–Fehlberg 4(5) with error control, and fixed-step paths.
 //! * [`environment`]: uniform current and disturbance harmonics.
-//! * [`process`]: the plant process (timing model, IPC).
+//! * [`process`]: the plant process: the simulator on the tick loop over iceoryx2.
+//! * [`tick`]: the tick loop (schedule, deadline, command wait, hold/safe, skipped
+//!   periods, tick records), generic over the state source, clock and ports.
+//! * [`source`]: the state-source trait the tick loop drives, and the simulator as one.
 //! * [`simulator`]: one step of simulated time with inputs ramping across it.
 //! * [`identify`]: the step test that measures the one-step input sensitivities.
 //! * [`manoeuvre`]: the turning circle and zigzag trials.
@@ -17,5 +20,7 @@ pub mod manoeuvre;
 pub mod model;
 pub mod process;
 pub mod simulator;
+pub mod source;
+pub mod tick;
 
 pub use model::{Inputs, Mariner, ShipState};
