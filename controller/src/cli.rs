@@ -1,5 +1,8 @@
 //! The `controller` command line: `controller run`, the controller process.
 //!
+//! `--inject-stall-us X --inject-every N` is a fault-injection knob for tests only: it
+//! makes every N-th step of the core burn X µs of CPU (see [`crate::tick`]).
+//!
 //! Exit codes: 0 success, 2 bad input (arguments, scenario, vessel or config file, a
 //! second controller on the instance), 1 other failures.
 
@@ -12,6 +15,7 @@ use crate::cost::Target;
 use crate::pid::{Pid, PidGains};
 use crate::process::{self, ControllerSettings};
 use crate::station::StationKeeper;
+use crate::tick::Inject;
 use shared::config::check_range;
 use shared::{ConfigError, Scenario, VesselConfig};
 
@@ -83,6 +87,24 @@ pub struct RunArgs {
     /// Write the real-time settings report (JSON) here.
     #[arg(long, value_name = "FILE")]
     pub rt_report: Option<PathBuf>,
+    /// FAULT INJECTION FOR TESTS: busy-spin this many µs of CPU time inside the core on
+    /// every N-th answered state (see --inject-every), so those steps really overrun.
+    #[arg(
+        long,
+        value_name = "US",
+        requires = "inject_every",
+        help_heading = "Fault injection (tests only)"
+    )]
+    pub inject_stall_us: Option<f64>,
+    /// FAULT INJECTION FOR TESTS: the N of --inject-stall-us (the N-th, 2N-th, … answered
+    /// state, counting from 1).
+    #[arg(
+        long,
+        value_name = "N",
+        requires = "inject_stall_us",
+        help_heading = "Fault injection (tests only)"
+    )]
+    pub inject_every: Option<u64>,
 }
 
 pub use shared::cli::CliError;
@@ -163,6 +185,17 @@ pub fn run_process(a: RunArgs) -> Result<(), CliError> {
     if let Some(p) = a.rt_priority {
         check_range("--rt-priority", p as f64, 1.0, 99.0, false)?;
     }
+    let inject = match (a.inject_stall_us, a.inject_every) {
+        (Some(us), Some(n)) => {
+            check_range("--inject-stall-us", us, 0.0, 10_000_000.0, true)?;
+            check_range("--inject-every", n as f64, 1.0, 1e12, false)?;
+            Some(Inject {
+                stall_ns: (us * 1e3) as u64,
+                every: n,
+            })
+        }
+        _ => None,
+    };
     let mut keeper: Box<dyn StationKeeper> = match a.controller {
         Kind::Arma => Box::new(build_arma(cfg, &sc, &vessel)?),
         Kind::Pid => Box::new(Pid::new(
@@ -183,6 +216,7 @@ pub fn run_process(a: RunArgs) -> Result<(), CliError> {
         instance: a.instance,
         busy_poll: a.busy_poll,
         idle_timeout: Duration::from_secs_f64(a.idle_timeout),
+        inject,
     };
     let s = process::run(keeper.as_mut(), vessel.units(), &settings)
         .map_err(|e| CliError::BadInput(e.to_string()))?;

@@ -5,6 +5,8 @@
 //!   regularised closed-form training, and allocation-free prediction and roll-out.
 //! * [`decomposition`]: the known linear one-step rudder/thrust response of the vessel
 //!   (eq. 20), subtracted from the training targets and added back on prediction.
+//! * [`tick`]: the controller process's per-tick body (state in, command and timing
+//!   out), callable on its own; [`process`]: the process loop around it.
 //!
 //! The crate is a black-box learner: it never links the plant's equations of motion.
 //! All values it sees are non-dimensional (positions in ship lengths, speeds as fractions
@@ -19,6 +21,7 @@ pub mod pid;
 pub mod predictor;
 pub mod process;
 pub mod station;
+pub mod tick;
 
 pub use decomposition::Decomposition;
 pub use predictor::{

@@ -1,20 +1,25 @@
-//! The controller process: wait for each state, run train → predict → optimise, publish
-//! the command and a `TimingSample`.
+//! The controller process: wait for each state, answer it with the per-tick body
+//! ([`crate::tick::ControllerTick`]: train → predict → optimise, timed), publish the
+//! command and a `TimingSample`.
 //!
 //! Wake-up by event (the plant notifies after each state; the listener is drained every
 //! time) or by busy-polling. Only the newest pending state is answered: older ones are
-//! stale and counted. The per-tick path after warm-up allocates nothing: the station
-//! keeper is allocation-free and samples are written in place into shared memory.
+//! stale and counted. `TimingSample::wait_start_ns` is the end of the previous step
+//! (after its command and timing were published), or the start of the loop for the
+//! first state. The per-tick path after warm-up allocates nothing of its own: the
+//! station keeper is allocation-free and samples are written in place into shared
+//! memory.
 
 use std::time::Duration;
 
-use shared::clock::{monotonic_ns, thread_cpu_ns};
+use shared::clock::monotonic_ns;
 use shared::ipc::{self, IpcError};
 use shared::sample::state_flags;
 use shared::service::Topic;
 use shared::{CommandSample, StateSample, TimingSample, Units};
 
-use crate::station::{observation_from_state, StationKeeper};
+use crate::station::StationKeeper;
+use crate::tick::{ControllerTick, Inject};
 
 /// Controller process settings.
 #[derive(Debug, Clone)]
@@ -25,6 +30,8 @@ pub struct ControllerSettings {
     pub busy_poll: bool,
     /// Stop after this long without any state (s); the plant is gone.
     pub idle_timeout: Duration,
+    /// Fault injection for tests (see [`crate::tick`]); `None` in real runs.
+    pub inject: Option<Inject>,
 }
 
 /// Counters of a finished controller run.
@@ -34,8 +41,60 @@ pub struct ControllerSummary {
     pub answered: u64,
     /// States skipped because a newer one was already pending.
     pub stale_skipped: u64,
+    /// Steps on which the fault injection spun (0 without `--inject-*`).
+    pub injected_stalls: u64,
     /// Why the loop ended.
     pub ended: String,
+}
+
+/// The controller's iceoryx2 ports on one instance.
+pub struct ControllerPorts {
+    state: ipc::Sub<StateSample>,
+    state_event: ipc::Listen,
+    command: ipc::Pub<CommandSample>,
+    timing: ipc::Pub<TimingSample>,
+    command_event: ipc::Notif,
+}
+
+impl ControllerPorts {
+    /// Opens the controller's services on `instance` with `node`.
+    pub fn open(node: &ipc::IpcNode, instance: &str) -> Result<Self, IpcError> {
+        Ok(Self {
+            state: ipc::subscriber::<StateSample>(node, instance, Topic::State, 16)?,
+            state_event: ipc::listener(node, instance, Topic::StateEvent)?,
+            command: ipc::publisher::<CommandSample>(node, instance, Topic::Command)?,
+            timing: ipc::publisher::<TimingSample>(node, instance, Topic::Timing)?,
+            command_event: ipc::notifier(node, instance, Topic::CommandEvent)?,
+        })
+    }
+
+    /// The newest pending state, and how many older pending ones it replaced.
+    pub fn newest_state(&self) -> (Option<StateSample>, u64) {
+        let mut newest: Option<StateSample> = None;
+        let mut stale = 0;
+        while let Ok(Some(s)) = self.state.receive() {
+            if newest.is_some() {
+                stale += 1;
+            }
+            newest = Some(*s.payload());
+        }
+        (newest, stale)
+    }
+
+    /// Waits for the plant's state event (at most `timeout`), draining the listener so
+    /// that the next wait blocks again.
+    pub fn wait_state_event(&self, timeout: Duration) {
+        let _ = self.state_event.timed_wait(|_| {}, timeout);
+    }
+
+    /// Publishes the command (and wakes the plant), then the timing record.
+    pub fn publish(&self, cmd: CommandSample, timing: TimingSample) -> Result<(), IpcError> {
+        ipc::send(&self.command, cmd)?;
+        let _ = self.command_event.notify();
+        // A lost timing record costs the logger a record, never the loop.
+        let _ = ipc::send(&self.timing, timing);
+        Ok(())
+    }
 }
 
 /// Runs the controller loop until the plant's final state, a stop signal, or the idle
@@ -46,77 +105,42 @@ pub fn run(
     settings: &ControllerSettings,
 ) -> Result<ControllerSummary, IpcError> {
     let node = ipc::node("controller")?;
-    let inst = settings.instance.as_str();
-    let state = ipc::subscriber::<StateSample>(&node, inst, Topic::State, 16)?;
-    let state_event = ipc::listener(&node, inst, Topic::StateEvent)?;
-    let command = ipc::publisher::<CommandSample>(&node, inst, Topic::Command)?;
-    let timing = ipc::publisher::<TimingSample>(&node, inst, Topic::Timing)?;
-    let command_event = ipc::notifier(&node, inst, Topic::CommandEvent)?;
+    let ports = ControllerPorts::open(&node, &settings.instance)?;
+    let mut body = ControllerTick::new(keeper, units, settings.inject);
     let mut sum = ControllerSummary::default();
     let mut last_state_ns = monotonic_ns();
+    let mut wait_start = last_state_ns;
+    let idle_ns = u64::try_from(settings.idle_timeout.as_nanos()).unwrap_or(u64::MAX);
     loop {
         if shared::rt::stop::requested() {
             sum.ended = "signal".into();
-            return Ok(sum);
+            break;
         }
-        // Take the newest pending state.
-        let mut newest: Option<StateSample> = None;
-        while let Ok(Some(s)) = state.receive() {
-            if newest.is_some() {
-                sum.stale_skipped += 1;
-            }
-            newest = Some(*s.payload());
-        }
+        let (newest, stale) = ports.newest_state();
+        sum.stale_skipped += stale;
         let Some(s) = newest else {
-            if monotonic_ns() - last_state_ns > settings.idle_timeout.as_nanos() as u64 {
+            if monotonic_ns().saturating_sub(last_state_ns) > idle_ns {
                 sum.ended = "idle timeout: no state".into();
-                return Ok(sum);
+                break;
             }
             if settings.busy_poll {
                 std::hint::spin_loop();
             } else {
-                // Drain the listener inside the wait so the next wait blocks again.
-                let _ = state_event.timed_wait(|_| {}, Duration::from_millis(50));
+                ports.wait_state_event(Duration::from_millis(50));
             }
             continue;
         };
         let recv = monotonic_ns();
         last_state_ns = recv;
-        let cpu0 = thread_cpu_ns();
-        let obs = observation_from_state(&s, units);
-        let d = keeper.step(&obs);
-        let core_ns = monotonic_ns() - recv;
-        let core_cpu_ns = thread_cpu_ns() - cpu0;
-        let cmd = CommandSample {
-            seq: s.seq,
-            t_state_pub_ns: s.t_pub_ns,
-            t_state_recv_ns: recv,
-            t_cmd_pub_ns: monotonic_ns(),
-            rudder: d.u[0],
-            thrust: d.u[1],
-            mode: d.mode as u32,
-            reserved: 0,
-        };
-        ipc::send(&command, cmd)?;
-        let _ = command_event.notify();
-        let _ = ipc::send(
-            &timing,
-            TimingSample {
-                seq: s.seq,
-                train_ns: d.train_ns,
-                predict_ns: d.predict_ns,
-                optimise_ns: d.optimise_ns,
-                core_ns,
-                core_cpu_ns,
-                wait_start_ns: 0,
-                optimiser_iterations: d.evaluations,
-                rejection: d.rejection,
-            },
-        );
-        sum.answered += 1;
+        let (cmd, timing) = body.on_state(&s, recv, wait_start);
+        ports.publish(cmd, timing)?;
+        wait_start = monotonic_ns();
         if s.flags & state_flags::FINAL != 0 {
             sum.ended = "final state".into();
-            return Ok(sum);
+            break;
         }
     }
+    sum.answered = body.answered();
+    sum.injected_stalls = body.injected();
+    Ok(sum)
 }

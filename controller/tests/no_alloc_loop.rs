@@ -1,6 +1,9 @@
 //! Proves the controller process's per-tick path allocates nothing of its own after
-//! warm-up: receive a state over iceoryx2, convert it, run the ARMA station keeper
-//! (train → predict → optimise), publish the command and the timing sample. A counting
+//! warm-up: the process's own ports take the newest state over iceoryx2, the process's
+//! own per-tick body (`ControllerTick::on_state`: convert, run the ARMA station keeper
+//! train → predict → optimise, time it) answers it, and the ports publish the command
+//! and the timing sample — the same calls, in the same order, as
+//! `controller::process::run`. A counting
 //! global allocator counts allocations made on this thread, separately for our code and
 //! for the iceoryx2 calls.
 //!
@@ -14,10 +17,11 @@ use std::cell::Cell;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use controller::arma::ArmaConfig;
-use controller::station::{observation_from_state, StationKeeper};
+use controller::process::ControllerPorts;
+use controller::tick::ControllerTick;
 use shared::ipc;
 use shared::service::Topic;
-use shared::{CommandSample, Scenario, StateSample, TimingSample, VesselConfig};
+use shared::{CommandSample, Scenario, StateSample, VesselConfig};
 
 struct Counting;
 
@@ -96,34 +100,19 @@ fn state(k: u64) -> StateSample {
     }
 }
 
-fn run_loop(steps: std::ops::Range<u64>, ctx: &mut Ctx) {
+fn run_loop(steps: std::ops::Range<u64>, ctx: &mut Ctx, body: &mut ControllerTick<'_>) {
     for k in steps {
         // The plant's side of the exchange, not part of the controller's tick.
         let armed_before = ARMED.with(|a| a.replace(false));
         ipc::send(&ctx.state_pub, state(k)).expect("send state");
         ARMED.with(|a| a.set(armed_before));
-        let s = *ipc(|| ctx.state_sub.receive())
-            .expect("receive")
-            .expect("a state")
-            .payload();
-        let cpu0 = shared::clock::thread_cpu_ns();
-        let obs = observation_from_state(&s, ctx.units);
-        let d = ctx.keeper.step(&obs);
-        let cmd = CommandSample {
-            seq: s.seq,
-            rudder: d.u[0],
-            thrust: d.u[1],
-            mode: d.mode as u32,
-            ..Default::default()
-        };
-        ipc(|| ipc::send(&ctx.cmd_pub, cmd)).expect("send command");
-        let timing = TimingSample {
-            seq: s.seq,
-            train_ns: d.train_ns,
-            core_cpu_ns: shared::clock::thread_cpu_ns() - cpu0,
-            ..Default::default()
-        };
-        ipc(|| ipc::send(&ctx.timing_pub, timing)).expect("send timing");
+        // The controller's tick, exactly as `controller::process::run` does it.
+        let (s, _) = ipc(|| ctx.ports.newest_state());
+        let s = s.expect("a state");
+        let recv = shared::clock::monotonic_ns();
+        let (cmd, timing) = body.on_state(&s, recv, ctx.wait_start);
+        ipc(|| ctx.ports.publish(cmd, timing)).expect("publish");
+        ctx.wait_start = shared::clock::monotonic_ns();
         let armed_before = ARMED.with(|a| a.replace(false));
         while let Ok(Some(_)) = ctx.cmd_sub.receive() {}
         ARMED.with(|a| a.set(armed_before));
@@ -132,12 +121,9 @@ fn run_loop(steps: std::ops::Range<u64>, ctx: &mut Ctx) {
 
 struct Ctx {
     state_pub: ipc::Pub<StateSample>,
-    state_sub: ipc::Sub<StateSample>,
-    cmd_pub: ipc::Pub<CommandSample>,
     cmd_sub: ipc::Sub<CommandSample>,
-    timing_pub: ipc::Pub<TimingSample>,
-    keeper: controller::arma::Arma,
-    units: shared::Units,
+    ports: ControllerPorts,
+    wait_start: u64,
 }
 
 #[test]
@@ -147,21 +133,21 @@ fn the_per_tick_path_does_not_allocate_after_warm_up() {
     let sc = Scenario::builtin("dp-disturbed").expect("scenario");
     let vessel = VesselConfig::mariner();
     let mut ctx = Ctx {
-        state_sub: ipc::subscriber(&node, &inst, Topic::State, 16).expect("sub"),
+        ports: ControllerPorts::open(&node, &inst).expect("controller ports"),
         state_pub: ipc::publisher(&node, &inst, Topic::State).expect("pub"),
         cmd_sub: ipc::subscriber(&node, &inst, Topic::Command, 16).expect("sub"),
-        cmd_pub: ipc::publisher(&node, &inst, Topic::Command).expect("pub"),
-        timing_pub: ipc::publisher(&node, &inst, Topic::Timing).expect("pub"),
-        keeper: controller::cli::build_arma(ArmaConfig::default(), &sc, &vessel).expect("arma"),
-        units: vessel.units(),
+        wait_start: 0,
     };
+    let mut keeper =
+        controller::cli::build_arma(ArmaConfig::default(), &sc, &vessel).expect("arma");
+    let mut body = ControllerTick::new(&mut keeper, vessel.units(), None);
     // Warm-up: fills the predictor's window and touches every lazily set-up path.
-    run_loop(0..60, &mut ctx);
+    run_loop(0..60, &mut ctx, &mut body);
     ALLOCS.store(0, Ordering::SeqCst);
     IPC_ALLOCS.store(0, Ordering::SeqCst);
     ARMED.with(|a| a.set(true));
     let ticks = 500;
-    run_loop(60..60 + ticks, &mut ctx);
+    run_loop(60..60 + ticks, &mut ctx, &mut body);
     ARMED.with(|a| a.set(false));
     assert_eq!(
         ALLOCS.load(Ordering::SeqCst),
