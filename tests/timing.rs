@@ -1,0 +1,249 @@
+//! The timing model across real processes: logger, controller and plant started one by
+//! one (so that the test can inject faults into the controller and signal the plant),
+//! then `bench report` on the log. Timing itself is never asserted: only counts that
+//! hold with a wide margin on a loaded machine.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Stdio};
+use std::time::{Duration, Instant};
+
+use bench::runlog::{read_log, Header, RunLog};
+use common::{out_dir, text};
+use shared::sample::outcome;
+
+/// One role (`bench logger|controller|plant …`) with stdout and stderr in `out`.
+fn spawn(out: &Path, role: &str, args: &[&str]) -> Child {
+    let file = |ext: &str| std::fs::File::create(out.join(format!("{role}.{ext}"))).expect("file");
+    common::bench()
+        .arg(role)
+        .args(args)
+        .stdin(Stdio::null())
+        .stdout(file("out"))
+        .stderr(file("err"))
+        .spawn()
+        .expect("spawn")
+}
+
+/// Waits for `child` up to `limit` (then kills it); returns whether it exited with 0.
+fn wait(child: &mut Child, limit: Duration) -> bool {
+    let start = Instant::now();
+    loop {
+        if let Ok(Some(s)) = child.try_wait() {
+            return s.success();
+        }
+        if start.elapsed() > limit {
+            let _ = child.kill();
+            let _ = child.wait();
+            return false;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+fn signal(child: &Child, sig: i32) {
+    // SAFETY: kill with our own child's pid and a valid signal.
+    unsafe {
+        libc::kill(child.id() as libc::pid_t, sig);
+    }
+}
+
+fn read(out: &Path, name: &str) -> String {
+    std::fs::read_to_string(out.join(name)).unwrap_or_default()
+}
+
+/// A timed run of `steps` ticks at `rate_hz` on dp-calm; `controller_extra` is added to
+/// the controller's arguments and `during(plant)` runs while the plant runs. Returns the
+/// out dir, the log and report.json.
+fn timed_run(
+    tag: &str,
+    rate_hz: u64,
+    steps: u64,
+    controller_extra: &[&str],
+    during: impl FnOnce(&Path, &Child),
+) -> (PathBuf, RunLog, serde_json::Value) {
+    let out = out_dir(tag);
+    let inst = common::instance(tag);
+    let period_ns = 1_000_000_000 / rate_hz;
+    let mut h = Header::new(&inst);
+    h.scenario_toml = shared::Scenario::builtin("dp-calm")
+        .expect("dp-calm")
+        .to_toml_string();
+    h.controller = "arma".into();
+    h.mode = "rate".into();
+    h.period_ns = period_ns;
+    h.deadline_ns = period_ns * 8 / 10;
+    h.steps_planned = steps;
+    let header = out.join("header.json");
+    std::fs::write(&header, serde_json::to_string(&h).expect("header")).expect("header");
+    let log = out.join("run.dplog");
+    let (o, hz, n) = (
+        out.to_str().unwrap_or("."),
+        rate_hz.to_string(),
+        steps.to_string(),
+    );
+    let mut logger = spawn(
+        &out,
+        "logger",
+        &[
+            "--instance",
+            &inst,
+            "--out",
+            log.to_str().unwrap_or(""),
+            "--header",
+            header.to_str().unwrap_or(""),
+            "--rate-hz",
+            &hz,
+        ],
+    );
+    let t = Instant::now();
+    while !log.exists() && t.elapsed() < Duration::from_secs(30) {
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let mut ctl_args = vec!["run", "--instance", &inst, "--scenario", "dp-calm"];
+    ctl_args.extend_from_slice(controller_extra);
+    let mut controller = spawn(&out, "controller", &ctl_args);
+    let mut plant = spawn(
+        &out,
+        "plant",
+        &[
+            "run",
+            "--instance",
+            &inst,
+            "--scenario",
+            "dp-calm",
+            "--rate-hz",
+            &hz,
+            "--steps",
+            &n,
+            "--deadline-fraction",
+            "0.8",
+            "--startup-timeout",
+            "60",
+            "--progress",
+        ],
+    );
+    during(&out, &plant);
+    let plant_ok = wait(&mut plant, Duration::from_secs(180));
+    let ctl_ok = wait(&mut controller, Duration::from_secs(30));
+    let log_ok = wait(&mut logger, Duration::from_secs(30));
+    assert!(
+        plant_ok && ctl_ok && log_ok,
+        "plant {plant_ok} controller {ctl_ok} logger {log_ok}\nplant: {}{}\ncontroller: {}{}\nlogger: {}",
+        read(&out, "plant.out"),
+        read(&out, "plant.err"),
+        read(&out, "controller.out"),
+        read(&out, "controller.err"),
+        read(&out, "logger.err"),
+    );
+    let r = common::run(&["report", o, "--json"]);
+    assert!(r.status.success(), "{}", text(&r));
+    let report: serde_json::Value =
+        serde_json::from_slice(&r.stdout).unwrap_or_else(|e| panic!("{e}: {}", text(&r)));
+    let log = read_log(&log).expect("run log");
+    (out, log, report)
+}
+
+/// 200 Hz (P = 5 ms, deadline due + 4 ms) with the controller's core made to burn
+/// 4.5 ms of CPU on every 50th answered state: each of those steps overruns the whole
+/// deadline offset, so its tick must be a miss attributed to the core, and nothing else
+/// may be. The injected steps are counted independently of the report's rules: every
+/// 50th timing record in the log (the controller answers in log order) whose state was
+/// a tick of the run, each checked to have burnt ≥ 4.5 ms of CPU. Catches overruns
+/// attributed to another cause (e.g. to a late wake-up that coincided), overruns not
+/// counted as misses, and other misses blamed on the core.
+#[test]
+fn injected_core_overruns_are_each_one_core_overrun_miss() {
+    let (_, log, report) = timed_run(
+        "inject",
+        200,
+        600,
+        &["--inject-stall-us", "4500", "--inject-every", "50"],
+        |_, _| {},
+    );
+    assert!(
+        log.gaps.is_empty() && log.dropped.is_empty(),
+        "logger lost samples"
+    );
+    let ticks = log.ticks.len() as u64;
+    assert_eq!(ticks, 600);
+    let injected: Vec<u64> = log
+        .timings
+        .iter()
+        .enumerate()
+        .filter(|(i, t)| (i + 1) % 50 == 0 && t.seq < ticks)
+        .map(|(_, t)| {
+            assert!(t.core_cpu_ns >= 4_500_000, "seq {}: {t:?}", t.seq);
+            t.seq
+        })
+        .collect();
+    assert!(injected.len() >= 10, "{injected:?}");
+    for seq in &injected {
+        let tick = log.ticks.iter().find(|t| t.seq == *seq).expect("tick");
+        assert_ne!(
+            tick.outcome,
+            outcome::IN_TIME,
+            "injected seq {seq}: {tick:?}"
+        );
+    }
+    assert_eq!(
+        report["misses_by_cause"]["core_overrun"].as_u64(),
+        Some(injected.len() as u64),
+        "injected {injected:?}\n{report}"
+    );
+}
+
+/// The plant stopped with SIGSTOP for 50 ms at 1 kHz, then continued: about 50
+/// scheduled periods passed without a tick. They must show as skipped periods in the
+/// tick records (one record skipping ≥ 40) and as ≥ 45 misses in total, in the log and
+/// in report.json (`deadline_misses` counts skipped periods, `skipped_periods` shows
+/// them apart). Catches the old behaviour (contiguous periods: a stall counted as 1–2
+/// misses), a catch-up burst (no skip record), and a report that ignores skips.
+#[test]
+fn a_stopped_plant_counts_every_lost_period_as_a_miss() {
+    let (out, log, report) = timed_run("sigstop", 1000, 4000, &[], |out, plant| {
+        // Wait until the plant ticks (its progress line appears after the handshake).
+        let t = Instant::now();
+        while !read(out, "plant.err").contains("plant: tick")
+            && t.elapsed() < Duration::from_secs(120)
+        {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        signal(plant, libc::SIGSTOP);
+        std::thread::sleep(Duration::from_millis(50));
+        signal(plant, libc::SIGCONT);
+    });
+    let skipped: u64 = log.ticks.iter().map(|t| t.skipped_before).sum();
+    let missed = log
+        .ticks
+        .iter()
+        .filter(|t| t.outcome != outcome::IN_TIME)
+        .count() as u64;
+    let biggest = log
+        .ticks
+        .iter()
+        .map(|t| t.skipped_before)
+        .max()
+        .unwrap_or(0);
+    assert!(
+        biggest >= 40,
+        "largest skip {biggest}: {}",
+        read(&out, "plant.out")
+    );
+    assert!(
+        skipped + missed >= 45,
+        "skipped {skipped} + missed {missed}"
+    );
+    // Periods are numbered on the schedule: every skip moves them ahead of the ticks.
+    let last = log.ticks.last().expect("ticks");
+    assert_eq!(last.period, last.seq + skipped, "{last:?}");
+    let plant: serde_json::Value =
+        serde_json::from_str(read(&out, "plant.out").trim()).expect("plant summary");
+    assert_eq!(plant["skipped_periods"].as_u64(), Some(skipped), "{plant}");
+    // The report counts them too.
+    let misses = report["deadline_misses"].as_u64().unwrap_or(0);
+    assert!(misses >= 45, "deadline_misses {misses}\n{report}");
+    let rs = report["skipped_periods"].as_u64().unwrap_or(0);
+    assert!(rs > 0, "skipped_periods {rs}\n{report}");
+}
