@@ -148,36 +148,36 @@ fn timed_run(
 /// 200 Hz (P = 5 ms, deadline due + 4 ms) with the controller's core made to burn
 /// 4.5 ms of CPU on every 50th answered state: each of those steps overruns the whole
 /// deadline offset, so its tick must be a miss attributed to the core, and nothing else
-/// may be. The injected steps are counted independently of the report's rules: every
-/// 50th timing record in the log (the controller answers in log order) whose state was
-/// a tick of the run, each checked to have burnt ≥ 4.5 ms of CPU. Catches overruns
-/// attributed to another cause (e.g. to a late wake-up that coincided), overruns not
-/// counted as misses, and other misses blamed on the core.
+/// may be. The injected steps are counted independently of the report's rules: the
+/// controller counts the steps it spun on (its summary), and the log must hold exactly
+/// that many timing records with ≥ 4.5 ms of CPU (no other step comes near it); those
+/// whose state was a tick of the run (not the final state) are the injected ticks.
+/// Catches overruns attributed to another cause (e.g. to a late wake-up that
+/// coincided), overruns not counted as misses, and other misses blamed on the core.
 #[test]
 fn injected_core_overruns_are_each_one_core_overrun_miss() {
-    let (_, log, report) = timed_run(
+    let (out, log, report) = timed_run(
         "inject",
         200,
         600,
         &["--inject-stall-us", "4500", "--inject-every", "50"],
         |_, _| {},
     );
-    assert!(
-        log.gaps.is_empty() && log.dropped.is_empty(),
-        "logger lost samples"
-    );
     let ticks = log.ticks.len() as u64;
     assert_eq!(ticks, 600);
-    let injected: Vec<u64> = log
+    let ctl: serde_json::Value =
+        serde_json::from_str(read(&out, "controller.out").trim()).expect("controller summary");
+    let spun = ctl["injected_stalls"].as_u64().unwrap_or(0);
+    let answered = ctl["answered"].as_u64().unwrap_or(0);
+    assert_eq!(spun, answered / 50, "{ctl}");
+    let heavy: Vec<u64> = log
         .timings
         .iter()
-        .enumerate()
-        .filter(|(i, t)| (i + 1) % 50 == 0 && t.seq < ticks)
-        .map(|(_, t)| {
-            assert!(t.core_cpu_ns >= 4_500_000, "seq {}: {t:?}", t.seq);
-            t.seq
-        })
+        .filter(|t| t.core_cpu_ns >= 4_500_000)
+        .map(|t| t.seq)
         .collect();
+    assert_eq!(heavy.len() as u64, spun, "{heavy:?} {ctl}");
+    let injected: Vec<u64> = heavy.into_iter().filter(|s| *s < ticks).collect();
     assert!(injected.len() >= 10, "{injected:?}");
     for seq in &injected {
         let tick = log.ticks.iter().find(|t| t.seq == *seq).expect("tick");

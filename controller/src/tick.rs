@@ -78,7 +78,7 @@ impl<'k> ControllerTick<'k> {
         let obs = observation_from_state(s, self.units);
         let d = self.keeper.step(&obs);
         if let Some(i) = self.inject {
-            if self.answered % i.every == 0 {
+            if self.answered.is_multiple_of(i.every) {
                 self.injected += 1;
                 spin_cpu(i.stall_ns);
             }
