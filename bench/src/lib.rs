@@ -4,8 +4,11 @@
 //! * [`sim`]: deterministic in-process closed-loop runs.
 //! * [`metrics`]: station-keeping quality figures.
 //! * [`exact`]: the exact-model baseline controller (links the plant; bench only).
+//! * [`analysis`]: a run log in, its figures out (misses by cause, latencies); pure.
+//! * [`report`]: the report's files (report.json, .hgrm, .hlog, SVG) and text summary.
 //! * [`cli`]: the `bench` command line.
 
+pub mod analysis;
 pub mod cli;
 pub mod dpfigs;
 pub mod exact;

@@ -1,9 +1,11 @@
-//! `bench report DIR`: the report of a run directory (see [`crate::report`]).
+//! `bench report DIR`: the report of a run directory (see [`crate::report`]; the miss
+//! rules and stage budgets are in [`crate::analysis::misses`]).
 
 use clap::Args;
 use std::path::PathBuf;
 
 use super::CliError;
+use crate::analysis::{Budgets, Settings};
 use crate::report::{build_report, print_report, ReportError};
 
 /// `bench report` arguments.
@@ -15,6 +17,37 @@ pub struct ReportArgs {
     /// Print `report.json` instead of the text summary.
     #[arg(long)]
     pub json: bool,
+    /// Share of the deadline offset the plant's wake-up and publication may take, (0, 1].
+    #[arg(long, value_name = "F", default_value_t = Budgets::default().plant_wake)]
+    pub budget_plant_wake: f64,
+    /// Share of the deadline offset the state's path to the controller may take, (0, 1].
+    #[arg(long, value_name = "F", default_value_t = Budgets::default().state_delivery)]
+    pub budget_state_delivery: f64,
+    /// Share of the deadline offset the controller's core may take (CPU time for
+    /// core_overrun, wall time for preemption), (0, 1].
+    #[arg(long, value_name = "F", default_value_t = Budgets::default().core)]
+    pub budget_core: f64,
+    /// Share of the deadline offset the command's path to the plant may take, (0, 1].
+    #[arg(long, value_name = "F", default_value_t = Budgets::default().command_delivery)]
+    pub budget_command_delivery: f64,
+    /// Share of the deadline offset the plant's wait may overshoot the deadline, (0, 1].
+    #[arg(long, value_name = "F", default_value_t = Budgets::default().plant_wait)]
+    pub budget_plant_wait: f64,
+}
+
+impl ReportArgs {
+    /// The analysis settings of these arguments.
+    pub fn settings(&self) -> Settings {
+        Settings {
+            budgets: Budgets {
+                plant_wake: self.budget_plant_wake,
+                state_delivery: self.budget_state_delivery,
+                core: self.budget_core,
+                command_delivery: self.budget_command_delivery,
+                plant_wait: self.budget_plant_wait,
+            },
+        }
+    }
 }
 
 impl From<ReportError> for CliError {
@@ -29,7 +62,10 @@ impl From<ReportError> for CliError {
 
 /// Runs `bench report`.
 pub fn run(a: ReportArgs) -> Result<(), CliError> {
-    let r = build_report(&a.dir)?;
+    let settings = a.settings();
+    // Checked before the log is read: a bad setting is a usage error (exit 2).
+    settings.budgets.validate().map_err(CliError::BadInput)?;
+    let r = build_report(&a.dir, &settings)?;
     if a.json {
         let text = serde_json::to_string_pretty(&r).map_err(|e| CliError::Failed(e.to_string()))?;
         println!("{text}");

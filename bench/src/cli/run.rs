@@ -328,7 +328,8 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
         serde_json::to_string_pretty(&rt).unwrap_or_default(),
     )
     .map_err(io)?;
-    let report = crate::report::build_report(&out).map_err(|e| CliError::Failed(e.to_string()))?;
+    let report = crate::report::build_report(&out, &crate::analysis::Settings::default())
+        .map_err(|e| CliError::Failed(e.to_string()))?;
     if a.json {
         println!(
             "{}",
@@ -336,7 +337,6 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
         );
     } else {
         crate::report::print_report(&report);
-        println!("files in {}", out.display());
     }
     Ok(())
 }

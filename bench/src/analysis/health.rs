@@ -1,0 +1,106 @@
+//! The log's own health: what the logger lost, what is bad, what the controller left
+//! unanswered — kept apart, so a stalled logger never reads as a skipping controller.
+//!
+//! * Plant topics (`state`, `tick`): every seq is published, so a seq gap or a `Dropped`
+//!   record is exactly a logger loss.
+//! * Controller topics (`command`, `timing`): a gap is either a state the controller did
+//!   not answer or a sample the logger lost. A seq in a gap whose tick is in the log and
+//!   shows no command was published is *unanswered*; every other seq in a gap (its tick
+//!   was lost too, or its tick received the command) is a logger loss.
+//!
+//! Ranges are counted by arithmetic (binary search over the unanswered seqs), never
+//! walked, so a corrupted seq cannot make this slow.
+
+use serde::Serialize;
+
+use crate::runlog::{LogTopic, RunLog};
+
+/// Samples lost by the logger, per topic.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+#[allow(missing_docs)]
+pub struct LoggerLost {
+    pub state: u64,
+    pub command: u64,
+    pub timing: u64,
+    pub tick: u64,
+}
+
+/// The log's health. JSON `log.*`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct LogHealth {
+    /// Records read (trailer excluded).
+    pub records: u64,
+    /// Plant samples (state and tick) the logger lost: seq gaps plus known drops.
+    pub dropped: u64,
+    /// Seq gap records (all topics).
+    pub seq_gaps: u64,
+    /// Logged ticks no command answered (the controller skipped the state or was
+    /// absent). Never includes ticks the logger lost.
+    pub unanswered: u64,
+    /// Samples the logger lost, per topic (module doc).
+    pub logger_lost: LoggerLost,
+    /// Records left out because a timestamp lies outside the run's span or a required
+    /// field is unset (see `analysis::span`).
+    pub bad_records: u64,
+    /// Timing records left out of the histograms for want of any timestamp.
+    pub untimed_timings: u64,
+    /// The log was cut short or not closed (a killed logger).
+    pub truncated: bool,
+}
+
+/// Seqs in `from..=to` not in the sorted `skip`.
+fn gap_minus(from: u64, to: u64, skip: &[u64]) -> u64 {
+    let len = to.saturating_sub(from).saturating_add(1);
+    let lo = skip.partition_point(|&s| s < from);
+    let hi = skip.partition_point(|&s| s <= to);
+    len.saturating_sub((hi - lo) as u64)
+}
+
+/// The health of `log`; `unanswered` are the sorted seqs of logged ticks no command
+/// answered.
+pub fn of(log: &RunLog, unanswered: &[u64], bad_records: u64, untimed_timings: u64) -> LogHealth {
+    let mut lost = LoggerLost::default();
+    for &(topic, from, to) in &log.gaps {
+        let n = match topic {
+            LogTopic::State | LogTopic::Tick => to.saturating_sub(from).saturating_add(1),
+            LogTopic::Command | LogTopic::Timing => gap_minus(from, to, unanswered),
+        };
+        add(&mut lost, topic, n);
+    }
+    for &(topic, count) in &log.dropped {
+        add(&mut lost, topic, count);
+    }
+    LogHealth {
+        records: log.records,
+        dropped: lost.state.saturating_add(lost.tick),
+        seq_gaps: log.end.map_or(log.gaps.len() as u64, |e| e.seq_gaps),
+        unanswered: unanswered.len() as u64,
+        logger_lost: lost,
+        bad_records,
+        untimed_timings,
+        truncated: log.truncated,
+    }
+}
+
+fn add(lost: &mut LoggerLost, topic: LogTopic, n: u64) {
+    let slot = match topic {
+        LogTopic::State => &mut lost.state,
+        LogTopic::Command => &mut lost.command,
+        LogTopic::Timing => &mut lost.timing,
+        LogTopic::Tick => &mut lost.tick,
+    };
+    *slot = slot.saturating_add(n);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Catches a range count that walks the range or miscounts its ends.
+    #[test]
+    fn gap_counts_exclude_unanswered_seqs_by_arithmetic() {
+        assert_eq!(gap_minus(4, 6, &[]), 3);
+        assert_eq!(gap_minus(4, 6, &[1, 4, 6, 9]), 1);
+        assert_eq!(gap_minus(0, u64::MAX - 1, &[5]), u64::MAX - 1);
+    }
+}

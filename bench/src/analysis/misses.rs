@@ -1,0 +1,1031 @@
+//! Deadline misses per scheduled period, and the cause of each, read from its timeline.
+//!
+//! # What counts
+//!
+//! The plant's schedule is the truth. Period `p` is due at `t0 + p·P`; its deadline is
+//! **`due + deadline_fraction·P`** (0.8·P by default), measured from the due time, not
+//! from the state's publication. Tick records carry the period they ran in (`period`)
+//! and how many periods were skipped just before them (`skipped_before`). Every period
+//! from 0 to the last logged tick's period is exactly one of:
+//!
+//! * **in time**: its tick's command was received by the plant by the deadline,
+//!   `0 < cmd_recv_ns ≤ deadline_ns` (checked here, not read from the tick's `outcome`;
+//!   disagreements are counted);
+//! * **missed tick**: its tick ran but the command was not received by the deadline;
+//! * **skipped**: no tick ran in it (the plant woke more than a period late); a miss;
+//! * **unknown**: no tick record for it and no tick says it was skipped: the logger lost
+//!   the record (a seq gap) or the record is bad. Never counted as in time nor as a miss.
+//!
+//! Ticks the logger lost after its last received tick (`Dropped` records) are scheduled
+//! and unknown too. In lock-step mode (no schedule) every tick is its own period.
+//! `deadline_misses = missed ticks + skipped periods`.
+//!
+//! # Stages and budgets
+//!
+//! `D` = the tick's deadline offset, `deadline − due` (lock-step and the tick-0
+//! handshake: `deadline − state_pub`). Each stage of the tick's timeline has a share of
+//! `D` ([`Budgets`], settings with defaults) and *overran* when it took more:
+//!
+//! | stage | time | share (default) |
+//! |---|---|---|
+//! | `plant_wake` | `state_pub − due` (timed modes) | 0.25 |
+//! | `controller_wake` | `t_state_recv − state_pub`, the controller **not** waiting when the state was published | 0.125 |
+//! | `state_delivery` | `t_state_recv − state_pub`, the controller already waiting (`wait_start ≤ state_pub`) | 0.125 |
+//! | `core` | the core's thread-CPU time `core_cpu_ns` (also: the controller was busy, when the state came, with a step whose CPU time overran) | 0.5 |
+//! | `preemption` | the core's wall time `core_ns` over the `core` share while its CPU time was not | 0.5 |
+//! | `command_delivery` | `cmd_recv − t_cmd_pub`; or published by the deadline and never received | 0.125 |
+//! | `plant_wait` | the plant's wait overshoot `wait_end − deadline` | 0.25 |
+//!
+//! The controller was *waiting* when `wait_start_ns` (end of its previous step) is at or
+//! before the state's publication; without `wait_start_ns` the previous command's
+//! publication time stands in for it; with neither, it was not known to be waiting.
+//!
+//! # Rule table (first rule that holds is the primary cause)
+//!
+//! | # | the missed tick's timeline | primary cause | stage |
+//! |---|---|---|---|
+//! | 1 | its own step's `core_cpu_ns` > core share | `core_overrun` | core |
+//! | 2 | no command for it was ever published (none in the log, `cmd_recv_ns = 0`) and no controller was running: not waiting at the state's publication and not busy with an earlier step (see below) | `controller_absent` | – |
+//! | 3 | no command published, but a controller was running (it woke late, was busy, or answered a newer state) | `late_wakeup` | controller_wake |
+//! | 4 | command published by the deadline (`t_cmd_pub ≤ deadline`), not received by it, and the plant overslept its wait (`plant_wait` overran) | `late_wakeup` | plant_wait |
+//! | 5 | command published by the deadline, not received by it | `ipc` | command_delivery |
+//! | 6 | command published after the deadline (computed late): the first overrun stage of plant_wake, controller_wake, preemption → `late_wakeup`; else state_delivery → `ipc`; else (no stage over its share: time lost outside the timed core) → `late_wakeup` | as listed | as listed |
+//! | 7 | a skipped period | `late_wakeup` | plant_wake |
+//!
+//! Rule 1 comes first: an overrunning core is the code's fault whatever else happened.
+//! Rule 6 puts every late wake-up and preemption before IPC: a command computed late on a
+//! descheduled thread is not an IPC miss. Skipped periods (rule 7) are the plant's own
+//! stall: the plant never waits for a command past its deadline, so a period is skipped
+//! only when the plant itself ran late (stopped, descheduled, or its step overran).
+//!
+//! **Controller running** (rules 2–3) for tick k without a command: the controller was
+//! busy if the last command before k was published after state k; it was waiting if the
+//! next answered command's `wait_start_ns` is at or before state k's publication (it
+//! waited, then answered a newer state). A controller restarted after k has
+//! `wait_start_ns` after state k, so each absent tick up to its first answer, the last
+//! one included, is `controller_absent`. Without `wait_start_ns` (0), only an isolated
+//! skip (commands k−1 and k+1 both present) counts as running.
+//!
+//! Every miss also carries **flags**: every other stage that overran its share (the
+//! primary cause's own stage excluded). `misses_by_cause` sums to `deadline_misses`.
+
+use serde::Serialize;
+
+use super::Join;
+use crate::runlog::TickRecord;
+
+/// Shares of the deadline offset `D` per stage (module doc). Each in (0, 1].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Budgets {
+    /// `plant_wake`: the plant's wake-up and publication after the due time.
+    pub plant_wake: f64,
+    /// `controller_wake` and `state_delivery`: the state's path to the controller.
+    pub state_delivery: f64,
+    /// `core` and `preemption`: the controller's core.
+    pub core: f64,
+    /// `command_delivery`: the command's path to the plant.
+    pub command_delivery: f64,
+    /// `plant_wait`: the plant's wait overshoot past the deadline.
+    pub plant_wait: f64,
+}
+
+impl Default for Budgets {
+    fn default() -> Self {
+        Self {
+            plant_wake: 0.25,
+            state_delivery: 0.125,
+            core: 0.5,
+            command_delivery: 0.125,
+            plant_wait: 0.25,
+        }
+    }
+}
+
+impl Budgets {
+    /// Checks every share is in (0, 1]; the error names the field and the range.
+    pub fn validate(&self) -> Result<(), String> {
+        for (name, v) in [
+            ("--budget-plant-wake", self.plant_wake),
+            ("--budget-state-delivery", self.state_delivery),
+            ("--budget-core", self.core),
+            ("--budget-command-delivery", self.command_delivery),
+            ("--budget-plant-wait", self.plant_wait),
+        ] {
+            if !(v.is_finite() && v > 0.0 && v <= 1.0) {
+                return Err(format!(
+                    "{name}: {v} is outside (0, 1] (a share of the deadline offset)"
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The budgets in ns for a deadline offset of `d` ns.
+    pub fn ns(&self, d: u64) -> BudgetsNs {
+        let f = |x: f64| (x * d as f64) as u64;
+        BudgetsNs {
+            plant_wake: f(self.plant_wake),
+            state_delivery: f(self.state_delivery),
+            core: f(self.core),
+            command_delivery: f(self.command_delivery),
+            plant_wait: f(self.plant_wait),
+        }
+    }
+}
+
+/// [`Budgets`] in ns for one deadline offset.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[allow(missing_docs)]
+pub struct BudgetsNs {
+    pub plant_wake: u64,
+    pub state_delivery: u64,
+    pub core: u64,
+    pub command_delivery: u64,
+    pub plant_wait: u64,
+}
+
+/// Primary cause of one deadline miss (module doc).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Cause {
+    /// The controller's compute (CPU time) exceeded its budget.
+    CoreOverrun,
+    /// OS scheduling: a late wake-up of the plant or controller, or a preempted core.
+    LateWakeup,
+    /// The command was published in time but received late, or the state was slow to
+    /// reach a waiting controller.
+    Ipc,
+    /// No controller was running.
+    ControllerAbsent,
+}
+
+impl Cause {
+    /// The JSON name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Cause::CoreOverrun => "core_overrun",
+            Cause::LateWakeup => "late_wakeup",
+            Cause::Ipc => "ipc",
+            Cause::ControllerAbsent => "controller_absent",
+        }
+    }
+}
+
+/// A stage of a tick's timeline (module doc).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+#[allow(missing_docs)]
+pub enum Stage {
+    PlantWake,
+    ControllerWake,
+    StateDelivery,
+    Core,
+    Preemption,
+    CommandDelivery,
+    PlantWait,
+}
+
+impl Stage {
+    /// Every stage in timeline order.
+    pub const ALL: [Stage; 7] = [
+        Stage::PlantWake,
+        Stage::ControllerWake,
+        Stage::StateDelivery,
+        Stage::Core,
+        Stage::Preemption,
+        Stage::CommandDelivery,
+        Stage::PlantWait,
+    ];
+
+    /// The JSON name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Stage::PlantWake => "plant_wake",
+            Stage::ControllerWake => "controller_wake",
+            Stage::StateDelivery => "state_delivery",
+            Stage::Core => "core",
+            Stage::Preemption => "preemption",
+            Stage::CommandDelivery => "command_delivery",
+            Stage::PlantWait => "plant_wait",
+        }
+    }
+}
+
+/// A set of [`Stage`]s.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct StageSet(u8);
+
+impl StageSet {
+    /// Adds `s`.
+    pub fn insert(&mut self, s: Stage) {
+        self.0 |= 1 << s as u8;
+    }
+    /// Removes `s`.
+    pub fn remove(&mut self, s: Stage) {
+        self.0 &= !(1 << s as u8);
+    }
+    /// Holds `s`.
+    pub fn contains(self, s: Stage) -> bool {
+        self.0 & (1 << s as u8) != 0
+    }
+    /// The stages held, in timeline order.
+    pub fn iter(self) -> impl Iterator<Item = Stage> {
+        Stage::ALL.into_iter().filter(move |&s| self.contains(s))
+    }
+    /// The set of `stages`.
+    pub fn of(stages: &[Stage]) -> Self {
+        let mut s = Self::default();
+        for &x in stages {
+            s.insert(x);
+        }
+        s
+    }
+}
+
+/// One miss: a missed tick, or a run of `count` skipped periods.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Miss {
+    /// The (first) period.
+    pub period: u64,
+    /// Periods this entry stands for (1 for a tick; the run's length for skipped ones).
+    pub count: u64,
+    /// The tick's seq; `None` for skipped periods.
+    pub seq: Option<u64>,
+    /// Primary cause.
+    pub cause: Cause,
+    /// The stage the primary cause was read from (`None`: no controller, or time lost
+    /// outside the timed core).
+    pub stage: Option<Stage>,
+    /// Other stages that overran their share.
+    pub flags: StageSet,
+}
+
+/// Deadline misses per cause (sums to `deadline_misses`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+#[allow(missing_docs)]
+pub struct MissCauses {
+    pub core_overrun: u64,
+    pub late_wakeup: u64,
+    pub ipc: u64,
+    pub controller_absent: u64,
+}
+
+impl MissCauses {
+    fn add(&mut self, c: Cause, n: u64) {
+        let slot = match c {
+            Cause::CoreOverrun => &mut self.core_overrun,
+            Cause::LateWakeup => &mut self.late_wakeup,
+            Cause::Ipc => &mut self.ipc,
+            Cause::ControllerAbsent => &mut self.controller_absent,
+        };
+        *slot += n;
+    }
+
+    /// Sum over causes.
+    pub fn total(&self) -> u64 {
+        self.core_overrun + self.late_wakeup + self.ipc + self.controller_absent
+    }
+}
+
+/// Misses flagged per secondary stage.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+#[allow(missing_docs)]
+pub struct MissFlags {
+    pub plant_wake: u64,
+    pub controller_wake: u64,
+    pub state_delivery: u64,
+    pub core: u64,
+    pub preemption: u64,
+    pub command_delivery: u64,
+    pub plant_wait: u64,
+}
+
+impl MissFlags {
+    fn add(&mut self, set: StageSet, n: u64) {
+        for s in set.iter() {
+            let slot = match s {
+                Stage::PlantWake => &mut self.plant_wake,
+                Stage::ControllerWake => &mut self.controller_wake,
+                Stage::StateDelivery => &mut self.state_delivery,
+                Stage::Core => &mut self.core,
+                Stage::Preemption => &mut self.preemption,
+                Stage::CommandDelivery => &mut self.command_delivery,
+                Stage::PlantWait => &mut self.plant_wait,
+            };
+            *slot += n;
+        }
+    }
+}
+
+/// Period counts of a run (module doc).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Periods {
+    /// Periods from 0 to the last logged tick's, plus ticks dropped after it.
+    pub scheduled: u64,
+    /// Periods whose command was received by the deadline.
+    pub in_time: u64,
+    /// Ticks that ran and missed.
+    pub missed_ticks: u64,
+    /// Periods skipped (no tick ran).
+    pub skipped: u64,
+    /// Periods whose outcome the log cannot tell (record lost or bad).
+    pub unknown: u64,
+    /// Longest run of consecutive missed periods (an unknown period ends a run).
+    pub longest_miss_run: u64,
+    /// Late commands the plant received and dropped (sum of `late_dropped`).
+    pub late_dropped: u64,
+    /// Ticks whose `outcome` disagrees with the strict check.
+    pub outcome_disagreements: u64,
+}
+
+/// The miss figures of a log.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Misses {
+    /// Period counts.
+    pub periods: Periods,
+    /// Per primary cause.
+    pub by_cause: MissCauses,
+    /// Per flagged secondary stage.
+    pub flags: MissFlags,
+    /// Every miss in period order.
+    pub list: Vec<Miss>,
+    /// Seqs of logged ticks no command answered (none published: the controller skipped
+    /// or was absent), sorted.
+    pub unanswered: Vec<u64>,
+}
+
+/// The strict in-time check: received while the plant waited, by the deadline.
+pub fn in_time(t: &TickRecord) -> bool {
+    t.cmd_recv_ns != 0 && t.cmd_recv_ns <= t.deadline_ns
+}
+
+/// The controller's part of a tick without a published command (module doc).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Presence {
+    /// No controller was running.
+    Absent,
+    /// A controller was running; `busy_overrun`: it was busy with a step whose CPU time
+    /// overran.
+    Running {
+        /// The step it was busy with overran its core share.
+        busy_overrun: bool,
+    },
+}
+
+/// The state's path to the controller.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct StateLeg {
+    /// `t_state_recv − state_pub` (ns).
+    pub delay: u64,
+    /// The controller was waiting when the state was published.
+    pub waiting: bool,
+    /// Not waiting, and the step it was busy with overran its core share.
+    pub busy_overrun: bool,
+}
+
+/// What attribution reads of one missed tick (module doc).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Timeline {
+    /// Absolute deadline (ns).
+    pub deadline: u64,
+    /// Deadline offset `D` (ns).
+    pub offset: u64,
+    /// `state_pub − due` (timed modes).
+    pub plant_wake: Option<u64>,
+    /// The state's path (needs the command record).
+    pub state: Option<StateLeg>,
+    /// The step's core CPU and wall time (needs the timing record).
+    pub core: Option<(u64, u64)>,
+    /// The command's publication (needs the command record).
+    pub cmd_pub: Option<u64>,
+    /// The plant's receipt, 0 if none while it waited.
+    pub cmd_recv: u64,
+    /// The end of the plant's wait, 0 if unknown.
+    pub wait_end: u64,
+    /// A command for the tick was published (a record, or the plant received one).
+    pub published: bool,
+    /// The controller's presence (only read when nothing was published).
+    pub presence: Presence,
+}
+
+/// Primary cause, its stage and the flags of one missed tick (module doc, rules 1–6).
+pub fn attribute(tl: &Timeline, b: &Budgets) -> (Cause, Option<Stage>, StageSet) {
+    let bud = b.ns(tl.offset);
+    let mut over = StageSet::default();
+    if tl.plant_wake.is_some_and(|w| w > bud.plant_wake) {
+        over.insert(Stage::PlantWake);
+    }
+    if let Some(s) = tl.state {
+        if s.delay > bud.state_delivery {
+            over.insert(if s.waiting {
+                Stage::StateDelivery
+            } else {
+                Stage::ControllerWake
+            });
+        }
+        if s.busy_overrun {
+            over.insert(Stage::Core);
+        }
+    }
+    if let Presence::Running { busy_overrun: true } = tl.presence {
+        if !tl.published {
+            over.insert(Stage::Core);
+        }
+    }
+    let own_overrun = tl.core.is_some_and(|(cpu, _)| cpu > bud.core);
+    if own_overrun {
+        over.insert(Stage::Core);
+    } else if tl.core.is_some_and(|(_, wall)| wall > bud.core) {
+        over.insert(Stage::Preemption);
+    }
+    if let Some(p) = tl.cmd_pub {
+        let late = if tl.cmd_recv != 0 {
+            tl.cmd_recv.saturating_sub(p) > bud.command_delivery
+        } else {
+            p <= tl.deadline
+        };
+        if late {
+            over.insert(Stage::CommandDelivery);
+        }
+    }
+    if tl.wait_end > tl.deadline && tl.wait_end - tl.deadline > bud.plant_wait {
+        over.insert(Stage::PlantWait);
+    }
+    let (cause, stage) = if own_overrun {
+        (Cause::CoreOverrun, Some(Stage::Core))
+    } else if !tl.published {
+        match tl.presence {
+            Presence::Absent => (Cause::ControllerAbsent, None),
+            Presence::Running { .. } => (Cause::LateWakeup, Some(Stage::ControllerWake)),
+        }
+    } else if tl.cmd_pub.is_some_and(|p| p <= tl.deadline) {
+        if over.contains(Stage::PlantWait) {
+            (Cause::LateWakeup, Some(Stage::PlantWait))
+        } else {
+            (Cause::Ipc, Some(Stage::CommandDelivery))
+        }
+    } else {
+        [
+            (Stage::PlantWake, Cause::LateWakeup),
+            (Stage::ControllerWake, Cause::LateWakeup),
+            (Stage::Preemption, Cause::LateWakeup),
+            (Stage::StateDelivery, Cause::Ipc),
+        ]
+        .into_iter()
+        .find(|&(s, _)| over.contains(s))
+        .map_or((Cause::LateWakeup, None), |(s, c)| (c, Some(s)))
+    };
+    if let Some(s) = stage {
+        over.remove(s);
+    }
+    (cause, stage, over)
+}
+
+/// Deadline offset `D` of a tick.
+fn offset_of(t: &TickRecord) -> u64 {
+    let from = if t.due_ns != 0 {
+        t.due_ns
+    } else {
+        t.state_pub_ns
+    };
+    t.deadline_ns.saturating_sub(from)
+}
+
+/// The timeline of tick `t` from the joined records.
+fn timeline(t: &TickRecord, j: &Join, b: &Budgets) -> Timeline {
+    let offset = offset_of(t);
+    let core_budget = b.ns(offset).core;
+    let cmd = j.command(t);
+    let timing = j.timing(t.seq);
+    let prev = j.prev_command(t.seq);
+    let overran = |seq: u64| j.timing(seq).is_some_and(|x| x.core_cpu_ns > core_budget);
+    let state = cmd.filter(|c| c.t_state_recv_ns != 0).map(|c| {
+        let wait_start = timing
+            .map(|x| x.wait_start_ns)
+            .filter(|&w| w != 0)
+            .or_else(|| prev.map(|p| p.t_cmd_pub_ns).filter(|&w| w != 0));
+        let waiting = wait_start.is_some_and(|w| w <= t.state_pub_ns);
+        StateLeg {
+            delay: c.t_state_recv_ns.saturating_sub(t.state_pub_ns),
+            waiting,
+            busy_overrun: !waiting && prev.is_some_and(|p| overran(p.seq)),
+        }
+    });
+    let published = cmd.is_some() || t.cmd_recv_ns != 0;
+    let presence = if published {
+        Presence::Running {
+            busy_overrun: false,
+        }
+    } else {
+        presence(t, j, &overran)
+    };
+    Timeline {
+        deadline: t.deadline_ns,
+        offset,
+        plant_wake: (t.due_ns != 0).then(|| t.state_pub_ns.saturating_sub(t.due_ns)),
+        state,
+        core: timing.map(|x| (x.core_cpu_ns, x.core_ns)),
+        cmd_pub: cmd.map(|c| c.t_cmd_pub_ns).filter(|&p| p != 0),
+        cmd_recv: t.cmd_recv_ns,
+        wait_end: t.wait_end_ns,
+        published,
+        presence,
+    }
+}
+
+/// Was a controller running for tick `t`, which no command answered (module doc)?
+fn presence(t: &TickRecord, j: &Join, overran: &dyn Fn(u64) -> bool) -> Presence {
+    let prev = j.prev_command(t.seq);
+    if let Some(p) = prev.filter(|p| p.t_cmd_pub_ns > t.state_pub_ns) {
+        return Presence::Running {
+            busy_overrun: overran(p.seq),
+        };
+    }
+    let next = j.next_command(t.seq);
+    let running = match next
+        .and_then(|n| j.timing(n.seq))
+        .map(|x| x.wait_start_ns)
+        .filter(|&w| w != 0)
+    {
+        Some(wait_start) => wait_start <= t.state_pub_ns,
+        None => {
+            next.map(|n| n.seq) == Some(t.seq + 1) && prev.map(|p| p.seq) == t.seq.checked_sub(1)
+        }
+    };
+    if running {
+        Presence::Running {
+            busy_overrun: false,
+        }
+    } else {
+        Presence::Absent
+    }
+}
+
+/// Counts and attributes the misses of the good ticks `ticks` (any order).
+///
+/// `timed`: the plant ran on a schedule (`period` and `skipped_before` are read); else
+/// each tick is its own period (`seq`). `dropped_after`: ticks the logger lost after the
+/// last one it received.
+pub fn count(
+    ticks: &[&TickRecord],
+    j: &Join,
+    b: &Budgets,
+    timed: bool,
+    dropped_after: u64,
+) -> Misses {
+    let period_of = |t: &TickRecord| if timed { t.period } else { t.seq };
+    let mut ticks: Vec<&TickRecord> = ticks.to_vec();
+    ticks.sort_by_key(|t| (period_of(t), t.seq));
+    ticks.dedup_by_key(|t| period_of(t));
+    let mut m = Misses::default();
+    let p = &mut m.periods;
+    let mut run = 0u64;
+    let mut next_period = 0u64; // first period not yet accounted for
+    for t in ticks {
+        let period = period_of(t);
+        let skipped = if timed {
+            t.skipped_before.min(period - next_period)
+        } else {
+            0
+        };
+        let unknown = period - skipped - next_period;
+        if unknown > 0 {
+            p.unknown += unknown;
+            run = 0;
+        }
+        if skipped > 0 {
+            p.skipped += skipped;
+            run += skipped;
+            m.by_cause.add(Cause::LateWakeup, skipped);
+            m.list.push(Miss {
+                period: period - skipped,
+                count: skipped,
+                seq: None,
+                cause: Cause::LateWakeup,
+                stage: Some(Stage::PlantWake),
+                flags: StageSet::default(),
+            });
+        }
+        p.late_dropped += u64::from(t.late_dropped);
+        let ok = in_time(t);
+        if ok != (t.outcome == shared::sample::outcome::IN_TIME) {
+            p.outcome_disagreements += 1;
+        }
+        if ok {
+            p.in_time += 1;
+            p.longest_miss_run = p.longest_miss_run.max(run);
+            run = 0;
+        } else {
+            let tl = timeline(t, j, b);
+            if !tl.published {
+                m.unanswered.push(t.seq);
+            }
+            let (cause, stage, flags) = attribute(&tl, b);
+            p.missed_ticks += 1;
+            run += 1;
+            m.by_cause.add(cause, 1);
+            m.flags.add(flags, 1);
+            m.list.push(Miss {
+                period,
+                count: 1,
+                seq: Some(t.seq),
+                cause,
+                stage,
+                flags,
+            });
+        }
+        p.longest_miss_run = p.longest_miss_run.max(run);
+        next_period = period + 1;
+    }
+    p.scheduled = next_period + dropped_after;
+    p.unknown += dropped_after;
+    m.unanswered.sort_unstable();
+    m
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::analysis::fixture::*;
+    use crate::analysis::{analyse, Settings};
+    use crate::runlog::{LogTopic, RunLog};
+    use shared::sample::outcome;
+
+    struct Row {
+        name: &'static str,
+        /// Why the expected causes are right.
+        reason: &'static str,
+        log: fn() -> RunLog,
+        /// (period, periods, cause, flags) per miss, in period order.
+        misses: &'static [(u64, u64, Cause, &'static [Stage])],
+        skipped: u64,
+        unknown: u64,
+        unanswered: u64,
+        disagreements: u64,
+    }
+
+    const ROWS: &[Row] = &[
+        Row {
+            name: "core overrun",
+            reason: "CPU 790 µs > the core's 400 µs share: the code's fault",
+            log: || {
+                let mut l = run_with(|k| k);
+                let t = timing(&mut l, 5);
+                (t.core_cpu_ns, t.core_ns) = (790_000, 800_000);
+                let at = cmd(&mut l, 5).t_state_recv_ns + 805_000;
+                publish_at(&mut l, 5, at);
+                l
+            },
+            misses: &[(5, 1, Cause::CoreOverrun, &[])],
+            skipped: 0,
+            unknown: 0,
+            unanswered: 0,
+            disagreements: 0,
+        },
+        Row {
+            name: "late plant wake-up",
+            reason: "the plant published 795 µs after due (> its 200 µs share); the rest was normal",
+            log: || {
+                let mut l = run_with(|k| k);
+                let t = tick(&mut l, 5);
+                t.wake_ns = t.due_ns + 790_000;
+                t.state_pub_ns = t.due_ns + 795_000;
+                let sp = t.state_pub_ns;
+                let c = cmd(&mut l, 5);
+                (c.t_state_pub_ns, c.t_state_recv_ns) = (sp, sp + 5_000);
+                publish_at(&mut l, 5, sp + 50_000);
+                l
+            },
+            misses: &[(5, 1, Cause::LateWakeup, &[])],
+            skipped: 0,
+            unknown: 0,
+            unanswered: 0,
+            disagreements: 0,
+        },
+        Row {
+            name: "ipc: command delivered late",
+            reason: "published 65 µs after due, received 30 µs after the deadline by a plant that woke on time",
+            log: || {
+                let mut l = run_with(|k| k);
+                let t = tick(&mut l, 5);
+                t.cmd_recv_ns = t.deadline_ns + 30_000;
+                t.wait_end_ns = t.cmd_recv_ns;
+                l
+            },
+            misses: &[(5, 1, Cause::Ipc, &[])],
+            skipped: 0,
+            unknown: 0,
+            unanswered: 0,
+            disagreements: 0,
+        },
+        Row {
+            name: "controller absent",
+            reason: "the controller died after answering 5 and never came back",
+            log: || {
+                let mut l = run_with(|k| k);
+                for k in 6..N {
+                    unanswered(&mut l, k);
+                }
+                l
+            },
+            misses: &[
+                (6, 1, Cause::ControllerAbsent, &[]),
+                (7, 1, Cause::ControllerAbsent, &[]),
+                (8, 1, Cause::ControllerAbsent, &[]),
+                (9, 1, Cause::ControllerAbsent, &[]),
+            ],
+            skipped: 0,
+            unknown: 0,
+            unanswered: 4,
+            disagreements: 0,
+        },
+        Row {
+            name: "overrun with a late plant",
+            reason: "core CPU over budget comes first even though the plant also woke 300 µs late (flagged)",
+            log: || {
+                let mut l = run_with(|k| k);
+                let t = tick(&mut l, 5);
+                t.wake_ns = t.due_ns + 300_000;
+                t.state_pub_ns = t.due_ns + 305_000;
+                let sp = t.state_pub_ns;
+                let c = cmd(&mut l, 5);
+                (c.t_state_pub_ns, c.t_state_recv_ns) = (sp, sp + 5_000);
+                let t = timing(&mut l, 5);
+                (t.core_cpu_ns, t.core_ns) = (500_000, 510_000);
+                publish_at(&mut l, 5, sp + 520_000);
+                l
+            },
+            misses: &[(5, 1, Cause::CoreOverrun, &[Stage::PlantWake])],
+            skipped: 0,
+            unknown: 0,
+            unanswered: 0,
+            disagreements: 0,
+        },
+        Row {
+            name: "published 1 ns before the deadline, received after",
+            reason: "published in time, so a late receipt is ipc, even though the core was preempted (flagged)",
+            log: || {
+                let mut l = run_with(|k| k);
+                let t = timing(&mut l, 5);
+                (t.core_cpu_ns, t.core_ns) = (38_000, 700_000);
+                let dl = tick(&mut l, 5).deadline_ns;
+                cmd(&mut l, 5).t_cmd_pub_ns = dl - 1;
+                let t = tick(&mut l, 5);
+                t.cmd_recv_ns = dl + 20_000;
+                t.wait_end_ns = dl + 20_000;
+                l
+            },
+            misses: &[(5, 1, Cause::Ipc, &[Stage::Preemption])],
+            skipped: 0,
+            unknown: 0,
+            unanswered: 0,
+            disagreements: 0,
+        },
+        Row {
+            name: "received exactly at the deadline",
+            reason: "cmd_recv = deadline is in time; the plant's recorded miss disagrees and is counted",
+            log: || {
+                let mut l = run_with(|k| k);
+                let dl = tick(&mut l, 5).deadline_ns;
+                cmd(&mut l, 5).t_cmd_pub_ns = dl - 5_000;
+                let t = tick(&mut l, 5);
+                (t.cmd_recv_ns, t.wait_end_ns) = (dl, dl);
+                t.outcome = outcome::MISSED_HOLD;
+                l
+            },
+            misses: &[],
+            skipped: 0,
+            unknown: 0,
+            unanswered: 0,
+            disagreements: 1,
+        },
+        Row {
+            name: "received 1 ns after the deadline",
+            reason: "strictly late though the plant recorded it in time: published in time → ipc",
+            log: || {
+                let mut l = run_with(|k| k);
+                let dl = tick(&mut l, 5).deadline_ns;
+                cmd(&mut l, 5).t_cmd_pub_ns = dl - 5_000;
+                let t = tick(&mut l, 5);
+                (t.cmd_recv_ns, t.wait_end_ns) = (dl + 1, dl + 1);
+                t.outcome = outcome::IN_TIME;
+                l
+            },
+            misses: &[(5, 1, Cause::Ipc, &[])],
+            skipped: 0,
+            unknown: 0,
+            unanswered: 0,
+            disagreements: 1,
+        },
+        Row {
+            name: "controller restart",
+            reason: "killed after 3; the new one began waiting after state 6 and answered 7: 4–6 absent, the last one too",
+            log: || {
+                let mut l = run_with(|k| k);
+                for k in 4..=6 {
+                    unanswered(&mut l, k);
+                }
+                let sp6 = tick(&mut l, 6).state_pub_ns;
+                timing(&mut l, 7).wait_start_ns = sp6 + 100_000;
+                l
+            },
+            misses: &[
+                (4, 1, Cause::ControllerAbsent, &[]),
+                (5, 1, Cause::ControllerAbsent, &[]),
+                (6, 1, Cause::ControllerAbsent, &[]),
+            ],
+            skipped: 0,
+            unknown: 0,
+            unanswered: 3,
+            disagreements: 0,
+        },
+        Row {
+            name: "answered a newer state",
+            reason: "waiting since its command 4, the controller skipped state 5 for 6: it woke late",
+            log: || {
+                let mut l = run_with(|k| k);
+                unanswered(&mut l, 5);
+                let p4 = cmd(&mut l, 4).t_cmd_pub_ns;
+                timing(&mut l, 6).wait_start_ns = p4 + 1_000;
+                l
+            },
+            misses: &[(5, 1, Cause::LateWakeup, &[])],
+            skipped: 0,
+            unknown: 0,
+            unanswered: 1,
+            disagreements: 0,
+        },
+        Row {
+            name: "skipped periods after a stall",
+            reason: "the plant stopped 3.2 ms in tick 5's wait (overslept: late wake-up), then skipped periods 6–8",
+            log: || {
+                let mut l = run_with(|k| if k <= 5 { k } else { k + 3 });
+                let t = tick(&mut l, 5);
+                t.cmd_recv_ns = t.deadline_ns + 3_200_000;
+                t.wait_end_ns = t.cmd_recv_ns;
+                tick(&mut l, 6).skipped_before = 3;
+                l
+            },
+            misses: &[
+                (5, 1, Cause::LateWakeup, &[Stage::CommandDelivery]),
+                (6, 3, Cause::LateWakeup, &[]),
+            ],
+            skipped: 3,
+            unknown: 0,
+            unanswered: 0,
+            disagreements: 0,
+        },
+        Row {
+            name: "logger gap",
+            reason: "ticks 4–6 never reached the logger: unknown, neither misses nor unanswered states",
+            log: || {
+                let mut l = run_with(|k| k);
+                l.ticks.retain(|t| !(4..=6).contains(&t.seq));
+                l.states.retain(|t| !(4..=6).contains(&t.seq));
+                l.commands.retain(|t| !(4..=6).contains(&t.seq));
+                l.timings.retain(|t| !(4..=6).contains(&t.seq));
+                for topic in LogTopic::ALL {
+                    l.gaps.push((topic, 4, 6));
+                }
+                l
+            },
+            misses: &[],
+            skipped: 0,
+            unknown: 3,
+            unanswered: 0,
+            disagreements: 0,
+        },
+        Row {
+            name: "computed late on a preempted core, state also slow",
+            reason: "wall 900 µs vs CPU 40 µs: preemption (late wake-up) comes before the slow state (ipc, flagged)",
+            log: || {
+                let mut l = run_with(|k| k);
+                let sp = tick(&mut l, 5).state_pub_ns;
+                cmd(&mut l, 5).t_state_recv_ns = sp + 150_000;
+                let t = timing(&mut l, 5);
+                (t.core_cpu_ns, t.core_ns) = (40_000, 900_000);
+                publish_at(&mut l, 5, sp + 1_055_000);
+                l
+            },
+            misses: &[(5, 1, Cause::LateWakeup, &[Stage::StateDelivery])],
+            skipped: 0,
+            unknown: 0,
+            unanswered: 0,
+            disagreements: 0,
+        },
+        Row {
+            name: "state slow to a waiting controller",
+            reason: "the controller waited since its last command; state 5 took 790 µs to reach it",
+            log: || {
+                let mut l = run_with(|k| k);
+                let sp = tick(&mut l, 5).state_pub_ns;
+                cmd(&mut l, 5).t_state_recv_ns = sp + 790_000;
+                publish_at(&mut l, 5, sp + 835_000);
+                l
+            },
+            misses: &[(5, 1, Cause::Ipc, &[])],
+            skipped: 0,
+            unknown: 0,
+            unanswered: 0,
+            disagreements: 0,
+        },
+        Row {
+            name: "busy with an overrunning step",
+            reason: "step 5 overran (core_overrun); state 6 waited for the busy controller: late wake-up, core flagged",
+            log: || {
+                let mut l = run_with(|k| k);
+                let t = timing(&mut l, 5);
+                (t.core_cpu_ns, t.core_ns) = (1_750_000, 1_755_000);
+                let p5 = cmd(&mut l, 5).t_state_recv_ns + 1_755_000;
+                publish_at(&mut l, 5, p5);
+                timing(&mut l, 6).wait_start_ns = p5 + 1_000;
+                cmd(&mut l, 6).t_state_recv_ns = p5 + 2_000;
+                publish_at(&mut l, 6, p5 + 47_000);
+                timing(&mut l, 7).wait_start_ns = p5 + 48_000;
+                l
+            },
+            misses: &[
+                (5, 1, Cause::CoreOverrun, &[]),
+                (6, 1, Cause::LateWakeup, &[Stage::Core]),
+            ],
+            skipped: 0,
+            unknown: 0,
+            unanswered: 0,
+            disagreements: 0,
+        },
+    ];
+
+    /// The synthetic-timeline table: one row per cause and the mixed and boundary cases.
+    /// Catches any rule applied in the wrong order (overrun vs late plant, preemption vs
+    /// ipc), a deadline check that trusts `outcome` or uses `<` for `≤`, the last absent
+    /// tick of a restart blamed on a late wake-up, skipped periods not counted, and
+    /// logger gaps shown as misses or unanswered states.
+    #[test]
+    fn the_synthetic_timeline_table() {
+        for row in ROWS {
+            let mut log = (row.log)();
+            // The row's own outcome overrides (boundary rows); elsewhere the plant agrees.
+            if row.disagreements == 0 {
+                plant_outcomes(&mut log);
+            }
+            let a = analyse(&log, &Settings::default());
+            let m = &a.misses;
+            let got: Vec<(u64, u64, Cause, Vec<Stage>)> = m
+                .list
+                .iter()
+                .map(|x| (x.period, x.count, x.cause, x.flags.iter().collect()))
+                .collect();
+            let want: Vec<(u64, u64, Cause, Vec<Stage>)> = row
+                .misses
+                .iter()
+                .map(|&(p, n, c, f)| (p, n, c, f.to_vec()))
+                .collect();
+            assert_eq!(got, want, "{}: {}", row.name, row.reason);
+            let p = &m.periods;
+            let ctx = format!("{}: {} ({p:?})", row.name, row.reason);
+            assert_eq!(p.skipped, row.skipped, "{ctx}");
+            assert_eq!(p.unknown, row.unknown, "{ctx}");
+            assert_eq!(m.unanswered.len() as u64, row.unanswered, "{ctx}");
+            assert_eq!(p.outcome_disagreements, row.disagreements, "{ctx}");
+            assert_eq!(
+                p.in_time + p.missed_ticks + p.skipped + p.unknown,
+                p.scheduled,
+                "{ctx}"
+            );
+            assert_eq!(m.by_cause.total(), p.missed_ticks + p.skipped, "{ctx}");
+            let expected_periods = N + row.skipped;
+            assert_eq!(p.scheduled, expected_periods, "{ctx}");
+        }
+    }
+
+    /// Catches the clean fixture itself missing (every row's edit must be what misses).
+    #[test]
+    fn the_clean_fixture_has_no_miss_and_every_period_in_time() {
+        let mut log = run_with(|k| k);
+        plant_outcomes(&mut log);
+        let a = analyse(&log, &Settings::default());
+        assert_eq!(a.misses.list, vec![]);
+        assert_eq!(a.misses.periods.in_time, N);
+        assert_eq!(a.health.bad_records, 0);
+    }
+
+    /// Catches budgets that are not applied as settings: the same overrun with a core
+    /// share of 1.0 (800 µs) is no longer the core's fault but a late command.
+    #[test]
+    fn budgets_are_settings() {
+        let mut log = (ROWS[0].log)();
+        plant_outcomes(&mut log);
+        let mut s = Settings::default();
+        s.budgets.core = 1.0;
+        let a = analyse(&log, &s);
+        assert_eq!(a.misses.by_cause.core_overrun, 0);
+        assert_eq!(a.misses.by_cause.late_wakeup, 1);
+        assert!(Budgets {
+            core: 0.0,
+            ..Budgets::default()
+        }
+        .validate()
+        .unwrap_err()
+        .contains("--budget-core"));
+    }
+}

@@ -1,0 +1,246 @@
+//! The analysis of a run log: a [`RunLog`] in, an [`Analysis`] out, no disk.
+//!
+//! * [`span`]: the run's time span; records with timestamps outside it are bad.
+//! * [`misses`]: every scheduled period in time, missed, skipped or unknown; the cause
+//!   of each miss from its timeline (the rule table is in that module's doc).
+//! * [`latency`]: the latency histograms, in total and per one-second interval, in one
+//!   pass.
+//! * [`health`]: logger losses, bad records and unanswered states, kept apart.
+//! * [`station`]: station-keeping quality from the logged states.
+//!
+//! The writers of `report.json`, the `.hgrm` and `.hlog` files, the SVGs and the text
+//! summary live in [`crate::report`].
+
+#[cfg(test)]
+pub(crate) mod fixture;
+pub mod health;
+pub mod latency;
+pub mod misses;
+pub mod span;
+pub mod station;
+
+use std::collections::HashMap;
+
+pub use health::{LogHealth, LoggerLost};
+pub use latency::{Latencies, LatencyStats, LATENCY_NAMES};
+pub use misses::{Budgets, Cause, Miss, MissCauses, MissFlags, Misses, Stage};
+
+use crate::metrics::{Quality, Step};
+use crate::runlog::{CommandRecord, LogTopic, RunLog, TickRecord, TimingRecord};
+use shared::Scenario;
+
+/// Settings of the analysis.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Settings {
+    /// Stage budgets as shares of the deadline offset.
+    pub budgets: Budgets,
+}
+
+/// The deadline as the run defined it.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Deadline {
+    /// The plant ran on a schedule (rate or real-time mode), not in lock-step.
+    pub timed: bool,
+    /// Tick period P (ns); 0 in lock-step.
+    pub period_ns: u64,
+    /// Deadline offset from each tick's due time (ns): `deadline_fraction · P`.
+    pub offset_ns: u64,
+    /// `offset_ns / period_ns` (0 in lock-step).
+    pub fraction: f64,
+}
+
+/// Everything the report says about a run.
+#[derive(Debug, Clone)]
+pub struct Analysis {
+    /// The deadline.
+    pub deadline: Deadline,
+    /// Tick records logged (good ones).
+    pub ticks: u64,
+    /// Misses and periods.
+    pub misses: Misses,
+    /// Histograms.
+    pub latency: Latencies,
+    /// The log's health.
+    pub health: LogHealth,
+    /// The scenario of the header, or why there is none.
+    pub scenario: Result<Scenario, String>,
+    /// Non-dimensional steps of the good states, in seq order.
+    pub steps: Vec<Step>,
+    /// Station-keeping quality (with a scenario).
+    pub control: Option<Quality>,
+    /// Things the reader should know.
+    pub warnings: Vec<String>,
+}
+
+/// Lookups between the good records of one log.
+pub struct Join<'a> {
+    commands: HashMap<u64, &'a CommandRecord>,
+    commands_by_state: HashMap<(u64, u64), &'a CommandRecord>,
+    timings: HashMap<u64, &'a TimingRecord>,
+    ticks: HashMap<u64, &'a TickRecord>,
+    /// (seq, index into `sorted`) of the commands in seq order, one per seq.
+    sorted: Vec<&'a CommandRecord>,
+}
+
+impl<'a> Join<'a> {
+    /// Indexes the records (the first of each seq wins).
+    pub fn new(
+        commands: &[&'a CommandRecord],
+        timings: &[&'a TimingRecord],
+        ticks: &[&'a TickRecord],
+    ) -> Self {
+        let mut j = Self {
+            commands: HashMap::with_capacity(commands.len()),
+            commands_by_state: HashMap::with_capacity(commands.len()),
+            timings: HashMap::with_capacity(timings.len()),
+            ticks: HashMap::with_capacity(ticks.len()),
+            sorted: Vec::with_capacity(commands.len()),
+        };
+        for &c in commands {
+            j.commands.entry(c.seq).or_insert(c);
+            j.commands_by_state
+                .entry((c.seq, c.t_state_pub_ns))
+                .or_insert(c);
+        }
+        for &t in timings {
+            j.timings.entry(t.seq).or_insert(t);
+        }
+        for &t in ticks {
+            j.ticks.entry(t.seq).or_insert(t);
+        }
+        j.sorted = j.commands.values().copied().collect();
+        j.sorted.sort_unstable_by_key(|c| c.seq);
+        j
+    }
+
+    /// The command answering tick `t` (the one answering its very publication first:
+    /// tick 0's state is republished until answered).
+    pub fn command(&self, t: &TickRecord) -> Option<&'a CommandRecord> {
+        self.commands_by_state
+            .get(&(t.seq, t.state_pub_ns))
+            .or_else(|| self.commands.get(&t.seq))
+            .copied()
+    }
+
+    /// The first command with this seq.
+    pub fn command_by_seq(&self, seq: u64) -> Option<&'a CommandRecord> {
+        self.commands.get(&seq).copied()
+    }
+
+    /// The first timing with this seq.
+    pub fn timing(&self, seq: u64) -> Option<&'a TimingRecord> {
+        self.timings.get(&seq).copied()
+    }
+
+    /// The first tick with this seq.
+    pub fn tick(&self, seq: u64) -> Option<&'a TickRecord> {
+        self.ticks.get(&seq).copied()
+    }
+
+    /// The command with the largest seq below `seq`.
+    pub fn prev_command(&self, seq: u64) -> Option<&'a CommandRecord> {
+        let i = self.sorted.partition_point(|c| c.seq < seq);
+        i.checked_sub(1).map(|i| self.sorted[i])
+    }
+
+    /// The command with the smallest seq above `seq`.
+    pub fn next_command(&self, seq: u64) -> Option<&'a CommandRecord> {
+        let i = self.sorted.partition_point(|c| c.seq <= seq);
+        self.sorted.get(i).copied()
+    }
+}
+
+/// Analyses `log`.
+pub fn analyse(log: &RunLog, settings: &Settings) -> Analysis {
+    let h = &log.header;
+    let timed = h.period_ns > 0 && h.mode != "lockstep";
+    let deadline = Deadline {
+        timed,
+        period_ns: if timed { h.period_ns } else { 0 },
+        offset_ns: h.deadline_ns,
+        fraction: if timed {
+            h.deadline_ns as f64 / h.period_ns as f64
+        } else {
+            0.0
+        },
+    };
+    let mut warnings = Vec::new();
+    if log.truncated {
+        warnings.push(
+            "the log is truncated (no End trailer: the logger was killed or is still running); \
+             figures cover what it holds"
+                .to_string(),
+        );
+    }
+    let span = span::Span::of(log);
+    let origin = span.map_or(0, |s| s.origin);
+    let ticks: Vec<&TickRecord> = log
+        .ticks
+        .iter()
+        .filter(|t| span.is_some_and(|s| s.tick_ok(t)))
+        .collect();
+    let commands: Vec<&CommandRecord> = log
+        .commands
+        .iter()
+        .filter(|c| span.is_none_or(|s| s.command_ok(c)))
+        .collect();
+    let timings: Vec<&TimingRecord> = log
+        .timings
+        .iter()
+        .filter(|t| span.is_none_or(|s| s.timing_ok(t)))
+        .collect();
+    let states: Vec<_> = log
+        .states
+        .iter()
+        .filter(|s| span.is_none_or(|sp| sp.state_ok(s)))
+        .collect();
+    let bad = (log.ticks.len() - ticks.len())
+        + (log.commands.len() - commands.len())
+        + (log.timings.len() - timings.len())
+        + (log.states.len() - states.len());
+    if bad > 0 {
+        warnings.push(format!(
+            "{bad} bad records (a timestamp outside the run's span, or an unset or \
+             inconsistent tick field) left out of every figure; their periods count as unknown"
+        ));
+    }
+    let j = Join::new(&commands, &timings, &ticks);
+    let dropped_after = log
+        .dropped
+        .iter()
+        .filter(|(t, _)| *t == LogTopic::Tick)
+        .map(|&(_, c)| c)
+        .sum();
+    let m = misses::count(&ticks, &j, &settings.budgets, timed, dropped_after);
+    let lat = latency::collect(&ticks, &commands, &timings, &j, deadline.period_ns, origin);
+    let health = health::of(log, &m.unanswered, bad as u64, lat.untimed_timings);
+    if health.dropped > 0 {
+        warnings.push(format!(
+            "the logger lost {} plant samples ({} seq gaps in all topics): their periods count as unknown",
+            health.dropped, health.seq_gaps
+        ));
+    }
+    if m.periods.outcome_disagreements > 0 {
+        warnings.push(format!(
+            "{} ticks' recorded outcome disagrees with the strict check 0 < cmd_recv_ns ≤ deadline_ns; the check is reported",
+            m.periods.outcome_disagreements
+        ));
+    }
+    let scenario = station::scenario_of(log);
+    if let Err(e) = &scenario {
+        warnings.push(format!("no station-keeping figures: {e}"));
+    }
+    let steps = station::steps_of(&states, &station::vessel_of(log));
+    let control = scenario.as_ref().ok().map(|s| station::quality(&steps, s));
+    Analysis {
+        deadline,
+        ticks: ticks.len() as u64,
+        misses: m,
+        latency: lat,
+        health,
+        scenario,
+        steps,
+        control,
+        warnings,
+    }
+}
