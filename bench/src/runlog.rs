@@ -184,7 +184,8 @@ pub struct Header {
     pub mode: String,
     /// Tick period (ns); 0 in lock-step.
     pub period_ns: u64,
-    /// Command deadline as an offset from the state's publication (ns).
+    /// Command deadline as an offset from each tick's due time (ns): the deadline is
+    /// `due + deadline_fraction · period_ns`.
     pub deadline_ns: u64,
     /// Ticks the run was planned to have.
     pub steps_planned: u64,

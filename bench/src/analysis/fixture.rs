@@ -23,7 +23,8 @@ pub fn run_with(period: impl Fn(u64) -> u64) -> RunLog {
 /// A clean run of `n` ticks, tick k ≥ 1 in period `period(k)`: wake 10 µs after due,
 /// publish at 15 µs, the controller (waiting since its previous command) receives at
 /// +5 µs, computes 40 µs (38 µs CPU), publishes 45 µs after receipt, the plant
-/// receives 5 µs later. Tick 0 is the handshake (no due time, 10 s deadline).
+/// receives 5 µs later, every command in auto mode. Tick 0 is the handshake (no due
+/// time, 10 s deadline).
 pub fn run_n(n: u64, period: impl Fn(u64) -> u64) -> RunLog {
     let mut log = RunLog::default();
     let h = &mut log.header;
@@ -54,6 +55,7 @@ pub fn run_n(n: u64, period: impl Fn(u64) -> u64) -> RunLog {
             t_state_pub_ns: state_pub,
             t_state_recv_ns: recv,
             t_cmd_pub_ns: cmd_pub,
+            mode: shared::sample::Mode::Auto as u32,
             ..Default::default()
         });
         log.timings.push(TimingRecord {

@@ -63,8 +63,10 @@
 //! next answered command's `wait_start_ns` is at or before state k's publication (it
 //! waited, then answered a newer state). A controller restarted after k has
 //! `wait_start_ns` after state k, so each absent tick up to its first answer, the last
-//! one included, is `controller_absent`. Without `wait_start_ns` (0), only an isolated
-//! skip (commands k−1 and k+1 both present) counts as running.
+//! one included, is `controller_absent`. Without `wait_start_ns` (0, older logs), a
+//! controller that answers again is taken as running unless that next command is in
+//! warm-up mode while the one before k was not (a fresh process warms up: a restart);
+//! with no later command at all it is absent.
 //!
 //! Every miss also carries **flags**: every other stage that overran its share (the
 //! primary cause's own stage excluded). `misses_by_cause` sums to `deadline_misses`.
@@ -73,6 +75,7 @@ use serde::Serialize;
 
 use super::Join;
 use crate::runlog::TickRecord;
+use shared::sample::Mode;
 
 /// Shares of the deadline offset `D` per stage (module doc). Each in (0, 1].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -548,9 +551,12 @@ fn presence(t: &TickRecord, j: &Join, overran: &dyn Fn(u64) -> bool) -> Presence
         .filter(|&w| w != 0)
     {
         Some(wait_start) => wait_start <= t.state_pub_ns,
-        None => {
-            next.map(|n| n.seq) == Some(t.seq + 1) && prev.map(|p| p.seq) == t.seq.checked_sub(1)
-        }
+        // No wait start: a controller that answers again in warm-up mode after it had
+        // left warm-up is a fresh process (a restart).
+        None => next.is_some_and(|n| {
+            let warming = |mode| mode == Mode::WarmingUp as u32;
+            !(warming(n.mode) && prev.is_some_and(|p| !warming(p.mode)))
+        }),
     };
     if running {
         Presence::Running {
@@ -837,6 +843,54 @@ mod tests {
             skipped: 0,
             unknown: 0,
             unanswered: 3,
+            disagreements: 0,
+        },
+        Row {
+            name: "restart in a log without wait starts",
+            reason: "no wait_start: the controller that answers 7 is warming up after 3 was not: a fresh process, 4–6 absent",
+            log: || {
+                let mut l = run_with(|k| k);
+                for t in &mut l.timings {
+                    t.wait_start_ns = 0;
+                }
+                for k in 4..=6 {
+                    unanswered(&mut l, k);
+                }
+                for k in 7..N {
+                    cmd(&mut l, k).mode = Mode::WarmingUp as u32;
+                }
+                l
+            },
+            misses: &[
+                (4, 1, Cause::ControllerAbsent, &[]),
+                (5, 1, Cause::ControllerAbsent, &[]),
+                (6, 1, Cause::ControllerAbsent, &[]),
+            ],
+            skipped: 0,
+            unknown: 0,
+            unanswered: 3,
+            disagreements: 0,
+        },
+        Row {
+            name: "two states skipped in a log without wait starts",
+            reason: "no wait_start, and the controller answering 7 is not warming up: it was running and woke late",
+            log: || {
+                let mut l = run_with(|k| k);
+                for t in &mut l.timings {
+                    t.wait_start_ns = 0;
+                }
+                for k in 5..=6 {
+                    unanswered(&mut l, k);
+                }
+                l
+            },
+            misses: &[
+                (5, 1, Cause::LateWakeup, &[]),
+                (6, 1, Cause::LateWakeup, &[]),
+            ],
+            skipped: 0,
+            unknown: 0,
+            unanswered: 2,
             disagreements: 0,
         },
         Row {

@@ -48,9 +48,9 @@ pub const COMMAND_COLUMNS: &str =
     "seq,t_state_pub_ns,t_state_recv_ns,t_cmd_pub_ns,rudder_rad,thrust_nd,mode";
 /// `timing.csv` header.
 pub const TIMING_COLUMNS: &str =
-    "seq,train_ns,predict_ns,optimise_ns,core_ns,core_cpu_ns,optimiser_iterations,rejection";
+    "seq,train_ns,predict_ns,optimise_ns,core_ns,core_cpu_ns,wait_start_ns,optimiser_iterations,rejection";
 /// `tick.csv` header.
-pub const TICK_COLUMNS: &str = "seq,due_ns,wake_ns,state_pub_ns,deadline_ns,cmd_recv_ns,rudder_rad,thrust_nd,outcome,late_dropped";
+pub const TICK_COLUMNS: &str = "seq,due_ns,wake_ns,state_pub_ns,deadline_ns,cmd_recv_ns,wait_end_ns,period,skipped_before,rudder_rad,thrust_nd,outcome,late_dropped";
 
 /// What was exported.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -166,6 +166,7 @@ pub fn export_csv(log: &Path, dir: &Path) -> Result<ExportSummary, ExportError> 
                     &t.optimise_ns,
                     &t.core_ns,
                     &t.core_cpu_ns,
+                    &t.wait_start_ns,
                     &t.optimiser_iterations,
                     &t.rejection,
                 ])?;
@@ -179,6 +180,9 @@ pub fn export_csv(log: &Path, dir: &Path) -> Result<ExportSummary, ExportError> 
                     &t.state_pub_ns,
                     &t.deadline_ns,
                     &t.cmd_recv_ns,
+                    &t.wait_end_ns,
+                    &t.period,
+                    &t.skipped_before,
                     &t.rudder,
                     &t.thrust,
                     &t.outcome,
@@ -240,6 +244,9 @@ mod tests {
         }
         w.write(&Record::Tick(TickRecord {
             seq: 0,
+            wait_end_ns: 5,
+            period: 7,
+            skipped_before: 2,
             outcome: 1,
             ..Default::default()
         }))
@@ -262,7 +269,8 @@ mod tests {
         assert_eq!(read("timing.csv").trim_end(), TIMING_COLUMNS);
         let tick = read("tick.csv");
         assert_eq!(tick.lines().next(), Some(TICK_COLUMNS));
-        assert_eq!(tick.lines().nth(1), Some("0,0,0,0,0,0,0,0,1,0"));
+        // The v2 fields (wait end, period, periods skipped) are exported in their columns.
+        assert_eq!(tick.lines().nth(1), Some("0,0,0,0,0,0,5,7,2,0,0,1,0"));
         // A missing log is a log error (exit code 2 in the CLI).
         let e = export_csv(&dir.join("nope.dplog"), &out).unwrap_err();
         assert!(matches!(e, ExportError::Log(_)), "{e}");

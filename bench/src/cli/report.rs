@@ -74,3 +74,32 @@ pub fn run(a: ReportArgs) -> Result<(), CliError> {
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        a: ReportArgs,
+    }
+
+    /// Catches a budget flag that is not range-checked (or checked only after reading
+    /// the log): an out-of-range share is bad input naming the flag, even for a
+    /// directory that holds no log.
+    #[test]
+    fn an_out_of_range_budget_is_bad_input_naming_the_flag() {
+        let a = Cli::try_parse_from(["report", "/nonexistent", "--budget-core", "1.5"])
+            .unwrap()
+            .a;
+        assert_eq!(a.settings().budgets.core, 1.5);
+        match run(a) {
+            Err(CliError::BadInput(m)) => assert!(m.contains("--budget-core"), "{m}"),
+            other => panic!("{other:?}"),
+        }
+        let d = Cli::try_parse_from(["report", "x"]).unwrap().a;
+        assert_eq!(d.settings(), Settings::default());
+    }
+}
