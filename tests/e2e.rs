@@ -37,9 +37,28 @@ fn a_short_run_prints_a_report_with_every_documented_key() {
     let j: serde_json::Value =
         serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}: {}", text(&o)));
     assert_eq!(j["steps"].as_u64(), Some(150), "{j}");
+    assert_eq!(j["schema_version"].as_u64(), Some(2), "{j}");
     for k in ["core_overrun", "late_wakeup", "ipc", "controller_absent"] {
         assert!(j["misses_by_cause"][k].is_u64(), "{k}: {j}");
     }
+    // Every scheduled period is in time, missed or unknown, and every miss has a cause.
+    let n = |k: &str| j[k].as_u64().unwrap_or(u64::MAX);
+    assert_eq!(
+        n("periods_in_time") + n("deadline_misses") + n("unknown_periods"),
+        n("periods_scheduled"),
+        "{j}"
+    );
+    assert_eq!(
+        n("deadline_misses"),
+        n("missed_ticks") + n("skipped_periods"),
+        "{j}"
+    );
+    let causes: u64 = ["core_overrun", "late_wakeup", "ipc", "controller_absent"]
+        .iter()
+        .map(|k| j["misses_by_cause"][k].as_u64().unwrap_or(0))
+        .sum();
+    assert_eq!(causes, n("deadline_misses"), "{j}");
+    assert!(j["run"]["deadline"].is_string(), "{j}");
     for name in [
         "train",
         "predict",
@@ -48,9 +67,14 @@ fn a_short_run_prints_a_report_with_every_documented_key() {
         "state_to_command",
         "command_to_plant",
         "wake_lateness",
+        "wait_overshoot",
     ] {
+        // No wait overshoot without misses (or from a plant that does not record its
+        // wait end): its quantiles are null then.
+        let empty = j["latency_ns"][name]["count"] == 0 && name == "wait_overshoot";
         for q in ["p50", "p90", "p99", "p999", "max", "mean", "count"] {
-            assert!(j["latency_ns"][name][q].is_number(), "{name}.{q}: {j}");
+            let v = &j["latency_ns"][name][q];
+            assert!(v.is_number() || (empty && v.is_null()), "{name}.{q}: {j}");
         }
         assert!(out.join(format!("{name}.hgrm")).exists(), "{name}.hgrm");
     }
@@ -61,8 +85,20 @@ fn a_short_run_prints_a_report_with_every_documented_key() {
     for k in ["final_pos_err_L", "hold_rms_pos_err_L", "mean_pose_error_E"] {
         assert!(j["control"][k].is_number(), "control.{k}: {j}");
     }
-    for k in ["records", "dropped", "seq_gaps"] {
+    for k in [
+        "records",
+        "dropped",
+        "seq_gaps",
+        "unanswered",
+        "bad_records",
+    ] {
         assert!(j["log"][k].is_u64(), "log.{k}: {j}");
+    }
+    for k in ["state", "command", "timing", "tick"] {
+        assert!(
+            j["log"]["logger_lost"][k].is_u64(),
+            "log.logger_lost.{k}: {j}"
+        );
     }
     for k in ["pinned", "fifo", "mlock", "busy_poll"] {
         assert!(!j["realtime"][k].is_null(), "realtime.{k}: {j}");
@@ -70,7 +106,8 @@ fn a_short_run_prints_a_report_with_every_documented_key() {
     assert!(out.join("latency.hlog").exists() && out.join("report.json").exists());
 }
 
-/// Lock-step over three processes gives the same trajectory as the in-process run.
+/// Lock-step over three processes gives the same trajectory as the in-process run (and
+/// the text report lists its files once).
 #[test]
 fn lockstep_run_reproduces_the_in_process_trajectory() {
     let steps = 300u64;
@@ -89,6 +126,9 @@ fn lockstep_run_reproduces_the_in_process_trajectory() {
         &inst,
     ]);
     assert!(o.status.success(), "{}", text(&o));
+    // The text report lists its files once (bench run used to print the list again).
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(stdout.matches("files in").count(), 1, "{stdout}");
     let log = read_log(&out.join("run.dplog")).expect("run log");
     let states = states_by_seq(&log.states);
     assert_eq!(
