@@ -36,6 +36,9 @@
 //! | `command_delivery` | `cmd_recv − t_cmd_pub`; or published by the deadline and never received | 0.125 |
 //! | `plant_wait` | the plant's wait overshoot `wait_end − deadline` | 0.25 |
 //!
+//! Without `wait_end_ns` (0, older logs) the command's receipt stands in for the end of
+//! the plant's wait (the wait ends at the receipt).
+//!
 //! The controller was *waiting* when `wait_start_ns` (end of its previous step) is at or
 //! before the state's publication; without `wait_start_ns` the previous command's
 //! publication time stands in for it; with neither, it was not known to be waiting.
@@ -530,7 +533,12 @@ fn timeline(t: &TickRecord, j: &Join, b: &Budgets) -> Timeline {
         core: timing.map(|x| (x.core_cpu_ns, x.core_ns)),
         cmd_pub: cmd.map(|c| c.t_cmd_pub_ns).filter(|&p| p != 0),
         cmd_recv: t.cmd_recv_ns,
-        wait_end: t.wait_end_ns,
+        // The wait ends at the receipt: without a recorded wait end, the receipt stands in.
+        wait_end: if t.wait_end_ns != 0 {
+            t.wait_end_ns
+        } else {
+            t.cmd_recv_ns
+        },
         published,
         presence,
     }
@@ -925,6 +933,22 @@ mod tests {
                 (6, 3, Cause::LateWakeup, &[]),
             ],
             skipped: 3,
+            unknown: 0,
+            unanswered: 0,
+            disagreements: 0,
+        },
+        Row {
+            name: "a late receipt in a log without wait ends",
+            reason: "no wait_end: the receipt 3 ms after the deadline ends the wait, so the plant overslept (not ipc)",
+            log: || {
+                let mut l = run_with(|k| k);
+                let t = tick(&mut l, 5);
+                t.cmd_recv_ns = t.deadline_ns + 3_000_000;
+                t.wait_end_ns = 0;
+                l
+            },
+            misses: &[(5, 1, Cause::LateWakeup, &[Stage::CommandDelivery])],
+            skipped: 0,
             unknown: 0,
             unanswered: 0,
             disagreements: 0,
