@@ -7,6 +7,7 @@
 //! * [`cli`]: the `bench` command line.
 
 pub mod cli;
+pub mod core;
 pub mod dpfigs;
 pub mod exact;
 pub mod keepers;

@@ -2,6 +2,10 @@
 
 use clap::Parser;
 
+/// Counts allocations per thread for `bench core` (one thread-local increment each).
+#[global_allocator]
+static GLOBAL: bench::core::CountingAlloc = bench::core::CountingAlloc;
+
 fn main() {
     let cli = bench::cli::Cli::parse();
     if let Err(e) = bench::cli::run(cli) {

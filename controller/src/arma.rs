@@ -15,9 +15,10 @@ use shared::sample::{rejection, Mode};
 use shared::Units;
 
 use crate::cost::{
-    intermediate_heading, phi, CostWeights, StationIntegrator, Target, PSI, R, U, V, X, Y,
+    intermediate_heading, phi, quadratic_model, AffinePrediction, CostWeights, StationIntegrator,
+    Target, PSI, R, U, V, X, Y,
 };
-use crate::optimiser::{minimise, ActuatorLimits, Search};
+use crate::optimiser::{minimise, minimise_quadratic, ActuatorLimits, Search};
 use crate::predictor::{LagState, Predictor, PredictorConfig, PredictorError, Rejection};
 use crate::station::{is_finite, Decision, Observation, StationKeeper};
 use crate::Decomposition;
@@ -72,9 +73,10 @@ impl Default for ArmaConfig {
             predictor: PredictorConfig::default(),
             weights: CostWeights::default(),
             limits: ActuatorLimits::default(),
-            // Same achieved cost as the 7×7 grid with 3 refinements at a fifth of the
-            // evaluations (docs/tuning.md); worst case 10 + 12·4 = 58.
-            search: Search::Newton { iterations: 4 },
+            // The cost is a quadratic in the command (decomposition input response): its
+            // box-constrained minimum in closed form, 2 cost evaluations
+            // (docs/performance.md). Newton (4 iterations) where it is not.
+            search: Search::Exact,
             horizon: 1,
             decomposition: true,
             input_response: InputResponse::Decomposition,
@@ -283,6 +285,8 @@ impl StationKeeper for Arma {
         if !self.predictor.is_ready() {
             return Decision::hold(prev, Mode::WarmingUp, rejection::NONE);
         }
+        // Instrumentation at the stage boundaries only: four clock reads per step
+        // (train | predict | optimise), none inside the optimiser's cost.
         let t0 = std::time::Instant::now();
         if self.predictor.train().is_err() {
             return Decision::hold(prev, Mode::Hold, rejection::TRAINING_FAILED);
@@ -293,18 +297,65 @@ impl StationKeeper for Arma {
             .integrator
             .update(&w, &self.target, obs.y[0], obs.y[1], self.cfg.dt);
         let psi_d = intermediate_heading(&target, obs.y[0], obs.y[1], w.x_ahead);
+        // Predict stage: with the decomposition the prediction is affine in the candidate's
+        // change, `free + forced·Δu`, and everything the predictor contributes is computed
+        // here, once per step.
+        let affine = self.affine_prediction(obs, prev);
+        let t2 = std::time::Instant::now();
         let predictor = &self.predictor;
         let horizon = self.cfg.horizon.max(1);
         let lag0 = predictor.lag_state();
-        let frozen = self.cfg.input_response != InputResponse::Network;
-        let mut predict_ns = 0u64;
-        // Decomposition over a horizon: the free response and the forced-response columns
-        // do not depend on the candidate, so they are computed once per step (3·N rollout
-        // steps) and every cost evaluation is then a 6×2 multiply-add.
-        let superposed = match (frozen, horizon, lag0, predictor.decomposition()) {
-            (true, n, Some(lag), Some(d)) if n > 1 => {
-                let tp = std::time::Instant::now();
-                let r = free_and_forced(
+        let cost = |u: [f64; 2]| {
+            let du = [u[0] - prev[0], u[1] - prev[1]];
+            let pred = match (affine, lag0) {
+                (Some(a), _) => a.at(du),
+                (None, Some(mut lag)) if horizon > 1 => {
+                    let mut y = predictor.rollout_step(&mut lag, u);
+                    for _ in 1..horizon {
+                        y = predictor.rollout_step(&mut lag, u);
+                    }
+                    y
+                }
+                (None, _) => predictor.predict(u),
+            };
+            phi(&w, &target, psi_d, &pred, du[0])
+        };
+        let sol = match (self.cfg.search, affine) {
+            (Search::Exact, Some(a)) => {
+                let q = quadratic_model(&w, &target, psi_d, &a);
+                minimise_quadratic(&self.cfg.limits, prev, &q, cost)
+            }
+            (search, _) => minimise(&self.cfg.limits, search, prev, cost),
+        };
+        let t3 = std::time::Instant::now();
+        Decision {
+            u: sol.u,
+            mode: Mode::Auto,
+            evaluations: sol.evaluations,
+            rejection: rejection::NONE,
+            train_ns: (t1 - t0).as_nanos() as u64,
+            predict_ns: (t2 - t1).as_nanos() as u64,
+            optimise_ns: (t3 - t2).as_nanos() as u64,
+        }
+    }
+}
+
+impl Arma {
+    /// The prediction as an affine function of the candidate's change `Δu = u − prev`,
+    /// when the input response makes it one (`Decomposition`, `Shadow`): at horizon 1
+    /// the network's free response `predict(prev)` plus the ground-frame sensitivities
+    /// (eq. 20); over a horizon the rolled-out free response plus the forced response.
+    /// `None` for `InputResponse::Network`, whose prediction depends on the candidate
+    /// through the network.
+    fn affine_prediction(&self, obs: &Observation, prev: [f64; 2]) -> Option<AffinePrediction> {
+        if self.cfg.input_response == InputResponse::Network {
+            return None;
+        }
+        let predictor = &self.predictor;
+        let horizon = self.cfg.horizon.max(1);
+        match (horizon, predictor.lag_state(), predictor.decomposition()) {
+            (n, Some(lag), Some(d)) if n > 1 => {
+                let (free, forced) = free_and_forced(
                     predictor,
                     d,
                     &self.cfg.limits,
@@ -314,53 +365,22 @@ impl StationKeeper for Arma {
                     self.cfg.input_response,
                     self.cfg.dt,
                 );
-                predict_ns += tp.elapsed().as_nanos() as u64;
-                Some(r)
+                Some(AffinePrediction { free, forced })
             }
+            (1, _, _) | (_, None, _) => {
+                let free = predictor.predict(prev);
+                let forced = match predictor.decomposition() {
+                    Some(d) => {
+                        let (r, t) = d.ground_frame(obs.y[2]);
+                        [r, t]
+                    }
+                    None => [[0.0; 6]; 2],
+                };
+                Some(AffinePrediction { free, forced })
+            }
+            // Over a horizon without the decomposition the forced response is unknown:
+            // roll the network out for each candidate.
             _ => None,
-        };
-        let sol = minimise(&self.cfg.limits, self.cfg.search, prev, |u| {
-            let tp = std::time::Instant::now();
-            let du = [u[0] - prev[0], u[1] - prev[1]];
-            let pred = match (superposed, horizon, lag0) {
-                (Some((free, forced)), _, _) => {
-                    let mut y = free;
-                    for (l, yl) in y.iter_mut().enumerate() {
-                        *yl += forced[0][l] * du[0] + forced[1][l] * du[1];
-                    }
-                    y
-                }
-                (None, 1, _) | (None, _, None) if frozen => {
-                    let mut y = predictor.predict(prev);
-                    if let Some(d) = predictor.decomposition() {
-                        let lin = d.linear_response(obs.y[2], du);
-                        for (a, b) in y.iter_mut().zip(lin) {
-                            *a += b;
-                        }
-                    }
-                    y
-                }
-                (None, 1, _) | (None, _, None) => predictor.predict(u),
-                (None, n, Some(mut lag)) => {
-                    let mut y = predictor.rollout_step(&mut lag, u);
-                    for _ in 1..n {
-                        y = predictor.rollout_step(&mut lag, u);
-                    }
-                    y
-                }
-            };
-            predict_ns += tp.elapsed().as_nanos() as u64;
-            phi(&w, &target, psi_d, &pred, du[0])
-        });
-        let t2 = std::time::Instant::now();
-        Decision {
-            u: sol.u,
-            mode: Mode::Auto,
-            evaluations: sol.evaluations,
-            rejection: rejection::NONE,
-            train_ns: (t1 - t0).as_nanos() as u64,
-            predict_ns,
-            optimise_ns: (t2 - t1).as_nanos() as u64,
         }
     }
 }
@@ -467,5 +487,103 @@ mod tests {
         assert!((d.rudder[0] - 1.0).abs() < 1e-12 && (d.rudder[3] - 1.0).abs() < 1e-12);
         assert!((d.rudder[2] - 0.5).abs() < 1e-15);
         assert!((d.rudder[5] - u.time_scale_s()).abs() < 1e-9);
+    }
+
+    /// A toy ship (first-order yaw and sway, explicit Euler) driven by `u`, one step.
+    fn toy_ship(s: &mut [f64; 6], u: [f64; 2], dt: f64, k: usize) {
+        let [_, _, psi, uu, v, r] = *s;
+        let gust = 0.002 * (0.013 * k as f64).sin();
+        let ds = [
+            uu * psi.cos() - v * psi.sin(),
+            uu * psi.sin() + v * psi.cos(),
+            r,
+            4.0 * u[1] + 0.1 * (1.0 - uu) - 0.3 * r * r,
+            (-v - 0.3 * r + 0.05 * u[0]) / 0.5 + gust,
+            (uu * uu * u[0] - uu * r - 2.0 * r * r * r) / 1.5,
+        ];
+        for i in 0..6 {
+            s[i] += dt * ds[i];
+        }
+    }
+
+    /// On real predictor states (the on-line trained network of a closed loop on a toy
+    /// ship, away from the target so that the rate limits bind at times and not at
+    /// others), the exact search's command is the controller's command, and neither
+    /// Newton (12 iterations) nor a dense 61×61 grid + 2 refinements finds a lower cost
+    /// of eq. 21 than it. Catches a quadratic model that is not the cost (a wrong weight,
+    /// sign or sensitivity column in `quadratic_model`) and a controller that does not
+    /// use the exact answer.
+    #[test]
+    fn exact_search_is_optimal_on_real_predictor_states() {
+        let mut a = arma();
+        a.target = Target {
+            x: 3.0,
+            y: 0.8,
+            psi: 0.3,
+        };
+        assert_eq!(a.cfg.search, Search::Exact);
+        let dt = a.cfg.dt;
+        let mut ship = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0];
+        let mut u = [0.0, 0.0];
+        let (mut checked, mut interior, mut on_edge) = (0, 0, 0);
+        for k in 0..600 {
+            let o = Observation {
+                t: k as f64 * dt,
+                y: ship,
+                applied: u,
+            };
+            let d = a.step(&o);
+            if d.mode == Mode::Auto {
+                let w = a.cfg.weights;
+                let psi_d = intermediate_heading(&a.target, ship[0], ship[1], w.x_ahead);
+                let aff = a.affine_prediction(&o, u).expect("affine");
+                let target = a.target;
+                let cost = |c: [f64; 2]| {
+                    let du = [c[0] - u[0], c[1] - u[1]];
+                    phi(&w, &target, psi_d, &aff.at(du), du[0])
+                };
+                let q = quadratic_model(&w, &target, psi_d, &aff);
+                let e = minimise_quadratic(&a.cfg.limits, u, &q, cost);
+                assert_eq!(e.u, d.u, "step {k}: the controller uses the exact answer");
+                let n = minimise(&a.cfg.limits, Search::Newton { iterations: 12 }, u, cost);
+                let g = minimise(
+                    &a.cfg.limits,
+                    Search::Grid {
+                        n: 61,
+                        refinements: 2,
+                    },
+                    u,
+                    cost,
+                );
+                let tol = 1e-12 * (1.0 + e.cost.abs());
+                assert!(e.cost <= n.cost + tol, "step {k}: exact {e:?} newton {n:?}");
+                assert!(e.cost <= g.cost + tol, "step {k}: exact {e:?} grid {g:?}");
+                // And they find (nearly) the same command.
+                let b = a.cfg.limits.feasible_box(u);
+                for (i, bi) in b.iter().enumerate() {
+                    let span = bi.1 - bi.0;
+                    assert!(
+                        (e.u[i] - g.u[i]).abs() <= 0.02 * span + 1e-15,
+                        "step {k}: {e:?} {g:?}"
+                    );
+                }
+                let at_bound = |i: usize| e.u[i] == b[i].0 || e.u[i] == b[i].1;
+                if at_bound(0) || at_bound(1) {
+                    on_edge += 1;
+                }
+                if !at_bound(0) || !at_bound(1) {
+                    interior += 1;
+                }
+                checked += 1;
+            }
+            u = d.u;
+            toy_ship(&mut ship, u, dt, k);
+        }
+        assert!(checked > 500, "{checked}");
+        // Both kinds of optimum occur: a coordinate strictly inside its range, one at a bound.
+        assert!(
+            interior > 20 && on_edge > 20,
+            "interior {interior}, edge {on_edge}"
+        );
     }
 }

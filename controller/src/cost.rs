@@ -7,6 +7,7 @@
 //! the cross-track offset from that line. For the paper's target (heading 0, line y = y_d)
 //! this is exactly ψ_d − atan((y_g − y_d)/X_ahead).
 
+use glam::{DMat2, DVec2};
 use serde::{Deserialize, Serialize};
 
 /// Outputs are ordered `(x_g, y_g, ψ, u, v, r)`.
@@ -155,6 +156,82 @@ pub fn phi(w: &CostWeights, target: &Target, psi_d: f64, pred: &[f64; 6], d_rudd
         + w.cv * pred[V] * pred[V]
         + w.c2 * pred[R] * pred[R]
         + w.c3 * d_rudder * d_rudder
+}
+
+/// A prediction affine in the candidate's change `Δu = u − prev`:
+/// `Y(Δu) = free + forced[0]·ΔδR + forced[1]·ΔX°`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AffinePrediction {
+    /// The prediction with the command held (`Δu = 0`).
+    pub free: [f64; 6],
+    /// Its change per unit rudder change and per unit thrust change.
+    pub forced: [[f64; 6]; 2],
+}
+
+impl AffinePrediction {
+    /// The prediction for the change `du`.
+    #[inline]
+    pub fn at(&self, du: [f64; 2]) -> [f64; 6] {
+        let mut y = self.free;
+        for (l, yl) in y.iter_mut().enumerate() {
+            *yl += self.forced[0][l] * du[0] + self.forced[1][l] * du[1];
+        }
+        y
+    }
+}
+
+/// Φ as a quadratic in `Δu`: `Φ(Δu) = c + 2 g·Δu + Δu·H Δu`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct QuadraticModel {
+    /// Hessian / 2 (symmetric positive semi-definite).
+    pub h: DMat2,
+    /// Gradient / 2 at `Δu = 0`.
+    pub g: DVec2,
+    /// Φ at `Δu = 0`.
+    pub c: f64,
+}
+
+impl QuadraticModel {
+    /// The model's value at `du`.
+    #[inline]
+    pub fn value(&self, du: DVec2) -> f64 {
+        self.c + 2.0 * self.g.dot(du) + du.dot(self.h * du)
+    }
+}
+
+/// Eq. (21) for an affine prediction is exactly a quadratic in the command's change (a
+/// weighted sum of squared affine residuals plus C3·ΔδR²), as long as the heading error
+/// does not cross ±π within the step: the heading residual is wrapped at `Δu = 0` and
+/// taken as affine from there. This is the model [`crate::optimiser::Search::Exact`]
+/// minimises.
+pub fn quadratic_model(
+    w: &CostWeights,
+    target: &Target,
+    psi_d: f64,
+    a: &AffinePrediction,
+) -> QuadraticModel {
+    let f = &a.free;
+    let r = [
+        f[X] - target.x,
+        f[Y] - target.y,
+        wrap_pi(f[PSI] - psi_d),
+        f[U] - w.u1,
+        f[V],
+        f[R],
+    ];
+    let wt = [1.0, 1.0, w.cpsi, w.c1, w.cv, w.c2];
+    let mut h = DMat2::from_cols(DVec2::new(w.c3, 0.0), DVec2::ZERO);
+    let mut g = DVec2::ZERO;
+    let mut c = 0.0;
+    for l in 0..6 {
+        let b = DVec2::new(a.forced[0][l], a.forced[1][l]);
+        let wb = wt[l] * b;
+        // H += w·b·bᵀ (symmetric outer product, column-major).
+        h += DMat2::from_cols(wb * b.x, wb * b.y);
+        g += wb * r[l];
+        c += wt[l] * r[l] * r[l];
+    }
+    QuadraticModel { h, g, c }
 }
 
 #[cfg(test)]

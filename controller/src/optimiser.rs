@@ -11,8 +11,16 @@
 //! * [`Search::Newton`]: a 3×3 grid to start, then projected Newton steps with
 //!   finite-difference gradient and Hessian, clamped to the box, with a backtracking
 //!   safeguard (a step is kept only if it lowers the cost).
+//! * [`Search::Exact`]: when the cost is a quadratic in the command (an affine prediction,
+//!   see [`crate::cost::quadratic_model`]), the box-constrained minimum is found exactly
+//!   by [`minimise_quadratic`]: the interior minimiser if it lies in the box, otherwise
+//!   the best of the four edges' one-dimensional minima (which include the corners).
+//!   No iteration; the true cost is evaluated twice (the answer and the hold point).
 
+use glam::DVec2;
 use serde::{Deserialize, Serialize};
+
+use crate::cost::QuadraticModel;
 
 /// Actuator limits the controller respects (non-dimensional X°, rudder in rad).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -95,7 +103,15 @@ pub enum Search {
         /// Newton iterations.
         iterations: usize,
     },
+    /// The exact minimum of the quadratic cost in the box ([`minimise_quadratic`]), for
+    /// a prediction affine in the command (the decomposition's input response). Where
+    /// the cost is not a known quadratic (the network's own input response, or a cost
+    /// given only as a function to [`minimise`]) this is `Newton { iterations: 4 }`.
+    Exact,
 }
+
+/// What [`Search::Exact`] falls back to where the cost is not a known quadratic.
+pub const EXACT_FALLBACK: Search = Search::Newton { iterations: 4 };
 
 impl Default for Search {
     fn default() -> Self {
@@ -113,6 +129,9 @@ impl Search {
             Search::Grid { n, refinements } => 1 + n.max(2) * n.max(2) * (1 + refinements),
             // hold + 9 start points; per iteration 8 for derivatives + up to 4 trials.
             Search::Newton { iterations } => 10 + iterations * 12,
+            // The quadratic solve evaluates the answer and the hold point; the fallback
+            // bounds the case without a model.
+            Search::Exact => EXACT_FALLBACK.max_evaluations(),
         }
     }
 }
@@ -174,11 +193,16 @@ pub fn minimise<F>(limits: &ActuatorLimits, search: Search, prev: [f64; 2], cost
 where
     F: FnMut([f64; 2]) -> f64,
 {
+    let search = match search {
+        Search::Exact => EXACT_FALLBACK,
+        s => s,
+    };
     let b = limits.feasible_box(prev);
     let hold = clamp_box(prev, &b);
     let mut ev = Evaluator { cost, evals: 0 };
     let mut best = (hold, ev.eval(hold));
     match search {
+        Search::Exact => {}
         Search::Grid { n, refinements } => {
             let n = n.max(2);
             let mut half = [(b[0].1 - b[0].0) / 2.0, (b[1].1 - b[1].0) / 2.0];
@@ -253,6 +277,94 @@ where
                 if !improved {
                     break;
                 }
+            }
+        }
+    }
+    Solution {
+        u: best.0,
+        cost: best.1,
+        evaluations: ev.evals,
+    }
+}
+
+/// The exact minimiser of a convex quadratic `q` (in `Δu`) over the box `[lo, hi]`.
+///
+/// A convex quadratic's minimum over a box is its interior stationary point if that lies
+/// in the box; otherwise (or if `H` is singular, when the minimum value is also reached on
+/// the boundary) it lies on an edge, where the cost is a 1-D quadratic minimised in closed
+/// form and clamped to the edge (so corners are covered). Returns `None` if the model is
+/// not finite.
+pub fn box_qp(q: &QuadraticModel, lo: DVec2, hi: DVec2) -> Option<DVec2> {
+    let (h, g) = (q.h, q.g);
+    if !(h.is_finite() && g.is_finite()) {
+        return None;
+    }
+    let mut best: Option<(DVec2, f64)> = None;
+    let mut consider = |du: DVec2| {
+        let v = q.value(du);
+        if v.is_finite() && best.is_none_or(|(_, b)| v < b) {
+            best = Some((du, v));
+        }
+    };
+    let (h00, h11, h01) = (h.x_axis.x, h.y_axis.y, h.y_axis.x);
+    let det = h00 * h11 - h01 * h01;
+    if h00 > 0.0 && det > 1e-12 * h00 * h11 {
+        let du = DVec2::new(
+            -(h11 * g.x - h01 * g.y) / det,
+            -(h00 * g.y - h01 * g.x) / det,
+        );
+        if du.cmpge(lo).all() && du.cmple(hi).all() {
+            return Some(du);
+        }
+    }
+    for (i, hii_j) in [(0usize, h11), (1, h00)] {
+        let j = 1 - i;
+        for edge in [lo[i], hi[i]] {
+            // Fix Δu_i at the edge: Φ(t) = c' + 2 (g_j + H_ij·edge)·t + H_jj·t².
+            let lin = g[j] + h01 * edge;
+            let t = if hii_j > 0.0 {
+                (-lin / hii_j).clamp(lo[j], hi[j])
+            } else if lin > 0.0 {
+                lo[j]
+            } else {
+                hi[j]
+            };
+            let mut du = DVec2::ZERO;
+            du[i] = edge;
+            du[j] = t;
+            consider(du);
+        }
+    }
+    best.map(|(du, _)| du)
+}
+
+/// [`Search::Exact`]: the command that minimises the quadratic model `q` of the cost (in
+/// the change from `prev`) over the feasible box, checked against holding: the true
+/// `cost` is evaluated at the model's answer and at the hold point and the lower wins (so
+/// a model that misleads, e.g. a heading error that wraps within the step, can never do
+/// worse than holding). Always feasible; at most 2 evaluations.
+pub fn minimise_quadratic<F>(
+    limits: &ActuatorLimits,
+    prev: [f64; 2],
+    q: &QuadraticModel,
+    cost: F,
+) -> Solution
+where
+    F: FnMut([f64; 2]) -> f64,
+{
+    let b = limits.feasible_box(prev);
+    let hold = clamp_box(prev, &b);
+    let mut ev = Evaluator { cost, evals: 0 };
+    let mut best = (hold, ev.eval(hold));
+    let p = DVec2::from(prev);
+    let lo = DVec2::new(b[0].0, b[1].0) - p;
+    let hi = DVec2::new(b[0].1, b[1].1) - p;
+    if let Some(du) = box_qp(q, lo, hi) {
+        let cand = clamp_box((p + du).to_array(), &b);
+        if cand != hold {
+            let c = ev.eval(cand);
+            if c < best.1 {
+                best = (cand, c);
             }
         }
     }
@@ -403,5 +515,116 @@ mod tests {
                 );
             }
         }
+    }
+
+    fn random_quadratic(rng: &mut Lcg) -> QuadraticModel {
+        use glam::DMat2;
+        // H = AᵀA (+ occasionally rank one or zero), g anything: convex, like Φ's model.
+        let a = [
+            rng.range(-30.0, 30.0),
+            rng.range(-30.0, 30.0),
+            rng.range(-300.0, 300.0),
+            rng.range(-300.0, 300.0),
+        ];
+        let kind = (rng.next() * 4.0) as usize;
+        let (a2, a3) = if kind == 0 { (0.0, 0.0) } else { (a[2], a[3]) };
+        let mut h = DMat2::from_cols(
+            DVec2::new(a[0] * a[0] + a2 * a2, a[0] * a[1] + a2 * a3),
+            DVec2::new(a[0] * a[1] + a2 * a3, a[1] * a[1] + a3 * a3),
+        );
+        if kind == 1 {
+            h = DMat2::ZERO;
+        }
+        QuadraticModel {
+            h,
+            g: DVec2::new(rng.range(-2.0, 2.0), rng.range(-20.0, 20.0)),
+            c: rng.range(0.0, 3.0),
+        }
+    }
+
+    /// The exact box QP agrees with Newton and with a dense grid on random convex
+    /// quadratics (full rank, rank one and zero Hessians; minima inside the box, on an
+    /// edge and in a corner; random limits and previous commands). Catches a wrong
+    /// interior formula, a missed edge or corner case, or a sign error in the edge
+    /// minimisation: the exact answer must never be beaten by either search, and the
+    /// dense grid must come within its resolution of it.
+    #[test]
+    fn exact_box_qp_agrees_with_newton_and_the_grid() {
+        let mut rng = Lcg(0xB0C5);
+        let newton = Search::Newton { iterations: 12 };
+        let grid = Search::Grid {
+            n: 81,
+            refinements: 0,
+        };
+        let mut interior = 0;
+        for case in 0..2000 {
+            let l = ActuatorLimits {
+                max_rudder: rng.range(0.05, 0.7),
+                max_rudder_step: rng.range(1e-3, 0.1),
+                max_thrust: rng.range(0.005, 0.2),
+                max_thrust_step: rng.range(1e-4, 0.02),
+            };
+            let prev = [
+                rng.range(-1.0, 1.0) * l.max_rudder,
+                rng.range(-1.0, 1.0) * l.max_thrust,
+            ];
+            let q = random_quadratic(&mut rng);
+            let f = |u: [f64; 2]| q.value(DVec2::new(u[0] - prev[0], u[1] - prev[1]));
+            let e = minimise_quadratic(&l, prev, &q, f);
+            assert!(l.is_feasible(prev, e.u), "case {case}: {e:?}");
+            assert!(e.evaluations <= 2);
+            let n = minimise(&l, newton, prev, f);
+            let g = minimise(&l, grid, prev, f);
+            let scale = 1e-12 * (1.0 + q.c.abs() + e.cost.abs());
+            assert!(
+                e.cost <= n.cost + scale,
+                "case {case}: exact {e:?} newton {n:?}"
+            );
+            assert!(
+                e.cost <= g.cost + scale,
+                "case {case}: exact {e:?} grid {g:?}"
+            );
+            // The grid's best point is within a cell of the optimum: its cost can exceed
+            // the exact one by at most |∇Φ|·d + d·‖H‖·d with d the cell's half diagonal.
+            let b = l.feasible_box(prev);
+            let d = DVec2::new((b[0].1 - b[0].0) / 80.0, (b[1].1 - b[1].0) / 80.0);
+            let du = DVec2::new(e.u[0] - prev[0], e.u[1] - prev[1]);
+            let grad = 2.0 * (q.g + q.h * du);
+            let bound = grad.abs().dot(d) + 2.0 * d.dot(q.h.abs() * d) + scale;
+            assert!(
+                g.cost - e.cost <= bound,
+                "case {case}: exact {e:?} grid {g:?} bound {bound}"
+            );
+            let bx = DVec2::new(b[0].1 - b[0].0, b[1].1 - b[1].0);
+            let inside =
+                (0..2).all(|i| e.u[i] > b[i].0 + 1e-9 * bx[i] && e.u[i] < b[i].1 - 1e-9 * bx[i]);
+            if inside {
+                interior += 1;
+                // An interior minimum is a stationary point.
+                assert!(
+                    grad.length() <= 1e-6 * (1.0 + q.g.length()),
+                    "case {case}: {grad}"
+                );
+            }
+        }
+        assert!(
+            interior > 100,
+            "the cases must exercise interior minima too: {interior}"
+        );
+    }
+
+    /// A cost whose model is not finite makes the exact search hold: catches a NaN model
+    /// leaking into the command.
+    #[test]
+    fn exact_search_holds_on_a_non_finite_model() {
+        let l = ActuatorLimits::default();
+        let q = QuadraticModel {
+            h: glam::DMat2::from_cols(DVec2::new(f64::NAN, 0.0), DVec2::new(0.0, 1.0)),
+            g: DVec2::ZERO,
+            c: 0.0,
+        };
+        let s = minimise_quadratic(&l, [0.05, 0.01], &q, |_| 1.0);
+        assert_eq!(s.u, [0.05, 0.01]);
+        assert_eq!(s.evaluations, 1);
     }
 }

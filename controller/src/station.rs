@@ -30,10 +30,16 @@ pub struct Decision {
     /// Why the step did not optimise, one of [`rejection`].
     pub rejection: u32,
     /// Time spent training (ns), 0 if none.
+    ///
+    /// The three stage times are read at the stage boundaries only (four clock reads per
+    /// step): train | predict | optimise, back to back, so their sum is the core's time.
     pub train_ns: u64,
-    /// Time spent in predictions (ns), inside the optimisation.
+    /// Time spent in the predictor after training (ns): the free response and the
+    /// candidate's effect, computed once per step. With the network's own input response
+    /// (`InputResponse::Network`) the predictions depend on the candidate and are made
+    /// inside the optimiser: they count in `optimise_ns`, and this is ~0.
     pub predict_ns: u64,
-    /// Time spent optimising (ns), predictions included.
+    /// Time spent optimising (ns): the search over the feasible box.
     pub optimise_ns: u64,
 }
 

@@ -2,6 +2,7 @@
 //!
 //! Exit codes: 0 success, 2 bad input (arguments, scenario or vessel file), 1 failures.
 
+pub mod core;
 pub mod export;
 pub mod logger;
 pub mod paper;
@@ -39,6 +40,8 @@ pub enum Command {
     Report(report::ReportArgs),
     /// Export a run log as CSV files (state, command, timing, tick).
     Export(export::ExportArgs),
+    /// The controller core in process: stage percentiles, allocations, arithmetic floor.
+    Core(core::CoreArgs),
     /// The plant process (same command line as the `plant` binary; launcher use).
     Plant(run::PassThrough),
     /// The controller process (same command line as the `controller` binary).
@@ -58,5 +61,6 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Logger(a) => logger::run(a),
         Command::Report(a) => report::run(a),
         Command::Export(a) => export::run(a),
+        Command::Core(a) => core::run(a),
     }
 }

@@ -24,9 +24,10 @@ pub struct SimArgs {
     /// Steps each candidate command is held for (1 = the paper's one-step cost).
     #[arg(long, default_value_t = DEFAULT_HORIZON)]
     pub horizon: usize,
-    /// Search method of the optimiser (grid: 7×7 + 3 refinements; newton, the product's
-    /// default: 3×3 start then projected Newton steps).
-    #[arg(long, value_enum, default_value_t = SearchKind::Newton)]
+    /// Search method of the optimiser (exact, the product's default: the quadratic cost's
+    /// box-constrained minimum in closed form, Newton for the exact-model baseline;
+    /// grid: 7×7 + 3 refinements; newton: 3×3 start then projected Newton steps).
+    #[arg(long, value_enum, default_value_t = SearchKind::Exact)]
     pub search: SearchKind,
     /// Newton iterations with `--search newton`.
     #[arg(long, default_value_t = 4)]
@@ -78,6 +79,8 @@ pub const DEFAULT_HORIZON: usize = 1;
 /// `--search`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum SearchKind {
+    /// `Search::Exact`.
+    Exact,
     /// `Search::Grid { n: 7, refinements: 3 }`.
     Grid,
     /// `Search::Newton { iterations: --newton-iterations }`.
@@ -124,6 +127,7 @@ pub fn run(a: SimArgs) -> Result<(), CliError> {
         }
     }
     let search = match a.search {
+        SearchKind::Exact => Search::Exact,
         SearchKind::Grid => Search::default(),
         SearchKind::Newton => Search::Newton {
             iterations: a.newton_iterations,

@@ -1,0 +1,97 @@
+//! `bench core`: the controller core's stage times, allocations and distance from its
+//! arithmetic floor, in process (see [`crate::core`]).
+
+use clap::Args;
+use std::path::PathBuf;
+
+use super::CliError;
+use crate::core::{self, CoreReport, Stats};
+use controller::arma::ArmaConfig;
+use shared::config::check_range;
+use shared::{Scenario, VesselConfig};
+
+/// `bench core` arguments.
+#[derive(Debug, Args)]
+pub struct CoreArgs {
+    /// Built-in scenario name (dp-calm, dp-disturbed) or a scenario file; restarted as
+    /// often as needed.
+    #[arg(long, default_value = "dp-disturbed")]
+    pub scenario: String,
+    /// Steady-state steps to measure (1..=100000000).
+    #[arg(long, default_value_t = 100_000)]
+    pub steps: u64,
+    /// Vessel file; the built-in Mariner if omitted.
+    #[arg(long, value_name = "FILE")]
+    pub vessel: Option<PathBuf>,
+    /// ARMA controller configuration (TOML, as `controller run --config`); defaults if
+    /// omitted.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+fn row(name: &str, s: &Stats) {
+    println!(
+        "| {name} | {} | {} | {} | {} | {} | {:.0} |",
+        s.p50, s.p90, s.p99, s.p999, s.max, s.mean
+    );
+}
+
+fn print(r: &CoreReport) {
+    println!(
+        "bench core: {} steps of {} ({} episodes), load {:.2}",
+        r.steps,
+        r.scenario,
+        r.episodes,
+        r.loadavg_1m.unwrap_or(f64::NAN)
+    );
+    println!("| stage (ns) | p50 | p90 | p99 | p99.9 | max | mean |");
+    println!("|---|---|---|---|---|---|---|");
+    row("train", &r.train);
+    row("predict", &r.predict);
+    row("optimise", &r.optimise);
+    row("core", &r.core);
+    match r.allocations_per_step {
+        Some(a) => println!("allocations per step: {a}"),
+        None => println!("allocations per step: not counted (no counting allocator)"),
+    }
+    println!(
+        "arithmetic: {} flop/step (train {}, predict {}, optimise {}) + {} tanh/atanh",
+        r.flops_per_step, r.flops.train, r.flops.predict, r.flops.optimise, r.flops.transcendentals
+    );
+    println!(
+        "scalar rate: {:.2} Gflop/s dependent dot, {:.2} Gflop/s independent; tanh {:.1} ns; clock read {:.1} ns",
+        r.scalar.dot_gflops, r.scalar.independent_gflops, r.scalar.tanh_ns, r.scalar.clock_ns
+    );
+    println!(
+        "floor {:.0} ns; core p50 / floor = {:.2}; stage timing costs {:.0} ns/step",
+        r.floor_ns, r.ratio_p50_to_floor, r.instrumentation_ns_per_step
+    );
+}
+
+/// Runs `bench core`.
+pub fn run(a: CoreArgs) -> Result<(), CliError> {
+    check_range("--steps", a.steps as f64, 1.0, 1e8, false)?;
+    let sc = Scenario::resolve(&a.scenario)?;
+    let vessel = match &a.vessel {
+        Some(p) => VesselConfig::load(p)?,
+        None => VesselConfig::mariner(),
+    };
+    let cfg = match &a.config {
+        Some(p) => controller::cli::load_config(p)?,
+        None => ArmaConfig::default(),
+    };
+    let r = core::run(&sc, &vessel, &cfg, a.steps).map_err(|e| match e {
+        crate::sim::RunError::Config(c) => CliError::from(c),
+        e => CliError::Failed(e.to_string()),
+    })?;
+    if a.json {
+        let text = serde_json::to_string_pretty(&r).map_err(|e| CliError::Failed(e.to_string()))?;
+        println!("{text}");
+    } else {
+        print(&r);
+    }
+    Ok(())
+}
