@@ -1,7 +1,9 @@
-//! Regularised closed-form training of the output weights, allocation-free.
+//! Regularised closed-form training of the output weights, on nalgebra, allocation-free.
 //!
-//! All methods see the same centred design matrix `Φc` (`K×P`, row-major; the column means
-//! are removed so the bias is unpenalised) and, per output, centred targets. Three methods:
+//! All methods see the same centred design matrix `Φc` (`K×P`; the column means are
+//! removed so the bias is unpenalised) and, per output, centred targets. The predictor
+//! stores `Φc` row-major, which is `Φcᵀ` column-major: nalgebra views it as a `P×K`
+//! matrix whose column `i` is row `i`, without copying. Three methods:
 //!
 //! * **dual ridge**: `w = Φcᵀ (Φc Φcᵀ + λI)⁻¹ z` — one `K×K` Cholesky shared by all outputs;
 //! * **primal ridge**: `w = (Φcᵀ Φc + λI)⁻¹ Φcᵀ z` — one `P×P` Cholesky; the same answer;
@@ -9,8 +11,16 @@
 //!   solution: each step is a weighted ridge problem with weights `(1 − tanh²)²`, solved in
 //!   the dual form from the already computed Gram matrix.
 //!
-//! Buffers are sized once in [`Solver::new`].
+//! Buffers are sized once in [`Solver::new`]; each factorisation decomposes its buffer in
+//! place (`Cholesky::new_unchecked` consumes the matrix and `unpack_dirty` hands the
+//! storage back), so nothing allocates per step. nalgebra's `Cholesky::insert_column` /
+//! `remove_column` / `rank_one_update` would allocate (they build a new factor, or clone
+//! the update vector, for dynamically sized matrices) — and they do not apply here anyway:
+//! the per-window normalisation rescales every feature each step, so every entry of the
+//! Gram matrix changes, not only the oldest and newest rows (docs/performance.md).
 #![allow(clippy::needless_range_loop)] // index-heavy dense linear algebra reads best this way
+
+use nalgebra::{Cholesky, DMatrix, DMatrixView, DMatrixViewMut, DVector, DVectorView, Dyn};
 
 use super::config::N_OUTPUTS;
 
@@ -18,47 +28,27 @@ use super::config::N_OUTPUTS;
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) struct NotPositiveDefinite;
 
-/// In-place Cholesky factorisation `A = L Lᵀ` of a row-major `n×n` SPD matrix; the lower
-/// triangle of `a` is replaced by `L` (the upper triangle is left untouched).
-pub(crate) fn cholesky(a: &mut [f64], n: usize) -> Result<(), NotPositiveDefinite> {
-    for j in 0..n {
-        let mut d = a[j * n + j];
-        for k in 0..j {
-            d -= a[j * n + k] * a[j * n + k];
-        }
-        if !(d > 0.0 && d.is_finite()) {
-            return Err(NotPositiveDefinite);
-        }
-        let d = d.sqrt();
-        a[j * n + j] = d;
-        let inv = 1.0 / d;
-        for i in j + 1..n {
-            let mut s = a[i * n + j];
-            for k in 0..j {
-                s -= a[i * n + k] * a[j * n + k];
-            }
-            a[i * n + j] = s * inv;
-        }
+/// Factorises the SPD matrix in `buf` in place, runs `f` with the factor, and puts the
+/// storage back into `buf` (no allocation). A non-finite or non-positive pivot is an error
+/// (`f` is not run; `buf` then holds a partly factorised matrix).
+fn with_cholesky<R>(
+    buf: &mut DMatrix<f64>,
+    f: impl FnOnce(&Cholesky<f64, Dyn>) -> R,
+) -> Result<R, NotPositiveDefinite> {
+    let n = buf.nrows();
+    if !buf.iter().all(|x| x.is_finite()) {
+        return Err(NotPositiveDefinite);
     }
-    Ok(())
-}
-
-/// Solves `L Lᵀ x = b` in place, `l` from [`cholesky`].
-pub(crate) fn cholesky_solve(l: &[f64], n: usize, b: &mut [f64]) {
-    for i in 0..n {
-        let mut s = b[i];
-        for k in 0..i {
-            s -= l[i * n + k] * b[k];
-        }
-        b[i] = s / l[i * n + i];
-    }
-    for i in (0..n).rev() {
-        let mut s = b[i];
-        for k in i + 1..n {
-            s -= l[k * n + i] * b[k];
-        }
-        b[i] = s / l[i * n + i];
-    }
+    let m = std::mem::replace(buf, DMatrix::zeros(0, 0));
+    let chol = Cholesky::new_unchecked(m);
+    let l = chol.l_dirty();
+    let ok = (0..n).all(|i| {
+        let d = l[(i, i)];
+        d > 0.0 && d.is_finite()
+    });
+    let r = ok.then(|| f(&chol));
+    *buf = chol.unpack_dirty();
+    r.ok_or(NotPositiveDefinite)
 }
 
 /// Preallocated work space for the training methods.
@@ -67,46 +57,54 @@ pub(crate) struct Solver {
     k: usize,
     p: usize,
     /// `Φc Φcᵀ`, `K×K`, without the ridge.
-    gram: Vec<f64>,
-    /// Factor storage, `max(K, P)²`.
-    fac: Vec<f64>,
-    /// Right-hand side / solution, `max(K, P)`.
-    rhs: Vec<f64>,
-    // Gauss–Newton buffers (length K, K, K, P, P).
+    gram: DMatrix<f64>,
+    /// Dual factor storage, `K×K`.
+    fac: DMatrix<f64>,
+    /// Primal factor storage, `P×P`.
+    fac_p: DMatrix<f64>,
+    /// Dual coefficients, `K×6`.
+    alpha: DMatrix<f64>,
+    /// Primal right-hand sides / solutions, `P×6`.
+    rhs_p: DMatrix<f64>,
+    // Gauss–Newton buffers (length K, K, K, K, P, P).
     o: Vec<f64>,
     sqd: Vec<f64>,
     zw: Vec<f64>,
+    a_gn: DVector<f64>,
     mu_d: Vec<f64>,
     w_try: Vec<f64>,
 }
 
 impl Solver {
     pub(crate) fn new(k: usize, p: usize) -> Self {
-        let n = k.max(p);
         Self {
             k,
             p,
-            gram: vec![0.0; k * k],
-            fac: vec![0.0; n * n],
-            rhs: vec![0.0; n],
+            gram: DMatrix::zeros(k, k),
+            fac: DMatrix::zeros(k, k),
+            fac_p: DMatrix::zeros(p, p),
+            alpha: DMatrix::zeros(k, N_OUTPUTS),
+            rhs_p: DMatrix::zeros(p, N_OUTPUTS),
             o: vec![0.0; k],
             sqd: vec![0.0; k],
             zw: vec![0.0; k],
+            a_gn: DVector::zeros(k),
             mu_d: vec![0.0; p],
             w_try: vec![0.0; p],
         }
     }
 
-    /// Computes the Gram matrix `Φc Φcᵀ` (needed by the dual and Gauss–Newton methods).
+    /// Computes the Gram matrix `Φc Φcᵀ` (needed by the dual and Gauss–Newton methods):
+    /// the dots of the columns of `Φcᵀ`, lower triangle mirrored.
     pub(crate) fn gram(&mut self, phi: &[f64]) {
         let (k, p) = (self.k, self.p);
-        for i in 0..k {
-            let ri = &phi[i * p..(i + 1) * p];
-            for j in 0..=i {
-                let rj = &phi[j * p..(j + 1) * p];
-                let s: f64 = ri.iter().zip(rj).map(|(a, b)| a * b).sum();
-                self.gram[i * k + j] = s;
-                self.gram[j * k + i] = s;
+        let phit = DMatrixView::from_slice(phi, p, k);
+        for j in 0..k {
+            let cj = phit.column(j);
+            for i in j..k {
+                let s = phit.column(i).dot(&cj);
+                self.gram[(i, j)] = s;
+                self.gram[(j, i)] = s;
             }
         }
     }
@@ -121,23 +119,18 @@ impl Solver {
         w: &mut [f64],
     ) -> Result<(), NotPositiveDefinite> {
         let (k, p) = (self.k, self.p);
-        self.fac[..k * k].copy_from_slice(&self.gram);
+        self.fac.copy_from(&self.gram);
         for i in 0..k {
-            self.fac[i * k + i] += lambda;
+            self.fac[(i, i)] += lambda;
         }
-        cholesky(&mut self.fac[..k * k], k)?;
+        self.alpha
+            .copy_from(&DMatrixView::from_slice(&z[..N_OUTPUTS * k], k, N_OUTPUTS));
+        let alpha = &mut self.alpha;
+        with_cholesky(&mut self.fac, |c| c.solve_mut(alpha))?;
+        let phit = DMatrixView::from_slice(phi, p, k);
+        let mut w = DMatrixViewMut::from_slice(&mut w[..N_OUTPUTS * p], p, N_OUTPUTS);
         for m in 0..N_OUTPUTS {
-            let alpha = &mut self.rhs[..k];
-            alpha.copy_from_slice(&z[m * k..(m + 1) * k]);
-            cholesky_solve(&self.fac[..k * k], k, alpha);
-            let wm = &mut w[m * p..(m + 1) * p];
-            wm.fill(0.0);
-            for i in 0..k {
-                let a = alpha[i];
-                for (wf, x) in wm.iter_mut().zip(&phi[i * p..(i + 1) * p]) {
-                    *wf += a * x;
-                }
-            }
+            w.column_mut(m).gemv(1.0, &phit, &self.alpha.column(m), 0.0);
         }
         Ok(())
     }
@@ -151,32 +144,23 @@ impl Solver {
         w: &mut [f64],
     ) -> Result<(), NotPositiveDefinite> {
         let (k, p) = (self.k, self.p);
-        let a = &mut self.fac[..p * p];
+        let phit = DMatrixView::from_slice(phi, p, k);
+        // Φcᵀ Φc = Σ_i (row i)(row i)ᵀ, as rank-one updates of the columns of Φcᵀ.
+        self.fac_p.fill(0.0);
+        for i in 0..k {
+            let c = phit.column(i);
+            self.fac_p.ger(1.0, &c, &c, 1.0);
+        }
         for f in 0..p {
-            for g in 0..=f {
-                let mut s = 0.0;
-                for i in 0..k {
-                    s += phi[i * p + f] * phi[i * p + g];
-                }
-                a[f * p + g] = s;
-                a[g * p + f] = s;
-            }
-            a[f * p + f] += lambda;
+            self.fac_p[(f, f)] += lambda;
         }
-        cholesky(a, p)?;
+        let z = DMatrixView::from_slice(&z[..N_OUTPUTS * k], k, N_OUTPUTS);
         for m in 0..N_OUTPUTS {
-            let zm = &z[m * k..(m + 1) * k];
-            let b = &mut self.rhs[..p];
-            for f in 0..p {
-                let mut s = 0.0;
-                for i in 0..k {
-                    s += phi[i * p + f] * zm[i];
-                }
-                b[f] = s;
-            }
-            cholesky_solve(&self.fac[..p * p], p, b);
-            w[m * p..(m + 1) * p].copy_from_slice(&self.rhs[..p]);
+            self.rhs_p.column_mut(m).gemv(1.0, &phit, &z.column(m), 0.0);
         }
+        let rhs = &mut self.rhs_p;
+        with_cholesky(&mut self.fac_p, |c| c.solve_mut(rhs))?;
+        w[..N_OUTPUTS * p].copy_from_slice(self.rhs_p.as_slice());
         Ok(())
     }
 
@@ -229,26 +213,25 @@ impl Solver {
                 for i in 0..k {
                     self.o[i] = dot(&phi[i * p..(i + 1) * p], &self.mu_d);
                 }
-                let fac = &mut self.fac[..k * k];
+                let fac = &mut self.fac;
                 for i in 0..k {
                     for j in 0..=i {
                         let v = self.sqd[i]
                             * self.sqd[j]
-                            * (self.gram[i * k + j] - self.o[i] - self.o[j] + m2);
-                        fac[i * k + j] = v;
-                        fac[j * k + i] = v;
+                            * (self.gram[(i, j)] - self.o[i] - self.o[j] + m2);
+                        fac[(i, j)] = v;
+                        fac[(j, i)] = v;
                     }
-                    fac[i * k + i] += lambda;
+                    fac[(i, i)] += lambda;
                 }
-                cholesky(fac, k)?;
-                let alpha = &mut self.rhs[..k];
                 for i in 0..k {
-                    alpha[i] = self.sqd[i] * (self.zw[i] - zbar);
+                    self.a_gn[i] = self.sqd[i] * (self.zw[i] - zbar);
                 }
-                cholesky_solve(&self.fac[..k * k], k, alpha);
+                let a_gn = &mut self.a_gn;
+                with_cholesky(&mut self.fac, |c| c.solve_mut(a_gn))?;
                 self.w_try.fill(0.0);
                 for i in 0..k {
-                    let a = self.sqd[i] * alpha[i];
+                    let a = self.sqd[i] * self.a_gn[i];
                     for ((wf, x), mf) in self
                         .w_try
                         .iter_mut()
@@ -275,53 +258,81 @@ impl Solver {
     }
 }
 
+/// `a·b` (nalgebra's dot product over slice views).
 #[inline]
 pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
+    let n = a.len().min(b.len());
+    DVectorView::from_slice(&a[..n], n).dot(&DVectorView::from_slice(&b[..n], n))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    #[test]
-    fn cholesky_solves_spd_system() {
-        let a0 = [4.0, 2.0, 0.4, 2.0, 3.0, 0.5, 0.4, 0.5, 2.0];
-        let mut a = a0;
-        cholesky(&mut a, 3).unwrap();
-        let x = [1.0, -2.0, 0.5];
-        let mut b = [0.0; 3];
-        for i in 0..3 {
-            b[i] = (0..3).map(|j| a0[i * 3 + j] * x[j]).sum();
-        }
-        cholesky_solve(&a, 3, &mut b);
-        for i in 0..3 {
-            assert!((b[i] - x[i]).abs() < 1e-12);
-        }
-        let mut bad = [1.0, 2.0, 2.0, 1.0];
-        assert!(cholesky(&mut bad, 2).is_err());
+    fn random(k: usize, p: usize, seed: u64) -> (Vec<f64>, Vec<f64>) {
+        let mut rng = crate::predictor::rng::SplitMix64::new(seed);
+        let phi = (0..k * p).map(|_| rng.uniform(-1.0, 1.0)).collect();
+        let z = (0..N_OUTPUTS * k).map(|_| rng.uniform(-0.5, 0.5)).collect();
+        (phi, z)
     }
 
+    /// The in-place factorisation solves an SPD system, rejects an indefinite or
+    /// non-finite one, and hands its buffer back either way (the next solve reuses it).
+    #[test]
+    fn in_place_cholesky_solves_and_rejects() {
+        let a0 = DMatrix::from_row_slice(3, 3, &[4.0, 2.0, 0.4, 2.0, 3.0, 0.5, 0.4, 0.5, 2.0]);
+        let x = DVector::from_row_slice(&[1.0, -2.0, 0.5]);
+        let mut b = &a0 * &x;
+        let mut buf = a0.clone();
+        with_cholesky(&mut buf, |c| c.solve_mut(&mut b)).unwrap();
+        assert!((b - x).amax() < 1e-12);
+        assert_eq!(buf.shape(), (3, 3));
+        let mut bad = DMatrix::from_row_slice(2, 2, &[1.0, 2.0, 2.0, 1.0]);
+        assert!(with_cholesky(&mut bad, |_| ()).is_err());
+        assert_eq!(bad.shape(), (2, 2));
+        let mut nan = DMatrix::from_row_slice(2, 2, &[f64::NAN, 0.0, 0.0, 1.0]);
+        assert!(with_cholesky(&mut nan, |_| ()).is_err());
+    }
+
+    /// Dual and primal ridge are the same estimator: catches a transposed view (row- vs
+    /// column-major), a missing ridge term or a wrong output column in either.
     #[test]
     fn dual_and_primal_ridge_agree() {
-        let (k, p) = (5, 9);
-        let mut phi = vec![0.0; k * p];
-        let mut rng = crate::predictor::rng::SplitMix64::new(3);
-        for x in phi.iter_mut() {
-            *x = rng.uniform(-1.0, 1.0);
+        for (k, p) in [(5, 9), (15, 47), (12, 7)] {
+            let (phi, z) = random(k, p, 3 + k as u64);
+            let mut s = Solver::new(k, p);
+            s.gram(&phi);
+            let mut wd = vec![0.0; N_OUTPUTS * p];
+            let mut wp = vec![0.0; N_OUTPUTS * p];
+            s.dual_ridge(&phi, &z, 1e-3, &mut wd).unwrap();
+            s.primal_ridge(&phi, &z, 1e-3, &mut wp).unwrap();
+            for (a, b) in wd.iter().zip(&wp) {
+                assert!((a - b).abs() < 1e-9, "{k}x{p}: {a} vs {b}");
+            }
         }
-        let mut z = vec![0.0; N_OUTPUTS * k];
-        for x in z.iter_mut() {
-            *x = rng.uniform(-0.5, 0.5);
-        }
+    }
+
+    /// The dual solution satisfies its normal equations, `(Φ Φᵀ + λI) α = z` with
+    /// `w = Φᵀ α`, checked by plain loops independent of nalgebra: catches a Gram matrix
+    /// of the wrong orientation or a solve against the wrong factor.
+    #[test]
+    fn dual_ridge_satisfies_its_normal_equations() {
+        let (k, p, lambda) = (15, 47, 1e-2);
+        let (phi, z) = random(k, p, 11);
         let mut s = Solver::new(k, p);
         s.gram(&phi);
-        let mut wd = vec![0.0; N_OUTPUTS * p];
-        let mut wp = vec![0.0; N_OUTPUTS * p];
-        s.dual_ridge(&phi, &z, 1e-3, &mut wd).unwrap();
-        s.primal_ridge(&phi, &z, 1e-3, &mut wp).unwrap();
-        for (a, b) in wd.iter().zip(&wp) {
-            assert!((a - b).abs() < 1e-9, "{a} vs {b}");
+        let mut w = vec![0.0; N_OUTPUTS * p];
+        s.dual_ridge(&phi, &z, lambda, &mut w).unwrap();
+        for m in 0..N_OUTPUTS {
+            // Residual of the primal normal equations: Φᵀ(Φ w − z) + λ w = 0.
+            let wm = &w[m * p..(m + 1) * p];
+            let r: Vec<f64> = (0..k)
+                .map(|i| (0..p).map(|f| phi[i * p + f] * wm[f]).sum::<f64>() - z[m * k + i])
+                .collect();
+            for f in 0..p {
+                let g = (0..k).map(|i| phi[i * p + f] * r[i]).sum::<f64>() + lambda * wm[f];
+                assert!(g.abs() < 1e-10, "output {m} feature {f}: {g}");
+            }
         }
     }
 }
