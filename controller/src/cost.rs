@@ -38,9 +38,9 @@ impl Target {
     /// Along-track and cross-track offsets of a position from the target, in the frame of
     /// the target heading (L).
     pub fn offsets(&self, x: f64, y: f64) -> (f64, f64) {
-        let (s, c) = self.psi.sin_cos();
-        let (dx, dy) = (x - self.x, y - self.y);
-        (c * dx + s * dy, -s * dx + c * dy)
+        // The inverse (transpose) of the rotation by the target heading.
+        let d = DMat2::from_angle(self.psi).transpose() * DVec2::new(x - self.x, y - self.y);
+        (d.x, d.y)
     }
 }
 
@@ -115,11 +115,10 @@ impl StationIntegrator {
             self.along = (self.along + along * dt).clamp(-lim, lim);
             self.cross = (self.cross + cross * dt).clamp(-lim, lim);
         }
-        let (s, c) = target.psi.sin_cos();
-        let (da, dc) = (-w.ki * self.along, -w.ki * self.cross);
+        let shift = DMat2::from_angle(target.psi) * (-w.ki * DVec2::new(self.along, self.cross));
         Target {
-            x: target.x + c * da - s * dc,
-            y: target.y + s * da + c * dc,
+            x: target.x + shift.x,
+            y: target.y + shift.y,
             psi: target.psi,
         }
     }

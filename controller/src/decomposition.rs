@@ -7,6 +7,7 @@
 //! measured outputs minus these linear terms, the network learns only the remainder, and the
 //! prediction adds the linear terms back for each candidate input.
 
+use glam::{DMat2, DVec2};
 use serde::{Deserialize, Serialize};
 
 /// One-step sensitivities of the outputs to the inputs, in the **ship frame**.
@@ -76,16 +77,11 @@ impl Decomposition {
     }
 }
 
+/// The ship-frame displacement rows rotated into the ground frame by ψ (a planar
+/// rotation, glam's `DMat2::from_angle`); the other rows are frame-independent.
 fn rotate(col: &[f64; 6], psi: f64) -> [f64; 6] {
-    let (s, c) = psi.sin_cos();
-    [
-        col[0] * c - col[1] * s,
-        col[0] * s + col[1] * c,
-        col[2],
-        col[3],
-        col[4],
-        col[5],
-    ]
+    let g = DMat2::from_angle(psi) * DVec2::new(col[0], col[1]);
+    [g.x, g.y, col[2], col[3], col[4], col[5]]
 }
 
 #[cfg(test)]
