@@ -13,8 +13,9 @@
 //! the `bench` binary installs: one thread-local increment per allocation).
 //!
 //! The *floor* is the step's arithmetic, counted analytically from the sizes
-//! ([`flops_per_step`]), at this machine's measured scalar rate ([`scalar_rate`]), plus
-//! its `tanh`/`atanh` evaluations at their measured cost.
+//! ([`flops_per_step`]), at this machine's measured scalar rate ([`scalar_rate`]: four
+//! independent scalar multiply-add chains, no SIMD), plus its `tanh`/`atanh` evaluations
+//! at the measured cost of a `tanh`.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -174,12 +175,13 @@ pub fn flops_per_step(cfg: &ArmaConfig, evaluations: f64) -> FlopCount {
 /// This machine's measured scalar arithmetic rates.
 #[derive(Debug, Clone, Copy, Serialize)]
 pub struct ScalarRate {
-    /// A dot product of length 47 written as the predictor writes it (one accumulator,
-    /// so each multiply-add waits for the previous one): Gflop/s.
+    /// A dot product of length 47 with one accumulator (each add waits for the previous
+    /// one), as a plain `iter().zip().map().sum()` is written: Gflop/s.
     pub dot_gflops: f64,
-    /// The same with four independent accumulators (the scalar units' throughput): Gflop/s.
+    /// The same with four independent scalar accumulators (the scalar units' throughput,
+    /// no SIMD): Gflop/s. The floor is taken at this rate.
     pub independent_gflops: f64,
-    /// One `tanh` (ns).
+    /// One `tanh` of independent arguments (throughput, ns).
     pub tanh_ns: f64,
     /// One `Instant::now()` (ns).
     pub clock_ns: f64,
@@ -189,18 +191,19 @@ fn best_of<F: FnMut() -> f64>(mut f: F) -> f64 {
     (0..5).map(|_| f()).fold(f64::INFINITY, f64::min)
 }
 
-/// Measures the scalar rates (best of five runs of each loop, ~10 ms in all).
+/// Measures the scalar rates (best of five runs of each loop, ~10 ms in all). The inputs
+/// pass through `black_box` by mutable reference each repetition, so nothing is hoisted.
 pub fn scalar_rate() -> ScalarRate {
-    const N: usize = 47;
+    const N: usize = 48;
     const REPS: usize = 20_000;
-    let a: Vec<f64> = (0..N).map(|i| 1.0 + i as f64 * 1e-3).collect();
-    let b: Vec<f64> = (0..N).map(|i| 0.5 - i as f64 * 1e-4).collect();
+    let mut a: Vec<f64> = (0..N).map(|i| 1.0 + i as f64 * 1e-3).collect();
+    let mut b: Vec<f64> = (0..N).map(|i| 0.5 - i as f64 * 1e-4).collect();
     let dot_s = best_of(|| {
         let t = Instant::now();
         let mut s = 0.0;
         for _ in 0..REPS {
-            let (a, b) = (black_box(&a), black_box(&b));
-            s += a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+            let (a, b) = (black_box(&mut a), black_box(&mut b));
+            s += a.iter().zip(b.iter()).map(|(x, y)| x * y).sum::<f64>();
         }
         black_box(s);
         t.elapsed().as_secs_f64()
@@ -209,24 +212,29 @@ pub fn scalar_rate() -> ScalarRate {
         let t = Instant::now();
         let mut acc = [0.0f64; 4];
         for _ in 0..REPS {
-            let (a, b) = (black_box(&a), black_box(&b));
+            let (a, b) = (black_box(&mut a), black_box(&mut b));
             for (ca, cb) in a.chunks_exact(4).zip(b.chunks_exact(4)) {
+                // Four independent chains; black_box keeps them scalar (no SIMD).
                 for l in 0..4 {
-                    acc[l] += ca[l] * cb[l];
+                    acc[l] += black_box(ca[l]) * cb[l];
                 }
-                acc = black_box(acc);
             }
         }
         black_box(acc);
         t.elapsed().as_secs_f64()
     });
+    let mut xs: Vec<f64> = (0..64).map(|i| -0.9 + i as f64 * 0.028).collect();
+    let tanh_reps = REPS / 16;
     let tanh_s = best_of(|| {
         let t = Instant::now();
-        let mut x = 0.3f64;
-        for i in 0..REPS {
-            x = (x + i as f64 * 1e-9).tanh() + 0.3;
+        let mut s = 0.0;
+        for _ in 0..tanh_reps {
+            let xs = black_box(&mut xs);
+            for x in xs.iter() {
+                s += x.tanh();
+            }
         }
-        black_box(x);
+        black_box(s);
         t.elapsed().as_secs_f64()
     });
     let clock_s = best_of(|| {
@@ -237,11 +245,10 @@ pub fn scalar_rate() -> ScalarRate {
         t.elapsed().as_secs_f64()
     });
     let flops = (2 * N * REPS) as f64;
-    let ind_flops = (2 * (N / 4) * 4 * REPS) as f64;
     ScalarRate {
         dot_gflops: flops / dot_s / 1e9,
-        independent_gflops: ind_flops / ind_s / 1e9,
-        tanh_ns: tanh_s / REPS as f64 * 1e9,
+        independent_gflops: flops / ind_s / 1e9,
+        tanh_ns: tanh_s / (64 * tanh_reps) as f64 * 1e9,
         clock_ns: clock_s / REPS as f64 * 1e9,
     }
 }
@@ -267,7 +274,7 @@ pub struct CoreReport {
     pub flops: FlopCount,
     /// Measured scalar rates.
     pub scalar: ScalarRate,
-    /// Gflop/s the floor is taken at (`scalar.dot_gflops`).
+    /// Gflop/s the floor is taken at (`scalar.independent_gflops`).
     pub scalar_gflops: f64,
     /// `flops / scalar_gflops + transcendentals × tanh_ns` (ns).
     pub floor_ns: f64,
@@ -288,7 +295,8 @@ pub struct CoreReport {
 /// Clock reads the ARMA keeper makes per optimising step (train | predict | optimise).
 pub const KEEPER_CLOCK_READS: f64 = 4.0;
 
-fn loadavg() -> Option<f64> {
+/// `/proc/loadavg`'s 1-minute load, if readable.
+pub fn loadavg() -> Option<f64> {
     std::fs::read_to_string("/proc/loadavg")
         .ok()?
         .split_whitespace()
@@ -365,7 +373,7 @@ pub fn run(
         flops_per_step: flops.flops,
         flops,
         scalar,
-        scalar_gflops: scalar.dot_gflops,
+        scalar_gflops: scalar.independent_gflops,
         floor_ns,
         ratio_p50_to_floor: core.p50 as f64 / floor_ns,
         instrumentation_ns_per_step: KEEPER_CLOCK_READS * scalar.clock_ns,

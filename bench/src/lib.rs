@@ -10,6 +10,7 @@ pub mod cli;
 pub mod core;
 pub mod dpfigs;
 pub mod exact;
+pub mod ipc;
 pub mod keepers;
 pub mod launcher;
 pub mod logger;

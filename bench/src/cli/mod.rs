@@ -4,6 +4,7 @@
 
 pub mod core;
 pub mod export;
+pub mod ipc;
 pub mod logger;
 pub mod paper;
 pub mod report;
@@ -42,6 +43,11 @@ pub enum Command {
     Export(export::ExportArgs),
     /// The controller core in process: stage percentiles, allocations, arithmetic floor.
     Core(core::CoreArgs),
+    /// State → command round trips: iceoryx2 (busy, event), UDP, Unix datagram socket.
+    Ipc(ipc::IpcArgs),
+    /// The echo peer of `bench ipc` (launcher use).
+    #[command(name = "ipc-echo", hide = true)]
+    IpcEcho(ipc::EchoArgs),
     /// The plant process (same command line as the `plant` binary; launcher use).
     Plant(run::PassThrough),
     /// The controller process (same command line as the `controller` binary).
@@ -62,5 +68,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Report(a) => report::run(a),
         Command::Export(a) => export::run(a),
         Command::Core(a) => core::run(a),
+        Command::Ipc(a) => ipc::run(a),
+        Command::IpcEcho(a) => ipc::echo(a),
     }
 }
