@@ -27,6 +27,11 @@ pub struct CoreArgs {
     /// omitted.
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
+    /// Run the measuring thread SCHED_FIFO at this priority (1-99), pinned to CPU 0, as
+    /// the controller process runs with `--rt-priority` (keeps other work on the machine
+    /// from preempting it).
+    #[arg(long)]
+    pub rt_priority: Option<i32>,
     /// Print JSON.
     #[arg(long)]
     pub json: bool,
@@ -83,6 +88,14 @@ pub fn run(a: CoreArgs) -> Result<(), CliError> {
         Some(p) => controller::cli::load_config(p)?,
         None => ArmaConfig::default(),
     };
+    if let Some(p) = a.rt_priority {
+        check_range("--rt-priority", p as f64, 1.0, 99.0, false)?;
+        let rt = shared::rt::apply("bench-core", Some(0), Some(p), false, false);
+        eprintln!(
+            "real-time settings: {}",
+            serde_json::to_string(&rt).unwrap_or_default()
+        );
+    }
     let r = core::run(&sc, &vessel, &cfg, a.steps).map_err(|e| match e {
         crate::sim::RunError::Config(c) => CliError::from(c),
         e => CliError::Failed(e.to_string()),
