@@ -10,8 +10,10 @@
 
 pub mod analysis;
 pub mod cli;
+pub mod core;
 pub mod dpfigs;
 pub mod exact;
+pub mod ipc;
 pub mod keepers;
 pub mod launcher;
 pub mod logger;

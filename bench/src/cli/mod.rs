@@ -2,7 +2,9 @@
 //!
 //! Exit codes: 0 success, 2 bad input (arguments, scenario or vessel file), 1 failures.
 
+pub mod core;
 pub mod export;
+pub mod ipc;
 pub mod logger;
 pub mod paper;
 pub mod report;
@@ -39,6 +41,13 @@ pub enum Command {
     Report(report::ReportArgs),
     /// Export a run log as CSV files (state, command, timing, tick).
     Export(export::ExportArgs),
+    /// The controller core in process: stage percentiles, allocations, arithmetic floor.
+    Core(core::CoreArgs),
+    /// State → command round trips: iceoryx2 (busy, event), UDP, Unix datagram socket.
+    Ipc(ipc::IpcArgs),
+    /// The echo peer of `bench ipc` (launcher use).
+    #[command(name = "ipc-echo", hide = true)]
+    IpcEcho(ipc::EchoArgs),
     /// The plant process (same command line as the `plant` binary; launcher use).
     Plant(run::PassThrough),
     /// The controller process (same command line as the `controller` binary).
@@ -58,5 +67,8 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Logger(a) => logger::run(a),
         Command::Report(a) => report::run(a),
         Command::Export(a) => export::run(a),
+        Command::Core(a) => core::run(a),
+        Command::Ipc(a) => ipc::run(a),
+        Command::IpcEcho(a) => ipc::echo(a),
     }
 }
