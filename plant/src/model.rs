@@ -1,4 +1,4 @@
-//! The Mariner-class 3-DOF manoeuvring model (paper eqs. 13–19, DESIGN.md §5).
+//! The Mariner-class 3-DOF manoeuvring model (paper eqs. 13–19; Chislett & Strøm-Tejsen 1965 coefficients as tabulated in PNA 1989).
 //!
 //! Chislett & Strøm-Tejsen (1965) hydrodynamic derivatives in the prime system built on
 //! the **instantaneous** speed U = sqrt((U0+Δu)² + v²). The coefficients use the
@@ -78,7 +78,7 @@ impl Default for Coefficients {
 }
 
 impl Coefficients {
-    /// The Mariner table of DESIGN.md §5.
+    /// The Mariner table (Chislett & Strøm-Tejsen 1965, PNA 1989; ×1e-5 prime units).
     pub fn mariner() -> Self {
         Self {
             m: 798.0,

@@ -1,5 +1,5 @@
 //! The plant process: the Mariner simulator ([`SimSource`]) on the tick loop
-//! ([`crate::tick`], DESIGN.md §4) over the instance's iceoryx2 ports.
+//! ([`crate::tick`], the timing model in `docs/tick-loop.md`) over the instance's iceoryx2 ports.
 //!
 //! The schedule, the deadline (`due + deadline_fraction·P`), the tick-0 handshake, the
 //! command wait, hold/safe, skipped periods and the tick records are the tick loop's;
