@@ -1,0 +1,233 @@
+//! The bridge's limits: staleness and frozen-value limits per quantity, the datum-distance
+//! flag, and the map from a thrust order (X°) to a TRC demand. Validated with errors that
+//! name the field and its range; deserialisable so that a `[bridge]` table of a vessel or
+//! scenario file can carry it.
+
+use serde::{Deserialize, Serialize};
+
+/// A configuration value out of range.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ConfigError {
+    /// `field` = `value` outside `[min, max]`.
+    #[error("{field}: {value} is outside [{min}, {max}]")]
+    OutOfRange {
+        /// Dotted field name, e.g. `bridge.heading.stale_s`.
+        field: String,
+        /// The value given.
+        value: f64,
+        /// Lowest allowed.
+        min: f64,
+        /// Highest allowed.
+        max: f64,
+    },
+}
+
+fn check(field: &str, value: f64, min: f64, max: f64) -> Result<(), ConfigError> {
+    if value.is_finite() && (min..=max).contains(&value) {
+        Ok(())
+    } else {
+        Err(ConfigError::OutOfRange {
+            field: field.to_string(),
+            value,
+            min,
+            max,
+        })
+    }
+}
+
+/// Age limits of one quantity.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Limits {
+    /// A value older than this (s) is stale.
+    pub stale_s: f64,
+    /// A value that has not changed for this long (s) while still being received is
+    /// frozen (a stuck sensor); `None` disables the check.
+    pub frozen_s: Option<f64>,
+}
+
+impl Limits {
+    fn validate(&self, name: &str) -> Result<(), ConfigError> {
+        check(
+            &format!("bridge.{name}.stale_s"),
+            self.stale_s,
+            0.01,
+            3600.0,
+        )?;
+        if let Some(f) = self.frozen_s {
+            check(&format!("bridge.{name}.frozen_s"), f, 0.1, 86_400.0)?;
+        }
+        Ok(())
+    }
+}
+
+/// Map from the controller's thrust order (non-dimensional X°) to one TRC RPM demand in
+/// per cent: `demand = clamp(offset_percent + percent_per_unit · X°, ±max_percent)`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ThrustMap {
+    /// TRC thruster number (0–9).
+    pub thruster: u8,
+    /// Demand (%) at X° = 0.
+    pub offset_percent: f64,
+    /// Demand change (%) per unit of X°.
+    pub percent_per_unit: f64,
+    /// Demand limit (%).
+    pub max_percent: f64,
+}
+
+impl Default for ThrustMap {
+    fn default() -> Self {
+        Self {
+            thruster: 1,
+            offset_percent: 0.0,
+            percent_per_unit: 100.0,
+            max_percent: 100.0,
+        }
+    }
+}
+
+impl ThrustMap {
+    /// Checks every field's range.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check("bridge.thrust.thruster", f64::from(self.thruster), 0.0, 9.0)?;
+        check(
+            "bridge.thrust.offset_percent",
+            self.offset_percent,
+            -100.0,
+            100.0,
+        )?;
+        check(
+            "bridge.thrust.percent_per_unit",
+            self.percent_per_unit,
+            -10_000.0,
+            10_000.0,
+        )?;
+        check("bridge.thrust.max_percent", self.max_percent, 0.0, 100.0)
+    }
+
+    /// The demand (%) for a thrust order.
+    pub fn demand_percent(&self, thrust_x0: f64) -> f64 {
+        (self.offset_percent + self.percent_per_unit * thrust_x0)
+            .clamp(-self.max_percent, self.max_percent)
+    }
+}
+
+/// Everything the state assembly needs to judge its inputs.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct BridgeConfig {
+    /// Position (GGA/RMC/GNS/GLL).
+    pub position: Limits,
+    /// Heading (THS/HDT/HDG).
+    pub heading: Limits,
+    /// Rate of turn (ROT).
+    pub rate_of_turn: Limits,
+    /// Speeds (VBW/VHW/RMC/VTG).
+    pub speed: Limits,
+    /// Rudder feedback (RSA).
+    pub rudder: Limits,
+    /// Positions farther than this (m) from the datum are flagged degraded: the flat-earth
+    /// frame's east scale is off by ≈ d/R·tan φ there.
+    pub datum_far_m: f64,
+    /// The thrust → TRC demand map.
+    pub thrust: ThrustMap,
+}
+
+impl Default for BridgeConfig {
+    /// Defaults for GNSS at 1 Hz and heading/rate sensors at ≥ 5 Hz: a position may miss
+    /// two fixes, a heading four samples. Frozen checks on position and heading only: a
+    /// held ship's rate of turn and speeds can legitimately read 0.0 for minutes.
+    fn default() -> Self {
+        Self {
+            position: Limits {
+                stale_s: 3.0,
+                frozen_s: Some(60.0),
+            },
+            heading: Limits {
+                stale_s: 1.0,
+                frozen_s: Some(60.0),
+            },
+            rate_of_turn: Limits {
+                stale_s: 1.0,
+                frozen_s: None,
+            },
+            speed: Limits {
+                stale_s: 3.0,
+                frozen_s: None,
+            },
+            rudder: Limits {
+                stale_s: 1.0,
+                frozen_s: None,
+            },
+            datum_far_m: 10_000.0,
+            thrust: ThrustMap::default(),
+        }
+    }
+}
+
+impl BridgeConfig {
+    /// Checks every field's range.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        self.position.validate("position")?;
+        self.heading.validate("heading")?;
+        self.rate_of_turn.validate("rate_of_turn")?;
+        self.speed.validate("speed")?;
+        self.rudder.validate("rudder")?;
+        check("bridge.datum_far_m", self.datum_far_m, 100.0, 1_000_000.0)?;
+        self.thrust.validate()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Catches defaults that fail their own validation, and a validator that lets a bad
+    /// value through or names the wrong field.
+    #[test]
+    fn defaults_validate_and_errors_name_the_field() {
+        BridgeConfig::default().validate().unwrap();
+        let mut c = BridgeConfig::default();
+        c.heading.stale_s = 0.0;
+        assert_eq!(
+            c.validate().unwrap_err().to_string(),
+            "bridge.heading.stale_s: 0 is outside [0.01, 3600]"
+        );
+        let mut c = BridgeConfig::default();
+        c.position.frozen_s = Some(f64::NAN);
+        assert!(c
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .starts_with("bridge.position.frozen_s"));
+        let mut c = BridgeConfig::default();
+        c.thrust.thruster = 12;
+        assert!(c.validate().is_err());
+    }
+
+    /// Catches an unclamped or sign-flipped thrust map.
+    #[test]
+    fn thrust_map_scales_and_clamps() {
+        let m = ThrustMap {
+            thruster: 1,
+            offset_percent: 10.0,
+            percent_per_unit: 50.0,
+            max_percent: 80.0,
+        };
+        assert_eq!(m.demand_percent(0.5), 35.0);
+        assert_eq!(m.demand_percent(5.0), 80.0);
+        assert_eq!(m.demand_percent(-5.0), -80.0);
+    }
+
+    /// Catches a partial table that cannot be read (missing sections must take their
+    /// defaults, a missing `frozen_s` means off) or unknown keys silently ignored.
+    #[test]
+    fn deserialises_a_partial_table_and_rejects_unknown_keys() {
+        let c: BridgeConfig = serde_json::from_str(r#"{"heading": {"stale_s": 0.5}}"#).unwrap();
+        assert_eq!(c.heading.stale_s, 0.5);
+        assert_eq!(c.heading.frozen_s, None);
+        assert_eq!(c.position, BridgeConfig::default().position);
+        assert!(serde_json::from_str::<BridgeConfig>(r#"{"headng": {"stale_s": 0.5}}"#).is_err());
+    }
+}

@@ -1,0 +1,627 @@
+//! Where NMEA comes from and where commands go.
+//!
+//! * Line sources `udp://ADDR:PORT` (listen), `tcp://HOST:PORT` (connect; reconnects
+//!   every second after a disconnect), `file:PATH` (replayed at the recorded pace times
+//!   `--replay-speed`). The file's pace comes from the UTC time of its fixes
+//!   (GGA/RMC/GNS/GLL): every sentence is released when the last fix time seen, relative
+//!   to the first, has elapsed (÷ speed); sentences before the first time are released
+//!   at once. A file without times replays as fast as it can be read.
+//! * Commands out: `udp://HOST:PORT`, a non-blocking socket; a send that would block is
+//!   dropped and counted.
+//!
+//! A reader thread owns the socket or file and the [`Reader`]; decoded sentences reach
+//! the tick thread through a bounded `std::sync::mpsc::sync_channel` (a lock-free ring:
+//! `try_recv` never blocks nor allocates). When it is full the reader drops and counts.
+
+use std::io::Read;
+use std::net::{TcpStream, ToSocketAddrs, UdpSocket};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TrySendError};
+use std::sync::Arc;
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+use crate::nmea::line::ChecksumPolicy;
+use crate::nmea::sentences::Decoded;
+use crate::nmea::{Counters, Reader};
+
+/// A parsed `udp://`, `tcp://` or `file:` argument.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Endpoint {
+    /// `udp://ADDR:PORT`.
+    Udp(String),
+    /// `tcp://HOST:PORT`.
+    Tcp(String),
+    /// `file:PATH`.
+    File(PathBuf),
+}
+
+/// A bad endpoint argument (exit code 2).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum EndpointError {
+    /// Unknown scheme.
+    #[error("{arg}: {given:?} must be udp://ADDR:PORT, tcp://HOST:PORT or file:PATH")]
+    Scheme {
+        /// The option, e.g. `--nmea-in`.
+        arg: &'static str,
+        /// The value.
+        given: String,
+    },
+    /// `HOST:PORT` malformed.
+    #[error("{arg}: {given:?}: {reason}")]
+    Address {
+        /// The option.
+        arg: &'static str,
+        /// The value.
+        given: String,
+        /// What is wrong.
+        reason: &'static str,
+    },
+}
+
+fn host_port(arg: &'static str, given: &str, rest: &str) -> Result<String, EndpointError> {
+    let bad = |reason| EndpointError::Address {
+        arg,
+        given: given.to_string(),
+        reason,
+    };
+    let (host, port) = rest.rsplit_once(':').ok_or(bad("missing :PORT"))?;
+    if host.is_empty() {
+        return Err(bad("missing host"));
+    }
+    match port.parse::<u16>() {
+        Ok(p) if p > 0 => Ok(rest.to_string()),
+        _ => Err(bad("port must be an integer in [1, 65535]")),
+    }
+}
+
+impl Endpoint {
+    /// Parses the argument of option `arg` (named in errors).
+    pub fn parse(arg: &'static str, s: &str) -> Result<Self, EndpointError> {
+        if let Some(rest) = s.strip_prefix("udp://") {
+            Ok(Self::Udp(host_port(arg, s, rest)?))
+        } else if let Some(rest) = s.strip_prefix("tcp://") {
+            Ok(Self::Tcp(host_port(arg, s, rest)?))
+        } else if let Some(rest) = s.strip_prefix("file:") {
+            if rest.is_empty() {
+                return Err(EndpointError::Address {
+                    arg,
+                    given: s.to_string(),
+                    reason: "missing path",
+                });
+            }
+            Ok(Self::File(PathBuf::from(rest)))
+        } else {
+            Err(EndpointError::Scheme {
+                arg,
+                given: s.to_string(),
+            })
+        }
+    }
+}
+
+/// Opening a source or sink failed.
+#[derive(Debug, thiserror::Error)]
+pub enum IoError {
+    /// The file cannot be opened (exit code 2: a bad file argument).
+    #[error("cannot open {path}: {source}")]
+    Open {
+        /// The path.
+        path: String,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// A socket cannot be bound, connected or resolved.
+    #[error("{what} {addr}: {source}")]
+    Socket {
+        /// What was tried.
+        what: &'static str,
+        /// The address.
+        addr: String,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// UDP only for commands.
+    #[error("--commands-out must be udp://HOST:PORT")]
+    CommandsNotUdp,
+}
+
+/// A decoded sentence and when the reader thread received it (monotonic ns).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Received {
+    /// The sentence.
+    pub decoded: Decoded,
+    /// Receive time (CLOCK_MONOTONIC ns).
+    pub rx_ns: u64,
+}
+
+/// Options of a line source.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SourceOptions {
+    /// File replay speed (1 = recorded pace); ignored for sockets.
+    pub replay_speed: f64,
+    /// Missing-checksum policy.
+    pub policy: ChecksumPolicy,
+    /// Handoff capacity (sentences).
+    pub capacity: usize,
+}
+
+impl Default for SourceOptions {
+    fn default() -> Self {
+        Self {
+            replay_speed: 1.0,
+            policy: ChecksumPolicy::Require,
+            capacity: 4096,
+        }
+    }
+}
+
+/// The reader thread's counters, readable from any thread without locks.
+#[derive(Debug, Default)]
+struct SharedStats {
+    counters: [AtomicU64; 11],
+    dropped: AtomicU64,
+    reconnects: AtomicU64,
+    finished: AtomicBool,
+}
+
+impl SharedStats {
+    fn store(&self, c: &Counters) {
+        let v = [
+            c.lines,
+            c.accepted,
+            c.bad_checksum,
+            c.missing_checksum,
+            c.malformed,
+            c.overlong,
+            c.unsupported,
+            c.invalid_status,
+            c.comments,
+            c.over_nominal,
+            c.unchecked,
+        ];
+        for (a, v) in self.counters.iter().zip(v) {
+            a.store(v, Ordering::Relaxed);
+        }
+    }
+
+    fn load(&self) -> Counters {
+        let l = |i: usize| self.counters[i].load(Ordering::Relaxed);
+        Counters {
+            lines: l(0),
+            accepted: l(1),
+            bad_checksum: l(2),
+            missing_checksum: l(3),
+            malformed: l(4),
+            overlong: l(5),
+            unsupported: l(6),
+            invalid_status: l(7),
+            comments: l(8),
+            over_nominal: l(9),
+            unchecked: l(10),
+        }
+    }
+}
+
+/// The file's clock: seconds since its first fix time, from the UTC times of fixes,
+/// monotone, across midnight.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct FileClock {
+    first: Option<f64>,
+    last_raw: f64,
+    days: f64,
+    now: f64,
+}
+
+impl FileClock {
+    /// Takes a UTC time of day (s); returns the clock.
+    pub fn observe(&mut self, utc_s: f64) -> f64 {
+        match self.first {
+            None => {
+                self.first = Some(utc_s);
+                self.last_raw = utc_s;
+            }
+            Some(first) => {
+                if utc_s < self.last_raw - 43_200.0 {
+                    self.days += 86_400.0;
+                }
+                self.last_raw = utc_s;
+                self.now = self.now.max(utc_s + self.days - first);
+            }
+        }
+        self.now
+    }
+
+    /// Seconds since the first fix time (0 before it).
+    pub fn now(&self) -> f64 {
+        self.now
+    }
+}
+
+/// A running line source: a reader thread and the handoff to the tick thread.
+pub struct LineSource {
+    rx: Receiver<Received>,
+    stop: Arc<AtomicBool>,
+    stats: Arc<SharedStats>,
+    thread: Option<JoinHandle<()>>,
+}
+
+enum Input {
+    Udp(UdpSocket),
+    Tcp(String, Option<TcpStream>),
+    File(std::fs::File),
+}
+
+const POLL: Duration = Duration::from_millis(100);
+
+impl LineSource {
+    /// Opens the endpoint (errors now, not later) and starts the reader thread.
+    pub fn spawn(ep: &Endpoint, opts: SourceOptions) -> Result<Self, IoError> {
+        let input = match ep {
+            Endpoint::Udp(addr) => {
+                let s = UdpSocket::bind(addr).map_err(|source| IoError::Socket {
+                    what: "cannot bind",
+                    addr: addr.clone(),
+                    source,
+                })?;
+                s.set_read_timeout(Some(POLL))
+                    .map_err(|source| IoError::Socket {
+                        what: "cannot configure",
+                        addr: addr.clone(),
+                        source,
+                    })?;
+                Input::Udp(s)
+            }
+            Endpoint::Tcp(addr) => {
+                let s = connect(addr)?;
+                Input::Tcp(addr.clone(), Some(s))
+            }
+            Endpoint::File(p) => {
+                let f = std::fs::File::open(p).map_err(|source| IoError::Open {
+                    path: p.display().to_string(),
+                    source,
+                })?;
+                Input::File(f)
+            }
+        };
+        let (tx, rx) = sync_channel(opts.capacity.max(1));
+        let stop = Arc::new(AtomicBool::new(false));
+        let stats = Arc::new(SharedStats::default());
+        let (stop2, stats2) = (stop.clone(), stats.clone());
+        let thread = std::thread::Builder::new()
+            .name("nmea-reader".into())
+            .spawn(move || run_reader(input, opts, tx, &stop2, &stats2))
+            .map_err(|source| IoError::Socket {
+                what: "cannot start the reader thread for",
+                addr: String::new(),
+                source,
+            })?;
+        Ok(Self {
+            rx,
+            stop,
+            stats,
+            thread: Some(thread),
+        })
+    }
+
+    /// Hands every sentence received so far to `f`; never blocks. Returns how many.
+    pub fn drain(&mut self, mut f: impl FnMut(Received)) -> usize {
+        let mut n = 0;
+        while let Ok(r) = self.rx.try_recv() {
+            f(r);
+            n += 1;
+        }
+        n
+    }
+
+    /// Line counters so far.
+    pub fn counters(&self) -> Counters {
+        self.stats.load()
+    }
+
+    /// Sentences dropped because the handoff was full.
+    pub fn dropped(&self) -> u64 {
+        self.stats.dropped.load(Ordering::Relaxed)
+    }
+
+    /// TCP reconnections so far.
+    pub fn reconnects(&self) -> u64 {
+        self.stats.reconnects.load(Ordering::Relaxed)
+    }
+
+    /// The file has been read to its end (never true for sockets).
+    pub fn finished(&self) -> bool {
+        self.stats.finished.load(Ordering::Acquire)
+    }
+}
+
+impl Drop for LineSource {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+fn connect(addr: &str) -> Result<TcpStream, IoError> {
+    let err = |what, source| IoError::Socket {
+        what,
+        addr: addr.to_string(),
+        source,
+    };
+    let sa = addr
+        .to_socket_addrs()
+        .map_err(|e| err("cannot resolve", e))?
+        .next()
+        .ok_or_else(|| {
+            err(
+                "cannot resolve",
+                std::io::Error::from(std::io::ErrorKind::NotFound),
+            )
+        })?;
+    let s = TcpStream::connect_timeout(&sa, Duration::from_secs(2))
+        .map_err(|e| err("cannot connect to", e))?;
+    s.set_read_timeout(Some(POLL))
+        .map_err(|e| err("cannot configure", e))?;
+    Ok(s)
+}
+
+fn run_reader(
+    mut input: Input,
+    opts: SourceOptions,
+    tx: SyncSender<Received>,
+    stop: &AtomicBool,
+    stats: &SharedStats,
+) {
+    let mut reader = Reader::new(opts.policy);
+    let mut buf = [0u8; 4096];
+    let mut clock = FileClock::default();
+    let start = std::time::Instant::now();
+    let speed = if opts.replay_speed.is_finite() && opts.replay_speed > 0.0 {
+        opts.replay_speed
+    } else {
+        1.0
+    };
+    let send = |d: Decoded, pace: bool, clock: &mut FileClock| {
+        if pace {
+            if let Some(t) = d.utc_s {
+                let target = Duration::from_secs_f64(clock.observe(t) / speed);
+                // Sleep in short steps so a stop request is seen.
+                while !stop.load(Ordering::Relaxed) {
+                    let el = start.elapsed();
+                    if el >= target {
+                        break;
+                    }
+                    std::thread::sleep((target - el).min(POLL));
+                }
+            }
+        }
+        let r = Received {
+            decoded: d,
+            rx_ns: shared::clock::monotonic_ns(),
+        };
+        if let Err(TrySendError::Full(_)) = tx.try_send(r) {
+            stats.dropped.fetch_add(1, Ordering::Relaxed);
+        }
+    };
+    while !stop.load(Ordering::Relaxed) {
+        match &mut input {
+            Input::Udp(s) => match s.recv(&mut buf) {
+                Ok(n) => {
+                    reader.feed(&buf[..n], &mut |d| send(d, false, &mut clock));
+                    // A datagram ends its last line.
+                    reader.finish(&mut |d| send(d, false, &mut clock));
+                }
+                Err(_) => continue,
+            },
+            Input::Tcp(addr, stream) => match stream {
+                Some(s) => match s.read(&mut buf) {
+                    Ok(0) => {
+                        reader.finish(&mut |d| send(d, false, &mut clock));
+                        *stream = None;
+                    }
+                    Ok(n) => reader.feed(&buf[..n], &mut |d| send(d, false, &mut clock)),
+                    Err(e)
+                        if matches!(
+                            e.kind(),
+                            std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                        ) => {}
+                    Err(_) => *stream = None,
+                },
+                None => {
+                    std::thread::sleep(Duration::from_secs(1));
+                    if let Ok(s) = connect(addr) {
+                        stats.reconnects.fetch_add(1, Ordering::Relaxed);
+                        *stream = Some(s);
+                    }
+                }
+            },
+            Input::File(f) => match f.read(&mut buf) {
+                Ok(0) | Err(_) => {
+                    reader.finish(&mut |d| send(d, true, &mut clock));
+                    stats.store(&reader.counters());
+                    stats.finished.store(true, Ordering::Release);
+                    return;
+                }
+                Ok(n) => reader.feed(&buf[..n], &mut |d| send(d, true, &mut clock)),
+            },
+        }
+        if let Some(notice) = reader.take_notice() {
+            // The reader thread is not the tick path: a one-time notice may print.
+            eprintln!("sensor-bridge: {}", crate::decode::notice_text(notice));
+        }
+        stats.store(&reader.counters());
+    }
+}
+
+/// The UDP command sink.
+pub struct CommandSink {
+    socket: UdpSocket,
+    sent: u64,
+    dropped: u64,
+}
+
+impl CommandSink {
+    /// Opens a non-blocking UDP socket connected to the endpoint.
+    pub fn open(ep: &Endpoint) -> Result<Self, IoError> {
+        let Endpoint::Udp(addr) = ep else {
+            return Err(IoError::CommandsNotUdp);
+        };
+        let err = |what, source| IoError::Socket {
+            what,
+            addr: addr.clone(),
+            source,
+        };
+        let target = addr
+            .to_socket_addrs()
+            .map_err(|e| err("cannot resolve", e))?
+            .next()
+            .ok_or_else(|| {
+                err(
+                    "cannot resolve",
+                    std::io::Error::from(std::io::ErrorKind::NotFound),
+                )
+            })?;
+        let local = if target.is_ipv4() {
+            "0.0.0.0:0"
+        } else {
+            "[::]:0"
+        };
+        let socket = UdpSocket::bind(local).map_err(|e| err("cannot bind for", e))?;
+        socket
+            .connect(target)
+            .map_err(|e| err("cannot connect to", e))?;
+        socket
+            .set_nonblocking(true)
+            .map_err(|e| err("cannot configure", e))?;
+        Ok(Self {
+            socket,
+            sent: 0,
+            dropped: 0,
+        })
+    }
+
+    /// Sends one datagram; never blocks. A failed send (would block, nobody listening)
+    /// is counted in [`CommandSink::dropped`], not an error: the next tick sends again.
+    pub fn send(&mut self, bytes: &[u8]) -> bool {
+        match self.socket.send(bytes) {
+            Ok(_) => {
+                self.sent += 1;
+                true
+            }
+            Err(_) => {
+                self.dropped += 1;
+                false
+            }
+        }
+    }
+
+    /// Datagrams sent.
+    pub fn sent(&self) -> u64 {
+        self.sent
+    }
+
+    /// Datagrams not sent.
+    pub fn dropped(&self) -> u64 {
+        self.dropped
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::io::Write;
+
+    /// Catches endpoint arguments accepted with a bad scheme, host or port.
+    #[test]
+    fn endpoints_parse_or_say_why_not() {
+        assert_eq!(
+            Endpoint::parse("--nmea-in", "udp://0.0.0.0:10110"),
+            Ok(Endpoint::Udp("0.0.0.0:10110".into()))
+        );
+        assert_eq!(
+            Endpoint::parse("--nmea-in", "file:log.nmea"),
+            Ok(Endpoint::File("log.nmea".into()))
+        );
+        assert!(matches!(
+            Endpoint::parse("--nmea-in", "serial:/dev/ttyS0"),
+            Err(EndpointError::Scheme { .. })
+        ));
+        let e = Endpoint::parse("--nmea-in", "tcp://host:99999").unwrap_err();
+        assert!(e.to_string().contains("[1, 65535]"), "{e}");
+        assert!(Endpoint::parse("--nmea-in", "udp://:10").is_err());
+        assert!(Endpoint::parse("--nmea-in", "file:").is_err());
+    }
+
+    /// Catches a file clock that stops at midnight or runs backwards on an out-of-order
+    /// time.
+    #[test]
+    fn file_clock_crosses_midnight_and_is_monotone() {
+        let mut c = FileClock::default();
+        assert_eq!(c.observe(86_399.0), 0.0);
+        assert_eq!(c.observe(1.0), 2.0);
+        assert_eq!(c.observe(0.5), 2.0);
+        assert_eq!(c.observe(3.0), 4.0);
+    }
+
+    /// Catches a UDP source that loses datagrams' last lines (no trailing newline) or
+    /// blocks the draining side; and a command sink that cannot reach it.
+    #[test]
+    fn udp_round_trip_through_the_reader_thread() {
+        let probe = UdpSocket::bind("127.0.0.1:0").unwrap();
+        let addr = probe.local_addr().unwrap().to_string();
+        drop(probe);
+        let ep = Endpoint::parse("--nmea-in", &format!("udp://{addr}")).unwrap();
+        let mut src = LineSource::spawn(&ep, SourceOptions::default()).unwrap();
+        let mut sink = CommandSink::open(&ep).unwrap();
+        // Real sentence (compass HDG) without a trailing newline, plus garbage.
+        assert!(sink.send(b"$HCHDG,98.3,0.0,E,12.6,W*57"));
+        assert!(sink.send(b"\x00\x01garbage\n"));
+        let mut got = Vec::new();
+        let t0 = std::time::Instant::now();
+        while got.is_empty() && t0.elapsed() < Duration::from_secs(5) {
+            src.drain(|r| got.push(r));
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        assert_eq!(got.len(), 1);
+        while src.counters().lines < 2 && t0.elapsed() < Duration::from_secs(5) {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        let c = src.counters();
+        assert_eq!((c.lines, c.accepted, c.malformed), (2, 1, 1), "{c:?}");
+    }
+
+    /// Catches a file replay that ignores the recorded pace: two fixes 1 s apart replayed
+    /// at speed 4 cannot finish before 0.25 s (only a lower bound: no timing is asserted
+    /// beyond "it waited").
+    #[test]
+    fn file_replay_follows_fix_times_scaled_by_speed() {
+        let dir = std::env::temp_dir().join(format!("bridge-replay-{}", std::process::id()));
+        let mut f = std::fs::File::create(&dir).unwrap();
+        // Two real GGA lines from the `nmea` crate's test data (a MediaTek receiver).
+        writeln!(
+            f,
+            "$GPGGA,171725.000,6847.2473,N,03245.8351,E,1,08,1.0,87.7,M,18.5,M,,0000*66\n\
+             $GPGGA,171726.000,6847.2473,N,03245.8352,E,1,08,1.0,87.8,M,18.5,M,,0000*69"
+        )
+        .unwrap();
+        drop(f);
+        let opts = SourceOptions {
+            replay_speed: 4.0,
+            ..SourceOptions::default()
+        };
+        let t0 = std::time::Instant::now();
+        let mut src = LineSource::spawn(&Endpoint::File(dir.clone()), opts).unwrap();
+        let mut n = 0;
+        while !src.finished() && t0.elapsed() < Duration::from_secs(5) {
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        let el = t0.elapsed();
+        src.drain(|_| n += 1);
+        std::fs::remove_file(&dir).unwrap();
+        assert_eq!(n, 2);
+        assert!(el >= Duration::from_millis(240), "{el:?}");
+    }
+}

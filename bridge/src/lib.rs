@@ -1,0 +1,29 @@
+//! The NMEA 0183 sensor bridge: what replaces the simulated plant on a real vessel.
+//!
+//! * [`nmea`]: framing and checksums ([`nmea::line`]), sentence parsers
+//!   ([`nmea::sentences`]; GGA/RMC/GNS/GLL/VTG/VHW/HDT through the `nmea` crate,
+//!   THS/HDG/ROT/VBW/RSA here), ROR/TRC encoders ([`nmea::encode`]), and the counting
+//!   [`nmea::Reader`].
+//! * [`geo`]: latitude/longitude ↔ local metres about a datum (WGS-84).
+//! * [`state`]: the latest value and age of each quantity → a `StateSample`, with
+//!   staleness and frozen-value checks.
+//! * [`config`]: the limits, validated.
+//! * [`command`]: a controller command → ROR + TRC sentences.
+//! * [`io`]: line sources (UDP, TCP, file replay) on a reader thread with a lock-free
+//!   handoff, and the UDP command sink.
+//! * [`decode`]: the offline decoder behind `sensor-bridge decode`.
+//! * [`cli`]: the `sensor-bridge` command line.
+//!
+//! Depends on `shared` only: the plant's tick loop uses it as a state source.
+
+pub mod cli;
+pub mod command;
+pub mod config;
+pub mod decode;
+pub mod geo;
+pub mod io;
+pub mod nmea;
+pub mod state;
+
+pub use config::BridgeConfig;
+pub use state::StateAssembler;

@@ -1,0 +1,350 @@
+//! Command sentences out: ROR (rudder order) and TRC (thruster control), with checksums.
+//!
+//! Written into a fixed [`SentenceBuf`] with `core::fmt::Write`: no allocation, so the
+//! bridge can encode on its per-tick path.
+//!
+//! * `$--ROR,x.x,A,x.x,A,a*hh`: starboard (or single) rudder order (deg, negative = bow
+//!   to port), status, port rudder order, status, command source location.
+//! * `$--TRC,x,x.x,a,x.x,a,x.x,a,a*hh`: thruster number, RPM demand + mode (P = %,
+//!   R = rpm), pitch demand + mode (P = %, D = degrees), azimuth demand (deg, 0–359.9),
+//!   operating location, sentence status (`C` = command; `R` would be a status report).
+
+use std::fmt::Write as _;
+
+use super::line::checksum;
+
+/// Longest sentence we write (the nominal NMEA limit is 82 bytes with CR LF).
+const CAPACITY: usize = 96;
+
+/// A sentence being built: `$`, body, `*hh`, CR LF, on the stack.
+#[derive(Clone)]
+pub struct SentenceBuf {
+    bytes: [u8; CAPACITY],
+    len: usize,
+}
+
+impl Default for SentenceBuf {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl std::fmt::Write for SentenceBuf {
+    fn write_str(&mut self, s: &str) -> std::fmt::Result {
+        let end = self.len + s.len();
+        if end > CAPACITY {
+            return Err(std::fmt::Error);
+        }
+        self.bytes[self.len..end].copy_from_slice(s.as_bytes());
+        self.len = end;
+        Ok(())
+    }
+}
+
+impl SentenceBuf {
+    /// An empty buffer.
+    pub fn new() -> Self {
+        Self {
+            bytes: [0; CAPACITY],
+            len: 0,
+        }
+    }
+
+    /// The finished sentence, CR LF included.
+    pub fn as_bytes(&self) -> &[u8] {
+        &self.bytes[..self.len]
+    }
+
+    /// The finished sentence as text, CR LF included.
+    pub fn as_str(&self) -> &str {
+        // Only ASCII is ever written.
+        std::str::from_utf8(self.as_bytes()).unwrap_or("")
+    }
+
+    fn begin(&mut self, talker: [u8; 2], formatter: &str) -> Result<(), EncodeError> {
+        if !talker.iter().all(u8::is_ascii_uppercase) {
+            return Err(EncodeError::Talker);
+        }
+        self.len = 0;
+        self.bytes[0] = b'$';
+        self.bytes[1] = talker[0];
+        self.bytes[2] = talker[1];
+        self.len = 3;
+        self.write_str(formatter).map_err(|_| EncodeError::TooLong)
+    }
+
+    fn finish(&mut self) -> Result<(), EncodeError> {
+        let cs = checksum(&self.bytes[1..self.len]);
+        write!(self, "*{cs:02X}\r\n").map_err(|_| EncodeError::TooLong)
+    }
+}
+
+/// Why a command could not be encoded (nothing is sent then).
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum EncodeError {
+    /// A value is NaN or infinite.
+    #[error("{field} is not finite")]
+    NonFinite {
+        /// The field.
+        field: &'static str,
+    },
+    /// A value is outside its range.
+    #[error("{field} = {value} is outside [{min}, {max}]")]
+    OutOfRange {
+        /// The field.
+        field: &'static str,
+        /// The value given.
+        value: f64,
+        /// Lowest allowed.
+        min: f64,
+        /// Highest allowed.
+        max: f64,
+    },
+    /// The talker is not two upper-case letters.
+    #[error("talker must be two upper-case letters")]
+    Talker,
+    /// The sentence would exceed the buffer.
+    #[error("sentence too long")]
+    TooLong,
+}
+
+fn checked(field: &'static str, value: f64, min: f64, max: f64) -> Result<f64, EncodeError> {
+    if !value.is_finite() {
+        return Err(EncodeError::NonFinite { field });
+    }
+    if !(min..=max).contains(&value) {
+        return Err(EncodeError::OutOfRange {
+            field,
+            value,
+            min,
+            max,
+        });
+    }
+    Ok(value)
+}
+
+/// Where a command comes from (ROR field 5, TRC field 7).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Location {
+    /// `B`: bridge.
+    #[default]
+    Bridge,
+    /// `P`: port wing.
+    PortWing,
+    /// `S`: starboard wing.
+    StarboardWing,
+    /// `C`: engine control room.
+    EngineControlRoom,
+    /// `E`: engine-side / local.
+    EngineSide,
+    /// `W`: wing (port or starboard not specified).
+    Wing,
+}
+
+impl Location {
+    fn code(self) -> char {
+        match self {
+            Self::Bridge => 'B',
+            Self::PortWing => 'P',
+            Self::StarboardWing => 'S',
+            Self::EngineControlRoom => 'C',
+            Self::EngineSide => 'E',
+            Self::Wing => 'W',
+        }
+    }
+}
+
+/// A rudder order.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RudderOrder {
+    /// Starboard (or single) rudder order (deg), positive = bow to starboard.
+    pub starboard_deg: f64,
+    /// Port rudder order (deg) for twin rudders; `None` leaves the field empty.
+    pub port_deg: Option<f64>,
+    /// Command source location.
+    pub source: Location,
+}
+
+/// Writes `$<talker>ROR,…*hh\r\n`. Orders beyond ±90° are refused.
+pub fn encode_ror(
+    talker: [u8; 2],
+    order: &RudderOrder,
+    out: &mut SentenceBuf,
+) -> Result<(), EncodeError> {
+    let stbd = checked("rudder order", order.starboard_deg, -90.0, 90.0)?;
+    let port = order
+        .port_deg
+        .map(|p| checked("port rudder order", p, -90.0, 90.0))
+        .transpose()?;
+    out.begin(talker, "ROR")?;
+    let r = match port {
+        Some(p) => write!(out, ",{stbd:.1},A,{p:.1},A,{}", order.source.code()),
+        None => write!(out, ",{stbd:.1},A,,V,{}", order.source.code()),
+    };
+    r.map_err(|_| EncodeError::TooLong)?;
+    out.finish()
+}
+
+/// How a TRC RPM demand is expressed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RpmMode {
+    /// `P`: per cent of maximum.
+    Percent,
+    /// `R`: revolutions per minute.
+    Rpm,
+}
+
+/// How a TRC pitch demand is expressed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PitchMode {
+    /// `P`: per cent of maximum.
+    Percent,
+    /// `D`: degrees.
+    Degrees,
+}
+
+/// A thruster command.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ThrusterOrder {
+    /// Thruster number (0–9; the vessel's numbering).
+    pub thruster: u8,
+    /// RPM demand, or `None` (field sent empty, mode `V`).
+    pub rpm: Option<(f64, RpmMode)>,
+    /// Pitch demand, or `None` (field sent empty, mode `V`).
+    pub pitch: Option<(f64, PitchMode)>,
+    /// Azimuth demand (deg, [0, 360)), or `None` for a fixed thruster.
+    pub azimuth_deg: Option<f64>,
+    /// Operating location.
+    pub location: Location,
+}
+
+/// Writes `$<talker>TRC,…,C*hh\r\n` (status `C`: a command).
+pub fn encode_trc(
+    talker: [u8; 2],
+    order: &ThrusterOrder,
+    out: &mut SentenceBuf,
+) -> Result<(), EncodeError> {
+    if order.thruster > 9 {
+        return Err(EncodeError::OutOfRange {
+            field: "thruster number",
+            value: f64::from(order.thruster),
+            min: 0.0,
+            max: 9.0,
+        });
+    }
+    let rpm = match order.rpm {
+        Some((v, RpmMode::Percent)) => Some((checked("RPM demand (%)", v, -100.0, 100.0)?, 'P')),
+        Some((v, RpmMode::Rpm)) => Some((checked("RPM demand", v, -10_000.0, 10_000.0)?, 'R')),
+        None => None,
+    };
+    let pitch = match order.pitch {
+        Some((v, PitchMode::Percent)) => {
+            Some((checked("pitch demand (%)", v, -100.0, 100.0)?, 'P'))
+        }
+        Some((v, PitchMode::Degrees)) => {
+            Some((checked("pitch demand (deg)", v, -90.0, 90.0)?, 'D'))
+        }
+        None => None,
+    };
+    let azimuth = order
+        .azimuth_deg
+        .map(|a| checked("azimuth demand", a, 0.0, 359.95))
+        .transpose()?;
+    out.begin(talker, "TRC")?;
+    let mut r = write!(out, ",{}", order.thruster);
+    r = r.and_then(|_| match rpm {
+        Some((v, m)) => write!(out, ",{v:.1},{m}"),
+        None => write!(out, ",,V"),
+    });
+    r = r.and_then(|_| match pitch {
+        Some((v, m)) => write!(out, ",{v:.1},{m}"),
+        None => write!(out, ",,V"),
+    });
+    r = r.and_then(|_| match azimuth {
+        Some(a) => write!(out, ",{a:.1}"),
+        None => write!(out, ","),
+    });
+    r.and_then(|_| write!(out, ",{},C", order.location.code()))
+        .map_err(|_| EncodeError::TooLong)?;
+    out.finish()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::nmea::line::{classify, ChecksumPolicy, LineClass};
+
+    /// Catches a checksum over the wrong bytes (e.g. including `$`) or lower-case hex:
+    /// the expected strings are constructed by hand and their checksums computed
+    /// independently (Python XOR over the text between `$` and `*`).
+    #[test]
+    fn ror_and_trc_text_and_checksums() {
+        let mut b = SentenceBuf::new();
+        let ror = RudderOrder {
+            starboard_deg: -12.34,
+            port_deg: None,
+            source: Location::Bridge,
+        };
+        encode_ror(*b"AG", &ror, &mut b).unwrap();
+        assert_eq!(b.as_str(), "$AGROR,-12.3,A,,V,B*03\r\n");
+        let trc = ThrusterOrder {
+            thruster: 1,
+            rpm: Some((55.0, RpmMode::Percent)),
+            pitch: None,
+            azimuth_deg: None,
+            location: Location::Bridge,
+        };
+        encode_trc(*b"AG", &trc, &mut b).unwrap();
+        assert_eq!(b.as_str(), "$AGTRC,1,55.0,P,,V,,B,C*6B\r\n");
+    }
+
+    /// Catches encoded sentences our own reader would reject (framing/checksum drift).
+    #[test]
+    fn encoded_sentences_pass_our_reader() {
+        let mut b = SentenceBuf::new();
+        let trc = ThrusterOrder {
+            thruster: 2,
+            rpm: Some((-30.5, RpmMode::Rpm)),
+            pitch: Some((12.0, PitchMode::Degrees)),
+            azimuth_deg: Some(359.9),
+            location: Location::EngineControlRoom,
+        };
+        encode_trc(*b"AG", &trc, &mut b).unwrap();
+        let line = b.as_bytes().strip_suffix(b"\r\n").unwrap();
+        assert!(matches!(
+            classify(line, ChecksumPolicy::Require),
+            LineClass::Sentence(_)
+        ));
+    }
+
+    /// Catches NaN or out-of-range orders leaking onto the wire.
+    #[test]
+    fn bad_orders_are_refused() {
+        let mut b = SentenceBuf::new();
+        let mut ror = RudderOrder {
+            starboard_deg: f64::NAN,
+            port_deg: None,
+            source: Location::Bridge,
+        };
+        assert!(matches!(
+            encode_ror(*b"AG", &ror, &mut b),
+            Err(EncodeError::NonFinite { .. })
+        ));
+        ror.starboard_deg = 95.0;
+        assert!(matches!(
+            encode_ror(*b"AG", &ror, &mut b),
+            Err(EncodeError::OutOfRange { .. })
+        ));
+        assert_eq!(
+            encode_ror(
+                *b"ag",
+                &RudderOrder {
+                    starboard_deg: 1.0,
+                    ..ror
+                },
+                &mut b
+            ),
+            Err(EncodeError::Talker)
+        );
+    }
+}

@@ -1,0 +1,655 @@
+//! What one framed sentence says: the sentence-level parsers.
+//!
+//! GGA, RMC, GNS, GLL, VTG, VHW and HDT are parsed by the `nmea` crate (AeroRust);
+//! THS, HDG, ROT, VBW and RSA, which it does not cover, are parsed here. Either way the
+//! result is one [`Decoded`] (plain data, no heap), or a [`SentenceError`] saying why the
+//! sentence gives no usable data: its status/quality/mode field says invalid (or its
+//! required fields are empty), its fields do not parse or are out of range, or we do not
+//! read its type.
+//!
+//! Every number is checked finite and in range here: the `nmea` crate's float parser
+//! accepts `nan` and `inf`, and its lat/lon parser does not bound degrees or minutes.
+
+use chrono::{NaiveTime, Timelike};
+use nmea::sentences::FixType;
+use nmea::ParseResult;
+
+use super::line::{checksum, Frame};
+
+/// The sentence types the bridge reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SentenceKind {
+    /// GNSS fix data (`nmea` crate).
+    Gga,
+    /// Recommended minimum data (`nmea` crate).
+    Rmc,
+    /// GNSS fix data, multi-constellation (`nmea` crate).
+    Gns,
+    /// Geographic position (`nmea` crate).
+    Gll,
+    /// Course and speed over ground (`nmea` crate).
+    Vtg,
+    /// Water speed and heading (`nmea` crate).
+    Vhw,
+    /// Heading, true (`nmea` crate).
+    Hdt,
+    /// True heading and status (ours).
+    Ths,
+    /// Heading, deviation and variation (ours).
+    Hdg,
+    /// Rate of turn (ours).
+    Rot,
+    /// Dual ground/water speed (ours).
+    Vbw,
+    /// Rudder sensor angle (ours).
+    Rsa,
+}
+
+impl SentenceKind {
+    /// The kind for a three-letter sentence formatter, if we read it.
+    pub fn from_formatter(kind: &[u8; 3]) -> Option<Self> {
+        Some(match kind {
+            b"GGA" => Self::Gga,
+            b"RMC" => Self::Rmc,
+            b"GNS" => Self::Gns,
+            b"GLL" => Self::Gll,
+            b"VTG" => Self::Vtg,
+            b"VHW" => Self::Vhw,
+            b"HDT" => Self::Hdt,
+            b"THS" => Self::Ths,
+            b"HDG" => Self::Hdg,
+            b"ROT" => Self::Rot,
+            b"VBW" => Self::Vbw,
+            b"RSA" => Self::Rsa,
+            _ => return None,
+        })
+    }
+
+    /// The three-letter formatter.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Gga => "GGA",
+            Self::Rmc => "RMC",
+            Self::Gns => "GNS",
+            Self::Gll => "GLL",
+            Self::Vtg => "VTG",
+            Self::Vhw => "VHW",
+            Self::Hdt => "HDT",
+            Self::Ths => "THS",
+            Self::Hdg => "HDG",
+            Self::Rot => "ROT",
+            Self::Vbw => "VBW",
+            Self::Rsa => "RSA",
+        }
+    }
+
+    /// Whether the `nmea` crate parses this type (otherwise this crate does).
+    pub fn parsed_by_nmea_crate(self) -> bool {
+        matches!(
+            self,
+            Self::Gga | Self::Rmc | Self::Gns | Self::Gll | Self::Vtg | Self::Vhw | Self::Hdt
+        )
+    }
+}
+
+/// Which sensor a true heading came from, in the bridge's order of preference.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum HeadingSource {
+    /// THS (true heading with a mode): preferred.
+    Ths,
+    /// HDT.
+    Hdt,
+}
+
+/// The content of one accepted sentence. Angles in degrees, speeds in knots, as sent.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Data {
+    /// A position fix (GGA, RMC, GNS, GLL). RMC also carries SOG, COG and variation.
+    Fix {
+        /// Latitude (deg, north positive).
+        lat_deg: f64,
+        /// Longitude (deg, east positive).
+        lon_deg: f64,
+        /// The fix is estimated (dead reckoning) or manual: usable but degraded.
+        degraded: bool,
+        /// Speed over ground (kn), RMC only.
+        sog_kn: Option<f64>,
+        /// Course over ground (deg true), RMC only.
+        cog_deg: Option<f64>,
+        /// Magnetic variation (deg, east positive), RMC only.
+        variation_deg: Option<f64>,
+    },
+    /// A true heading (THS, HDT).
+    Heading {
+        /// Heading (deg true, clockwise from north, in [0, 360)).
+        true_deg: f64,
+        /// The sentence it came from.
+        source: HeadingSource,
+        /// THS mode E (estimated) or M (manual): usable but degraded.
+        degraded: bool,
+    },
+    /// A magnetic sensor heading (HDG), to be corrected to true.
+    MagneticHeading {
+        /// Magnetic sensor heading (deg).
+        magnetic_deg: f64,
+        /// Deviation (deg, east positive), if given.
+        deviation_deg: Option<f64>,
+        /// Variation (deg, east positive), if given.
+        variation_deg: Option<f64>,
+    },
+    /// Rate of turn (ROT).
+    RateOfTurn {
+        /// Degrees per minute, negative = bow turns to port.
+        deg_per_min: f64,
+    },
+    /// Course and speed over ground (VTG).
+    CourseOverGround {
+        /// Speed over ground (kn).
+        sog_kn: Option<f64>,
+        /// Course over ground (deg true).
+        cog_deg: Option<f64>,
+    },
+    /// Speed through the water, longitudinal only (VHW).
+    WaterSpeed {
+        /// Speed through the water (kn).
+        stw_kn: f64,
+    },
+    /// Body-axis speeds (VBW): each pair is `None` when its status is V or it is empty.
+    BodySpeeds {
+        /// Longitudinal (ahead +) and transverse (starboard +) speed through the water (kn).
+        water_kn: Option<(f64, f64)>,
+        /// Longitudinal and transverse speed over ground (kn).
+        ground_kn: Option<(f64, f64)>,
+    },
+    /// Rudder sensor angles (RSA), `None` when the sensor's status is V or empty.
+    Rudder {
+        /// Starboard (or single) rudder (deg, negative = bow to port).
+        starboard_deg: Option<f64>,
+        /// Port rudder (deg).
+        port_deg: Option<f64>,
+    },
+}
+
+/// One accepted sentence.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Decoded {
+    /// Talker identifier, e.g. `GP`.
+    pub talker: [u8; 2],
+    /// Sentence type.
+    pub kind: SentenceKind,
+    /// UTC time of the fix (s since midnight), for sentences that carry one.
+    pub utc_s: Option<f64>,
+    /// What it says.
+    pub data: Data,
+}
+
+impl Decoded {
+    /// `GPGGA`-style name: talker + type.
+    pub fn name(&self) -> String {
+        format!(
+            "{}{}",
+            String::from_utf8_lossy(&self.talker),
+            self.kind.as_str()
+        )
+    }
+}
+
+/// Why a framed sentence yields no data.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum SentenceError {
+    /// A type the bridge does not read.
+    #[error("unsupported sentence type")]
+    Unsupported,
+    /// The fields do not parse, or a value is non-finite or out of range.
+    #[error("malformed fields")]
+    Malformed,
+    /// The status, quality or mode field says the data is invalid, or the required fields
+    /// are empty (no data).
+    #[error("status/quality/mode invalid or no data")]
+    InvalidStatus,
+}
+
+type Result<T> = std::result::Result<T, SentenceError>;
+
+/// Parses a framed sentence.
+pub fn parse(frame: &Frame<'_>) -> Result<Decoded> {
+    let kind = SentenceKind::from_formatter(&frame.kind).ok_or(SentenceError::Unsupported)?;
+    let (utc_s, data) = if kind.parsed_by_nmea_crate() {
+        parse_with_nmea_crate(frame, kind)?
+    } else {
+        (None, parse_ours(frame.fields, kind)?)
+    };
+    Ok(Decoded {
+        talker: frame.talker,
+        kind,
+        utc_s,
+        data,
+    })
+}
+
+/// Seconds since midnight of a time of day.
+fn seconds_of(t: Option<NaiveTime>) -> Option<f64> {
+    t.map(|t| f64::from(t.num_seconds_from_midnight()) + f64::from(t.nanosecond()) * 1e-9)
+}
+
+/// The crate parses headings and speeds as `f32`: 41.87 becomes 41.869998931884766 as
+/// `f64`. Widen through the shortest decimal that round-trips the `f32` (what was sent),
+/// on the stack.
+fn widen(x: f32) -> f64 {
+    use std::fmt::Write as _;
+    struct Stack {
+        b: [u8; 48],
+        n: usize,
+    }
+    impl std::fmt::Write for Stack {
+        fn write_str(&mut self, s: &str) -> std::fmt::Result {
+            let end = self.n + s.len();
+            self.b
+                .get_mut(self.n..end)
+                .ok_or(std::fmt::Error)?
+                .copy_from_slice(s.as_bytes());
+            self.n = end;
+            Ok(())
+        }
+    }
+    let mut st = Stack { b: [0; 48], n: 0 };
+    if write!(st, "{x}").is_err() {
+        return f64::from(x);
+    }
+    std::str::from_utf8(&st.b[..st.n])
+        .ok()
+        .and_then(|t| t.parse::<f64>().ok())
+        .unwrap_or(f64::from(x))
+}
+
+fn opt_f32(v: Option<f32>) -> Result<Option<f64>> {
+    match v {
+        None => Ok(None),
+        Some(x) if x.is_finite() => Ok(Some(widen(x))),
+        Some(_) => Err(SentenceError::Malformed),
+    }
+}
+
+fn in_range(v: f64, lo: f64, hi: f64) -> Result<f64> {
+    if v.is_finite() && (lo..=hi).contains(&v) {
+        Ok(v)
+    } else {
+        Err(SentenceError::Malformed)
+    }
+}
+
+fn opt_range(v: Option<f64>, lo: f64, hi: f64) -> Result<Option<f64>> {
+    v.map(|v| in_range(v, lo, hi)).transpose()
+}
+
+/// Speeds above this (kn) are taken as corrupt.
+const MAX_SPEED_KN: f64 = 100.0;
+
+fn lat_lon(lat: Option<f64>, lon: Option<f64>) -> Result<(f64, f64)> {
+    match (lat, lon) {
+        (Some(lat), Some(lon)) => Ok((in_range(lat, -90.0, 90.0)?, in_range(lon, -180.0, 180.0)?)),
+        _ => Err(SentenceError::InvalidStatus),
+    }
+}
+
+/// `Invalid` → error; estimated/manual → degraded; the rest (GPS, DGPS, PPS, RTK, float
+/// RTK, simulation) → valid.
+fn fix_quality(fix: Option<FixType>) -> Result<bool> {
+    match fix {
+        None | Some(FixType::Invalid) => Err(SentenceError::InvalidStatus),
+        Some(FixType::Estimated | FixType::Manual) => Ok(true),
+        Some(_) => Ok(false),
+    }
+}
+
+fn normalise_heading(deg: f64) -> Result<f64> {
+    let deg = in_range(deg, 0.0, 360.0)?;
+    Ok(if deg >= 360.0 { 0.0 } else { deg })
+}
+
+/// Rebuilds `$body*hh` in a stack buffer (the frame may have had no checksum, or a
+/// lower-case one) and hands it to the `nmea` crate.
+fn parse_with_nmea_crate(frame: &Frame<'_>, kind: SentenceKind) -> Result<(Option<f64>, Data)> {
+    let body = frame.body.as_bytes();
+    let mut buf = [0u8; 128];
+    let n = body.len() + 4;
+    if n > buf.len() {
+        return Err(SentenceError::Malformed);
+    }
+    buf[0] = b'$';
+    buf[1..=body.len()].copy_from_slice(body);
+    let cs = checksum(body);
+    const HEX: &[u8; 16] = b"0123456789ABCDEF";
+    buf[body.len() + 1] = b'*';
+    buf[body.len() + 2] = HEX[usize::from(cs >> 4)];
+    buf[body.len() + 3] = HEX[usize::from(cs & 0xf)];
+    let text = std::str::from_utf8(&buf[..n]).map_err(|_| SentenceError::Malformed)?;
+    let parsed = nmea::parse_str(text).map_err(|_| SentenceError::Malformed)?;
+    match (kind, parsed) {
+        (SentenceKind::Gga, ParseResult::GGA(g)) => {
+            let degraded = fix_quality(g.fix_type)?;
+            let (lat_deg, lon_deg) = lat_lon(g.latitude, g.longitude)?;
+            Ok((
+                seconds_of(g.fix_time),
+                Data::Fix {
+                    lat_deg,
+                    lon_deg,
+                    degraded,
+                    sog_kn: None,
+                    cog_deg: None,
+                    variation_deg: None,
+                },
+            ))
+        }
+        (SentenceKind::Rmc, ParseResult::RMC(r)) => {
+            use nmea::sentences::rmc::{RmcNavigationStatus, RmcStatusOfFix};
+            use nmea::sentences::FaaMode;
+            if r.status_of_fix == RmcStatusOfFix::Invalid
+                || r.nav_status == Some(RmcNavigationStatus::NotValid)
+                || r.faa_mode == Some(FaaMode::DataNotValid)
+            {
+                return Err(SentenceError::InvalidStatus);
+            }
+            let degraded = matches!(r.faa_mode, Some(FaaMode::Estimated | FaaMode::Manual));
+            let (lat_deg, lon_deg) = lat_lon(r.lat, r.lon)?;
+            Ok((
+                seconds_of(r.fix_time),
+                Data::Fix {
+                    lat_deg,
+                    lon_deg,
+                    degraded,
+                    sog_kn: opt_range(opt_f32(r.speed_over_ground)?, 0.0, MAX_SPEED_KN)?,
+                    cog_deg: opt_f32(r.true_course)?.map(normalise_heading).transpose()?,
+                    variation_deg: opt_range(opt_f32(r.magnetic_variation)?, -180.0, 180.0)?,
+                },
+            ))
+        }
+        (SentenceKind::Gns, ParseResult::GNS(g)) => {
+            use nmea::sentences::gns::NavigationStatus;
+            if g.nav_status == Some(NavigationStatus::NotValidForNavigation) {
+                return Err(SentenceError::InvalidStatus);
+            }
+            let degraded = fix_quality(Some(FixType::from(g.faa_modes)))?;
+            let (lat_deg, lon_deg) = lat_lon(g.lat, g.lon)?;
+            Ok((
+                seconds_of(g.fix_time),
+                Data::Fix {
+                    lat_deg,
+                    lon_deg,
+                    degraded,
+                    sog_kn: None,
+                    cog_deg: None,
+                    variation_deg: None,
+                },
+            ))
+        }
+        (SentenceKind::Gll, ParseResult::GLL(g)) => {
+            use nmea::sentences::FaaMode;
+            if !g.valid || g.faa_mode == Some(FaaMode::DataNotValid) {
+                return Err(SentenceError::InvalidStatus);
+            }
+            let degraded = matches!(g.faa_mode, Some(FaaMode::Estimated | FaaMode::Manual));
+            let (lat_deg, lon_deg) = lat_lon(g.latitude, g.longitude)?;
+            Ok((
+                seconds_of(g.fix_time),
+                Data::Fix {
+                    lat_deg,
+                    lon_deg,
+                    degraded,
+                    sog_kn: None,
+                    cog_deg: None,
+                    variation_deg: None,
+                },
+            ))
+        }
+        (SentenceKind::Vtg, ParseResult::VTG(v)) => {
+            // The crate drops VTG's mode indicator (field 9, NMEA 2.3+): read it here.
+            if frame.fields.split(',').nth(8) == Some("N") {
+                return Err(SentenceError::InvalidStatus);
+            }
+            let sog_kn = opt_range(opt_f32(v.speed_over_ground)?, 0.0, MAX_SPEED_KN)?;
+            let cog_deg = opt_f32(v.true_course)?.map(normalise_heading).transpose()?;
+            if sog_kn.is_none() {
+                return Err(SentenceError::InvalidStatus);
+            }
+            Ok((None, Data::CourseOverGround { sog_kn, cog_deg }))
+        }
+        (SentenceKind::Vhw, ParseResult::VHW(v)) => {
+            let stw = match (v.relative_speed_knots, v.relative_speed_kmph) {
+                (Some(kn), _) => kn,
+                (None, Some(kmh)) => kmh / 1.852,
+                (None, None) => return Err(SentenceError::InvalidStatus),
+            };
+            Ok((
+                None,
+                Data::WaterSpeed {
+                    stw_kn: in_range(stw, -MAX_SPEED_KN, MAX_SPEED_KN)?,
+                },
+            ))
+        }
+        (SentenceKind::Hdt, ParseResult::HDT(h)) => {
+            let deg = opt_f32(h.heading)?.ok_or(SentenceError::InvalidStatus)?;
+            Ok((
+                None,
+                Data::Heading {
+                    true_deg: normalise_heading(deg)?,
+                    source: HeadingSource::Hdt,
+                    degraded: false,
+                },
+            ))
+        }
+        _ => Err(SentenceError::Malformed),
+    }
+}
+
+/// Field `i` of a comma-separated list; missing trailing fields read as empty.
+fn field<'a>(fields: &[&'a str], i: usize) -> &'a str {
+    fields.get(i).copied().unwrap_or("")
+}
+
+/// An optional number: empty → `None`; otherwise it must parse and be finite.
+fn num(s: &str) -> Result<Option<f64>> {
+    if s.is_empty() {
+        return Ok(None);
+    }
+    // Only plain decimal notation: `str::parse` would also take `inf`, `NaN`, `1e9`.
+    if !s
+        .bytes()
+        .all(|b| b.is_ascii_digit() || matches!(b, b'.' | b'-' | b'+'))
+    {
+        return Err(SentenceError::Malformed);
+    }
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() => Ok(Some(v)),
+        _ => Err(SentenceError::Malformed),
+    }
+}
+
+/// A signed angle from a value and an `E`/`W` field (east positive).
+fn east_west(value: &str, side: &str) -> Result<Option<f64>> {
+    let Some(v) = num(value)? else {
+        return Ok(None);
+    };
+    let v = in_range(v, 0.0, 180.0)?;
+    match side {
+        "E" => Ok(Some(v)),
+        "W" => Ok(Some(-v)),
+        _ => Err(SentenceError::Malformed),
+    }
+}
+
+/// A status field: `A` valid, `V` invalid, anything else malformed.
+fn status_ok(s: &str) -> Result<bool> {
+    match s {
+        "A" => Ok(true),
+        "V" => Ok(false),
+        _ => Err(SentenceError::Malformed),
+    }
+}
+
+/// A longitudinal/transverse pair with its status; `None` if invalid or empty.
+fn speed_pair(long: &str, trans: &str, status: &str) -> Result<Option<(f64, f64)>> {
+    let valid = if status.is_empty() {
+        false
+    } else {
+        status_ok(status)?
+    };
+    let (l, t) = (num(long)?, num(trans)?);
+    Ok(match (valid, l, t) {
+        (true, Some(l), Some(t)) => Some((
+            in_range(l, -MAX_SPEED_KN, MAX_SPEED_KN)?,
+            in_range(t, -MAX_SPEED_KN, MAX_SPEED_KN)?,
+        )),
+        _ => None,
+    })
+}
+
+/// A rudder angle with its status; `None` if invalid or empty.
+fn rudder(value: &str, status: &str) -> Result<Option<f64>> {
+    let v = opt_range(num(value)?, -90.0, 90.0)?;
+    let valid = if status.is_empty() {
+        false
+    } else {
+        status_ok(status)?
+    };
+    Ok(if valid { v } else { None })
+}
+
+/// The sentences the `nmea` crate does not read.
+fn parse_ours(fields_text: &str, kind: SentenceKind) -> Result<Data> {
+    let mut fields = [""; 16];
+    let mut n = 0;
+    for f in fields_text.split(',') {
+        if n == fields.len() {
+            return Err(SentenceError::Malformed);
+        }
+        fields[n] = f;
+        n += 1;
+    }
+    let f = &fields[..n];
+    match kind {
+        // $--THS,x.x,a: heading true, mode A autonomous, E estimated, M manual,
+        // S simulator, V invalid. (`D` is seen from real sensors and read as valid.)
+        SentenceKind::Ths => {
+            let degraded = match field(f, 1) {
+                "V" => return Err(SentenceError::InvalidStatus),
+                "A" | "D" | "S" => false,
+                "E" | "M" => true,
+                _ => return Err(SentenceError::Malformed),
+            };
+            let deg = num(field(f, 0))?.ok_or(SentenceError::InvalidStatus)?;
+            Ok(Data::Heading {
+                true_deg: normalise_heading(deg)?,
+                source: HeadingSource::Ths,
+                degraded,
+            })
+        }
+        // $--HDG,x.x,x.x,a,x.x,a: magnetic sensor heading, deviation E/W, variation E/W.
+        SentenceKind::Hdg => {
+            let magnetic_deg = num(field(f, 0))?.ok_or(SentenceError::InvalidStatus)?;
+            Ok(Data::MagneticHeading {
+                magnetic_deg: normalise_heading(magnetic_deg)?,
+                deviation_deg: east_west(field(f, 1), field(f, 2))?,
+                variation_deg: east_west(field(f, 3), field(f, 4))?,
+            })
+        }
+        // $--ROT,x.x,A: deg/min, negative = bow to port; status A valid, V invalid.
+        SentenceKind::Rot => {
+            // A missing status (seen in old talkers) cannot vouch for the value.
+            if field(f, 1).is_empty() || !status_ok(field(f, 1))? {
+                return Err(SentenceError::InvalidStatus);
+            }
+            let r = num(field(f, 0))?.ok_or(SentenceError::InvalidStatus)?;
+            Ok(Data::RateOfTurn {
+                deg_per_min: in_range(r, -9999.0, 9999.0)?,
+            })
+        }
+        // $--VBW,x.x,x.x,A,x.x,x.x,A[,x.x,A,x.x,A]: water long/trans + status, ground
+        // long/trans + status (NMEA 3 adds stern transverse speeds, ignored).
+        SentenceKind::Vbw => {
+            let water_kn = speed_pair(field(f, 0), field(f, 1), field(f, 2))?;
+            let ground_kn = speed_pair(field(f, 3), field(f, 4), field(f, 5))?;
+            if water_kn.is_none() && ground_kn.is_none() {
+                return Err(SentenceError::InvalidStatus);
+            }
+            Ok(Data::BodySpeeds {
+                water_kn,
+                ground_kn,
+            })
+        }
+        // $--RSA,x.x,A,x.x,A: starboard (or single) rudder + status, port rudder + status.
+        SentenceKind::Rsa => {
+            let starboard_deg = rudder(field(f, 0), field(f, 1))?;
+            let port_deg = rudder(field(f, 2), field(f, 3))?;
+            if starboard_deg.is_none() && port_deg.is_none() {
+                return Err(SentenceError::InvalidStatus);
+            }
+            Ok(Data::Rudder {
+                starboard_deg,
+                port_deg,
+            })
+        }
+        _ => Err(SentenceError::Unsupported),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::nmea::line::{classify, ChecksumPolicy, LineClass};
+
+    fn parse_line(s: &str) -> Result<Decoded> {
+        match classify(s.as_bytes(), ChecksumPolicy::AcceptMissing) {
+            LineClass::Sentence(f) => parse(&f),
+            other => panic!("{s}: framing {other:?}"),
+        }
+    }
+
+    /// Catches the `nmea` crate's `nan`/`inf` floats reaching the state (its float parser
+    /// accepts them), which a plain `Option<f32>` copy would let through.
+    #[test]
+    fn non_finite_values_are_malformed_not_data() {
+        assert_eq!(parse_line("$GPHDT,nan,T"), Err(SentenceError::Malformed));
+        assert_eq!(parse_line("$GPHDT,inf,T"), Err(SentenceError::Malformed));
+        assert_eq!(parse_line("$HETHS,inf,A"), Err(SentenceError::Malformed));
+        assert_eq!(parse_line("$HEROT,NaN,A"), Err(SentenceError::Malformed));
+    }
+
+    /// Catches the crate's `f32` headings reaching the state with float noise
+    /// (41.87 → 41.869998931884766).
+    #[test]
+    fn f32_fields_are_widened_to_the_sent_decimal() {
+        // iXblue HDT quoted in a public parser's tests.
+        let d = parse_line("$HEHDT,41.87,T*25").unwrap();
+        assert!(matches!(d.data, Data::Heading { true_deg, .. } if true_deg == 41.87));
+        assert_eq!(widen(0.1), 0.1);
+        assert_eq!(widen(359.99), 359.99);
+    }
+
+    /// Catches lat/lon accepted outside the globe (the crate does not bound them).
+    #[test]
+    fn out_of_range_positions_are_malformed() {
+        assert_eq!(
+            parse_line("$GPGLL,9930.00,N,00000.00,E,120000,A"),
+            Err(SentenceError::Malformed)
+        );
+        assert_eq!(
+            parse_line("$GPGLL,4930.00,N,20000.00,E,120000,A"),
+            Err(SentenceError::Malformed)
+        );
+    }
+
+    /// Catches HDG sign errors: deviation/variation west must be negative.
+    #[test]
+    fn hdg_signs() {
+        let d = parse_line("$HCHDG,98.3,0.5,E,12.6,W").unwrap();
+        assert_eq!(
+            d.data,
+            Data::MagneticHeading {
+                magnetic_deg: 98.3,
+                deviation_deg: Some(0.5),
+                variation_deg: Some(-12.6)
+            }
+        );
+    }
+}

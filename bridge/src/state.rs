@@ -1,0 +1,856 @@
+//! State assembly: the latest value of each quantity with its receive time, and the
+//! [`StateSample`] built from them at a tick.
+//!
+//! Time is injected (monotonic ns from the caller), so the logic is testable without a
+//! clock. Choices, all documented in `docs/nmea.md`:
+//!
+//! * position from the latest fix of any of GGA/RMC/GNS/GLL, in metres about the datum
+//!   (the first valid fix when none is given);
+//! * heading from the freshest-preferred source: THS, else HDT, else HDG corrected to
+//!   true (deviation + variation from HDG, else the last RMC variation; without any
+//!   variation it is magnetic + deviation and flagged). ψ is unwrapped (continuous
+//!   across 0°/360°) so the controller never sees a 2π jump;
+//! * r from ROT (deg/min → rad/s; positive = bow to starboard, as ROT's sign);
+//! * u, v from VBW water speeds; else VBW ground speeds; else VHW (u only, v = 0); else
+//!   SOG/COG resolved on the heading. Every fallback is flagged degraded;
+//! * rudder from RSA (single or starboard rudder; the mean of both when two are valid),
+//!   else the last commanded rudder (reason flagged, not degraded); thrust is always the
+//!   last commanded one (there is no thrust feedback sentence in this slice).
+//!
+//! Flags: `SOURCE_BRIDGE` always; `VALID` unless position or heading is missing or
+//! stale; `STALE` when a used value is older than its limit or frozen; `DEGRADED` for
+//! any [`reason`] except [`reason::RUDDER_FROM_COMMAND`].
+
+use std::f64::consts::PI;
+
+use shared::sample::state_flags;
+use shared::StateSample;
+
+use crate::config::{BridgeConfig, Limits};
+use crate::geo::{LatLon, LocalFrame};
+use crate::nmea::sentences::{Data, Decoded, HeadingSource};
+
+/// Why a sample is not perfect: bits of [`Assessment::reasons`].
+pub mod reason {
+    /// No position received yet.
+    pub const POSITION_MISSING: u32 = 1 << 0;
+    /// The position is older than its limit.
+    pub const POSITION_STALE: u32 = 1 << 1;
+    /// The position has not changed for longer than its frozen limit.
+    pub const POSITION_FROZEN: u32 = 1 << 2;
+    /// The fix is estimated or manual (GGA 6/7, mode E/M).
+    pub const POSITION_ESTIMATED: u32 = 1 << 3;
+    /// The position is farther from the datum than `datum_far_m`.
+    pub const POSITION_FAR_FROM_DATUM: u32 = 1 << 4;
+    /// No heading received yet.
+    pub const HEADING_MISSING: u32 = 1 << 5;
+    /// Every heading source is older than its limit.
+    pub const HEADING_STALE: u32 = 1 << 6;
+    /// The heading has not changed for longer than its frozen limit.
+    pub const HEADING_FROZEN: u32 = 1 << 7;
+    /// The heading is estimated/manual (THS E/M) or magnetic without a known variation.
+    pub const HEADING_DEGRADED: u32 = 1 << 8;
+    /// No rate of turn received (r = 0).
+    pub const RATE_MISSING: u32 = 1 << 9;
+    /// The rate of turn is older than its limit.
+    pub const RATE_STALE: u32 = 1 << 10;
+    /// The rate of turn has not changed for longer than its frozen limit.
+    pub const RATE_FROZEN: u32 = 1 << 11;
+    /// No speed received (u = v = 0).
+    pub const SPEED_MISSING: u32 = 1 << 12;
+    /// Every speed source is older than its limit.
+    pub const SPEED_STALE: u32 = 1 << 13;
+    /// The speed has not changed for longer than its frozen limit.
+    pub const SPEED_FROZEN: u32 = 1 << 14;
+    /// u, v are not VBW speeds through the water (VBW ground, VHW or SOG/COG instead).
+    pub const SPEED_FALLBACK: u32 = 1 << 15;
+    /// No rudder feedback: the rudder reported is the last commanded one.
+    pub const RUDDER_FROM_COMMAND: u32 = 1 << 16;
+    /// Rudder feedback was received but is older than its limit (the commanded rudder
+    /// is reported instead).
+    pub const RUDDER_STALE: u32 = 1 << 17;
+
+    /// Reasons that leave the sample usable (not `DEGRADED`).
+    pub const BENIGN: u32 = RUDDER_FROM_COMMAND;
+    /// Reasons that clear `VALID`.
+    pub const INVALIDATING: u32 =
+        POSITION_MISSING | POSITION_STALE | HEADING_MISSING | HEADING_STALE;
+    /// Reasons that set `STALE`.
+    pub const STALENESS: u32 = POSITION_STALE
+        | POSITION_FROZEN
+        | HEADING_STALE
+        | HEADING_FROZEN
+        | RATE_STALE
+        | RATE_FROZEN
+        | SPEED_STALE
+        | SPEED_FROZEN
+        | RUDDER_STALE;
+
+    /// Names of the set bits, for reports and the decoder.
+    pub fn names(bits: u32) -> Vec<&'static str> {
+        const NAMES: [&str; 18] = [
+            "position_missing",
+            "position_stale",
+            "position_frozen",
+            "position_estimated",
+            "position_far_from_datum",
+            "heading_missing",
+            "heading_stale",
+            "heading_frozen",
+            "heading_degraded",
+            "rate_missing",
+            "rate_stale",
+            "rate_frozen",
+            "speed_missing",
+            "speed_stale",
+            "speed_frozen",
+            "speed_fallback",
+            "rudder_from_command",
+            "rudder_stale",
+        ];
+        (0..NAMES.len())
+            .filter(|i| bits & (1 << i) != 0)
+            .map(|i| NAMES[i])
+            .collect()
+    }
+}
+
+/// The latest value of a quantity: when it was received and when it last changed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Track<T> {
+    value: T,
+    /// A quality mark that came with it (estimated fix, magnetic-only heading…).
+    marked: bool,
+    at_ns: u64,
+    changed_ns: u64,
+}
+
+impl<T: Copy + PartialEq> Track<T> {
+    fn update(slot: &mut Option<Self>, value: T, marked: bool, now_ns: u64) {
+        let changed_ns = match slot {
+            Some(t) if t.value == value => t.changed_ns,
+            _ => now_ns,
+        };
+        *slot = Some(Track {
+            value,
+            marked,
+            at_ns: now_ns,
+            changed_ns,
+        });
+    }
+
+    fn stale(&self, limits: &Limits, now_ns: u64) -> bool {
+        secs(now_ns.saturating_sub(self.at_ns)) > limits.stale_s
+    }
+
+    fn frozen(&self, limits: &Limits, now_ns: u64) -> bool {
+        limits
+            .frozen_s
+            .is_some_and(|f| secs(now_ns.saturating_sub(self.changed_ns)) > f)
+    }
+}
+
+fn secs(ns: u64) -> f64 {
+    ns as f64 * 1e-9
+}
+
+/// Wraps an angle (rad) into (−π, π].
+fn wrap_pi(a: f64) -> f64 {
+    let w = a.rem_euclid(2.0 * PI);
+    if w > PI {
+        w - 2.0 * PI
+    } else {
+        w
+    }
+}
+
+/// Knots → m/s.
+pub const KNOT_MPS: f64 = 1852.0 / 3600.0;
+
+/// Why the last sample was as it was.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Assessment {
+    /// Bits of [`reason`].
+    pub reasons: u32,
+    /// The sample's `state_flags`.
+    pub flags: u32,
+}
+
+/// The latest decoded values, in the units they came in (for the offline decoder).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Latest {
+    /// Latitude (deg).
+    pub lat_deg: Option<f64>,
+    /// Longitude (deg).
+    pub lon_deg: Option<f64>,
+    /// North of the datum (m).
+    pub x: Option<f64>,
+    /// East of the datum (m).
+    pub y: Option<f64>,
+    /// Heading true (deg) from the preferred source present.
+    pub heading_deg: Option<f64>,
+    /// Rate of turn (deg/min).
+    pub rot_deg_min: Option<f64>,
+    /// Speed over ground (kn).
+    pub sog_kn: Option<f64>,
+    /// Course over ground (deg).
+    pub cog_deg: Option<f64>,
+}
+
+/// The bridge's state: the latest value of each quantity, turned into a [`StateSample`]
+/// on request. No allocation in [`StateAssembler::apply`] or
+/// [`StateAssembler::sample_at`].
+#[derive(Debug, Clone)]
+pub struct StateAssembler {
+    cfg: BridgeConfig,
+    frame: Option<LocalFrame>,
+    origin_ns: u64,
+    position: Option<Track<(f64, f64)>>,
+    ths: Option<Track<f64>>,
+    hdt: Option<Track<f64>>,
+    hdg: Option<Track<f64>>,
+    rot: Option<Track<f64>>,
+    vbw_water: Option<Track<(f64, f64)>>,
+    vbw_ground: Option<Track<(f64, f64)>>,
+    vhw: Option<Track<f64>>,
+    sog_cog: Option<Track<(f64, f64)>>,
+    rudder: Option<Track<f64>>,
+    variation_deg: Option<f64>,
+    commanded: (f64, f64),
+    last_psi: Option<f64>,
+    last: Assessment,
+}
+
+impl StateAssembler {
+    /// An empty state. `datum`: the local frame's origin, or `None` for the first valid
+    /// fix. `origin_ns`: the monotonic time that is `t_sim = 0`. The configuration is
+    /// validated by the caller ([`BridgeConfig::validate`]).
+    pub fn new(cfg: BridgeConfig, datum: Option<LatLon>, origin_ns: u64) -> Self {
+        Self {
+            cfg,
+            frame: datum.map(LocalFrame::new),
+            origin_ns,
+            position: None,
+            ths: None,
+            hdt: None,
+            hdg: None,
+            rot: None,
+            vbw_water: None,
+            vbw_ground: None,
+            vhw: None,
+            sog_cog: None,
+            rudder: None,
+            variation_deg: None,
+            commanded: (0.0, 0.0),
+            last_psi: None,
+            last: Assessment::default(),
+        }
+    }
+
+    /// The local frame, once the datum is known.
+    pub fn frame(&self) -> Option<&LocalFrame> {
+        self.frame.as_ref()
+    }
+
+    /// Records the command just sent (rudder rad, thrust X°): reported as the applied
+    /// actuator state when there is no feedback.
+    pub fn note_command(&mut self, rudder_rad: f64, thrust: f64) {
+        self.commanded = (rudder_rad, thrust);
+    }
+
+    /// Takes one decoded sentence received at `rx_ns` (monotonic).
+    pub fn apply(&mut self, d: &Decoded, rx_ns: u64) {
+        match d.data {
+            Data::Fix {
+                lat_deg,
+                lon_deg,
+                degraded,
+                sog_kn,
+                cog_deg,
+                variation_deg,
+            } => {
+                if self.frame.is_none() {
+                    match LatLon::new(lat_deg, lon_deg) {
+                        Ok(datum) => self.frame = Some(LocalFrame::new(datum)),
+                        // Polar fixes cannot be a datum: ignore them.
+                        Err(_) => return,
+                    }
+                }
+                Track::update(&mut self.position, (lat_deg, lon_deg), degraded, rx_ns);
+                if let Some(sog) = sog_kn {
+                    // A ship at rest may send no course; a moving one must.
+                    if let Some(cog) = cog_deg.or((sog == 0.0).then_some(0.0)) {
+                        Track::update(&mut self.sog_cog, (sog, cog), false, rx_ns);
+                    }
+                }
+                if variation_deg.is_some() {
+                    self.variation_deg = variation_deg;
+                }
+            }
+            Data::Heading {
+                true_deg,
+                source,
+                degraded,
+            } => {
+                let slot = match source {
+                    HeadingSource::Ths => &mut self.ths,
+                    HeadingSource::Hdt => &mut self.hdt,
+                };
+                Track::update(slot, true_deg, degraded, rx_ns);
+            }
+            Data::MagneticHeading {
+                magnetic_deg,
+                deviation_deg,
+                variation_deg,
+            } => {
+                if variation_deg.is_some() {
+                    self.variation_deg = variation_deg;
+                }
+                let var = variation_deg.or(self.variation_deg);
+                let t = (magnetic_deg + deviation_deg.unwrap_or(0.0) + var.unwrap_or(0.0))
+                    .rem_euclid(360.0);
+                Track::update(&mut self.hdg, t, var.is_none(), rx_ns);
+            }
+            Data::RateOfTurn { deg_per_min } => {
+                Track::update(&mut self.rot, deg_per_min, false, rx_ns);
+            }
+            Data::CourseOverGround { sog_kn, cog_deg } => {
+                if let Some(sog) = sog_kn {
+                    if let Some(cog) = cog_deg.or((sog == 0.0).then_some(0.0)) {
+                        Track::update(&mut self.sog_cog, (sog, cog), false, rx_ns);
+                    }
+                }
+            }
+            Data::WaterSpeed { stw_kn } => Track::update(&mut self.vhw, stw_kn, false, rx_ns),
+            Data::BodySpeeds {
+                water_kn,
+                ground_kn,
+            } => {
+                if let Some(w) = water_kn {
+                    Track::update(&mut self.vbw_water, w, false, rx_ns);
+                }
+                if let Some(g) = ground_kn {
+                    Track::update(&mut self.vbw_ground, g, false, rx_ns);
+                }
+            }
+            Data::Rudder {
+                starboard_deg,
+                port_deg,
+            } => {
+                let r = match (starboard_deg, port_deg) {
+                    (Some(s), Some(p)) => 0.5 * (s + p),
+                    (Some(s), None) => s,
+                    (None, Some(p)) => p,
+                    (None, None) => return,
+                };
+                Track::update(&mut self.rudder, r, false, rx_ns);
+            }
+        }
+    }
+
+    /// The latest values in their own units, whatever their age.
+    pub fn latest(&self) -> Latest {
+        let (lat, lon) = match self.position {
+            Some(p) => (Some(p.value.0), Some(p.value.1)),
+            None => (None, None),
+        };
+        let xy = match (self.position, self.frame) {
+            (Some(p), Some(f)) => Some(f.to_local(p.value.0, p.value.1)),
+            _ => None,
+        };
+        Latest {
+            lat_deg: lat,
+            lon_deg: lon,
+            x: xy.map(|v| v.0),
+            y: xy.map(|v| v.1),
+            heading_deg: self.ths.or(self.hdt).or(self.hdg).map(|t| t.value),
+            rot_deg_min: self.rot.map(|t| t.value),
+            sog_kn: self.sog_cog.map(|t| t.value.0),
+            cog_deg: self.sog_cog.map(|t| t.value.1),
+        }
+    }
+
+    /// Why the last [`StateAssembler::sample_at`] was as it was.
+    pub fn assessment(&self) -> Assessment {
+        self.last
+    }
+
+    /// The state at `now_ns` for tick `seq`. `t_pub_ns` is set to `now_ns`; the tick
+    /// loop fills in its own timing fields (`wake_late_ns`, `consecutive_misses`, the
+    /// in-time flag) afterwards.
+    pub fn sample_at(&mut self, now_ns: u64, seq: u64) -> StateSample {
+        let cfg = self.cfg;
+        let mut reasons = 0u32;
+
+        // Position.
+        let (x, y) = match (self.position, self.frame) {
+            (Some(p), Some(f)) => {
+                let (x, y) = f.to_local(p.value.0, p.value.1);
+                if p.stale(&cfg.position, now_ns) {
+                    reasons |= reason::POSITION_STALE;
+                }
+                if p.frozen(&cfg.position, now_ns) {
+                    reasons |= reason::POSITION_FROZEN;
+                }
+                if p.marked {
+                    reasons |= reason::POSITION_ESTIMATED;
+                }
+                if x.hypot(y) > cfg.datum_far_m {
+                    reasons |= reason::POSITION_FAR_FROM_DATUM;
+                }
+                (x, y)
+            }
+            _ => {
+                reasons |= reason::POSITION_MISSING;
+                (0.0, 0.0)
+            }
+        };
+
+        // Heading: the first fresh source in order of preference, else the newest.
+        let sources = [self.ths, self.hdt, self.hdg];
+        let fresh = sources
+            .iter()
+            .flatten()
+            .find(|t| !t.stale(&cfg.heading, now_ns));
+        let heading = fresh.or_else(|| sources.iter().flatten().max_by_key(|t| t.at_ns));
+        let psi = match heading {
+            Some(h) => {
+                if fresh.is_none() {
+                    reasons |= reason::HEADING_STALE;
+                }
+                if h.frozen(&cfg.heading, now_ns) {
+                    reasons |= reason::HEADING_FROZEN;
+                }
+                if h.marked {
+                    reasons |= reason::HEADING_DEGRADED;
+                }
+                let raw = h.value.to_radians();
+                let psi = match self.last_psi {
+                    Some(last) => last + wrap_pi(raw - last),
+                    None => raw,
+                };
+                self.last_psi = Some(psi);
+                psi
+            }
+            None => {
+                reasons |= reason::HEADING_MISSING;
+                0.0
+            }
+        };
+
+        // Rate of turn.
+        let r = match self.rot {
+            Some(t) => {
+                if t.stale(&cfg.rate_of_turn, now_ns) {
+                    reasons |= reason::RATE_STALE;
+                }
+                if t.frozen(&cfg.rate_of_turn, now_ns) {
+                    reasons |= reason::RATE_FROZEN;
+                }
+                t.value.to_radians() / 60.0
+            }
+            None => {
+                reasons |= reason::RATE_MISSING;
+                0.0
+            }
+        };
+
+        // Speeds, in order of preference.
+        let (u, v) = self.speeds(psi, now_ns, &mut reasons);
+
+        // Actuators.
+        let rudder = match self.rudder {
+            Some(t) if !t.stale(&cfg.rudder, now_ns) => t.value.to_radians(),
+            Some(_) => {
+                reasons |= reason::RUDDER_STALE | reason::RUDDER_FROM_COMMAND;
+                self.commanded.0
+            }
+            None => {
+                reasons |= reason::RUDDER_FROM_COMMAND;
+                self.commanded.0
+            }
+        };
+
+        let mut flags = state_flags::SOURCE_BRIDGE;
+        if reasons & reason::INVALIDATING == 0 {
+            flags |= state_flags::VALID;
+        }
+        if reasons & reason::STALENESS != 0 {
+            flags |= state_flags::STALE;
+        }
+        if reasons & !reason::BENIGN != 0 {
+            flags |= state_flags::DEGRADED;
+        }
+        self.last = Assessment { reasons, flags };
+
+        StateSample {
+            seq,
+            t_sim: secs(now_ns.saturating_sub(self.origin_ns)),
+            t_pub_ns: now_ns,
+            x,
+            y,
+            psi,
+            u,
+            v,
+            r,
+            rudder,
+            thrust: self.commanded.1,
+            wake_late_ns: 0,
+            consecutive_misses: 0,
+            flags,
+        }
+    }
+
+    /// u, v (m/s) from the preferred fresh speed source; reasons updated.
+    fn speeds(&self, psi: f64, now_ns: u64, reasons: &mut u32) -> (f64, f64) {
+        let lim = &self.cfg.speed;
+        let cand = |t: &Track<(f64, f64)>, uv_kn: (f64, f64)| SpeedCandidate {
+            at_ns: t.at_ns,
+            stale: t.stale(lim, now_ns),
+            frozen: t.frozen(lim, now_ns),
+            uv_kn,
+        };
+        let over_ground = |sog: f64, cog_deg: f64| {
+            let rel = cog_deg.to_radians() - psi;
+            (sog * rel.cos(), sog * rel.sin())
+        };
+        // In order of preference: VBW water, VBW ground, VHW, SOG/COG.
+        let candidates = [
+            self.vbw_water.map(|t| cand(&t, t.value)),
+            self.vbw_ground.map(|t| cand(&t, t.value)),
+            self.vhw.map(|t| {
+                let as_pair = Track {
+                    value: (t.value, 0.0),
+                    marked: t.marked,
+                    at_ns: t.at_ns,
+                    changed_ns: t.changed_ns,
+                };
+                cand(&as_pair, (t.value, 0.0))
+            }),
+            self.sog_cog
+                .map(|t| cand(&t, over_ground(t.value.0, t.value.1))),
+        ];
+        let fresh = candidates
+            .iter()
+            .enumerate()
+            .find_map(|(i, c)| c.filter(|c| !c.stale).map(|c| (i, c)));
+        let chosen = fresh.or_else(|| {
+            candidates
+                .iter()
+                .enumerate()
+                .filter_map(|(i, c)| c.map(|c| (i, c)))
+                .max_by_key(|(_, c)| c.at_ns)
+        });
+        match chosen {
+            Some((i, c)) => {
+                if c.stale {
+                    *reasons |= reason::SPEED_STALE;
+                }
+                if c.frozen {
+                    *reasons |= reason::SPEED_FROZEN;
+                }
+                if i != 0 {
+                    *reasons |= reason::SPEED_FALLBACK;
+                }
+                (c.uv_kn.0 * KNOT_MPS, c.uv_kn.1 * KNOT_MPS)
+            }
+            None => {
+                *reasons |= reason::SPEED_MISSING;
+                (0.0, 0.0)
+            }
+        }
+    }
+}
+
+/// One speed source's state at a sample.
+#[derive(Debug, Clone, Copy)]
+struct SpeedCandidate {
+    at_ns: u64,
+    stale: bool,
+    frozen: bool,
+    /// (ahead, starboard) in knots.
+    uv_kn: (f64, f64),
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::nmea::sentences::SentenceKind;
+
+    const S: u64 = 1_000_000_000;
+
+    fn dec(kind: SentenceKind, data: Data) -> Decoded {
+        Decoded {
+            talker: *b"GP",
+            kind,
+            utc_s: None,
+            data,
+        }
+    }
+    fn fix(lat: f64, lon: f64) -> Decoded {
+        dec(
+            SentenceKind::Gga,
+            Data::Fix {
+                lat_deg: lat,
+                lon_deg: lon,
+                degraded: false,
+                sog_kn: None,
+                cog_deg: None,
+                variation_deg: None,
+            },
+        )
+    }
+    fn heading(deg: f64, source: HeadingSource) -> Decoded {
+        dec(
+            SentenceKind::Ths,
+            Data::Heading {
+                true_deg: deg,
+                source,
+                degraded: false,
+            },
+        )
+    }
+    fn rot(d: f64) -> Decoded {
+        dec(SentenceKind::Rot, Data::RateOfTurn { deg_per_min: d })
+    }
+    fn vbw(l: f64, t: f64) -> Decoded {
+        dec(
+            SentenceKind::Vbw,
+            Data::BodySpeeds {
+                water_kn: Some((l, t)),
+                ground_kn: None,
+            },
+        )
+    }
+    fn full(a: &mut StateAssembler, at: u64) {
+        a.apply(&fix(60.0, 5.0), at);
+        a.apply(&heading(90.0, HeadingSource::Ths), at);
+        a.apply(&rot(-6.0), at);
+        a.apply(&vbw(2.0, -0.5), at);
+    }
+
+    /// Catches wrong units or signs: ROT −6 °/min = bow to port → r < 0, VBW knots →
+    /// m/s, heading degrees → rad; and flags not exactly SOURCE_BRIDGE | VALID when
+    /// everything is fresh (rudder feedback aside).
+    #[test]
+    fn fresh_inputs_give_a_valid_sample_in_si_units() {
+        let mut a = StateAssembler::new(BridgeConfig::default(), None, 0);
+        full(&mut a, S);
+        a.apply(
+            &dec(
+                SentenceKind::Rsa,
+                Data::Rudder {
+                    starboard_deg: Some(-10.0),
+                    port_deg: None,
+                },
+            ),
+            S,
+        );
+        let s = a.sample_at(S + S / 2, 7);
+        assert_eq!(s.flags, state_flags::SOURCE_BRIDGE | state_flags::VALID);
+        assert_eq!((s.seq, s.t_sim), (7, 1.5));
+        assert_eq!((s.x, s.y), (0.0, 0.0), "first fix is the datum");
+        assert!((s.psi - PI / 2.0).abs() < 1e-12);
+        assert!((s.r - (-6.0f64).to_radians() / 60.0).abs() < 1e-15 && s.r < 0.0);
+        assert!((s.u - 2.0 * KNOT_MPS).abs() < 1e-12 && (s.v + 0.5 * KNOT_MPS).abs() < 1e-12);
+        assert!((s.rudder + 10f64.to_radians()).abs() < 1e-12);
+        // A fix 0.001° north moves x, not y.
+        a.apply(&fix(60.001, 5.0), 2 * S);
+        let s = a.sample_at(2 * S, 8);
+        assert!(
+            (s.x - 111.4).abs() < 0.5 && s.y.abs() < 1e-9,
+            "{} {}",
+            s.x,
+            s.y
+        );
+    }
+
+    /// Catches the heading preference being ignored (HDT winning over a fresh THS) and
+    /// a stale preferred source not falling back.
+    #[test]
+    fn heading_prefers_ths_then_hdt_while_fresh() {
+        let mut a = StateAssembler::new(BridgeConfig::default(), None, 0);
+        full(&mut a, S);
+        a.apply(&heading(80.0, HeadingSource::Hdt), S);
+        assert!((a.sample_at(S, 0).psi.to_degrees() - 90.0).abs() < 1e-9);
+        // THS goes quiet; HDT keeps coming.
+        a.apply(&heading(80.0, HeadingSource::Hdt), 3 * S);
+        a.apply(&fix(60.0, 5.0), 3 * S);
+        let s = a.sample_at(3 * S, 1);
+        assert!((s.psi.to_degrees() - 80.0).abs() < 1e-9);
+        assert_eq!(a.assessment().reasons & reason::HEADING_STALE, 0);
+    }
+
+    /// Catches missing/stale position or heading left VALID, and staleness not flagged.
+    #[test]
+    fn missing_or_stale_position_or_heading_clears_valid() {
+        let mut a = StateAssembler::new(BridgeConfig::default(), None, 0);
+        let s = a.sample_at(S, 0);
+        assert_eq!(s.flags & state_flags::VALID, 0);
+        let r = a.assessment().reasons;
+        assert_ne!(r & reason::POSITION_MISSING, 0);
+        assert_ne!(r & reason::HEADING_MISSING, 0);
+        full(&mut a, S);
+        // 3.5 s later: position (3 s) and heading (1 s) stale.
+        let s = a.sample_at(S + 3_500_000_000, 1);
+        assert_eq!(s.flags & state_flags::VALID, 0);
+        assert_ne!(s.flags & state_flags::STALE, 0);
+        assert_ne!(s.flags & state_flags::DEGRADED, 0);
+        let r = a.assessment().reasons;
+        assert_ne!(r & reason::POSITION_STALE, 0);
+        assert_ne!(r & reason::HEADING_STALE, 0);
+        assert_ne!(r & reason::RATE_STALE, 0);
+        assert_ne!(r & reason::SPEED_STALE, 0);
+    }
+
+    /// Catches a stuck sensor (same value, still arriving) going unnoticed, and a
+    /// changing value being called frozen.
+    #[test]
+    fn frozen_heading_is_flagged_stale_but_changing_one_is_not() {
+        let mut a = StateAssembler::new(BridgeConfig::default(), None, 0);
+        for k in 0..=62 {
+            let t = k * S;
+            a.apply(&fix(60.0, 5.0 + k as f64 * 1e-6), t);
+            a.apply(&heading(45.0, HeadingSource::Ths), t);
+            a.apply(&rot(0.0), t);
+            a.apply(&vbw(0.0, 0.0), t);
+        }
+        let s = a.sample_at(62 * S, 0);
+        let r = a.assessment().reasons;
+        assert_ne!(r & reason::HEADING_FROZEN, 0);
+        assert_eq!(r & reason::POSITION_FROZEN, 0);
+        assert_eq!(r & (reason::RATE_FROZEN | reason::SPEED_FROZEN), 0);
+        assert_ne!(s.flags & state_flags::STALE, 0);
+        assert_ne!(s.flags & state_flags::VALID, 0, "frozen ≠ missing");
+    }
+
+    /// Catches SOG/COG resolved on the wrong axis (course 90° with heading 0° is pure
+    /// sway to starboard) and the fallback not being flagged.
+    #[test]
+    fn sog_cog_fallback_is_resolved_on_heading_and_flagged() {
+        let mut a = StateAssembler::new(BridgeConfig::default(), None, 0);
+        a.apply(&fix(60.0, 5.0), S);
+        a.apply(&heading(0.0, HeadingSource::Hdt), S);
+        a.apply(&rot(0.0), S);
+        a.apply(
+            &dec(
+                SentenceKind::Vtg,
+                Data::CourseOverGround {
+                    sog_kn: Some(1.0),
+                    cog_deg: Some(90.0),
+                },
+            ),
+            S,
+        );
+        let s = a.sample_at(S, 0);
+        assert!(
+            s.u.abs() < 1e-12 && (s.v - KNOT_MPS).abs() < 1e-12,
+            "{} {}",
+            s.u,
+            s.v
+        );
+        assert_ne!(a.assessment().reasons & reason::SPEED_FALLBACK, 0);
+        assert_ne!(s.flags & state_flags::DEGRADED, 0);
+        assert_ne!(s.flags & state_flags::VALID, 0);
+    }
+
+    /// Catches HDG used as true without variation (must be flagged), a variation from
+    /// RMC not being applied, and deviation/variation added with the wrong sign.
+    #[test]
+    fn hdg_is_corrected_with_known_variation() {
+        let hdg = |m, dev, var| {
+            dec(
+                SentenceKind::Hdg,
+                Data::MagneticHeading {
+                    magnetic_deg: m,
+                    deviation_deg: dev,
+                    variation_deg: var,
+                },
+            )
+        };
+        let mut a = StateAssembler::new(BridgeConfig::default(), None, 0);
+        full(&mut a, S);
+        a.ths = None;
+        a.apply(&hdg(100.0, Some(1.0), None), S);
+        a.sample_at(S, 0);
+        assert_ne!(a.assessment().reasons & reason::HEADING_DEGRADED, 0);
+        // RMC brings variation 10.2° W.
+        a.apply(
+            &dec(
+                SentenceKind::Rmc,
+                Data::Fix {
+                    lat_deg: 60.0,
+                    lon_deg: 5.0,
+                    degraded: false,
+                    sog_kn: None,
+                    cog_deg: None,
+                    variation_deg: Some(-10.2),
+                },
+            ),
+            S,
+        );
+        a.apply(&hdg(100.0, Some(1.0), None), S);
+        let s = a.sample_at(S, 1);
+        assert!(
+            (s.psi.to_degrees() - 90.8).abs() < 1e-9,
+            "{}",
+            s.psi.to_degrees()
+        );
+        assert_eq!(a.assessment().reasons & reason::HEADING_DEGRADED, 0);
+    }
+
+    /// Catches a 2π jump in ψ when the heading crosses north.
+    #[test]
+    fn psi_is_continuous_across_north() {
+        let mut a = StateAssembler::new(BridgeConfig::default(), None, 0);
+        full(&mut a, S);
+        a.apply(&heading(359.0, HeadingSource::Ths), S);
+        let p1 = a.sample_at(S, 0).psi;
+        a.apply(&heading(1.0, HeadingSource::Ths), S);
+        let p2 = a.sample_at(S, 1).psi;
+        assert!((p2 - p1 - 2f64.to_radians()).abs() < 1e-12, "{p1} {p2}");
+    }
+
+    /// Catches the commanded rudder not being reported without feedback, or stale
+    /// feedback kept as if fresh.
+    #[test]
+    fn rudder_falls_back_to_the_command() {
+        let mut a = StateAssembler::new(BridgeConfig::default(), None, 0);
+        full(&mut a, S);
+        a.note_command(0.1, 0.3);
+        let s = a.sample_at(S, 0);
+        assert_eq!((s.rudder, s.thrust), (0.1, 0.3));
+        assert_ne!(a.assessment().reasons & reason::RUDDER_FROM_COMMAND, 0);
+        assert_eq!(s.flags & state_flags::DEGRADED, 0, "no RSA is not degraded");
+        a.apply(
+            &dec(
+                SentenceKind::Rsa,
+                Data::Rudder {
+                    starboard_deg: Some(5.0),
+                    port_deg: Some(7.0),
+                },
+            ),
+            S,
+        );
+        assert!((a.sample_at(S, 1).rudder - 6f64.to_radians()).abs() < 1e-12);
+        let s = a.sample_at(3 * S, 2);
+        assert_eq!(s.rudder, 0.1);
+        assert_ne!(a.assessment().reasons & reason::RUDDER_STALE, 0);
+    }
+
+    /// Catches a datum 100 km away silently giving wrong metres: x must match the
+    /// meridian arc (≈ 111.4 km per degree at 60° N) to 0.1 %, and the sample must be
+    /// flagged degraded with the reason named.
+    #[test]
+    fn far_datum_still_maps_but_is_flagged() {
+        let datum = LatLon::new(59.1, 5.0).unwrap();
+        let mut a = StateAssembler::new(BridgeConfig::default(), Some(datum), 0);
+        full(&mut a, S);
+        let s = a.sample_at(S, 0);
+        // Meridian arc from 59.1° to 60.0° on WGS-84, integrated numerically: 100 264.1 m.
+        assert!((s.x - 100_264.1).abs() < 100.0, "{}", s.x);
+        assert_ne!(a.assessment().reasons & reason::POSITION_FAR_FROM_DATUM, 0);
+        assert_ne!(s.flags & state_flags::DEGRADED, 0);
+        assert_ne!(s.flags & state_flags::VALID, 0);
+    }
+}
