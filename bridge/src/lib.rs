@@ -11,6 +11,7 @@
 //! * [`command`]: a controller command → ROR + TRC sentences.
 //! * [`io`]: line sources (UDP, TCP, file replay) on a reader thread with a lock-free
 //!   handoff, and the UDP command sink.
+//! * [`source`]: the bridge as a tick loop's state source (`state`, `apply`).
 //! * [`decode`]: the offline decoder behind `sensor-bridge decode`.
 //! * [`cli`]: the `sensor-bridge` command line.
 //!
@@ -23,7 +24,9 @@ pub mod decode;
 pub mod geo;
 pub mod io;
 pub mod nmea;
+pub mod source;
 pub mod state;
 
 pub use config::BridgeConfig;
+pub use source::{NmeaSource, NmeaSourceOptions};
 pub use state::StateAssembler;

@@ -194,3 +194,53 @@ fn closed_stdout_exits_quietly() {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+/// Catches the live half (reader thread → handoff → state) not running end to end: a
+/// file replayed fast through `monitor` must end on its own, produce valid samples once
+/// position and heading have arrived, and print the counters.
+#[test]
+fn monitor_replays_a_file_to_its_end() {
+    let out = bin()
+        .args([
+            "monitor",
+            "--rate-hz",
+            "200",
+            "--replay-speed",
+            "100000",
+            "--duration-s",
+            "20",
+        ])
+        .arg(format!("--nmea-in=file:{}", data("real_sentences.nmea")))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stdout = String::from_utf8(out.stdout).unwrap();
+    let last: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap()).unwrap();
+    assert_eq!(last["counters"]["accepted"], 20, "{last}");
+    let ticks: Vec<serde_json::Value> = stdout
+        .lines()
+        .filter(|l| l.contains("\"seq\""))
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert!(ticks.iter().any(|t| t["valid"] == true), "{stdout}");
+}
+
+/// Catches bad monitor arguments accepted or reported as a failure instead of exit 2.
+#[test]
+fn monitor_bad_arguments_exit_2() {
+    for args in [
+        vec!["monitor", "--nmea-in", "serial:/dev/ttyS0"],
+        vec!["monitor", "--nmea-in", "udp://0.0.0.0:70000"],
+        vec!["monitor", "--nmea-in", "file:/nonexistent.nmea"],
+        vec!["monitor", "--nmea-in", "file:x", "--replay-speed", "0"],
+        vec!["monitor", "--nmea-in", "file:x", "--rate-hz", "-1"],
+    ] {
+        let out = bin().args(&args).output().unwrap();
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        assert!(!out.stderr.is_empty());
+    }
+}

@@ -2,8 +2,11 @@
 //!
 //! * `decode FILE [--json] [--datum LAT,LON] [--accept-missing-checksum]`: the offline
 //!   decoder ([`decode`]).
+//! * `monitor --nmea-in URL [--replay-speed X] [--datum LAT,LON] [--rate-hz F]
+//!   [--duration-s S]`: the live input half, printing the state per tick ([`monitor`]).
 
 pub mod decode;
+pub mod monitor;
 
 use clap::{Parser, Subcommand};
 use shared::cli::CliError;
@@ -22,11 +25,14 @@ pub struct Cli {
 pub enum Command {
     /// Decode an NMEA file offline: one record per accepted sentence, then a summary.
     Decode(decode::DecodeArgs),
+    /// Read NMEA live (UDP, TCP or a file replay) and print the assembled state per tick.
+    Monitor(monitor::MonitorArgs),
 }
 
 /// Runs a parsed command line.
 pub fn run(cli: Cli) -> Result<(), CliError> {
     match cli.command {
         Command::Decode(a) => decode::run(a),
+        Command::Monitor(a) => monitor::run(a),
     }
 }

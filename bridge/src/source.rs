@@ -1,0 +1,189 @@
+//! The bridge as a state source for a tick loop: NMEA in → `StateSample` per tick;
+//! command per tick → ROR + TRC out.
+//!
+//! [`NmeaSource::state`] drains the reader thread's handoff (non-blocking), then samples
+//! the assembled state; [`NmeaSource::apply`] encodes the command into fixed buffers
+//! and sends it on a non-blocking UDP socket. Neither allocates nor blocks, so both can
+//! run on the per-tick path; the plant's tick loop wraps this type in its `StateSource`
+//! trait.
+
+use shared::StateSample;
+
+use crate::command::CommandEncoder;
+use crate::config::{BridgeConfig, ConfigError};
+use crate::geo::LatLon;
+use crate::io::{CommandSink, Endpoint, IoError, LineSource, SourceOptions};
+use crate::nmea::encode::EncodeError;
+use crate::nmea::Counters;
+use crate::state::{Assessment, StateAssembler};
+
+/// How to open an [`NmeaSource`].
+#[derive(Debug, Clone)]
+pub struct NmeaSourceOptions {
+    /// Where NMEA comes from.
+    pub nmea_in: Endpoint,
+    /// Where ROR/TRC go (`None`: commands are only noted, e.g. replaying a file).
+    pub commands_out: Option<Endpoint>,
+    /// Datum of the local frame (`None`: the first valid fix).
+    pub datum: Option<LatLon>,
+    /// Limits and thrust map.
+    pub config: BridgeConfig,
+    /// Reader options (replay speed, checksum policy, handoff size).
+    pub source: SourceOptions,
+    /// Talker of the command sentences.
+    pub talker: [u8; 2],
+}
+
+/// Opening or running the source failed.
+#[derive(Debug, thiserror::Error)]
+pub enum SourceError {
+    /// Bad configuration (exit code 2).
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// Opening the input or output failed.
+    #[error(transparent)]
+    Io(#[from] IoError),
+    /// The command could not be encoded (nothing was sent).
+    #[error("command not sent: {0}")]
+    Encode(#[from] EncodeError),
+}
+
+/// The NMEA bridge as a state source.
+pub struct NmeaSource {
+    input: LineSource,
+    state: StateAssembler,
+    encoder: CommandEncoder,
+    sink: Option<CommandSink>,
+    received: u64,
+}
+
+impl NmeaSource {
+    /// Validates the configuration, opens input and output, starts the reader thread.
+    /// `origin_ns` (monotonic) is `t_sim = 0`.
+    pub fn open(opts: NmeaSourceOptions, origin_ns: u64) -> Result<Self, SourceError> {
+        opts.config.validate()?;
+        let input = LineSource::spawn(&opts.nmea_in, opts.source)?;
+        let sink = opts
+            .commands_out
+            .as_ref()
+            .map(CommandSink::open)
+            .transpose()?;
+        Ok(Self {
+            input,
+            state: StateAssembler::new(opts.config, opts.datum, origin_ns),
+            encoder: CommandEncoder::new(opts.talker, opts.config.thrust),
+            sink,
+            received: 0,
+        })
+    }
+
+    /// The state for tick `seq` at `now_ns`: everything received so far is applied
+    /// first. Never blocks.
+    pub fn state(&mut self, seq: u64, now_ns: u64) -> StateSample {
+        let state = &mut self.state;
+        let mut n = 0u64;
+        self.input.drain(|r| {
+            state.apply(&r.decoded, r.rx_ns);
+            n += 1;
+        });
+        self.received += n;
+        self.state.sample_at(now_ns, seq)
+    }
+
+    /// Sends the command (rudder rad, thrust X°) as ROR + TRC and notes it as the
+    /// applied actuator state. A send that fails is counted by the sink, not an error.
+    pub fn apply(&mut self, command: [f64; 2]) -> Result<(), SourceError> {
+        self.encoder.encode(command[0], command[1])?;
+        self.state.note_command(command[0], command[1]);
+        if let Some(sink) = &mut self.sink {
+            sink.send(self.encoder.ror());
+            sink.send(self.encoder.trc());
+        }
+        Ok(())
+    }
+
+    /// Why the last sample was flagged as it was.
+    pub fn assessment(&self) -> Assessment {
+        self.state.assessment()
+    }
+
+    /// The reader's line counters.
+    pub fn counters(&self) -> Counters {
+        self.input.counters()
+    }
+
+    /// Decoded sentences applied so far, and dropped because the handoff was full.
+    pub fn received_and_dropped(&self) -> (u64, u64) {
+        (self.received, self.input.dropped())
+    }
+
+    /// Command datagrams sent and not sent.
+    pub fn commands_sent_and_dropped(&self) -> (u64, u64) {
+        self.sink
+            .as_ref()
+            .map_or((0, 0), |s| (s.sent(), s.dropped()))
+    }
+
+    /// The file input has been read to its end.
+    pub fn input_finished(&self) -> bool {
+        self.input.finished()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use shared::sample::state_flags;
+    use std::net::UdpSocket;
+    use std::time::{Duration, Instant};
+
+    /// Catches the two halves not being wired: sentences sent to the input must reach
+    /// the sample, and a command must come out as ROR + TRC on the output.
+    #[test]
+    fn nmea_in_state_out_command_in_nmea_out() {
+        let free = |s: &UdpSocket| s.local_addr().unwrap().to_string();
+        let probe = UdpSocket::bind("127.0.0.1:0").unwrap();
+        let in_addr = free(&probe);
+        drop(probe);
+        let vessel_cmd = UdpSocket::bind("127.0.0.1:0").unwrap();
+        vessel_cmd
+            .set_read_timeout(Some(Duration::from_secs(5)))
+            .unwrap();
+        let opts = NmeaSourceOptions {
+            nmea_in: Endpoint::parse("--nmea-in", &format!("udp://{in_addr}")).unwrap(),
+            commands_out: Some(
+                Endpoint::parse("--commands-out", &format!("udp://{}", free(&vessel_cmd))).unwrap(),
+            ),
+            datum: None,
+            config: BridgeConfig::default(),
+            source: SourceOptions::default(),
+            talker: *b"AG",
+        };
+        let mut src = NmeaSource::open(opts, shared::clock::monotonic_ns()).unwrap();
+        let vessel = UdpSocket::bind("127.0.0.1:0").unwrap();
+        // Real sentences (MediaTek GGA, iXblue THS): position and heading → VALID.
+        vessel
+            .send_to(
+                b"$GNGGA,201153.000,5543.5012,N,01221.2129,E,1,15,0.77,68.8,M,41.7,M,,*4F\r\n\
+                  $HETHS,191.75,A*16\r\n",
+                &in_addr,
+            )
+            .unwrap();
+        let t0 = Instant::now();
+        let mut s = src.state(0, shared::clock::monotonic_ns());
+        while s.flags & state_flags::VALID == 0 && t0.elapsed() < Duration::from_secs(5) {
+            std::thread::sleep(Duration::from_millis(5));
+            s = src.state(0, shared::clock::monotonic_ns());
+        }
+        assert_ne!(s.flags & state_flags::VALID, 0, "{:?}", src.counters());
+        assert!((s.psi.to_degrees() - 191.75).abs() < 1e-9);
+        src.apply([0.05, 0.2]).unwrap();
+        let mut buf = [0u8; 128];
+        let n = vessel_cmd.recv(&mut buf).unwrap();
+        assert!(buf[..n].starts_with(b"$AGROR,2.9,A,,V,B*"));
+        let n = vessel_cmd.recv(&mut buf).unwrap();
+        assert!(buf[..n].starts_with(b"$AGTRC,1,20.0,P,,V,,B,C*"));
+        assert_eq!(src.state(1, shared::clock::monotonic_ns()).rudder, 0.05);
+        assert!(src.apply([f64::NAN, 0.0]).is_err());
+    }
+}
