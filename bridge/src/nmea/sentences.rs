@@ -605,6 +605,26 @@ mod tests {
         }
     }
 
+    /// Documents (and re-checks on a crate upgrade) what the `nmea` crate 0.8 itself does
+    /// with hostile fields, i.e. why its values are re-checked here: it returns NaN for
+    /// `nan`, latitudes beyond 90°, and `f32` headings.
+    #[test]
+    fn nmea_crate_raw_behaviour_we_guard_against() {
+        let framed = |body: &str| format!("${body}*{:02X}", checksum(body.as_bytes()));
+        match nmea::parse_str(&framed("GPHDT,nan,T")) {
+            Ok(ParseResult::HDT(h)) => assert!(h.heading.is_some_and(f32::is_nan)),
+            other => panic!("crate behaviour changed: {other:?}"),
+        }
+        match nmea::parse_str(&framed("GPGLL,9930.00,N,00000.00,E,120000,A,A")) {
+            Ok(ParseResult::GLL(g)) => assert_eq!(g.latitude, Some(99.5)),
+            other => panic!("crate behaviour changed: {other:?}"),
+        }
+        match nmea::parse_str("$HEHDT,41.87,T*25") {
+            Ok(ParseResult::HDT(h)) => assert_ne!(f64::from(h.heading.unwrap()), 41.87),
+            other => panic!("crate behaviour changed: {other:?}"),
+        }
+    }
+
     /// Catches the `nmea` crate's `nan`/`inf` floats reaching the state (its float parser
     /// accepts them), which a plain `Option<f32>` copy would let through.
     #[test]
@@ -629,12 +649,14 @@ mod tests {
     /// Catches lat/lon accepted outside the globe (the crate does not bound them).
     #[test]
     fn out_of_range_positions_are_malformed() {
+        // The same sentence in range is accepted, so the rejection below is the range check.
+        assert!(parse_line("$GPGLL,4930.00,N,00000.00,E,120000,A,A").is_ok());
         assert_eq!(
-            parse_line("$GPGLL,9930.00,N,00000.00,E,120000,A"),
+            parse_line("$GPGLL,9930.00,N,00000.00,E,120000,A,A"),
             Err(SentenceError::Malformed)
         );
         assert_eq!(
-            parse_line("$GPGLL,4930.00,N,20000.00,E,120000,A"),
+            parse_line("$GPGLL,4930.00,N,20000.00,E,120000,A,A"),
             Err(SentenceError::Malformed)
         );
     }
