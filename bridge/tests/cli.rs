@@ -244,3 +244,26 @@ fn monitor_bad_arguments_exit_2() {
         assert!(!out.stderr.is_empty());
     }
 }
+
+/// Catches the no-variation warning missing or repeated: two HDG sentences without
+/// variation (CONSTRUCTED from the real `$HCHDG,98.3,0.0,E,12.6,W*57` with its variation
+/// removed) give exactly one notice, and the heading is flagged degraded.
+#[test]
+fn hdg_without_variation_warns_once() {
+    let p = temp("hdg", b"$HCHDG,98.3,0.0,E,,*1B\n$HCHDG,98.4,0.0,E,,*1C\n");
+    let out = bin().args(["decode", "--json"]).arg(&p).output().unwrap();
+    std::fs::remove_file(&p).unwrap();
+    assert!(out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(err.matches("no magnetic variation").count(), 1, "{err}");
+    let stdout = String::from_utf8(out.stdout).unwrap();
+    let first: serde_json::Value = serde_json::from_str(stdout.lines().next().unwrap()).unwrap();
+    assert!(
+        first["reasons"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|r| r == "heading_degraded"),
+        "{first}"
+    );
+}
