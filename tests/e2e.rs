@@ -229,3 +229,37 @@ fn a_run_with_a_vessel_file_matches_the_builtin_vessel() {
         assert_eq!((x.seq, x.x, x.y, x.psi), (y.seq, y.x, y.y, y.psi));
     }
 }
+
+/// Catches the panic (exit 101 and a backtrace) of a `bench` command whose output is
+/// piped into a reader that has gone (`bench sim --json | head -c 0`): the binary must end
+/// quietly, as a Unix filter does on SIGPIPE.
+#[test]
+fn output_into_a_closed_pipe_ends_quietly() {
+    use std::os::unix::process::ExitStatusExt;
+    use std::process::Stdio;
+    let mut child = common::bench()
+        .args([
+            "sim",
+            "--scenario",
+            "dp-calm",
+            "--controller",
+            "pid",
+            "--json",
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn bench");
+    // Close the read end before the command writes anything.
+    drop(child.stdout.take());
+    let out = child.wait_with_output().expect("wait");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert_ne!(out.status.code(), Some(101), "{stderr}");
+    assert_eq!(
+        out.status.signal(),
+        Some(libc::SIGPIPE),
+        "{:?} {stderr}",
+        out.status
+    );
+}

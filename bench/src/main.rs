@@ -7,6 +7,7 @@ use clap::Parser;
 static GLOBAL: bench::core::CountingAlloc = bench::core::CountingAlloc;
 
 fn main() {
+    shared::cli::default_sigpipe();
     let cli = bench::cli::Cli::parse();
     if let Err(e) = bench::cli::run(cli) {
         eprintln!("error: {e}");

@@ -3,6 +3,7 @@
 use clap::Parser;
 
 fn main() {
+    shared::cli::default_sigpipe();
     let cli = controller::cli::Cli::parse();
     if let Err(e) = controller::cli::run(cli) {
         eprintln!("error: {e}");

@@ -3,6 +3,7 @@
 use clap::Parser;
 
 fn main() {
+    shared::cli::default_sigpipe();
     let cli = plant::cli::Cli::parse();
     if let Err(e) = plant::cli::run(cli) {
         eprintln!("error: {e}");

@@ -24,6 +24,16 @@ impl CliError {
     }
 }
 
+/// Restores the default action of SIGPIPE, as every Unix filter has it: a binary whose
+/// output is piped into `head` then ends quietly when `head` closes the pipe, instead of
+/// panicking on the failed write (Rust ignores SIGPIPE by default). Call first in `main`.
+pub fn default_sigpipe() {
+    // SAFETY: signal() with a valid signal number and SIG_DFL has no preconditions.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
 impl From<ConfigError> for CliError {
     fn from(e: ConfigError) -> Self {
         CliError::BadInput(e.to_string())
