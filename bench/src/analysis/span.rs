@@ -40,27 +40,15 @@ pub struct Span {
 impl Span {
     /// The span of `log` (module doc). `None` when the log holds no timestamp at all.
     pub fn of(log: &RunLog) -> Option<Self> {
-        let mut anchors: Vec<u64> = log
-            .ticks
-            .iter()
-            .map(|t| t.wake_ns)
-            .filter(|&t| t != 0)
-            .collect();
+        // The ticks' wake-ups, else the commands', else the states' publications.
+        let nonzero =
+            |it: &mut dyn Iterator<Item = u64>| -> Vec<u64> { it.filter(|&t| t != 0).collect() };
+        let mut anchors = nonzero(&mut log.ticks.iter().map(|t| t.wake_ns));
         if anchors.is_empty() {
-            anchors = log
-                .commands
-                .iter()
-                .map(|c| c.t_cmd_pub_ns)
-                .filter(|&t| t != 0)
-                .collect();
+            anchors = nonzero(&mut log.commands.iter().map(|c| c.t_cmd_pub_ns));
         }
         if anchors.is_empty() {
-            anchors = log
-                .states
-                .iter()
-                .map(|s| s.t_pub_ns)
-                .filter(|&t| t != 0)
-                .collect();
+            anchors = nonzero(&mut log.states.iter().map(|s| s.t_pub_ns));
         }
         if anchors.is_empty() {
             return None;
