@@ -307,6 +307,27 @@ fn normalise_heading(deg: f64) -> Result<f64> {
     Ok(if deg >= 360.0 { 0.0 } else { deg })
 }
 
+/// A position-only fix (GGA, GNS, GLL): time of day, checked lat/lon, no speed or course.
+fn position_fix(
+    time: Option<NaiveTime>,
+    lat: Option<f64>,
+    lon: Option<f64>,
+    degraded: bool,
+) -> Result<(Option<f64>, Data)> {
+    let (lat_deg, lon_deg) = lat_lon(lat, lon)?;
+    Ok((
+        seconds_of(time),
+        Data::Fix {
+            lat_deg,
+            lon_deg,
+            degraded,
+            sog_kn: None,
+            cog_deg: None,
+            variation_deg: None,
+        },
+    ))
+}
+
 /// Rebuilds `$body*hh` in a stack buffer (the frame may have had no checksum, or a
 /// lower-case one) and hands it to the `nmea` crate.
 fn parse_with_nmea_crate(frame: &Frame<'_>, kind: SentenceKind) -> Result<(Option<f64>, Data)> {
@@ -328,18 +349,7 @@ fn parse_with_nmea_crate(frame: &Frame<'_>, kind: SentenceKind) -> Result<(Optio
     match (kind, parsed) {
         (SentenceKind::Gga, ParseResult::GGA(g)) => {
             let degraded = fix_quality(g.fix_type)?;
-            let (lat_deg, lon_deg) = lat_lon(g.latitude, g.longitude)?;
-            Ok((
-                seconds_of(g.fix_time),
-                Data::Fix {
-                    lat_deg,
-                    lon_deg,
-                    degraded,
-                    sog_kn: None,
-                    cog_deg: None,
-                    variation_deg: None,
-                },
-            ))
+            position_fix(g.fix_time, g.latitude, g.longitude, degraded)
         }
         (SentenceKind::Rmc, ParseResult::RMC(r)) => {
             use nmea::sentences::rmc::{RmcNavigationStatus, RmcStatusOfFix};
@@ -370,18 +380,7 @@ fn parse_with_nmea_crate(frame: &Frame<'_>, kind: SentenceKind) -> Result<(Optio
                 return Err(SentenceError::InvalidStatus);
             }
             let degraded = fix_quality(Some(FixType::from(g.faa_modes)))?;
-            let (lat_deg, lon_deg) = lat_lon(g.lat, g.lon)?;
-            Ok((
-                seconds_of(g.fix_time),
-                Data::Fix {
-                    lat_deg,
-                    lon_deg,
-                    degraded,
-                    sog_kn: None,
-                    cog_deg: None,
-                    variation_deg: None,
-                },
-            ))
+            position_fix(g.fix_time, g.lat, g.lon, degraded)
         }
         (SentenceKind::Gll, ParseResult::GLL(g)) => {
             use nmea::sentences::FaaMode;
@@ -389,18 +388,7 @@ fn parse_with_nmea_crate(frame: &Frame<'_>, kind: SentenceKind) -> Result<(Optio
                 return Err(SentenceError::InvalidStatus);
             }
             let degraded = matches!(g.faa_mode, Some(FaaMode::Estimated | FaaMode::Manual));
-            let (lat_deg, lon_deg) = lat_lon(g.latitude, g.longitude)?;
-            Ok((
-                seconds_of(g.fix_time),
-                Data::Fix {
-                    lat_deg,
-                    lon_deg,
-                    degraded,
-                    sog_kn: None,
-                    cog_deg: None,
-                    variation_deg: None,
-                },
-            ))
+            position_fix(g.fix_time, g.latitude, g.longitude, degraded)
         }
         (SentenceKind::Vtg, ParseResult::VTG(v)) => {
             // The crate drops VTG's mode indicator (field 9, NMEA 2.3+): read it here.
