@@ -28,7 +28,7 @@ use shared::ipc::{self, IpcError, Listen, Notif, Pub, Sub};
 use shared::service::Topic;
 use shared::{CommandSample, StateSample};
 
-use crate::launcher::{unique_instance, Proc};
+use crate::run::launcher::{unique_instance, Proc};
 
 /// The transports, in their round-robin order.
 pub const TRANSPORTS: [&str; 4] = ["iceoryx2_busy", "iceoryx2_event", "udp", "uds"];

@@ -6,6 +6,7 @@
 //! * [`exact`]: the exact-model baseline controller (links the plant; bench only).
 //! * [`analysis`]: a run log in, its figures out (misses by cause, latencies); pure.
 //! * [`report`]: the report's files (report.json, .hgrm, .hlog, SVG) and text summary.
+//! * [`run`]: the processes of a `bench run`: plan, launcher, supervisor.
 //! * [`cli`]: the `bench` command line.
 
 pub mod analysis;
@@ -15,11 +16,11 @@ pub mod dpfigs;
 pub mod exact;
 pub mod ipc;
 pub mod keepers;
-pub mod launcher;
 pub mod logger;
 pub mod metrics;
 pub mod paper;
 pub mod plot;
 pub mod report;
+pub mod run;
 pub mod runlog;
 pub mod sim;

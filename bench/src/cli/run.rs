@@ -5,14 +5,12 @@
 
 use clap::Args;
 use std::path::PathBuf;
-use std::time::Duration;
 
 use super::CliError;
-use crate::launcher::{self, Proc};
-use crate::runlog::{Header, Knob, RealtimeSettings};
-use shared::config::check_range;
+use crate::run::plan::{Role, RunPlan};
+use crate::run::supervisor::{RunEnd, Supervisor, SupervisorError};
+use crate::runlog::{Knob, RealtimeSettings};
 use shared::rt::RtReport;
-use shared::Scenario;
 
 /// Which controller the controller process runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -133,195 +131,63 @@ fn realtime_settings(
     }
 }
 
-/// Runs `bench run`.
+/// Runs `bench run`: the [plan](crate::run::plan) from the arguments, the header, then
+/// the [supervisor](crate::run::supervisor) until the plant ends, then the report.
 pub fn run(a: RunArgs) -> Result<(), CliError> {
-    let sc = Scenario::resolve(&a.scenario)?;
-    let vessel = match &a.vessel {
-        Some(p) => shared::VesselConfig::load(p)?,
-        None => shared::VesselConfig::mariner(),
-    };
-    let dt_s = vessel.units().time_to_si(sc.scenario.dt);
-    let (mode, period_ns, pacing): (&str, u64, Vec<String>) = if a.lockstep {
-        ("lockstep", 0, vec!["--lockstep".into()])
-    } else if a.realtime {
-        ("realtime", (dt_s * 1e9) as u64, vec!["--realtime".into()])
-    } else {
-        let hz = a.rate_hz.unwrap_or(200.0);
-        check_range("--rate-hz", hz, 0.0, 100_000.0, true)?;
-        (
-            "rate",
-            (1e9 / hz) as u64,
-            vec!["--rate-hz".into(), hz.to_string()],
-        )
-    };
-    check_range("--deadline-fraction", a.deadline_fraction, 0.0, 1.0, true)?;
-    let steps = match (a.steps, a.duration) {
-        (Some(n), _) => n,
-        (None, Some(d)) => {
-            check_range("--duration (s)", d, 0.0, 86_400.0, true)?;
-            if period_ns == 0 {
-                return Err(CliError::BadInput(
-                    "--duration needs a clock: use --steps with --lockstep".into(),
-                ));
-            }
-            (d * 1e9 / period_ns as f64).round().max(1.0) as u64
-        }
-        (None, None) => sc.steps(),
-    };
-    let instance = a
-        .instance
-        .clone()
-        .unwrap_or_else(|| launcher::unique_instance("run"));
-    shared::service::validate_instance(&instance).map_err(|e| CliError::BadInput(e.to_string()))?;
-    std::fs::create_dir_all(&a.out)
-        .map_err(|e| CliError::Failed(format!("cannot create {}: {e}", a.out.display())))?;
-    let out = a.out.clone();
+    let plan = RunPlan::from_args(&a)?;
+    let out = plan.out.clone();
+    std::fs::create_dir_all(&out)
+        .map_err(|e| CliError::Failed(format!("cannot create {}: {e}", out.display())))?;
     let io = |e: std::io::Error| CliError::Failed(e.to_string());
     for f in ["run.dplog", "rt-plant.json", "rt-controller.json"] {
         let _ = std::fs::remove_file(out.join(f));
     }
-    let ctl_name = match a.controller {
-        RunController::Arma => "arma",
-        RunController::Pid => "pid",
-    };
-    // Header (the real-time settings are filled in after the run from what the processes report).
-    let mut header = Header::new(&instance);
-    header.scenario_toml = sc.to_toml_string();
-    header.controller = ctl_name.into();
-    header.mode = mode.into();
-    header.period_ns = period_ns;
-    header.deadline_ns = (period_ns as f64 * a.deadline_fraction) as u64;
-    header.steps_planned = steps;
-    header.config = serde_json::json!({
-        "horizon": a.horizon, "deadline_fraction": a.deadline_fraction,
-        "cpu_plant": a.cpu_plant, "cpu_controller": a.cpu_controller,
-        "rt_priority": a.rt_priority, "mlock": a.mlock, "busy_poll": a.busy_poll,
-        "vessel_toml": vessel.to_toml_string(),
-    })
-    .to_string();
-    let header_path = out.join("header.json");
     std::fs::write(
-        &header_path,
-        serde_json::to_string_pretty(&header).unwrap_or_default(),
+        out.join("header.json"),
+        serde_json::to_string_pretty(&plan.header).unwrap_or_default(),
     )
     .map_err(io)?;
-    let s = |v: &str| v.to_string();
-    let rate_hz = if period_ns == 0 {
-        1000.0
-    } else {
-        1e9 / period_ns as f64
-    };
-    // 1. Logger, and wait until it is subscribed (it creates the log then).
-    let mut logger = Proc::spawn(
-        "logger",
-        &[
-            s("--instance"),
-            instance.clone(),
-            s("--out"),
-            launcher::log_path(&out).display().to_string(),
-            s("--header"),
-            header_path.display().to_string(),
-            s("--rate-hz"),
-            rate_hz.to_string(),
-        ],
-        &out,
-    )
-    .map_err(io)?;
-    if !launcher::wait_for_file(&launcher::log_path(&out), Duration::from_secs(10)) {
-        logger.stop(Duration::ZERO);
-        return Err(CliError::Failed(format!(
-            "the logger did not start; see {}",
-            out.join("logger.err").display()
-        )));
-    }
-    // 2. Controller.
-    let mut ctl_args = vec![
-        s("run"),
-        s("--instance"),
-        instance.clone(),
-        s("--scenario"),
-        a.scenario.clone(),
-        s("--controller"),
-        s(ctl_name),
-        s("--rt-report"),
-        out.join("rt-controller.json").display().to_string(),
-    ];
-    if let Some(h) = a.horizon {
-        ctl_args.extend([s("--horizon"), h.to_string()]);
-    }
-    if let Some(v) = &a.vessel {
-        ctl_args.extend([s("--vessel"), v.display().to_string()]);
-    }
-    if let Some(c) = a.cpu_controller {
-        ctl_args.extend([s("--cpu"), c.to_string()]);
-    }
-    if let Some(p) = a.rt_priority {
-        ctl_args.extend([s("--rt-priority"), p.to_string()]);
-    }
-    if a.mlock {
-        ctl_args.push(s("--mlock"));
-    }
-    if a.busy_poll {
-        ctl_args.push(s("--busy-poll"));
-    }
-    let mut controller = Proc::spawn("controller", &ctl_args, &out).map_err(io)?;
-    // 3. Plant (its tick 0 waits for the controller).
-    let mut plant_args = vec![
-        s("run"),
-        s("--instance"),
-        instance.clone(),
-        s("--scenario"),
-        a.scenario.clone(),
-        s("--steps"),
-        steps.to_string(),
-        s("--deadline-fraction"),
-        a.deadline_fraction.to_string(),
-        s("--rt-report"),
-        out.join("rt-plant.json").display().to_string(),
-        s("--progress"),
-    ];
-    plant_args.extend(pacing);
-    if let Some(v) = &a.vessel {
-        plant_args.extend([s("--vessel"), v.display().to_string()]);
-    }
-    if let Some(c) = a.cpu_plant {
-        plant_args.extend([s("--cpu"), c.to_string()]);
-    }
-    if let Some(p) = a.rt_priority {
-        plant_args.extend([s("--rt-priority"), p.to_string()]);
-    }
-    if a.mlock {
-        plant_args.push(s("--mlock"));
-    }
-    if a.busy_poll {
-        plant_args.push(s("--busy-poll"));
-    }
+    let failed = |e: SupervisorError| CliError::Failed(e.to_string());
+    let mut sup = Supervisor::new(&plan).map_err(failed)?;
+    sup.start_support().map_err(failed)?;
     eprintln!(
-        "bench run: {} on {} ({mode}{}), {steps} ticks, instance {instance}, pids logger {} controller {}",
-        ctl_name,
-        sc.scenario.name,
-        if period_ns > 0 { format!(" at {rate_hz:.0} Hz") } else { String::new() },
-        logger.pid(),
-        controller.pid()
+        "bench run: {} on {} ({}{}), {} ticks, instance {}, pids logger {} controller {}",
+        plan.controller,
+        plan.scenario_name,
+        plan.mode,
+        if plan.period_ns > 0 {
+            format!(" at {:.0} Hz", plan.rate_hz())
+        } else {
+            String::new()
+        },
+        plan.steps,
+        plan.instance,
+        sup.pid(Role::Logger).unwrap_or(0),
+        sup.pid(Role::Controller).unwrap_or(0),
     );
-    let mut plant = Proc::spawn("plant", &plant_args, &out).map_err(io)?;
-    let budget = Duration::from_nanos(period_ns.saturating_mul(steps).saturating_mul(3))
-        + Duration::from_secs(60);
-    let plant_code = plant
-        .wait_for(budget)
-        .unwrap_or_else(|| plant.stop(Duration::ZERO));
-    let ctl_code = controller.stop(Duration::from_secs(5));
-    let log_code = logger.stop(Duration::from_secs(5));
-    if plant_code != 0 {
-        return Err(CliError::Failed(format!(
-            "the plant exited with code {plant_code} (controller {ctl_code}, logger {log_code}); see {}",
-            out.display()
-        )));
+    sup.start_main().map_err(failed)?;
+    let outcome = sup.supervise();
+    let code = |r: Role| outcome.exit(r).map(|e| e.to_string()).unwrap_or_default();
+    match outcome.end {
+        RunEnd::Ended(e) if e.success() => {}
+        _ => {
+            return Err(CliError::Failed(format!(
+                "the plant ended by {} (controller {}, logger {}); see {}",
+                match outcome.end {
+                    RunEnd::Ended(e) => e.to_string(),
+                    RunEnd::Budget => "the time budget".into(),
+                    RunEnd::Stopped => "a stop signal".into(),
+                },
+                code(Role::Controller),
+                code(Role::Logger),
+                out.display()
+            )))
+        }
     }
     let rt = realtime_settings(
         read_rt(&out.join("rt-plant.json")),
         read_rt(&out.join("rt-controller.json")),
-        a.busy_poll,
+        plan.busy_poll,
     );
     std::fs::write(
         out.join("realtime.json"),

@@ -1,0 +1,476 @@
+//! The run plan: the processes a `bench run` starts, as data.
+//!
+//! [`RunPlan::from_args`] turns the command line into the run's header and an ordered
+//! list of [`ProcSpec`]s (role, arguments, restart policy, how to tell it is ready,
+//! whether the run ends when it ends). The [supervisor](super::supervisor) starts the
+//! list in order and restarts from it; nothing else knows how a child's command line is
+//! built. A new process set (e.g. a sensor bridge with a vessel) is a new list.
+
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use super::launcher::{self, Stderr};
+use crate::cli::run::{RunArgs, RunController};
+use crate::runlog::Header;
+use shared::cli::CliError;
+use shared::config::check_range;
+use shared::Scenario;
+
+/// The role of one process of a run (also its `bench` subcommand).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Role {
+    /// The run logger (`bench logger`).
+    Logger,
+    /// The controller (`bench controller run`).
+    Controller,
+    /// The simulated plant (`bench plant run`).
+    Plant,
+}
+
+impl Role {
+    /// The `bench` subcommand, also used in file names (`controller.err`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Role::Logger => "logger",
+            Role::Controller => "controller",
+            Role::Plant => "plant",
+        }
+    }
+}
+
+impl std::fmt::Display for Role {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// Delays between restarts: `first`, doubling each time up to `max`, at most
+/// `max_restarts` restarts of one process.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Backoff {
+    /// Delay before the first restart.
+    pub first: Duration,
+    /// Largest delay.
+    pub max: Duration,
+    /// Restarts allowed for one process over the run.
+    pub max_restarts: u32,
+}
+
+impl Default for Backoff {
+    /// 100 ms, doubling to 2 s, at most 5 restarts.
+    fn default() -> Self {
+        Self {
+            first: Duration::from_millis(100),
+            max: Duration::from_secs(2),
+            max_restarts: 5,
+        }
+    }
+}
+
+impl Backoff {
+    /// The delay before restart number `n` (1 for the first restart).
+    pub fn delay(&self, n: u32) -> Duration {
+        let shift = n.saturating_sub(1).min(20);
+        self.first.saturating_mul(1 << shift).min(self.max)
+    }
+}
+
+/// What the supervisor does when a process ends before the run does.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Restart {
+    /// Leave it ended (record it).
+    Never,
+    /// Restart it after a crash (any end before the run's end), with this back-off.
+    OnCrash(Backoff),
+}
+
+/// One process of a run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ProcSpec {
+    /// Role (the `bench` subcommand).
+    pub role: Role,
+    /// Arguments after the subcommand, for the first start.
+    pub args: Vec<String>,
+    /// Restart policy.
+    pub restart: Restart,
+    /// Where its stderr goes.
+    pub stderr: Stderr,
+    /// A file whose appearance says the process is ready (the next one is started then).
+    pub ready_file: Option<PathBuf>,
+    /// The run ends when this process ends (the plant: it owns the tick count).
+    pub ends_run: bool,
+    /// Index in `args` of a run-log path that each restart replaces by a new segment's
+    /// path ([`segment_path`]), so that a restarted logger never overwrites the log.
+    pub segment_arg: Option<usize>,
+}
+
+impl ProcSpec {
+    fn new(role: Role, args: Vec<String>) -> Self {
+        Self {
+            role,
+            args,
+            restart: Restart::Never,
+            stderr: Stderr::File,
+            ready_file: None,
+            ends_run: false,
+            segment_arg: None,
+        }
+    }
+
+    /// The arguments for start number `attempt` (0 first, n for restart n).
+    pub fn args_for(&self, attempt: u32) -> Vec<String> {
+        let mut args = self.args.clone();
+        if let Some(i) = self.segment_arg {
+            if let Some(a) = args.get_mut(i) {
+                *a = segment_path(Path::new(a.as_str()), attempt)
+                    .display()
+                    .to_string();
+            }
+        }
+        args
+    }
+
+    /// The ready file for start number `attempt` (a restarted logger's new segment).
+    pub fn ready_file_for(&self, attempt: u32) -> Option<PathBuf> {
+        let f = self.ready_file.as_ref()?;
+        match self.segment_arg {
+            Some(i) if self.args.get(i).map(Path::new) == Some(f.as_path()) => {
+                Some(segment_path(f, attempt))
+            }
+            _ => Some(f.clone()),
+        }
+    }
+}
+
+/// The path of log segment `n`: `run.dplog` for 0, `run.1.dplog` for 1, …
+pub fn segment_path(base: &Path, n: u32) -> PathBuf {
+    if n == 0 {
+        return base.to_path_buf();
+    }
+    let stem = base.file_stem().and_then(|s| s.to_str()).unwrap_or("run");
+    let name = match base.extension().and_then(|s| s.to_str()) {
+        Some(ext) => format!("{stem}.{n}.{ext}"),
+        None => format!("{stem}.{n}"),
+    };
+    base.with_file_name(name)
+}
+
+/// Everything a run starts, built from the command line before anything is started.
+#[derive(Debug, Clone)]
+pub struct RunPlan {
+    /// iceoryx2 instance.
+    pub instance: String,
+    /// Output directory.
+    pub out: PathBuf,
+    /// The run log's header (real-time settings filled in after the run).
+    pub header: Header,
+    /// `rate`, `realtime` or `lockstep`.
+    pub mode: &'static str,
+    /// Tick period (ns); 0 in lock-step.
+    pub period_ns: u64,
+    /// Ticks planned.
+    pub steps: u64,
+    /// Controller name (`arma`, `pid`).
+    pub controller: &'static str,
+    /// Scenario name, for the banner.
+    pub scenario_name: String,
+    /// Busy-polling requested (for the real-time settings).
+    pub busy_poll: bool,
+    /// The processes, in start order.
+    pub procs: Vec<ProcSpec>,
+    /// Longest the run may take before the plant is stopped.
+    pub budget: Duration,
+}
+
+impl RunPlan {
+    /// The plan for `bench run ARGS`: validates the arguments and files (exit 2 on bad
+    /// input) and lays out logger → controller → plant.
+    pub fn from_args(a: &RunArgs) -> Result<Self, CliError> {
+        let sc = Scenario::resolve(&a.scenario)?;
+        let vessel = match &a.vessel {
+            Some(p) => shared::VesselConfig::load(p)?,
+            None => shared::VesselConfig::mariner(),
+        };
+        let dt_s = vessel.units().time_to_si(sc.scenario.dt);
+        let (mode, period_ns, pacing): (&'static str, u64, Vec<String>) = if a.lockstep {
+            ("lockstep", 0, vec!["--lockstep".into()])
+        } else if a.realtime {
+            ("realtime", (dt_s * 1e9) as u64, vec!["--realtime".into()])
+        } else {
+            let hz = a.rate_hz.unwrap_or(200.0);
+            check_range("--rate-hz", hz, 0.0, 100_000.0, true)?;
+            (
+                "rate",
+                (1e9 / hz) as u64,
+                vec!["--rate-hz".into(), hz.to_string()],
+            )
+        };
+        check_range("--deadline-fraction", a.deadline_fraction, 0.0, 1.0, true)?;
+        let steps = match (a.steps, a.duration) {
+            (Some(n), _) => n,
+            (None, Some(d)) => {
+                check_range("--duration (s)", d, 0.0, 86_400.0, true)?;
+                if period_ns == 0 {
+                    return Err(CliError::BadInput(
+                        "--duration needs a clock: use --steps with --lockstep".into(),
+                    ));
+                }
+                (d * 1e9 / period_ns as f64).round().max(1.0) as u64
+            }
+            (None, None) => sc.steps(),
+        };
+        let instance = a
+            .instance
+            .clone()
+            .unwrap_or_else(|| launcher::unique_instance("run"));
+        shared::service::validate_instance(&instance)
+            .map_err(|e| CliError::BadInput(e.to_string()))?;
+        let out = a.out.clone();
+        let controller = match a.controller {
+            RunController::Arma => "arma",
+            RunController::Pid => "pid",
+        };
+        let mut header = Header::new(&instance);
+        header.scenario_toml = sc.to_toml_string();
+        header.controller = controller.into();
+        header.mode = mode.into();
+        header.period_ns = period_ns;
+        header.deadline_ns = (period_ns as f64 * a.deadline_fraction) as u64;
+        header.steps_planned = steps;
+        header.config = serde_json::json!({
+            "horizon": a.horizon, "deadline_fraction": a.deadline_fraction,
+            "cpu_plant": a.cpu_plant, "cpu_controller": a.cpu_controller,
+            "rt_priority": a.rt_priority, "mlock": a.mlock, "busy_poll": a.busy_poll,
+            "vessel_toml": vessel.to_toml_string(),
+        })
+        .to_string();
+        let s = |v: &str| v.to_string();
+        let path = |p: &Path| p.display().to_string();
+        let rate_hz = if period_ns == 0 {
+            1000.0
+        } else {
+            1e9 / period_ns as f64
+        };
+        let log = launcher::log_path(&out);
+
+        // 1. Logger; ready once it has created the log (it is subscribed then).
+        let mut logger = ProcSpec::new(
+            Role::Logger,
+            vec![
+                s("--instance"),
+                instance.clone(),
+                s("--out"),
+                path(&log),
+                s("--header"),
+                path(&out.join("header.json")),
+                s("--rate-hz"),
+                rate_hz.to_string(),
+            ],
+        );
+        logger.ready_file = Some(log.clone());
+        logger.segment_arg = Some(3);
+
+        // 2. Controller.
+        let mut ctl = vec![
+            s("run"),
+            s("--instance"),
+            instance.clone(),
+            s("--scenario"),
+            a.scenario.clone(),
+            s("--controller"),
+            s(controller),
+            s("--rt-report"),
+            path(&out.join("rt-controller.json")),
+        ];
+        if let Some(h) = a.horizon {
+            ctl.extend([s("--horizon"), h.to_string()]);
+        }
+        if let Some(v) = &a.vessel {
+            ctl.extend([s("--vessel"), path(v)]);
+        }
+        if let Some(c) = a.cpu_controller {
+            ctl.extend([s("--cpu"), c.to_string()]);
+        }
+        if let Some(p) = a.rt_priority {
+            ctl.extend([s("--rt-priority"), p.to_string()]);
+        }
+        if a.mlock {
+            ctl.push(s("--mlock"));
+        }
+        if a.busy_poll {
+            ctl.push(s("--busy-poll"));
+        }
+        let controller_spec = ProcSpec::new(Role::Controller, ctl);
+
+        // 3. Plant (its tick 0 waits for the controller); the run ends with it.
+        let mut pl = vec![
+            s("run"),
+            s("--instance"),
+            instance.clone(),
+            s("--scenario"),
+            a.scenario.clone(),
+            s("--steps"),
+            steps.to_string(),
+            s("--deadline-fraction"),
+            a.deadline_fraction.to_string(),
+            s("--rt-report"),
+            path(&out.join("rt-plant.json")),
+            s("--progress"),
+        ];
+        pl.extend(pacing);
+        if let Some(v) = &a.vessel {
+            pl.extend([s("--vessel"), path(v)]);
+        }
+        if let Some(c) = a.cpu_plant {
+            pl.extend([s("--cpu"), c.to_string()]);
+        }
+        if let Some(p) = a.rt_priority {
+            pl.extend([s("--rt-priority"), p.to_string()]);
+        }
+        if a.mlock {
+            pl.push(s("--mlock"));
+        }
+        if a.busy_poll {
+            pl.push(s("--busy-poll"));
+        }
+        let mut plant = ProcSpec::new(Role::Plant, pl);
+        plant.stderr = Stderr::Inherit;
+        plant.ends_run = true;
+
+        let budget = Duration::from_nanos(period_ns.saturating_mul(steps).saturating_mul(3))
+            + Duration::from_secs(60);
+        Ok(Self {
+            instance,
+            out,
+            header,
+            mode,
+            period_ns,
+            steps,
+            controller,
+            scenario_name: sc.scenario.name.clone(),
+            busy_poll: a.busy_poll,
+            procs: vec![logger, controller_spec, plant],
+            budget,
+        })
+    }
+
+    /// The spec of `role`, if the plan has one.
+    pub fn spec(&self, role: Role) -> Option<&ProcSpec> {
+        self.procs.iter().find(|p| p.role == role)
+    }
+
+    /// The spec of `role`, to change it (e.g. its restart policy).
+    pub fn spec_mut(&mut self, role: Role) -> Option<&mut ProcSpec> {
+        self.procs.iter_mut().find(|p| p.role == role)
+    }
+
+    /// The run's tick rate (Hz); 1 kHz for lock-step (the logger's buffer sizing).
+    pub fn rate_hz(&self) -> f64 {
+        if self.period_ns == 0 {
+            1000.0
+        } else {
+            1e9 / self.period_ns as f64
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct T {
+        #[command(flatten)]
+        run: RunArgs,
+    }
+
+    fn plan(args: &[&str]) -> Result<RunPlan, CliError> {
+        let t = T::try_parse_from(std::iter::once("t").chain(args.iter().copied()))
+            .map_err(|e| CliError::BadInput(e.to_string()))?;
+        RunPlan::from_args(&t.run)
+    }
+
+    fn value<'a>(args: &'a [String], flag: &str) -> Option<&'a str> {
+        let i = args.iter().position(|a| a == flag)?;
+        args.get(i + 1).map(String::as_str)
+    }
+
+    /// Catches a plan that starts the processes in the wrong order, lets the run end
+    /// with the wrong one, or drops pacing or real-time options on the way to a child.
+    #[test]
+    fn the_default_plan_is_logger_controller_plant_with_the_options_passed_on() {
+        let p = plan(&[
+            "--rate-hz",
+            "1000",
+            "--steps",
+            "50",
+            "--instance",
+            "p1",
+            "--out",
+            "/tmp/x",
+            "--cpu-controller",
+            "1",
+            "--busy-poll",
+        ])
+        .unwrap();
+        let roles: Vec<Role> = p.procs.iter().map(|s| s.role).collect();
+        assert_eq!(roles, [Role::Logger, Role::Controller, Role::Plant]);
+        assert_eq!(p.procs.iter().filter(|s| s.ends_run).count(), 1);
+        assert!(p.spec(Role::Plant).unwrap().ends_run);
+        let plant = &p.spec(Role::Plant).unwrap().args;
+        assert_eq!(value(plant, "--rate-hz"), Some("1000"));
+        assert_eq!(value(plant, "--steps"), Some("50"));
+        assert_eq!(value(plant, "--instance"), Some("p1"));
+        let ctl = &p.spec(Role::Controller).unwrap().args;
+        assert_eq!(value(ctl, "--cpu"), Some("1"));
+        assert!(ctl.iter().any(|a| a == "--busy-poll"));
+        assert_eq!(p.period_ns, 1_000_000);
+        assert_eq!(p.header.steps_planned, 50);
+        assert_eq!(
+            p.spec(Role::Logger).unwrap().ready_file.as_deref(),
+            Some(Path::new("/tmp/x/run.dplog"))
+        );
+        assert!(p.procs.iter().all(|s| s.restart == Restart::Never));
+    }
+
+    /// Catches a restarted logger that would overwrite the first segment of the log.
+    #[test]
+    fn a_restarted_logger_writes_a_new_segment() {
+        let p = plan(&["--steps", "5", "--out", "/tmp/y"]).unwrap();
+        let l = p.spec(Role::Logger).unwrap();
+        assert_eq!(value(&l.args_for(0), "--out"), Some("/tmp/y/run.dplog"));
+        assert_eq!(value(&l.args_for(2), "--out"), Some("/tmp/y/run.2.dplog"));
+        assert_eq!(
+            l.ready_file_for(1).as_deref(),
+            Some(Path::new("/tmp/y/run.1.dplog"))
+        );
+        let c = p.spec(Role::Controller).unwrap();
+        assert_eq!(c.args_for(3), c.args);
+    }
+
+    /// Catches a back-off that does not grow, overflows, or exceeds its cap.
+    #[test]
+    fn backoff_doubles_up_to_its_cap() {
+        let b = Backoff::default();
+        assert_eq!(b.delay(1), Duration::from_millis(100));
+        assert_eq!(b.delay(2), Duration::from_millis(200));
+        assert_eq!(b.delay(4), Duration::from_millis(800));
+        assert_eq!(b.delay(9), Duration::from_secs(2));
+        assert_eq!(b.delay(u32::MAX), Duration::from_secs(2));
+    }
+
+    /// Catches bad arguments that would only fail once children are running.
+    #[test]
+    fn bad_arguments_fail_before_anything_starts() {
+        assert!(matches!(
+            plan(&["--rate-hz", "0"]),
+            Err(CliError::BadInput(e)) if e.contains("--rate-hz")
+        ));
+        assert!(matches!(
+            plan(&["--lockstep", "--duration", "3"]),
+            Err(CliError::BadInput(_))
+        ));
+    }
+}

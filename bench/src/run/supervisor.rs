@@ -1,0 +1,449 @@
+//! The supervisor: starts a [`RunPlan`]'s processes in order, watches them, restarts
+//! the ones whose policy says so after a crash (with back-off), and stops and reaps
+//! everything when the run ends.
+//!
+//! Every end and restart is appended at once to the run's supervisor record,
+//! `faults.jsonl` in the output folder (one [`SupervisorEvent`] per line, times on
+//! CLOCK_MONOTONIC like the samples'), so that the report can place it among the ticks
+//! ([`crate::analysis::faults`]). A clean exit (code 0) is an end, not a crash: the
+//! controller and the logger exit 0 after the plant's final state.
+//!
+//! The watch loop polls every [`POLL`]; it is not on any real-time path.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use super::launcher::{Exit, Proc};
+use super::plan::{Restart, Role, RunPlan};
+
+/// How often the supervisor looks at its children.
+pub const POLL: Duration = Duration::from_millis(5);
+/// The supervisor record's file name in the output folder.
+pub const RECORD_FILE: &str = "faults.jsonl";
+
+/// What happened to a process.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EventKind {
+    /// Started (first start or restart).
+    Started,
+    /// Ended cleanly (exit code 0).
+    Ended,
+    /// Ended before the run by a signal or a non-zero exit code.
+    Crashed,
+    /// Crashed and will not be restarted (no policy, or restarts used up).
+    GaveUp,
+}
+
+/// One line of the supervisor record.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SupervisorEvent {
+    /// CLOCK_MONOTONIC (ns).
+    pub t_ns: u64,
+    /// `plant`, `controller`, `logger`, …
+    pub role: String,
+    /// What happened.
+    pub event: EventKind,
+    /// Start number (0 first, n for restart n).
+    pub attempt: u32,
+    /// The OS process id.
+    #[serde(default)]
+    pub pid: Option<u32>,
+    /// How it ended (`signal 9 (SIGKILL)`, `exit code 1`).
+    #[serde(default)]
+    pub exit: Option<String>,
+    /// The back-off waited before this restart (ms).
+    #[serde(default)]
+    pub backoff_ms: Option<u64>,
+}
+
+/// Supervisor failures (all before the run proper has started).
+#[derive(Debug, thiserror::Error)]
+pub enum SupervisorError {
+    /// A process could not be spawned.
+    #[error("cannot start the {role}: {source}")]
+    Spawn {
+        /// Its role.
+        role: Role,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// A process did not become ready in time.
+    #[error("the {role} did not start ({state}); see {err}")]
+    NotReady {
+        /// Its role.
+        role: Role,
+        /// Still running, or how it ended.
+        state: String,
+        /// Its stderr file.
+        err: PathBuf,
+    },
+    /// The supervisor record could not be written.
+    #[error("cannot write {path}: {source}")]
+    Record {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+}
+
+/// Why the run ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RunEnd {
+    /// The process that ends the run ended this way.
+    Ended(Exit),
+    /// The time budget ran out; the plant was stopped.
+    Budget,
+    /// A stop signal (SIGINT/SIGTERM) reached the launcher; the plant was stopped.
+    Stopped,
+}
+
+/// The result of a supervised run.
+#[derive(Debug, Clone)]
+pub struct Outcome {
+    /// Why the run ended.
+    pub end: RunEnd,
+    /// Each process's last exit, in plan order.
+    pub exits: Vec<(Role, Exit)>,
+    /// Everything recorded.
+    pub events: Vec<SupervisorEvent>,
+}
+
+impl Outcome {
+    /// The last exit of `role`.
+    pub fn exit(&self, role: Role) -> Option<Exit> {
+        self.exits.iter().find(|(r, _)| *r == role).map(|(_, e)| *e)
+    }
+
+    /// Restarts of `role` over the run.
+    pub fn restarts(&self, role: Role) -> usize {
+        self.events
+            .iter()
+            .filter(|e| e.role == role.name() && e.event == EventKind::Started && e.attempt > 0)
+            .count()
+    }
+}
+
+struct Slot {
+    proc: Option<Proc>,
+    attempt: u32,
+    restart_at: Option<Instant>,
+    last: Option<Exit>,
+}
+
+/// Runs a plan: [`Supervisor::start_support`], [`Supervisor::start_main`],
+/// [`Supervisor::supervise`].
+pub struct Supervisor<'a> {
+    plan: &'a RunPlan,
+    slots: Vec<Slot>,
+    events: Vec<SupervisorEvent>,
+    record: std::fs::File,
+    record_path: PathBuf,
+}
+
+impl<'a> Supervisor<'a> {
+    /// A supervisor for `plan`, writing its record to `plan.out/faults.jsonl` (replaced).
+    pub fn new(plan: &'a RunPlan) -> Result<Self, SupervisorError> {
+        let record_path = plan.out.join(RECORD_FILE);
+        let record =
+            std::fs::File::create(&record_path).map_err(|source| SupervisorError::Record {
+                path: record_path.clone(),
+                source,
+            })?;
+        let slots = plan
+            .procs
+            .iter()
+            .map(|_| Slot {
+                proc: None,
+                attempt: 0,
+                restart_at: None,
+                last: None,
+            })
+            .collect();
+        Ok(Self {
+            plan,
+            slots,
+            events: Vec::new(),
+            record,
+            record_path,
+        })
+    }
+
+    fn note(&mut self, i: usize, event: EventKind, exit: Option<Exit>, backoff: Option<Duration>) {
+        let slot = &self.slots[i];
+        let e = SupervisorEvent {
+            t_ns: shared::clock::monotonic_ns(),
+            role: self.plan.procs[i].role.name().into(),
+            event,
+            attempt: slot.attempt,
+            pid: slot.proc.as_ref().map(Proc::pid),
+            exit: exit.map(|x| x.to_string()),
+            backoff_ms: backoff.map(|d| d.as_millis() as u64),
+        };
+        // The record is evidence, not control: a failed write is reported, never fatal.
+        if let Ok(line) = serde_json::to_string(&e) {
+            if let Err(err) = writeln!(self.record, "{line}") {
+                eprintln!(
+                    "bench run: cannot write {}: {err}",
+                    self.record_path.display()
+                );
+            }
+        }
+        self.events.push(e);
+    }
+
+    fn spawn(&mut self, i: usize, backoff: Option<Duration>) -> Result<(), SupervisorError> {
+        let spec = &self.plan.procs[i];
+        let attempt = self.slots[i].attempt;
+        let p = Proc::spawn_with(
+            spec.role.name(),
+            &spec.args_for(attempt),
+            &self.plan.out,
+            spec.stderr,
+            attempt,
+        )
+        .map_err(|source| SupervisorError::Spawn {
+            role: spec.role,
+            source,
+        })?;
+        self.slots[i].proc = Some(p);
+        self.note(i, EventKind::Started, None, backoff);
+        Ok(())
+    }
+
+    fn start(&mut self, main: bool) -> Result<(), SupervisorError> {
+        for i in 0..self.plan.procs.len() {
+            let spec = &self.plan.procs[i];
+            if spec.ends_run != main {
+                continue;
+            }
+            self.spawn(i, None)?;
+            let Some(ready) = spec.ready_file_for(0) else {
+                continue;
+            };
+            let end = Instant::now() + Duration::from_secs(10);
+            while !ready.exists() && Instant::now() < end {
+                if let Some(e) = self.slots[i].proc.as_mut().and_then(Proc::try_exit) {
+                    return Err(self.not_ready(i, e.to_string()));
+                }
+                std::thread::sleep(Duration::from_millis(10));
+            }
+            if !ready.exists() {
+                return Err(self.not_ready(i, "still running after 10 s".into()));
+            }
+        }
+        Ok(())
+    }
+
+    fn not_ready(&mut self, i: usize, state: String) -> SupervisorError {
+        let spec = &self.plan.procs[i];
+        if let Some(p) = self.slots[i].proc.as_mut() {
+            p.stop(Duration::ZERO);
+        }
+        SupervisorError::NotReady {
+            role: spec.role,
+            state,
+            err: self
+                .plan
+                .out
+                .join(super::launcher::output_name(spec.role.name(), 0, "err")),
+        }
+    }
+
+    /// Starts the processes that do not end the run, in plan order, each after the
+    /// previous one is ready.
+    pub fn start_support(&mut self) -> Result<(), SupervisorError> {
+        self.start(false)
+    }
+
+    /// Starts the process(es) that end the run.
+    pub fn start_main(&mut self) -> Result<(), SupervisorError> {
+        self.start(true)
+    }
+
+    /// The pid of `role`'s current process.
+    pub fn pid(&self, role: Role) -> Option<u32> {
+        let i = self.plan.procs.iter().position(|p| p.role == role)?;
+        self.slots[i].proc.as_ref().map(Proc::pid)
+    }
+
+    /// Watches until the run ends (its main process ends, the budget runs out, or a stop
+    /// signal arrives), restarting crashed processes by policy; then stops every
+    /// process (the main one first, the rest in reverse start order) and reaps it.
+    pub fn supervise(mut self) -> Outcome {
+        shared::rt::stop::install();
+        let deadline = Instant::now() + self.plan.budget;
+        let end = loop {
+            if shared::rt::stop::requested() {
+                break RunEnd::Stopped;
+            }
+            if Instant::now() >= deadline {
+                break RunEnd::Budget;
+            }
+            if let Some(e) = self.watch() {
+                break RunEnd::Ended(e);
+            }
+            std::thread::sleep(POLL);
+        };
+        let n = self.slots.len();
+        let order: Vec<usize> = (0..n)
+            .filter(|&i| self.plan.procs[i].ends_run)
+            .chain((0..n).rev().filter(|&i| !self.plan.procs[i].ends_run))
+            .collect();
+        for i in order {
+            let grace = if self.plan.procs[i].ends_run && end != RunEnd::Budget {
+                Duration::from_secs(5)
+            } else if self.plan.procs[i].ends_run {
+                Duration::ZERO
+            } else {
+                Duration::from_secs(5)
+            };
+            let Some(p) = self.slots[i].proc.as_mut() else {
+                continue;
+            };
+            if p.try_exit().is_none() && end == RunEnd::Stopped && self.plan.procs[i].ends_run {
+                p.signal(libc::SIGINT);
+            }
+            let e = p.stop_exit(grace);
+            let was_running = self.slots[i].last.is_none();
+            self.slots[i].last = Some(e);
+            if was_running {
+                let kind = if e.success() {
+                    EventKind::Ended
+                } else {
+                    EventKind::Crashed
+                };
+                self.note(i, kind, Some(e), None);
+            }
+        }
+        let exits = self
+            .plan
+            .procs
+            .iter()
+            .zip(&self.slots)
+            .filter_map(|(s, slot)| slot.last.map(|e| (s.role, e)))
+            .collect();
+        Outcome {
+            end,
+            exits,
+            events: self.events,
+        }
+    }
+
+    /// One look at every process; `Some(exit)` when the main process has ended.
+    fn watch(&mut self) -> Option<Exit> {
+        let now = Instant::now();
+        for i in 0..self.slots.len() {
+            let spec = &self.plan.procs[i];
+            if let Some(at) = self.slots[i].restart_at {
+                if now >= at {
+                    self.slots[i].restart_at = None;
+                    self.slots[i].attempt += 1;
+                    let backoff = match spec.restart {
+                        Restart::OnCrash(b) => Some(b.delay(self.slots[i].attempt)),
+                        Restart::Never => None,
+                    };
+                    if let Err(e) = self.spawn(i, backoff) {
+                        eprintln!("bench run: {e}");
+                    }
+                }
+                continue;
+            }
+            if self.slots[i].last.is_some() {
+                continue;
+            }
+            let Some(e) = self.slots[i].proc.as_mut().and_then(Proc::try_exit) else {
+                continue;
+            };
+            if spec.ends_run {
+                self.slots[i].last = Some(e);
+                let kind = if e.success() {
+                    EventKind::Ended
+                } else {
+                    EventKind::Crashed
+                };
+                self.note(i, kind, Some(e), None);
+                return Some(e);
+            }
+            if e.success() {
+                self.slots[i].last = Some(e);
+                self.note(i, EventKind::Ended, Some(e), None);
+                continue;
+            }
+            self.note(i, EventKind::Crashed, Some(e), None);
+            eprintln!(
+                "bench run: the {} ended by {e} (pid {})",
+                spec.role,
+                self.slots[i].proc.as_ref().map(Proc::pid).unwrap_or(0)
+            );
+            match spec.restart {
+                Restart::OnCrash(b) if self.slots[i].attempt < b.max_restarts => {
+                    let delay = b.delay(self.slots[i].attempt + 1);
+                    self.slots[i].restart_at = Some(now + delay);
+                    self.slots[i].proc = None;
+                }
+                _ => {
+                    self.slots[i].last = Some(e);
+                    self.note(i, EventKind::GaveUp, Some(e), None);
+                }
+            }
+        }
+        None
+    }
+}
+
+/// Reads a supervisor record (missing file: empty; unreadable lines are skipped and
+/// counted in the second value).
+pub fn read_record(path: &Path) -> (Vec<SupervisorEvent>, usize) {
+    let Ok(text) = std::fs::read_to_string(path) else {
+        return (Vec::new(), 0);
+    };
+    let mut bad = 0;
+    let events = text
+        .lines()
+        .filter(|l| !l.trim().is_empty())
+        .filter_map(|l| match serde_json::from_str(l) {
+            Ok(e) => Some(e),
+            Err(_) => {
+                bad += 1;
+                None
+            }
+        })
+        .collect();
+    (events, bad)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Catches a record line that the report could not read back (a renamed field or
+    /// kind would silently drop every fault from the report).
+    #[test]
+    fn the_record_reads_back_and_skips_garbage() {
+        let dir = std::env::temp_dir().join(format!("sup-rec-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join(RECORD_FILE);
+        let e = SupervisorEvent {
+            t_ns: 5,
+            role: "controller".into(),
+            event: EventKind::Crashed,
+            attempt: 0,
+            pid: Some(7),
+            exit: Some(Exit::Signal(libc::SIGKILL).to_string()),
+            backoff_ms: None,
+        };
+        let line = serde_json::to_string(&e).unwrap();
+        std::fs::write(&p, format!("{line}\nnot json\n\n")).unwrap();
+        let (events, bad) = read_record(&p);
+        assert_eq!(events, vec![e]);
+        assert_eq!(bad, 1);
+        assert!(
+            line.contains("\"crashed\"") && line.contains("SIGKILL"),
+            "{line}"
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
