@@ -106,6 +106,32 @@ impl ThrustMap {
         check("bridge.thrust.max_percent", self.max_percent, 0.0, 100.0)
     }
 
+    /// The map that sends ±`max_thrust` (the vessel file's `limits.max_thrust`) to ±100 %
+    /// on thruster 1: the finest resolution TRC's one decimal gives (0.1 % of full
+    /// scale), used by `sensor-bridge run --vessel` and the simulated NMEA vessel alike.
+    pub fn full_scale(max_thrust: f64) -> Self {
+        Self {
+            thruster: 1,
+            offset_percent: 0.0,
+            percent_per_unit: if max_thrust.is_finite() && max_thrust > 0.0 {
+                100.0 / max_thrust
+            } else {
+                100.0
+            },
+            max_percent: 100.0,
+        }
+    }
+
+    /// The thrust order (X°) of a demand (%): the inverse of [`Self::demand_percent`]
+    /// inside the limits.
+    pub fn thrust_of(&self, percent: f64) -> f64 {
+        if self.percent_per_unit == 0.0 {
+            return 0.0;
+        }
+        (percent.clamp(-self.max_percent, self.max_percent) - self.offset_percent)
+            / self.percent_per_unit
+    }
+
     /// The demand (%) for a thrust order.
     pub fn demand_percent(&self, thrust_x0: f64) -> f64 {
         (self.offset_percent + self.percent_per_unit * thrust_x0)
@@ -218,6 +244,11 @@ mod tests {
         assert_eq!(m.demand_percent(0.5), 35.0);
         assert_eq!(m.demand_percent(5.0), 80.0);
         assert_eq!(m.demand_percent(-5.0), -80.0);
+        assert_eq!(m.thrust_of(35.0), 0.5);
+        let f = ThrustMap::full_scale(0.05);
+        f.validate().unwrap();
+        assert_eq!(f.demand_percent(-0.05), -100.0);
+        assert!((f.thrust_of(f.demand_percent(0.0123)) - 0.0123).abs() < 1e-12);
     }
 
     /// Catches a partial table that cannot be read (missing sections must take their

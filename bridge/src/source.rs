@@ -6,7 +6,19 @@
 //! and sends it on a non-blocking UDP socket. Neither allocates nor blocks, so both can
 //! run on the per-tick path; the plant's tick loop wraps this type in its `StateSource`
 //! trait.
+//!
+//! # NMEA link latency
+//!
+//! A `$PDPTS,seq,sent_ns` sentence (the simulated vessel sends one after each batch of
+//! sensor sentences, stamped with CLOCK_MONOTONIC just before the send) is not vessel
+//! state: [`NmeaSource::state`] records `rx_ns − sent_ns` into [`NmeaSource::link`],
+//! where `rx_ns` is the reader thread's clock right after the sentence was framed,
+//! checksummed and parsed. So the figure is one way, vessel `send` → bridge parse:
+//! the UDP loopback, the reader thread's wake-up and the line reader, on one host (the
+//! two clocks are the same clock only there). It does not include the wait in the
+//! handoff until the next tick (that is the sample's age, bounded by one period).
 
+use serde::Serialize;
 use shared::StateSample;
 
 use crate::command::CommandEncoder;
@@ -14,6 +26,7 @@ use crate::config::{BridgeConfig, ConfigError};
 use crate::geo::LatLon;
 use crate::io::{CommandSink, Endpoint, IoError, LineSource, SourceOptions};
 use crate::nmea::encode::EncodeError;
+use crate::nmea::sentences::Data;
 use crate::nmea::Counters;
 use crate::state::{Assessment, StateAssembler};
 
@@ -55,6 +68,29 @@ pub struct NmeaSource {
     encoder: CommandEncoder,
     sink: Option<CommandSink>,
     received: u64,
+    link: hdrhistogram::Histogram<u64>,
+    link_unordered: u64,
+}
+
+/// The NMEA link latency so far (ns), from `$PDPTS` stamps.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct LinkLatency {
+    /// Stamps measured.
+    pub count: u64,
+    /// Median (ns).
+    pub p50: u64,
+    /// 90th percentile (ns).
+    pub p90: u64,
+    /// 99th percentile (ns).
+    pub p99: u64,
+    /// 99.9th percentile (ns).
+    pub p999: u64,
+    /// Largest (ns).
+    pub max: u64,
+    /// Mean (ns).
+    pub mean: f64,
+    /// Stamps received before they were sent (another host's clock): not measured.
+    pub unordered: u64,
 }
 
 impl NmeaSource {
@@ -74,6 +110,15 @@ impl NmeaSource {
             encoder: CommandEncoder::new(opts.talker, opts.config.thrust),
             sink,
             received: 0,
+            // 1 ns .. 10 s, 3 significant digits: allocated here, never while recording.
+            link: hdrhistogram::Histogram::new_with_bounds(1, 10_000_000_000, 3).map_err(|e| {
+                IoError::Socket {
+                    what: "cannot create the link histogram",
+                    addr: e.to_string(),
+                    source: std::io::Error::other("histogram bounds"),
+                }
+            })?,
+            link_unordered: 0,
         })
     }
 
@@ -81,9 +126,17 @@ impl NmeaSource {
     /// first. Never blocks.
     pub fn state(&mut self, seq: u64, now_ns: u64) -> StateSample {
         let state = &mut self.state;
+        let (link, unordered) = (&mut self.link, &mut self.link_unordered);
         let mut n = 0u64;
         self.input.drain(|r| {
-            state.apply(&r.decoded, r.rx_ns);
+            if let Data::LinkStamp { sent_ns, .. } = r.decoded.data {
+                match r.rx_ns.checked_sub(sent_ns) {
+                    Some(d) => link.saturating_record(d),
+                    None => *unordered += 1,
+                }
+            } else {
+                state.apply(&r.decoded, r.rx_ns);
+            }
             n += 1;
         });
         self.received += n;
@@ -100,6 +153,32 @@ impl NmeaSource {
             sink.send(self.encoder.trc());
         }
         Ok(())
+    }
+
+    /// The NMEA link latency measured so far.
+    pub fn link(&self) -> LinkLatency {
+        let h = &self.link;
+        if h.is_empty() {
+            return LinkLatency {
+                unordered: self.link_unordered,
+                ..LinkLatency::default()
+            };
+        }
+        LinkLatency {
+            count: h.len(),
+            p50: h.value_at_quantile(0.5),
+            p90: h.value_at_quantile(0.9),
+            p99: h.value_at_quantile(0.99),
+            p999: h.value_at_quantile(0.999),
+            max: h.max(),
+            mean: h.mean(),
+            unordered: self.link_unordered,
+        }
+    }
+
+    /// The NMEA link latency histogram (ns).
+    pub fn link_histogram(&self) -> &hdrhistogram::Histogram<u64> {
+        &self.link
     }
 
     /// Why the last sample was flagged as it was.
@@ -138,7 +217,8 @@ mod tests {
     use std::time::{Duration, Instant};
 
     /// Catches the two halves not being wired: sentences sent to the input must reach
-    /// the sample, and a command must come out as ROR + TRC on the output.
+    /// the sample, a `$PDPTS` stamp must be measured as link latency (not dropped as
+    /// proprietary), and a command must come out as ROR + TRC on the output.
     #[test]
     fn nmea_in_state_out_command_in_nmea_out() {
         let free = |s: &UdpSocket| s.local_addr().unwrap().to_string();
@@ -164,8 +244,17 @@ mod tests {
         // Real sentences (MediaTek GGA, iXblue THS): position and heading → VALID.
         vessel
             .send_to(
-                b"$GNGGA,201153.000,5543.5012,N,01221.2129,E,1,15,0.77,68.8,M,41.7,M,,*4F\r\n\
-                  $HETHS,191.75,A*16\r\n",
+                format!(
+                    "$GNGGA,201153.000,5543.5012,N,01221.2129,E,1,15,0.77,68.8,M,41.7,M,,*4F\r\n\
+                     $HETHS,191.75,A*16\r\n{}",
+                    {
+                        let mut b = crate::nmea::encode::SentenceBuf::new();
+                        crate::nmea::encode::encode_pdpts(0, shared::clock::monotonic_ns(), &mut b)
+                            .unwrap();
+                        b.as_str().to_string()
+                    }
+                )
+                .as_bytes(),
                 &in_addr,
             )
             .unwrap();
@@ -176,6 +265,14 @@ mod tests {
             s = src.state(0, shared::clock::monotonic_ns());
         }
         assert_ne!(s.flags & state_flags::VALID, 0, "{:?}", src.counters());
+        // The stamp sent with them is measured (on this host: received after it was sent).
+        while src.link().count == 0 && t0.elapsed() < Duration::from_secs(5) {
+            std::thread::sleep(Duration::from_millis(5));
+            src.state(0, shared::clock::monotonic_ns());
+        }
+        let link = src.link();
+        assert_eq!((link.count, link.unordered), (1, 0), "{link:?}");
+        assert!(link.max > 0 && link.max < 5_000_000_000, "{link:?}");
         assert!((s.psi.to_degrees() - 191.75).abs() < 1e-9);
         src.apply([0.05, 0.2]).unwrap();
         let mut buf = [0u8; 128];

@@ -345,6 +345,8 @@ impl StateAssembler {
                 };
                 Track::update(&mut self.rudder, r, false, rx_ns);
             }
+            // Link timing, not vessel state (measured by `NmeaSource`).
+            Data::LinkStamp { .. } => {}
         }
     }
 

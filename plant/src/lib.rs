@@ -7,18 +7,25 @@
 //! * [`tick`]: the tick loop (schedule, deadline, command wait, hold/safe, skipped
 //!   periods, tick records), generic over the state source, clock and ports.
 //! * [`source`]: the state-source trait the tick loop drives, and the simulator as one.
+//! * [`bridge_source`]: the NMEA sensor bridge as the tick loop's other source.
+//! * [`nmea_vessel`]: the simulated vessel that speaks NMEA and obeys ROR/TRC.
+//! * [`sensor_bridge`]: the `sensor-bridge` command line (`run`, `decode`, `monitor`).
 //! * [`simulator`]: one step of simulated time with inputs ramping across it.
 //! * [`identify`]: the step test that measures the one-step input sensitivities.
 //! * [`manoeuvre`]: the turning circle and zigzag trials.
 //! * [`cli`]: the `plant` command line.
+//! * [`sensors`]: what the instruments report (noise, rates, dropouts; seeded).
 
+pub mod bridge_source;
 pub mod cli;
 pub mod environment;
 pub mod identify;
 pub mod integrator;
 pub mod manoeuvre;
 pub mod model;
+pub mod nmea_vessel;
 pub mod process;
+pub mod sensor_bridge;
 pub mod sensors;
 pub mod simulator;
 pub mod source;

@@ -10,7 +10,7 @@ use std::time::Duration;
 use shared::ipc::IpcError;
 use shared::{Scenario, VesselConfig};
 
-use crate::source::SimSource;
+use crate::source::{SimSource, StateSource};
 use crate::tick::{self, IpcPorts, MonotonicClock, TickError, TickSettings};
 
 pub use crate::tick::{Pacing, TickSummary as PlantSummary};
@@ -47,8 +47,8 @@ pub enum PlantError {
     /// Bad configuration.
     #[error(transparent)]
     Config(#[from] shared::ConfigError),
-    /// The simulation failed.
-    #[error("simulation failed at tick {tick}: {message}")]
+    /// The source failed (the simulation diverged, the bridge's link failed).
+    #[error("source failed at tick {tick}: {message}")]
     Sim {
         /// Tick.
         tick: u64,
@@ -66,8 +66,18 @@ pub fn run(
     vessel: &VesselConfig,
     settings: &PlantSettings,
 ) -> Result<PlantSummary, PlantError> {
-    let mut ports = IpcPorts::open(&settings.instance)?;
     let mut source = SimSource::for_scenario(sc, vessel)?;
+    run_source(&mut source, settings, shared::rt::stop::requested)
+}
+
+/// Runs any state source (the simulator, the NMEA bridge) on the tick loop over the
+/// instance's iceoryx2 ports until `settings.steps` ticks have run or `stop` says so.
+pub fn run_source(
+    source: &mut dyn StateSource,
+    settings: &PlantSettings,
+    stop: fn() -> bool,
+) -> Result<PlantSummary, PlantError> {
+    let mut ports = IpcPorts::open(&settings.instance)?;
     let ts = TickSettings {
         pacing: settings.pacing,
         deadline_fraction: settings.deadline_fraction,
@@ -77,9 +87,9 @@ pub fn run(
         startup_timeout_ns: u64::try_from(settings.startup_timeout.as_nanos()).unwrap_or(u64::MAX),
         busy_poll: settings.busy_poll,
         progress: settings.progress,
-        stop: shared::rt::stop::requested,
+        stop,
     };
-    tick::run(&mut source, &MonotonicClock, &mut ports, &ts).map_err(|e| match e {
+    tick::run(source, &MonotonicClock, &mut ports, &ts).map_err(|e| match e {
         TickError::Ipc(e) => PlantError::Ipc(e),
         TickError::Source { tick, source } => PlantError::Sim {
             tick,

@@ -8,6 +8,19 @@
 //! * `$--TRC,x,x.x,a,x.x,a,x.x,a,a*hh`: thruster number, RPM demand + mode (P = %,
 //!   R = rpm), pitch demand + mode (P = %, D = degrees), azimuth demand (deg, 0–359.9),
 //!   operating location, sentence status (`C` = command; `R` would be a status report).
+//!
+//! Sensor sentences, for a simulated vessel that speaks NMEA (the plant's NMEA vessel),
+//! with more decimals than the nominal formats so that a ship holding station still
+//! changes its last digit (the bridge's frozen-value check must not trip on it):
+//!
+//! * `$--GGA,hhmmss.sss,ddmm.mmmmmmm,N,dddmm.mmmmmmm,E,1,12,0.8,0.0,M,0.0,M,,*hh`
+//!   (7 decimals of a minute ≈ 0.2 mm);
+//! * `$--THS,x.xxxxx,A*hh` (true heading, mode A);
+//! * `$--ROT,x.xxxx,A*hh` (deg/min, negative = bow to port);
+//! * `$--VBW,x.xxxx,x.xxxx,A,,,V*hh` (speeds through the water, kn; no ground speeds);
+//! * `$--RSA,x.xxx,A,,V*hh` (single rudder, deg, negative = port);
+//! * `$PDPTS,seq,ns*hh`: the project's proprietary link timestamp (CLOCK_MONOTONIC ns of
+//!   the send, for the NMEA link latency on one host).
 
 use std::fmt::Write as _;
 
@@ -269,10 +282,200 @@ pub fn encode_trc(
     out.finish()
 }
 
+/// Writes a GGA fix (GPS quality 1, 12 satellites, HDOP 0.8) at `utc_s` seconds since
+/// midnight (taken modulo one day).
+pub fn encode_gga(
+    talker: [u8; 2],
+    utc_s: f64,
+    lat_deg: f64,
+    lon_deg: f64,
+    out: &mut SentenceBuf,
+) -> Result<(), EncodeError> {
+    let utc = checked("UTC time", utc_s, 0.0, f64::MAX)?.rem_euclid(86_400.0);
+    let lat = checked("latitude", lat_deg, -90.0, 90.0)?;
+    let lon = checked("longitude", lon_deg, -180.0, 180.0)?;
+    // Milliseconds first, so that 59.9996 s never prints as "60.000".
+    let ms = (utc * 1000.0).round() as u64 % 86_400_000;
+    let (h, m, sec) = (
+        ms / 3_600_000,
+        ms / 60_000 % 60,
+        (ms % 60_000) as f64 / 1000.0,
+    );
+    let split = |v: f64| {
+        let a = v.abs();
+        let mut d = a.trunc();
+        let mut min = (a - d) * 60.0;
+        // Rounding to 7 decimals must not print 60.0000000 minutes.
+        if min >= 59.999_999_95 {
+            d += 1.0;
+            min = 0.0;
+        }
+        (d as u32, min)
+    };
+    let (lat_d, lat_m) = split(lat);
+    let (lon_d, lon_m) = split(lon);
+    out.begin(talker, "GGA")?;
+    write!(
+        out,
+        ",{h:02}{m:02}{sec:06.3},{lat_d:02}{lat_m:010.7},{},{lon_d:03}{lon_m:010.7},{},1,12,0.8,0.0,M,0.0,M,,",
+        if lat < 0.0 { 'S' } else { 'N' },
+        if lon < 0.0 { 'W' } else { 'E' },
+    )
+    .map_err(|_| EncodeError::TooLong)?;
+    out.finish()
+}
+
+/// Writes a THS true heading (mode A); the heading is wrapped into [0, 360).
+pub fn encode_ths(
+    talker: [u8; 2],
+    heading_deg: f64,
+    out: &mut SentenceBuf,
+) -> Result<(), EncodeError> {
+    let mut h = checked("heading", heading_deg, -1e6, 1e6)?.rem_euclid(360.0);
+    if h >= 359.999_995 {
+        h = 0.0;
+    }
+    out.begin(talker, "THS")?;
+    write!(out, ",{h:.5},A").map_err(|_| EncodeError::TooLong)?;
+    out.finish()
+}
+
+/// Writes a ROT rate of turn (deg/min, status A).
+pub fn encode_rot(
+    talker: [u8; 2],
+    deg_per_min: f64,
+    out: &mut SentenceBuf,
+) -> Result<(), EncodeError> {
+    let r = checked("rate of turn", deg_per_min, -9999.0, 9999.0)?;
+    out.begin(talker, "ROT")?;
+    write!(out, ",{r:.4},A").map_err(|_| EncodeError::TooLong)?;
+    out.finish()
+}
+
+/// Writes a VBW with the speeds through the water (kn, status A) and no ground speeds.
+pub fn encode_vbw(
+    talker: [u8; 2],
+    long_kn: f64,
+    trans_kn: f64,
+    out: &mut SentenceBuf,
+) -> Result<(), EncodeError> {
+    let l = checked("longitudinal speed", long_kn, -100.0, 100.0)?;
+    let t = checked("transverse speed", trans_kn, -100.0, 100.0)?;
+    out.begin(talker, "VBW")?;
+    write!(out, ",{l:.4},{t:.4},A,,,V").map_err(|_| EncodeError::TooLong)?;
+    out.finish()
+}
+
+/// Writes an RSA with a single (starboard) rudder angle (deg, status A).
+pub fn encode_rsa(
+    talker: [u8; 2],
+    rudder_deg: f64,
+    out: &mut SentenceBuf,
+) -> Result<(), EncodeError> {
+    let r = checked("rudder angle", rudder_deg, -90.0, 90.0)?;
+    out.begin(talker, "RSA")?;
+    write!(out, ",{r:.3},A,,V").map_err(|_| EncodeError::TooLong)?;
+    out.finish()
+}
+
+/// Writes the project's proprietary link timestamp `$PDPTS,seq,sent_ns*hh`.
+pub fn encode_pdpts(seq: u64, sent_ns: u64, out: &mut SentenceBuf) -> Result<(), EncodeError> {
+    out.begin(*b"PD", "PTS")?;
+    write!(out, ",{seq},{sent_ns}").map_err(|_| EncodeError::TooLong)?;
+    out.finish()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::nmea::line::{classify, ChecksumPolicy, LineClass};
+    use crate::nmea::sentences::{parse, Data};
+
+    fn decode(b: &SentenceBuf) -> Data {
+        let line = b.as_bytes().strip_suffix(b"\r\n").unwrap();
+        match classify(line, ChecksumPolicy::Require) {
+            LineClass::Sentence(f) => parse(&f).unwrap().data,
+            other => panic!("{other:?}: {}", b.as_str()),
+        }
+    }
+
+    /// Catches sensor encoders whose output our own parsers read back as something else
+    /// (sign, hemisphere, minutes, units, precision lost below the frozen check's needs).
+    #[test]
+    fn sensor_sentences_round_trip_through_our_parsers() {
+        let mut b = SentenceBuf::new();
+        encode_gga(
+            *b"GP",
+            86_399.999_6,
+            -33.123_456_789,
+            -70.987_654_321,
+            &mut b,
+        )
+        .unwrap();
+        assert!(
+            b.as_str()
+                .starts_with("$GPGGA,000000.000,3307.4074073,S,07059.2592593,W,1,"),
+            "{}",
+            b.as_str()
+        );
+        match decode(&b) {
+            Data::Fix {
+                lat_deg, lon_deg, ..
+            } => {
+                assert!((lat_deg + 33.123_456_789).abs() < 2e-9, "{lat_deg}");
+                assert!((lon_deg + 70.987_654_321).abs() < 2e-9, "{lon_deg}");
+            }
+            d => panic!("{d:?}"),
+        }
+        encode_ths(*b"HE", -0.5, &mut b).unwrap();
+        assert_eq!(
+            decode(&b),
+            Data::Heading {
+                true_deg: 359.5,
+                source: crate::nmea::sentences::HeadingSource::Ths,
+                degraded: false
+            }
+        );
+        encode_rot(*b"TI", -12.34567, &mut b).unwrap();
+        assert_eq!(
+            decode(&b),
+            Data::RateOfTurn {
+                deg_per_min: -12.3457
+            }
+        );
+        encode_vbw(*b"VD", 15.00004, -0.25, &mut b).unwrap();
+        assert_eq!(
+            decode(&b),
+            Data::BodySpeeds {
+                water_kn: Some((15.0, -0.25)),
+                ground_kn: None
+            }
+        );
+        encode_rsa(*b"II", -3.21, &mut b).unwrap();
+        assert_eq!(
+            decode(&b),
+            Data::Rudder {
+                starboard_deg: Some(-3.21),
+                port_deg: None
+            }
+        );
+        encode_pdpts(7, 123_456_789_012, &mut b).unwrap();
+        assert_eq!(
+            b.as_str(),
+            format!(
+                "$PDPTS,7,123456789012*{:02X}\r\n",
+                checksum(b"PDPTS,7,123456789012")
+            )
+        );
+        assert_eq!(
+            decode(&b),
+            Data::LinkStamp {
+                seq: 7,
+                sent_ns: 123_456_789_012
+            }
+        );
+        assert!(encode_rot(*b"TI", f64::NAN, &mut b).is_err());
+    }
 
     /// Catches a checksum over the wrong bytes (e.g. including `$`) or lower-case hex:
     /// the expected strings are constructed by hand and their checksums computed

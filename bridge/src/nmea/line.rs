@@ -88,6 +88,9 @@ pub enum LineClass<'a> {
     Rejected(Reject),
 }
 
+/// The address of the project's proprietary link timestamp sentence.
+pub const PDPTS: &str = "PDPTS";
+
 /// XOR of the bytes (the NMEA checksum of the text between `$` and `*`).
 pub fn checksum(bytes: &[u8]) -> u8 {
     bytes.iter().fold(0, |c, b| c ^ b)
@@ -154,7 +157,9 @@ pub fn classify(line: &[u8], policy: ChecksumPolicy) -> LineClass<'_> {
         Some(comma) => (&body[..comma], &body[comma + 1..]),
         None => (body, ""),
     };
-    if address.starts_with('P') {
+    // Proprietary sentences are not read, except the project's own link timestamp
+    // (`$PDPTS`, see `encode::encode_pdpts`), framed as talker `PD`, formatter `PTS`.
+    if address.starts_with('P') && address != PDPTS {
         return LineClass::Rejected(Reject::Unsupported);
     }
     let a = address.as_bytes();

@@ -1,9 +1,11 @@
 //! NMEA 0183 in and out: framing ([`line`]), sentence parsers ([`sentences`]), command
-//! encoders ([`encode`]), and the [`Reader`] that turns a byte stream into decoded
+//! and sensor-sentence encoders ([`encode`]), the vessel side's ROR/TRC reader
+//! ([`orders`]), and the [`Reader`] that turns a byte stream into decoded
 //! sentences while counting every line by its outcome.
 
 pub mod encode;
 pub mod line;
+pub mod orders;
 pub mod sentences;
 
 use serde::Serialize;

@@ -43,6 +43,8 @@ pub enum SentenceKind {
     Vbw,
     /// Rudder sensor angle (ours).
     Rsa,
+    /// The project's proprietary link timestamp `$PDPTS` (ours).
+    Pdpts,
 }
 
 impl SentenceKind {
@@ -80,6 +82,7 @@ impl SentenceKind {
             Self::Rot => "ROT",
             Self::Vbw => "VBW",
             Self::Rsa => "RSA",
+            Self::Pdpts => "PTS",
         }
     }
 
@@ -161,6 +164,14 @@ pub enum Data {
         /// Longitudinal and transverse speed over ground (kn).
         ground_kn: Option<(f64, f64)>,
     },
+    /// The link timestamp `$PDPTS,seq,sent_ns`: when the sender wrote it
+    /// (CLOCK_MONOTONIC ns on the sender's host; meaningful only on one host).
+    LinkStamp {
+        /// The sender's sequence number.
+        seq: u64,
+        /// Send time (ns).
+        sent_ns: u64,
+    },
     /// Rudder sensor angles (RSA), `None` when the sensor's status is V or empty.
     Rudder {
         /// Starboard (or single) rudder (deg, negative = bow to port).
@@ -213,6 +224,9 @@ type Result<T> = std::result::Result<T, SentenceError>;
 
 /// Parses a framed sentence.
 pub fn parse(frame: &Frame<'_>) -> Result<Decoded> {
+    if frame.body.starts_with(super::line::PDPTS) {
+        return link_stamp(frame);
+    }
     let kind = SentenceKind::from_formatter(&frame.kind).ok_or(SentenceError::Unsupported)?;
     let (utc_s, data) = if kind.parsed_by_nmea_crate() {
         parse_with_nmea_crate(frame, kind)?
@@ -224,6 +238,28 @@ pub fn parse(frame: &Frame<'_>) -> Result<Decoded> {
         kind,
         utc_s,
         data,
+    })
+}
+
+/// `$PDPTS,seq,sent_ns`: two unsigned integers.
+fn link_stamp(frame: &Frame<'_>) -> Result<Decoded> {
+    let mut it = frame.fields.split(',');
+    let mut int = || -> Result<u64> {
+        let f = it.next().ok_or(SentenceError::Malformed)?;
+        if f.is_empty() || !f.bytes().all(|b| b.is_ascii_digit()) {
+            return Err(SentenceError::Malformed);
+        }
+        f.parse().map_err(|_| SentenceError::Malformed)
+    };
+    let (seq, sent_ns) = (int()?, int()?);
+    if it.next().is_some() {
+        return Err(SentenceError::Malformed);
+    }
+    Ok(Decoded {
+        talker: frame.talker,
+        kind: SentenceKind::Pdpts,
+        utc_s: None,
+        data: Data::LinkStamp { seq, sent_ns },
     })
 }
 

@@ -8,7 +8,7 @@ fn bin() -> Command {
 }
 
 fn data(name: &str) -> String {
-    format!("{}/tests/data/{name}", env!("CARGO_MANIFEST_DIR"))
+    format!("{}/../bridge/tests/data/{name}", env!("CARGO_MANIFEST_DIR"))
 }
 
 fn temp(name: &str, bytes: &[u8]) -> std::path::PathBuf {
