@@ -58,6 +58,80 @@ pub struct RunArgs {
     /// Print a progress line.
     #[arg(long)]
     pub progress: bool,
+    /// Be a vessel that speaks NMEA: send the sensor sentences here (udp://HOST:PORT)
+    /// instead of publishing states over iceoryx2 (needs --nmea-cmd-in).
+    #[arg(
+        long,
+        value_name = "URL",
+        requires = "nmea_cmd_in",
+        conflicts_with = "lockstep"
+    )]
+    pub nmea_out: Option<String>,
+    /// Obey ROR/TRC received here (udp://ADDR:PORT) instead of iceoryx2 commands.
+    #[arg(long, value_name = "URL", requires = "nmea_out")]
+    pub nmea_cmd_in: Option<String>,
+    /// Datum of the NMEA vessel's positions (decimal degrees; give the bridge the same).
+    #[arg(
+        long,
+        value_name = "LAT,LON",
+        allow_hyphen_values = true,
+        default_value = "55.7,12.6"
+    )]
+    pub nmea_datum: String,
+    /// Write the NMEA vessel's true state per tick (CSV) here at the end.
+    #[arg(long, value_name = "FILE", requires = "nmea_out")]
+    pub truth_out: Option<std::path::PathBuf>,
+}
+
+fn udp_addr(arg: &'static str, url: &str) -> Result<String, CliError> {
+    match bridge::io::Endpoint::parse(arg, url) {
+        Ok(bridge::io::Endpoint::Udp(a)) => Ok(a),
+        Ok(_) => Err(CliError::BadInput(format!(
+            "{arg}: {url:?} must be udp://HOST:PORT"
+        ))),
+        Err(e) => Err(CliError::BadInput(e.to_string())),
+    }
+}
+
+/// `plant run --nmea-out … --nmea-cmd-in …`: the simulated vessel that speaks NMEA.
+fn run_vessel(
+    a: &RunArgs,
+    sc: &Scenario,
+    vessel: &shared::VesselConfig,
+    period_ns: u64,
+    steps: u64,
+) -> Result<(), CliError> {
+    use crate::nmea_vessel::{self, VesselError, VesselOptions};
+    let (Some(out), Some(cmd)) = (&a.nmea_out, &a.nmea_cmd_in) else {
+        return Err(CliError::BadInput("--nmea-out needs --nmea-cmd-in".into()));
+    };
+    let opts = VesselOptions {
+        nmea_out: udp_addr("--nmea-out", out)?,
+        cmd_in: udp_addr("--nmea-cmd-in", cmd)?,
+        datum: bridge::geo::LatLon::parse(&a.nmea_datum)
+            .map_err(|e| CliError::BadInput(e.to_string()))?,
+        period_ns,
+        steps,
+        startup_timeout_ns: (a.startup_timeout * 1e9) as u64,
+    };
+    let r = nmea_vessel::run(
+        sc,
+        vessel,
+        &opts,
+        &crate::tick::MonotonicClock,
+        shared::rt::stop::requested,
+    );
+    match r {
+        Ok((summary, truth)) => {
+            if let Some(p) = &a.truth_out {
+                nmea_vessel::write_truth(p, &truth).map_err(|e| CliError::Failed(e.to_string()))?;
+            }
+            println!("{}", serde_json::to_string(&summary).unwrap_or_default());
+            Ok(())
+        }
+        Err(e @ VesselError::Socket { .. }) => Err(CliError::BadInput(e.to_string())),
+        Err(e) => Err(CliError::Failed(e.to_string())),
+    }
 }
 
 /// Runs `plant run`.
@@ -109,6 +183,14 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
         let text = serde_json::to_string_pretty(&rt).unwrap_or_default();
         std::fs::write(p, text)
             .map_err(|e| CliError::Failed(format!("cannot write {}: {e}", p.display())))?;
+    }
+    if a.nmea_out.is_some() {
+        let Pacing::Period(p) = settings.pacing else {
+            return Err(CliError::BadInput(
+                "--nmea-out needs a clock, not --lockstep".into(),
+            ));
+        };
+        return run_vessel(&a, &sc, &vessel, p, settings.steps);
     }
     match process::run(&sc, &vessel, &settings) {
         Ok(s) => {
