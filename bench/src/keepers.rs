@@ -11,7 +11,9 @@ use crate::exact::Exact;
 use crate::sim::scenario_simulator;
 
 /// The controllers the bench knows.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum Kind {
     /// ARMA-FLN predictor + optimiser (the product).

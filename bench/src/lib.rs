@@ -2,6 +2,7 @@
 //! experiments (the multi-process launcher, logger and report come with the runtime).
 //!
 //! * [`sim`]: deterministic in-process closed-loop runs.
+//! * [`sweep`]: grids of scenarios run in parallel (`bench sweep`).
 //! * [`metrics`]: station-keeping quality figures.
 //! * [`exact`]: the exact-model baseline controller (links the plant; bench only).
 //! * [`analysis`]: a run log in, its figures out (misses by cause, latencies); pure.
@@ -23,3 +24,4 @@ pub mod plot;
 pub mod report;
 pub mod runlog;
 pub mod sim;
+pub mod sweep;

@@ -10,6 +10,7 @@ pub mod paper;
 pub mod report;
 pub mod run;
 pub mod sim;
+pub mod sweep;
 
 use clap::{Parser, Subcommand};
 
@@ -33,6 +34,8 @@ pub enum Command {
     Run(run::RunArgs),
     /// Deterministic in-process closed-loop run of one scenario and controller.
     Sim(sim::SimArgs),
+    /// A grid of station-keeping scenarios in parallel: hold, settling, E per controller.
+    Sweep(sweep::SweepArgs),
     /// The paper's predictor experiments: error table, sweep, figures.
     Paper(paper::PaperArgs),
     /// The logger process: writes an instance's samples to a run log (launcher use).
@@ -63,6 +66,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Plant(a) => run::plant(a),
         Command::Controller(a) => run::controller(a),
         Command::Sim(a) => sim::run(a),
+        Command::Sweep(a) => sweep::run(a),
         Command::Paper(a) => paper::run(a),
         Command::Logger(a) => logger::run(a),
         Command::Report(a) => report::run(a),

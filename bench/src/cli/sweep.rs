@@ -1,0 +1,224 @@
+//! `bench sweep`: a grid of station-keeping scenarios run in process over all cores,
+//! written as CSV and Markdown tables (see [`crate::sweep`]).
+
+use clap::Args;
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::time::Instant;
+
+use super::CliError;
+use crate::keepers::{Kind, Tuning};
+use crate::sweep::{self, Grid, Heading, Setup, CLI_FLAGS, STARTS};
+use controller::cost::CostWeights;
+use controller::pid::PidGains;
+use shared::config::check_range;
+
+/// `bench sweep` arguments. Lists are comma-separated; a flag given overrides the same
+/// key of `--grid`.
+#[derive(Debug, Args)]
+pub struct SweepArgs {
+    /// Grid file (TOML: currents, directions_deg, starts = [[x, y], …], seeds,
+    /// controllers, heading, disturbance, noise, duration, target).
+    #[arg(long, value_name = "FILE")]
+    pub grid: Option<PathBuf>,
+    /// Current speeds (fraction of U0), each in [0, 2].
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+    pub currents: Option<Vec<f64>>,
+    /// Directions the current comes from, relative to the initial heading (deg), each in
+    /// [-180, 180].
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+    pub directions: Option<Vec<f64>>,
+    /// Number of start points, the first N of (0, 4), (0, −4), (−3, −5), (−2, 6), (8, 3),
+    /// (2, −7) L.
+    #[arg(long, allow_hyphen_values = true)]
+    pub starts: Option<i64>,
+    /// Number of seeds (1..=N): the sensor noise's seed with `--noise`, the disturbance's
+    /// phases with `--disturbance` (seed 1: the paper's).
+    #[arg(long, allow_hyphen_values = true)]
+    pub seeds: Option<i64>,
+    /// Controllers.
+    #[arg(long, value_enum, value_delimiter = ',')]
+    pub controllers: Option<Vec<Kind>>,
+    /// Target heading rule.
+    #[arg(long, value_enum)]
+    pub heading: Option<Heading>,
+    /// The paper's eq. 23 disturbance on.
+    #[arg(long)]
+    pub disturbance: bool,
+    /// The reference sensor noise on (GNSS σ 1 m 1 Hz with dropouts, heading σ 0.1°, …).
+    #[arg(long)]
+    pub noise: bool,
+    /// Run length (L/U0; 60 = 1500 steps).
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Worker threads (default: all cores; 1 = serial).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// PID gains file (TOML with the keys of `controller::pid::PidGains`).
+    #[arg(long, value_name = "FILE")]
+    pub pid_gains: Option<PathBuf>,
+    /// Write the CSV table here.
+    #[arg(long, value_name = "FILE")]
+    pub csv: Option<PathBuf>,
+    /// Write the Markdown table here (it is also printed).
+    #[arg(long, value_name = "FILE")]
+    pub markdown: Option<PathBuf>,
+    /// Instead of the table: tune the PID's gains on this grid by a coordinate search of
+    /// at most this many rounds (from `--pid-gains` or the defaults); prints the gains as
+    /// TOML (see docs/tuning.md).
+    #[arg(long, value_name = "ROUNDS")]
+    pub tune_pid: Option<usize>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+fn count(flag: &str, n: i64, max: usize) -> Result<usize, CliError> {
+    check_range(flag, n as f64, 1.0, max as f64, false)?;
+    Ok(n as usize)
+}
+
+/// The grid of the file and flags.
+pub fn grid_of(a: &SweepArgs) -> Result<Grid, CliError> {
+    let mut g = match &a.grid {
+        Some(p) => {
+            let text = std::fs::read_to_string(p)
+                .map_err(|e| CliError::BadInput(format!("--grid {}: {e}", p.display())))?;
+            toml::from_str::<Grid>(&text).map_err(|e| {
+                CliError::BadInput(format!("--grid {}: {}", p.display(), e.message().trim()))
+            })?
+        }
+        None => Grid::default(),
+    };
+    if a.grid.is_some() {
+        // Errors in the file's own values name the file's keys.
+        g.validate(&sweep::GridFlags {
+            currents: "currents",
+            directions: "directions_deg",
+            starts: "starts",
+            seeds: "seeds",
+            controllers: "controllers",
+            duration: "duration",
+        })?;
+    }
+    if let Some(v) = &a.currents {
+        g.currents = v.clone();
+    }
+    if let Some(v) = &a.directions {
+        g.directions_deg = v.clone();
+    }
+    if let Some(n) = a.starts {
+        let n = count("--starts", n, STARTS.len())?;
+        g.starts = STARTS[..n].iter().map(|&(x, y)| [x, y]).collect();
+    }
+    if let Some(n) = a.seeds {
+        let n = count("--seeds", n, 1_000_000)?;
+        g.seeds = (1..=n as u64).collect();
+    }
+    if let Some(v) = &a.controllers {
+        g.controllers = v.clone();
+    }
+    if let Some(h) = a.heading {
+        g.heading = h;
+    }
+    g.disturbance |= a.disturbance;
+    g.noise |= a.noise;
+    if let Some(d) = a.duration {
+        g.duration = d;
+    }
+    g.validate(&CLI_FLAGS)?;
+    Ok(g)
+}
+
+/// Loads `--pid-gains` or the defaults.
+pub fn pid_gains(p: &Option<PathBuf>) -> Result<PidGains, CliError> {
+    let Some(p) = p else {
+        return Ok(PidGains::default());
+    };
+    let text = std::fs::read_to_string(p)
+        .map_err(|e| CliError::BadInput(format!("--pid-gains {}: {e}", p.display())))?;
+    toml::from_str(&text).map_err(|e| {
+        CliError::BadInput(format!(
+            "--pid-gains {}: {}",
+            p.display(),
+            e.message().trim()
+        ))
+    })
+}
+
+fn write(p: &PathBuf, text: &str) -> Result<(), CliError> {
+    std::fs::write(p, text)
+        .map_err(|e| CliError::Failed(format!("cannot write {}: {e}", p.display())))
+}
+
+/// Runs `bench sweep`.
+pub fn run(a: SweepArgs) -> Result<(), CliError> {
+    let grid = grid_of(&a)?;
+    if let Some(t) = a.threads {
+        check_range("--threads", t as f64, 1.0, 1024.0, false)?;
+    }
+    let vessel = shared::VesselConfig::mariner();
+    let setup = Setup {
+        vessel: &vessel,
+        tuning: Tuning {
+            horizon: super::sim::DEFAULT_HORIZON,
+            weights: CostWeights::default(),
+            search: controller::arma::ArmaConfig::default().search,
+        },
+        pid: pid_gains(&a.pid_gains)?,
+    };
+    if let Some(rounds) = a.tune_pid {
+        let t0 = Instant::now();
+        let (g, j) = sweep::tune_pid(&grid, &setup, a.threads, rounds, &mut |l| {
+            if !a.quiet {
+                eprintln!("{l}")
+            }
+        });
+        eprintln!("tuned in {:.1} s, J = {j:.5}", t0.elapsed().as_secs_f64());
+        print!(
+            "{}",
+            toml::to_string(&g).map_err(|e| CliError::Failed(e.to_string()))?
+        );
+        return Ok(());
+    }
+    let n_cases = grid.cases().len();
+    let n_runs = n_cases * grid.controllers.len();
+    let bar = if a.quiet || !std::io::stderr().is_terminal() {
+        indicatif::ProgressBar::hidden()
+    } else {
+        let b = indicatif::ProgressBar::new(n_runs as u64);
+        b.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{elapsed_precise} [{bar:40}] {pos}/{len} runs, eta {eta}",
+            )
+            .map_err(|e| CliError::Failed(e.to_string()))?,
+        );
+        b
+    };
+    let threads = a.threads.unwrap_or_else(rayon::current_num_threads);
+    let t0 = Instant::now();
+    let rows = sweep::run_all(&grid, &setup, Some(threads), &|| bar.inc(1))
+        .map_err(|e| CliError::Failed(e.to_string()))?;
+    let wall = t0.elapsed().as_secs_f64();
+    bar.finish_and_clear();
+    if let Some(p) = &a.csv {
+        write(p, &sweep::csv(&rows))?;
+    }
+    let mut md = sweep::markdown(&rows, &grid.controllers);
+    md += "\n";
+    md += &sweep::summary(&rows, &grid.controllers);
+    let per_core = n_cases as f64 / wall / threads as f64;
+    md += &format!(
+        "\n{n_cases} scenarios × {} controllers = {n_runs} runs of {} steps in {wall:.2} s on {threads} threads: \
+         {:.1} scenarios/min ({per_core:.3} scenarios/s/core), {:.1} runs/min\n",
+        grid.controllers.len(),
+        (grid.duration / shared::config::DEFAULT_DT_ND).round(),
+        n_cases as f64 / wall * 60.0,
+        n_runs as f64 / wall * 60.0,
+    );
+    if let Some(p) = &a.markdown {
+        write(p, &md)?;
+    }
+    print!("{md}");
+    Ok(())
+}
