@@ -2,6 +2,7 @@
 //! experiments (the multi-process launcher, logger and report come with the runtime).
 //!
 //! * [`sim`]: deterministic in-process closed-loop runs.
+//! * [`sweep`]: grids of scenarios run in parallel (`bench sweep`).
 //! * [`metrics`]: station-keeping quality figures.
 //! * [`exact`]: the exact-model baseline controller (links the plant; bench only).
 //! * [`analysis`]: a run log in, its figures out (misses by cause, latencies); pure.
@@ -24,3 +25,4 @@ pub mod report;
 pub mod run;
 pub mod runlog;
 pub mod sim;
+pub mod sweep;
