@@ -7,6 +7,7 @@
 //!   pass.
 //! * [`health`]: logger losses, bad records and unanswered states, kept apart.
 //! * [`station`]: station-keeping quality from the logged states.
+//! * [`truth`]: the simulated NMEA vessel's true states (hold figures of a bridge run).
 //!
 //! The writers of `report.json`, the `.hgrm` and `.hlog` files, the SVGs and the text
 //! summary live in [`crate::report`].
@@ -18,6 +19,7 @@ pub mod latency;
 pub mod misses;
 pub mod span;
 pub mod station;
+pub mod truth;
 
 use std::collections::HashMap;
 

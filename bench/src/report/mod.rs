@@ -153,8 +153,19 @@ pub struct Report {
     pub outcome_disagreements: u64,
     /// Latency figures per histogram (ns).
     pub latency_ns: BTreeMap<String, LatencyStats>,
-    /// Station-keeping quality.
+    /// Station-keeping quality: on the vessel's true states when the run directory holds
+    /// a truth file (a bridge run), else on the logged states.
     pub control: Option<Quality>,
+    /// What `control` was computed on: `logged states` or `vessel truth (truth.csv)`.
+    pub control_source: String,
+    /// A bridge run: the same figures on the states the controller saw (the bridge's).
+    pub control_measured: Option<Quality>,
+    /// A bridge run: the NMEA link latency (ns), one way, from the vessel's send
+    /// (`$PDPTS` stamp, CLOCK_MONOTONIC) to the bridge reader's parse, same host.
+    pub nmea_link_ns: Option<LatencyStats>,
+    /// A bridge run: the bridge's own summary (line counters, ticks per flag reason,
+    /// commands sent), as `sensor-bridge run --stats-out` wrote it.
+    pub bridge: Option<serde_json::Value>,
     /// The log's health.
     pub log: LogHealth,
     /// Real-time settings (as applied, else as requested in the header).
@@ -216,6 +227,10 @@ impl Report {
                 .map(|(n, h)| (n.to_string(), LatencyStats::of(h)))
                 .collect(),
             control: a.control,
+            control_source: "logged states".to_string(),
+            control_measured: None,
+            nmea_link_ns: None,
+            bridge: None,
             log: a.health,
             realtime: h.realtime.clone(),
             misses: m.list.clone(),
@@ -258,9 +273,55 @@ pub fn report_from_log(
     {
         report.realtime = rt;
     }
+    add_bridge_run(&mut report, log, &a, dir);
     std::fs::create_dir_all(dir).map_err(|e| write_err(dir, e))?;
     write_outputs(&mut report, log, &a)?;
     Ok(report)
+}
+
+/// The bridge summary's file name in a run directory (`sensor-bridge run --stats-out`).
+pub const BRIDGE_FILE: &str = "bridge.json";
+
+/// A bridge run's extras, from the files beside the log: the hold figures on the
+/// vessel's truth (the logged ones move to `control_measured`), the NMEA link latency
+/// and the bridge's summary. A file that is present but unreadable is a warning.
+fn add_bridge_run(report: &mut Report, log: &RunLog, a: &Analysis, dir: &Path) {
+    use crate::analysis::{station, truth};
+    if let Ok(text) = std::fs::read_to_string(dir.join(truth::TRUTH_FILE)) {
+        let steps = truth::steps_of_truth(&text, &station::vessel_of(log));
+        match (steps, a.scenario.as_ref()) {
+            (Ok(steps), Ok(sc)) if !steps.is_empty() => {
+                report.control_measured = report.control;
+                report.control = Some(station::quality(&steps, sc));
+                report.control_source = format!("vessel truth ({})", truth::TRUTH_FILE);
+            }
+            (Err(e), _) => report.warnings.push(e),
+            _ => report
+                .warnings
+                .push(format!("{}: no usable rows", truth::TRUTH_FILE)),
+        }
+    }
+    if let Ok(text) = std::fs::read_to_string(dir.join(BRIDGE_FILE)) {
+        match serde_json::from_str::<serde_json::Value>(&text) {
+            Ok(v) => {
+                let l = &v["nmea_link_ns"];
+                let n = |k: &str| l[k].as_u64();
+                let count = n("count").unwrap_or(0);
+                let some = |k: &str| if count > 0 { n(k) } else { None };
+                report.nmea_link_ns = Some(LatencyStats {
+                    p50: some("p50"),
+                    p90: some("p90"),
+                    p99: some("p99"),
+                    p999: some("p999"),
+                    max: some("max"),
+                    mean: l["mean"].as_f64().filter(|_| count > 0),
+                    count,
+                });
+                report.bridge = Some(v);
+            }
+            Err(e) => report.warnings.push(format!("{BRIDGE_FILE}: {e}")),
+        }
+    }
 }
 
 fn write_file(report: &mut Report, name: &str, bytes: &[u8]) -> Result<(), ReportError> {
@@ -331,6 +392,50 @@ mod tests {
         }
         plant_outcomes(&mut log);
         log
+    }
+
+    /// Catches a bridge run judged on the bridge's (measured) states instead of the
+    /// vessel's truth, the measured figures lost, or the NMEA link latency not reaching
+    /// report.json: the truth file puts the ship on the dp-calm target for the whole
+    /// run, so its figures are zero while the logged states' are not.
+    #[test]
+    fn a_bridge_run_is_judged_on_the_truth_and_shows_the_link() {
+        let log = synthetic();
+        let dir = write_log("bridge", &log);
+        let sc = Scenario::builtin("dp-calm").unwrap();
+        let v = shared::VesselConfig::mariner();
+        let (l, u0) = (v.vessel.length_m, v.vessel.speed_mps);
+        let mut truth = String::from("seq,t_sim,x,y,psi,u,v,r,rudder,thrust\n");
+        for k in 0..200 {
+            let _ = std::fmt::Write::write_fmt(
+                &mut truth,
+                format_args!(
+                    "{k},{},{},{},{},{u0},0,0,0,0\n",
+                    k as f64 * 0.5,
+                    sc.target.x * l,
+                    sc.target.y * l,
+                    sc.target.psi_deg.to_radians()
+                ),
+            );
+        }
+        std::fs::write(dir.join("truth.csv"), truth).unwrap();
+        std::fs::write(
+            dir.join(BRIDGE_FILE),
+            r#"{"nmea_link_ns": {"count": 10, "p50": 41000, "p90": 50000, "p99": 90000, "p999": 90000, "max": 90000, "mean": 43000.0}}"#,
+        )
+        .unwrap();
+        let r = build_report(&dir, &Settings::default()).unwrap();
+        assert_eq!(r.control_source, "vessel truth (truth.csv)");
+        let q = r.control.unwrap();
+        assert!(q.hold_rms_pos_err_l < 1e-9, "{q:?}");
+        let m = r.control_measured.unwrap();
+        assert!(m.hold_rms_pos_err_l > 1e-3, "{m:?}");
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).unwrap())
+                .unwrap();
+        assert_eq!(v["nmea_link_ns"]["p50"], 41000);
+        assert_eq!(v["control_source"], "vessel truth (truth.csv)");
+        assert!(render(&r).contains("NMEA link (one way"));
     }
 
     /// Per-tag sample counts of an interval log, and its interval count.

@@ -145,11 +145,24 @@ pub fn render(r: &Report) -> String {
             );
         }
     }
+    if let Some(l) = &r.nmea_link_ns {
+        let _ = writeln!(
+            s,
+            "NMEA link (one way, vessel send → bridge parse, µs): p50 {} p90 {} p99 {} p99.9 {} max {} (n = {})",
+            us(l.p50),
+            us(l.p90),
+            us(l.p99),
+            us(l.p999),
+            us(l.max),
+            l.count
+        );
+    }
     match &r.control {
         Some(q) => {
             let _ = writeln!(
                 s,
-                "\nstation keeping: final error {:.4} L, {:.2}°; settled {}; hold (last third) RMS {:.4} L, max {:.4} L, max heading {:.2}°; E = {:.4}; max |rudder| {:.1}°, {} reversals",
+                "\nstation keeping ({}): final error {:.4} L, {:.2}°; settled {}; hold (last third) RMS {:.4} L, max {:.4} L, max heading {:.2}°; E = {:.4}; max |rudder| {:.1}°, {} reversals",
+                r.control_source,
                 q.final_pos_err_l,
                 q.final_heading_err_deg,
                 q.settling_time.map_or("never".to_string(), |t| format!("at t = {t:.2} L/U0")),
@@ -164,6 +177,13 @@ pub fn render(r: &Report) -> String {
         None => {
             let _ = writeln!(s, "\nstation keeping: no figures (no scenario in the log)");
         }
+    }
+    if let Some(q) = &r.control_measured {
+        let _ = writeln!(
+            s,
+            "  as the controller saw it (bridge states): hold RMS {:.4} L, max {:.4} L; E = {:.4}",
+            q.hold_rms_pos_err_l, q.hold_max_pos_err_l, q.mean_pose_error_e
+        );
     }
     let l = &r.log;
     let lost = &l.logger_lost;
