@@ -52,6 +52,12 @@ pub enum Command {
     Plant(run::PassThrough),
     /// The controller process (same command line as the `controller` binary).
     Controller(run::PassThrough),
+    /// The simulated NMEA vessel (the `plant` binary's command line; launcher use).
+    #[command(hide = true)]
+    Vessel(run::PassThrough),
+    /// The sensor bridge (same command line as the `sensor-bridge` binary).
+    #[command(name = "sensor-bridge")]
+    SensorBridge(run::PassThrough),
 }
 
 pub use shared::cli::CliError;
@@ -62,6 +68,8 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Run(a) => run::run(a),
         Command::Plant(a) => run::plant(a),
         Command::Controller(a) => run::controller(a),
+        Command::Vessel(a) => run::plant(a),
+        Command::SensorBridge(a) => run::sensor_bridge(a),
         Command::Sim(a) => sim::run(a),
         Command::Paper(a) => paper::run(a),
         Command::Logger(a) => logger::run(a),

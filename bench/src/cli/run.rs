@@ -78,6 +78,11 @@ pub struct RunArgs {
     /// Print the report as JSON.
     #[arg(long)]
     pub json: bool,
+    /// Run through the NMEA sensor bridge: the plant becomes a simulated vessel that
+    /// speaks NMEA (UDP loopback, ports chosen at run time) and `sensor-bridge run`
+    /// takes its place on the tick loop. Hold figures are on the vessel's true position.
+    #[arg(long)]
+    pub bridge: bool,
 }
 
 fn knob<T: std::fmt::Display>(r: &Option<Result<T, String>>) -> Knob {
@@ -139,7 +144,13 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
     std::fs::create_dir_all(&out)
         .map_err(|e| CliError::Failed(format!("cannot create {}: {e}", out.display())))?;
     let io = |e: std::io::Error| CliError::Failed(e.to_string());
-    for f in ["run.dplog", "rt-plant.json", "rt-controller.json"] {
+    for f in [
+        "run.dplog",
+        "rt-plant.json",
+        "rt-controller.json",
+        crate::analysis::truth::TRUTH_FILE,
+        crate::report::BRIDGE_FILE,
+    ] {
         let _ = std::fs::remove_file(out.join(f));
     }
     std::fs::write(
@@ -168,11 +179,12 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
     sup.start_main().map_err(failed)?;
     let outcome = sup.supervise();
     let code = |r: Role| outcome.exit(r).map(|e| e.to_string()).unwrap_or_default();
+    let main_role = if a.bridge { "sensor bridge" } else { "plant" };
     match outcome.end {
         RunEnd::Ended(e) if e.success() => {}
         _ => {
             return Err(CliError::Failed(format!(
-                "the plant ended by {} (controller {}, logger {}); see {}",
+                "the {main_role} ended by {} (controller {}, logger {}{}); see {}",
                 match outcome.end {
                     RunEnd::Ended(e) => e.to_string(),
                     RunEnd::Budget => "the time budget".into(),
@@ -180,6 +192,11 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
                 },
                 code(Role::Controller),
                 code(Role::Logger),
+                if a.bridge {
+                    format!(", vessel {}", code(Role::Vessel))
+                } else {
+                    String::new()
+                },
                 out.display()
             )))
         }
@@ -221,6 +238,19 @@ pub fn plant(a: PassThrough) -> Result<(), CliError> {
     let cli = plant::cli::Cli::try_parse_from(std::iter::once("plant".to_string()).chain(a.args))
         .map_err(|e| CliError::BadInput(e.to_string()))?;
     plant::cli::run(cli).map_err(|e| match e.exit_code() {
+        2 => CliError::BadInput(e.to_string()),
+        _ => CliError::Failed(e.to_string()),
+    })
+}
+
+/// Runs `bench sensor-bridge …` as the `sensor-bridge` binary would.
+pub fn sensor_bridge(a: PassThrough) -> Result<(), CliError> {
+    use clap::Parser;
+    let cli = plant::sensor_bridge::Cli::try_parse_from(
+        std::iter::once("sensor-bridge".to_string()).chain(a.args),
+    )
+    .map_err(|e| CliError::BadInput(e.to_string()))?;
+    plant::sensor_bridge::run(cli).map_err(|e| match e.exit_code() {
         2 => CliError::BadInput(e.to_string()),
         _ => CliError::Failed(e.to_string()),
     })

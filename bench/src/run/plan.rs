@@ -26,6 +26,10 @@ pub enum Role {
     Controller,
     /// The simulated plant (`bench plant run`).
     Plant,
+    /// The simulated vessel that speaks NMEA (`bench vessel run --nmea-out …`).
+    Vessel,
+    /// The NMEA sensor bridge in the plant's place (`bench sensor-bridge run`).
+    SensorBridge,
 }
 
 impl Role {
@@ -35,6 +39,8 @@ impl Role {
             Role::Logger => "logger",
             Role::Controller => "controller",
             Role::Plant => "plant",
+            Role::Vessel => "vessel",
+            Role::SensorBridge => "sensor-bridge",
         }
     }
 }
@@ -181,6 +187,108 @@ pub struct RunPlan {
     pub procs: Vec<ProcSpec>,
     /// Longest the run may take before the plant is stopped.
     pub budget: Duration,
+}
+
+/// A free UDP port on the loopback, chosen now (bound, read, released).
+fn free_udp_port() -> Result<u16, CliError> {
+    std::net::UdpSocket::bind("127.0.0.1:0")
+        .and_then(|s| s.local_addr())
+        .map(|a| a.port())
+        .map_err(|e| CliError::Failed(format!("no free UDP port on 127.0.0.1: {e}")))
+}
+
+/// `bench run --bridge`: the plant's place taken by the simulated NMEA vessel (a support
+/// process: it waits for the first order) and the sensor bridge (which owns the tick
+/// count and ends the run), linked over two UDP loopback ports chosen now. The vessel
+/// gets the plant's arguments plus the NMEA link, the datum and its truth file
+/// (`truth.csv`); the bridge the same rate, steps, deadline and real-time options, and
+/// writes its summary to `bridge.json` (both read by the report).
+fn bridge_procs(
+    a: &RunArgs,
+    plant: &ProcSpec,
+    instance: &str,
+    out: &Path,
+    steps: u64,
+    rate_hz: f64,
+) -> Result<Vec<ProcSpec>, CliError> {
+    if a.lockstep {
+        return Err(CliError::BadInput(
+            "--bridge needs a clock: the NMEA vessel runs on its own; use --rate-hz or --realtime"
+                .into(),
+        ));
+    }
+    let s = |v: &str| v.to_string();
+    let path = |p: &Path| p.display().to_string();
+    let (nmea, cmd) = (free_udp_port()?, free_udp_port()?);
+    let datum = "55.7,12.6";
+    // The vessel: the plant's command line (scenario, pacing, steps, vessel) without
+    // iceoryx2 or real-time options, plus the NMEA link.
+    let mut v: Vec<String> = Vec::new();
+    let mut it = plant.args.iter();
+    while let Some(x) = it.next() {
+        match x.as_str() {
+            "--instance" | "--rt-report" | "--cpu" | "--rt-priority" | "--deadline-fraction" => {
+                it.next();
+            }
+            "--mlock" | "--busy-poll" | "--progress" => {}
+            _ => v.push(x.clone()),
+        }
+    }
+    v.extend([
+        s("--nmea-out"),
+        format!("udp://127.0.0.1:{nmea}"),
+        s("--nmea-cmd-in"),
+        format!("udp://127.0.0.1:{cmd}"),
+        s("--nmea-datum"),
+        s(datum),
+        s("--truth-out"),
+        path(&out.join(crate::analysis::truth::TRUTH_FILE)),
+        // Long enough for the controller's start-up and the bridge's handshake.
+        s("--startup-timeout"),
+        s("60"),
+    ]);
+    let vessel = ProcSpec::new(Role::Vessel, v);
+    let mut b = vec![
+        s("run"),
+        s("--nmea-in"),
+        format!("udp://127.0.0.1:{nmea}"),
+        s("--commands-out"),
+        format!("udp://127.0.0.1:{cmd}"),
+        s("--datum"),
+        s(datum),
+        s("--rate-hz"),
+        rate_hz.to_string(),
+        s("--steps"),
+        steps.to_string(),
+        s("--instance"),
+        s(instance),
+        s("--deadline-fraction"),
+        a.deadline_fraction.to_string(),
+        s("--rt-report"),
+        path(&out.join("rt-plant.json")),
+        s("--stats-out"),
+        path(&out.join(crate::report::BRIDGE_FILE)),
+        s("--progress"),
+    ];
+    if let Some(f) = &a.vessel {
+        b.extend([s("--vessel"), path(f)]);
+    }
+    if let Some(c) = a.cpu_plant {
+        b.extend([s("--cpu"), c.to_string()]);
+    }
+    if let Some(p) = a.rt_priority {
+        b.extend([s("--rt-priority"), p.to_string()]);
+    }
+    if a.mlock {
+        b.push(s("--mlock"));
+    }
+    if a.busy_poll {
+        b.push(s("--busy-poll"));
+    }
+    let mut bridge = ProcSpec::new(Role::SensorBridge, b);
+    bridge.stderr = Stderr::Inherit;
+    bridge.ends_run = true;
+    Ok(vec![vessel, bridge])
 }
 
 impl RunPlan {
@@ -337,6 +445,18 @@ impl RunPlan {
         let mut plant = ProcSpec::new(Role::Plant, pl);
         plant.stderr = Stderr::Inherit;
         plant.ends_run = true;
+        let mut procs = vec![logger, controller_spec];
+        if a.bridge {
+            procs.extend(bridge_procs(a, &plant, &instance, &out, steps, rate_hz)?);
+            header.config = {
+                let mut c: serde_json::Value =
+                    serde_json::from_str(&header.config).unwrap_or_default();
+                c["bridge"] = serde_json::json!(true);
+                c.to_string()
+            };
+        } else {
+            procs.push(plant);
+        }
 
         let budget = Duration::from_nanos(period_ns.saturating_mul(steps).saturating_mul(3))
             + Duration::from_secs(60);
@@ -350,7 +470,7 @@ impl RunPlan {
             controller,
             scenario_name: sc.scenario.name.clone(),
             busy_poll: a.busy_poll,
-            procs: vec![logger, controller_spec, plant],
+            procs,
             budget,
         })
     }
@@ -433,6 +553,53 @@ mod tests {
             Some(Path::new("/tmp/x/run.dplog"))
         );
         assert!(p.procs.iter().all(|s| s.restart == Restart::Never));
+    }
+
+    /// Catches a bridge plan that still starts the plant, lets the vessel end the run,
+    /// links vessel and bridge on different ports, or loses the files the report reads.
+    #[test]
+    fn the_bridge_plan_links_vessel_and_bridge() {
+        let p = plan(&[
+            "--bridge",
+            "--rate-hz",
+            "100",
+            "--steps",
+            "40",
+            "--out",
+            "/tmp/b",
+        ])
+        .unwrap();
+        let roles: Vec<Role> = p.procs.iter().map(|s| s.role).collect();
+        assert_eq!(
+            roles,
+            [
+                Role::Logger,
+                Role::Controller,
+                Role::Vessel,
+                Role::SensorBridge
+            ]
+        );
+        assert!(p.spec(Role::SensorBridge).unwrap().ends_run);
+        assert!(!p.spec(Role::Vessel).unwrap().ends_run);
+        let v = &p.spec(Role::Vessel).unwrap().args;
+        let b = &p.spec(Role::SensorBridge).unwrap().args;
+        assert_eq!(value(v, "--nmea-out"), value(b, "--nmea-in"));
+        assert_eq!(value(v, "--nmea-cmd-in"), value(b, "--commands-out"));
+        assert_eq!(value(v, "--nmea-datum"), value(b, "--datum"));
+        assert_eq!(value(v, "--rate-hz"), Some("100"));
+        assert_eq!(value(b, "--rate-hz"), Some("100"));
+        assert_eq!(value(b, "--steps"), Some("40"));
+        assert_eq!(
+            value(v, "--instance"),
+            None,
+            "the vessel is not on iceoryx2"
+        );
+        assert_eq!(value(v, "--truth-out"), Some("/tmp/b/truth.csv"));
+        assert_eq!(value(b, "--stats-out"), Some("/tmp/b/bridge.json"));
+        assert!(matches!(
+            plan(&["--bridge", "--lockstep"]),
+            Err(CliError::BadInput(_))
+        ));
     }
 
     /// Catches a restarted logger that would overwrite the first segment of the log.
