@@ -1,0 +1,277 @@
+//! The NMEA loop end to end, and the sensor bridge's bad input: `bench run --bridge`
+//! (logger, controller, simulated NMEA vessel and sensor bridge as separate processes,
+//! NMEA over UDP loopback), and `bench sensor-bridge run` (the `sensor-bridge` binary's
+//! command line) against a controller, fed by the test.
+
+mod common;
+
+use std::net::UdpSocket;
+use std::process::{Child, Stdio};
+use std::time::Duration;
+
+use common::{bench, instance, out_dir, run, text};
+
+/// A scenario that starts on the dp-disturbed target, with its disturbances: a held
+/// ship stays near it; one whose orders do not reach the vessel turns away on the
+/// single-screw bias and drifts in the current.
+const HELD: &str = r#"
+[scenario]
+name = "held"
+duration = 12.0
+
+[initial]
+x = 5.0
+y = 0.0
+
+[target]
+x = 5.0
+y = 0.0
+
+[current]
+speed = 1.0
+direction_deg = 180.0
+
+[[disturbance]]
+fx = 0.0001
+fy = 0.0002
+mz = 0.00005
+omega = 1.0
+"#;
+
+/// Catches an NMEA loop that does not close (orders not obeyed, states not reaching the
+/// controller), a report that judges the hold on the bridge's states instead of the
+/// vessel's truth, and a ship that is not held: over the whole run the TRUE position
+/// (the vessel's truth file) stays within 0.15 L of the target (measured 0.06 L), the
+/// vessel obeyed an order nearly every tick, and the link latency is in the report.
+#[test]
+fn the_nmea_loop_holds_the_ship_on_its_true_position() {
+    let out = out_dir("bridge-loop");
+    let sc = out.join("held.toml");
+    std::fs::write(&sc, HELD).unwrap();
+    let inst = instance("bridge-loop");
+    let o = run(&[
+        "run",
+        "--bridge",
+        "--scenario",
+        sc.to_str().unwrap(),
+        "--rate-hz",
+        "100",
+        "--out",
+        out.to_str().unwrap(),
+        "--instance",
+        &inst,
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let j: serde_json::Value =
+        serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}: {}", text(&o)));
+    assert_eq!(j["control_source"], "vessel truth (truth.csv)", "{j}");
+    assert!(
+        j["control_measured"]["hold_rms_pos_err_L"].is_number(),
+        "{j}"
+    );
+    assert!(
+        j["nmea_link_ns"]["count"].as_u64().unwrap_or(0) > 200,
+        "{j}"
+    );
+    assert!(j["nmea_link_ns"]["p50"].as_u64().unwrap_or(0) > 0, "{j}");
+    // The truth itself: every row within 0.15 L of the target.
+    let truth = std::fs::read_to_string(out.join("truth.csv")).unwrap();
+    let l = 160.93;
+    let mut rows = 0;
+    let mut worst: f64 = 0.0;
+    for line in truth.lines().skip(1) {
+        let v: Vec<f64> = line.split(',').map(|f| f.parse().unwrap()).collect();
+        worst = worst.max((v[2] - 5.0 * l).hypot(v[3]) / l);
+        rows += 1;
+    }
+    assert!(rows >= 290, "{rows} truth rows");
+    assert!(worst < 0.15, "true position error up to {worst} L");
+    assert!(
+        j["control"]["hold_max_pos_err_L"].as_f64().unwrap() < 0.15,
+        "{j}"
+    );
+    // The vessel obeyed the bridge's orders (ROR and TRC) nearly every tick.
+    let v: serde_json::Value = serde_json::from_str(
+        std::fs::read_to_string(out.join("vessel.out"))
+            .unwrap()
+            .trim(),
+    )
+    .unwrap();
+    assert!(v["rudder_orders"].as_u64().unwrap() >= 280, "{v}");
+    assert!(v["thrust_orders"].as_u64().unwrap() >= 280, "{v}");
+    assert_eq!(v["bad_orders"], 0, "{v}");
+}
+
+/// A controller on `inst` for `bench sensor-bridge run` to hand-shake with.
+fn controller(inst: &str, out: &std::path::Path) -> Child {
+    bench()
+        .args([
+            "controller",
+            "run",
+            "--instance",
+            inst,
+            "--scenario",
+            "dp-disturbed",
+        ])
+        .stdout(Stdio::null())
+        .stderr(std::fs::File::create(out.join("controller.err")).unwrap())
+        .spawn()
+        .unwrap()
+}
+
+fn free_port() -> u16 {
+    UdpSocket::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// Runs `bench sensor-bridge run` for 150 ticks at 50 Hz with `extra` arguments while
+/// the test sends `feed` to its NMEA input every 20 ms; returns the exit status, stderr
+/// and the stats summary.
+fn bridge_with_feed(
+    tag: &str,
+    extra: &[&str],
+    feed: &[u8],
+) -> (Option<i32>, String, serde_json::Value) {
+    let out = out_dir(tag);
+    let inst = instance(tag);
+    let mut ctl = controller(&inst, &out);
+    let (nmea, cmd) = (free_port(), free_port());
+    let stats = out.join("bridge.json");
+    let mut args: Vec<String> = [
+        "sensor-bridge",
+        "run",
+        "--nmea-in",
+        &format!("udp://127.0.0.1:{nmea}"),
+        "--commands-out",
+        &format!("udp://127.0.0.1:{cmd}"),
+        "--rate-hz",
+        "50",
+        "--steps",
+        "150",
+        "--instance",
+        &inst,
+        "--stats-out",
+        stats.to_str().unwrap(),
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    args.extend(extra.iter().map(|s| s.to_string()));
+    let child = bench()
+        .args(&args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let t0 = std::time::Instant::now();
+    let pid = child.id();
+    let feed = feed.to_vec();
+    let feeder = std::thread::spawn(move || {
+        // Until the bridge is gone (its stats file is written at the end), at most 30 s.
+        let alive = || std::path::Path::new(&format!("/proc/{pid}")).exists();
+        while alive() && t0.elapsed() < Duration::from_secs(30) {
+            let _ = tx.send_to(&feed, ("127.0.0.1", nmea));
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    });
+    let o = child.wait_with_output().unwrap();
+    let _ = feeder.join();
+    let _ = ctl.kill();
+    let _ = ctl.wait();
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    let v = std::fs::read_to_string(&stats)
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok())
+        .unwrap_or(serde_json::Value::Null);
+    (o.status.code(), err, v)
+}
+
+/// Real sentences (MediaTek GGA at 55°43.5' N 12°21.2' E, iXblue THS).
+const GOOD: &[u8] = b"$GNGGA,201153.000,5543.5012,N,01221.2129,E,1,15,0.77,68.8,M,41.7,M,,*4F\r\n\
+                      $HETHS,191.75,A*16\r\n";
+
+/// Catches a bridge that stops, panics or accepts garbage on a stream of it: the run
+/// ends normally after its 150 ticks, every garbage line is counted as malformed or bad
+/// checksum, and the good sentences in the same datagrams still make valid states.
+#[test]
+fn a_garbage_stream_is_counted_and_the_bridge_keeps_running() {
+    let mut feed: Vec<u8> = (0..600u32)
+        .map(|i| (i.wrapping_mul(2654435761) >> 13) as u8)
+        .collect();
+    feed.extend_from_slice(b"\n$GPGGA,1,2,3*00\r\n$HETHS,191.75,A*17\r\n");
+    feed.extend_from_slice(GOOD);
+    let (code, err, v) = bridge_with_feed("bridge-garbage", &[], &feed);
+    assert_eq!(code, Some(0), "{err}\n{v}");
+    assert_eq!(v["ticks"]["ticks"], 150, "{v}");
+    let l = &v["lines"];
+    assert!(l["malformed"].as_u64().unwrap() > 10, "{v}");
+    assert!(l["bad_checksum"].as_u64().unwrap() > 10, "{v}");
+    assert!(l["accepted"].as_u64().unwrap() > 10, "{v}");
+    // Valid states once the good sentences arrived: far fewer invalid ticks than ticks.
+    assert!(v["invalid_ticks"].as_u64().unwrap() < 20, "{v}");
+    // ROR + TRC every tick; nobody listens here, so the refused ones are counted.
+    let tried = v["commands_sent"].as_u64().unwrap() + v["commands_not_sent"].as_u64().unwrap();
+    assert!(tried >= 2 * 149, "{v}");
+}
+
+/// Catches a datum far from the fixes passing unnoticed (the flat-earth frame is wrong
+/// there) or killing the bridge: documented handling is "counted": every state with a
+/// position is flagged DEGRADED with reason position_far_from_datum, and the run goes on.
+#[test]
+fn a_datum_100_km_from_the_fixes_flags_every_state_and_is_counted() {
+    // 0.9° of latitude north of the fixes ≈ 100 km.
+    let (code, err, v) = bridge_with_feed("bridge-datum", &["--datum", "56.625,12.3535"], GOOD);
+    assert_eq!(code, Some(0), "{err}\n{v}");
+    let far = v["ticks_by_reason"]["position_far_from_datum"]
+        .as_u64()
+        .unwrap();
+    let missing = v["ticks_by_reason"]["position_missing"].as_u64().unwrap();
+    assert!(far > 100, "{v}");
+    assert_eq!(far + missing, v["state_ticks"].as_u64().unwrap(), "{v}");
+    assert!(v["degraded_ticks"].as_u64().unwrap() >= far, "{v}");
+}
+
+/// Catches a missing input file that starts a bridge anyway, fails with exit 1, or
+/// hides which file: exit 2 with the path in the message, before any IPC.
+#[test]
+fn a_missing_file_is_exit_2_with_the_path() {
+    let p = "/nonexistent-dir/recording-404.nmea";
+    let o = run(&[
+        "sensor-bridge",
+        "run",
+        "--nmea-in",
+        &format!("file:{p}"),
+        "--commands-out",
+        "udp://127.0.0.1:9",
+        "--instance",
+        &instance("bridge-missing"),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains(p),
+        "{}",
+        text(&o)
+    );
+    // And a bad datum is exit 2 naming the option.
+    let o = run(&[
+        "sensor-bridge",
+        "run",
+        "--nmea-in",
+        "udp://127.0.0.1:0",
+        "--commands-out",
+        "udp://127.0.0.1:9",
+        "--datum",
+        "95,0",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("--datum"),
+        "{}",
+        text(&o)
+    );
+}
