@@ -7,10 +7,12 @@
 //!   pass.
 //! * [`health`]: logger losses, bad records and unanswered states, kept apart.
 //! * [`station`]: station-keeping quality from the logged states.
+//! * [`faults`]: what failed and when, how soon it was detected and recovered from.
 //!
 //! The writers of `report.json`, the `.hgrm` and `.hlog` files, the SVGs and the text
 //! summary live in [`crate::report`].
 
+pub mod faults;
 #[cfg(test)]
 pub(crate) mod fixture;
 pub mod health;
@@ -21,6 +23,7 @@ pub mod station;
 
 use std::collections::HashMap;
 
+pub use faults::{Fault, FaultKind, FaultRules};
 pub use health::{LogHealth, LoggerLost};
 pub use latency::{Latencies, LatencyStats, LATENCY_NAMES};
 pub use misses::{Budgets, Cause, Miss, MissCauses, MissFlags, Misses, Stage};
@@ -68,6 +71,8 @@ pub struct Analysis {
     pub steps: Vec<Step>,
     /// Station-keeping quality (with a scenario).
     pub control: Option<Quality>,
+    /// Faults of the run ([`faults`]), by tick.
+    pub faults: Vec<Fault>,
     /// Things the reader should know.
     pub warnings: Vec<String>,
 }
@@ -150,8 +155,17 @@ impl<'a> Join<'a> {
     }
 }
 
-/// Analyses `log`.
+/// Analyses `log` (no supervisor record).
 pub fn analyse(log: &RunLog, settings: &Settings) -> Analysis {
+    analyse_run(log, &[], settings)
+}
+
+/// Analyses `log` with the supervisor's record of the run's processes.
+pub fn analyse_run(
+    log: &RunLog,
+    events: &[crate::run::supervisor::SupervisorEvent],
+    settings: &Settings,
+) -> Analysis {
     let h = &log.header;
     let timed = h.period_ns > 0 && h.mode != "lockstep";
     let deadline = Deadline {
@@ -230,8 +244,31 @@ pub fn analyse(log: &RunLog, settings: &Settings) -> Analysis {
     if let Err(e) = &scenario {
         warnings.push(format!("no station-keeping figures: {e}"));
     }
-    let steps = station::steps_of(&states, &station::vessel_of(log));
+    let vessel = station::vessel_of(log);
+    let steps = station::steps_of(&states, &vessel);
     let control = scenario.as_ref().ok().map(|s| station::quality(&steps, s));
+    let station_error = scenario
+        .as_ref()
+        .map(|sc| station::station_error(&states, &vessel, sc))
+        .unwrap_or_default();
+    let command_mode = |seq: u64| j.command_by_seq(seq).map(|c| c.mode);
+    let faults = faults::derive(
+        &faults::FaultInput {
+            ticks: &ticks,
+            timings: &timings,
+            command_mode: &command_mode,
+            misses: &m.list,
+            station_error: &station_error,
+            events,
+            origin_ns: origin,
+            truncated: log.truncated,
+            final_seen: log
+                .states
+                .iter()
+                .any(|s| s.flags & shared::sample::state_flags::FINAL != 0),
+        },
+        &FaultRules::default(),
+    );
     Analysis {
         deadline,
         ticks: ticks.len() as u64,
@@ -241,6 +278,7 @@ pub fn analyse(log: &RunLog, settings: &Settings) -> Analysis {
         scenario,
         steps,
         control,
+        faults,
         warnings,
     }
 }

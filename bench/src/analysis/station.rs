@@ -55,3 +55,25 @@ pub fn quality(steps: &[Step], sc: &Scenario) -> Quality {
     let t = sc.target;
     metrics::quality(steps, (t.x, t.y, t.psi_deg.to_radians()))
 }
+
+/// (seq, distance from the scenario's station in ship lengths) of `states`, one per seq
+/// in seq order.
+pub fn station_error(
+    states: &[&StateRecord],
+    vessel: &VesselConfig,
+    sc: &Scenario,
+) -> Vec<(u64, f64)> {
+    let u = vessel.units();
+    let t = sc.target;
+    let mut states = states.to_vec();
+    states.sort_by_key(|s| s.seq);
+    states.dedup_by_key(|s| s.seq);
+    states
+        .iter()
+        .map(|s| {
+            let dx = u.length_to_nd(s.x) - t.x;
+            let dy = u.length_to_nd(s.y) - t.y;
+            (s.seq, dx.hypot(dy))
+        })
+        .collect()
+}

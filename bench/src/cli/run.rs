@@ -78,6 +78,17 @@ pub struct RunArgs {
     /// Print the report as JSON.
     #[arg(long)]
     pub json: bool,
+    /// Restart a crashed controller or logger (back-off doubling from
+    /// --restart-backoff-ms up to 2 s, at most --max-restarts each); each restart is
+    /// recorded in faults.jsonl and listed in the report's faults.
+    #[arg(long)]
+    pub restart_on_crash: bool,
+    /// First restart delay (ms), with --restart-on-crash.
+    #[arg(long, default_value_t = 100, requires = "restart_on_crash")]
+    pub restart_backoff_ms: u64,
+    /// Restarts allowed per process, with --restart-on-crash.
+    #[arg(long, default_value_t = 5, requires = "restart_on_crash")]
+    pub max_restarts: u32,
 }
 
 fn knob<T: std::fmt::Display>(r: &Option<Result<T, String>>) -> Knob {
@@ -132,7 +143,9 @@ fn realtime_settings(
 }
 
 /// Runs `bench run`: the [plan](crate::run::plan) from the arguments, the header, then
-/// the [supervisor](crate::run::supervisor) until the plant ends, then the report.
+/// the [supervisor](crate::run::supervisor) until the plant ends, then the report (also
+/// of a run that failed, from what was logged). Fails (exit 1) when the plant did not
+/// end cleanly or the controller was lost and automatic control never resumed.
 pub fn run(a: RunArgs) -> Result<(), CliError> {
     let plan = RunPlan::from_args(&a)?;
     let out = plan.out.clone();
@@ -168,20 +181,25 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
     sup.start_main().map_err(failed)?;
     let outcome = sup.supervise();
     let code = |r: Role| outcome.exit(r).map(|e| e.to_string()).unwrap_or_default();
-    match outcome.end {
-        RunEnd::Ended(e) if e.success() => {}
-        _ => {
-            return Err(CliError::Failed(format!(
-                "the plant ended by {} (controller {}, logger {}); see {}",
-                match outcome.end {
-                    RunEnd::Ended(e) => e.to_string(),
-                    RunEnd::Budget => "the time budget".into(),
-                    RunEnd::Stopped => "a stop signal".into(),
-                },
-                code(Role::Controller),
-                code(Role::Logger),
-                out.display()
-            )))
+    // A run that did not end well still gets the report of what was logged; the error
+    // comes after it.
+    let failure = match outcome.end {
+        RunEnd::Ended(e) if e.success() => None,
+        end => Some(format!(
+            "the plant ended by {} (controller {}, logger {}); see {}",
+            match end {
+                RunEnd::Ended(e) => e.to_string(),
+                RunEnd::Budget => "the time budget running out".into(),
+                RunEnd::Stopped => "a stop signal to bench run".into(),
+            },
+            code(Role::Controller),
+            code(Role::Logger),
+            out.display()
+        )),
+    };
+    if let Some(f) = &failure {
+        if !crate::run::launcher::log_path(&out).exists() {
+            return Err(CliError::Failed(f.clone()));
         }
     }
     let rt = realtime_settings(
@@ -204,7 +222,23 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
     } else {
         crate::report::print_report(&report);
     }
-    Ok(())
+    // A run whose controller was lost for good did not keep station under control: it
+    // fails, and says so.
+    let never = report.faults.iter().find(|f| {
+        f.kind == crate::analysis::FaultKind::ControllerLost && f.recovered_after_ticks.is_none()
+    });
+    let failure = failure.or_else(|| {
+        never.map(|f| {
+            format!(
+                "the controller was lost at tick {} and automatic control never resumed (see faults)",
+                f.tick
+            )
+        })
+    });
+    match failure {
+        Some(f) => Err(CliError::Failed(f)),
+        None => Ok(()),
+    }
 }
 
 /// `bench plant ARGS…`: the `plant` binary's command line, in this executable.

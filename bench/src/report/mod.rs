@@ -32,7 +32,7 @@ pub use hgrm::hgrm_text;
 pub use text::{print_report, render};
 
 use crate::analysis::misses::BudgetsNs;
-use crate::analysis::{analyse, Analysis};
+use crate::analysis::{analyse_run, Analysis, Fault};
 use crate::metrics::Quality;
 use crate::runlog::{read_log, RealtimeSettings, RunLog, RunLogError};
 
@@ -112,6 +112,7 @@ pub struct RunInfo {
 /// `outcome_disagreements`, `latency_ns.<name>.{p50,p90,p99,p999,max,mean,count}` for
 /// each of [`LATENCY_NAMES`], `control` (the [`Quality`], `null` without a usable
 /// scenario), `log.{records,dropped,seq_gaps,unanswered,logger_lost.{state,command,timing,tick},bad_records,untimed_timings,truncated}`,
+/// `faults[].{kind,tick,t_s,detected_after_ticks,recovered_after_ticks,detail}`,
 /// `realtime.{pinned,fifo,mlock,busy_poll}.{requested,applied,detail}`, `files`,
 /// `warnings`.
 #[derive(Debug, Clone, Serialize)]
@@ -157,6 +158,10 @@ pub struct Report {
     pub control: Option<Quality>,
     /// The log's health.
     pub log: LogHealth,
+    /// Faults of the run by tick ([`crate::analysis::faults`]): `kind`, `tick`, `t_s`,
+    /// `detected_after_ticks`, `recovered_after_ticks`, `detail` (+ `max_excursion_l`,
+    /// `end_error_l`, `counts` where they apply).
+    pub faults: Vec<Fault>,
     /// Real-time settings (as applied, else as requested in the header).
     pub realtime: RealtimeSettings,
     /// Every miss in period order (not in the JSON).
@@ -217,6 +222,7 @@ impl Report {
                 .collect(),
             control: a.control,
             log: a.health,
+            faults: a.faults.clone(),
             realtime: h.realtime.clone(),
             misses: m.list.clone(),
             files: Vec::new(),
@@ -248,8 +254,17 @@ pub fn report_from_log(
     settings: &Settings,
 ) -> Result<Report, ReportError> {
     settings.budgets.validate().map_err(ReportError::Setting)?;
-    let a = analyse(log, settings);
+    // The supervisor's record of the run's processes, when `bench run` wrote one.
+    let (events, bad) =
+        crate::run::supervisor::read_record(&dir.join(crate::run::supervisor::RECORD_FILE));
+    let a = analyse_run(log, &events, settings);
     let mut report = Report::new(log, &a, settings, dir);
+    if bad > 0 {
+        report.warnings.push(format!(
+            "{bad} unreadable lines in {} left out of the faults",
+            crate::run::supervisor::RECORD_FILE
+        ));
+    }
     // What the processes reported applying (written by the launcher after the run)
     // takes precedence over the header's request.
     if let Some(rt) = std::fs::read_to_string(dir.join("realtime.json"))
@@ -463,6 +478,26 @@ mod tests {
         assert_eq!(v["longest_miss_run"], 3);
         assert_eq!(v["log"]["unanswered"], 3);
         assert_eq!(v["periods_scheduled"], N);
+        // Truncated log and a 3-tick controller gap: two faults with every key.
+        let kinds: Vec<&str> = v["faults"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|f| f["kind"].as_str().unwrap())
+            .collect();
+        assert_eq!(kinds, ["controller_lost", "logger_lost"], "{}", v["faults"]);
+        for f in v["faults"].as_array().unwrap() {
+            for k in [
+                "kind",
+                "tick",
+                "t_s",
+                "detected_after_ticks",
+                "recovered_after_ticks",
+                "detail",
+            ] {
+                assert!(f.get(k).is_some(), "faults[].{k}");
+            }
+        }
         assert_eq!(v["latency_ns"]["core"]["count"], N - 3);
         assert_eq!(v["latency_ns"]["command_to_plant"]["count"], N - 4);
         assert_eq!(v["latency_ns"]["wait_overshoot"]["count"], 4);
@@ -490,6 +525,10 @@ mod tests {
             "{text}"
         );
         assert_eq!(text.matches("files in").count(), 1, "{text}");
+        assert!(
+            text.contains("faults: 2\n  controller_lost at tick 7"),
+            "{text}"
+        );
         std::fs::remove_dir_all(&dir).ok();
     }
 

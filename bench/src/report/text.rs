@@ -188,11 +188,43 @@ pub fn render(r: &Report) -> String {
         rt.mlock.summary(),
         rt.busy_poll.summary()
     );
+    render_faults(&mut s, r);
     for w in &r.warnings {
         let _ = writeln!(s, "warning: {w}");
     }
     let _ = writeln!(s, "files in {}: {}", r.dir.display(), r.files.join(", "));
     s
+}
+
+fn ticks(v: Option<u64>) -> String {
+    v.map_or("-".to_string(), |v| v.to_string())
+}
+
+/// The faults section: one line per fault, or "none".
+fn render_faults(s: &mut String, r: &Report) {
+    if r.faults.is_empty() {
+        let _ = writeln!(s, "faults: none");
+        return;
+    }
+    let _ = writeln!(s, "faults: {}", r.faults.len());
+    for f in &r.faults {
+        let _ = write!(
+            s,
+            "  {} at tick {} (t = {:.3} s): detected after {} ticks, recovered after {} ticks",
+            f.kind.name(),
+            f.tick,
+            f.t_s,
+            ticks(f.detected_after_ticks),
+            ticks(f.recovered_after_ticks)
+        );
+        if let Some(x) = f.max_excursion_l {
+            let _ = write!(s, ", largest excursion {x:.4} L");
+        }
+        if let Some(x) = f.end_error_l {
+            let _ = write!(s, " ({x:.4} L at the end)");
+        }
+        let _ = writeln!(s, "\n    {}", f.detail);
+    }
 }
 
 /// Prints the report to stdout.

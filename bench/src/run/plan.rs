@@ -338,6 +338,28 @@ impl RunPlan {
         plant.stderr = Stderr::Inherit;
         plant.ends_run = true;
 
+        let mut procs = vec![logger, controller_spec, plant];
+        if a.restart_on_crash {
+            check_range(
+                "--restart-backoff-ms",
+                a.restart_backoff_ms as f64,
+                1.0,
+                60_000.0,
+                false,
+            )?;
+            let b = Backoff {
+                first: Duration::from_millis(a.restart_backoff_ms),
+                max_restarts: a.max_restarts,
+                ..Backoff::default()
+            };
+            let b = Backoff {
+                max: b.max.max(b.first),
+                ..b
+            };
+            for p in procs.iter_mut().filter(|p| !p.ends_run) {
+                p.restart = Restart::OnCrash(b);
+            }
+        }
         let budget = Duration::from_nanos(period_ns.saturating_mul(steps).saturating_mul(3))
             + Duration::from_secs(60);
         Ok(Self {
@@ -350,7 +372,7 @@ impl RunPlan {
             controller,
             scenario_name: sc.scenario.name.clone(),
             busy_poll: a.busy_poll,
-            procs: vec![logger, controller_spec, plant],
+            procs,
             budget,
         })
     }
@@ -448,6 +470,30 @@ mod tests {
         );
         let c = p.spec(Role::Controller).unwrap();
         assert_eq!(c.args_for(3), c.args);
+    }
+
+    /// Catches `--restart-on-crash` not reaching the controller and logger (or reaching
+    /// the plant, whose end is the run's end).
+    #[test]
+    fn restart_on_crash_covers_controller_and_logger_only() {
+        let p = plan(&[
+            "--steps",
+            "5",
+            "--restart-on-crash",
+            "--restart-backoff-ms",
+            "50",
+            "--max-restarts",
+            "3",
+        ])
+        .unwrap();
+        let want = Restart::OnCrash(Backoff {
+            first: Duration::from_millis(50),
+            max: Duration::from_secs(2),
+            max_restarts: 3,
+        });
+        assert_eq!(p.spec(Role::Controller).unwrap().restart, want);
+        assert_eq!(p.spec(Role::Logger).unwrap().restart, want);
+        assert_eq!(p.spec(Role::Plant).unwrap().restart, Restart::Never);
     }
 
     /// Catches a back-off that does not grow, overflows, or exceeds its cap.

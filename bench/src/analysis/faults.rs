@@ -1,0 +1,860 @@
+//! The faults of a run: what failed, at which tick, how long until it was detected and
+//! until the loop recovered, derived from the log and the supervisor's record. Pure.
+//!
+//! Sources and kinds:
+//!
+//! | kind | from | tick | detected after | recovered after |
+//! |---|---|---|---|---|
+//! | `controller_lost` | supervisor `crashed` (else a run of ≥ [`FaultRules::absent_min_run`] `controller_absent` misses) | at the crash | first missed tick | first in-time tick with an `Auto` command |
+//! | `controller_restarted` | supervisor `started`, attempt > 0 | at the restart | — | first in-time `Auto` tick |
+//! | `plant_lost` | supervisor `crashed` plant (else a log ending without the final state and not truncated) | last tick logged | — | — |
+//! | `logger_lost` | supervisor `crashed` logger (else a truncated log) | at the crash | — | first tick logged after the restart |
+//! | `logger_restarted` | supervisor `started`, attempt > 0 | at the restart | — | its first logged tick |
+//! | `bad_sample` | timings with `rejection ≠ 0`, episodes merged over gaps ≤ [`FaultRules::bad_merge_ticks`] | first rejected | 0 (same tick) | first accepted tick after the episode |
+//! | `overload` | clusters of non-`controller_absent` misses (gaps ≤ [`FaultRules::overload_window_ticks`]) with ≥ [`FaultRules::overload_min_misses`] misses | first miss | 0 | one past the last miss |
+//!
+//! Tick numbers of supervisor events are the last tick that woke at or before the event
+//! (CLOCK_MONOTONIC, the samples' clock); a controller crash is placed at the first tick
+//! the dead controller left unanswered (the supervisor notices a few ms later). `t_s` is seconds since the run's first tick.
+//! Controller and plant faults carry the largest distance from the station between the
+//! fault and the next fault (or the end of the log) and the distance at that end.
+
+use std::collections::BTreeMap;
+
+use serde::Serialize;
+
+use super::misses::{in_time, Cause, Miss};
+use crate::run::supervisor::{EventKind, SupervisorEvent};
+use crate::runlog::{TickRecord, TimingRecord};
+use shared::sample::{outcome, rejection, Mode};
+
+/// What failed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FaultKind {
+    /// The controller process ended or stopped answering.
+    ControllerLost,
+    /// The supervisor started a new controller.
+    ControllerRestarted,
+    /// The plant process ended before its final tick.
+    PlantLost,
+    /// The logger process ended or the log was cut.
+    LoggerLost,
+    /// The supervisor started a new logger.
+    LoggerRestarted,
+    /// The controller rejected states (invalid or implausible samples).
+    BadSample,
+    /// A cluster of deadline misses not caused by an absent controller.
+    Overload,
+}
+
+impl FaultKind {
+    /// The JSON name.
+    pub fn name(self) -> &'static str {
+        match self {
+            FaultKind::ControllerLost => "controller_lost",
+            FaultKind::ControllerRestarted => "controller_restarted",
+            FaultKind::PlantLost => "plant_lost",
+            FaultKind::LoggerLost => "logger_lost",
+            FaultKind::LoggerRestarted => "logger_restarted",
+            FaultKind::BadSample => "bad_sample",
+            FaultKind::Overload => "overload",
+        }
+    }
+}
+
+/// One fault of the run (an entry of `report.json`'s `faults`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Fault {
+    /// What failed.
+    pub kind: FaultKind,
+    /// The tick it happened at.
+    pub tick: u64,
+    /// Seconds since the run's first tick.
+    pub t_s: f64,
+    /// Ticks from the fault until the loop noticed it (`null`: not applicable).
+    pub detected_after_ticks: Option<u64>,
+    /// Ticks from the fault until the loop was back to normal (`null`: never, or not
+    /// applicable).
+    pub recovered_after_ticks: Option<u64>,
+    /// What happened, in words.
+    pub detail: String,
+    /// Largest distance from the station from the fault to the next fault or the end
+    /// of the log (ship lengths), for controller and plant faults.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_excursion_l: Option<f64>,
+    /// Distance from the station at the end of that window (L).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub end_error_l: Option<f64>,
+    /// Counts per cause (bad samples: per rejection cause; overload: per miss cause).
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub counts: BTreeMap<String, u64>,
+}
+
+/// Thresholds of the derivation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FaultRules {
+    /// Consecutive `controller_absent` misses that make a `controller_lost` when the
+    /// supervisor recorded none.
+    pub absent_min_run: u64,
+    /// Rejected timings this many ticks apart or closer are one `bad_sample` episode.
+    pub bad_merge_ticks: u64,
+    /// Misses this many periods apart or closer are one cluster.
+    pub overload_window_ticks: u64,
+    /// Misses a cluster needs to be an `overload`.
+    pub overload_min_misses: u64,
+    /// At most this many entries per kind; the rest are summed into the last one.
+    pub max_per_kind: usize,
+}
+
+impl Default for FaultRules {
+    fn default() -> Self {
+        Self {
+            absent_min_run: 3,
+            bad_merge_ticks: 10,
+            overload_window_ticks: 200,
+            overload_min_misses: 5,
+            max_per_kind: 50,
+        }
+    }
+}
+
+/// What the derivation reads.
+pub struct FaultInput<'a> {
+    /// Good tick records.
+    pub ticks: &'a [&'a TickRecord],
+    /// Good timing records.
+    pub timings: &'a [&'a TimingRecord],
+    /// The mode of the command answering each tick (by seq).
+    pub command_mode: &'a dyn Fn(u64) -> Option<u32>,
+    /// The misses, in period order.
+    pub misses: &'a [Miss],
+    /// (seq, distance from the station in L) of the good states, in seq order.
+    pub station_error: &'a [(u64, f64)],
+    /// The supervisor's record (empty for a run started by hand).
+    pub events: &'a [SupervisorEvent],
+    /// The run's time origin (ns).
+    pub origin_ns: u64,
+    /// The log has no End trailer.
+    pub truncated: bool,
+    /// A state with the FINAL flag was logged.
+    pub final_seen: bool,
+}
+
+/// The name of a rejection cause.
+pub fn rejection_name(r: u32) -> &'static str {
+    match r {
+        rejection::NON_FINITE => "non_finite",
+        rejection::IMPLAUSIBLE_JUMP => "implausible_jump",
+        rejection::OUT_OF_SEQUENCE => "out_of_sequence",
+        rejection::TRAINING_FAILED => "training_failed",
+        _ => "other",
+    }
+}
+
+struct Timeline<'a> {
+    /// Good ticks sorted by seq.
+    ticks: Vec<&'a TickRecord>,
+    input: &'a FaultInput<'a>,
+}
+
+impl<'a> Timeline<'a> {
+    fn t_s(&self, t_ns: u64) -> f64 {
+        t_ns.saturating_sub(self.input.origin_ns) as f64 / 1e9
+    }
+
+    /// The last tick that woke at or before `t_ns` (the first tick if none did).
+    fn tick_at(&self, t_ns: u64) -> u64 {
+        let i = self.ticks.partition_point(|t| t.wake_ns <= t_ns);
+        match i.checked_sub(1) {
+            Some(i) => self.ticks[i].seq,
+            None => self.ticks.first().map_or(0, |t| t.seq),
+        }
+    }
+
+    fn wake_of(&self, seq: u64) -> u64 {
+        let i = self.ticks.partition_point(|t| t.seq < seq);
+        self.ticks.get(i).map_or(0, |t| t.wake_ns)
+    }
+
+    fn ticks_from(&self, seq: u64) -> impl Iterator<Item = &&'a TickRecord> {
+        let i = self.ticks.partition_point(|t| t.seq < seq);
+        self.ticks[i..].iter()
+    }
+
+    /// First tick ≥ `seq` that missed.
+    fn first_miss(&self, seq: u64) -> Option<u64> {
+        self.ticks_from(seq).find(|t| !in_time(t)).map(|t| t.seq)
+    }
+
+    /// First tick ≥ `seq` on the safe command.
+    fn first_safe(&self, seq: u64) -> Option<u64> {
+        self.ticks_from(seq)
+            .find(|t| t.outcome == outcome::MISSED_SAFE)
+            .map(|t| t.seq)
+    }
+
+    /// First tick ≥ `seq` in time with an `Auto` command.
+    fn first_auto(&self, seq: u64) -> Option<u64> {
+        self.ticks_from(seq)
+            .find(|t| in_time(t) && (self.input.command_mode)(t.seq) == Some(Mode::Auto as u32))
+            .map(|t| t.seq)
+    }
+
+    /// First tick ≥ `seq` in time (any mode).
+    fn first_in_time(&self, seq: u64) -> Option<u64> {
+        self.ticks_from(seq).find(|t| in_time(t)).map(|t| t.seq)
+    }
+
+    /// (largest, last) distance from the station over seqs `from..to`.
+    fn excursion(&self, from: u64, to: u64) -> Option<(f64, f64)> {
+        let e = self.input.station_error;
+        let i = e.partition_point(|&(s, _)| s < from);
+        let j = e.partition_point(|&(s, _)| s < to);
+        let w = e.get(i..j).filter(|w| !w.is_empty())?;
+        let max = w.iter().map(|&(_, d)| d).fold(0.0, f64::max);
+        Some((max, w[w.len() - 1].1))
+    }
+}
+
+fn fault(kind: FaultKind, tick: u64, t_s: f64, detail: String) -> Fault {
+    Fault {
+        kind,
+        tick,
+        t_s,
+        detected_after_ticks: None,
+        recovered_after_ticks: None,
+        detail,
+        max_excursion_l: None,
+        end_error_l: None,
+        counts: BTreeMap::new(),
+    }
+}
+
+fn counts_text(c: &BTreeMap<String, u64>) -> String {
+    c.iter()
+        .map(|(k, v)| format!("{k} {v}"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// The faults of a run, sorted by tick.
+pub fn derive(input: &FaultInput, rules: &FaultRules) -> Vec<Fault> {
+    let mut ticks = input.ticks.to_vec();
+    ticks.sort_by_key(|t| t.seq);
+    ticks.dedup_by_key(|t| t.seq);
+    let tl = Timeline { ticks, input };
+    let mut out = Vec::new();
+    process_events(&tl, &mut out);
+    absent_runs(&tl, rules, &mut out);
+    bad_samples(&tl, rules, &mut out);
+    overload(&tl, rules, &mut out);
+    out.sort_by(|a, b| a.tick.cmp(&b.tick).then(a.kind.cmp(&b.kind)));
+    excursions(&tl, &mut out);
+    cap(out, rules.max_per_kind)
+}
+
+fn process_events(tl: &Timeline, out: &mut Vec<Fault>) {
+    let ev = tl.input.events;
+    for (n, e) in ev.iter().enumerate() {
+        let k = tl.tick_at(e.t_ns);
+        let t_s = tl.t_s(e.t_ns);
+        let exit = e.exit.clone().unwrap_or_default();
+        let next_start = |role: &str| {
+            ev[n + 1..]
+                .iter()
+                .find(|x| x.role == role && x.event == EventKind::Started)
+        };
+        match (e.role.as_str(), e.event) {
+            ("controller", EventKind::Crashed) => {
+                // The supervisor notices within its poll; the controller died after the
+                // last tick it answered: the fault is the first tick it left unanswered.
+                let seen = k;
+                let k = tl
+                    .ticks
+                    .iter()
+                    .rev()
+                    .skip_while(|t| t.seq > seen)
+                    .find(|t| (tl.input.command_mode)(t.seq).is_some())
+                    .map_or(seen, |t| (t.seq + 1).min(seen));
+                let mut f = fault(
+                    FaultKind::ControllerLost,
+                    k,
+                    tl.t_s(tl.wake_of(k)),
+                    format!(
+                        "the controller (pid {}) ended by {exit}, last answer before tick {k}, seen by the supervisor at tick {seen}",
+                        e.pid.unwrap_or(0)
+                    ),
+                );
+                let miss = tl.first_miss(k);
+                f.detected_after_ticks = miss.map(|m| m - k);
+                if let Some(m) = miss {
+                    f.detail += &format!("; the plant held from tick {m}");
+                    if let Some(s) = tl.first_safe(m) {
+                        f.detail += &format!(", safe command from tick {s}");
+                    }
+                    let back = tl.first_in_time(m);
+                    let auto = tl.first_auto(m);
+                    if let Some(b) = back {
+                        f.detail += &format!("; commands in time again at tick {b}");
+                    }
+                    match auto {
+                        Some(a) => f.detail += &format!(", automatic control at tick {a}"),
+                        None => f.detail += "; automatic control never resumed",
+                    }
+                    f.recovered_after_ticks = auto.map(|a| a - k);
+                }
+                if next_start("controller").is_none() {
+                    f.detail += "; not restarted";
+                }
+                out.push(f);
+            }
+            ("controller", EventKind::Started) if e.attempt > 0 => {
+                let mut f = fault(
+                    FaultKind::ControllerRestarted,
+                    k,
+                    t_s,
+                    format!(
+                        "restart {} (pid {}) after a back-off of {} ms",
+                        e.attempt,
+                        e.pid.unwrap_or(0),
+                        e.backoff_ms.unwrap_or(0)
+                    ),
+                );
+                let auto = tl.first_auto(k);
+                if let Some(b) = tl.first_in_time(k) {
+                    f.detail += &format!("; first in-time command at tick {b}");
+                }
+                if let Some(a) = auto {
+                    f.detail += &format!(", warmed up and automatic at tick {a}");
+                }
+                f.recovered_after_ticks = auto.map(|a| a - k);
+                out.push(f);
+            }
+            ("plant", EventKind::Crashed) => {
+                let last = tl.ticks.last().map_or(0, |t| t.seq);
+                out.push(fault(
+                    FaultKind::PlantLost,
+                    last,
+                    t_s,
+                    format!(
+                        "the plant (pid {}) ended by {exit} after tick {last}",
+                        e.pid.unwrap_or(0)
+                    ),
+                ));
+            }
+            ("logger", EventKind::Crashed) => {
+                let mut f = fault(
+                    FaultKind::LoggerLost,
+                    k,
+                    t_s,
+                    format!("the logger (pid {}) ended by {exit}", e.pid.unwrap_or(0)),
+                );
+                if let Some(s) = next_start("logger") {
+                    let back = tl.ticks.iter().find(|t| t.wake_ns >= s.t_ns).map(|t| t.seq);
+                    if let Some(b) = back {
+                        f.detail += &format!("; logging resumed at tick {b}");
+                    }
+                    f.recovered_after_ticks = back.map(|b| b.saturating_sub(k));
+                } else {
+                    f.detail += "; not restarted: later ticks are not in the log";
+                }
+                out.push(f);
+            }
+            ("logger", EventKind::Started) if e.attempt > 0 => {
+                let back = tl.ticks.iter().find(|t| t.wake_ns >= e.t_ns).map(|t| t.seq);
+                let mut f = fault(
+                    FaultKind::LoggerRestarted,
+                    k,
+                    t_s,
+                    format!(
+                        "restart {} (pid {}) after a back-off of {} ms, new log segment",
+                        e.attempt,
+                        e.pid.unwrap_or(0),
+                        e.backoff_ms.unwrap_or(0)
+                    ),
+                );
+                f.recovered_after_ticks = back.map(|b| b.saturating_sub(k));
+                out.push(f);
+            }
+            _ => {}
+        }
+    }
+    // Without a supervisor record of it: the log's own evidence.
+    let recorded = |role: &str| {
+        ev.iter()
+            .any(|e| e.role == role && e.event == EventKind::Crashed)
+    };
+    let last = tl.ticks.last();
+    if tl.input.truncated && !recorded("logger") {
+        if let Some(t) = last {
+            out.push(fault(
+                FaultKind::LoggerLost,
+                t.seq,
+                tl.t_s(t.wake_ns),
+                format!(
+                    "the log has no End trailer: the logger stopped after tick {}",
+                    t.seq
+                ),
+            ));
+        }
+    }
+    if !tl.input.final_seen && !tl.input.truncated && !recorded("plant") {
+        if let Some(t) = last {
+            out.push(fault(
+                FaultKind::PlantLost,
+                t.seq,
+                tl.t_s(t.wake_ns),
+                format!(
+                    "the log ends at tick {} without the plant's final state",
+                    t.seq
+                ),
+            ));
+        }
+    }
+}
+
+/// Runs of `controller_absent` misses not explained by a recorded controller crash.
+fn absent_runs(tl: &Timeline, rules: &FaultRules, out: &mut Vec<Fault>) {
+    let known: Vec<(u64, u64)> = out
+        .iter()
+        .filter(|f| f.kind == FaultKind::ControllerLost)
+        .map(|f| {
+            (
+                f.tick,
+                f.tick + f.recovered_after_ticks.unwrap_or(u64::MAX - f.tick),
+            )
+        })
+        .collect();
+    let mut runs: Vec<(u64, u64, u64)> = Vec::new(); // first period, last period, misses
+    for m in tl
+        .input
+        .misses
+        .iter()
+        .filter(|m| m.cause == Cause::ControllerAbsent)
+    {
+        let last = m.period + m.count - 1;
+        match runs.last_mut() {
+            Some(r) if m.period <= r.1 + 1 => {
+                r.1 = last;
+                r.2 += m.count;
+            }
+            _ => runs.push((m.period, last, m.count)),
+        }
+    }
+    for (first, last, n) in runs {
+        if n < rules.absent_min_run || known.iter().any(|&(a, b)| first <= b && last >= a) {
+            continue;
+        }
+        // Periods equal seqs until periods are skipped; the tick of the first period is
+        // the closest the log can say.
+        let seq = tl
+            .ticks
+            .iter()
+            .find(|t| t.period >= first)
+            .map_or(first, |t| t.seq);
+        let mut f = fault(
+            FaultKind::ControllerLost,
+            seq,
+            tl.t_s(tl.wake_of(seq)),
+            format!(
+                "no controller answered periods {first}–{last} ({n} misses; no supervisor record)"
+            ),
+        );
+        f.detected_after_ticks = Some(0);
+        let auto = tl.first_auto(seq + (last - first));
+        if let Some(a) = auto {
+            f.detail += &format!("; automatic control at tick {a}");
+        }
+        f.recovered_after_ticks = auto.map(|a| a - seq);
+        out.push(f);
+    }
+}
+
+fn bad_samples(tl: &Timeline, rules: &FaultRules, out: &mut Vec<Fault>) {
+    let mut rejected: Vec<&TimingRecord> = tl
+        .input
+        .timings
+        .iter()
+        .copied()
+        .filter(|t| t.rejection != rejection::NONE)
+        .collect();
+    rejected.sort_by_key(|t| t.seq);
+    let mut accepted: Vec<u64> = tl
+        .input
+        .timings
+        .iter()
+        .filter(|t| t.rejection == rejection::NONE)
+        .map(|t| t.seq)
+        .collect();
+    accepted.sort_unstable();
+    let mut episodes: Vec<(u64, u64, BTreeMap<String, u64>)> = Vec::new();
+    for t in rejected {
+        match episodes.last_mut() {
+            Some(e) if t.seq <= e.1 + rules.bad_merge_ticks => {
+                e.1 = t.seq;
+                *e.2.entry(rejection_name(t.rejection).into()).or_insert(0) += 1;
+            }
+            _ => episodes.push((
+                t.seq,
+                t.seq,
+                BTreeMap::from([(rejection_name(t.rejection).to_string(), 1)]),
+            )),
+        }
+    }
+    for (first, last, counts) in episodes {
+        let n: u64 = counts.values().sum();
+        let back = accepted
+            .get(accepted.partition_point(|&s| s <= last))
+            .copied();
+        let mut f = fault(
+            FaultKind::BadSample,
+            first,
+            tl.t_s(tl.wake_of(first)),
+            format!(
+                "{n} states rejected over ticks {first}–{last} ({}); the last valid command was held",
+                counts_text(&counts)
+            ),
+        );
+        f.detected_after_ticks = Some(0);
+        f.recovered_after_ticks = back.map(|b| b - first);
+        f.counts = counts;
+        out.push(f);
+    }
+}
+
+fn overload(tl: &Timeline, rules: &FaultRules, out: &mut Vec<Fault>) {
+    // (first period, last period, first tick seq, misses per cause)
+    type Cluster = (u64, u64, Option<u64>, BTreeMap<String, u64>);
+    let mut clusters: Vec<Cluster> = Vec::new();
+    for m in tl
+        .input
+        .misses
+        .iter()
+        .filter(|m| m.cause != Cause::ControllerAbsent)
+    {
+        let last = m.period + m.count - 1;
+        match clusters.last_mut() {
+            Some(c) if m.period <= c.1 + rules.overload_window_ticks => {
+                c.1 = last;
+                c.2 = c.2.or(m.seq);
+                *c.3.entry(m.cause.name().into()).or_insert(0) += m.count;
+            }
+            _ => clusters.push((
+                m.period,
+                last,
+                m.seq,
+                BTreeMap::from([(m.cause.name().to_string(), m.count)]),
+            )),
+        }
+    }
+    for (first, last, seq, counts) in clusters {
+        let n: u64 = counts.values().sum();
+        if n < rules.overload_min_misses {
+            continue;
+        }
+        let tick = seq.unwrap_or(first);
+        let mut f = fault(
+            FaultKind::Overload,
+            tick,
+            tl.t_s(tl.wake_of(tick)),
+            format!(
+                "{n} deadline misses over periods {first}–{last} ({}); the plant held the last command on each",
+                counts_text(&counts)
+            ),
+        );
+        f.detected_after_ticks = Some(0);
+        f.recovered_after_ticks = Some(last + 1 - first);
+        f.counts = counts;
+        out.push(f);
+    }
+}
+
+/// Station excursion of controller and plant faults, up to the next fault of those
+/// kinds (or the end of the log).
+fn excursions(tl: &Timeline, out: &mut [Fault]) {
+    let main = |k: FaultKind| matches!(k, FaultKind::ControllerLost | FaultKind::PlantLost);
+    let starts: Vec<u64> = out
+        .iter()
+        .filter(|f| main(f.kind))
+        .map(|f| f.tick)
+        .collect();
+    for f in out.iter_mut().filter(|f| main(f.kind)) {
+        let end = starts
+            .iter()
+            .copied()
+            .find(|&s| s > f.tick)
+            .unwrap_or(u64::MAX);
+        if let Some((max, last)) = tl.excursion(f.tick, end) {
+            f.max_excursion_l = Some(max);
+            f.end_error_l = Some(last);
+        }
+    }
+}
+
+fn cap(faults: Vec<Fault>, max: usize) -> Vec<Fault> {
+    let mut seen: BTreeMap<FaultKind, usize> = BTreeMap::new();
+    let mut out: Vec<Fault> = Vec::with_capacity(faults.len().min(8 * max));
+    let mut extra: BTreeMap<FaultKind, (usize, u64)> = BTreeMap::new();
+    for f in faults {
+        let n = seen.entry(f.kind).or_insert(0);
+        *n += 1;
+        if *n <= max {
+            out.push(f);
+        } else {
+            let e = extra.entry(f.kind).or_insert((0, f.tick));
+            e.0 += 1;
+        }
+    }
+    for (kind, (n, tick)) in extra {
+        let mut f = fault(
+            kind,
+            tick,
+            0.0,
+            format!(
+                "{n} more {} entries from tick {tick} on, not listed",
+                kind.name()
+            ),
+        );
+        f.t_s = f64::NAN;
+        out.push(f);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::analysis::fixture::*;
+    use crate::analysis::Settings;
+    use crate::runlog::RunLog;
+
+    fn ev(t_ns: u64, role: &str, event: EventKind, attempt: u32) -> SupervisorEvent {
+        SupervisorEvent {
+            t_ns,
+            role: role.into(),
+            event,
+            attempt,
+            pid: Some(42),
+            exit: (event == EventKind::Crashed).then(|| "signal 9 (SIGKILL)".into()),
+            backoff_ms: (attempt > 0).then_some(100),
+        }
+    }
+
+    fn faults_of(log: &RunLog, events: &[SupervisorEvent]) -> Vec<Fault> {
+        analyse_with(log, events).faults
+    }
+
+    fn analyse_with(log: &RunLog, events: &[SupervisorEvent]) -> crate::analysis::Analysis {
+        crate::analysis::analyse_run(log, events, &Settings::default())
+    }
+
+    fn due(k: u64) -> u64 {
+        T0 + k * P
+    }
+
+    /// A 100-tick run whose controller is gone for ticks 30–49, then warms up
+    /// (hold commands) for 50–54 and is automatic from 55.
+    fn controller_gap() -> RunLog {
+        let mut log = run_n(100, |k| k);
+        for k in 30..50 {
+            unanswered(&mut log, k);
+        }
+        for k in 40..50 {
+            tick(&mut log, k).outcome = outcome::MISSED_SAFE;
+        }
+        for k in 50..55 {
+            cmd(&mut log, k).mode = Mode::WarmingUp as u32;
+        }
+        for s in &mut log.states {
+            // 1 L = 160.93 m for the Mariner: drift away during the gap, then back.
+            let d = match s.seq {
+                0..30 => 0.0,
+                30..60 => (s.seq - 29) as f64 * 10.0,
+                _ => (300.0 - (s.seq - 59) as f64 * 10.0).max(0.0),
+            };
+            s.x = d;
+        }
+        plant_outcomes(&mut log);
+        log.header.scenario_toml = shared::Scenario::builtin("dp-calm")
+            .map(|s| s.to_toml_string())
+            .unwrap_or_default();
+        for s in &mut log.states {
+            let t = shared::Scenario::builtin("dp-calm").unwrap().target;
+            s.x += t.x * 160.93;
+            s.y = t.y * 160.93;
+            s.psi = t.psi_deg.to_radians();
+        }
+        log.states.last_mut().unwrap().flags |= shared::sample::state_flags::FINAL;
+        log
+    }
+
+    /// Catches a controller crash that is not placed at its tick, a detection or
+    /// recovery counted from the wrong tick (recovery must wait for automatic control,
+    /// not the warming-up commands), or a missing excursion.
+    #[test]
+    fn a_recorded_controller_crash_and_restart_are_timed_from_the_log() {
+        let log = controller_gap();
+        let events = [
+            ev(due(32) + 500_000, "controller", EventKind::Crashed, 0),
+            ev(due(45) + 20_000, "controller", EventKind::Started, 1),
+        ];
+        let f = faults_of(&log, &events);
+        let kinds: Vec<FaultKind> = f.iter().map(|f| f.kind).collect();
+        assert_eq!(
+            kinds,
+            [FaultKind::ControllerLost, FaultKind::ControllerRestarted],
+            "{f:#?}"
+        );
+        let lost = &f[0];
+        // Last answered 29: lost from 30, where the plant missed at once.
+        assert_eq!(lost.tick, 30);
+        assert_eq!(lost.detected_after_ticks, Some(0));
+        assert_eq!(lost.recovered_after_ticks, Some(55 - 30));
+        assert!(lost.detail.contains("supervisor at tick 32"), "{lost:?}");
+        assert!(
+            lost.detail.contains("safe command from tick 40"),
+            "{lost:?}"
+        );
+        assert!(lost.detail.contains("in time again at tick 50"), "{lost:?}");
+        assert!(lost.detail.contains("SIGKILL"), "{lost:?}");
+        let max = lost.max_excursion_l.unwrap();
+        assert!((max - 300.0 / 160.93).abs() < 0.01, "{max}");
+        assert!(lost.end_error_l.unwrap() < 0.01);
+        // Seconds since tick 0 woke (half a period before T0).
+        // Tick 30's wake-up, 10 µs after its due time.
+        assert!((lost.t_s - (30 * P + 10_000 + P / 2) as f64 / 1e9).abs() < 1e-9);
+        let re = &f[1];
+        assert_eq!(re.tick, 45);
+        assert_eq!(re.recovered_after_ticks, Some(10));
+        assert_eq!(re.detected_after_ticks, None);
+    }
+
+    /// Catches a controller gap in a run without a supervisor (started by hand) going
+    /// unreported, or a recorded one being reported twice.
+    #[test]
+    fn an_unrecorded_controller_gap_is_found_in_the_misses_once() {
+        let log = controller_gap();
+        let f = faults_of(&log, &[]);
+        assert_eq!(f.len(), 1, "{f:#?}");
+        assert_eq!(f[0].kind, FaultKind::ControllerLost);
+        assert_eq!(f[0].tick, 30);
+        assert_eq!(f[0].recovered_after_ticks, Some(25));
+        let with = faults_of(
+            &log,
+            &[ev(due(29) + 900_000, "controller", EventKind::Crashed, 0)],
+        );
+        assert_eq!(
+            with.iter()
+                .filter(|f| f.kind == FaultKind::ControllerLost)
+                .count(),
+            1,
+            "{with:#?}"
+        );
+    }
+
+    /// Catches rejected states that are not reported, not counted per cause, or whose
+    /// episodes are not split when good samples come back for long.
+    #[test]
+    fn rejected_states_are_episodes_counted_per_cause() {
+        let mut log = run_n(100, |k| k);
+        for k in [10, 11, 13] {
+            timing(&mut log, k).rejection = rejection::NON_FINITE;
+        }
+        timing(&mut log, 12).rejection = rejection::OUT_OF_SEQUENCE;
+        timing(&mut log, 70).rejection = rejection::IMPLAUSIBLE_JUMP;
+        log.states.last_mut().unwrap().flags |= shared::sample::state_flags::FINAL;
+        let f = faults_of(&log, &[]);
+        assert_eq!(f.len(), 2, "{f:#?}");
+        assert!(f.iter().all(|f| f.kind == FaultKind::BadSample));
+        assert_eq!(f[0].tick, 10);
+        assert_eq!(f[0].counts["non_finite"], 3);
+        assert_eq!(f[0].counts["out_of_sequence"], 1);
+        assert_eq!(f[0].recovered_after_ticks, Some(4));
+        assert_eq!(f[1].tick, 70);
+        assert_eq!(f[1].counts["implausible_jump"], 1);
+        assert_eq!(f[1].recovered_after_ticks, Some(1));
+    }
+
+    /// Catches an overload that is not reported, one reported for a couple of isolated
+    /// misses, or its misses not counted by cause.
+    #[test]
+    fn a_cluster_of_late_wake_ups_is_an_overload_and_isolated_misses_are_not() {
+        let mut log = run_n(2000, |k| k);
+        for k in [100, 1500] {
+            let t = tick(&mut log, k);
+            t.cmd_recv_ns = t.deadline_ns + 30_000;
+            t.wait_end_ns = t.cmd_recv_ns;
+        }
+        for k in (600..700).step_by(10) {
+            // The plant woke 0.9 ms late: late wake-up.
+            let t = tick(&mut log, k);
+            t.wake_ns = t.due_ns + 900_000;
+            t.state_pub_ns = t.wake_ns + 5_000;
+            let pubd = t.state_pub_ns;
+            let c = cmd(&mut log, k);
+            c.t_state_pub_ns = pubd;
+            c.t_state_recv_ns = pubd + 5_000;
+            c.t_cmd_pub_ns = pubd + 50_000;
+            let t = tick(&mut log, k);
+            t.cmd_recv_ns = pubd + 55_000;
+            t.wait_end_ns = t.cmd_recv_ns;
+        }
+        plant_outcomes(&mut log);
+        log.states.last_mut().unwrap().flags |= shared::sample::state_flags::FINAL;
+        let a = analyse_with(&log, &[]);
+        assert_eq!(a.misses.by_cause.late_wakeup, 10, "{:?}", a.misses.by_cause);
+        let f = a.faults;
+        assert_eq!(f.len(), 1, "{f:#?}");
+        assert_eq!(f[0].kind, FaultKind::Overload);
+        assert_eq!(f[0].tick, 600);
+        assert_eq!(f[0].counts["late_wakeup"], 10);
+        assert_eq!(f[0].recovered_after_ticks, Some(91));
+    }
+
+    /// Catches a killed logger, a restarted one, or a plant that died before its final
+    /// tick going unreported (from the record, and from the log alone).
+    #[test]
+    fn logger_and_plant_losses_are_reported() {
+        let mut log = run_n(100, |k| k);
+        log.truncated = true;
+        let f = faults_of(&log, &[]);
+        assert_eq!(f.len(), 1, "{f:#?}");
+        assert_eq!((f[0].kind, f[0].tick), (FaultKind::LoggerLost, 99));
+        log.truncated = false;
+        let f = faults_of(&log, &[]);
+        assert_eq!(f.len(), 1, "{f:#?}");
+        assert_eq!(f[0].kind, FaultKind::PlantLost);
+        let events = [
+            ev(due(20) + 1, "logger", EventKind::Crashed, 0),
+            ev(due(40) + 1, "logger", EventKind::Started, 1),
+            ev(due(99) + 1, "plant", EventKind::Crashed, 0),
+        ];
+        let f = faults_of(&log, &events);
+        let kinds: Vec<FaultKind> = f.iter().map(|f| f.kind).collect();
+        assert_eq!(
+            kinds,
+            [
+                FaultKind::LoggerLost,
+                FaultKind::LoggerRestarted,
+                FaultKind::PlantLost
+            ],
+            "{f:#?}"
+        );
+        assert_eq!(f[0].recovered_after_ticks, Some(21));
+        assert_eq!(f[1].recovered_after_ticks, Some(1));
+        assert!(f[2].detail.contains("SIGKILL"), "{:?}", f[2]);
+    }
+
+    /// Catches a clean run reporting faults.
+    #[test]
+    fn a_clean_run_has_no_faults() {
+        let mut log = run_n(100, |k| k);
+        log.states.last_mut().unwrap().flags |= shared::sample::state_flags::FINAL;
+        let events = [
+            ev(1, "logger", EventKind::Started, 0),
+            ev(due(99) + 10, "controller", EventKind::Ended, 0),
+        ];
+        assert_eq!(faults_of(&log, &events), vec![]);
+    }
+}
