@@ -9,10 +9,12 @@ use controller::arma::decomposition_from;
 use controller::predictor::{Predictor, PredictorConfig, PredictorError};
 use plant::integrator::Integration;
 use plant::manoeuvre::{self, Record, Side, TrialConfig, TrialError};
+use plant::sensors::Instruments;
 use plant::Mariner;
 use serde::Serialize;
 use shared::config::DEFAULT_DT_ND;
-use shared::{Units, VesselConfig};
+use shared::scenario::Sensors;
+use shared::{StateSample, Units, VesselConfig};
 
 /// One manoeuvre's one-step predictions.
 #[derive(Debug, Clone)]
@@ -25,6 +27,9 @@ pub struct Predictions {
     pub predicted: Vec<[f64; 6]>,
     /// Rudder in force (rad) at each compared sample.
     pub rudder: Vec<f64>,
+    /// The naive baseline's predictions of the same samples: constant-velocity
+    /// extrapolation from the last two measured samples, `2·y_k − y_(k−1)`, no learning.
+    pub naive: Vec<[f64; 6]>,
 }
 
 /// Mean and maximum absolute error of one output.
@@ -39,10 +44,18 @@ pub struct ErrorStats {
 impl Predictions {
     /// Error statistics of output `i` (0 x, 1 y, 2 ψ …), over all compared samples.
     pub fn stats(&self, i: usize) -> ErrorStats {
-        let e: Vec<f64> = self
-            .actual
+        Self::stats_of(&self.actual, &self.predicted, i)
+    }
+
+    /// As [`Predictions::stats`], of the naive baseline.
+    pub fn naive_stats(&self, i: usize) -> ErrorStats {
+        Self::stats_of(&self.actual, &self.naive, i)
+    }
+
+    fn stats_of(actual: &[[f64; 6]], predicted: &[[f64; 6]], i: usize) -> ErrorStats {
+        let e: Vec<f64> = actual
             .iter()
-            .zip(&self.predicted)
+            .zip(predicted)
             .map(|(a, p)| (a[i] - p[i]).abs())
             .collect();
         ErrorStats {
@@ -97,6 +110,44 @@ pub fn predict_history(
     vessel: &VesselConfig,
     decomposition: bool,
 ) -> Result<Predictions, PaperError> {
+    predict_history_with(history, units, cfg, vessel, decomposition, None)
+}
+
+/// The measured record of a true one through `instruments` (noise, rates, dropouts).
+fn measure(ins: &mut Instruments, r: &Record) -> Record {
+    let m = ins.observe(&StateSample {
+        t_sim: r.t_s,
+        x: r.x,
+        y: r.y,
+        psi: r.psi,
+        u: r.u,
+        v: r.v,
+        r: r.r,
+        rudder: r.rudder,
+        thrust: r.thrust,
+        ..Default::default()
+    });
+    Record {
+        x: m.x,
+        y: m.y,
+        psi: m.psi,
+        u: m.u,
+        v: m.v,
+        r: m.r,
+        ..*r
+    }
+}
+
+/// As [`predict_history`], the predictor (and the naive baseline) seeing the history
+/// through `sensors` when given; the errors are always against the true next sample.
+pub fn predict_history_with(
+    history: &[Record],
+    units: Units,
+    cfg: &PredictorConfig,
+    vessel: &VesselConfig,
+    decomposition: bool,
+    sensors: Option<&Sensors>,
+) -> Result<Predictions, PaperError> {
     let d = if decomposition {
         let s = vessel
             .sensitivity
@@ -112,20 +163,31 @@ pub fn predict_history(
         actual: Vec::new(),
         predicted: Vec::new(),
         rudder: Vec::new(),
+        naive: Vec::new(),
     };
+    let mut ins = sensors.map(Instruments::new);
+    let mut last: Option<[f64; 6]> = None;
     for w in history.windows(2) {
         let (now, next) = (&w[0], &w[1]);
+        let seen = match ins.as_mut() {
+            Some(ins) => outputs(units, &measure(ins, now)),
+            None => outputs(units, now),
+        };
+        let prev = last.replace(seen);
         // The rudder recorded at a sample is the value reached at the end of the ramp
         // over the step that ended there: the input in force for that step.
-        let _ = p.push([now.rudder, now.thrust], outputs(units, now));
+        let _ = p.push([now.rudder, now.thrust], seen);
         if !p.is_ready() {
             continue;
         }
         p.train()?;
         let pred = p.predict([next.rudder, next.thrust]);
+        let prev = prev.unwrap_or(seen);
         out.t_s.push(next.t_s);
         out.actual.push(outputs(units, next));
         out.predicted.push(pred);
+        out.naive
+            .push(std::array::from_fn(|i| 2.0 * seen[i] - prev[i]));
         out.rudder.push(next.rudder);
     }
     Ok(out)
@@ -202,6 +264,21 @@ impl ErrorTable {
         ]
     }
 
+    /// Figure by figure, `a` over `b` (avg over avg, max over max).
+    pub fn ratio(a: &ErrorTable, b: &ErrorTable) -> ErrorTable {
+        let r = |x: ErrorStats, y: ErrorStats| ErrorStats {
+            avg: x.avg / y.avg,
+            max: x.max / y.max,
+        };
+        ErrorTable {
+            zigzag_y_pct_l: r(a.zigzag_y_pct_l, b.zigzag_y_pct_l),
+            zigzag_psi_rad: r(a.zigzag_psi_rad, b.zigzag_psi_rad),
+            turning_x_pct_l: r(a.turning_x_pct_l, b.turning_x_pct_l),
+            turning_y_pct_l: r(a.turning_y_pct_l, b.turning_y_pct_l),
+            turning_psi_rad: r(a.turning_psi_rad, b.turning_psi_rad),
+        }
+    }
+
     /// Whether every figure is at or below the paper's.
     pub fn meets_paper(&self) -> bool {
         self.rows()
@@ -219,6 +296,19 @@ pub struct Experiments {
     pub turning: Predictions,
     /// The table.
     pub table: ErrorTable,
+    /// The same table of the naive baseline (constant-velocity extrapolation).
+    pub naive: ErrorTable,
+}
+
+fn table_of(zz: &Predictions, tc: &Predictions, naive: bool) -> ErrorTable {
+    let st = |p: &Predictions, i| if naive { p.naive_stats(i) } else { p.stats(i) };
+    ErrorTable {
+        zigzag_y_pct_l: pct(st(zz, 1)),
+        zigzag_psi_rad: st(zz, 2),
+        turning_x_pct_l: pct(st(tc, 0)),
+        turning_y_pct_l: pct(st(tc, 1)),
+        turning_psi_rad: st(tc, 2),
+    }
 }
 
 /// Runs both experiments with predictor configuration `cfg`, with the output
@@ -228,22 +318,27 @@ pub fn experiments(
     cfg: &PredictorConfig,
     decomposition: bool,
 ) -> Result<Experiments, PaperError> {
+    experiments_with(vessel, cfg, decomposition, None)
+}
+
+/// As [`experiments`], the measurements seen through `sensors` when given (errors
+/// against the true next sample).
+pub fn experiments_with(
+    vessel: &VesselConfig,
+    cfg: &PredictorConfig,
+    decomposition: bool,
+    sensors: Option<&Sensors>,
+) -> Result<Experiments, PaperError> {
     let units = vessel.units();
     let zz = zigzag_history(vessel, 15.0, 10.0, 5)?;
-    let zz = predict_history(&zz, units, cfg, vessel, decomposition)?;
+    let zz = predict_history_with(&zz, units, cfg, vessel, decomposition, sensors)?;
     let tc = turning_history(vessel, 10.0)?;
-    let tc = predict_history(&tc, units, cfg, vessel, decomposition)?;
-    let table = ErrorTable {
-        zigzag_y_pct_l: pct(zz.stats(1)),
-        zigzag_psi_rad: zz.stats(2),
-        turning_x_pct_l: pct(tc.stats(0)),
-        turning_y_pct_l: pct(tc.stats(1)),
-        turning_psi_rad: tc.stats(2),
-    };
+    let tc = predict_history_with(&tc, units, cfg, vessel, decomposition, sensors)?;
     Ok(Experiments {
+        table: table_of(&zz, &tc, false),
+        naive: table_of(&zz, &tc, true),
         zigzag: zz,
         turning: tc,
-        table,
     })
 }
 
@@ -256,6 +351,34 @@ mod tests {
         let e = experiments(&VesselConfig::mariner(), &PredictorConfig::default(), true).unwrap();
         assert!(e.table.meets_paper(), "{:?}", e.table);
         assert!(e.zigzag.t_s.len() > 300 && e.turning.t_s.len() > 1000);
+    }
+
+    /// Catches a naive baseline that is not the constant-velocity extrapolation of the
+    /// samples the predictor saw: on the noise-free zigzag each naive prediction must be
+    /// 2·y_k − y_(k−1) of the true history; with the sensor noise on, the table must
+    /// differ from the noise-free one and both must stay finite.
+    #[test]
+    fn naive_baseline_is_constant_velocity_extrapolation() {
+        let v = VesselConfig::mariner();
+        let units = v.units();
+        let h = zigzag_history(&v, 15.0, 10.0, 2).unwrap();
+        let p = predict_history(&h, units, &PredictorConfig::default(), &v, true).unwrap();
+        let k = h.iter().position(|r| r.t_s == p.t_s[10]).unwrap();
+        let (a, b) = (outputs(units, &h[k - 1]), outputs(units, &h[k - 2]));
+        for i in 0..6 {
+            assert!((p.naive[10][i] - (2.0 * a[i] - b[i])).abs() < 1e-12, "{i}");
+        }
+        let clean = experiments(&v, &PredictorConfig::default(), true).unwrap();
+        let noisy = experiments_with(
+            &v,
+            &PredictorConfig::default(),
+            true,
+            Some(&Sensors::reference_noise()),
+        )
+        .unwrap();
+        assert_ne!(clean.naive, noisy.naive);
+        assert_ne!(clean.table, noisy.table);
+        assert!(noisy.table.rows().iter().all(|s| s.avg.is_finite()));
     }
 
     #[test]

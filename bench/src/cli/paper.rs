@@ -50,17 +50,32 @@ fn table_json(t: &ErrorTable) -> serde_json::Value {
     })
 }
 
-fn print_table(t: &ErrorTable) {
+/// The table's JSON with the naive baseline beside it (`naive`, same keys) and the
+/// ARMA's error over the naive one's (`arma_to_naive`, same keys; < 1: the ARMA is better).
+fn tables_json(e: &Experiments) -> serde_json::Value {
+    let ratio = ErrorTable::ratio(&e.table, &e.naive);
+    let mut j = table_json(&e.table);
+    if let Some(o) = j.as_object_mut() {
+        o.insert("naive".into(), table_json(&e.naive));
+        o.insert("arma_to_naive".into(), table_json(&ratio));
+    }
+    j
+}
+
+fn print_table(e: &Experiments) {
     println!(
-        "| case | quantity | paper avg | paper max | ours avg | ours max | paper/ours (avg) |"
+        "| case | quantity | paper avg | paper max | ARMA avg | ARMA max | naive avg | naive max | paper/ARMA (avg) | ARMA/naive (avg) |"
     );
-    println!("|---|---|---|---|---|---|---|");
-    for (s, (case, q, pa, pm)) in t.rows().iter().zip(PAPER) {
+    println!("|---|---|---|---|---|---|---|---|---|---|");
+    for ((s, n), (case, q, pa, pm)) in e.table.rows().iter().zip(e.naive.rows()).zip(PAPER) {
         println!(
-            "| {case} | {q} | {pa} | {pm} | {:.2e} | {:.2e} | {:.0}x |",
+            "| {case} | {q} | {pa} | {pm} | {:.2e} | {:.2e} | {:.2e} | {:.2e} | {:.3}x | {:.3} |",
             s.avg,
             s.max,
-            pa / s.avg
+            n.avg,
+            n.max,
+            pa / s.avg,
+            s.avg / n.avg
         );
     }
 }
@@ -373,9 +388,15 @@ pub fn run(a: PaperArgs) -> Result<(), CliError> {
         return sweep(&vessel);
     }
     let e = paper::experiments(&vessel, &PredictorConfig::default(), true).map_err(failed)?;
+    let noise = shared::scenario::Sensors::reference_noise();
+    let noisy = paper::experiments_with(&vessel, &PredictorConfig::default(), true, Some(&noise))
+        .map_err(failed)?;
     let files = figures(&a.plots, &e)?;
     if a.json {
-        let mut j = table_json(&e.table);
+        let mut j = tables_json(&e);
+        if let Some(o) = j.as_object_mut() {
+            o.insert("noisy".into(), tables_json(&noisy));
+        }
         let cases = station_cases(&vessel, &a.plots, false)?;
         if let (Some(o), serde_json::Value::Object(c)) = (j.as_object_mut(), cases) {
             o.extend(c);
@@ -383,7 +404,10 @@ pub fn run(a: PaperArgs) -> Result<(), CliError> {
         println!("{j}");
     } else {
         println!("one-step prediction errors, ARMA-FLN K=15 m_u=m_y=5 N_f=5 (zigzag 15/10, turning 10 deg)");
-        print_table(&e.table);
+        print_table(&e);
+        println!();
+        println!("the same with the reference sensor noise on (GNSS 1 Hz σ 1 m, 5 % dropouts; heading 10 Hz σ 0.1°; rate of turn 10 Hz σ 0.02°/s; log 1 Hz σ 0.05 m/s; seed 1), errors against the true next sample:");
+        print_table(&noisy);
         station_cases(&vessel, &a.plots, true)?;
         println!("figures (with the station-keeping cases' dp_case*_{{path,actuators,states}}.svg) in {}:", a.plots.display());
         for f in files {
