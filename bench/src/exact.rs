@@ -2,7 +2,9 @@
 //! motion instead of the learned predictor (the paper's validation step, §3). It lives in
 //! the bench because only the bench may link the plant.
 
-use controller::cost::{intermediate_heading, phi, CostWeights, StationIntegrator, Target};
+use controller::cost::{phi, CostWeights, Target};
+use controller::estimator::EstimatorConfig;
+use controller::guidance::{Guidance, HeadingMode};
 use controller::optimiser::{minimise, ActuatorLimits, Search};
 use controller::station::{is_finite, Decision, Observation, StationKeeper};
 use plant::simulator::Simulator;
@@ -20,10 +22,9 @@ pub struct Exact {
     limits: ActuatorLimits,
     search: Search,
     weights: CostWeights,
-    target: Target,
     horizon: usize,
     dt_nd: f64,
-    integrator: StationIntegrator,
+    guidance: Guidance,
 }
 
 impl Exact {
@@ -46,11 +47,24 @@ impl Exact {
             limits,
             search,
             weights,
-            target,
             horizon: horizon.max(1),
             dt_nd,
-            integrator: StationIntegrator::default(),
+            guidance: Guidance::new(
+                target,
+                HeadingMode::Fixed,
+                EstimatorConfig::default(),
+                dt_nd,
+            ),
         }
+    }
+
+    /// The same controller with the target heading chosen by `mode` and the current
+    /// estimated by `estimator` (the same as the ARMA keeper's, so the comparison is fair:
+    /// the model knows the plant, the cost does not know the current).
+    pub fn with_guidance(mut self, mode: HeadingMode, estimator: EstimatorConfig) -> Self {
+        let station = *self.guidance.station();
+        self.guidance = Guidance::new(station, mode, estimator, self.dt_nd);
+        self
     }
 }
 
@@ -67,13 +81,12 @@ impl StationKeeper for Exact {
         let s0 = si_state(self.units, &obs.y);
         let t_s = self.units.time_to_si(obs.t);
         let prev = obs.applied;
-        let aim =
-            self.integrator
-                .update(&self.weights, &self.target, obs.y[0], obs.y[1], self.dt_nd);
-        let psi_d = intermediate_heading(&aim, obs.y[0], obs.y[1], self.weights.x_ahead);
+        self.guidance.observe(&obs.y);
+        let aim = self.guidance.aim(&self.weights, &obs.y);
+        let psi_d = aim.psi_d;
         let (scratch, units, dt_s, horizon) =
             (&mut self.scratch, self.units, self.dt_s, self.horizon);
-        let (w, target) = (self.weights, aim);
+        let (w, target) = (aim.weights, aim.target);
         let sol = minimise(&self.limits, self.search, prev, |u| {
             scratch.state = s0;
             scratch.t_s = t_s;

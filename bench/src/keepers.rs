@@ -64,15 +64,18 @@ pub fn build_with(
             target,
             sc.scenario.dt,
         )),
-        Kind::Exact => Box::new(Exact::new(
-            scenario_simulator(sc, vessel)?,
-            sc.scenario.dt,
-            limits,
-            tuning.search,
-            tuning.weights,
-            target,
-            tuning.horizon,
-        )),
+        Kind::Exact => Box::new(
+            Exact::new(
+                scenario_simulator(sc, vessel)?,
+                sc.scenario.dt,
+                limits,
+                tuning.search,
+                tuning.weights,
+                target,
+                tuning.horizon,
+            )
+            .with_guidance(controller::cli::heading_mode_of(sc), arma.estimator),
+        ),
         Kind::Arma => {
             let cfg = ArmaConfig {
                 weights: tuning.weights,

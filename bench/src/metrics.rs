@@ -63,8 +63,19 @@ fn wrap(a: f64) -> f64 {
 
 /// Computes the figures for a run toward target (x, y in L, ψ in rad).
 pub fn quality(steps: &[Step], target: (f64, f64, f64)) -> Quality {
+    quality_with_heading(steps, (target.0, target.1), |_| target.2)
+}
+
+/// As [`quality`], with the reference heading (rad) a function of time (L/U0), e.g. the
+/// heading into the current for a weathervane target
+/// ([`shared::Scenario::reference_heading_at`]).
+pub fn quality_with_heading(
+    steps: &[Step],
+    target: (f64, f64),
+    heading: impl Fn(f64) -> f64,
+) -> Quality {
     let d = |s: &Step| (s.x - target.0).hypot(s.y - target.1);
-    let h = |s: &Step| wrap(s.psi - target.2).abs();
+    let h = |s: &Step| wrap(s.psi - heading(s.t)).abs();
     let n = steps.len();
     if n == 0 {
         return Quality {

@@ -12,7 +12,7 @@ use plant::simulator::{clamp_to_vessel, Simulator};
 use plant::{Inputs, ShipState};
 use shared::{Scenario, StateSample, Units, VesselConfig};
 
-use crate::metrics::{quality, Quality, Step};
+use crate::metrics::{quality_with_heading, Quality, Step};
 
 /// A finished run.
 #[derive(Debug, Clone)]
@@ -120,8 +120,9 @@ pub fn run(
         sim.step(clamp_to_vessel(vessel, d.u), dt_s)?;
     }
     steps.push(record(&sim));
-    let t = &sc.target;
-    let q = quality(&steps, (t.x, t.y, t.psi_deg.to_radians()));
+    let q = quality_with_heading(&steps, (sc.target.x, sc.target.y), |t| {
+        sc.reference_heading_at(t)
+    });
     Ok(Run {
         steps,
         decisions,

@@ -15,9 +15,10 @@ use shared::sample::{rejection, Mode};
 use shared::Units;
 
 use crate::cost::{
-    intermediate_heading, phi, quadratic_model, AffinePrediction, CostWeights, StationIntegrator,
-    Target, PSI, R, U, V, X, Y,
+    phi, quadratic_model, AffinePrediction, CostWeights, Target, PSI, R, U, V, X, Y,
 };
+use crate::estimator::EstimatorConfig;
+use crate::guidance::{Aim, Guidance, HeadingMode};
 use crate::optimiser::{minimise, minimise_quadratic, ActuatorLimits, Search};
 use crate::predictor::{LagState, Predictor, PredictorConfig, PredictorError, Rejection};
 use crate::station::{is_finite, Decision, Observation, StationKeeper};
@@ -65,6 +66,8 @@ pub struct ArmaConfig {
     /// Control step (non-dimensional time), for the kinematics of the forced response
     /// over a horizon; must equal the sensitivities' `dt_nd`.
     pub dt: f64,
+    /// The current estimator that sets the cost's u1 (and v1) each step.
+    pub estimator: EstimatorConfig,
 }
 
 impl Default for ArmaConfig {
@@ -81,6 +84,7 @@ impl Default for ArmaConfig {
             decomposition: true,
             input_response: InputResponse::Decomposition,
             dt: shared::config::DEFAULT_DT_ND,
+            estimator: EstimatorConfig::default(),
         }
     }
 }
@@ -108,8 +112,8 @@ pub fn decomposition_from(s: &Sensitivity, units: Units) -> Decomposition {
 pub struct Arma {
     cfg: ArmaConfig,
     predictor: Predictor,
-    target: Target,
-    integrator: StationIntegrator,
+    guidance: Guidance,
+    last_aim: Option<Aim>,
 }
 
 impl Arma {
@@ -126,12 +130,34 @@ impl Arma {
             None
         };
         let predictor = Predictor::new(cfg.predictor.clone(), d)?;
+        let guidance = Guidance::new(target, HeadingMode::Fixed, cfg.estimator, cfg.dt);
         Ok(Self {
             cfg,
             predictor,
-            target,
-            integrator: StationIntegrator::default(),
+            guidance,
+            last_aim: None,
         })
+    }
+
+    /// The same controller with the target heading chosen by `mode`.
+    pub fn with_heading_mode(mut self, mode: HeadingMode) -> Self {
+        self.guidance = Guidance::new(
+            *self.guidance.station(),
+            mode,
+            self.cfg.estimator,
+            self.cfg.dt,
+        );
+        self
+    }
+
+    /// The guidance (target heading in use, current estimate).
+    pub fn guidance(&self) -> &Guidance {
+        &self.guidance
+    }
+
+    /// What the last optimising step aimed at (`None` before the first).
+    pub fn last_aim(&self) -> Option<&Aim> {
+        self.last_aim.as_ref()
     }
 
     /// The predictor (for counters and tests).
@@ -279,6 +305,7 @@ impl StationKeeper for Arma {
         if !is_finite(obs) {
             return Decision::hold(prev, Mode::Hold, rejection::NON_FINITE);
         }
+        self.guidance.observe(&obs.y);
         if let Err(r) = self.predictor.push(prev, obs.y) {
             return Decision::hold(prev, Mode::Hold, rejection_code(&r));
         }
@@ -292,11 +319,9 @@ impl StationKeeper for Arma {
             return Decision::hold(prev, Mode::Hold, rejection::TRAINING_FAILED);
         }
         let t1 = std::time::Instant::now();
-        let w = self.cfg.weights;
-        let target = self
-            .integrator
-            .update(&w, &self.target, obs.y[0], obs.y[1], self.cfg.dt);
-        let psi_d = intermediate_heading(&target, obs.y[0], obs.y[1], w.x_ahead);
+        let aim = self.guidance.aim(&self.cfg.weights, &obs.y);
+        let (w, target, psi_d) = (aim.weights, aim.target, aim.psi_d);
+        self.last_aim = Some(aim);
         // Predict stage: with the decomposition the prediction is affine in the candidate's
         // change, `free + forced·Δu`, and everything the predictor contributes is computed
         // here, once per step.
@@ -388,6 +413,7 @@ impl Arma {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::cost::intermediate_heading;
 
     fn obs(k: usize, applied: [f64; 2]) -> Observation {
         let t = k as f64 * 0.04;
@@ -516,11 +542,12 @@ mod tests {
     #[test]
     fn exact_search_is_optimal_on_real_predictor_states() {
         let mut a = arma();
-        a.target = Target {
+        let station = Target {
             x: 3.0,
             y: 0.8,
             psi: 0.3,
         };
+        a.guidance = Guidance::new(station, HeadingMode::Fixed, a.cfg.estimator, a.cfg.dt);
         assert_eq!(a.cfg.search, Search::Exact);
         let dt = a.cfg.dt;
         let mut ship = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0];
@@ -534,10 +561,13 @@ mod tests {
             };
             let d = a.step(&o);
             if d.mode == Mode::Auto {
-                let w = a.cfg.weights;
-                let psi_d = intermediate_heading(&a.target, ship[0], ship[1], w.x_ahead);
+                let aim = *a.last_aim().expect("aim");
+                let (w, target, psi_d) = (aim.weights, aim.target, aim.psi_d);
+                assert_eq!(
+                    psi_d,
+                    intermediate_heading(&station, ship[0], ship[1], w.x_ahead)
+                );
                 let aff = a.affine_prediction(&o, u).expect("affine");
-                let target = a.target;
                 let cost = |c: [f64; 2]| {
                     let du = [c[0] - u[0], c[1] - u[1]];
                     phi(&w, &target, psi_d, &aff.at(du), du[0])

@@ -12,6 +12,7 @@ use std::time::Duration;
 
 use crate::arma::{decomposition_from, Arma, ArmaConfig};
 use crate::cost::Target;
+use crate::guidance::HeadingMode;
 use crate::pid::{Pid, PidGains};
 use crate::process::{self, ControllerSettings};
 use crate::station::StationKeeper;
@@ -135,6 +136,15 @@ pub fn target_of(sc: &Scenario) -> Target {
     }
 }
 
+/// How the scenario's target heading is chosen (`[target] psi`).
+pub fn heading_mode_of(sc: &Scenario) -> HeadingMode {
+    if sc.target.is_weathervane() {
+        HeadingMode::Weathervane
+    } else {
+        HeadingMode::Fixed
+    }
+}
+
 /// Builds the ARMA station keeper for a scenario and vessel from `cfg`.
 pub fn build_arma(
     cfg: ArmaConfig,
@@ -158,10 +168,12 @@ pub fn build_arma(
         });
     }
     let d = decomposition_from(sens, vessel.units());
-    Arma::new(cfg, Some(d), target_of(sc)).map_err(|e| ConfigError::Invalid {
-        field: "controller".into(),
-        reason: e.to_string(),
-    })
+    Arma::new(cfg, Some(d), target_of(sc))
+        .map(|a| a.with_heading_mode(heading_mode_of(sc)))
+        .map_err(|e| ConfigError::Invalid {
+            field: "controller".into(),
+            reason: e.to_string(),
+        })
 }
 
 /// Runs `controller run`.

@@ -58,8 +58,13 @@ pub struct CostWeights {
     pub cv: f64,
     /// Weight of the heading error (1 in the paper; 5 by default here).
     pub cpsi: f64,
-    /// The speed through the water the u-term pulls toward (fraction of U0).
+    /// The speed through the water the u-term pulls toward (fraction of U0). The paper
+    /// assumes 1 (its current); the keepers set it each step from the current estimate
+    /// ([`crate::guidance::Guidance::aim`]).
     pub u1: f64,
+    /// The sway speed through the water the ṽ-term pulls toward (fraction of U0); 0 in the
+    /// paper, set with `u1` from the current estimate.
+    pub v1: f64,
     /// Look-ahead distance X_ahead of eq. (22) (L).
     pub x_ahead: f64,
     /// Integral action (beyond the paper): rate at which the aim point moves against the
@@ -82,6 +87,7 @@ impl Default for CostWeights {
             cv: 0.1,
             cpsi: 5.0,
             u1: 1.0,
+            v1: 0.0,
             x_ahead: 10.0,
             ki: 0.0,
             ki_zone: 1.0,
@@ -148,11 +154,12 @@ pub fn phi(w: &CostWeights, target: &Target, psi_d: f64, pred: &[f64; 6], d_rudd
     let ey = pred[Y] - target.y;
     let epsi = wrap_pi(pred[PSI] - psi_d);
     let eu = pred[U] - w.u1;
+    let ev = pred[V] - w.v1;
     ex * ex
         + ey * ey
         + w.cpsi * epsi * epsi
         + w.c1 * eu * eu
-        + w.cv * pred[V] * pred[V]
+        + w.cv * ev * ev
         + w.c2 * pred[R] * pred[R]
         + w.c3 * d_rudder * d_rudder
 }
@@ -215,7 +222,7 @@ pub fn quadratic_model(
         f[Y] - target.y,
         wrap_pi(f[PSI] - psi_d),
         f[U] - w.u1,
-        f[V],
+        f[V] - w.v1,
         f[R],
     ];
     let wt = [1.0, 1.0, w.cpsi, w.c1, w.cv, w.c2];

@@ -16,6 +16,8 @@ pub mod arma;
 pub mod cli;
 pub mod cost;
 pub mod decomposition;
+pub mod estimator;
+pub mod guidance;
 pub mod observer;
 pub mod optimiser;
 pub mod pid;

@@ -99,9 +99,29 @@ pub struct Target {
     pub x: f64,
     /// Ground y (L).
     pub y: f64,
-    /// Heading (deg).
+    /// Heading (deg); not allowed with `psi = "weathervane"`.
     #[serde(default)]
     pub psi_deg: f64,
+    /// `psi = "weathervane"`: the controller chooses the heading into the current it
+    /// estimates (for a ship with rudder and propeller only, the one heading at which it
+    /// can hold still in a current). Absent: the fixed heading `psi_deg`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub psi: Option<TargetHeading>,
+}
+
+/// A heading the controller chooses itself (`[target] psi = "…"`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TargetHeading {
+    /// Into the current.
+    Weathervane,
+}
+
+impl Target {
+    /// Whether the heading is the weathervane heading.
+    pub fn is_weathervane(&self) -> bool {
+        self.psi == Some(TargetHeading::Weathervane)
+    }
 }
 
 /// `[current]`: a uniform current.
@@ -310,6 +330,7 @@ impl Scenario {
                 x: 5.0,
                 y: 0.0,
                 psi_deg: 0.0,
+                psi: None,
             },
             current: Current {
                 speed: 1.0,
@@ -372,6 +393,28 @@ impl Scenario {
         toml::to_string(self).unwrap_or_default()
     }
 
+    /// The current in force at non-dimensional time `t`: `(speed, direction_deg)`.
+    pub fn current_at(&self, t: f64) -> (f64, f64) {
+        self.current_change
+            .iter()
+            .rev()
+            .find(|c| c.t <= t)
+            .map_or((self.current.speed, self.current.direction_deg), |c| {
+                (c.speed, c.direction_deg)
+            })
+    }
+
+    /// The heading (rad) the station is judged against at time `t`: the target's fixed
+    /// heading, or with `psi = "weathervane"` the heading into the true current then
+    /// (the direction it comes from).
+    pub fn reference_heading_at(&self, t: f64) -> f64 {
+        if self.target.is_weathervane() {
+            (self.current_at(t).1 + 180.0).to_radians()
+        } else {
+            self.target.psi_deg.to_radians()
+        }
+    }
+
     /// Number of control steps in the run.
     pub fn steps(&self) -> u64 {
         (self.scenario.duration / self.scenario.dt).round() as u64
@@ -401,6 +444,14 @@ impl Scenario {
             check_range(f, v, -1000.0, 1000.0, false)?;
         }
         check_range("target.psi_deg", t.psi_deg, -360.0, 360.0, false)?;
+        if t.is_weathervane() && t.psi_deg != 0.0 {
+            return Err(ConfigError::Invalid {
+                field: "target.psi_deg".into(),
+                reason: "must be left out with target.psi = \"weathervane\" (the controller \
+                         chooses the heading)"
+                    .into(),
+            });
+        }
         check_range("current.speed", self.current.speed, 0.0, 2.0, false)?;
         check_range(
             "current.direction_deg",
@@ -518,6 +569,35 @@ mod tests {
         ];
         let e = s.validate().unwrap_err().to_string();
         assert!(e.starts_with("current_change[1].t"), "{e}");
+    }
+
+    /// Catches a weathervane target that is lost through TOML, accepted with a fixed
+    /// heading beside it, or judged against the wrong heading (with the current instead of
+    /// into it, or not following a current change).
+    #[test]
+    fn weathervane_target_parses_and_is_judged_into_the_current() {
+        let mut s = Scenario::builtin("dp-calm").unwrap();
+        s.target.psi = Some(TargetHeading::Weathervane);
+        s.current_change.push(CurrentChange {
+            t: 30.0,
+            speed: 0.9,
+            direction_deg: 185.0,
+        });
+        let text = s.to_toml_string();
+        assert!(text.contains("psi = \"weathervane\""), "{text}");
+        let back = Scenario::from_toml_str(&text, "s").unwrap();
+        assert!(back.target.is_weathervane());
+        assert!((back.reference_heading_at(10.0) - 2.0 * std::f64::consts::PI).abs() < 1e-12);
+        assert!((back.reference_heading_at(31.0) - 365f64.to_radians()).abs() < 1e-12);
+        assert_eq!(back.current_at(31.0), (0.9, 185.0));
+        let mut both = back.clone();
+        both.target.psi_deg = 10.0;
+        let e = both.validate().unwrap_err().to_string();
+        assert!(e.starts_with("target.psi_deg"), "{e}");
+        let e = Scenario::from_toml_str(&text.replace("weathervane", "downwind"), "s")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("downwind"), "{e}");
     }
 
     /// Catches a `[sensors]` table that is dropped on the way through TOML, or whose

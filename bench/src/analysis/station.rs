@@ -52,6 +52,7 @@ pub fn steps_of(states: &[&StateRecord], vessel: &VesselConfig) -> Vec<Step> {
 
 /// The station-keeping quality of `steps` against the scenario's target.
 pub fn quality(steps: &[Step], sc: &Scenario) -> Quality {
-    let t = sc.target;
-    metrics::quality(steps, (t.x, t.y, t.psi_deg.to_radians()))
+    metrics::quality_with_heading(steps, (sc.target.x, sc.target.y), |t| {
+        sc.reference_heading_at(t)
+    })
 }
