@@ -1,5 +1,8 @@
-//! Faults and bad input across processes: a killed logger, a second plant on the same
-//! instance, bad arguments.
+//! Faults and bad input across processes: killed controller, plant and logger (by hand
+//! and under `bench run --restart-on-crash`), stale shared memory after killing every
+//! process of an instance, a CPU hog, a second plant on the same instance, bad
+//! arguments. Figures measured here are printed (run with `--nocapture`), never asserted
+//! tightly.
 
 mod common;
 
@@ -220,4 +223,463 @@ fn a_killed_controller_is_survived_and_a_restarted_one_takes_over() {
         cs["answered"].as_u64().unwrap_or(0) > 400,
         "restarted controller: {cs}"
     );
+}
+
+// ---------------------------------------------------------------------------------------
+// Supervised runs (`bench run --restart-on-crash`) and kills of real processes.
+
+/// The pid of the running `role` from the supervisor's record in `out` (its newest start),
+/// waiting up to 20 s for it to appear.
+fn pid_of(out: &std::path::Path, role: &str) -> i32 {
+    let t = Instant::now();
+    while t.elapsed() < Duration::from_secs(20) {
+        let (events, _) = bench::run::supervisor::read_record(&out.join("faults.jsonl"));
+        if let Some(e) = events
+            .iter()
+            .rev()
+            .find(|e| e.role == role && e.event == bench::run::supervisor::EventKind::Started)
+        {
+            return e.pid.unwrap_or(0) as i32;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    panic!("no {role} start in {}", out.display());
+}
+
+fn sigkill(pid: i32) {
+    assert!(pid > 0);
+    // SAFETY: kill with a pid the test read from the supervisor's record.
+    unsafe {
+        libc::kill(pid, libc::SIGKILL);
+    }
+}
+
+fn report_of(o: &std::process::Output) -> serde_json::Value {
+    serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}: {}", text(o)))
+}
+
+fn faults_of<'a>(j: &'a serde_json::Value, kind: &str) -> Vec<&'a serde_json::Value> {
+    j["faults"]
+        .as_array()
+        .map(|a| a.iter().filter(|f| f["kind"] == kind).collect())
+        .unwrap_or_default()
+}
+
+fn plant_summary(out: &std::path::Path) -> serde_json::Value {
+    let s = std::fs::read_to_string(out.join("plant.out")).unwrap_or_default();
+    serde_json::from_str(s.lines().last().unwrap_or("")).unwrap_or_default()
+}
+
+/// `bench run --restart-on-crash` at `hz` with its controller SIGKILLed after `kill_s`.
+fn supervised_controller_kill(tag: &str, hz: &str, duration: &str, kill_s: f64) {
+    let out = out_dir(tag);
+    let inst = common::instance(tag);
+    let run = spawn(&[
+        "run",
+        "--scenario",
+        "dp-calm",
+        "--rate-hz",
+        hz,
+        "--duration",
+        duration,
+        "--restart-on-crash",
+        "--out",
+        out.to_str().unwrap_or("."),
+        "--instance",
+        &inst,
+        "--json",
+    ]);
+    let pid = pid_of(&out, "plant");
+    let ctl = pid_of(&out, "controller");
+    assert!(pid > 0);
+    std::thread::sleep(Duration::from_secs_f64(kill_s));
+    sigkill(ctl);
+    let o = wait(run, Duration::from_secs(180));
+    assert!(o.status.success(), "{}", text(&o));
+    let j = report_of(&o);
+    let lost = faults_of(&j, "controller_lost");
+    let restarted = faults_of(&j, "controller_restarted");
+    assert_eq!(lost.len(), 1, "{}", j["faults"]);
+    assert_eq!(restarted.len(), 1, "{}", j["faults"]);
+    let f = lost[0];
+    assert!(
+        f["detail"].as_str().unwrap_or("").contains("SIGKILL"),
+        "{f}"
+    );
+    // The plant notices at the first deadline the dead controller leaves unanswered.
+    assert!(
+        f["detected_after_ticks"].as_u64().is_some_and(|d| d <= 2),
+        "{f}"
+    );
+    // The new controller warms up and is back in automatic control within 10 s.
+    let rec = f["recovered_after_ticks"].as_u64().unwrap_or(u64::MAX);
+    let rate: f64 = hz.parse().unwrap_or(200.0);
+    assert!((rec as f64) < 10.0 * rate, "{f}");
+    assert!(f["max_excursion_l"].as_f64().is_some(), "{f}");
+    // The plant went to its safe command while no controller answered.
+    assert!(
+        f["detail"].as_str().unwrap_or("").contains("safe command"),
+        "{f}"
+    );
+    // …and the ship is back on station at the end.
+    let end = j["control"]["final_pos_err_L"].as_f64().unwrap_or(f64::MAX);
+    assert!(end < 0.1, "final error {end} L: {}", j["control"]);
+    let ps = plant_summary(&out);
+    assert!(ps["safe_ticks"].as_u64().unwrap_or(0) > 0, "{ps}");
+    eprintln!(
+        "{tag}: detected after {} ticks, automatic again after {rec} ticks ({:.3} s), largest excursion {:.4} L, end {:.4} L; plant {ps}",
+        f["detected_after_ticks"],
+        rec as f64 / rate,
+        f["max_excursion_l"].as_f64().unwrap_or(f64::NAN),
+        end
+    );
+}
+
+/// A SIGKILLed controller at 200 Hz: catches a supervisor that does not restart it, a
+/// restart blocked by the dead node's stale resources, a plant that does not go safe,
+/// or a report without the fault's detection, recovery and excursion.
+#[test]
+fn a_killed_controller_at_200_hz_is_restarted_and_the_ship_returns_to_station() {
+    supervised_controller_kill("sup-200", "200", "14", 4.0);
+}
+
+/// The same at 1 kHz, where the restart and warm-up span many more ticks: catches a
+/// recovery that only works when the loop is slow.
+#[test]
+fn a_killed_controller_at_1_khz_is_restarted_and_the_ship_returns_to_station() {
+    supervised_controller_kill("sup-1k", "1000", "10", 3.0);
+}
+
+/// The plant is SIGKILLed under a controller with `--plant-timeout-ms 300`: catches a
+/// controller that does not notice (or says nothing), exits instead of waiting, or does
+/// not take up a new plant on the same instance (whose start the dead plant's stale
+/// resources must not block).
+#[test]
+fn a_killed_plant_is_noticed_and_a_new_plant_is_taken_up() {
+    let out = out_dir("kill-plant");
+    let inst = common::instance("kill-plant");
+    let err = out.join("controller.err");
+    let controller = common::bench()
+        .args([
+            "controller",
+            "run",
+            "--instance",
+            &inst,
+            "--scenario",
+            "dp-calm",
+            "--plant-timeout-ms",
+            "300",
+        ])
+        .stdout(Stdio::piped())
+        .stderr(std::fs::File::create(&err).expect("err file"))
+        .spawn()
+        .expect("spawn");
+    let first = spawn(&[
+        "plant",
+        "run",
+        "--instance",
+        &inst,
+        "--scenario",
+        "dp-calm",
+        "--rate-hz",
+        "200",
+        "--steps",
+        "100000",
+    ]);
+    std::thread::sleep(Duration::from_secs(2));
+    let mut first = first;
+    let _ = first.kill();
+    let _ = first.wait();
+    let killed = Instant::now();
+    let mut noticed = None;
+    while killed.elapsed() < Duration::from_secs(5) {
+        if std::fs::read_to_string(&err)
+            .unwrap_or_default()
+            .contains("plant lost")
+        {
+            noticed = Some(killed.elapsed());
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let noticed = noticed.unwrap_or_else(|| {
+        panic!(
+            "the controller did not report the lost plant: {}",
+            std::fs::read_to_string(&err).unwrap_or_default()
+        )
+    });
+    eprintln!(
+        "plant lost noticed after {:.0} ms",
+        noticed.as_secs_f64() * 1e3
+    );
+    let second = run(&[
+        "plant",
+        "run",
+        "--instance",
+        &inst,
+        "--scenario",
+        "dp-calm",
+        "--rate-hz",
+        "200",
+        "--steps",
+        "600",
+    ]);
+    let c = wait(controller, Duration::from_secs(30));
+    assert!(second.status.success(), "{}", text(&second));
+    let ps = summary(&second);
+    assert_eq!(ps["ticks"].as_u64(), Some(600), "{ps}");
+    // The controller answers the new plant (its first ticks hold while it warms up).
+    assert!(ps["misses"].as_u64().unwrap_or(600) < 300, "{ps}");
+    assert!(c.status.success(), "{}", text(&c));
+    let cs = summary(&c);
+    assert_eq!(cs["plant_lost"].as_u64(), Some(1), "{cs}");
+    assert_eq!(cs["plant_returned"].as_u64(), Some(1), "{cs}");
+    assert_eq!(cs["ended"], "final state", "{cs}");
+    let e = std::fs::read_to_string(&err).unwrap_or_default();
+    assert!(e.contains("publishes again"), "{e}");
+}
+
+/// `bench run` whose plant is SIGKILLed: catches a run that exits 0, does not name the
+/// signal, leaves no report of what was logged, or whose logger is not stopped cleanly
+/// (its log must end with the End trailer).
+#[test]
+fn bench_run_with_a_killed_plant_fails_naming_the_signal_and_reports_the_log() {
+    let out = out_dir("run-kill-plant");
+    let inst = common::instance("run-kill-plant");
+    let run = spawn(&[
+        "run",
+        "--scenario",
+        "dp-calm",
+        "--rate-hz",
+        "200",
+        "--duration",
+        "20",
+        "--out",
+        out.to_str().unwrap_or("."),
+        "--instance",
+        &inst,
+        "--json",
+    ]);
+    let plant = pid_of(&out, "plant");
+    std::thread::sleep(Duration::from_secs(2));
+    sigkill(plant);
+    let o = wait(run, Duration::from_secs(60));
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("SIGKILL"), "{e}");
+    let j = report_of(&o);
+    let lost = faults_of(&j, "plant_lost");
+    assert_eq!(lost.len(), 1, "{}", j["faults"]);
+    assert!(j["steps"].as_u64().unwrap_or(0) > 100, "{j}");
+    assert!(
+        j["log"]["truncated"] == false,
+        "the logger was not stopped cleanly: {}",
+        j["log"]
+    );
+}
+
+/// The logger is SIGKILLed during a 500 Hz supervised run (not lock-step): catches a
+/// loop slowed by the logger's death (its misses compared with an identical run without
+/// the kill, in this test), a logger that is not restarted, or a restart that overwrites
+/// the first segment instead of writing a new one.
+#[test]
+fn a_killed_logger_at_a_fixed_rate_does_not_slow_the_loop_and_is_restarted() {
+    let go = |tag: &str, kill: bool| {
+        let out = out_dir(tag);
+        let inst = common::instance(tag);
+        let run = spawn(&[
+            "run",
+            "--scenario",
+            "dp-calm",
+            "--rate-hz",
+            "500",
+            "--duration",
+            "6",
+            "--restart-on-crash",
+            "--out",
+            out.to_str().unwrap_or("."),
+            "--instance",
+            &inst,
+            "--json",
+        ]);
+        let logger = pid_of(&out, "logger");
+        pid_of(&out, "plant");
+        std::thread::sleep(Duration::from_secs(2));
+        if kill {
+            sigkill(logger);
+        }
+        let o = wait(run, Duration::from_secs(120));
+        (out, o)
+    };
+    let (out_base, base) = go("logger-base", false);
+    let (out, killed) = go("logger-kill", true);
+    assert!(base.status.success(), "{}", text(&base));
+    assert!(killed.status.success(), "{}", text(&killed));
+    let (pb, pk) = (plant_summary(&out_base), plant_summary(&out));
+    let misses = |p: &serde_json::Value| {
+        p["misses"].as_u64().unwrap_or(u64::MAX / 4)
+            + p["skipped_periods"].as_u64().unwrap_or(u64::MAX / 4)
+    };
+    eprintln!("plant without the kill {pb}; with it {pk}");
+    assert_eq!(pk["ticks"].as_u64(), Some(3000), "{pk}");
+    // Within noise: 3000 ticks on a shared machine; a loop slowed by the kill would miss
+    // on every tick from it on.
+    assert!(
+        misses(&pk) <= 3 * misses(&pb) + 60,
+        "with the kill {pk}, without {pb}"
+    );
+    let j = report_of(&killed);
+    assert_eq!(faults_of(&j, "logger_lost").len(), 1, "{}", j["faults"]);
+    assert_eq!(
+        faults_of(&j, "logger_restarted").len(),
+        1,
+        "{}",
+        j["faults"]
+    );
+    let first = bench::runlog::read_log(&out.join("run.dplog")).expect("first segment");
+    assert!(
+        first.truncated,
+        "the killed logger's segment has no trailer"
+    );
+    let second = bench::runlog::read_log(&out.join("run.1.dplog")).expect("second segment");
+    assert!(!second.truncated, "the restarted logger closes its segment");
+    let last_first = first.ticks.iter().map(|t| t.seq).max().unwrap_or(0);
+    let first_second = second.ticks.iter().map(|t| t.seq).min().unwrap_or(0);
+    assert!(first_second > last_first, "{last_first} {first_second}");
+    assert!(
+        second.ticks.iter().any(|t| t.seq == 2999),
+        "the end is logged"
+    );
+}
+
+/// Every process of an instance SIGKILLed (no cleanup at all), then a new run on the
+/// same instance: catches stale shared memory or a dead publisher's registration
+/// blocking the restart (iceoryx2 must clean up the dead nodes).
+#[test]
+fn a_new_run_starts_at_once_on_an_instance_whose_processes_were_all_killed() {
+    let out = out_dir("stale");
+    let inst = common::instance("stale");
+    let first = spawn(&[
+        "run",
+        "--scenario",
+        "dp-calm",
+        "--rate-hz",
+        "200",
+        "--duration",
+        "30",
+        "--out",
+        out.to_str().unwrap_or("."),
+        "--instance",
+        &inst,
+    ]);
+    let pids: Vec<i32> = ["logger", "controller", "plant"]
+        .iter()
+        .map(|r| pid_of(&out, r))
+        .collect();
+    std::thread::sleep(Duration::from_secs(1));
+    // The launcher first (so that it cannot stop its children cleanly), then each child.
+    let mut first = first;
+    let _ = first.kill();
+    let _ = first.wait();
+    for p in pids {
+        sigkill(p);
+    }
+    std::thread::sleep(Duration::from_millis(200));
+    let out2 = out_dir("stale-2");
+    let t = Instant::now();
+    let o = run(&[
+        "run",
+        "--scenario",
+        "dp-calm",
+        "--rate-hz",
+        "200",
+        "--steps",
+        "200",
+        "--out",
+        out2.to_str().unwrap_or("."),
+        "--instance",
+        &inst,
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let j = report_of(&o);
+    assert_eq!(j["steps"].as_u64(), Some(200), "{j}");
+    eprintln!(
+        "restart on the stale instance took {:.2} s for 1 s of ticks",
+        t.elapsed().as_secs_f64()
+    );
+}
+
+/// A CPU hog on every core during a 200 Hz run: catches a crash under load, samples
+/// lost without being counted, or extra misses blamed on the controller's compute when
+/// the OS scheduling (late wake-ups, preempted core) caused them.
+#[test]
+fn an_overloaded_machine_misses_on_late_wake_ups_and_loses_nothing_uncounted() {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::Arc;
+    let out = out_dir("overload");
+    let inst = common::instance("overload");
+    let stop = Arc::new(AtomicBool::new(false));
+    let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
+    let hogs: Vec<_> = (0..2 * cores)
+        .map(|_| {
+            let stop = stop.clone();
+            std::thread::spawn(move || {
+                let mut x = 0u64;
+                while !stop.load(Ordering::Relaxed) {
+                    x = std::hint::black_box(x.wrapping_mul(6364136223846793005).wrapping_add(1));
+                }
+            })
+        })
+        .collect();
+    let o = run(&[
+        "run",
+        "--scenario",
+        "dp-calm",
+        "--rate-hz",
+        "200",
+        "--duration",
+        "6",
+        "--out",
+        out.to_str().unwrap_or("."),
+        "--instance",
+        &inst,
+        "--json",
+    ]);
+    stop.store(true, Ordering::Relaxed);
+    for h in hogs {
+        let _ = h.join();
+    }
+    assert!(o.status.success(), "{}", text(&o));
+    let j = report_of(&o);
+    let n = |k: &str| j[k].as_u64().unwrap_or(u64::MAX);
+    // Nothing lost uncounted: every scheduled period is in time, missed or unknown, and
+    // every planned tick ran (the plant's own count) and is logged or counted lost.
+    assert_eq!(
+        n("periods_in_time") + n("deadline_misses") + n("unknown_periods"),
+        n("periods_scheduled"),
+        "{j}"
+    );
+    let ps = plant_summary(&out);
+    assert_eq!(ps["ticks"].as_u64(), Some(1200), "{ps}");
+    assert_eq!(
+        n("steps") + j["log"]["logger_lost"]["tick"].as_u64().unwrap_or(0),
+        1200,
+        "{}",
+        j["log"]
+    );
+    let c = &j["misses_by_cause"];
+    let cause = |k: &str| c[k].as_u64().unwrap_or(0);
+    eprintln!(
+        "overload: {} misses, by cause {c}, faults {}",
+        n("deadline_misses"),
+        j["faults"]
+    );
+    if n("deadline_misses") >= 10 {
+        assert!(
+            cause("late_wakeup") > cause("core_overrun"),
+            "misses under a CPU hog blamed on the core: {c}"
+        );
+        assert!(!faults_of(&j, "overload").is_empty(), "{}", j["faults"]);
+    }
 }

@@ -75,6 +75,10 @@ pub struct RunArgs {
     /// Stop after this many seconds without a state.
     #[arg(long, default_value_t = 30.0)]
     pub idle_timeout: f64,
+    /// After this many ms without a state, report the plant lost (stderr and the
+    /// summary's `plant_lost`) and wait for a plant to publish again.
+    #[arg(long, default_value_t = 1000.0)]
+    pub plant_timeout_ms: f64,
     /// Pin to this CPU.
     #[arg(long)]
     pub cpu: Option<usize>,
@@ -182,6 +186,13 @@ pub fn run_process(a: RunArgs) -> Result<(), CliError> {
         cfg.horizon = h;
     }
     check_range("--idle-timeout (s)", a.idle_timeout, 0.0, 86_400.0, true)?;
+    check_range(
+        "--plant-timeout-ms",
+        a.plant_timeout_ms,
+        0.0,
+        86_400_000.0,
+        true,
+    )?;
     if let Some(p) = a.rt_priority {
         check_range("--rt-priority", p as f64, 1.0, 99.0, false)?;
     }
@@ -216,6 +227,7 @@ pub fn run_process(a: RunArgs) -> Result<(), CliError> {
         instance: a.instance,
         busy_poll: a.busy_poll,
         idle_timeout: Duration::from_secs_f64(a.idle_timeout),
+        plant_timeout: Duration::from_secs_f64(a.plant_timeout_ms / 1000.0),
         inject,
     };
     let s = process::run(keeper.as_mut(), vessel.units(), &settings)

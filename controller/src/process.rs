@@ -28,8 +28,12 @@ pub struct ControllerSettings {
     pub instance: String,
     /// Busy-poll instead of event wake-ups.
     pub busy_poll: bool,
-    /// Stop after this long without any state (s); the plant is gone.
+    /// Stop after this long without any state (s); the plant is gone for good.
     pub idle_timeout: Duration,
+    /// After this long without a state the plant counts as lost: the controller says so
+    /// on stderr, commands nothing (it only ever answers states) and waits for a plant to
+    /// publish again, until `idle_timeout`.
+    pub plant_timeout: Duration,
     /// Fault injection for tests (see [`crate::tick`]); `None` in real runs.
     pub inject: Option<Inject>,
 }
@@ -43,6 +47,10 @@ pub struct ControllerSummary {
     pub stale_skipped: u64,
     /// Steps on which the fault injection spun (0 without `--inject-*`).
     pub injected_stalls: u64,
+    /// Times the plant was lost (no state for `plant_timeout`).
+    pub plant_lost: u64,
+    /// Times a plant published again after being lost.
+    pub plant_returned: u64,
     /// Why the loop ended.
     pub ended: String,
 }
@@ -98,7 +106,8 @@ impl ControllerPorts {
 }
 
 /// Runs the controller loop until the plant's final state, a stop signal, or the idle
-/// timeout.
+/// timeout. A plant silent for `plant_timeout` is reported lost (stderr, summary) and
+/// waited for; its return is reported too.
 pub fn run(
     keeper: &mut dyn StationKeeper,
     units: Units,
@@ -111,6 +120,8 @@ pub fn run(
     let mut last_state_ns = monotonic_ns();
     let mut wait_start = last_state_ns;
     let idle_ns = u64::try_from(settings.idle_timeout.as_nanos()).unwrap_or(u64::MAX);
+    let plant_ns = u64::try_from(settings.plant_timeout.as_nanos()).unwrap_or(u64::MAX);
+    let (mut plant_lost, mut answered_any, mut last_seq) = (false, false, 0u64);
     loop {
         if shared::rt::stop::requested() {
             sum.ended = "signal".into();
@@ -119,9 +130,19 @@ pub fn run(
         let (newest, stale) = ports.newest_state();
         sum.stale_skipped += stale;
         let Some(s) = newest else {
-            if monotonic_ns().saturating_sub(last_state_ns) > idle_ns {
+            let quiet = monotonic_ns().saturating_sub(last_state_ns);
+            if quiet > idle_ns {
                 sum.ended = "idle timeout: no state".into();
                 break;
+            }
+            // Off the per-tick path: no state has come for a while.
+            if !plant_lost && answered_any && quiet > plant_ns {
+                plant_lost = true;
+                sum.plant_lost += 1;
+                eprintln!(
+                    "controller: plant lost: no state for {} ms after seq {last_seq}; commanding nothing, waiting for a plant",
+                    quiet / 1_000_000
+                );
             }
             if settings.busy_poll {
                 std::hint::spin_loop();
@@ -131,7 +152,18 @@ pub fn run(
             continue;
         };
         let recv = monotonic_ns();
+        if plant_lost {
+            plant_lost = false;
+            sum.plant_returned += 1;
+            eprintln!(
+                "controller: a plant publishes again (seq {}) after {} ms",
+                s.seq,
+                recv.saturating_sub(last_state_ns) / 1_000_000
+            );
+        }
         last_state_ns = recv;
+        last_seq = s.seq;
+        answered_any = true;
         let (cmd, timing) = body.on_state(&s, recv, wait_start);
         ports.publish(cmd, timing)?;
         wait_start = monotonic_ns();
