@@ -7,6 +7,7 @@
 //!   pass.
 //! * [`health`]: logger losses, bad records and unanswered states, kept apart.
 //! * [`station`]: station-keeping quality from the logged states.
+//! * [`truth`]: the simulated NMEA vessel's true states (hold figures of a bridge run).
 //! * [`faults`]: what failed and when, how soon it was detected and recovered from.
 //!
 //! The writers of `report.json`, the `.hgrm` and `.hlog` files, the SVGs and the text
@@ -20,6 +21,7 @@ pub mod latency;
 pub mod misses;
 pub mod span;
 pub mod station;
+pub mod truth;
 
 use std::collections::HashMap;
 

@@ -10,6 +10,7 @@ pub mod paper;
 pub mod report;
 pub mod run;
 pub mod sim;
+pub mod sweep;
 
 use clap::{Parser, Subcommand};
 
@@ -33,6 +34,8 @@ pub enum Command {
     Run(run::RunArgs),
     /// Deterministic in-process closed-loop run of one scenario and controller.
     Sim(sim::SimArgs),
+    /// A grid of station-keeping scenarios in parallel: hold, settling, E per controller.
+    Sweep(sweep::SweepArgs),
     /// The paper's predictor experiments: error table, sweep, figures.
     Paper(paper::PaperArgs),
     /// The logger process: writes an instance's samples to a run log (launcher use).
@@ -52,6 +55,12 @@ pub enum Command {
     Plant(run::PassThrough),
     /// The controller process (same command line as the `controller` binary).
     Controller(run::PassThrough),
+    /// The simulated NMEA vessel (the `plant` binary's command line; launcher use).
+    #[command(hide = true)]
+    Vessel(run::PassThrough),
+    /// The sensor bridge (same command line as the `sensor-bridge` binary).
+    #[command(name = "sensor-bridge")]
+    SensorBridge(run::PassThrough),
 }
 
 pub use shared::cli::CliError;
@@ -62,7 +71,10 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Run(a) => run::run(a),
         Command::Plant(a) => run::plant(a),
         Command::Controller(a) => run::controller(a),
+        Command::Vessel(a) => run::plant(a),
+        Command::SensorBridge(a) => run::sensor_bridge(a),
         Command::Sim(a) => sim::run(a),
+        Command::Sweep(a) => sweep::run(a),
         Command::Paper(a) => paper::run(a),
         Command::Logger(a) => logger::run(a),
         Command::Report(a) => report::run(a),
