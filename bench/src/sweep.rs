@@ -219,6 +219,7 @@ impl Grid {
                 x: self.target[0],
                 y: self.target[1],
                 psi_deg,
+                psi: None,
             },
             current: Current {
                 speed: c.current,
