@@ -3,8 +3,9 @@
 //! `--inject-stall-us X --inject-every N` is a fault-injection knob for tests only: it
 //! makes every N-th step of the core burn X µs of CPU (see [`crate::tick`]).
 //!
-//! Exit codes: 0 success, 2 bad input (arguments, scenario, vessel or config file, a
-//! second controller on the instance), 1 other failures.
+//! Exit codes: 0 success, 2 bad input (arguments, scenario, vessel, config or limits
+//! file, an instance already served by a controller or by processes of another build),
+//! 1 other failures (including IPC failures during the run).
 
 use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
@@ -16,6 +17,7 @@ use crate::pid::{Pid, PidGains};
 use crate::process::{self, ControllerSettings};
 use crate::station::StationKeeper;
 use crate::tick::Inject;
+use crate::validate::Limits;
 use shared::config::check_range;
 use shared::{ConfigError, Scenario, VesselConfig};
 
@@ -69,6 +71,10 @@ pub struct RunArgs {
     /// Override the horizon of the ARMA configuration.
     #[arg(long)]
     pub horizon: Option<usize>,
+    /// Plausibility limits of received states (TOML, keys of `validate::Limits`, any
+    /// subset); defaults derived from the vessel and the scenario's step if omitted.
+    #[arg(long, value_name = "FILE")]
+    pub input_limits: Option<PathBuf>,
     /// Busy-poll for states instead of event wake-ups.
     #[arg(long)]
     pub busy_poll: bool,
@@ -185,6 +191,11 @@ pub fn run_process(a: RunArgs) -> Result<(), CliError> {
     if let Some(p) = a.rt_priority {
         check_range("--rt-priority", p as f64, 1.0, 99.0, false)?;
     }
+    let base_limits = Limits::for_vessel(vessel.units(), sc.scenario.dt);
+    let limits = match &a.input_limits {
+        Some(p) => Limits::load(p, base_limits)?,
+        None => base_limits,
+    };
     let inject = match (a.inject_stall_us, a.inject_every) {
         (Some(us), Some(n)) => {
             check_range("--inject-stall-us", us, 0.0, 10_000_000.0, true)?;
@@ -217,9 +228,11 @@ pub fn run_process(a: RunArgs) -> Result<(), CliError> {
         busy_poll: a.busy_poll,
         idle_timeout: Duration::from_secs_f64(a.idle_timeout),
         inject,
+        limits,
     };
-    let s = process::run(keeper.as_mut(), vessel.units(), &settings)
-        .map_err(|e| CliError::BadInput(e.to_string()))?;
+    // Exit 2 only when the instance is the problem (busy, another build on it); an IPC
+    // failure mid-run is a runtime failure, exit 1.
+    let s = process::run(keeper.as_mut(), vessel.units(), &settings).map_err(CliError::from)?;
     println!("{}", serde_json::to_string(&s).unwrap_or_default());
     Ok(())
 }

@@ -6,7 +6,8 @@
 //! * [`decomposition`]: the known linear one-step rudder/thrust response of the vessel
 //!   (eq. 20), subtracted from the training targets and added back on prediction.
 //! * [`tick`]: the controller process's per-tick body (state in, command and timing
-//!   out), callable on its own; [`process`]: the process loop around it.
+//!   out), callable on its own; [`process`]: the process loop around it;
+//!   [`validate`]: the checks every received state passes before the keeper sees it.
 //!
 //! The crate is a black-box learner: it never links the plant's equations of motion.
 //! All values it sees are non-dimensional (positions in ship lengths, speeds as fractions
@@ -23,6 +24,7 @@ pub mod predictor;
 pub mod process;
 pub mod station;
 pub mod tick;
+pub mod validate;
 
 pub use decomposition::Decomposition;
 pub use predictor::{

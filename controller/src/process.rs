@@ -20,6 +20,7 @@ use shared::{CommandSample, StateSample, TimingSample, Units};
 
 use crate::station::StationKeeper;
 use crate::tick::{ControllerTick, Inject};
+use crate::validate::{Counts, Limits};
 
 /// Controller process settings.
 #[derive(Debug, Clone)]
@@ -32,6 +33,8 @@ pub struct ControllerSettings {
     pub idle_timeout: Duration,
     /// Fault injection for tests (see [`crate::tick`]); `None` in real runs.
     pub inject: Option<Inject>,
+    /// Plausibility limits of received states (see [`crate::validate`]).
+    pub limits: Limits,
 }
 
 /// Counters of a finished controller run.
@@ -43,6 +46,8 @@ pub struct ControllerSummary {
     pub stale_skipped: u64,
     /// Steps on which the fault injection spun (0 without `--inject-*`).
     pub injected_stalls: u64,
+    /// States accepted and rejected, per cause (see [`crate::validate`]).
+    pub states: Counts,
     /// Why the loop ended.
     pub ended: String,
 }
@@ -106,7 +111,7 @@ pub fn run(
 ) -> Result<ControllerSummary, IpcError> {
     let node = ipc::node("controller")?;
     let ports = ControllerPorts::open(&node, &settings.instance)?;
-    let mut body = ControllerTick::new(keeper, units, settings.inject);
+    let mut body = ControllerTick::new(keeper, units, settings.inject).with_limits(settings.limits);
     let mut sum = ControllerSummary::default();
     let mut last_state_ns = monotonic_ns();
     let mut wait_start = last_state_ns;
@@ -142,5 +147,6 @@ pub fn run(
     }
     sum.answered = body.answered();
     sum.injected_stalls = body.injected();
+    sum.states = *body.rejections();
     Ok(sum)
 }

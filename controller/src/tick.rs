@@ -8,6 +8,12 @@
 //! `CLOCK_THREAD_CPUTIME_ID`). It allocates nothing and does no I/O; its only syscalls
 //! are the clock reads.
 //!
+//! Every state is first checked by the [`Validator`] (NaN/inf, physical ranges, jumps,
+//! `seq` order, the source's VALID/DEGRADED/STALE flags; see [`crate::validate`]). A
+//! rejected state never reaches the station keeper, so it is never trained on: the body
+//! answers it with the last valid command in [`Mode::Hold`] and puts the cause in
+//! `TimingSample::rejection`. The next accepted state goes to the keeper again.
+//!
 //! # Fault injection (for tests only)
 //!
 //! With [`Inject`] set (`controller run --inject-stall-us X --inject-every N`) the body
@@ -19,9 +25,11 @@
 //! Never use it in a real run.
 
 use shared::clock::{monotonic_ns, thread_cpu_ns};
+use shared::sample::Mode;
 use shared::{CommandSample, StateSample, TimingSample, Units};
 
-use crate::station::{observation_from_state, StationKeeper};
+use crate::station::{observation_from_state, Decision, StationKeeper};
+use crate::validate::{Counts, Limits, Validator};
 
 /// A fault injected into the core: a CPU-time busy spin on every `every`-th state.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -39,10 +47,14 @@ pub struct ControllerTick<'k> {
     inject: Option<Inject>,
     answered: u64,
     injected: u64,
+    validator: Validator,
+    /// The last command decided on an accepted state: what a rejected state holds.
+    last_valid: Option<[f64; 2]>,
 }
 
 impl<'k> ControllerTick<'k> {
-    /// The body for `keeper`, converting states with the vessel's `units`.
+    /// The body for `keeper`, converting states with the vessel's `units`, validating
+    /// them with the default [`Limits`] (see [`Self::with_limits`]).
     pub fn new(keeper: &'k mut dyn StationKeeper, units: Units, inject: Option<Inject>) -> Self {
         Self {
             keeper,
@@ -50,6 +62,37 @@ impl<'k> ControllerTick<'k> {
             inject: inject.filter(|i| i.every > 0),
             answered: 0,
             injected: 0,
+            validator: Validator::new(Limits::default()),
+            last_valid: None,
+        }
+    }
+
+    /// Validates states with `limits` instead of the defaults.
+    pub fn with_limits(mut self, limits: Limits) -> Self {
+        self.validator = Validator::new(limits);
+        self
+    }
+
+    /// States accepted and rejected so far, per cause.
+    pub fn rejections(&self) -> &Counts {
+        self.validator.counts()
+    }
+
+    /// What a rejected state holds: the last command decided on an accepted state, or
+    /// before any, the command the state says is in force if it is plausible, else zero.
+    fn hold_command(&self, s: &StateSample) -> [f64; 2] {
+        if let Some(u) = self.last_valid {
+            return u;
+        }
+        let l = self.validator.limits();
+        let plausible = s.rudder.is_finite()
+            && s.thrust.is_finite()
+            && s.rudder.abs() <= l.max_rudder_rad
+            && s.thrust.abs() <= l.max_thrust;
+        if plausible {
+            [s.rudder, s.thrust]
+        } else {
+            [0.0, 0.0]
         }
     }
 
@@ -75,8 +118,15 @@ impl<'k> ControllerTick<'k> {
     ) -> (CommandSample, TimingSample) {
         self.answered += 1;
         let cpu0 = thread_cpu_ns();
-        let obs = observation_from_state(s, self.units);
-        let d = self.keeper.step(&obs);
+        let d = match self.validator.check(s) {
+            Ok(()) => {
+                let obs = observation_from_state(s, self.units);
+                let d = self.keeper.step(&obs);
+                self.last_valid = Some(d.u);
+                d
+            }
+            Err(cause) => Decision::hold(self.hold_command(s), Mode::Hold, cause),
+        };
         if let Some(i) = self.inject {
             if self.answered.is_multiple_of(i.every) {
                 self.injected += 1;
@@ -121,8 +171,8 @@ fn spin_cpu(ns: u64) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::station::{Decision, Observation};
-    use shared::sample::Mode;
+    use crate::station::Observation;
+    use shared::sample::{rejection, state_flags};
 
     struct Echo;
     impl StationKeeper for Echo {
@@ -147,6 +197,7 @@ mod tests {
             seq: 42,
             t_pub_ns: 1_000,
             x: 160.93,
+            flags: state_flags::VALID,
             ..StateSample::default()
         };
         let recv = monotonic_ns();
@@ -177,6 +228,7 @@ mod tests {
         for seq in 0..9 {
             let s = StateSample {
                 seq,
+                flags: state_flags::VALID,
                 ..StateSample::default()
             };
             let (_, tm) = t.on_state(&s, monotonic_ns(), 0);
@@ -190,5 +242,151 @@ mod tests {
             }
         }
         assert_eq!((t.answered(), t.injected()), (9, 3));
+    }
+
+    /// A keeper that counts the observations it was given and answers with a command
+    /// derived from the step number, so that a held command is recognisable.
+    struct Counter {
+        steps: u64,
+        last_x: f64,
+    }
+    impl StationKeeper for Counter {
+        fn name(&self) -> &'static str {
+            "counter"
+        }
+        fn step(&mut self, obs: &Observation) -> Decision {
+            self.steps += 1;
+            self.last_x = obs.y[0];
+            Decision::hold([0.01 * self.steps as f64, 0.002], Mode::Auto, 0)
+        }
+    }
+
+    fn state(seq: u64) -> StateSample {
+        StateSample {
+            seq,
+            t_sim: seq as f64,
+            x: 10.0 + 0.1 * seq as f64,
+            u: 7.7,
+            flags: state_flags::SOURCE_SIM | state_flags::VALID,
+            ..StateSample::default()
+        }
+    }
+
+    /// Every cause of rejection, one after another, between good states: catches a body
+    /// that trains on a rejected state (the keeper would see it), that answers it with
+    /// anything but the last valid command in Hold, that loses the cause on the way to
+    /// the TimingSample, or that does not return to the keeper when good states return.
+    #[test]
+    fn rejected_states_hold_the_last_valid_command_and_good_ones_recover() {
+        let mut k = Counter {
+            steps: 0,
+            last_x: 0.0,
+        };
+        let mut t = ControllerTick::new(&mut k, Units::new(160.93, 7.7175), None);
+        let mut seq = 0;
+        fn good(t: &mut ControllerTick<'_>, seq: &mut u64) -> CommandSample {
+            let (c, tm) = t.on_state(&state(*seq), monotonic_ns(), 0);
+            *seq += 1;
+            assert_eq!((c.mode, tm.rejection), (Mode::Auto as u32, rejection::NONE));
+            c
+        }
+        good(&mut t, &mut seq);
+        let before = good(&mut t, &mut seq);
+        let bad: [(u32, StateSample); 7] = [
+            (
+                rejection::NON_FINITE,
+                StateSample {
+                    x: f64::NAN,
+                    ..state(seq)
+                },
+            ),
+            (
+                rejection::NON_FINITE,
+                StateSample {
+                    r: f64::INFINITY,
+                    ..state(seq + 1)
+                },
+            ),
+            (
+                rejection::OUT_OF_RANGE,
+                StateSample {
+                    u: 100.0,
+                    ..state(seq + 2)
+                },
+            ),
+            (
+                rejection::IMPLAUSIBLE_JUMP,
+                StateSample {
+                    y: 5_000.0,
+                    ..state(seq + 3)
+                },
+            ),
+            (rejection::OUT_OF_SEQUENCE, state(seq + 3)),
+            (rejection::OUT_OF_SEQUENCE, state(1)),
+            (
+                rejection::STALE,
+                StateSample {
+                    flags: state_flags::VALID | state_flags::STALE,
+                    ..state(seq + 4)
+                },
+            ),
+        ];
+        for (want, s) in bad {
+            let (c, tm) = t.on_state(&s, monotonic_ns(), 0);
+            assert_eq!(tm.rejection, want, "{s:?}");
+            assert_eq!(c.mode, Mode::Hold as u32);
+            assert_eq!((c.rudder, c.thrust), (before.rudder, before.thrust));
+            assert_eq!(c.seq, s.seq, "the command answers the state it was given");
+        }
+        seq += 5;
+        let after = good(&mut t, &mut seq);
+        assert_ne!(after.rudder, before.rudder, "the keeper decides again");
+        let r = *t.rejections();
+        assert_eq!(
+            (
+                r.non_finite,
+                r.out_of_range,
+                r.implausible_jump,
+                r.out_of_sequence,
+                r.stale
+            ),
+            (2, 1, 1, 2, 1)
+        );
+        assert_eq!((r.accepted, r.rejected()), (3, 7));
+        assert_eq!(k.steps, 3, "the keeper saw only the accepted states");
+        assert!(k.last_x.is_finite());
+    }
+
+    /// Catches a body that holds a garbage command when the very first state is bad:
+    /// with no valid command yet it holds the state's own in-force command if plausible,
+    /// else zero, never NaN.
+    #[test]
+    fn a_bad_first_state_holds_a_plausible_command() {
+        let mut k = Counter {
+            steps: 0,
+            last_x: 0.0,
+        };
+        let mut t = ControllerTick::new(&mut k, Units::new(160.93, 7.7175), None);
+        let s = StateSample {
+            rudder: f64::NAN,
+            ..state(0)
+        };
+        let (c, tm) = t.on_state(&s, monotonic_ns(), 0);
+        assert_eq!(
+            (c.rudder, c.thrust, tm.rejection),
+            (0.0, 0.0, rejection::NON_FINITE)
+        );
+        let s = StateSample {
+            rudder: 0.2,
+            thrust: 0.01,
+            flags: state_flags::VALID | state_flags::DEGRADED,
+            ..state(1)
+        };
+        let (c, tm) = t.on_state(&s, monotonic_ns(), 0);
+        assert_eq!(
+            (c.rudder, c.thrust, tm.rejection),
+            (0.2, 0.01, rejection::DEGRADED)
+        );
+        assert_eq!(c.mode, Mode::Hold as u32);
     }
 }

@@ -3,7 +3,8 @@
 //! own per-tick body (`ControllerTick::on_state`: convert, run the ARMA station keeper
 //! train → predict → optimise, time it) answers it, and the ports publish the command
 //! and the timing sample — the same calls, in the same order, as
-//! `controller::process::run`. A counting
+//! `controller::process::run`. Then the same for states the validator rejects (the
+//! hold path). A counting
 //! global allocator counts allocations made on this thread, separately for our code and
 //! for the iceoryx2 calls.
 //!
@@ -20,6 +21,7 @@ use controller::arma::ArmaConfig;
 use controller::process::ControllerPorts;
 use controller::tick::ControllerTick;
 use shared::ipc;
+use shared::sample::state_flags;
 use shared::service::Topic;
 use shared::{CommandSample, Scenario, StateSample, VesselConfig};
 
@@ -96,15 +98,33 @@ fn state(k: u64) -> StateSample {
         r: 0.001 * (0.01 * t).cos(),
         rudder: 0.02 * (0.05 * t).sin(),
         thrust: 0.001 * (0.05 * t).cos(),
+        flags: state_flags::SOURCE_SIM | state_flags::VALID,
         ..Default::default()
     }
 }
 
+/// A state the validator rejects (NaN position): the hold path.
+fn bad_state(k: u64) -> StateSample {
+    StateSample {
+        x: f64::NAN,
+        ..state(k)
+    }
+}
+
 fn run_loop(steps: std::ops::Range<u64>, ctx: &mut Ctx, body: &mut ControllerTick<'_>) {
+    run_loop_with(steps, ctx, body, state)
+}
+
+fn run_loop_with(
+    steps: std::ops::Range<u64>,
+    ctx: &mut Ctx,
+    body: &mut ControllerTick<'_>,
+    make: fn(u64) -> StateSample,
+) {
     for k in steps {
         // The plant's side of the exchange, not part of the controller's tick.
         let armed_before = ARMED.with(|a| a.replace(false));
-        ipc::send(&ctx.state_pub, state(k)).expect("send state");
+        ipc::send(&ctx.state_pub, make(k)).expect("send state");
         ARMED.with(|a| a.set(armed_before));
         // The controller's tick, exactly as `controller::process::run` does it.
         let (s, _) = ipc(|| ctx.ports.newest_state());
@@ -148,7 +168,15 @@ fn the_per_tick_path_does_not_allocate_after_warm_up() {
     ARMED.with(|a| a.set(true));
     let ticks = 500;
     run_loop(60..60 + ticks, &mut ctx, &mut body);
+    // Every state passed validation: the measured path is the keeper's, not the hold.
+    let r = *body.rejections();
+    assert_eq!((r.accepted, r.rejected()), (60 + ticks, 0), "{r:?}");
+    // The rejection path (validate, hold the last valid command) allocates nothing
+    // either.
+    let first_bad = 60 + ticks;
+    run_loop_with(first_bad..first_bad + 20, &mut ctx, &mut body, bad_state);
     ARMED.with(|a| a.set(false));
+    assert_eq!(body.rejections().non_finite, 20);
     assert_eq!(
         ALLOCS.load(Ordering::SeqCst),
         0,
@@ -156,8 +184,8 @@ fn the_per_tick_path_does_not_allocate_after_warm_up() {
     );
     let ipc_allocs = IPC_ALLOCS.load(Ordering::SeqCst);
     assert!(
-        ipc_allocs <= 2 * ticks,
+        ipc_allocs <= 2 * (ticks + 20),
         "iceoryx2: {ipc_allocs} allocations for {} sends",
-        2 * ticks
+        2 * (ticks + 20)
     );
 }

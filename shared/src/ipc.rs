@@ -14,6 +14,16 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 
+use iceoryx2::node::NodeCreationFailure;
+use iceoryx2::port::listener::ListenerCreateError;
+use iceoryx2::port::notifier::NotifierCreateError;
+use iceoryx2::port::publisher::PublisherCreateError;
+use iceoryx2::port::subscriber::SubscriberCreateError;
+use iceoryx2::port::{LoanError, SendError};
+use iceoryx2::service::builder::event::EventOpenOrCreateError;
+use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenOrCreateError;
+
+use crate::cli::CliError;
 use crate::service::{service_name, InstanceNameError, Topic};
 
 /// The iceoryx2 service flavour used by every process (inter-process, shared memory).
@@ -35,43 +45,181 @@ pub const MAX_BUFFER: usize = 4096;
 /// Subscribers allowed per topic (controller, logger, tools, tests).
 pub const MAX_SUBSCRIBERS: usize = 8;
 
-/// IPC failures, each with the service it concerns.
+/// IPC failures, each with the service it concerns and iceoryx2's own error as source.
+///
+/// [`IpcError::is_bad_input`] splits them for the exit code: a bad instance name, an
+/// instance already served by another plant or controller, or an instance whose running
+/// processes were built with another sample layout or other settings are the user's to
+/// fix (exit 2); everything else is a runtime failure (exit 1).
 #[derive(Debug, thiserror::Error)]
 pub enum IpcError {
     /// The instance name is not usable.
     #[error(transparent)]
     Instance(#[from] InstanceNameError),
+    /// A node name iceoryx2 does not accept.
+    #[error("{name:?} is not a valid iceoryx2 node name: {source}")]
+    NodeName {
+        /// The name.
+        name: String,
+        /// iceoryx2's error.
+        #[source]
+        source: SemanticStringError,
+    },
+    /// A service name iceoryx2 does not accept (e.g. too long an instance name).
+    #[error("{name:?} is not a valid iceoryx2 service name: {source}")]
+    ServiceName {
+        /// The name.
+        name: String,
+        /// iceoryx2's error.
+        #[source]
+        source: iceoryx2::service::service_name::ServiceNameError,
+    },
+    /// The node could not be created.
+    #[error("iceoryx2 node {name:?} could not be created: {source}")]
+    Node {
+        /// Node name.
+        name: String,
+        /// iceoryx2's error.
+        #[source]
+        source: NodeCreationFailure,
+    },
+    /// The service exists with another payload type: the processes already on this
+    /// instance were built with a different layout of the sample (its fingerprinted type
+    /// name, size or alignment differ).
+    #[error(
+        "{service}: refused: the processes on this instance use another layout of the \
+         sample {sample} (this build's type is {type_name}; rebuild them from the same \
+         sources or use another --instance): {source}"
+    )]
+    IncompatibleSample {
+        /// Service name.
+        service: String,
+        /// The sample's base name (e.g. `dp::StateSample/v1`).
+        sample: &'static str,
+        /// This build's full type name, fingerprint included.
+        type_name: &'static str,
+        /// iceoryx2's error.
+        #[source]
+        source: PublishSubscribeOpenOrCreateError,
+    },
+    /// The service exists with other settings (buffer sizes, publishers, overflow).
+    #[error(
+        "{service}: refused: the service exists with other settings (a process of \
+         another version on this instance?): {source}"
+    )]
+    IncompatibleSettings {
+        /// Service name.
+        service: String,
+        /// iceoryx2's error.
+        #[source]
+        source: PublishSubscribeOpenOrCreateError,
+    },
+    /// The publish-subscribe service could not be opened or created for another reason.
+    #[error("{service}: cannot open or create the service: {source}")]
+    Service {
+        /// Service name.
+        service: String,
+        /// iceoryx2's error.
+        #[source]
+        source: PublishSubscribeOpenOrCreateError,
+    },
+    /// The event service could not be opened or created.
+    #[error("{service}: cannot open or create the event service: {source}")]
+    Event {
+        /// Service name.
+        service: String,
+        /// iceoryx2's error.
+        #[source]
+        source: EventOpenOrCreateError,
+    },
     /// Another process already publishes this topic on this instance.
-    #[error("{service}: another process already publishes here (is a second plant or controller running on this instance?): {detail}")]
+    #[error(
+        "{service}: another process already publishes here (is a second plant or \
+         controller running on this instance?)"
+    )]
     Busy {
         /// Service name.
         service: String,
-        /// iceoryx2's message.
-        detail: String,
+        /// iceoryx2's error.
+        #[source]
+        source: PublisherCreateError,
     },
-    /// The service exists with another sample layout (different build) or settings.
-    #[error("{service}: cannot open: {detail} (a process built with a different sample layout or settings is running on this instance?)")]
-    Incompatible {
+    /// The publisher could not be created for another reason.
+    #[error("{service}: cannot create the publisher: {source}")]
+    Publisher {
         /// Service name.
         service: String,
-        /// iceoryx2's message.
-        detail: String,
+        /// iceoryx2's error.
+        #[source]
+        source: PublisherCreateError,
     },
-    /// Anything else iceoryx2 reported.
-    #[error("{service}: {detail}")]
-    Other {
-        /// Service name (or `node`).
+    /// The subscriber could not be created.
+    #[error("{service}: cannot create the subscriber: {source}")]
+    Subscriber {
+        /// Service name.
         service: String,
-        /// iceoryx2's message.
-        detail: String,
+        /// iceoryx2's error.
+        #[source]
+        source: SubscriberCreateError,
     },
+    /// The notifier could not be created.
+    #[error("{service}: cannot create the notifier: {source}")]
+    Notifier {
+        /// Service name.
+        service: String,
+        /// iceoryx2's error.
+        #[source]
+        source: NotifierCreateError,
+    },
+    /// The listener could not be created.
+    #[error("{service}: cannot create the listener: {source}")]
+    Listener {
+        /// Service name.
+        service: String,
+        /// iceoryx2's error.
+        #[source]
+        source: ListenerCreateError,
+    },
+    /// No sample could be loaned from the publisher's shared memory.
+    #[error("cannot loan a sample to publish: {0}")]
+    Loan(#[source] LoanError),
+    /// A loaned sample could not be sent.
+    #[error("cannot send a sample: {0}")]
+    Send(#[source] SendError),
 }
 
-fn other(service: &str, e: impl core::fmt::Debug) -> IpcError {
-    IpcError::Other {
-        service: service.to_string(),
-        detail: format!("{e:?}"),
+impl IpcError {
+    /// Whether the failure is the user's input to fix (exit code 2): the instance name,
+    /// a busy instance, or processes of another build on it. Otherwise a runtime
+    /// failure (exit code 1).
+    pub fn is_bad_input(&self) -> bool {
+        matches!(
+            self,
+            IpcError::Instance(_)
+                | IpcError::NodeName { .. }
+                | IpcError::ServiceName { .. }
+                | IpcError::Busy { .. }
+                | IpcError::IncompatibleSample { .. }
+                | IpcError::IncompatibleSettings { .. }
+        )
     }
+}
+
+impl From<IpcError> for CliError {
+    fn from(e: IpcError) -> Self {
+        if e.is_bad_input() {
+            CliError::BadInput(e.to_string())
+        } else {
+            CliError::Failed(e.to_string())
+        }
+    }
+}
+
+fn service_name_of(name: &str) -> Result<ServiceName, IpcError> {
+    name.try_into().map_err(|source| IpcError::ServiceName {
+        name: name.to_string(),
+        source,
+    })
 }
 
 /// Creates this process's iceoryx2 node; dead nodes of crashed processes are cleaned up
@@ -79,12 +227,53 @@ fn other(service: &str, e: impl core::fmt::Debug) -> IpcError {
 pub fn node(name: &str) -> Result<Node<Svc>, IpcError> {
     // iceoryx2 warns on stdout/stderr that no config file exists; the defaults are ours.
     set_log_level(LogLevel::Error);
-    let node_name = NodeName::new(name).map_err(|e| other("node", e))?;
+    let node_name = NodeName::new(name).map_err(|source| IpcError::NodeName {
+        name: name.to_string(),
+        source,
+    })?;
     NodeBuilder::new()
         .name(&node_name)
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<Svc>()
-        .map_err(|e| other("node", e))
+        .map_err(|source| IpcError::Node {
+            name: name.to_string(),
+            source,
+        })
+}
+
+/// The base of a fingerprinted type name: `dp::StateSample/v1#…` → `dp::StateSample/v1`.
+fn sample_base(type_name: &'static str) -> &'static str {
+    type_name.split('#').next().unwrap_or(type_name)
+}
+
+/// Classifies a failure to open or create a publish-subscribe service.
+fn pubsub_error<T: ZeroCopySend>(service: &str, e: PublishSubscribeOpenOrCreateError) -> IpcError {
+    use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError as O;
+    let service = service.to_string();
+    match e {
+        PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(O::IncompatibleTypes) => {
+            // SAFETY: type_name only returns the type's constant name.
+            let type_name = unsafe { <T as ZeroCopySend>::type_name() };
+            IpcError::IncompatibleSample {
+                service,
+                sample: sample_base(type_name),
+                type_name,
+                source: e,
+            }
+        }
+        PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(
+            O::IncompatibleMessagingPattern
+            | O::IncompatibleAttributes
+            | O::IncompatibleOverflowBehavior
+            | O::DoesNotSupportRequestedMinBufferSize
+            | O::DoesNotSupportRequestedMinHistorySize
+            | O::DoesNotSupportRequestedMinSubscriberBorrowedSamples
+            | O::DoesNotSupportRequestedAmountOfPublishers
+            | O::DoesNotSupportRequestedAmountOfSubscribers
+            | O::DoesNotSupportRequestedAmountOfNodes,
+        ) => IpcError::IncompatibleSettings { service, source: e },
+        _ => IpcError::Service { service, source: e },
+    }
 }
 
 /// Opens (or creates) the publish-subscribe service of `topic` for payload `T`.
@@ -94,7 +283,7 @@ pub fn pubsub<T: ZeroCopySend + core::fmt::Debug + 'static>(
     topic: Topic,
 ) -> Result<(String, PubSubFactory<Svc, T, ()>), IpcError> {
     let name = service_name(instance, topic)?;
-    let sname: ServiceName = name.as_str().try_into().map_err(|e| other(&name, e))?;
+    let sname = service_name_of(&name)?;
     let f = node
         .service_builder(&sname)
         .publish_subscribe::<T>()
@@ -104,10 +293,7 @@ pub fn pubsub<T: ZeroCopySend + core::fmt::Debug + 'static>(
         .history_size(0)
         .enable_safe_overflow(true)
         .open_or_create()
-        .map_err(|e| IpcError::Incompatible {
-            service: name.clone(),
-            detail: format!("{e:?}"),
-        })?;
+        .map_err(|e| pubsub_error::<T>(&name, e))?;
     Ok((name, f))
 }
 
@@ -117,11 +303,15 @@ pub fn publisher<T: ZeroCopySend + core::fmt::Debug + 'static>(
     instance: &str,
     topic: Topic,
 ) -> Result<Publisher<Svc, T, ()>, IpcError> {
-    let (name, f) = pubsub::<T>(node, instance, topic)?;
-    f.publisher_builder().create().map_err(|e| IpcError::Busy {
-        service: name,
-        detail: format!("{e:?}"),
-    })
+    let (service, f) = pubsub::<T>(node, instance, topic)?;
+    f.publisher_builder()
+        .create()
+        .map_err(|source| match source {
+            PublisherCreateError::ExceedsMaxSupportedPublishers => {
+                IpcError::Busy { service, source }
+            }
+            _ => IpcError::Publisher { service, source },
+        })
 }
 
 /// A subscriber of `topic` with a buffer of `buffer` samples (at most [`MAX_BUFFER`]).
@@ -131,11 +321,11 @@ pub fn subscriber<T: ZeroCopySend + core::fmt::Debug + 'static>(
     topic: Topic,
     buffer: usize,
 ) -> Result<Subscriber<Svc, T, ()>, IpcError> {
-    let (name, f) = pubsub::<T>(node, instance, topic)?;
+    let (service, f) = pubsub::<T>(node, instance, topic)?;
     f.subscriber_builder()
         .buffer_size(buffer.clamp(1, MAX_BUFFER))
         .create()
-        .map_err(|e| other(&name, e))
+        .map_err(|source| IpcError::Subscriber { service, source })
 }
 
 fn event_service(
@@ -150,28 +340,32 @@ fn event_service(
     IpcError,
 > {
     let name = service_name(instance, topic)?;
-    let sname: ServiceName = name.as_str().try_into().map_err(|e| other(&name, e))?;
+    let sname = service_name_of(&name)?;
     let f = node
         .service_builder(&sname)
         .event()
         .open_or_create()
-        .map_err(|e| IpcError::Incompatible {
+        .map_err(|source| IpcError::Event {
             service: name.clone(),
-            detail: format!("{e:?}"),
+            source,
         })?;
     Ok((name, f))
 }
 
 /// A notifier on the event service paired with a topic (`StateEvent`, `CommandEvent`).
 pub fn notifier(node: &Node<Svc>, instance: &str, topic: Topic) -> Result<Notifier<Svc>, IpcError> {
-    let (name, f) = event_service(node, instance, topic)?;
-    f.notifier_builder().create().map_err(|e| other(&name, e))
+    let (service, f) = event_service(node, instance, topic)?;
+    f.notifier_builder()
+        .create()
+        .map_err(|source| IpcError::Notifier { service, source })
 }
 
 /// A listener on the event service paired with a topic.
 pub fn listener(node: &Node<Svc>, instance: &str, topic: Topic) -> Result<Listener<Svc>, IpcError> {
-    let (name, f) = event_service(node, instance, topic)?;
-    f.listener_builder().create().map_err(|e| other(&name, e))
+    let (service, f) = event_service(node, instance, topic)?;
+    f.listener_builder()
+        .create()
+        .map_err(|source| IpcError::Listener { service, source })
 }
 
 /// Sends one sample (loan, write, send), with no allocation.
@@ -179,11 +373,11 @@ pub fn send<T: ZeroCopySend + core::fmt::Debug + Copy + 'static>(
     p: &Publisher<Svc, T, ()>,
     value: T,
 ) -> Result<(), IpcError> {
-    let s = p.loan_uninit().map_err(|e| other("publisher", e))?;
+    let s = p.loan_uninit().map_err(IpcError::Loan)?;
     s.write_payload(value)
         .send()
         .map(|_| ())
-        .map_err(|e| other("publisher", e))
+        .map_err(IpcError::Send)
 }
 
 #[cfg(test)]
@@ -222,7 +416,14 @@ mod tests {
         let _first = publisher::<StateSample>(&n, &inst, Topic::State).unwrap();
         let second = publisher::<StateSample>(&n, &inst, Topic::State);
         match second {
-            Err(IpcError::Busy { service, .. }) => assert!(service.ends_with("/state")),
+            Err(e @ IpcError::Busy { .. }) => {
+                assert!(e.is_bad_input(), "a busy instance is the user's to fix");
+                assert!(e.to_string().contains("/state"), "{e}");
+                assert!(
+                    std::error::Error::source(&e).is_some(),
+                    "iceoryx2's error kept"
+                );
+            }
             other => panic!("expected Busy, got {other:?}"),
         }
     }
@@ -239,6 +440,72 @@ mod tests {
         let n = node("test").unwrap();
         let _p = publisher::<StateSample>(&n, &inst, Topic::State).unwrap();
         let e = publisher::<OldState>(&n, &inst, Topic::State).unwrap_err();
-        assert!(matches!(e, IpcError::Incompatible { .. }), "{e}");
+        assert!(matches!(e, IpcError::IncompatibleSample { .. }), "{e}");
+    }
+
+    mod v_a {
+        #[derive(Debug, Clone, Copy)]
+        #[repr(C)]
+        pub struct Same {
+            pub seq: u64,
+            pub x: f64,
+        }
+        crate::wire_type!(Same, "dp::StateSample/v1", { seq: u64, x: f64 });
+    }
+    mod v_b {
+        /// The same size, alignment and base name as `v_a::Same`, fields swapped.
+        #[derive(Debug, Clone, Copy)]
+        #[repr(C)]
+        pub struct Same {
+            pub x: f64,
+            pub seq: u64,
+        }
+        crate::wire_type!(Same, "dp::StateSample/v1", { x: f64, seq: u64 });
+    }
+
+    /// Two definitions of one sample, same size, same alignment, same `/v1` name, fields
+    /// reordered: the second is refused at connect with a message naming the sample, and
+    /// classified as bad input. Catches a type name without the layout fingerprint (the
+    /// two would connect and misread each other) and an open failure reported as
+    /// anything but a layout mismatch.
+    #[test]
+    fn a_same_size_reordered_sample_is_refused_naming_the_sample() {
+        assert_eq!(
+            core::mem::size_of::<v_a::Same>(),
+            core::mem::size_of::<v_b::Same>()
+        );
+        let inst = unique("fp");
+        let n = node("test").unwrap();
+        let _p = publisher::<v_a::Same>(&n, &inst, Topic::State).unwrap();
+        let e = subscriber::<v_b::Same>(&n, &inst, Topic::State, 4).unwrap_err();
+        match &e {
+            IpcError::IncompatibleSample {
+                sample, type_name, ..
+            } => {
+                assert_eq!(*sample, "dp::StateSample/v1");
+                assert_eq!(*type_name, v_b::Same::TYPE_NAME);
+            }
+            other => panic!("expected IncompatibleSample, got {other:?}"),
+        }
+        let msg = e.to_string();
+        assert!(
+            msg.contains("dp::StateSample/v1") && msg.contains("layout"),
+            "{msg}"
+        );
+        assert!(e.is_bad_input());
+        assert_eq!(CliError::from(e).exit_code(), 2);
+        // The matching definition still connects.
+        subscriber::<v_a::Same>(&n, &inst, Topic::State, 4).unwrap();
+    }
+
+    /// Catches runtime failures classified as bad input (a mid-run IPC failure must
+    /// exit 1, not 2).
+    #[test]
+    fn runtime_failures_are_not_bad_input() {
+        let e = IpcError::Send(SendError::ConnectionBrokenSinceSenderNoLongerExists);
+        assert!(!e.is_bad_input());
+        assert_eq!(CliError::from(e).exit_code(), 1);
+        let e = IpcError::Loan(LoanError::OutOfMemory);
+        assert_eq!(CliError::from(e).exit_code(), 1);
     }
 }

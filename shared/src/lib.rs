@@ -1,6 +1,7 @@
 //! Types and helpers that more than one DP process needs.
 //!
 //! * [`sample`]: the fixed-layout samples exchanged over iceoryx2 shared memory.
+//! * [`fingerprint`]: compile-time layout fingerprints in the samples' type names.
 //! * [`service`]: iceoryx2 service names per instance.
 //! * [`ipc`]: opening the instance's iceoryx2 services with agreed settings.
 //! * [`cli`]: the command-line error and its exit codes, shared by every binary.
@@ -15,6 +16,7 @@
 pub mod cli;
 pub mod clock;
 pub mod config;
+pub mod fingerprint;
 pub mod ipc;
 pub mod rt;
 pub mod sample;

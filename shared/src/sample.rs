@@ -1,11 +1,11 @@
 //! The fixed-layout samples exchanged between processes over iceoryx2.
 //!
-//! Each is `#[repr(C)]`, holds no pointers, and carries an explicit iceoryx2 type name
-//! (with a layout version) so that binaries built separately still match, and binaries
-//! built with a different layout are refused by iceoryx2 instead of misreading memory.
-//! SI units on the wire.
-
-use iceoryx2::prelude::*;
+//! Each is `#[repr(C)]`, holds no pointers, and carries an explicit iceoryx2 type name:
+//! a layout version and a fingerprint of its fields' names, types and offsets computed
+//! at compile time ([`crate::wire_type!`], see [`crate::fingerprint`]), so that binaries
+//! built separately still match, and binaries built with a different layout — even a
+//! same-size reorder or retype — are refused by iceoryx2 at connect instead of
+//! misreading memory. SI units on the wire.
 
 /// Bit flags of [`StateSample::flags`].
 pub mod state_flags {
@@ -28,8 +28,7 @@ pub mod state_flags {
 }
 
 /// Vessel state published by the plant (or the sensor bridge) every tick.
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("dp::StateSample/v1")]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 #[repr(C)]
 pub struct StateSample {
     /// Tick number k.
@@ -62,6 +61,23 @@ pub struct StateSample {
     pub flags: u32,
 }
 
+crate::wire_type!(StateSample, "dp::StateSample/v1", {
+    seq: u64,
+    t_sim: f64,
+    t_pub_ns: u64,
+    x: f64,
+    y: f64,
+    psi: f64,
+    u: f64,
+    v: f64,
+    r: f64,
+    rudder: f64,
+    thrust: f64,
+    wake_late_ns: u64,
+    consecutive_misses: u32,
+    flags: u32,
+});
+
 /// Controller modes of [`CommandSample::mode`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[repr(u32)]
@@ -90,8 +106,7 @@ impl Mode {
 }
 
 /// Command published by the controller in answer to one [`StateSample`].
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("dp::CommandSample/v1")]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 #[repr(C)]
 pub struct CommandSample {
     /// `seq` of the state this command answers.
@@ -112,6 +127,17 @@ pub struct CommandSample {
     pub reserved: u32,
 }
 
+crate::wire_type!(CommandSample, "dp::CommandSample/v1", {
+    seq: u64,
+    t_state_pub_ns: u64,
+    t_state_recv_ns: u64,
+    t_cmd_pub_ns: u64,
+    rudder: f64,
+    thrust: f64,
+    mode: u32,
+    reserved: u32,
+});
+
 /// Outcome of one plant tick, [`TickSample::outcome`].
 pub mod outcome {
     /// The matching command arrived before the deadline and was applied.
@@ -126,8 +152,7 @@ pub mod outcome {
 ///
 /// Together with the [`CommandSample`] and [`TimingSample`] of the same `seq`, it lets
 /// the report attribute every deadline miss to its cause.
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("dp::TickSample/v2")]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 #[repr(C)]
 pub struct TickSample {
     /// Tick number k.
@@ -162,11 +187,28 @@ pub struct TickSample {
     pub late_dropped: u32,
 }
 
+crate::wire_type!(TickSample, "dp::TickSample/v2", {
+    seq: u64,
+    due_ns: u64,
+    wake_ns: u64,
+    state_pub_ns: u64,
+    deadline_ns: u64,
+    cmd_recv_ns: u64,
+    wait_end_ns: u64,
+    period: u64,
+    skipped_before: u64,
+    rudder: f64,
+    thrust: f64,
+    outcome: u32,
+    late_dropped: u32,
+});
+
 /// Why a controller step did not produce a fresh optimised command.
 pub mod rejection {
     /// No rejection.
     pub const NONE: u32 = 0;
-    /// The state contained NaN/inf or out-of-range values.
+    /// The state contained NaN or ±inf (or, from a station keeper's own checks, a value
+    /// out of its range).
     pub const NON_FINITE: u32 = 1;
     /// The state jumped implausibly from the previous one.
     pub const IMPLAUSIBLE_JUMP: u32 = 2;
@@ -174,11 +216,48 @@ pub mod rejection {
     pub const OUT_OF_SEQUENCE: u32 = 3;
     /// Training failed (e.g. a singular system).
     pub const TRAINING_FAILED: u32 = 4;
+    /// A finite value beyond its physical range (speed, yaw rate, heading, position,
+    /// applied rudder or thrust).
+    pub const OUT_OF_RANGE: u32 = 5;
+    /// The source did not flag the state `VALID`.
+    pub const NOT_VALID: u32 = 6;
+    /// The source flagged the state `DEGRADED` (inputs missing or estimated).
+    pub const DEGRADED: u32 = 7;
+    /// The source flagged the state `STALE` (an input older than its freshness limit).
+    pub const STALE: u32 = 8;
+
+    /// Every code, in order.
+    pub const ALL: [u32; 9] = [
+        NONE,
+        NON_FINITE,
+        IMPLAUSIBLE_JUMP,
+        OUT_OF_SEQUENCE,
+        TRAINING_FAILED,
+        OUT_OF_RANGE,
+        NOT_VALID,
+        DEGRADED,
+        STALE,
+    ];
+
+    /// A short snake_case name of a code for reports (`"unknown"` for codes not listed).
+    pub fn name(code: u32) -> &'static str {
+        match code {
+            NONE => "none",
+            NON_FINITE => "non_finite",
+            IMPLAUSIBLE_JUMP => "implausible_jump",
+            OUT_OF_SEQUENCE => "out_of_sequence",
+            TRAINING_FAILED => "training_failed",
+            OUT_OF_RANGE => "out_of_range",
+            NOT_VALID => "not_valid",
+            DEGRADED => "degraded",
+            STALE => "stale",
+            _ => "unknown",
+        }
+    }
 }
 
 /// Per-step timing of the controller's core, published after each command.
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("dp::TimingSample/v2")]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 #[repr(C)]
 pub struct TimingSample {
     /// `seq` of the state this step answered.
@@ -203,6 +282,18 @@ pub struct TimingSample {
     pub rejection: u32,
 }
 
+crate::wire_type!(TimingSample, "dp::TimingSample/v2", {
+    seq: u64,
+    train_ns: u64,
+    predict_ns: u64,
+    optimise_ns: u64,
+    core_ns: u64,
+    core_cpu_ns: u64,
+    wait_start_ns: u64,
+    optimiser_iterations: u32,
+    rejection: u32,
+});
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -221,9 +312,13 @@ mod tests {
         assert_eq!(align_of::<TickSample>(), 8);
     }
 
+    /// Catches a type name that lost its layout version or its fingerprint, a
+    /// fingerprint that is not the one computed from the struct, and two samples that
+    /// share a fingerprint.
     #[test]
-    fn type_names_carry_a_layout_version() {
-        // SAFETY: type_name only returns the static string set by the derive.
+    fn type_names_carry_a_layout_version_and_fingerprint() {
+        use iceoryx2::prelude::ZeroCopySend;
+        // SAFETY: type_name only returns the const string built by `wire_type!`.
         let names = unsafe {
             [
                 <StateSample as ZeroCopySend>::type_name(),
@@ -232,15 +327,19 @@ mod tests {
                 <TickSample as ZeroCopySend>::type_name(),
             ]
         };
-        assert_eq!(
-            names,
-            [
-                "dp::StateSample/v1",
-                "dp::CommandSample/v1",
-                "dp::TimingSample/v2",
-                "dp::TickSample/v2"
-            ]
-        );
+        let expected = [
+            ("dp::StateSample/v1", StateSample::LAYOUT_FINGERPRINT),
+            ("dp::CommandSample/v1", CommandSample::LAYOUT_FINGERPRINT),
+            ("dp::TimingSample/v2", TimingSample::LAYOUT_FINGERPRINT),
+            ("dp::TickSample/v2", TickSample::LAYOUT_FINGERPRINT),
+        ];
+        for (name, (base, fp)) in names.iter().zip(expected) {
+            assert_eq!(*name, format!("{base}#{fp:016x}"));
+        }
+        let mut fps: Vec<u64> = expected.iter().map(|e| e.1).collect();
+        fps.sort_unstable();
+        fps.dedup();
+        assert_eq!(fps.len(), 4);
     }
 
     #[test]
