@@ -2,6 +2,7 @@
 //!
 //! * [`sample`]: the fixed-layout samples exchanged over iceoryx2 shared memory.
 //! * [`service`]: iceoryx2 service names per instance.
+//! * [`describe`]: each process's run description, published for the logger.
 //! * [`ipc`]: opening the instance's iceoryx2 services with agreed settings.
 //! * [`cli`]: the command-line error and its exit codes, shared by every binary.
 //! * [`clock`]: CLOCK_MONOTONIC and thread-CPU clocks in nanoseconds, valid across processes.
@@ -15,6 +16,7 @@
 pub mod cli;
 pub mod clock;
 pub mod config;
+pub mod describe;
 pub mod ipc;
 pub mod rt;
 pub mod sample;

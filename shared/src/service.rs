@@ -21,6 +21,10 @@ pub enum Topic {
     StateEvent,
     /// Event service paired with `Command` (wake-ups).
     CommandEvent,
+    /// Blackboard with the state source's run description ([`crate::describe`]).
+    SourceDescription,
+    /// Blackboard with the controller's run description ([`crate::describe`]).
+    ControllerDescription,
 }
 
 impl Topic {
@@ -32,6 +36,8 @@ impl Topic {
             Topic::Tick => "tick",
             Topic::StateEvent => "state/event",
             Topic::CommandEvent => "command/event",
+            Topic::SourceDescription => "describe/source",
+            Topic::ControllerDescription => "describe/controller",
         }
     }
 }
@@ -79,6 +85,10 @@ mod tests {
         assert_eq!(
             service_name("x", Topic::StateEvent).unwrap(),
             "dp/x/state/event"
+        );
+        assert_eq!(
+            service_name("x", Topic::ControllerDescription).unwrap(),
+            "dp/x/describe/controller"
         );
     }
 
