@@ -3,12 +3,14 @@
 
 mod common;
 
-use bench::runlog::{read_log, StateRecord};
-use common::{out_dir, run, text};
+use bench::recorder::read_log;
 
-fn states_by_seq(states: &[StateRecord]) -> Vec<StateRecord> {
+use common::{out_dir, run, text};
+use shared::StateSample;
+
+fn states_by_seq(states: &[StateSample]) -> Vec<StateSample> {
     // Tick 0 is republished until the controller answers it: keep one state per seq.
-    let mut v: Vec<StateRecord> = Vec::new();
+    let mut v: Vec<StateSample> = Vec::new();
     for s in states {
         if v.last().is_none_or(|l| s.seq > l.seq) {
             v.push(*s);

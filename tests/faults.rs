@@ -93,7 +93,7 @@ fn killing_the_logger_does_not_disturb_the_loop() {
     assert_eq!(ps["ticks"].as_u64(), Some(20000), "{ps}");
     assert_eq!(ps["misses"].as_u64(), Some(0), "{ps}");
     assert!(c.status.success(), "{}", text(&c));
-    let l = bench::runlog::read_log(&log).expect("a killed logger leaves a readable log");
+    let l = bench::recorder::read_log(&log).expect("a killed logger leaves a readable log");
     assert!(l.truncated, "no End trailer after SIGKILL");
     assert!(!l.states.is_empty());
 }

@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Stdio};
 use std::time::{Duration, Instant};
 
-use bench::runlog::{read_log, Header, RunLog};
+use bench::recorder::{read_log, Header, RunLog};
 use common::{out_dir, text};
 use shared::sample::outcome;
 

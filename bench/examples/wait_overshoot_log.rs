@@ -8,7 +8,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let path = std::env::args()
         .nth(1)
         .ok_or("usage: wait_overshoot_log RUN.dplog")?;
-    let log = bench::runlog::read_log(std::path::Path::new(&path))?;
+    let log = bench::recorder::read_log(std::path::Path::new(&path))?;
     let mut v: Vec<u64> = log
         .ticks
         .iter()

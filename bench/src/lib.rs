@@ -4,6 +4,7 @@
 //! * [`sim`]: deterministic in-process closed-loop runs.
 //! * [`metrics`]: station-keeping quality figures.
 //! * [`exact`]: the exact-model baseline controller (links the plant; bench only).
+//! * [`recorder`]: the run log (schema, writer, reader) and the logger process.
 //! * [`analysis`]: a run log in, its figures out (misses by cause, latencies); pure.
 //! * [`report`]: the report's files (report.json, .hgrm, .hlog, SVG) and text summary.
 //! * [`cli`]: the `bench` command line.
@@ -16,10 +17,9 @@ pub mod exact;
 pub mod ipc;
 pub mod keepers;
 pub mod launcher;
-pub mod logger;
 pub mod metrics;
 pub mod paper;
 pub mod plot;
+pub mod recorder;
 pub mod report;
-pub mod runlog;
 pub mod sim;

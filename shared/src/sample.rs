@@ -3,9 +3,11 @@
 //! Each is `#[repr(C)]`, holds no pointers, and carries an explicit iceoryx2 type name
 //! (with a layout version) so that binaries built separately still match, and binaries
 //! built with a different layout are refused by iceoryx2 instead of misreading memory.
-//! SI units on the wire.
+//! SI units on the wire. They derive serde so that the run log records them as they are
+//! (postcard, fields in declaration order: a field change is a run-log format change).
 
 use iceoryx2::prelude::*;
+use serde::{Deserialize, Serialize};
 
 /// Bit flags of [`StateSample::flags`].
 pub mod state_flags {
@@ -28,7 +30,7 @@ pub mod state_flags {
 }
 
 /// Vessel state published by the plant (or the sensor bridge) every tick.
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize)]
 #[type_name("dp::StateSample/v1")]
 #[repr(C)]
 pub struct StateSample {
@@ -90,7 +92,7 @@ impl Mode {
 }
 
 /// Command published by the controller in answer to one [`StateSample`].
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize)]
 #[type_name("dp::CommandSample/v1")]
 #[repr(C)]
 pub struct CommandSample {
@@ -126,7 +128,7 @@ pub mod outcome {
 ///
 /// Together with the [`CommandSample`] and [`TimingSample`] of the same `seq`, it lets
 /// the report attribute every deadline miss to its cause.
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize)]
 #[type_name("dp::TickSample/v2")]
 #[repr(C)]
 pub struct TickSample {
@@ -177,7 +179,7 @@ pub mod rejection {
 }
 
 /// Per-step timing of the controller's core, published after each command.
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize)]
 #[type_name("dp::TimingSample/v2")]
 #[repr(C)]
 pub struct TimingSample {

@@ -4,7 +4,8 @@
 use shared::sample::outcome;
 
 use super::misses::in_time;
-use crate::runlog::{CommandRecord, RunLog, StateRecord, TickRecord, TimingRecord};
+use crate::recorder::RunLog;
+use shared::{CommandSample, StateSample, TickSample, TimingSample};
 
 /// Period: 1 kHz.
 pub const P: u64 = 1_000_000;
@@ -45,12 +46,12 @@ pub fn run_n(n: u64, period: impl Fn(u64) -> u64) -> RunLog {
         };
         let recv = state_pub + 5_000;
         let cmd_pub = recv + 45_000;
-        log.states.push(StateRecord {
+        log.states.push(StateSample {
             seq: k,
             t_pub_ns: state_pub,
             ..Default::default()
         });
-        log.commands.push(CommandRecord {
+        log.commands.push(CommandSample {
             seq: k,
             t_state_pub_ns: state_pub,
             t_state_recv_ns: recv,
@@ -58,14 +59,14 @@ pub fn run_n(n: u64, period: impl Fn(u64) -> u64) -> RunLog {
             mode: shared::sample::Mode::Auto as u32,
             ..Default::default()
         });
-        log.timings.push(TimingRecord {
+        log.timings.push(TimingSample {
             seq: k,
             core_ns: 40_000,
             core_cpu_ns: 38_000,
             wait_start_ns: prev_cmd_pub + 1_000,
             ..Default::default()
         });
-        log.ticks.push(TickRecord {
+        log.ticks.push(TickSample {
             seq: k,
             due_ns: due,
             wake_ns: wake,
@@ -81,13 +82,13 @@ pub fn run_n(n: u64, period: impl Fn(u64) -> u64) -> RunLog {
     log
 }
 
-pub fn tick(log: &mut RunLog, k: u64) -> &mut TickRecord {
+pub fn tick(log: &mut RunLog, k: u64) -> &mut TickSample {
     log.ticks.iter_mut().find(|t| t.seq == k).unwrap()
 }
-pub fn cmd(log: &mut RunLog, k: u64) -> &mut CommandRecord {
+pub fn cmd(log: &mut RunLog, k: u64) -> &mut CommandSample {
     log.commands.iter_mut().find(|c| c.seq == k).unwrap()
 }
-pub fn timing(log: &mut RunLog, k: u64) -> &mut TimingRecord {
+pub fn timing(log: &mut RunLog, k: u64) -> &mut TimingSample {
     log.timings.iter_mut().find(|t| t.seq == k).unwrap()
 }
 /// The controller published nothing for `k`: the plant waited in vain until 10 µs

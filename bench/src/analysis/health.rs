@@ -13,7 +13,7 @@
 
 use serde::Serialize;
 
-use crate::runlog::{LogTopic, RunLog};
+use crate::recorder::{LogTopic, RunLog};
 
 /// Samples lost by the logger, per topic.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]

@@ -25,7 +25,7 @@ use hdrhistogram::Histogram;
 use serde::Serialize;
 
 use super::Join;
-use crate::runlog::{CommandRecord, TickRecord, TimingRecord};
+use shared::{CommandSample, TickSample, TimingSample};
 
 /// Histogram names, in print order.
 pub const LATENCY_NAMES: [&str; 8] = [
@@ -161,9 +161,9 @@ impl Sink {
 /// `period_ns`: the schedule's period (0 in lock-step: no wake lateness); `origin_ns`:
 /// the start of interval 0.
 pub(crate) fn collect(
-    ticks: &[&TickRecord],
-    commands: &[&CommandRecord],
-    timings: &[&TimingRecord],
+    ticks: &[&TickSample],
+    commands: &[&CommandSample],
+    timings: &[&TimingSample],
     j: &Join,
     period_ns: u64,
     origin_ns: u64,

@@ -77,8 +77,8 @@
 use serde::Serialize;
 
 use super::Join;
-use crate::runlog::TickRecord;
 use shared::sample::Mode;
+use shared::TickSample;
 
 /// Shares of the deadline offset `D` per stage (module doc). Each in (0, 1].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -361,7 +361,7 @@ pub struct Misses {
 }
 
 /// The strict in-time check: received while the plant waited, by the deadline.
-pub fn in_time(t: &TickRecord) -> bool {
+pub fn in_time(t: &TickSample) -> bool {
     t.cmd_recv_ns != 0 && t.cmd_recv_ns <= t.deadline_ns
 }
 
@@ -488,7 +488,7 @@ pub fn attribute(tl: &Timeline, b: &Budgets) -> (Cause, Option<Stage>, StageSet)
 }
 
 /// Deadline offset `D` of a tick.
-fn offset_of(t: &TickRecord) -> u64 {
+fn offset_of(t: &TickSample) -> u64 {
     let from = if t.due_ns != 0 {
         t.due_ns
     } else {
@@ -498,7 +498,7 @@ fn offset_of(t: &TickRecord) -> u64 {
 }
 
 /// The timeline of tick `t` from the joined records.
-fn timeline(t: &TickRecord, j: &Join, b: &Budgets) -> Timeline {
+fn timeline(t: &TickSample, j: &Join, b: &Budgets) -> Timeline {
     let offset = offset_of(t);
     let core_budget = b.ns(offset).core;
     let cmd = j.command(t);
@@ -545,7 +545,7 @@ fn timeline(t: &TickRecord, j: &Join, b: &Budgets) -> Timeline {
 }
 
 /// Was a controller running for tick `t`, which no command answered (module doc)?
-fn presence(t: &TickRecord, j: &Join, overran: &dyn Fn(u64) -> bool) -> Presence {
+fn presence(t: &TickSample, j: &Join, overran: &dyn Fn(u64) -> bool) -> Presence {
     let prev = j.prev_command(t.seq);
     if let Some(p) = prev.filter(|p| p.t_cmd_pub_ns > t.state_pub_ns) {
         return Presence::Running {
@@ -581,14 +581,14 @@ fn presence(t: &TickRecord, j: &Join, overran: &dyn Fn(u64) -> bool) -> Presence
 /// each tick is its own period (`seq`). `dropped_after`: ticks the logger lost after the
 /// last one it received.
 pub fn count(
-    ticks: &[&TickRecord],
+    ticks: &[&TickSample],
     j: &Join,
     b: &Budgets,
     timed: bool,
     dropped_after: u64,
 ) -> Misses {
-    let period_of = |t: &TickRecord| if timed { t.period } else { t.seq };
-    let mut ticks: Vec<&TickRecord> = ticks.to_vec();
+    let period_of = |t: &TickSample| if timed { t.period } else { t.seq };
+    let mut ticks: Vec<&TickSample> = ticks.to_vec();
     ticks.sort_by_key(|t| (period_of(t), t.seq));
     ticks.dedup_by_key(|t| period_of(t));
     let mut m = Misses::default();
@@ -662,7 +662,7 @@ mod tests {
     use super::*;
     use crate::analysis::fixture::*;
     use crate::analysis::{analyse, Settings};
-    use crate::runlog::{LogTopic, RunLog};
+    use crate::recorder::{LogTopic, RunLog};
     use shared::sample::outcome;
 
     struct Row {

@@ -26,8 +26,9 @@ pub use latency::{Latencies, LatencyStats, LATENCY_NAMES};
 pub use misses::{Budgets, Cause, Miss, MissCauses, MissFlags, Misses, Stage};
 
 use crate::metrics::{Quality, Step};
-use crate::runlog::{CommandRecord, LogTopic, RunLog, TickRecord, TimingRecord};
+use crate::recorder::{LogTopic, RunLog};
 use shared::Scenario;
+use shared::{CommandSample, TickSample, TimingSample};
 
 /// Settings of the analysis.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -74,20 +75,20 @@ pub struct Analysis {
 
 /// Lookups between the good records of one log.
 pub struct Join<'a> {
-    commands: HashMap<u64, &'a CommandRecord>,
-    commands_by_state: HashMap<(u64, u64), &'a CommandRecord>,
-    timings: HashMap<u64, &'a TimingRecord>,
-    ticks: HashMap<u64, &'a TickRecord>,
+    commands: HashMap<u64, &'a CommandSample>,
+    commands_by_state: HashMap<(u64, u64), &'a CommandSample>,
+    timings: HashMap<u64, &'a TimingSample>,
+    ticks: HashMap<u64, &'a TickSample>,
     /// (seq, index into `sorted`) of the commands in seq order, one per seq.
-    sorted: Vec<&'a CommandRecord>,
+    sorted: Vec<&'a CommandSample>,
 }
 
 impl<'a> Join<'a> {
     /// Indexes the records (the first of each seq wins).
     pub fn new(
-        commands: &[&'a CommandRecord],
-        timings: &[&'a TimingRecord],
-        ticks: &[&'a TickRecord],
+        commands: &[&'a CommandSample],
+        timings: &[&'a TimingSample],
+        ticks: &[&'a TickSample],
     ) -> Self {
         let mut j = Self {
             commands: HashMap::with_capacity(commands.len()),
@@ -115,7 +116,7 @@ impl<'a> Join<'a> {
 
     /// The command answering tick `t` (the one answering its very publication first:
     /// tick 0's state is republished until answered).
-    pub fn command(&self, t: &TickRecord) -> Option<&'a CommandRecord> {
+    pub fn command(&self, t: &TickSample) -> Option<&'a CommandSample> {
         self.commands_by_state
             .get(&(t.seq, t.state_pub_ns))
             .or_else(|| self.commands.get(&t.seq))
@@ -123,28 +124,28 @@ impl<'a> Join<'a> {
     }
 
     /// The first command with this seq.
-    pub fn command_by_seq(&self, seq: u64) -> Option<&'a CommandRecord> {
+    pub fn command_by_seq(&self, seq: u64) -> Option<&'a CommandSample> {
         self.commands.get(&seq).copied()
     }
 
     /// The first timing with this seq.
-    pub fn timing(&self, seq: u64) -> Option<&'a TimingRecord> {
+    pub fn timing(&self, seq: u64) -> Option<&'a TimingSample> {
         self.timings.get(&seq).copied()
     }
 
     /// The first tick with this seq.
-    pub fn tick(&self, seq: u64) -> Option<&'a TickRecord> {
+    pub fn tick(&self, seq: u64) -> Option<&'a TickSample> {
         self.ticks.get(&seq).copied()
     }
 
     /// The command with the largest seq below `seq`.
-    pub fn prev_command(&self, seq: u64) -> Option<&'a CommandRecord> {
+    pub fn prev_command(&self, seq: u64) -> Option<&'a CommandSample> {
         let i = self.sorted.partition_point(|c| c.seq < seq);
         i.checked_sub(1).map(|i| self.sorted[i])
     }
 
     /// The command with the smallest seq above `seq`.
-    pub fn next_command(&self, seq: u64) -> Option<&'a CommandRecord> {
+    pub fn next_command(&self, seq: u64) -> Option<&'a CommandSample> {
         let i = self.sorted.partition_point(|c| c.seq <= seq);
         self.sorted.get(i).copied()
     }
@@ -174,17 +175,17 @@ pub fn analyse(log: &RunLog, settings: &Settings) -> Analysis {
     }
     let span = span::Span::of(log);
     let origin = span.map_or(0, |s| s.origin);
-    let ticks: Vec<&TickRecord> = log
+    let ticks: Vec<&TickSample> = log
         .ticks
         .iter()
         .filter(|t| span.is_some_and(|s| s.tick_ok(t)))
         .collect();
-    let commands: Vec<&CommandRecord> = log
+    let commands: Vec<&CommandSample> = log
         .commands
         .iter()
         .filter(|c| span.is_none_or(|s| s.command_ok(c)))
         .collect();
-    let timings: Vec<&TimingRecord> = log
+    let timings: Vec<&TimingSample> = log
         .timings
         .iter()
         .filter(|t| span.is_none_or(|s| s.timing_ok(t)))

@@ -17,7 +17,9 @@
 //! records are counted and left out of every figure; a bad tick's period counts as
 //! unknown, like a tick the logger lost.
 
-use crate::runlog::{CommandRecord, RunLog, StateRecord, TickRecord, TimingRecord};
+use crate::recorder::RunLog;
+
+use shared::{CommandSample, StateSample, TickSample, TimingSample};
 
 /// Widening of the span on each side (ns).
 pub const GRACE_NS: u64 = 60_000_000_000;
@@ -92,7 +94,7 @@ impl Span {
     /// in the span, and (timed modes) its period index is consistent: at least its seq
     /// (the plant never reuses a period), at most the periods the span can hold, and
     /// `skipped_before ≤ period`.
-    pub fn tick_ok(&self, t: &TickRecord) -> bool {
+    pub fn tick_ok(&self, t: &TickSample) -> bool {
         let set = t.wake_ns != 0 && t.state_pub_ns != 0 && t.deadline_ns != 0;
         let times = [
             t.due_ns,
@@ -110,19 +112,19 @@ impl Span {
     }
 
     /// Every timestamp of the command is in the span.
-    pub fn command_ok(&self, c: &CommandRecord) -> bool {
+    pub fn command_ok(&self, c: &CommandSample) -> bool {
         [c.t_state_pub_ns, c.t_state_recv_ns, c.t_cmd_pub_ns]
             .iter()
             .all(|&x| self.holds(x))
     }
 
     /// The timing's wait start is in the span (its durations saturate in the histograms).
-    pub fn timing_ok(&self, t: &TimingRecord) -> bool {
+    pub fn timing_ok(&self, t: &TimingSample) -> bool {
         self.holds(t.wait_start_ns)
     }
 
     /// The state's publication time is in the span.
-    pub fn state_ok(&self, s: &StateRecord) -> bool {
+    pub fn state_ok(&self, s: &StateSample) -> bool {
         self.holds(s.t_pub_ns)
     }
 }
@@ -130,7 +132,7 @@ impl Span {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::runlog::RunLog;
+    use crate::recorder::RunLog;
 
     fn log_with_wakes(wakes: &[u64]) -> RunLog {
         let mut log = RunLog::default();
@@ -138,7 +140,7 @@ mod tests {
         log.header.steps_planned = wakes.len() as u64;
         log.header.mode = "rate".into();
         for (i, &w) in wakes.iter().enumerate() {
-            log.ticks.push(TickRecord {
+            log.ticks.push(TickSample {
                 seq: i as u64,
                 period: i as u64,
                 wake_ns: w,

@@ -3,7 +3,8 @@
 use shared::{Scenario, VesselConfig};
 
 use crate::metrics::{self, Quality, Step};
-use crate::runlog::{RunLog, StateRecord};
+use crate::recorder::RunLog;
+use shared::StateSample;
 
 /// The vessel of a run: the `vessel_toml` the launcher put into the header's config, or
 /// the built-in Mariner.
@@ -29,7 +30,7 @@ pub fn scenario_of(log: &RunLog) -> Result<Scenario, String> {
 }
 
 /// Non-dimensional steps of `states` (one per seq, in seq order).
-pub fn steps_of(states: &[&StateRecord], vessel: &VesselConfig) -> Vec<Step> {
+pub fn steps_of(states: &[&StateSample], vessel: &VesselConfig) -> Vec<Step> {
     let u = vessel.units();
     let mut states = states.to_vec();
     states.sort_by_key(|s| s.seq);

@@ -1,9 +1,10 @@
-//! `bench export LOG --csv DIR`: one CSV file per record type of a run log.
+//! `bench export LOG --csv DIR`: one CSV file per sample type of a run log.
 //!
 //! `state.csv`, `command.csv`, `timing.csv` and `tick.csv`, each with a header row whose
 //! column names carry their unit (`_ns`, `_m`, `_rad`, `_mps`, `_radps`, `_s`, `_nd` for
 //! non-dimensional; flags, modes and outcomes are the integers of `shared::sample`).
-//! Records are written in log order; numbers use Rust's shortest exact decimal form, so
+//! The processes' run descriptions go to `descriptions.json` (a JSON array, in log
+//! order). Records are written in log order; numbers use Rust's shortest exact decimal form, so
 //! pandas (`read_csv`) and spreadsheets read them as numbers.
 
 use clap::Args;
@@ -12,7 +13,7 @@ use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
 use super::CliError;
-use crate::runlog::{LogReader, Record, RunLogError};
+use crate::recorder::{LogReader, Record, RunLogError};
 
 /// `bench export` arguments.
 #[derive(Debug, Args)]
@@ -57,6 +58,8 @@ pub const TICK_COLUMNS: &str = "seq,due_ns,wake_ns,state_pub_ns,deadline_ns,cmd_
 pub struct ExportSummary {
     /// Rows per file: state, command, timing, tick.
     pub rows: [u64; 4],
+    /// Run descriptions written to `descriptions.json`.
+    pub descriptions: u64,
     /// The log was cut short or not closed.
     pub truncated: bool,
 }
@@ -124,6 +127,7 @@ pub fn export_csv(log: &Path, dir: &Path) -> Result<ExportSummary, ExportError> 
     let mut timing = Csv::create(dir, "timing.csv", TIMING_COLUMNS)?;
     let mut tick = Csv::create(dir, "tick.csv", TICK_COLUMNS)?;
     let mut sum = ExportSummary::default();
+    let mut descriptions = Vec::new();
     while let Some(rec) = reader.next_record()? {
         match rec {
             Record::State(s) => {
@@ -189,10 +193,22 @@ pub fn export_csv(log: &Path, dir: &Path) -> Result<ExportSummary, ExportError> 
                     &t.late_dropped,
                 ])?;
             }
+            Record::Description { json } => {
+                sum.descriptions += 1;
+                // Kept as written; a description that is not JSON is kept as a string.
+                descriptions
+                    .push(serde_json::from_str(&json).unwrap_or(serde_json::Value::String(json)));
+            }
             Record::Dropped { .. } | Record::SeqGap { .. } | Record::End { .. } => {}
         }
     }
     sum.truncated = reader.truncated();
+    let path = dir.join("descriptions.json");
+    let text = serde_json::to_string_pretty(&descriptions).unwrap_or_default() + "\n";
+    std::fs::write(&path, text).map_err(|source| ExportError::Write {
+        path: path.display().to_string(),
+        source,
+    })?;
     for c in [state, command, timing, tick] {
         c.finish()?;
     }
@@ -206,11 +222,12 @@ pub fn run(a: ExportArgs) -> Result<(), CliError> {
         ExportError::Write { .. } => CliError::Failed(e.to_string()),
     })?;
     println!(
-        "exported {} state, {} command, {} timing, {} tick rows to {}{}",
+        "exported {} state, {} command, {} timing, {} tick rows and {} run descriptions to {}{}",
         s.rows[0],
         s.rows[1],
         s.rows[2],
         s.rows[3],
+        s.descriptions,
         a.csv.display(),
         if s.truncated {
             " (the log is truncated: rows up to the last complete record)"
@@ -224,8 +241,11 @@ pub fn run(a: ExportArgs) -> Result<(), CliError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::runlog::{Header, LogWriter, StateRecord, TickRecord};
+    use crate::recorder::{Header, LogWriter};
+    use shared::{StateSample, TickSample};
 
+    /// Catches a sample field going to the wrong column or missing, a unit-less header,
+    /// a run description not exported, and a missing log not being an input error.
     #[test]
     fn csv_files_have_unit_headers_and_one_row_per_record() {
         let dir = std::env::temp_dir().join(format!("export-{}", std::process::id()));
@@ -234,7 +254,7 @@ mod tests {
         let log = dir.join("run.dplog");
         let mut w = LogWriter::create(&log, &Header::new("t-export")).unwrap();
         for k in 0..3 {
-            w.write(&Record::State(StateRecord {
+            w.write(&Record::State(StateSample {
                 seq: k,
                 x: 0.5 * k as f64,
                 psi: -1e-9,
@@ -242,7 +262,7 @@ mod tests {
             }))
             .unwrap();
         }
-        w.write(&Record::Tick(TickRecord {
+        w.write(&Record::Tick(TickSample {
             seq: 0,
             wait_end_ns: 5,
             period: 7,
@@ -251,10 +271,22 @@ mod tests {
             ..Default::default()
         }))
         .unwrap();
+        let mut d =
+            shared::describe::RunDescription::new(shared::describe::Role::Plant, "t-export");
+        d.scenario_toml = "[scenario]\n".into();
+        w.write(&Record::Description {
+            json: serde_json::to_string(&d).unwrap(),
+        })
+        .unwrap();
         w.finish().unwrap();
         let out = dir.join("csv");
         let s = export_csv(&log, &out).unwrap();
         assert_eq!(s.rows, [3, 0, 0, 1]);
+        assert_eq!(s.descriptions, 1);
+        let ds: Vec<shared::describe::RunDescription> =
+            serde_json::from_str(&std::fs::read_to_string(out.join("descriptions.json")).unwrap())
+                .unwrap();
+        assert_eq!(ds, vec![d]);
         assert!(!s.truncated);
         let read = |n: &str| std::fs::read_to_string(out.join(n)).unwrap();
         let state = read("state.csv");

@@ -1,12 +1,12 @@
-//! `bench logger`: the logger process (started by the launcher; see [`crate::logger`]).
+//! `bench logger`: the logger process (started by the launcher; see [`crate::recorder::logger`]).
 
 use clap::Args;
 use std::path::PathBuf;
 use std::time::Duration;
 
 use super::CliError;
-use crate::logger::{install_signal_handlers, Logger, LoggerConfig, LoggerError};
-use crate::runlog::Header;
+use crate::recorder::logger::{install_signal_handlers, Logger, LoggerConfig, LoggerError};
+use crate::recorder::Header;
 
 /// `bench logger` arguments.
 #[derive(Debug, Args)]
@@ -17,7 +17,7 @@ pub struct LoggerArgs {
     /// Run log to write (truncated if it exists).
     #[arg(long, value_name = "FILE", default_value = "run.dplog")]
     pub out: PathBuf,
-    /// Header as JSON (a serialised `bench::runlog::Header`): a file path, or the JSON
+    /// Header as JSON (a serialised `bench::recorder::Header`): a file path, or the JSON
     /// text itself if it starts with `{`. Without it, a minimal header is written.
     #[arg(long, value_name = "FILE|JSON")]
     pub header: Option<String>,
@@ -89,12 +89,13 @@ pub fn run(a: LoggerArgs) -> Result<(), CliError> {
     let logger = Logger::open(cfg).map_err(fail)?;
     let s = logger.run(stop).map_err(fail)?;
     eprintln!(
-        "logger: {} records ({} state, {} command, {} timing, {} tick), {} samples lost in {} seq gaps, stopped by {:?} -> {}",
+        "logger: {} records ({} state, {} command, {} timing, {} tick, {} run descriptions), {} samples lost in {} seq gaps, stopped by {:?} -> {}",
         s.end.records,
         s.samples[0],
         s.samples[1],
         s.samples[2],
         s.samples[3],
+        s.descriptions,
         s.end.dropped,
         s.end.seq_gaps,
         s.stopped_by,

@@ -9,7 +9,7 @@ use std::time::Duration;
 
 use super::CliError;
 use crate::launcher::{self, Proc};
-use crate::runlog::{Header, Knob, RealtimeSettings};
+use crate::recorder::{Header, Knob, RealtimeSettings};
 use shared::config::check_range;
 use shared::rt::RtReport;
 use shared::Scenario;

@@ -34,7 +34,7 @@ pub use text::{print_report, render};
 use crate::analysis::misses::BudgetsNs;
 use crate::analysis::{analyse, Analysis};
 use crate::metrics::Quality;
-use crate::runlog::{read_log, RealtimeSettings, RunLog, RunLogError};
+use crate::recorder::{read_log, RealtimeSettings, RunLog, RunLogError};
 
 /// The log file inside a run directory.
 pub const LOG_FILE: &str = "run.dplog";
@@ -300,7 +300,7 @@ fn write_outputs(report: &mut Report, log: &RunLog, a: &Analysis) -> Result<(), 
 mod tests {
     use super::*;
     use crate::analysis::fixture::*;
-    use crate::runlog::{Knob, LogTopic, LogWriter, Record};
+    use crate::recorder::{Knob, LogTopic, LogWriter, Record};
     use hdrhistogram::serialization::interval_log::{IntervalLogIterator, LogEntry};
     use hdrhistogram::Histogram;
     use shared::Scenario;

@@ -8,7 +8,7 @@ use super::Report;
 use crate::analysis::station::vessel_of;
 use crate::metrics::Step;
 use crate::plot::{self, Panel, Series, Style};
-use crate::runlog::RunLog;
+use crate::recorder::RunLog;
 use shared::Scenario;
 
 fn plot_warning(report: &mut Report, name: &str, r: Result<(), plot::PlotError>) {

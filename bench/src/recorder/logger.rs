@@ -1,5 +1,6 @@
 //! The logger process: subscribes to an instance's four topics and writes every sample
-//! to a [run log](crate::runlog).
+//! to a [run log](super), with the run descriptions the processes publish
+//! ([`shared::describe`]).
 //!
 //! It is not real-time and must never slow the control loop: the publishers use
 //! iceoryx2's safe overflow (the oldest unread sample is overwritten, see
@@ -15,22 +16,34 @@
 //! [`install_signal_handlers`]), or [`LoggerConfig::final_grace`] after a state with
 //! [`state_flags::FINAL`], or after [`LoggerConfig::max_duration`]; then it writes the
 //! `End` trailer.
+//!
+//! Run descriptions: every [`DESCRIBE_POLL`] (and as soon as the first state arrives)
+//! the logger reads the state source's and the controller's description blackboards and
+//! writes a [`Record::Description`] for each one it has not seen yet (a restarted
+//! process, or a changed description, is written again). The reader folds them into the
+//! header, so a run started by hand has the same header as one started by `bench run`.
 
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
+use shared::describe::{self, RunDescription};
 use shared::ipc::{self, Sub, MAX_BUFFER};
 use shared::sample::state_flags;
 use shared::service::Topic;
 use shared::{CommandSample, StateSample, TickSample, TimingSample};
 
-use crate::runlog::{EndSummary, Header, LogTopic, LogWriter, Record, RunLogError};
+use super::schema::{EndSummary, Header, LogTopic, Record, RunLogError};
+use super::writer::LogWriter;
 
 /// Seconds of samples each subscriber buffer holds.
 pub const BUFFER_SECONDS: f64 = 0.2;
 /// Smallest subscriber buffer.
 pub const MIN_BUFFER: usize = 64;
+/// How often the logger reads the processes' run descriptions.
+pub const DESCRIBE_POLL: Duration = Duration::from_millis(250);
+/// The description services the logger reads, in order.
+const DESCRIBED: [Topic; 2] = [Topic::SourceDescription, Topic::ControllerDescription];
 
 /// Logger failures.
 #[derive(Debug, thiserror::Error)]
@@ -134,6 +147,10 @@ pub struct LoggerSummary {
     pub samples: [u64; 4],
     /// Receive errors (each skipped).
     pub receive_errors: u64,
+    /// Run descriptions written.
+    pub descriptions: u64,
+    /// Run descriptions that could not be read (each skipped).
+    pub description_errors: u64,
     /// Why it stopped.
     pub stopped_by: StopReason,
 }
@@ -174,6 +191,10 @@ pub struct Logger {
     samples: [u64; 4],
     receive_errors: u64,
     final_state: Option<(u64, Instant)>,
+    described: [Option<RunDescription>; 2],
+    descriptions: u64,
+    description_errors: u64,
+    last_describe: Option<Instant>,
     // Keep the node alive as long as its ports.
     _node: ipc::IpcNode,
 }
@@ -211,6 +232,10 @@ impl Logger {
             samples: [0; 4],
             receive_errors: 0,
             final_state: None,
+            described: [None, None],
+            descriptions: 0,
+            description_errors: 0,
+            last_describe: None,
             _node: node,
         })
     }
@@ -225,6 +250,35 @@ impl Logger {
         self.receive_errors += 1;
     }
 
+    /// Reads the description services and writes each description not written yet.
+    pub fn poll_descriptions(&mut self) -> Result<(), LoggerError> {
+        self.last_describe = Some(Instant::now());
+        for (i, topic) in DESCRIBED.into_iter().enumerate() {
+            match describe::read(&self._node, &self.cfg.instance, topic) {
+                Ok(Some(d)) if self.described[i].as_ref() != Some(&d) => {
+                    match serde_json::to_string(&d) {
+                        Ok(json) => {
+                            self.writer.write(&Record::Description { json })?;
+                            self.descriptions += 1;
+                            self.described[i] = Some(d);
+                        }
+                        Err(e) => self.note_description_error(topic, e),
+                    }
+                }
+                Ok(_) => {}
+                Err(e) => self.note_description_error(topic, e),
+            }
+        }
+        Ok(())
+    }
+
+    fn note_description_error(&mut self, topic: Topic, e: impl std::fmt::Display) {
+        if self.description_errors == 0 {
+            eprintln!("logger: run description ({topic:?}): {e} (further errors counted only)");
+        }
+        self.description_errors += 1;
+    }
+
     fn logged(&mut self, topic: LogTopic, seq: u64, rec: Record) -> Result<(), LoggerError> {
         let i = topic as usize;
         if let Some((from, to)) = self.seq[i].observe(seq) {
@@ -237,6 +291,7 @@ impl Logger {
 
     /// Drains every subscriber once; returns the samples written.
     pub fn poll_once(&mut self) -> Result<u64, LoggerError> {
+        let had_state = self.samples[LogTopic::State as usize] > 0;
         let mut n = 0;
         loop {
             match self.state.receive() {
@@ -246,7 +301,7 @@ impl Logger {
                     if v.flags & state_flags::FINAL != 0 && self.final_state.is_none() {
                         self.final_state = Some((v.seq, Instant::now()));
                     }
-                    self.logged(LogTopic::State, v.seq, Record::State(v.into()))?;
+                    self.logged(LogTopic::State, v.seq, Record::State(v))?;
                     n += 1;
                 }
                 Ok(None) => break,
@@ -261,7 +316,7 @@ impl Logger {
                 Ok(Some(s)) => {
                     let v = *s.payload();
                     drop(s);
-                    self.logged(LogTopic::Command, v.seq, Record::Command(v.into()))?;
+                    self.logged(LogTopic::Command, v.seq, Record::Command(v))?;
                     n += 1;
                 }
                 Ok(None) => break,
@@ -276,7 +331,7 @@ impl Logger {
                 Ok(Some(s)) => {
                     let v = *s.payload();
                     drop(s);
-                    self.logged(LogTopic::Timing, v.seq, Record::Timing(v.into()))?;
+                    self.logged(LogTopic::Timing, v.seq, Record::Timing(v))?;
                     n += 1;
                 }
                 Ok(None) => break,
@@ -291,7 +346,7 @@ impl Logger {
                 Ok(Some(s)) => {
                     let v = *s.payload();
                     drop(s);
-                    self.logged(LogTopic::Tick, v.seq, Record::Tick(v.into()))?;
+                    self.logged(LogTopic::Tick, v.seq, Record::Tick(v))?;
                     n += 1;
                 }
                 Ok(None) => break,
@@ -300,6 +355,14 @@ impl Logger {
                     break;
                 }
             }
+        }
+        // The first state means the source runs: read its description at once.
+        let first_state = !had_state && self.samples[LogTopic::State as usize] > 0;
+        let due = self
+            .last_describe
+            .is_none_or(|t| t.elapsed() >= DESCRIBE_POLL);
+        if due || first_state {
+            self.poll_descriptions()?;
         }
         self.writer.flush_if_due()?;
         Ok(n)
@@ -326,6 +389,7 @@ impl Logger {
             std::thread::sleep(self.cfg.poll);
         };
         self.poll_once()?;
+        self.poll_descriptions()?;
         // The plant publishes a tick for every state but the final one (it ends the run
         // without a step): ticks before the final state's seq that never arrived were
         // lost after the last one received.
@@ -347,6 +411,8 @@ impl Logger {
             end,
             samples: self.samples,
             receive_errors: self.receive_errors,
+            descriptions: self.descriptions,
+            description_errors: self.description_errors,
             stopped_by: reason,
         })
     }
@@ -355,9 +421,10 @@ impl Logger {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::runlog::read_log;
+    use crate::recorder::reader::read_log;
     use std::sync::mpsc;
 
+    /// Catches a buffer size that cannot hold 0.2 s at the run's rate, or a NaN rate.
     #[test]
     fn buffers_hold_a_fifth_of_a_second() {
         assert_eq!(buffer_for_rate(1000.0), 200);
@@ -366,6 +433,7 @@ mod tests {
         assert_eq!(buffer_for_rate(f64::NAN), MAX_BUFFER);
     }
 
+    /// Catches a missed gap, or a publisher restart (seq back to 0) taken for a gap.
     #[test]
     fn seq_tracker_reports_gaps() {
         let mut t = SeqTracker::default();
@@ -376,6 +444,9 @@ mod tests {
         assert_eq!(t.observe(3), None);
     }
 
+    /// Catches lost samples going unrecorded (a seq gap must become a `SeqGap`), a
+    /// topic not logged, the final state not stopping the logger, and a published run
+    /// description not reaching the log's header (or being written more than once).
     #[test]
     fn logs_every_topic_and_records_a_skipped_seq_as_a_gap() {
         let inst = format!("t-logger-{}", std::process::id());
@@ -401,6 +472,14 @@ mod tests {
         let pc = ipc::publisher::<CommandSample>(&node, &inst, Topic::Command).unwrap();
         let pt = ipc::publisher::<TimingSample>(&node, &inst, Topic::Timing).unwrap();
         let pk = ipc::publisher::<TickSample>(&node, &inst, Topic::Tick).unwrap();
+        let mut plant = RunDescription::new(describe::Role::Plant, &inst);
+        plant.scenario_toml = "[scenario]\nname = \"described\"\n".into();
+        plant.pacing = Some(describe::PacingDescription {
+            mode: "rate".into(),
+            period_ns: 3_000_000,
+            ..Default::default()
+        });
+        let _describer = describe::publish(&node, &plant).unwrap();
         // Seq 2 of the state topic is skipped; seq 4 is final.
         for k in 0..5u64 {
             let flags = if k == 4 { state_flags::FINAL } else { 0 };
@@ -445,11 +524,15 @@ mod tests {
         assert_eq!(summary.samples, [4, 5, 5, 5]);
         assert_eq!(summary.end.seq_gaps, 1);
         assert_eq!(summary.end.dropped, 1);
+        assert_eq!(summary.descriptions, 1, "one description, written once");
 
         let log = read_log(&out).unwrap();
         assert!(!log.truncated);
         assert_eq!(log.header.instance, inst);
-        assert_eq!(log.header.format_version, crate::runlog::FORMAT_VERSION);
+        assert_eq!(
+            log.header.format_version,
+            crate::recorder::schema::FORMAT_VERSION
+        );
         let seqs: Vec<u64> = log.states.iter().map(|s| s.seq).collect();
         assert_eq!(seqs, [0, 1, 3, 4]);
         assert_eq!(log.states[3].flags & state_flags::FINAL, state_flags::FINAL);
@@ -457,7 +540,10 @@ mod tests {
         assert_eq!(log.timings[4].core_ns, 14);
         assert_eq!(log.ticks.len(), 5);
         assert_eq!(log.gaps, vec![(LogTopic::State, 2, 2)]);
-        assert_eq!(log.records, 4 + 5 + 5 + 5 + 1);
+        assert_eq!(log.records, 4 + 5 + 5 + 5 + 1 + 1);
+        assert_eq!(log.descriptions, vec![plant]);
+        assert!(log.header.scenario_toml.contains("described"));
+        assert_eq!(log.header.period_ns, 3_000_000);
         std::fs::remove_dir_all(&dir).ok();
     }
 }

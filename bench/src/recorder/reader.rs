@@ -1,0 +1,625 @@
+//! The reading side of the run log: record by record ([`LogReader`]) or whole
+//! ([`read_log`] → [`RunLog`]).
+//!
+//! A log whose writer was killed is read up to its last complete record and reported as
+//! truncated (a missing `End` trailer also counts as truncated). A wrong magic, an
+//! unknown version or a corrupt header is refused; a complete record that does not
+//! decode is [`RunLogError::Corrupt`]. Memory is bounded by the bytes actually present:
+//! a length prefix is never trusted for an allocation.
+
+use std::fs::File;
+use std::io::{BufReader, Read};
+use std::path::Path;
+
+use shared::describe::RunDescription;
+use shared::{CommandSample, StateSample, TickSample, TimingSample};
+
+use super::schema::{
+    EndSummary, Header, LogTopic, Record, RunLogError, MAGIC, MAX_HEADER_LEN, MAX_RECORD_LEN,
+    READABLE_VERSIONS,
+};
+use super::writer::io_err;
+
+/// Reads a run log record by record.
+///
+/// Iteration ends at the `End` trailer, at the end of the file, or at a record cut short
+/// (then [`LogReader::truncated`] is true). A complete record that does not decode is a
+/// [`RunLogError::Corrupt`] error, after which iteration ends.
+pub struct LogReader<R: Read> {
+    inner: R,
+    path: String,
+    header: Header,
+    version: u16,
+    offset: u64,
+    index: u64,
+    end: Option<EndSummary>,
+    truncated: bool,
+    done: bool,
+    buf: Vec<u8>,
+}
+
+impl LogReader<BufReader<File>> {
+    /// Opens `path` and reads its header.
+    pub fn open(path: &Path) -> Result<Self, RunLogError> {
+        let name = path.display().to_string();
+        let f = File::open(path).map_err(io_err(&name))?;
+        Self::new(BufReader::new(f), &name)
+    }
+}
+
+/// Reads as many bytes as are there, up to `buf.len()`; returns the count.
+fn read_full<R: Read>(r: &mut R, buf: &mut [u8]) -> std::io::Result<usize> {
+    let mut n = 0;
+    while n < buf.len() {
+        match r.read(&mut buf[n..]) {
+            Ok(0) => break,
+            Ok(k) => n += k,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(n)
+}
+
+/// Reads up to `len` bytes into `buf` (cleared first), growing it only as bytes arrive.
+fn read_exact_or_less<R: Read>(r: &mut R, len: u32, buf: &mut Vec<u8>) -> std::io::Result<usize> {
+    buf.clear();
+    r.by_ref().take(u64::from(len)).read_to_end(buf)
+}
+
+impl<R: Read> LogReader<R> {
+    /// Reads and checks the magic, version and header from `r`; `name` labels errors.
+    pub fn new(mut r: R, name: &str) -> Result<Self, RunLogError> {
+        let bad_header = |detail: String| RunLogError::BadHeader {
+            path: name.to_string(),
+            detail,
+        };
+        let mut pre = [0u8; 11];
+        let n = read_full(&mut r, &mut pre).map_err(io_err(name))?;
+        if n < MAGIC.len() || &pre[..5] != MAGIC {
+            return Err(RunLogError::BadMagic {
+                path: name.to_string(),
+                found: pre[..n.min(5)].escape_ascii().to_string(),
+            });
+        }
+        if n < 7 {
+            return Err(bad_header(format!("file ends after {n} bytes")));
+        }
+        let version = u16::from_le_bytes([pre[5], pre[6]]);
+        if !READABLE_VERSIONS.contains(&version) {
+            return Err(RunLogError::BadVersion {
+                path: name.to_string(),
+                found: version,
+            });
+        }
+        if n < 11 {
+            return Err(bad_header(format!("file ends after {n} bytes")));
+        }
+        let len = u32::from_le_bytes([pre[7], pre[8], pre[9], pre[10]]);
+        if len > MAX_HEADER_LEN {
+            return Err(bad_header(format!(
+                "header length {len} bytes is implausible"
+            )));
+        }
+        let mut body = Vec::new();
+        let got = read_exact_or_less(&mut r, len, &mut body).map_err(io_err(name))?;
+        if got < len as usize {
+            return Err(bad_header(format!(
+                "cut short: {got} of {len} header bytes"
+            )));
+        }
+        let header: Header = postcard::from_bytes(&body).map_err(|e| bad_header(e.to_string()))?;
+        Ok(Self {
+            inner: r,
+            path: name.to_string(),
+            header,
+            version,
+            offset: 11 + u64::from(len),
+            index: 0,
+            end: None,
+            truncated: false,
+            done: false,
+            buf: Vec::with_capacity(256),
+        })
+    }
+
+    /// The header as written (descriptions not folded in: see [`read_log`]).
+    pub fn header(&self) -> &Header {
+        &self.header
+    }
+
+    /// The file's format version.
+    pub fn version(&self) -> u16 {
+        self.version
+    }
+
+    /// The trailer's counts, once reached.
+    pub fn end(&self) -> Option<EndSummary> {
+        self.end
+    }
+
+    /// True once iteration stopped at a record cut short, or at the end of the file
+    /// without an `End` trailer (the writer did not close the log).
+    pub fn truncated(&self) -> bool {
+        self.truncated
+    }
+
+    /// The next record; `None` at the end. The `End` trailer is returned like any record.
+    pub fn next_record(&mut self) -> Result<Option<Record>, RunLogError> {
+        if self.done {
+            return Ok(None);
+        }
+        let start = self.offset;
+        let mut len_bytes = [0u8; 4];
+        let n = read_full(&mut self.inner, &mut len_bytes).map_err(io_err(&self.path))?;
+        if n < 4 {
+            // n == 0: end of file at a record boundary; without End it is still truncated.
+            self.done = true;
+            self.truncated = true;
+            return Ok(None);
+        }
+        let len = u32::from_le_bytes(len_bytes);
+        let corrupt = |detail: String, index| RunLogError::Corrupt {
+            path: self.path.clone(),
+            index,
+            offset: start,
+            detail,
+        };
+        if len == 0 || len > MAX_RECORD_LEN {
+            self.done = true;
+            return Err(corrupt(format!("implausible length {len}"), self.index));
+        }
+        let got =
+            read_exact_or_less(&mut self.inner, len, &mut self.buf).map_err(io_err(&self.path))?;
+        if got < len as usize {
+            self.done = true;
+            self.truncated = true;
+            return Ok(None);
+        }
+        let rec: Record = match postcard::from_bytes(&self.buf) {
+            Ok(r) => r,
+            Err(e) => {
+                self.done = true;
+                return Err(corrupt(e.to_string(), self.index));
+            }
+        };
+        if self.version < 3 && matches!(rec, Record::Description { .. }) {
+            self.done = true;
+            return Err(corrupt(
+                format!("a description record in a version-{} log", self.version),
+                self.index,
+            ));
+        }
+        self.offset += 4 + u64::from(len);
+        self.index += 1;
+        if let Record::End {
+            records,
+            dropped,
+            seq_gaps,
+        } = rec
+        {
+            self.end = Some(EndSummary {
+                records,
+                dropped,
+                seq_gaps,
+            });
+            self.done = true;
+        }
+        Ok(Some(rec))
+    }
+}
+
+impl<R: Read> Iterator for LogReader<R> {
+    type Item = Result<Record, RunLogError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        self.next_record().transpose()
+    }
+}
+
+/// A whole run log in memory, sorted by kind.
+#[derive(Debug, Clone, Default)]
+pub struct RunLog {
+    /// The header, with the processes' run descriptions folded in
+    /// ([`Header::apply_descriptions`]).
+    pub header: Header,
+    /// The file's format version.
+    pub version: u16,
+    /// State samples in file order.
+    pub states: Vec<StateSample>,
+    /// Command samples in file order.
+    pub commands: Vec<CommandSample>,
+    /// Timing samples in file order.
+    pub timings: Vec<TimingSample>,
+    /// Tick samples in file order.
+    pub ticks: Vec<TickSample>,
+    /// `SeqGap` records as (topic, from, to).
+    pub gaps: Vec<(LogTopic, u64, u64)>,
+    /// `Dropped` records as (topic, count).
+    pub dropped: Vec<(LogTopic, u64)>,
+    /// The processes' run descriptions in file order.
+    pub descriptions: Vec<RunDescription>,
+    /// Description records whose JSON did not decode (skipped).
+    pub bad_descriptions: u64,
+    /// Records read, `End` excluded.
+    pub records: u64,
+    /// The trailer, if the log was closed cleanly.
+    pub end: Option<EndSummary>,
+    /// The log was cut short or not closed.
+    pub truncated: bool,
+}
+
+impl RunLog {
+    /// Samples lost: the trailer's count, or the sum over gap and drop records.
+    pub fn lost(&self) -> u64 {
+        // Gaps in the plant's topics (state, tick) are samples the logger lost. Gaps in
+        // the controller's topics (command, timing) are usually states the controller
+        // skipped because a newer one was pending: see [`RunLog::unanswered`].
+        let plant = |t: &LogTopic| matches!(t, LogTopic::State | LogTopic::Tick);
+        self.gaps
+            .iter()
+            .filter(|(t, _, _)| plant(t))
+            .map(|&(_, f, t)| t.saturating_sub(f).saturating_add(1))
+            .sum::<u64>()
+            + self
+                .dropped
+                .iter()
+                .filter(|(t, _)| plant(t))
+                .map(|&(_, c)| c)
+                .sum::<u64>()
+    }
+
+    /// Commands missing between the first and last command seen: states the controller
+    /// did not answer (it skips a state when a newer one is already pending) or commands
+    /// the logger lost.
+    pub fn unanswered(&self) -> u64 {
+        self.gaps
+            .iter()
+            .filter(|(t, _, _)| matches!(t, LogTopic::Command))
+            .map(|&(_, f, t)| t.saturating_sub(f).saturating_add(1))
+            .sum()
+    }
+
+    /// Adds one record to the log (the `End` trailer is not counted).
+    pub fn push(&mut self, rec: Record) {
+        match rec {
+            Record::State(s) => self.states.push(s),
+            Record::Command(c) => self.commands.push(c),
+            Record::Timing(t) => self.timings.push(t),
+            Record::Tick(t) => self.ticks.push(t),
+            Record::SeqGap { topic, from, to } => self.gaps.push((topic, from, to)),
+            Record::Dropped { topic, count } => self.dropped.push((topic, count)),
+            Record::Description { json } => match serde_json::from_str(&json) {
+                Ok(d) => self.descriptions.push(d),
+                Err(_) => self.bad_descriptions += 1,
+            },
+            Record::End { .. } => return,
+        }
+        self.records += 1;
+    }
+}
+
+/// Reads every record of a log from `r` (`name` labels errors) and folds the run
+/// descriptions into the header.
+pub fn read_log_from<R: Read>(r: R, name: &str) -> Result<RunLog, RunLogError> {
+    let mut r = LogReader::new(r, name)?;
+    let mut log = RunLog {
+        header: r.header().clone(),
+        version: r.version(),
+        ..RunLog::default()
+    };
+    while let Some(rec) = r.next_record()? {
+        log.push(rec);
+    }
+    log.end = r.end();
+    log.truncated = r.truncated();
+    let descriptions = std::mem::take(&mut log.descriptions);
+    log.header.apply_descriptions(&descriptions);
+    log.descriptions = descriptions;
+    Ok(log)
+}
+
+/// Reads every record of `path` ([`read_log_from`]).
+pub fn read_log(path: &Path) -> Result<RunLog, RunLogError> {
+    let name = path.display().to_string();
+    let f = File::open(path).map_err(io_err(&name))?;
+    read_log_from(BufReader::new(f), &name)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::recorder::schema::{Knob, FORMAT_VERSION};
+    use crate::recorder::writer::LogWriter;
+    use shared::describe::{PacingDescription, Role};
+
+    fn header() -> Header {
+        let mut h = Header::new("t-runlog");
+        h.controller = "arma".into();
+        h.mode = "rate".into();
+        h.period_ns = 1_000_000;
+        h.deadline_ns = 500_000;
+        h.steps_planned = 3;
+        h.scenario_toml = "[scenario]\nname = \"x\"\n".into();
+        h.realtime.fifo = Knob::refused("EPERM");
+        h.realtime.pinned = Knob::applied("cpu 1");
+        h.config = "{\"a\":1}".into();
+        h
+    }
+
+    fn records() -> Vec<Record> {
+        vec![
+            Record::State(StateSample {
+                seq: 0,
+                x: 1.5,
+                flags: 7,
+                ..Default::default()
+            }),
+            Record::Command(CommandSample {
+                seq: 0,
+                rudder: -0.1,
+                ..Default::default()
+            }),
+            Record::Timing(TimingSample {
+                seq: 0,
+                core_ns: 1234,
+                ..Default::default()
+            }),
+            Record::Tick(TickSample {
+                seq: 0,
+                outcome: 1,
+                ..Default::default()
+            }),
+            Record::SeqGap {
+                topic: LogTopic::State,
+                from: 1,
+                to: 2,
+            },
+            Record::Dropped {
+                topic: LogTopic::Tick,
+                count: 4,
+            },
+        ]
+    }
+
+    pub(crate) fn write_log(recs: &[Record], finish: bool) -> Vec<u8> {
+        let mut w = LogWriter::new(Vec::new(), "<mem>", &header()).unwrap();
+        for r in recs {
+            w.write(r).unwrap();
+        }
+        if finish {
+            w.finish().unwrap().1
+        } else {
+            w.abandon().unwrap()
+        }
+    }
+
+    fn read_all(bytes: &[u8]) -> Result<(Header, Vec<Record>, bool), RunLogError> {
+        let mut r = LogReader::new(bytes, "<mem>")?;
+        let mut v = Vec::new();
+        while let Some(x) = r.next_record()? {
+            v.push(x);
+        }
+        Ok((r.header().clone(), v, r.truncated()))
+    }
+
+    /// Catches a writer/reader mismatch: header, every record kind and the trailer's
+    /// counts must come back as written, through memory and through a file.
+    #[test]
+    fn round_trip_keeps_header_records_and_trailer() {
+        let recs = records();
+        let bytes = write_log(&recs, true);
+        assert_eq!(&bytes[..5], b"DPLOG");
+        assert_eq!(u16::from_le_bytes([bytes[5], bytes[6]]), FORMAT_VERSION);
+        let (h, got, truncated) = read_all(&bytes).unwrap();
+        assert_eq!(h, header());
+        assert!(!truncated);
+        assert_eq!(&got[..recs.len()], &recs[..]);
+        assert_eq!(
+            got.last(),
+            Some(&Record::End {
+                records: 6,
+                dropped: 6,
+                seq_gaps: 1
+            })
+        );
+        let dir = std::env::temp_dir().join(format!("runlog-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("run.dplog");
+        let mut w = LogWriter::create(&p, &header()).unwrap();
+        for r in &recs {
+            w.write(r).unwrap();
+        }
+        w.finish().unwrap();
+        let log = read_log(&p).unwrap();
+        assert_eq!((log.states.len(), log.ticks.len(), log.records), (1, 1, 6));
+        assert_eq!(log.states[0].x, 1.5);
+        assert_eq!(log.lost(), 6);
+        assert_eq!(log.version, FORMAT_VERSION);
+        assert!(!log.truncated && log.end.is_some());
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    /// Catches a reader that fails (or drops good records) on a log whose writer was
+    /// killed: cut at a boundary, inside a record, inside a length prefix.
+    #[test]
+    fn a_truncated_last_record_is_tolerated() {
+        let recs = records();
+        let full = write_log(&recs, false);
+        let (_, got, truncated) = read_all(&full).unwrap();
+        assert_eq!(got, recs);
+        assert!(truncated);
+        for cut in [1, 3, 5] {
+            let (_, got, truncated) = read_all(&full[..full.len() - cut]).unwrap();
+            assert_eq!(got, recs[..recs.len() - 1], "cut {cut}");
+            assert!(truncated);
+        }
+        let log = read_log_from(&full[..full.len() - 3], "<mem>").unwrap();
+        assert!(log.truncated && log.end.is_none());
+        assert_eq!(log.records, recs.len() as u64 - 1);
+    }
+
+    /// Catches a wrong file or an unknown version being misread instead of refused, and
+    /// the version message not naming the version found and the versions read.
+    #[test]
+    fn bad_magic_and_old_or_unknown_versions_are_refused_by_name() {
+        let e = read_all(b"PK\x03\x04 not a log").unwrap_err();
+        assert!(matches!(e, RunLogError::BadMagic { .. }), "{e}");
+        assert!(e.to_string().contains("not a DP run log"), "{e}");
+        assert!(matches!(
+            read_all(b"").unwrap_err(),
+            RunLogError::BadMagic { .. }
+        ));
+        for (v, words) in [(1u16, "an older build"), (9, "a newer build")] {
+            let mut bytes = write_log(&records(), true);
+            bytes[5..7].copy_from_slice(&v.to_le_bytes());
+            let e = read_all(&bytes).unwrap_err();
+            assert!(
+                matches!(e, RunLogError::BadVersion { found, .. } if found == v),
+                "{e}"
+            );
+            let msg = e.to_string();
+            assert!(msg.contains(&format!("version {v}")), "{msg}");
+            assert!(msg.contains("versions 2-3") && msg.contains(words), "{msg}");
+        }
+        let good = write_log(&records(), true);
+        let e = read_all(&good[..14]).unwrap_err();
+        assert!(matches!(e, RunLogError::BadHeader { .. }), "{e}");
+    }
+
+    /// Catches the sample encoding drifting from format version 2: a log written by the
+    /// version-2 build (committed fixture, with the old mirror structs) must read with
+    /// every field in place.
+    #[test]
+    fn a_version_2_log_still_reads() {
+        let bytes = include_bytes!("testdata/v2.dplog");
+        assert_eq!(u16::from_le_bytes([bytes[5], bytes[6]]), 2);
+        let log = read_log_from(&bytes[..], "v2.dplog").unwrap();
+        assert_eq!(log.version, 2);
+        assert!(!log.truncated);
+        assert_eq!(log.header.instance, "fixture-v2");
+        assert_eq!(log.header.period_ns, 5_000_000);
+        assert_eq!(log.header.realtime.pinned, Knob::applied("cpu 1"));
+        let s = log.states[0];
+        assert_eq!(
+            (s.t_sim, s.t_pub_ns, s.x, s.y, s.psi, s.u, s.v, s.r),
+            (0.5, 11, 1.25, -2.5, 0.125, 1.0, 0.25, -0.5)
+        );
+        assert_eq!(
+            (
+                s.rudder,
+                s.thrust,
+                s.wake_late_ns,
+                s.consecutive_misses,
+                s.flags
+            ),
+            (0.1, 0.2, 7, 3, 5)
+        );
+        let c = log.commands[0];
+        assert_eq!(
+            (
+                c.t_state_pub_ns,
+                c.t_state_recv_ns,
+                c.t_cmd_pub_ns,
+                c.rudder,
+                c.thrust,
+                c.mode
+            ),
+            (11, 12, 13, -0.1, 0.3, 1)
+        );
+        let t = log.timings[0];
+        assert_eq!(
+            (
+                t.train_ns,
+                t.predict_ns,
+                t.optimise_ns,
+                t.core_ns,
+                t.core_cpu_ns,
+                t.wait_start_ns,
+                t.optimiser_iterations
+            ),
+            (1, 2, 3, 4, 5, 6, 7)
+        );
+        let k = log.ticks[0];
+        assert_eq!(
+            (
+                k.due_ns,
+                k.wake_ns,
+                k.state_pub_ns,
+                k.deadline_ns,
+                k.cmd_recv_ns,
+                k.wait_end_ns,
+                k.rudder,
+                k.thrust
+            ),
+            (100, 101, 102, 4_000_100, 103, 104, -0.1, 0.3)
+        );
+        assert_eq!(log.gaps, vec![(LogTopic::State, 1, 1)]);
+        assert_eq!(log.dropped, vec![(LogTopic::Tick, 1)]);
+        assert_eq!(log.end.map(|e| e.records), Some(6));
+    }
+
+    /// Catches a version-2 log being allowed to hold version-3 records (a mislabelled
+    /// file must not be half-trusted).
+    #[test]
+    fn a_description_in_a_version_2_log_is_corrupt() {
+        let mut bytes = Vec::new();
+        let mut w = LogWriter::with_version(&mut bytes, "<mem>", &header(), 2).unwrap();
+        w.write(&Record::Description { json: "{}".into() }).unwrap();
+        w.abandon().unwrap();
+        let e = read_all(&bytes).unwrap_err();
+        assert!(matches!(e, RunLogError::Corrupt { index: 0, .. }), "{e}");
+    }
+
+    /// Catches complete-but-garbage records or absurd length prefixes being read as data
+    /// (or as a truncation).
+    #[test]
+    fn a_complete_but_undecodable_record_is_corrupt() {
+        let mut bytes = write_log(&[], false);
+        bytes.extend_from_slice(&2u32.to_le_bytes());
+        bytes.extend_from_slice(&[0xff, 0xff]);
+        let e = read_all(&bytes).unwrap_err();
+        assert!(matches!(e, RunLogError::Corrupt { index: 0, .. }), "{e}");
+        let mut bytes = write_log(&[], false);
+        bytes.extend_from_slice(&u32::MAX.to_le_bytes());
+        assert!(matches!(
+            read_all(&bytes).unwrap_err(),
+            RunLogError::Corrupt { .. }
+        ));
+    }
+
+    /// Catches description records not reaching the header `read_log` returns, and a
+    /// bad description's JSON failing the whole log instead of being counted.
+    #[test]
+    fn descriptions_in_the_log_fill_the_header() {
+        let mut plant = RunDescription::new(Role::Plant, "t-runlog");
+        plant.scenario_toml = "[scenario]\nname = \"described\"\n".into();
+        plant.pacing = Some(PacingDescription {
+            mode: "realtime".into(),
+            period_ns: 2_000_000,
+            deadline_fraction: 0.5,
+            deadline_ns: 1_000_000,
+            steps_planned: 9,
+            safe_after: 5,
+        });
+        let mut ctl = RunDescription::new(Role::Controller, "t-runlog");
+        ctl.controller = "pid".into();
+        let mut recs = records();
+        recs.push(Record::Description {
+            json: serde_json::to_string(&plant).unwrap(),
+        });
+        recs.push(Record::Description {
+            json: "{not json".into(),
+        });
+        recs.push(Record::Description {
+            json: serde_json::to_string(&ctl).unwrap(),
+        });
+        let log = read_log_from(&write_log(&recs, true)[..], "<mem>").unwrap();
+        assert_eq!(log.descriptions, vec![plant, ctl]);
+        assert_eq!(log.bad_descriptions, 1);
+        assert_eq!(log.header.controller, "pid");
+        assert_eq!(log.header.mode, "realtime");
+        assert_eq!(log.header.period_ns, 2_000_000);
+        assert!(log.header.scenario_toml.contains("described"));
+    }
+}
