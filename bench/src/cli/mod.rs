@@ -1,6 +1,9 @@
 //! The `bench` command line: one subcommand per module.
 //!
 //! Exit codes: 0 success, 2 bad input (arguments, scenario or vessel file), 1 failures.
+//!
+//! `bench plant`, `bench controller`, `bench logger` and `bench ipc-echo` are the
+//! processes the launcher starts: hidden from `bench --help`, still callable by hand.
 
 pub mod core;
 pub mod export;
@@ -36,6 +39,7 @@ pub enum Command {
     /// The paper's predictor experiments: error table, sweep, figures.
     Paper(paper::PaperArgs),
     /// The logger process: writes an instance's samples to a run log (launcher use).
+    #[command(hide = true)]
     Logger(logger::LoggerArgs),
     /// Report of a run directory: latencies, deadline misses by cause, quality, plots.
     Report(report::ReportArgs),
@@ -49,8 +53,10 @@ pub enum Command {
     #[command(name = "ipc-echo", hide = true)]
     IpcEcho(ipc::EchoArgs),
     /// The plant process (same command line as the `plant` binary; launcher use).
+    #[command(hide = true)]
     Plant(run::PassThrough),
     /// The controller process (same command line as the `controller` binary).
+    #[command(hide = true)]
     Controller(run::PassThrough),
 }
 
@@ -70,5 +76,38 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Core(a) => core::run(a),
         Command::Ipc(a) => ipc::run(a),
         Command::IpcEcho(a) => ipc::echo(a),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::CommandFactory;
+
+    /// Catches an internal subcommand (the processes the launcher starts) showing up in
+    /// `bench --help`, or one that no longer parses once hidden.
+    #[test]
+    fn internal_subcommands_are_hidden_but_still_parse() {
+        let help = Cli::command().render_help().to_string();
+        let listed: Vec<&str> = help
+            .lines()
+            .skip_while(|l| !l.starts_with("Commands:"))
+            .skip(1)
+            .take_while(|l| l.starts_with("  "))
+            .filter_map(|l| l.split_whitespace().next())
+            .collect();
+        for shown in ["run", "report", "export", "sim"] {
+            assert!(listed.contains(&shown), "{shown} missing: {help}");
+        }
+        for hidden in ["plant", "controller", "logger", "ipc-echo"] {
+            assert!(!listed.contains(&hidden), "{hidden} listed: {help}");
+        }
+        for args in [
+            &["bench", "logger", "--instance", "x"][..],
+            &["bench", "plant", "run", "--steps", "1"],
+            &["bench", "controller", "run"],
+        ] {
+            assert!(Cli::try_parse_from(args).is_ok(), "{args:?}");
+        }
     }
 }
