@@ -265,3 +265,121 @@ fn output_into_a_closed_pipe_ends_quietly() {
         out.status
     );
 }
+
+/// Catches a run started by hand (`bench logger`, `bench controller run`, `bench plant
+/// run` on one instance, as the README offers) reporting less than `bench run` with the
+/// same settings: "scenario ?, controller ?, mode ?, period 0", no station-keeping
+/// figures. The processes' own run descriptions must fill the log's header.
+#[test]
+fn a_run_started_by_hand_reports_what_bench_run_reports() {
+    use std::process::Stdio;
+    let steps = "300";
+    let common_args = ["--scenario", "dp-calm"];
+    // bench run.
+    let out_run = out_dir("byrun");
+    let inst = common::instance("byrun");
+    let o = run(&[
+        "run",
+        "--scenario",
+        "dp-calm",
+        "--controller",
+        "pid",
+        "--rate-hz",
+        "200",
+        "--steps",
+        steps,
+        "--out",
+        out_run.to_str().unwrap_or("."),
+        "--instance",
+        &inst,
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let by_run: serde_json::Value =
+        serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}: {}", text(&o)));
+
+    // By hand: logger first (no header), then controller, then plant.
+    let out_hand = out_dir("byhand");
+    let inst = common::instance("byhand");
+    let log = out_hand.join("run.dplog");
+    let spawn = |args: &[&str]| {
+        common::bench()
+            .args(args)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("spawn")
+    };
+    let logger = spawn(&[
+        "logger",
+        "--instance",
+        &inst,
+        "--out",
+        log.to_str().unwrap_or("run.dplog"),
+        "--max-seconds",
+        "60",
+    ]);
+    let t0 = std::time::Instant::now();
+    while !log.exists() && t0.elapsed().as_secs() < 10 {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let mut ctl_args = vec![
+        "controller",
+        "run",
+        "--instance",
+        &inst,
+        "--controller",
+        "pid",
+    ];
+    ctl_args.extend(common_args);
+    let controller = spawn(&ctl_args);
+    let mut plant_args = vec![
+        "plant",
+        "run",
+        "--instance",
+        &inst,
+        "--rate-hz",
+        "200",
+        "--steps",
+        steps,
+    ];
+    plant_args.extend(common_args);
+    let plant = spawn(&plant_args);
+    for (name, child) in [
+        ("plant", plant),
+        ("controller", controller),
+        ("logger", logger),
+    ] {
+        let o = child.wait_with_output().expect("wait");
+        assert!(o.status.success(), "{name}: {}", text(&o));
+    }
+    let o = run(&["report", out_hand.to_str().unwrap_or("."), "--json"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let by_hand: serde_json::Value =
+        serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}: {}", text(&o)));
+
+    for k in [
+        "scenario",
+        "controller",
+        "mode",
+        "period_ns",
+        "deadline_ns",
+        "deadline_fraction",
+        "steps_planned",
+    ] {
+        assert_eq!(by_hand["run"][k], by_run["run"][k], "run.{k}: {by_hand}");
+    }
+    assert_eq!(by_hand["run"]["scenario"], "dp-calm", "{by_hand}");
+    assert_eq!(by_hand["run"]["controller"], "pid", "{by_hand}");
+    assert_eq!(by_hand["run"]["period_ns"], 5_000_000, "{by_hand}");
+    for k in ["final_pos_err_L", "hold_rms_pos_err_L", "mean_pose_error_E"] {
+        assert!(by_hand["control"][k].is_number(), "control.{k}: {by_hand}");
+        assert!(by_run["control"][k].is_number(), "control.{k}: {by_run}");
+    }
+    for k in ["pinned", "fifo", "mlock", "busy_poll"] {
+        assert_eq!(
+            by_hand["realtime"][k], by_run["realtime"][k],
+            "realtime.{k}"
+        );
+    }
+}

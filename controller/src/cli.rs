@@ -196,6 +196,13 @@ pub fn run_process(a: RunArgs) -> Result<(), CliError> {
         }
         _ => None,
     };
+    let cfg_desc = serde_json::json!({
+        "horizon": cfg.horizon,
+        "config_file": a.config.as_ref().map(|p| p.display().to_string()),
+        "busy_poll": a.busy_poll,
+        "idle_timeout_s": a.idle_timeout,
+        "inject": inject.map(|i| serde_json::json!({"stall_ns": i.stall_ns, "every": i.every})),
+    });
     let mut keeper: Box<dyn StationKeeper> = match a.controller {
         Kind::Arma => Box::new(build_arma(cfg, &sc, &vessel)?),
         Kind::Pid => Box::new(Pid::new(
@@ -212,6 +219,9 @@ pub fn run_process(a: RunArgs) -> Result<(), CliError> {
         std::fs::write(p, text)
             .map_err(|e| CliError::Failed(format!("cannot write {}: {e}", p.display())))?;
     }
+    // What this controller runs, for the logger's header (kept published while it runs).
+    let _described =
+        shared::describe::publish_or_warn(&description(&a, &sc, &vessel, &cfg_desc, rt));
     let settings = ControllerSettings {
         instance: a.instance,
         busy_poll: a.busy_poll,
@@ -222,6 +232,29 @@ pub fn run_process(a: RunArgs) -> Result<(), CliError> {
         .map_err(|e| CliError::BadInput(e.to_string()))?;
     println!("{}", serde_json::to_string(&s).unwrap_or_default());
     Ok(())
+}
+
+/// The controller's run description: name, settings, vessel, real-time settings as
+/// applied.
+fn description(
+    a: &RunArgs,
+    sc: &Scenario,
+    vessel: &VesselConfig,
+    settings: &serde_json::Value,
+    rt: shared::rt::RtReport,
+) -> shared::describe::RunDescription {
+    use shared::describe::{Role, RunDescription};
+    let mut d = RunDescription::new(Role::Controller, &a.instance);
+    d.controller = match a.controller {
+        Kind::Arma => "arma",
+        Kind::Pid => "pid",
+    }
+    .into();
+    d.scenario_toml = sc.to_toml_string();
+    d.vessel_toml = vessel.to_toml_string();
+    d.settings = settings.clone();
+    d.realtime = rt;
+    d
 }
 
 /// Runs a parsed command line.

@@ -6,7 +6,8 @@ use std::time::Duration;
 use super::{CliError, VesselArgs};
 use crate::process::{self, Pacing, PlantError, PlantSettings};
 use shared::config::check_range;
-use shared::Scenario;
+use shared::describe::{self, PacingDescription, Role, RunDescription};
+use shared::{Scenario, VesselConfig};
 
 /// `plant run` arguments.
 #[derive(Debug, Args)]
@@ -110,6 +111,8 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
         std::fs::write(p, text)
             .map_err(|e| CliError::Failed(format!("cannot write {}: {e}", p.display())))?;
     }
+    // What this plant runs, for the logger's header (kept published while it runs).
+    let _described = describe::publish_or_warn(&description(&a, &sc, &vessel, &settings, rt));
     match process::run(&sc, &vessel, &settings) {
         Ok(s) => {
             println!("{}", serde_json::to_string(&s).unwrap_or_default());
@@ -119,4 +122,37 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
         Err(PlantError::Config(e)) => Err(e.into()),
         Err(e) => Err(CliError::Failed(e.to_string())),
     }
+}
+
+/// The plant's run description: scenario, vessel, pacing and deadline, real-time
+/// settings as applied.
+fn description(
+    a: &RunArgs,
+    sc: &Scenario,
+    vessel: &VesselConfig,
+    settings: &PlantSettings,
+    rt: shared::rt::RtReport,
+) -> RunDescription {
+    let (mode, period_ns) = match settings.pacing {
+        Pacing::LockStep => ("lockstep", 0),
+        Pacing::Period(p) if a.realtime => ("realtime", p),
+        Pacing::Period(p) => ("rate", p),
+    };
+    let mut d = RunDescription::new(Role::Plant, &settings.instance);
+    d.scenario_toml = sc.to_toml_string();
+    d.vessel_toml = vessel.to_toml_string();
+    d.pacing = Some(PacingDescription {
+        mode: mode.into(),
+        period_ns,
+        deadline_fraction: settings.deadline_fraction,
+        deadline_ns: (period_ns as f64 * settings.deadline_fraction) as u64,
+        steps_planned: settings.steps,
+        safe_after: settings.safe_after,
+    });
+    d.settings = serde_json::json!({
+        "startup_timeout_s": a.startup_timeout,
+        "busy_poll": settings.busy_poll,
+    });
+    d.realtime = rt;
+    d
 }
