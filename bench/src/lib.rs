@@ -5,6 +5,7 @@
 //! * [`sweep`]: grids of scenarios run in parallel (`bench sweep`).
 //! * [`metrics`]: station-keeping quality figures.
 //! * [`exact`]: the exact-model baseline controller (links the plant; bench only).
+//! * [`recorder`]: the run log (schema, writer, reader) and the logger process.
 //! * [`analysis`]: a run log in, its figures out (misses by cause, latencies); pure.
 //! * [`report`]: the report's files (report.json, .hgrm, .hlog, SVG) and text summary.
 //! * [`run`]: the processes of a `bench run`: plan, launcher, supervisor.
@@ -17,12 +18,11 @@ pub mod dpfigs;
 pub mod exact;
 pub mod ipc;
 pub mod keepers;
-pub mod logger;
 pub mod metrics;
 pub mod paper;
 pub mod plot;
+pub mod recorder;
 pub mod report;
 pub mod run;
-pub mod runlog;
 pub mod sim;
 pub mod sweep;

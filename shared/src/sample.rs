@@ -6,6 +6,10 @@
 //! built separately still match, and binaries built with a different layout — even a
 //! same-size reorder or retype — are refused by iceoryx2 at connect instead of
 //! misreading memory. SI units on the wire.
+//! They derive serde so that the run log records them as they are (postcard, fields in
+//! declaration order: a field change is a run-log format change).
+
+use serde::{Deserialize, Serialize};
 
 /// Bit flags of [`StateSample::flags`].
 pub mod state_flags {
@@ -28,7 +32,7 @@ pub mod state_flags {
 }
 
 /// Vessel state published by the plant (or the sensor bridge) every tick.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[repr(C)]
 pub struct StateSample {
     /// Tick number k.
@@ -106,7 +110,7 @@ impl Mode {
 }
 
 /// Command published by the controller in answer to one [`StateSample`].
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[repr(C)]
 pub struct CommandSample {
     /// `seq` of the state this command answers.
@@ -152,7 +156,7 @@ pub mod outcome {
 ///
 /// Together with the [`CommandSample`] and [`TimingSample`] of the same `seq`, it lets
 /// the report attribute every deadline miss to its cause.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[repr(C)]
 pub struct TickSample {
     /// Tick number k.
@@ -257,7 +261,7 @@ pub mod rejection {
 }
 
 /// Per-step timing of the controller's core, published after each command.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[repr(C)]
 pub struct TimingSample {
     /// `seq` of the state this step answered.
