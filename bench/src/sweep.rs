@@ -332,12 +332,14 @@ pub fn run_one(grid: &Grid, case: &Case, kind: Kind, setup: &Setup<'_>) -> Resul
 /// Runs every (case, controller) pair, cases in [`Grid::cases`] order and controllers in
 /// the grid's order within a case. `threads`: `Some(1)` runs serially in this thread,
 /// `Some(n)` on a pool of n, `None` on rayon's global pool (all cores). `tick` is called
-/// once per finished item (the progress bar).
+/// once per finished item with its controller and the CPU time the item took on its thread (ns): the
+/// progress bar, and a throughput figure that does not depend on what else the machine
+/// runs.
 pub fn run_all(
     grid: &Grid,
     setup: &Setup<'_>,
     threads: Option<usize>,
-    tick: &(dyn Fn() + Sync),
+    tick: &(dyn Fn(Kind, u64) + Sync),
 ) -> Result<Vec<Row>, SweepError> {
     let items: Vec<(Case, Kind)> = grid
         .cases()
@@ -345,8 +347,9 @@ pub fn run_all(
         .flat_map(|c| grid.controllers.iter().map(move |&k| (c, k)))
         .collect();
     let one = |(c, k): &(Case, Kind)| {
+        let t0 = thread_cpu_ns();
         let r = run_one(grid, c, *k, setup);
-        tick();
+        tick(*k, thread_cpu_ns().saturating_sub(t0));
         r
     };
     match threads {
@@ -417,7 +420,7 @@ pub fn tune_pid(
     };
     let eval = |g: PidGains| {
         let s = Setup { pid: g, ..*setup };
-        run_all(&grid, &s, threads, &|| {}).map_or(f64::INFINITY, |rows| pid_objective(&rows))
+        run_all(&grid, &s, threads, &|_, _| {}).map_or(f64::INFINITY, |rows| pid_objective(&rows))
     };
     let mut best = setup.pid;
     let mut best_j = eval(best);
@@ -454,6 +457,20 @@ pub fn tune_pid(
         }
     }
     (best, best_j)
+}
+
+/// CPU time of the calling thread (ns; 0 if the clock is unavailable).
+pub fn thread_cpu_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: a valid clock id and a pointer to a timespec we own.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    if rc != 0 {
+        return 0;
+    }
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
 }
 
 fn settle(q: &Quality) -> String {
@@ -618,8 +635,8 @@ mod tests {
             ..Grid::default()
         };
         let s = setup(&v);
-        let serial = run_all(&grid, &s, Some(1), &|| {}).unwrap();
-        let parallel = run_all(&grid, &s, Some(4), &|| {}).unwrap();
+        let serial = run_all(&grid, &s, Some(1), &|_, _| {}).unwrap();
+        let parallel = run_all(&grid, &s, Some(4), &|_, _| {}).unwrap();
         assert_eq!(serial.len(), 16);
         assert_eq!(serial, parallel);
         // The cases differ (a sweep of identical runs would pass the equality trivially).

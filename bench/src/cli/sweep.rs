@@ -197,8 +197,20 @@ pub fn run(a: SweepArgs) -> Result<(), CliError> {
     };
     let threads = a.threads.unwrap_or_else(rayon::current_num_threads);
     let t0 = Instant::now();
-    let rows = sweep::run_all(&grid, &setup, Some(threads), &|| bar.inc(1))
-        .map_err(|e| CliError::Failed(e.to_string()))?;
+    use std::sync::atomic::{AtomicU64, Ordering};
+    let per_kind: Vec<AtomicU64> = grid.controllers.iter().map(|_| AtomicU64::new(0)).collect();
+    let rows = sweep::run_all(&grid, &setup, Some(threads), &|k, ns| {
+        if let Some(i) = grid.controllers.iter().position(|&c| c == k) {
+            per_kind[i].fetch_add(ns, Ordering::Relaxed);
+        }
+        bar.inc(1)
+    })
+    .map_err(|e| CliError::Failed(e.to_string()))?;
+    let per_kind: Vec<f64> = per_kind
+        .into_iter()
+        .map(|a| a.into_inner() as f64 / 1e9)
+        .collect();
+    let cpu_s: f64 = per_kind.iter().sum();
     let wall = t0.elapsed().as_secs_f64();
     bar.finish_and_clear();
     if let Some(p) = &a.csv {
@@ -216,6 +228,22 @@ pub fn run(a: SweepArgs) -> Result<(), CliError> {
         n_cases as f64 / wall * 60.0,
         n_runs as f64 / wall * 60.0,
     );
+    md += &format!(
+        "CPU time {cpu_s:.2} s ({:.1} ms per run): {:.0} scenarios/min on 2 cores at full use \
+         ({:.0} runs/min), whatever else the machine runs\n",
+        cpu_s / n_runs.max(1) as f64 * 1e3,
+        2.0 * 60.0 * n_cases as f64 / cpu_s,
+        2.0 * 60.0 * n_runs as f64 / cpu_s,
+    );
+    for (k, s) in grid.controllers.iter().zip(&per_kind) {
+        md += &format!(
+            "  {}: {:.1} ms CPU per run of {} steps ({:.0} runs/min on 2 cores)\n",
+            sweep::kind_name(*k),
+            s / n_cases.max(1) as f64 * 1e3,
+            (grid.duration / shared::config::DEFAULT_DT_ND).round(),
+            2.0 * 60.0 * n_cases as f64 / s,
+        );
+    }
     if let Some(p) = &a.markdown {
         write(p, &md)?;
     }
