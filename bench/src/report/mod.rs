@@ -32,7 +32,7 @@ pub use hgrm::hgrm_text;
 pub use text::{print_report, render};
 
 use crate::analysis::misses::BudgetsNs;
-use crate::analysis::{analyse, Analysis};
+use crate::analysis::{analyse_run, Analysis, Fault};
 use crate::metrics::Quality;
 use crate::runlog::{read_log, RealtimeSettings, RunLog, RunLogError};
 
@@ -112,6 +112,7 @@ pub struct RunInfo {
 /// `outcome_disagreements`, `latency_ns.<name>.{p50,p90,p99,p999,max,mean,count}` for
 /// each of [`LATENCY_NAMES`], `control` (the [`Quality`], `null` without a usable
 /// scenario), `log.{records,dropped,seq_gaps,unanswered,logger_lost.{state,command,timing,tick},bad_records,untimed_timings,truncated}`,
+/// `faults[].{kind,tick,t_s,detected_after_ticks,recovered_after_ticks,detail}`,
 /// `realtime.{pinned,fifo,mlock,busy_poll}.{requested,applied,detail}`, `files`,
 /// `warnings`.
 #[derive(Debug, Clone, Serialize)]
@@ -153,10 +154,25 @@ pub struct Report {
     pub outcome_disagreements: u64,
     /// Latency figures per histogram (ns).
     pub latency_ns: BTreeMap<String, LatencyStats>,
-    /// Station-keeping quality.
+    /// Station-keeping quality: on the vessel's true states when the run directory holds
+    /// a truth file (a bridge run), else on the logged states.
     pub control: Option<Quality>,
+    /// What `control` was computed on: `logged states` or `vessel truth (truth.csv)`.
+    pub control_source: String,
+    /// A bridge run: the same figures on the states the controller saw (the bridge's).
+    pub control_measured: Option<Quality>,
+    /// A bridge run: the NMEA link latency (ns), one way, from the vessel's send
+    /// (`$PDPTS` stamp, CLOCK_MONOTONIC) to the bridge reader's parse, same host.
+    pub nmea_link_ns: Option<LatencyStats>,
+    /// A bridge run: the bridge's own summary (line counters, ticks per flag reason,
+    /// commands sent), as `sensor-bridge run --stats-out` wrote it.
+    pub bridge: Option<serde_json::Value>,
     /// The log's health.
     pub log: LogHealth,
+    /// Faults of the run by tick ([`crate::analysis::faults`]): `kind`, `tick`, `t_s`,
+    /// `detected_after_ticks`, `recovered_after_ticks`, `detail` (+ `max_excursion_l`,
+    /// `end_error_l`, `counts` where they apply).
+    pub faults: Vec<Fault>,
     /// Real-time settings (as applied, else as requested in the header).
     pub realtime: RealtimeSettings,
     /// Every miss in period order (not in the JSON).
@@ -216,7 +232,12 @@ impl Report {
                 .map(|(n, h)| (n.to_string(), LatencyStats::of(h)))
                 .collect(),
             control: a.control,
+            control_source: "logged states".to_string(),
+            control_measured: None,
+            nmea_link_ns: None,
+            bridge: None,
             log: a.health,
+            faults: a.faults.clone(),
             realtime: h.realtime.clone(),
             misses: m.list.clone(),
             files: Vec::new(),
@@ -248,8 +269,17 @@ pub fn report_from_log(
     settings: &Settings,
 ) -> Result<Report, ReportError> {
     settings.budgets.validate().map_err(ReportError::Setting)?;
-    let a = analyse(log, settings);
+    // The supervisor's record of the run's processes, when `bench run` wrote one.
+    let (events, bad) =
+        crate::run::supervisor::read_record(&dir.join(crate::run::supervisor::RECORD_FILE));
+    let a = analyse_run(log, &events, settings);
     let mut report = Report::new(log, &a, settings, dir);
+    if bad > 0 {
+        report.warnings.push(format!(
+            "{bad} unreadable lines in {} left out of the faults",
+            crate::run::supervisor::RECORD_FILE
+        ));
+    }
     // What the processes reported applying (written by the launcher after the run)
     // takes precedence over the header's request.
     if let Some(rt) = std::fs::read_to_string(dir.join("realtime.json"))
@@ -258,9 +288,55 @@ pub fn report_from_log(
     {
         report.realtime = rt;
     }
+    add_bridge_run(&mut report, log, &a, dir);
     std::fs::create_dir_all(dir).map_err(|e| write_err(dir, e))?;
     write_outputs(&mut report, log, &a)?;
     Ok(report)
+}
+
+/// The bridge summary's file name in a run directory (`sensor-bridge run --stats-out`).
+pub const BRIDGE_FILE: &str = "bridge.json";
+
+/// A bridge run's extras, from the files beside the log: the hold figures on the
+/// vessel's truth (the logged ones move to `control_measured`), the NMEA link latency
+/// and the bridge's summary. A file that is present but unreadable is a warning.
+fn add_bridge_run(report: &mut Report, log: &RunLog, a: &Analysis, dir: &Path) {
+    use crate::analysis::{station, truth};
+    if let Ok(text) = std::fs::read_to_string(dir.join(truth::TRUTH_FILE)) {
+        let steps = truth::steps_of_truth(&text, &station::vessel_of(log));
+        match (steps, a.scenario.as_ref()) {
+            (Ok(steps), Ok(sc)) if !steps.is_empty() => {
+                report.control_measured = report.control;
+                report.control = Some(station::quality(&steps, sc));
+                report.control_source = format!("vessel truth ({})", truth::TRUTH_FILE);
+            }
+            (Err(e), _) => report.warnings.push(e),
+            _ => report
+                .warnings
+                .push(format!("{}: no usable rows", truth::TRUTH_FILE)),
+        }
+    }
+    if let Ok(text) = std::fs::read_to_string(dir.join(BRIDGE_FILE)) {
+        match serde_json::from_str::<serde_json::Value>(&text) {
+            Ok(v) => {
+                let l = &v["nmea_link_ns"];
+                let n = |k: &str| l[k].as_u64();
+                let count = n("count").unwrap_or(0);
+                let some = |k: &str| if count > 0 { n(k) } else { None };
+                report.nmea_link_ns = Some(LatencyStats {
+                    p50: some("p50"),
+                    p90: some("p90"),
+                    p99: some("p99"),
+                    p999: some("p999"),
+                    max: some("max"),
+                    mean: l["mean"].as_f64().filter(|_| count > 0),
+                    count,
+                });
+                report.bridge = Some(v);
+            }
+            Err(e) => report.warnings.push(format!("{BRIDGE_FILE}: {e}")),
+        }
+    }
 }
 
 fn write_file(report: &mut Report, name: &str, bytes: &[u8]) -> Result<(), ReportError> {
@@ -331,6 +407,50 @@ mod tests {
         }
         plant_outcomes(&mut log);
         log
+    }
+
+    /// Catches a bridge run judged on the bridge's (measured) states instead of the
+    /// vessel's truth, the measured figures lost, or the NMEA link latency not reaching
+    /// report.json: the truth file puts the ship on the dp-calm target for the whole
+    /// run, so its figures are zero while the logged states' are not.
+    #[test]
+    fn a_bridge_run_is_judged_on_the_truth_and_shows_the_link() {
+        let log = synthetic();
+        let dir = write_log("bridge", &log);
+        let sc = Scenario::builtin("dp-calm").unwrap();
+        let v = shared::VesselConfig::mariner();
+        let (l, u0) = (v.vessel.length_m, v.vessel.speed_mps);
+        let mut truth = String::from("seq,t_sim,x,y,psi,u,v,r,rudder,thrust\n");
+        for k in 0..200 {
+            let _ = std::fmt::Write::write_fmt(
+                &mut truth,
+                format_args!(
+                    "{k},{},{},{},{},{u0},0,0,0,0\n",
+                    k as f64 * 0.5,
+                    sc.target.x * l,
+                    sc.target.y * l,
+                    sc.target.psi_deg.to_radians()
+                ),
+            );
+        }
+        std::fs::write(dir.join("truth.csv"), truth).unwrap();
+        std::fs::write(
+            dir.join(BRIDGE_FILE),
+            r#"{"nmea_link_ns": {"count": 10, "p50": 41000, "p90": 50000, "p99": 90000, "p999": 90000, "max": 90000, "mean": 43000.0}}"#,
+        )
+        .unwrap();
+        let r = build_report(&dir, &Settings::default()).unwrap();
+        assert_eq!(r.control_source, "vessel truth (truth.csv)");
+        let q = r.control.unwrap();
+        assert!(q.hold_rms_pos_err_l < 1e-9, "{q:?}");
+        let m = r.control_measured.unwrap();
+        assert!(m.hold_rms_pos_err_l > 1e-3, "{m:?}");
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).unwrap())
+                .unwrap();
+        assert_eq!(v["nmea_link_ns"]["p50"], 41000);
+        assert_eq!(v["control_source"], "vessel truth (truth.csv)");
+        assert!(render(&r).contains("NMEA link (one way"));
     }
 
     /// Per-tag sample counts of an interval log, and its interval count.
@@ -463,6 +583,26 @@ mod tests {
         assert_eq!(v["longest_miss_run"], 3);
         assert_eq!(v["log"]["unanswered"], 3);
         assert_eq!(v["periods_scheduled"], N);
+        // Truncated log and a 3-tick controller gap: two faults with every key.
+        let kinds: Vec<&str> = v["faults"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|f| f["kind"].as_str().unwrap())
+            .collect();
+        assert_eq!(kinds, ["controller_lost", "logger_lost"], "{}", v["faults"]);
+        for f in v["faults"].as_array().unwrap() {
+            for k in [
+                "kind",
+                "tick",
+                "t_s",
+                "detected_after_ticks",
+                "recovered_after_ticks",
+                "detail",
+            ] {
+                assert!(f.get(k).is_some(), "faults[].{k}");
+            }
+        }
         assert_eq!(v["latency_ns"]["core"]["count"], N - 3);
         assert_eq!(v["latency_ns"]["command_to_plant"]["count"], N - 4);
         assert_eq!(v["latency_ns"]["wait_overshoot"]["count"], 4);
@@ -490,6 +630,10 @@ mod tests {
             "{text}"
         );
         assert_eq!(text.matches("files in").count(), 1, "{text}");
+        assert!(
+            text.contains("faults: 2\n  controller_lost at tick 7"),
+            "{text}"
+        );
         std::fs::remove_dir_all(&dir).ok();
     }
 
