@@ -414,6 +414,7 @@ impl Arma {
 mod tests {
     use super::*;
     use crate::cost::intermediate_heading;
+    use crate::guidance::look_ahead;
 
     fn obs(k: usize, applied: [f64; 2]) -> Observation {
         let t = k as f64 * 0.04;
@@ -565,7 +566,12 @@ mod tests {
                 let (w, target, psi_d) = (aim.weights, aim.target, aim.psi_d);
                 assert_eq!(
                     psi_d,
-                    intermediate_heading(&station, ship[0], ship[1], w.x_ahead)
+                    intermediate_heading(
+                        &station,
+                        ship[0],
+                        ship[1],
+                        look_ahead(&w, &station, &ship)
+                    )
                 );
                 let aff = a.affine_prediction(&o, u).expect("affine");
                 let cost = |c: [f64; 2]| {

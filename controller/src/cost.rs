@@ -65,8 +65,14 @@ pub struct CostWeights {
     /// The sway speed through the water the ṽ-term pulls toward (fraction of U0); 0 in the
     /// paper, set with `u1` from the current estimate.
     pub v1: f64,
-    /// Look-ahead distance X_ahead of eq. (22) (L).
+    /// Look-ahead distance X_ahead of eq. (22) (L), away from the station.
     pub x_ahead: f64,
+    /// Look-ahead at the station (L); it shrinks from `x_ahead` over the last
+    /// `near_zone` L ([`crate::guidance::look_ahead`]).
+    pub x_ahead_near: f64,
+    /// Distance from the station (L) within which the look-ahead shrinks; 0 = the
+    /// paper's constant look-ahead.
+    pub near_zone: f64,
     /// Integral action (beyond the paper): rate at which the aim point moves against the
     /// integrated position error (per L/U0); 0 = the paper's cost. See [`StationIntegrator`].
     pub ki: f64,
@@ -89,6 +95,8 @@ impl Default for CostWeights {
             u1: 1.0,
             v1: 0.0,
             x_ahead: 10.0,
+            x_ahead_near: 2.0,
+            near_zone: 2.0,
             ki: 0.0,
             ki_zone: 1.0,
         }

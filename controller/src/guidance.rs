@@ -33,7 +33,9 @@ pub enum HeadingMode {
 }
 
 /// Time constant (L/U0) with which the weathervane heading follows the estimate.
-pub const WEATHERVANE_TIME_CONSTANT: f64 = 2.0;
+/// 0.5: after a current change the ship is pushed sideways until it has turned, so the
+/// lag costs offset (current-change: 2 → 0.5 cut the hold RMS 0.079 → 0.050 L).
+pub const WEATHERVANE_TIME_CONSTANT: f64 = 0.5;
 
 /// The estimate's per-axis standard deviation (U0) below which the weathervane heading
 /// follows it, and the least current speed (U0) that defines a direction.
@@ -124,7 +126,7 @@ impl Guidance {
             ..self.station
         };
         let target = self.integrator.update(w, &station, y[0], y[1], self.dt);
-        let psi_d = intermediate_heading(&target, y[0], y[1], w.x_ahead);
+        let psi_d = intermediate_heading(&target, y[0], y[1], look_ahead(w, &target, y));
         let current = self.estimator.estimate();
         // At the target heading: the speed the ship must hold once there. (At the
         // measured heading the sway reference follows every heading error and loosens
@@ -137,6 +139,20 @@ impl Guidance {
             current,
         }
     }
+}
+
+/// The look-ahead of eq. 22 at the ship's position `y`: `x_ahead` far from the station
+/// (a gentle approach that does not overshoot the target line), shrinking linearly to
+/// `x_ahead_near` at the station over the last `near_zone` L, so a sideways offset near
+/// the station is corrected in a few L/U0 instead of `x_ahead`/U (a rudder-only ship
+/// corrects a lateral offset only by turning across the current).
+pub fn look_ahead(w: &CostWeights, target: &Target, y: &[f64; 6]) -> f64 {
+    let near = w.x_ahead_near.min(w.x_ahead);
+    if w.near_zone <= 0.0 {
+        return w.x_ahead;
+    }
+    let dist = (y[0] - target.x).hypot(y[1] - target.y);
+    near + (w.x_ahead - near) * (dist / w.near_zone).min(1.0)
 }
 
 #[cfg(test)]
@@ -175,7 +191,7 @@ mod tests {
             obs[1] = y;
             g.observe(&obs);
             let h = g.target_heading();
-            assert!(wrap_pi(h - last).abs() < 0.05, "step {k}: {last} → {h}");
+            assert!(wrap_pi(h - last).abs() < 0.15, "step {k}: {last} → {h}");
             last = h;
             y -= 0.04 * 0.5;
         }
@@ -189,6 +205,33 @@ mod tests {
         assert!((a.weights.u1 - 0.5).abs() < 0.01, "{:?}", a.weights);
         assert!(a.weights.v1.abs() < 0.01, "{:?}", a.weights);
         assert!((a.target.psi - PI / 2.0).abs() < 0.01);
+    }
+
+    /// Catches a look-ahead that does not shrink near the station or changes the approach.
+    #[test]
+    fn look_ahead_shrinks_near_the_station_only() {
+        let w = CostWeights::default();
+        let t = Target {
+            x: 5.0,
+            y: 0.0,
+            psi: 0.0,
+        };
+        let at = |x: f64, y: f64| look_ahead(&w, &t, &[x, y, 0.0, 0.0, 0.0, 0.0]);
+        assert_eq!(at(0.0, 4.0), w.x_ahead);
+        assert_eq!(at(5.0, 0.0), w.x_ahead_near);
+        let mid = at(5.0, 0.5 * w.near_zone);
+        assert!(
+            (mid - 0.5 * (w.x_ahead + w.x_ahead_near)).abs() < 1e-12,
+            "{mid}"
+        );
+        let off = CostWeights {
+            near_zone: 0.0,
+            ..w
+        };
+        assert_eq!(
+            look_ahead(&off, &t, &[5.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+            w.x_ahead
+        );
     }
 
     /// Catches the fixed mode being moved by the estimate.

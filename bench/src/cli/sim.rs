@@ -8,6 +8,7 @@ use crate::keepers::{build_with, target_of, Kind, Tuning};
 use crate::sim;
 use controller::arma::{ArmaConfig, InputResponse};
 use controller::cost::{intermediate_heading, phi, CostWeights};
+use controller::guidance::look_ahead;
 use controller::optimiser::Search;
 use shared::config::check_range;
 use shared::{Scenario, VesselConfig};
@@ -53,6 +54,12 @@ pub struct SimArgs {
     /// Override the look-ahead X_ahead (L).
     #[arg(long)]
     pub x_ahead: Option<f64>,
+    /// Override the look-ahead at the station (L).
+    #[arg(long)]
+    pub x_ahead_near: Option<f64>,
+    /// Override the distance (L) over which the look-ahead shrinks (0 = constant).
+    #[arg(long)]
+    pub near_zone: Option<f64>,
     /// Override the integral action's rate (per L/U0; 0 = the paper's cost).
     #[arg(long)]
     pub ki: Option<f64>,
@@ -119,6 +126,8 @@ pub fn run(a: SimArgs) -> Result<(), CliError> {
         (&mut weights.cv, a.cv),
         (&mut weights.cpsi, a.cpsi),
         (&mut weights.x_ahead, a.x_ahead),
+        (&mut weights.x_ahead_near, a.x_ahead_near),
+        (&mut weights.near_zone, a.near_zone),
         (&mut weights.ki, a.ki),
         (&mut weights.ki_zone, a.ki_zone),
     ] {
@@ -167,7 +176,8 @@ pub fn run(a: SimArgs) -> Result<(), CliError> {
             continue;
         }
         let (s0, s1) = (&r.steps[k], &r.steps[k + 1]);
-        let psi_d = intermediate_heading(&target, s0.x, s0.y, weights.x_ahead);
+        let y0 = [s0.x, s0.y, s0.psi, s0.u, s0.v, s0.r];
+        let psi_d = intermediate_heading(&target, s0.x, s0.y, look_ahead(&weights, &target, &y0));
         let y = [s1.x, s1.y, s1.psi, s1.u, s1.v, s1.r];
         phi_sum += phi(&weights, &target, psi_d, &y, s1.rudder - s0.rudder);
         phi_n += 1;
