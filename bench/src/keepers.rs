@@ -57,7 +57,7 @@ pub fn build_with(
 ) -> Result<Box<dyn StationKeeper>, ConfigError> {
     let limits = ActuatorLimits::default();
     let target = target_of(sc);
-    Ok(match kind {
+    let inner: Box<dyn StationKeeper> = match kind {
         Kind::Pid => Box::new(Pid::new(
             PidGains::default(),
             limits,
@@ -86,5 +86,6 @@ pub fn build_with(
             };
             Box::new(controller::cli::build_arma(cfg, sc, vessel)?)
         }
-    })
+    };
+    Ok(inner)
 }

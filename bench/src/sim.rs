@@ -160,6 +160,74 @@ mod tests {
         run(&sc, &v, k.as_mut()).unwrap()
     }
 
+    fn scenario_file(name: &str) -> Scenario {
+        let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../scenarios")
+            .join(name);
+        Scenario::load(&p).unwrap()
+    }
+
+    fn run_on(kind: Kind, sc: &Scenario) -> Run {
+        let v = VesselConfig::mariner();
+        let tuning = Tuning {
+            horizon: 1,
+            weights: CostWeights::default(),
+            search: Search::Exact,
+        };
+        let mut k = build(kind, sc, &v, tuning).unwrap();
+        run(sc, &v, k.as_mut()).unwrap()
+    }
+
+    /// Catches a current estimate that does not follow a change of the current (or a
+    /// weathervane heading that does not turn into it): on `current-change` (1.0 U0 from
+    /// ahead → 0.9 U0 from 5° off the bow at t = 30) `arma` settles again and holds within
+    /// 0.05 L RMS over the last third. With the paper's assumed u1 = 1 it held 0.96 L off.
+    #[test]
+    fn estimator_follows_a_current_change() {
+        let sc = scenario_file("current-change.toml");
+        assert!(sc.target.is_weathervane());
+        let q = run_on(Kind::Arma, &sc).quality;
+        assert!(q.settling_time.is_some_and(|t| t < 50.0), "{q:?}");
+        assert!(q.hold_rms_pos_err_l < 0.05, "{q:?}");
+        assert!(q.final_pos_err_l < 0.05, "{q:?}");
+    }
+
+    /// Catches the estimator (or the guidance around it) degrading the paper's two cases:
+    /// `arma` must hold them at RMS ≤ 0.015 / 0.018 L as with the assumed u1 = 1
+    /// (measured 0.011 / 0.015 then, 0.006 / 0.014 now), and the weaker current — where
+    /// u1 = 1 held 0.34 L off — within 0.05 L.
+    #[test]
+    fn paper_cases_and_weaker_current_hold_with_the_estimate() {
+        for (sc, bound) in [
+            (Scenario::builtin("dp-calm").unwrap(), 0.015),
+            (Scenario::builtin("dp-disturbed").unwrap(), 0.018),
+            (scenario_file("weaker-current.toml"), 0.05),
+        ] {
+            let q = run_on(Kind::Arma, &sc).quality;
+            assert!(q.hold_rms_pos_err_l <= bound, "{}: {q:?}", sc.scenario.name);
+        }
+    }
+
+    /// Catches non-determinism in a noisy run (unseeded noise, state carried between
+    /// runs, iteration over unordered containers): the same seed gives a bit-identical
+    /// trajectory and decisions; another seed gives another run.
+    #[test]
+    fn same_seed_same_noisy_run() {
+        let sc = scenario_file("dp-disturbed-noisy.toml");
+        let a = run_on(Kind::Arma, &sc);
+        let b = run_on(Kind::Arma, &sc);
+        assert_eq!(a.steps, b.steps);
+        assert_eq!(
+            a.decisions.iter().map(|d| d.u).collect::<Vec<_>>(),
+            b.decisions.iter().map(|d| d.u).collect::<Vec<_>>()
+        );
+        let mut other = sc.clone();
+        if let Some(s) = other.sensors.as_mut() {
+            s.seed += 1;
+        }
+        assert_ne!(run_on(Kind::Arma, &other).steps, a.steps);
+    }
+
     #[test]
     fn runs_are_deterministic() {
         let a = run_kind(Kind::Arma, "dp-disturbed");

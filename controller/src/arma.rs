@@ -19,7 +19,7 @@ use crate::cost::{
 };
 use crate::estimator::EstimatorConfig;
 use crate::guidance::{Aim, Guidance, HeadingMode};
-use crate::optimiser::{minimise, minimise_quadratic, ActuatorLimits, Search};
+use crate::optimiser::{minimise, minimise_quadratic_l1, ActuatorLimits, Search};
 use crate::predictor::{LagState, Predictor, PredictorConfig, PredictorError, Rejection};
 use crate::station::{is_finite, Decision, Observation, StationKeeper};
 use crate::Decomposition;
@@ -348,7 +348,7 @@ impl StationKeeper for Arma {
         let sol = match (self.cfg.search, affine) {
             (Search::Exact, Some(a)) => {
                 let q = quadratic_model(&w, &target, psi_d, &a);
-                minimise_quadratic(&self.cfg.limits, prev, &q, cost)
+                minimise_quadratic_l1(&self.cfg.limits, prev, &q, w.c4, cost)
             }
             (search, _) => minimise(&self.cfg.limits, search, prev, cost),
         };
@@ -415,6 +415,7 @@ mod tests {
     use super::*;
     use crate::cost::intermediate_heading;
     use crate::guidance::look_ahead;
+    use crate::optimiser::minimise_quadratic;
 
     fn obs(k: usize, applied: [f64; 2]) -> Observation {
         let t = k as f64 * 0.04;

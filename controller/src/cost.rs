@@ -54,6 +54,9 @@ pub struct CostWeights {
     pub c2: f64,
     /// Weight of (δR(t+dt) − δR(t))².
     pub c3: f64,
+    /// L1 rudder-rate weight: λ·|δR(t+dt) − δR(t)| (beyond the paper; 0 = off). Makes
+    /// the rudder hold against measurement noise ([`crate::optimiser::minimise_quadratic_l1`]).
+    pub c4: f64,
     /// Weight of ṽ² (1 in the paper; 0.1 by default here).
     pub cv: f64,
     /// Weight of the heading error (1 in the paper; 5 by default here).
@@ -90,6 +93,7 @@ impl Default for CostWeights {
             c1: 0.03,
             c2: 0.2,
             c3: 0.001,
+            c4: 0.0,
             cv: 0.1,
             cpsi: 5.0,
             u1: 1.0,
@@ -170,6 +174,7 @@ pub fn phi(w: &CostWeights, target: &Target, psi_d: f64, pred: &[f64; 6], d_rudd
         + w.cv * ev * ev
         + w.c2 * pred[R] * pred[R]
         + w.c3 * d_rudder * d_rudder
+        + w.c4 * d_rudder.abs()
 }
 
 /// A prediction affine in the candidate's change `Δu = u − prev`:

@@ -375,9 +375,120 @@ where
     }
 }
 
+/// As [`minimise_quadratic`] for the quadratic model plus an L1 rudder-rate cost
+/// `lambda·|ΔδR|` (the true `cost` must include it). The exact minimum: either the
+/// rudder holds (ΔδR = 0, thrust on its 1-D minimum) or it moves one way, where the cost is
+/// a quadratic with the linear term shifted by ±λ/2 on that half of the box. Each of the
+/// three candidates is evaluated with the true cost, with the hold point; at most 4
+/// evaluations. An L1 move cost makes small moves exactly zero (a soft threshold of
+/// λ/(2·H_δδ)), so measurement noise no longer moves the rudder back and forth, while a
+/// move the station needs passes (docs/tuning.md §8).
+pub fn minimise_quadratic_l1<F>(
+    limits: &ActuatorLimits,
+    prev: [f64; 2],
+    q: &QuadraticModel,
+    lambda: f64,
+    cost: F,
+) -> Solution
+where
+    F: FnMut([f64; 2]) -> f64,
+{
+    if lambda <= 0.0 {
+        return minimise_quadratic(limits, prev, q, cost);
+    }
+    let b = limits.feasible_box(prev);
+    let hold = clamp_box(prev, &b);
+    let mut ev = Evaluator { cost, evals: 0 };
+    let mut best = (hold, ev.eval(hold));
+    let p = DVec2::from(prev);
+    let lo = DVec2::new(b[0].0, b[1].0) - p;
+    let hi = DVec2::new(b[0].1, b[1].1) - p;
+    let halves = [
+        (lo.x.min(0.0).max(lo.x), lo.x.max(0.0).min(hi.x), 0.0),
+        (lo.x.max(0.0).min(hi.x), hi.x, 0.5 * lambda),
+        (lo.x, hi.x.min(0.0).max(lo.x), -0.5 * lambda),
+    ];
+    for (dlo, dhi, shift) in halves {
+        // The rudder-holds candidate is the zero-width interval around 0 (when 0 is in
+        // the box; otherwise the nearest edge).
+        let (dlo, dhi) = if shift == 0.0 {
+            let z = 0.0f64.clamp(lo.x, hi.x);
+            (z, z)
+        } else {
+            (dlo, dhi)
+        };
+        let qs = QuadraticModel {
+            g: DVec2::new(q.g.x + shift, q.g.y),
+            ..*q
+        };
+        if let Some(du) = box_qp(&qs, DVec2::new(dlo, lo.y), DVec2::new(dhi, hi.y)) {
+            let cand = clamp_box((p + du).to_array(), &b);
+            if cand != best.0 {
+                let c = ev.eval(cand);
+                if c < best.1 {
+                    best = (cand, c);
+                }
+            }
+        }
+    }
+    Solution {
+        u: best.0,
+        cost: best.1,
+        evaluations: ev.evals,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Catches an L1 solve that is not the minimum of quadratic + λ|ΔδR| (a wrong sign
+    /// of the shift, a half-box on the wrong side): on random convex models it is never
+    /// beaten by a dense grid, and a large λ holds the rudder exactly.
+    #[test]
+    fn l1_solve_is_the_minimum_and_holds_small_moves() {
+        let l = ActuatorLimits::default();
+        let mut rng = Lcg(11);
+        for _ in 0..200 {
+            let a = DVec2::new(rng.next() - 0.5, rng.next() - 0.5);
+            let bb = DVec2::new(rng.next() - 0.5, rng.next() - 0.5);
+            let h = glam::DMat2::from_cols(a * a.x + bb * bb.x, a * a.y + bb * bb.y) * 1e-2
+                + glam::DMat2::from_diagonal(DVec2::new(1e-3, 1e-4));
+            let q = QuadraticModel {
+                h,
+                g: DVec2::new(rng.next() - 0.5, rng.next() - 0.5) * 1e-4,
+                c: 1.0,
+            };
+            let prev = [0.1 * (rng.next() - 0.5), 0.02 * (rng.next() - 0.5)];
+            let lambda = 1e-5 * rng.next();
+            let cost = |u: [f64; 2]| {
+                let du = DVec2::new(u[0] - prev[0], u[1] - prev[1]);
+                q.value(du) + lambda * du.x.abs()
+            };
+            let e = minimise_quadratic_l1(&l, prev, &q, lambda, cost);
+            let g = minimise(
+                &l,
+                Search::Grid {
+                    n: 41,
+                    refinements: 3,
+                },
+                prev,
+                cost,
+            );
+            assert!(e.cost <= g.cost + 1e-12, "{e:?} {g:?}");
+        }
+        let q = QuadraticModel {
+            h: glam::DMat2::from_diagonal(DVec2::new(1e-3, 1e-3)),
+            g: DVec2::new(1e-6, 0.0),
+            c: 0.0,
+        };
+        let prev = [0.01, 0.0];
+        let cost =
+            |u: [f64; 2]| q.value(DVec2::new(u[0] - 0.01, u[1])) + 1e-5 * (u[0] - 0.01).abs();
+        assert_eq!(minimise_quadratic_l1(&l, prev, &q, 1e-5, cost).u[0], 0.01);
+        let cost0 = |u: [f64; 2]| q.value(DVec2::new(u[0] - 0.01, u[1]));
+        assert!(minimise_quadratic(&l, prev, &q, cost0).u[0] < 0.01);
+    }
 
     /// A tiny deterministic generator for the fuzz tests.
     struct Lcg(u64);

@@ -45,6 +45,9 @@ pub struct SimArgs {
     /// Override cost weight C3 (rudder change).
     #[arg(long)]
     pub c3: Option<f64>,
+    /// Override the L1 rudder-rate weight C4.
+    #[arg(long)]
+    pub c4: Option<f64>,
     /// Override the sway-speed weight.
     #[arg(long)]
     pub cv: Option<f64>,
@@ -123,6 +126,7 @@ pub fn run(a: SimArgs) -> Result<(), CliError> {
         (&mut weights.c1, a.c1),
         (&mut weights.c2, a.c2),
         (&mut weights.c3, a.c3),
+        (&mut weights.c4, a.c4),
         (&mut weights.cv, a.cv),
         (&mut weights.cpsi, a.cpsi),
         (&mut weights.x_ahead, a.x_ahead),
