@@ -54,6 +54,9 @@ pub struct CostWeights {
     pub c2: f64,
     /// Weight of (δR(t+dt) − δR(t))².
     pub c3: f64,
+    /// L1 rudder-rate weight: λ·|δR(t+dt) − δR(t)| (beyond the paper; 0 = off). Makes
+    /// the rudder hold against measurement noise ([`crate::optimiser::minimise_quadratic_l1`]).
+    pub c4: f64,
     /// Weight of ṽ² (1 in the paper; 0.1 by default here).
     pub cv: f64,
     /// Weight of the heading error (1 in the paper; 5 by default here).
@@ -65,8 +68,14 @@ pub struct CostWeights {
     /// The sway speed through the water the ṽ-term pulls toward (fraction of U0); 0 in the
     /// paper, set with `u1` from the current estimate.
     pub v1: f64,
-    /// Look-ahead distance X_ahead of eq. (22) (L).
+    /// Look-ahead distance X_ahead of eq. (22) (L), away from the station.
     pub x_ahead: f64,
+    /// Look-ahead at the station (L); it shrinks from `x_ahead` over the last
+    /// `near_zone` L ([`crate::guidance::look_ahead`]).
+    pub x_ahead_near: f64,
+    /// Distance from the station (L) within which the look-ahead shrinks; 0 = the
+    /// paper's constant look-ahead.
+    pub near_zone: f64,
     /// Integral action (beyond the paper): rate at which the aim point moves against the
     /// integrated position error (per L/U0); 0 = the paper's cost. See [`StationIntegrator`].
     pub ki: f64,
@@ -84,11 +93,14 @@ impl Default for CostWeights {
             c1: 0.03,
             c2: 0.2,
             c3: 0.001,
+            c4: 0.0,
             cv: 0.1,
             cpsi: 5.0,
             u1: 1.0,
             v1: 0.0,
             x_ahead: 10.0,
+            x_ahead_near: 2.0,
+            near_zone: 2.0,
             ki: 0.0,
             ki_zone: 1.0,
         }
@@ -162,6 +174,7 @@ pub fn phi(w: &CostWeights, target: &Target, psi_d: f64, pred: &[f64; 6], d_rudd
         + w.cv * ev * ev
         + w.c2 * pred[R] * pred[R]
         + w.c3 * d_rudder * d_rudder
+        + w.c4 * d_rudder.abs()
 }
 
 /// A prediction affine in the candidate's change `Δu = u − prev`:
