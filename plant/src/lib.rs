@@ -8,6 +8,7 @@
 //!   periods, tick records), generic over the state source, clock and ports.
 //! * [`source`]: the state-source trait the tick loop drives, and the simulator as one.
 //! * [`simulator`]: one step of simulated time with inputs ramping across it.
+//! * [`inject`]: bad-sample injection for tests (`plant run --inject-bad`).
 //! * [`identify`]: the step test that measures the one-step input sensitivities.
 //! * [`manoeuvre`]: the turning circle and zigzag trials.
 //! * [`cli`]: the `plant` command line.
@@ -15,6 +16,7 @@
 pub mod cli;
 pub mod environment;
 pub mod identify;
+pub mod inject;
 pub mod integrator;
 pub mod manoeuvre;
 pub mod model;

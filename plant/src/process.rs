@@ -10,6 +10,7 @@ use std::time::Duration;
 use shared::ipc::IpcError;
 use shared::{Scenario, VesselConfig};
 
+use crate::inject::{InjectingPort, Plan};
 use crate::source::SimSource;
 use crate::tick::{self, IpcPorts, MonotonicClock, TickError, TickSettings};
 
@@ -36,6 +37,8 @@ pub struct PlantSettings {
     pub busy_poll: bool,
     /// Print a progress line to stderr.
     pub progress: bool,
+    /// Bad states to publish, for tests only (`--inject-bad`, see [`crate::inject`]).
+    pub inject_bad: Option<Plan>,
 }
 
 /// Plant process failures.
@@ -79,7 +82,14 @@ pub fn run(
         progress: settings.progress,
         stop: shared::rt::stop::requested,
     };
-    tick::run(&mut source, &MonotonicClock, &mut ports, &ts).map_err(|e| match e {
+    let r = match &settings.inject_bad {
+        Some(plan) => {
+            let mut port = InjectingPort::new(&mut ports, plan.clone());
+            tick::run(&mut source, &MonotonicClock, &mut port, &ts)
+        }
+        None => tick::run(&mut source, &MonotonicClock, &mut ports, &ts),
+    };
+    r.map_err(|e| match e {
         TickError::Ipc(e) => PlantError::Ipc(e),
         TickError::Source { tick, source } => PlantError::Sim {
             tick,

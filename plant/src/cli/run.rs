@@ -4,6 +4,7 @@ use clap::Args;
 use std::time::Duration;
 
 use super::{CliError, VesselArgs};
+use crate::inject::Plan;
 use crate::process::{self, Pacing, PlantError, PlantSettings};
 use shared::config::check_range;
 use shared::Scenario;
@@ -58,6 +59,15 @@ pub struct RunArgs {
     /// Print a progress line.
     #[arg(long)]
     pub progress: bool,
+    /// FAULT INJECTION FOR TESTS: publish a corrupted state at these ticks
+    /// (KIND@TICK[,KIND@TICK…]; kinds nan, inf, range, heading, jump, repeat-seq,
+    /// old-seq; ticks from 1).
+    #[arg(
+        long,
+        value_name = "KIND@TICK,...",
+        help_heading = "Fault injection (tests only)"
+    )]
+    pub inject_bad: Option<String>,
 }
 
 /// Runs `plant run`.
@@ -87,16 +97,24 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
     if let Some(p) = a.rt_priority {
         check_range("--rt-priority", p as f64, 1.0, 99.0, false)?;
     }
+    let steps = a.steps.unwrap_or_else(|| sc.steps());
+    let inject_bad = match &a.inject_bad {
+        Some(spec) => {
+            Some(Plan::parse(spec, steps).map_err(|e| CliError::BadInput(e.to_string()))?)
+        }
+        None => None,
+    };
     let settings = PlantSettings {
         instance: a.instance.clone(),
         pacing,
         deadline_fraction: a.deadline_fraction,
-        steps: a.steps.unwrap_or_else(|| sc.steps()),
+        steps,
         safe_after: a.safe_after.max(1),
         safe_command: [0.0, 0.0],
         startup_timeout: Duration::from_secs_f64(a.startup_timeout),
         busy_poll: a.busy_poll,
         progress: a.progress,
+        inject_bad,
     };
     shared::rt::stop::install();
     let rt = shared::rt::apply("plant", a.cpu, a.rt_priority, a.mlock, a.busy_poll);
@@ -115,7 +133,8 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
             println!("{}", serde_json::to_string(&s).unwrap_or_default());
             Ok(())
         }
-        Err(PlantError::Ipc(e)) => Err(CliError::BadInput(e.to_string())),
+        // Exit 2 for a busy or incompatible instance, 1 for IPC failures during the run.
+        Err(PlantError::Ipc(e)) => Err(e.into()),
         Err(PlantError::Config(e)) => Err(e.into()),
         Err(e) => Err(CliError::Failed(e.to_string())),
     }

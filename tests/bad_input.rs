@@ -1,0 +1,234 @@
+//! Bad samples across processes: the real plant publishes corrupted states
+//! (`plant run --inject-bad`), the real controller must reject each one with its cause,
+//! hold its last valid command, and recover; the logger's record shows it.
+
+mod common;
+
+use std::process::{Child, Stdio};
+use std::time::{Duration, Instant};
+
+use common::{out_dir, run, text};
+use shared::sample::{rejection, Mode};
+
+fn spawn(args: &[&str]) -> Child {
+    common::bench()
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn")
+}
+
+fn wait(child: Child, limit: Duration) -> std::process::Output {
+    let start = Instant::now();
+    let mut child = child;
+    loop {
+        if let Ok(Some(_)) = child.try_wait() {
+            break;
+        }
+        if start.elapsed() > limit {
+            let _ = child.kill();
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    child.wait_with_output().expect("output")
+}
+
+fn summary(o: &std::process::Output) -> serde_json::Value {
+    let s = String::from_utf8_lossy(&o.stdout);
+    let line = s.lines().last().unwrap_or("");
+    serde_json::from_str(line).unwrap_or_else(|e| panic!("{e}: {}", text(o)))
+}
+
+/// The injected ticks: (kind, tick, the `seq` the state carries, the expected cause).
+const PLAN: [(&str, u64, u64, u32); 7] = [
+    ("nan", 100, 100, rejection::NON_FINITE),
+    ("inf", 130, 130, rejection::NON_FINITE),
+    ("range", 160, 160, rejection::OUT_OF_RANGE),
+    ("heading", 190, 190, rejection::OUT_OF_RANGE),
+    ("jump", 220, 220, rejection::IMPLAUSIBLE_JUMP),
+    ("repeat-seq", 250, 249, rejection::OUT_OF_SEQUENCE),
+    ("old-seq", 280, 270, rejection::OUT_OF_SEQUENCE),
+];
+const STEPS: u64 = 400;
+
+/// Every kind of bad sample is injected once by the real plant: the controller's log
+/// shows each rejected with its own cause (and nothing else rejected), the command in
+/// answer held in Hold mode at the previous command's value, and Auto control back on
+/// the next good state and to the end of the run. Catches a controller that trains on
+/// (or answers in Auto) a bad state, a cause lost or miscounted between the validator
+/// and the TimingSample, `OUT_OF_SEQUENCE` never produced, and a controller that stays
+/// in Hold after the faults.
+#[test]
+fn the_controller_rejects_each_bad_sample_holds_and_recovers() {
+    let out = out_dir("bad-samples");
+    let inst = common::instance("bad-samples");
+    let log = out.join("run.dplog");
+    let header = out.join("header.json");
+    std::fs::write(&header, "{}").expect("header");
+    let logger = spawn(&[
+        "logger",
+        "--instance",
+        &inst,
+        "--out",
+        log.to_str().unwrap_or(""),
+        "--header",
+        header.to_str().unwrap_or(""),
+        "--rate-hz",
+        "50",
+    ]);
+    let t = Instant::now();
+    while !log.exists() && t.elapsed() < Duration::from_secs(10) {
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let controller = spawn(&[
+        "controller",
+        "run",
+        "--instance",
+        &inst,
+        "--scenario",
+        "dp-calm",
+    ]);
+    let spec: Vec<String> = PLAN.iter().map(|p| format!("{}@{}", p.0, p.1)).collect();
+    let spec = spec.join(",");
+    let steps = STEPS.to_string();
+    // 50 Hz: a 20 ms period leaves the controller ample slack on a loaded machine, so no
+    // injected state is skipped as stale behind a newer one.
+    let plant = spawn(&[
+        "plant",
+        "run",
+        "--instance",
+        &inst,
+        "--scenario",
+        "dp-calm",
+        "--rate-hz",
+        "50",
+        "--steps",
+        &steps,
+        "--inject-bad",
+        &spec,
+    ]);
+    let p = wait(plant, Duration::from_secs(60));
+    let c = wait(controller, Duration::from_secs(20));
+    let l = wait(logger, Duration::from_secs(20));
+    assert!(p.status.success(), "{}", text(&p));
+    assert!(c.status.success(), "{}", text(&c));
+    assert!(l.status.success(), "{}", text(&l));
+    assert_eq!(summary(&p)["ticks"].as_u64(), Some(STEPS), "{}", text(&p));
+
+    // The controller's own counters, per cause.
+    let cs = summary(&c);
+    let st = &cs["states"];
+    assert_eq!(st["non_finite"].as_u64(), Some(2), "{cs}");
+    assert_eq!(st["out_of_range"].as_u64(), Some(2), "{cs}");
+    assert_eq!(st["implausible_jump"].as_u64(), Some(1), "{cs}");
+    assert_eq!(st["out_of_sequence"].as_u64(), Some(2), "{cs}");
+    assert_eq!(cs["stale_skipped"].as_u64(), Some(0), "{cs}");
+
+    let log = bench::runlog::read_log(&log).expect("log");
+    // Each injected state: a TimingSample with its seq and cause.
+    for (kind, tick, seq, cause) in PLAN {
+        let n = log
+            .timings
+            .iter()
+            .filter(|t| t.seq == seq && t.rejection == cause)
+            .count();
+        assert_eq!(
+            n, 1,
+            "{kind}@{tick}: no timing of seq {seq} with cause {cause}"
+        );
+    }
+    // Nothing else was rejected.
+    let rejected: Vec<(u64, u32)> = log
+        .timings
+        .iter()
+        .filter(|t| t.rejection != rejection::NONE)
+        .map(|t| (t.seq, t.rejection))
+        .collect();
+    assert_eq!(rejected.len(), PLAN.len(), "{rejected:?}");
+
+    // Each command in Hold holds the command before it (file order is publication
+    // order); Hold appears only for the injected states.
+    let hold = Mode::Hold as u32;
+    let holds: Vec<usize> = (1..log.commands.len())
+        .filter(|&i| log.commands[i].mode == hold)
+        .collect();
+    assert_eq!(holds.len(), PLAN.len(), "{holds:?}");
+    for &i in &holds {
+        let (a, b) = (&log.commands[i - 1], &log.commands[i]);
+        assert_eq!(
+            (b.rudder, b.thrust),
+            (a.rudder, a.thrust),
+            "held command {b:?}"
+        );
+        let next = &log.commands[i + 1];
+        assert_eq!(
+            next.mode,
+            Mode::Auto as u32,
+            "recovered after {b:?}: {next:?}"
+        );
+    }
+    // After the last injection, Auto to the end.
+    let last = PLAN[PLAN.len() - 1].1;
+    let after: Vec<_> = log.commands.iter().filter(|c| c.seq > last).collect();
+    assert!(after.len() as u64 >= STEPS - last - 2, "{}", after.len());
+    assert!(after.iter().all(|c| c.mode == Mode::Auto as u32));
+}
+
+/// A malformed `--inject-bad` is refused before the run starts, exit 2, naming the
+/// option and the allowed kinds or ticks. Catches an injection spec that is silently
+/// ignored or that panics.
+#[test]
+fn a_bad_injection_spec_exits_2_naming_the_option() {
+    for (spec, want) in [
+        ("nan@0", "[1, 99]"),
+        ("nan@100", "[1, 99]"),
+        ("zero@5", "repeat-seq"),
+        ("nan", "KIND@TICK"),
+        ("nan@5,inf@5", "tick 5"),
+    ] {
+        let o = run(&[
+            "plant",
+            "run",
+            "--instance",
+            &common::instance("bad-spec"),
+            "--steps",
+            "100",
+            "--inject-bad",
+            spec,
+        ]);
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{spec}: {}", text(&o));
+        assert!(
+            e.contains("--inject-bad") && e.contains(want),
+            "{spec}: {e}"
+        );
+    }
+}
+
+/// A controller limits file with an unknown key or a bad value is refused at start,
+/// exit 2, naming the key. Catches limits that are silently ignored.
+#[test]
+fn a_bad_input_limits_file_exits_2_naming_the_key() {
+    let out = out_dir("bad-limits");
+    for (body, want) in [
+        ("max_jump = 3.0\n", "max_jump"),
+        ("max_speed_mps = -1.0\n", "max_speed_mps"),
+        ("jump_accept_after = 0\n", "jump_accept_after"),
+    ] {
+        let f = out.join("limits.toml");
+        std::fs::write(&f, body).expect("write");
+        let o = run(&[
+            "controller",
+            "run",
+            "--instance",
+            &common::instance("bad-limits"),
+            "--input-limits",
+            f.to_str().unwrap_or(""),
+        ]);
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{body}: {}", text(&o));
+        assert!(e.contains(want), "{body}: {e}");
+    }
+}
