@@ -11,6 +11,7 @@
 //! * [`nmea_vessel`]: the simulated vessel that speaks NMEA and obeys ROR/TRC.
 //! * [`sensor_bridge`]: the `sensor-bridge` command line (`run`, `decode`, `monitor`).
 //! * [`simulator`]: one step of simulated time with inputs ramping across it.
+//! * [`inject`]: bad-sample injection for tests (`plant run --inject-bad`).
 //! * [`identify`]: the step test that measures the one-step input sensitivities.
 //! * [`manoeuvre`]: the turning circle and zigzag trials.
 //! * [`cli`]: the `plant` command line.
@@ -20,6 +21,7 @@ pub mod bridge_source;
 pub mod cli;
 pub mod environment;
 pub mod identify;
+pub mod inject;
 pub mod integrator;
 pub mod manoeuvre;
 pub mod model;

@@ -213,6 +213,7 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
         startup_timeout: Duration::from_secs_f64(a.startup_timeout),
         busy_poll: a.busy_poll,
         progress: a.progress,
+        inject_bad: None,
     };
     let rt = shared::rt::apply("sensor-bridge", a.cpu, a.rt_priority, a.mlock, a.busy_poll);
     if let Err(e) = shared::rt::set_timer_slack_ns(1) {
