@@ -60,12 +60,10 @@ pub fn build_with(
     let limits = ActuatorLimits::default();
     let target = target_of(sc);
     Ok(match kind {
-        Kind::Pid => Box::new(Pid::new(
-            PidGains::default(),
-            limits,
-            target,
-            sc.scenario.dt,
-        )),
+        Kind::Pid => Box::new(
+            Pid::new(PidGains::default(), limits, target, sc.scenario.dt)
+                .with_guidance(controller::cli::heading_mode_of(sc), arma.estimator),
+        ),
         Kind::Exact => Box::new(
             Exact::new(
                 scenario_simulator(sc, vessel)?,

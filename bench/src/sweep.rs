@@ -11,7 +11,9 @@
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use shared::config::check_range;
-use shared::scenario::{paper_eq23, Current, Harmonic, Header, Initial, Sensors, Target};
+use shared::scenario::{
+    paper_eq23, Current, Harmonic, Header, Initial, Sensors, Target, TargetHeading,
+};
 use shared::{ConfigError, Scenario, VesselConfig};
 
 use crate::keepers::{build, Kind, Tuning};
@@ -40,6 +42,9 @@ pub enum Heading {
     Fixed,
     /// Target heading into the true current (known-current case, as `oblique-current`).
     IntoCurrent,
+    /// `psi = "weathervane"` where the current is not along the initial heading (the
+    /// controller heads into the current it estimates); heading 0 where it is.
+    Weathervane,
 }
 
 /// A grid of scenarios (also the schema of a `--grid` TOML file).
@@ -194,9 +199,13 @@ impl Grid {
 
     /// The scenario of one case.
     pub fn scenario(&self, c: &Case) -> Scenario {
-        let psi_deg = match self.heading {
-            Heading::Fixed => 0.0,
-            Heading::IntoCurrent => c.direction_deg,
+        let (psi_deg, psi) = match self.heading {
+            Heading::Fixed => (0.0, None),
+            Heading::IntoCurrent => (c.direction_deg, None),
+            Heading::Weathervane if c.direction_deg != 0.0 => {
+                (0.0, Some(TargetHeading::Weathervane))
+            }
+            Heading::Weathervane => (0.0, None),
         };
         Scenario {
             scenario: Header {
@@ -219,6 +228,7 @@ impl Grid {
                 x: self.target[0],
                 y: self.target[1],
                 psi_deg,
+                psi,
             },
             current: Current {
                 speed: c.current,
@@ -303,12 +313,18 @@ pub fn keeper(
     setup: &Setup<'_>,
 ) -> Result<Box<dyn StationKeeper>, ConfigError> {
     match kind {
-        Kind::Pid => Ok(Box::new(Pid::new(
-            setup.pid,
-            ActuatorLimits::default(),
-            crate::keepers::target_of(sc),
-            sc.scenario.dt,
-        ))),
+        Kind::Pid => Ok(Box::new(
+            Pid::new(
+                setup.pid,
+                ActuatorLimits::default(),
+                crate::keepers::target_of(sc),
+                sc.scenario.dt,
+            )
+            .with_guidance(
+                controller::cli::heading_mode_of(sc),
+                controller::arma::ArmaConfig::default().estimator,
+            ),
+        )),
         _ => build(kind, sc, setup.vessel, setup.tuning),
     }
 }

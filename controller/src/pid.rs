@@ -19,6 +19,8 @@ use serde::{Deserialize, Serialize};
 use shared::sample::{rejection, Mode};
 
 use crate::cost::{intermediate_heading, wrap_pi, Target, PSI, R, X, Y};
+use crate::estimator::EstimatorConfig;
+use crate::guidance::{Guidance, HeadingMode, WEATHERVANE_MIN_SIGMA};
 use crate::optimiser::ActuatorLimits;
 use crate::station::{is_finite, Decision, Observation, StationKeeper};
 
@@ -78,6 +80,7 @@ pub struct Pid {
     last_along: Option<f64>,
     along_rate: f64,
     current: Option<[f64; 2]>,
+    guidance: Option<Guidance>,
 }
 
 impl Pid {
@@ -93,7 +96,17 @@ impl Pid {
             last_along: None,
             along_rate: 0.0,
             current: None,
+            guidance: None,
         }
+    }
+
+    /// The same PID with its own [`Guidance`] (the estimator `arma` and `exact` use):
+    /// each step it updates the current estimate from the observation, feeds it to the
+    /// feed-forward once the estimate's σ is below [`WEATHERVANE_MIN_SIGMA`], and with
+    /// [`HeadingMode::Weathervane`] aims at the heading into it.
+    pub fn with_guidance(mut self, mode: HeadingMode, estimator: EstimatorConfig) -> Self {
+        self.guidance = Some(Guidance::new(self.target, mode, estimator, self.dt));
+        self
     }
 
     /// The gains in use.
@@ -148,9 +161,18 @@ impl StationKeeper for Pid {
         }
         let g = self.gains;
         let y = &obs.y;
-        let psi_d = intermediate_heading(&self.target, y[X], y[Y], g.x_ahead);
+        let mut target = self.target;
+        if let Some(gd) = self.guidance.as_mut() {
+            gd.observe(y);
+            target.psi = gd.target_heading();
+            let est = gd.estimator();
+            if est.sigma() < WEATHERVANE_MIN_SIGMA {
+                self.current = Some(est.estimate().velocity());
+            }
+        }
+        let psi_d = intermediate_heading(&target, y[X], y[Y], g.x_ahead);
         let e_psi = wrap_pi(psi_d - y[PSI]);
-        let (along, _) = self.target.offsets(y[X], y[Y]);
+        let (along, _) = target.offsets(y[X], y[Y]);
         let raw_rate = self.last_along.map_or(0.0, |a| (along - a) / self.dt);
         let alpha = self.dt / (g.tf_x.max(0.0) + self.dt);
         self.along_rate += alpha * (raw_rate - self.along_rate);

@@ -42,6 +42,10 @@ pub struct SweepArgs {
     /// Target heading rule.
     #[arg(long, value_enum)]
     pub heading: Option<Heading>,
+    /// Shorthand for `--heading weathervane`: the target heading is "weathervane" wherever
+    /// the current is not along the initial heading.
+    #[arg(long, conflicts_with = "heading")]
+    pub weathervane: bool,
     /// The paper's eq. 23 disturbance on.
     #[arg(long)]
     pub disturbance: bool,
@@ -120,6 +124,9 @@ pub fn grid_of(a: &SweepArgs) -> Result<Grid, CliError> {
     }
     if let Some(h) = a.heading {
         g.heading = h;
+    }
+    if a.weathervane {
+        g.heading = Heading::Weathervane;
     }
     g.disturbance |= a.disturbance;
     g.noise |= a.noise;
