@@ -96,7 +96,7 @@ fn killing_the_logger_does_not_disturb_the_loop() {
     assert_eq!(ps["ticks"].as_u64(), Some(20000), "{ps}");
     assert_eq!(ps["misses"].as_u64(), Some(0), "{ps}");
     assert!(c.status.success(), "{}", text(&c));
-    let l = bench::runlog::read_log(&log).expect("a killed logger leaves a readable log");
+    let l = bench::recorder::read_log(&log).expect("a killed logger leaves a readable log");
     assert!(l.truncated, "no End trailer after SIGKILL");
     assert!(!l.states.is_empty());
 }
@@ -536,12 +536,12 @@ fn a_killed_logger_at_a_fixed_rate_does_not_slow_the_loop_and_is_restarted() {
         "{}",
         j["faults"]
     );
-    let first = bench::runlog::read_log(&out.join("run.dplog")).expect("first segment");
+    let first = bench::recorder::read_log(&out.join("run.dplog")).expect("first segment");
     assert!(
         first.truncated,
         "the killed logger's segment has no trailer"
     );
-    let second = bench::runlog::read_log(&out.join("run.1.dplog")).expect("second segment");
+    let second = bench::recorder::read_log(&out.join("run.1.dplog")).expect("second segment");
     assert!(!second.truncated, "the restarted logger closes its segment");
     let last_first = first.ticks.iter().map(|t| t.seq).max().unwrap_or(0);
     let first_second = second.ticks.iter().map(|t| t.seq).min().unwrap_or(0);

@@ -25,8 +25,8 @@ use serde::Serialize;
 
 use super::misses::{in_time, Cause, Miss};
 use crate::run::supervisor::{EventKind, SupervisorEvent};
-use crate::runlog::{TickRecord, TimingRecord};
 use shared::sample::{outcome, rejection, Mode};
+use shared::{TickSample, TimingSample};
 
 /// What failed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize)]
@@ -122,9 +122,9 @@ impl Default for FaultRules {
 /// What the derivation reads.
 pub struct FaultInput<'a> {
     /// Good tick records.
-    pub ticks: &'a [&'a TickRecord],
+    pub ticks: &'a [&'a TickSample],
     /// Good timing records.
-    pub timings: &'a [&'a TimingRecord],
+    pub timings: &'a [&'a TimingSample],
     /// The mode of the command answering each tick (by seq).
     pub command_mode: &'a dyn Fn(u64) -> Option<u32>,
     /// The misses, in period order.
@@ -154,7 +154,7 @@ pub fn rejection_name(r: u32) -> &'static str {
 
 struct Timeline<'a> {
     /// Good ticks sorted by seq.
-    ticks: Vec<&'a TickRecord>,
+    ticks: Vec<&'a TickSample>,
     input: &'a FaultInput<'a>,
 }
 
@@ -177,7 +177,7 @@ impl<'a> Timeline<'a> {
         self.ticks.get(i).map_or(0, |t| t.wake_ns)
     }
 
-    fn ticks_from(&self, seq: u64) -> impl Iterator<Item = &&'a TickRecord> {
+    fn ticks_from(&self, seq: u64) -> impl Iterator<Item = &&'a TickSample> {
         let i = self.ticks.partition_point(|t| t.seq < seq);
         self.ticks[i..].iter()
     }
@@ -472,7 +472,7 @@ fn absent_runs(tl: &Timeline, rules: &FaultRules, out: &mut Vec<Fault>) {
 }
 
 fn bad_samples(tl: &Timeline, rules: &FaultRules, out: &mut Vec<Fault>) {
-    let mut rejected: Vec<&TimingRecord> = tl
+    let mut rejected: Vec<&TimingSample> = tl
         .input
         .timings
         .iter()
@@ -627,7 +627,7 @@ mod tests {
     use super::*;
     use crate::analysis::fixture::*;
     use crate::analysis::Settings;
-    use crate::runlog::RunLog;
+    use crate::recorder::RunLog;
 
     fn ev(t_ns: u64, role: &str, event: EventKind, attempt: u32) -> SupervisorEvent {
         SupervisorEvent {

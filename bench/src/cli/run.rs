@@ -7,9 +7,9 @@ use clap::Args;
 use std::path::PathBuf;
 
 use super::CliError;
+use crate::recorder::{Knob, RealtimeSettings};
 use crate::run::plan::{Role, RunPlan};
 use crate::run::supervisor::{RunEnd, Supervisor, SupervisorError};
-use crate::runlog::{Knob, RealtimeSettings};
 use shared::rt::RtReport;
 
 /// Which controller the controller process runs.

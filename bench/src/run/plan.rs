@@ -11,7 +11,7 @@ use std::time::Duration;
 
 use super::launcher::{self, Stderr};
 use crate::cli::run::{RunArgs, RunController};
-use crate::runlog::Header;
+use crate::recorder::Header;
 use shared::cli::CliError;
 use shared::config::check_range;
 use shared::Scenario;
