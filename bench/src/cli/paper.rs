@@ -62,6 +62,15 @@ fn tables_json(e: &Experiments) -> serde_json::Value {
     j
 }
 
+/// A ratio with three significant figures at most (826, 0.784).
+fn times(r: f64) -> String {
+    if r >= 100.0 {
+        format!("{r:.0}")
+    } else {
+        format!("{r:.3}")
+    }
+}
+
 fn print_table(e: &Experiments) {
     println!(
         "| case | quantity | paper avg | paper max | ARMA avg | ARMA max | naive avg | naive max | paper/ARMA (avg) | ARMA/naive (avg) |"
@@ -69,12 +78,12 @@ fn print_table(e: &Experiments) {
     println!("|---|---|---|---|---|---|---|---|---|---|");
     for ((s, n), (case, q, pa, pm)) in e.table.rows().iter().zip(e.naive.rows()).zip(PAPER) {
         println!(
-            "| {case} | {q} | {pa} | {pm} | {:.2e} | {:.2e} | {:.2e} | {:.2e} | {:.3}x | {:.3} |",
+            "| {case} | {q} | {pa} | {pm} | {:.2e} | {:.2e} | {:.2e} | {:.2e} | {}x | {:.3} |",
             s.avg,
             s.max,
             n.avg,
             n.max,
-            pa / s.avg,
+            times(pa / s.avg),
             s.avg / n.avg
         );
     }
