@@ -11,6 +11,14 @@ use std::time::{Duration, Instant};
 
 use common::{out_dir, run, text};
 
+/// Serialises the tests whose loop timing is compared or loaded (the CPU hog would
+/// otherwise slow the logger test's runs in the same binary).
+static TIMING: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn timing_lock() -> std::sync::MutexGuard<'static, ()> {
+    TIMING.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 fn spawn(args: &[&str]) -> Child {
     common::bench()
         .args(args)
@@ -315,6 +323,9 @@ fn supervised_controller_kill(tag: &str, hz: &str, duration: &str, kill_s: f64) 
     let rec = f["recovered_after_ticks"].as_u64().unwrap_or(u64::MAX);
     let rate: f64 = hz.parse().unwrap_or(200.0);
     assert!((rec as f64) < 10.0 * rate, "{f}");
+    // Killed once on station (dp-calm settles in about 2000 ticks)…
+    let start = f["start_error_l"].as_f64().unwrap_or(f64::MAX);
+    assert!(start < 0.2, "not on station when killed: {f}");
     assert!(f["max_excursion_l"].as_f64().is_some(), "{f}");
     // The plant went to its safe command while no controller answered.
     assert!(
@@ -327,9 +338,10 @@ fn supervised_controller_kill(tag: &str, hz: &str, duration: &str, kill_s: f64) 
     let ps = plant_summary(&out);
     assert!(ps["safe_ticks"].as_u64().unwrap_or(0) > 0, "{ps}");
     eprintln!(
-        "{tag}: detected after {} ticks, automatic again after {rec} ticks ({:.3} s), largest excursion {:.4} L, end {:.4} L; plant {ps}",
+        "{tag}: detected after {} ticks, automatic again after {rec} ticks ({:.3} s), distance from station {:.4} L at the kill, largest {:.4} L, end {:.4} L; plant {ps}",
         f["detected_after_ticks"],
         rec as f64 / rate,
+        f["start_error_l"].as_f64().unwrap_or(f64::NAN),
         f["max_excursion_l"].as_f64().unwrap_or(f64::NAN),
         end
     );
@@ -340,14 +352,15 @@ fn supervised_controller_kill(tag: &str, hz: &str, duration: &str, kill_s: f64) 
 /// or a report without the fault's detection, recovery and excursion.
 #[test]
 fn a_killed_controller_at_200_hz_is_restarted_and_the_ship_returns_to_station() {
-    supervised_controller_kill("sup-200", "200", "14", 4.0);
+    // dp-calm settles on station in about 2000 ticks: kill after that (11 s).
+    supervised_controller_kill("sup-200", "200", "18", 11.0);
 }
 
 /// The same at 1 kHz, where the restart and warm-up span many more ticks: catches a
 /// recovery that only works when the loop is slow.
 #[test]
 fn a_killed_controller_at_1_khz_is_restarted_and_the_ship_returns_to_station() {
-    supervised_controller_kill("sup-1k", "1000", "10", 3.0);
+    supervised_controller_kill("sup-1k", "1000", "8", 3.0);
 }
 
 /// The plant is SIGKILLed under a controller with `--plant-timeout-ms 300`: catches a
@@ -480,10 +493,12 @@ fn bench_run_with_a_killed_plant_fails_naming_the_signal_and_reports_the_log() {
 
 /// The logger is SIGKILLed during a 500 Hz supervised run (not lock-step): catches a
 /// loop slowed by the logger's death (its misses compared with an identical run without
-/// the kill, in this test), a logger that is not restarted, or a restart that overwrites
-/// the first segment instead of writing a new one.
+/// the kill, in this test), a logger that is not restarted, a restart that overwrites
+/// the first segment instead of writing a new one, or a report that does not join the
+/// segments with the gap counted.
 #[test]
 fn a_killed_logger_at_a_fixed_rate_does_not_slow_the_loop_and_is_restarted() {
+    let _serial = timing_lock();
     let go = |tag: &str, kill: bool| {
         let out = out_dir(tag);
         let inst = common::instance(tag);
@@ -550,6 +565,22 @@ fn a_killed_logger_at_a_fixed_rate_does_not_slow_the_loop_and_is_restarted() {
         second.ticks.iter().any(|t| t.seq == 2999),
         "the end is logged"
     );
+    // The report joins the two segments: every tick is logged or counted lost in the gap.
+    let gap = first_second - last_first - 1;
+    assert_eq!(j["steps"].as_u64(), Some(3000 - gap), "{}", j["log"]);
+    assert_eq!(
+        j["log"]["logger_lost"]["tick"].as_u64(),
+        Some(gap),
+        "{}",
+        j["log"]
+    );
+    assert!(j["unknown_periods"].as_u64() >= Some(gap), "{j}");
+    assert!(
+        j["warnings"].to_string().contains("joined from 2 segments"),
+        "{}",
+        j["warnings"]
+    );
+    eprintln!("logger restart: {gap} ticks between the segments (counted lost)");
 }
 
 /// Every process of an instance SIGKILLed (no cleanup at all), then a new run on the
@@ -617,6 +648,7 @@ fn a_new_run_starts_at_once_on_an_instance_whose_processes_were_all_killed() {
 fn an_overloaded_machine_misses_on_late_wake_ups_and_loses_nothing_uncounted() {
     use std::sync::atomic::{AtomicBool, Ordering};
     use std::sync::Arc;
+    let _serial = timing_lock();
     let out = out_dir("overload");
     let inst = common::instance("overload");
     let stop = Arc::new(AtomicBool::new(false));

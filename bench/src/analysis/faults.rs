@@ -83,6 +83,9 @@ pub struct Fault {
     /// of the log (ship lengths), for controller and plant faults.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub max_excursion_l: Option<f64>,
+    /// Distance from the station at the fault's tick (L): the excursion's baseline.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub start_error_l: Option<f64>,
     /// Distance from the station at the end of that window (L).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub end_error_l: Option<f64>,
@@ -206,14 +209,14 @@ impl<'a> Timeline<'a> {
         self.ticks_from(seq).find(|t| in_time(t)).map(|t| t.seq)
     }
 
-    /// (largest, last) distance from the station over seqs `from..to`.
-    fn excursion(&self, from: u64, to: u64) -> Option<(f64, f64)> {
+    /// (first, largest, last) distance from the station over seqs `from..to`.
+    fn excursion(&self, from: u64, to: u64) -> Option<(f64, f64, f64)> {
         let e = self.input.station_error;
         let i = e.partition_point(|&(s, _)| s < from);
         let j = e.partition_point(|&(s, _)| s < to);
         let w = e.get(i..j).filter(|w| !w.is_empty())?;
         let max = w.iter().map(|&(_, d)| d).fold(0.0, f64::max);
-        Some((max, w[w.len() - 1].1))
+        Some((w[0].1, max, w[w.len() - 1].1))
     }
 }
 
@@ -226,6 +229,7 @@ fn fault(kind: FaultKind, tick: u64, t_s: f64, detail: String) -> Fault {
         recovered_after_ticks: None,
         detail,
         max_excursion_l: None,
+        start_error_l: None,
         end_error_l: None,
         counts: BTreeMap::new(),
     }
@@ -585,7 +589,8 @@ fn excursions(tl: &Timeline, out: &mut [Fault]) {
             .copied()
             .find(|&s| s > f.tick)
             .unwrap_or(u64::MAX);
-        if let Some((max, last)) = tl.excursion(f.tick, end) {
+        if let Some((first, max, last)) = tl.excursion(f.tick, end) {
+            f.start_error_l = Some(first);
             f.max_excursion_l = Some(max);
             f.end_error_l = Some(last);
         }
@@ -721,6 +726,7 @@ mod tests {
         let max = lost.max_excursion_l.unwrap();
         assert!((max - 300.0 / 160.93).abs() < 0.01, "{max}");
         assert!(lost.end_error_l.unwrap() < 0.01);
+        assert!((lost.start_error_l.unwrap() - 10.0 / 160.93).abs() < 0.01);
         // Seconds since tick 0 woke (half a period before T0).
         // Tick 30's wake-up, 10 µs after its due time.
         assert!((lost.t_s - (30 * P + 10_000 + P / 2) as f64 / 1e9).abs() < 1e-9);

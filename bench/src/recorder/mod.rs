@@ -6,6 +6,7 @@
 //!   periodic flushes).
 //! * [`reader`]: [`LogReader`] (record by record, tolerant of a cut tail) and
 //!   [`read_log`] → [`RunLog`] (the whole log, run descriptions folded into the header).
+//! * [`segments`]: the segments a restarted logger writes, joined for the report.
 //! * [`logger`]: the logger process (`bench logger`): subscribes to an instance's
 //!   topics and its run descriptions, and writes them.
 //!
@@ -14,6 +15,7 @@
 pub mod logger;
 pub mod reader;
 pub mod schema;
+pub mod segments;
 pub mod writer;
 
 #[cfg(test)]

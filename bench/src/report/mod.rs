@@ -34,7 +34,7 @@ pub use text::{print_report, render};
 use crate::analysis::misses::BudgetsNs;
 use crate::analysis::{analyse_run, Analysis, Fault};
 use crate::metrics::Quality;
-use crate::recorder::{read_log, RealtimeSettings, RunLog, RunLogError};
+use crate::recorder::{RealtimeSettings, RunLog, RunLogError};
 
 /// The log file inside a run directory.
 pub const LOG_FILE: &str = "run.dplog";
@@ -258,8 +258,23 @@ pub fn build_report(dir: &Path, settings: &Settings) -> Result<Report, ReportErr
     } else {
         (dir.join(LOG_FILE), dir.to_path_buf())
     };
-    let log = read_log(&log_path)?;
-    report_from_log(&log, &out_dir, settings)
+    // A restarted logger's later segments (run.1.dplog, …) are joined to the first.
+    let (log, joined) = crate::recorder::segments::read_segments(&log_path)?;
+    let mut report = report_from_log(&log, &out_dir, settings)?;
+    if joined.segments > 1 {
+        report.warnings.push(format!(
+            "the log is joined from {} segments (the logger was restarted); {} ticks between them were not logged and count as lost by the logger",
+            joined.segments, joined.gap_ticks
+        ));
+        rewrite_json(&report)?;
+    }
+    Ok(report)
+}
+
+fn rewrite_json(report: &Report) -> Result<(), ReportError> {
+    let p = report.dir.join("report.json");
+    let json = serde_json::to_string_pretty(report).map_err(|e| write_err(&p, e))?;
+    std::fs::write(&p, json + "\n").map_err(|e| write_err(&p, e))
 }
 
 /// Analyses `log` and writes its report files into `dir`.

@@ -238,10 +238,14 @@ fn render_faults(s: &mut String, r: &Report) {
             ticks(f.recovered_after_ticks)
         );
         if let Some(x) = f.max_excursion_l {
-            let _ = write!(s, ", largest excursion {x:.4} L");
+            let _ = write!(
+                s,
+                ", largest distance from station {x:.4} L (from {:.4} L at the fault",
+                f.start_error_l.unwrap_or(f64::NAN)
+            );
         }
         if let Some(x) = f.end_error_l {
-            let _ = write!(s, " ({x:.4} L at the end)");
+            let _ = write!(s, ", {x:.4} L at the end)");
         }
         let _ = writeln!(s, "\n    {}", f.detail);
     }

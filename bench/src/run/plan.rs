@@ -149,18 +149,7 @@ impl ProcSpec {
     }
 }
 
-/// The path of log segment `n`: `run.dplog` for 0, `run.1.dplog` for 1, …
-pub fn segment_path(base: &Path, n: u32) -> PathBuf {
-    if n == 0 {
-        return base.to_path_buf();
-    }
-    let stem = base.file_stem().and_then(|s| s.to_str()).unwrap_or("run");
-    let name = match base.extension().and_then(|s| s.to_str()) {
-        Some(ext) => format!("{stem}.{n}.{ext}"),
-        None => format!("{stem}.{n}"),
-    };
-    base.with_file_name(name)
-}
+pub use crate::recorder::segments::segment_path;
 
 /// Everything a run starts, built from the command line before anything is started.
 #[derive(Debug, Clone)]

@@ -1,0 +1,151 @@
+//! Log segments: a restarted logger (`bench run --restart-on-crash`) writes a new file
+//! next to the first — `run.dplog`, then `run.1.dplog`, `run.2.dplog`, … — and the
+//! report reads them as one log.
+//!
+//! [`join`] appends the segments' records in order and writes the ticks no segment
+//! holds (between the last seq of one segment and the first of the next, per topic) as
+//! `SeqGap`s, so the report counts them as samples the logger lost and their periods as
+//! unknown, never as misses. The joined log is truncated iff its last segment is; its
+//! header is the first segment's.
+
+use std::path::{Path, PathBuf};
+
+use super::reader::{read_log, RunLog};
+use super::schema::{LogTopic, RunLogError};
+
+/// The path of segment `n` of `base`: `base` itself for 0, `run.1.dplog` for 1, …
+pub fn segment_path(base: &Path, n: u32) -> PathBuf {
+    if n == 0 {
+        return base.to_path_buf();
+    }
+    let stem = base.file_stem().and_then(|s| s.to_str()).unwrap_or("run");
+    let name = match base.extension().and_then(|s| s.to_str()) {
+        Some(ext) => format!("{stem}.{n}.{ext}"),
+        None => format!("{stem}.{n}"),
+    };
+    base.with_file_name(name)
+}
+
+/// The segments of `base` that exist: `base`, then `base.1`, … up to the first missing.
+pub fn segment_paths(base: &Path) -> Vec<PathBuf> {
+    let mut v = vec![base.to_path_buf()];
+    for n in 1.. {
+        let p = segment_path(base, n);
+        if !p.exists() {
+            break;
+        }
+        v.push(p);
+    }
+    v
+}
+
+/// What joining found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct JoinInfo {
+    /// Segments joined (1 for a single log).
+    pub segments: usize,
+    /// Ticks between segments that no segment holds.
+    pub gap_ticks: u64,
+}
+
+fn max_min(log: &RunLog, topic: LogTopic) -> (Option<u64>, Option<u64>) {
+    let seqs: Box<dyn Iterator<Item = u64>> = match topic {
+        LogTopic::State => Box::new(log.states.iter().map(|s| s.seq)),
+        LogTopic::Command => Box::new(log.commands.iter().map(|s| s.seq)),
+        LogTopic::Timing => Box::new(log.timings.iter().map(|s| s.seq)),
+        LogTopic::Tick => Box::new(log.ticks.iter().map(|s| s.seq)),
+    };
+    seqs.fold((None, None), |(mx, mn), s| {
+        (
+            Some(mx.map_or(s, |m: u64| m.max(s))),
+            Some(mn.map_or(s, |m: u64| m.min(s))),
+        )
+    })
+}
+
+/// Joins segments in order (see the module doc).
+pub fn join(segments: Vec<RunLog>) -> (RunLog, JoinInfo) {
+    let mut info = JoinInfo {
+        segments: segments.len(),
+        gap_ticks: 0,
+    };
+    let mut it = segments.into_iter();
+    let Some(mut log) = it.next() else {
+        return (RunLog::default(), info);
+    };
+    for next in it {
+        for topic in LogTopic::ALL {
+            let (last, _) = max_min(&log, topic);
+            let (_, first) = max_min(&next, topic);
+            if let (Some(a), Some(b)) = (last, first) {
+                if b > a + 1 {
+                    log.gaps.push((topic, a + 1, b - 1));
+                    if topic == LogTopic::Tick {
+                        info.gap_ticks += b - 1 - a;
+                    }
+                }
+            }
+        }
+        log.states.extend(next.states);
+        log.commands.extend(next.commands);
+        log.timings.extend(next.timings);
+        log.ticks.extend(next.ticks);
+        log.gaps.extend(next.gaps);
+        log.dropped.extend(next.dropped);
+        log.descriptions.extend(next.descriptions);
+        log.bad_descriptions += next.bad_descriptions;
+        log.records += next.records;
+        log.end = next.end;
+        log.truncated = next.truncated;
+    }
+    (log, info)
+}
+
+/// Reads `base` and every later segment of it, joined.
+pub fn read_segments(base: &Path) -> Result<(RunLog, JoinInfo), RunLogError> {
+    let logs = segment_paths(base)
+        .iter()
+        .map(|p| read_log(p))
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(join(logs))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use shared::TickSample;
+
+    fn seg(seqs: std::ops::Range<u64>, truncated: bool) -> RunLog {
+        let mut l = RunLog {
+            truncated,
+            ..RunLog::default()
+        };
+        for s in seqs {
+            l.ticks.push(TickSample {
+                seq: s,
+                ..Default::default()
+            });
+        }
+        l
+    }
+
+    /// Catches a join that loses a segment's records, does not count the ticks between
+    /// segments as a gap, or calls the joined log truncated for the killed first segment.
+    #[test]
+    fn segments_join_with_the_gap_between_them_counted() {
+        let (log, info) = join(vec![seg(0..100, true), seg(130..200, false)]);
+        assert_eq!(log.ticks.len(), 170);
+        assert_eq!(info.segments, 2);
+        assert_eq!(info.gap_ticks, 30);
+        assert_eq!(log.gaps, vec![(LogTopic::Tick, 100, 129)]);
+        assert!(!log.truncated);
+    }
+
+    /// Catches segment names that a restarted logger and the report would disagree on.
+    #[test]
+    fn segment_paths_follow_the_numbering() {
+        let b = Path::new("/x/run.dplog");
+        assert_eq!(segment_path(b, 0), b);
+        assert_eq!(segment_path(b, 2), Path::new("/x/run.2.dplog"));
+    }
+}
