@@ -107,6 +107,12 @@ impl Default for CostWeights {
     }
 }
 
+/// The L1 rudder-rate weight C4 for noisy instruments (GNSS ~1 m, gyro ~0.1°): on
+/// dp-disturbed-noisy it cuts `arma`'s rudder reversals 552 → 87 at hold RMS 0.023 L; with
+/// exact instruments it leaves a dead band (dp-calm 0.19 L), so the default C4 is 0
+/// (docs/tuning.md §8).
+pub const NOISY_INSTRUMENTS_C4: f64 = 3e-4;
+
 /// Integral action on the station (beyond the paper): a steady current or force that the
 /// cost's speed term does not balance leaves a standing position offset. The integrator
 /// accumulates the position error (in the target's frame, only within `ki_zone` of the

@@ -45,7 +45,8 @@ pub struct SimArgs {
     /// Override cost weight C3 (rudder change).
     #[arg(long)]
     pub c3: Option<f64>,
-    /// Override the L1 rudder-rate weight C4.
+    /// Override the L1 rudder-rate weight C4 (default: 0 with exact instruments,
+    /// `controller::cost::NOISY_INSTRUMENTS_C4` when the scenario's `[sensors]` add noise).
     #[arg(long)]
     pub c4: Option<f64>,
     /// Override the sway-speed weight.
@@ -122,6 +123,9 @@ pub fn run(a: SimArgs) -> Result<(), CliError> {
     let vessel = load_vessel(&a.vessel)?;
     check_range("--horizon", a.horizon as f64, 1.0, 200.0, false)?;
     let mut weights = CostWeights::default();
+    if sc.sensors.as_ref().is_some_and(|s| !s.is_exact()) {
+        weights.c4 = controller::cost::NOISY_INSTRUMENTS_C4;
+    }
     for (slot, v) in [
         (&mut weights.c1, a.c1),
         (&mut weights.c2, a.c2),
