@@ -43,7 +43,7 @@ pub enum Command {
     Logger(logger::LoggerArgs),
     /// Report of a run directory: latencies, deadline misses by cause, quality, plots.
     Report(report::ReportArgs),
-    /// Export a run log as CSV files (state, command, timing, tick).
+    /// Export a run log as CSV files (state, command, timing, tick) and its run descriptions.
     Export(export::ExportArgs),
     /// The controller core in process: stage percentiles, allocations, arithmetic floor.
     Core(core::CoreArgs),
