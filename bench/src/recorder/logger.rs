@@ -17,9 +17,11 @@
 //! [`state_flags::FINAL`], or after [`LoggerConfig::max_duration`]; then it writes the
 //! `End` trailer.
 //!
-//! Run descriptions: every [`DESCRIBE_POLL`] (and as soon as the first state arrives)
-//! the logger reads the state source's and the controller's description blackboards and
-//! writes a [`Record::Description`] for each one it has not seen yet (a restarted
+//! Run descriptions: a side thread of the logger reads the state source's and the
+//! controller's description blackboards every [`DESCRIBE_POLL`] (opening a service takes
+//! file-system work that must not stall the draining of the subscribers) and hands each
+//! description it has not seen yet to the logging loop, which writes a
+//! [`Record::Description`] (a restarted
 //! process, or a changed description, is written again). The reader folds them into the
 //! header, so a run started by hand has the same header as one started by `bench run`.
 
@@ -41,7 +43,7 @@ pub const BUFFER_SECONDS: f64 = 0.2;
 /// Smallest subscriber buffer.
 pub const MIN_BUFFER: usize = 64;
 /// How often the logger reads the processes' run descriptions.
-pub const DESCRIBE_POLL: Duration = Duration::from_millis(250);
+pub const DESCRIBE_POLL: Duration = Duration::from_millis(100);
 /// The description services the logger reads, in order.
 const DESCRIBED: [Topic; 2] = [Topic::SourceDescription, Topic::ControllerDescription];
 
@@ -155,6 +157,53 @@ pub struct LoggerSummary {
     pub stopped_by: StopReason,
 }
 
+/// The side thread: reads the description services every [`DESCRIBE_POLL`] until `stop`
+/// (then once more) and sends each description that differs from the last one sent for
+/// its role; returns the read errors (the first is printed).
+fn read_descriptions(
+    instance: &str,
+    stop: &AtomicBool,
+    tx: &std::sync::mpsc::Sender<RunDescription>,
+) -> u64 {
+    let mut errors = 0u64;
+    let mut note = |topic: Topic, e: &dyn std::fmt::Display| {
+        if errors == 0 {
+            eprintln!("logger: run description ({topic:?}): {e} (further errors counted only)");
+        }
+        errors += 1;
+    };
+    let node = match ipc::node("dp-logger-describe") {
+        Ok(n) => n,
+        Err(e) => {
+            note(Topic::SourceDescription, &e);
+            return errors;
+        }
+    };
+    let mut last: [Option<RunDescription>; 2] = [None, None];
+    loop {
+        let stopping = stop.load(Ordering::Relaxed);
+        for (i, topic) in DESCRIBED.into_iter().enumerate() {
+            match describe::read(&node, instance, topic) {
+                Ok(Some(d)) if last[i].as_ref() != Some(&d) => {
+                    if tx.send(d.clone()).is_err() {
+                        return errors;
+                    }
+                    last[i] = Some(d);
+                }
+                Ok(_) => {}
+                Err(e) => note(topic, &e),
+            }
+        }
+        if stopping {
+            return errors;
+        }
+        let t = Instant::now();
+        while t.elapsed() < DESCRIBE_POLL && !stop.load(Ordering::Relaxed) {
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+}
+
 /// Per-topic `seq` gap detection.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct SeqTracker {
@@ -191,10 +240,10 @@ pub struct Logger {
     samples: [u64; 4],
     receive_errors: u64,
     final_state: Option<(u64, Instant)>,
-    described: [Option<RunDescription>; 2],
+    described: std::sync::mpsc::Receiver<RunDescription>,
+    describe_stop: std::sync::Arc<AtomicBool>,
+    describe_thread: Option<std::thread::JoinHandle<u64>>,
     descriptions: u64,
-    description_errors: u64,
-    last_describe: Option<Instant>,
     // Keep the node alive as long as its ports.
     _node: ipc::IpcNode,
 }
@@ -221,6 +270,18 @@ impl Logger {
         let timing = ipc::subscriber::<TimingSample>(&node, inst, Topic::Timing, buffer)?;
         let tick = ipc::subscriber::<TickSample>(&node, inst, Topic::Tick, buffer)?;
         let writer = LogWriter::create(&cfg.out, &cfg.header)?;
+        let (tx, described) = std::sync::mpsc::channel();
+        let describe_stop = std::sync::Arc::new(AtomicBool::new(false));
+        let describe_thread = {
+            let (instance, stop) = (cfg.instance.clone(), describe_stop.clone());
+            std::thread::Builder::new()
+                .name("describe".into())
+                .spawn(move || read_descriptions(&instance, &stop, &tx))
+                .map_err(|e| LoggerError::Invalid {
+                    field: "describe thread".into(),
+                    reason: e.to_string(),
+                })?
+        };
         Ok(Self {
             cfg,
             state,
@@ -232,10 +293,10 @@ impl Logger {
             samples: [0; 4],
             receive_errors: 0,
             final_state: None,
-            described: [None, None],
+            described,
+            describe_stop,
+            describe_thread: Some(describe_thread),
             descriptions: 0,
-            description_errors: 0,
-            last_describe: None,
             _node: node,
         })
     }
@@ -250,33 +311,15 @@ impl Logger {
         self.receive_errors += 1;
     }
 
-    /// Reads the description services and writes each description not written yet.
+    /// Writes the descriptions the side thread has read since the last call.
     pub fn poll_descriptions(&mut self) -> Result<(), LoggerError> {
-        self.last_describe = Some(Instant::now());
-        for (i, topic) in DESCRIBED.into_iter().enumerate() {
-            match describe::read(&self._node, &self.cfg.instance, topic) {
-                Ok(Some(d)) if self.described[i].as_ref() != Some(&d) => {
-                    match serde_json::to_string(&d) {
-                        Ok(json) => {
-                            self.writer.write(&Record::Description { json })?;
-                            self.descriptions += 1;
-                            self.described[i] = Some(d);
-                        }
-                        Err(e) => self.note_description_error(topic, e),
-                    }
-                }
-                Ok(_) => {}
-                Err(e) => self.note_description_error(topic, e),
+        while let Ok(d) = self.described.try_recv() {
+            if let Ok(json) = serde_json::to_string(&d) {
+                self.writer.write(&Record::Description { json })?;
+                self.descriptions += 1;
             }
         }
         Ok(())
-    }
-
-    fn note_description_error(&mut self, topic: Topic, e: impl std::fmt::Display) {
-        if self.description_errors == 0 {
-            eprintln!("logger: run description ({topic:?}): {e} (further errors counted only)");
-        }
-        self.description_errors += 1;
     }
 
     fn logged(&mut self, topic: LogTopic, seq: u64, rec: Record) -> Result<(), LoggerError> {
@@ -291,7 +334,6 @@ impl Logger {
 
     /// Drains every subscriber once; returns the samples written.
     pub fn poll_once(&mut self) -> Result<u64, LoggerError> {
-        let had_state = self.samples[LogTopic::State as usize] > 0;
         let mut n = 0;
         loop {
             match self.state.receive() {
@@ -356,14 +398,7 @@ impl Logger {
                 }
             }
         }
-        // The first state means the source runs: read its description at once.
-        let first_state = !had_state && self.samples[LogTopic::State as usize] > 0;
-        let due = self
-            .last_describe
-            .is_none_or(|t| t.elapsed() >= DESCRIBE_POLL);
-        if due || first_state {
-            self.poll_descriptions()?;
-        }
+        self.poll_descriptions()?;
         self.writer.flush_if_due()?;
         Ok(n)
     }
@@ -389,6 +424,12 @@ impl Logger {
             std::thread::sleep(self.cfg.poll);
         };
         self.poll_once()?;
+        self.describe_stop.store(true, Ordering::Relaxed);
+        let description_errors = self
+            .describe_thread
+            .take()
+            .map(|t| t.join().unwrap_or(1))
+            .unwrap_or(0);
         self.poll_descriptions()?;
         // The plant publishes a tick for every state but the final one (it ends the run
         // without a step): ticks before the final state's seq that never arrived were
@@ -412,7 +453,7 @@ impl Logger {
             samples: self.samples,
             receive_errors: self.receive_errors,
             descriptions: self.descriptions,
-            description_errors: self.description_errors,
+            description_errors,
             stopped_by: reason,
         })
     }
