@@ -6,10 +6,10 @@
 
 mod common;
 
-use std::process::{Child, Stdio};
+use std::process::Stdio;
 use std::time::{Duration, Instant};
 
-use common::{out_dir, run, text};
+use common::{out_dir, run, spawn, summary, text, wait};
 
 /// Serialises the tests whose loop timing is compared or loaded (the CPU hog would
 /// otherwise slow the logger test's runs in the same binary).
@@ -17,37 +17,6 @@ static TIMING: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 fn timing_lock() -> std::sync::MutexGuard<'static, ()> {
     TIMING.lock().unwrap_or_else(|e| e.into_inner())
-}
-
-fn spawn(args: &[&str]) -> Child {
-    common::bench()
-        .args(args)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("spawn")
-}
-
-fn wait(child: Child, limit: Duration) -> std::process::Output {
-    let start = Instant::now();
-    let mut child = child;
-    loop {
-        if let Ok(Some(_)) = child.try_wait() {
-            break;
-        }
-        if start.elapsed() > limit {
-            let _ = child.kill();
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(10));
-    }
-    child.wait_with_output().expect("output")
-}
-
-fn summary(o: &std::process::Output) -> serde_json::Value {
-    let s = String::from_utf8_lossy(&o.stdout);
-    let line = s.lines().last().unwrap_or("");
-    serde_json::from_str(line).unwrap_or_else(|e| panic!("{e}: {}", text(o)))
 }
 
 /// The logger is killed with SIGKILL mid-run: the plant still runs every tick with no

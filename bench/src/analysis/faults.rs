@@ -144,15 +144,9 @@ pub struct FaultInput<'a> {
     pub final_seen: bool,
 }
 
-/// The name of a rejection cause.
+/// The name of a rejection cause (the contract's own names, [`rejection::name`]).
 pub fn rejection_name(r: u32) -> &'static str {
-    match r {
-        rejection::NON_FINITE => "non_finite",
-        rejection::IMPLAUSIBLE_JUMP => "implausible_jump",
-        rejection::OUT_OF_SEQUENCE => "out_of_sequence",
-        rejection::TRAINING_FAILED => "training_failed",
-        _ => "other",
-    }
+    rejection::name(r)
 }
 
 struct Timeline<'a> {
@@ -420,7 +414,8 @@ fn process_events(tl: &Timeline, out: &mut Vec<Fault>) {
 
 /// Runs of `controller_absent` misses not explained by a recorded controller crash.
 fn absent_runs(tl: &Timeline, rules: &FaultRules, out: &mut Vec<Fault>) {
-    let known: Vec<(u64, u64)> = out
+    // Outages already explained, as tick (seq) ranges.
+    let mut known: Vec<(u64, u64)> = out
         .iter()
         .filter(|f| f.kind == FaultKind::ControllerLost)
         .map(|f| {
@@ -446,17 +441,21 @@ fn absent_runs(tl: &Timeline, rules: &FaultRules, out: &mut Vec<Fault>) {
             _ => runs.push((m.period, last, m.count)),
         }
     }
+    // Periods equal seqs until periods are skipped; the tick of a period is the first
+    // tick that ran in it or after it (the closest the log can say).
+    let seq_of = |period: u64| {
+        tl.ticks
+            .iter()
+            .find(|t| t.period >= period)
+            .map_or(period, |t| t.seq)
+    };
     for (first, last, n) in runs {
-        if n < rules.absent_min_run || known.iter().any(|&(a, b)| first <= b && last >= a) {
+        let (seq, seq_last) = (seq_of(first), seq_of(last));
+        // Compared in ticks, not periods: after skipped periods a period index runs ahead
+        // of its tick, and a run inside a recorded outage must not count as a new one.
+        if n < rules.absent_min_run || known.iter().any(|&(a, b)| seq <= b && seq_last >= a) {
             continue;
         }
-        // Periods equal seqs until periods are skipped; the tick of the first period is
-        // the closest the log can say.
-        let seq = tl
-            .ticks
-            .iter()
-            .find(|t| t.period >= first)
-            .map_or(first, |t| t.seq);
         let mut f = fault(
             FaultKind::ControllerLost,
             seq,
@@ -466,11 +465,12 @@ fn absent_runs(tl: &Timeline, rules: &FaultRules, out: &mut Vec<Fault>) {
             ),
         );
         f.detected_after_ticks = Some(0);
-        let auto = tl.first_auto(seq + (last - first));
+        let auto = tl.first_auto(seq_last);
         if let Some(a) = auto {
             f.detail += &format!("; automatic control at tick {a}");
         }
         f.recovered_after_ticks = auto.map(|a| a - seq);
+        known.push((seq, auto.unwrap_or(u64::MAX)));
         out.push(f);
     }
 }
@@ -661,7 +661,12 @@ mod tests {
     /// A 100-tick run whose controller is gone for ticks 30–49, then warms up
     /// (hold commands) for 50–54 and is automatic from 55.
     fn controller_gap() -> RunLog {
-        let mut log = run_n(100, |k| k);
+        controller_gap_with(|k| k)
+    }
+
+    /// [`controller_gap`] with tick k run in scheduled period `period(k)`.
+    fn controller_gap_with(period: impl Fn(u64) -> u64) -> RunLog {
+        let mut log = run_n(100, period);
         for k in 30..50 {
             unanswered(&mut log, k);
         }
@@ -757,6 +762,27 @@ mod tests {
             1,
             "{with:#?}"
         );
+    }
+
+    /// Catches one controller outage reported as many when periods were skipped before
+    /// it (a loaded machine): the misses' period indices then run ahead of the ticks, and
+    /// runs of misses inside the recorded outage must still be recognised as that outage.
+    #[test]
+    fn a_recorded_outage_after_skipped_periods_is_one_fault() {
+        let log = controller_gap_with(|k| if k < 20 { k } else { k + 300 });
+        let due = |k: u64| T0 + (k + 300) * P;
+        let events = [
+            ev(due(32) + 500_000, "controller", EventKind::Crashed, 0),
+            ev(due(45) + 20_000, "controller", EventKind::Started, 1),
+        ];
+        let f = faults_of(&log, &events);
+        let lost: Vec<&Fault> = f
+            .iter()
+            .filter(|f| f.kind == FaultKind::ControllerLost)
+            .collect();
+        assert_eq!(lost.len(), 1, "{f:#?}");
+        assert_eq!(lost[0].tick, 30);
+        assert_eq!(lost[0].recovered_after_ticks, Some(25));
     }
 
     /// Catches rejected states that are not reported, not counted per cause, or whose

@@ -7,7 +7,7 @@ use clap::Args;
 use std::path::PathBuf;
 
 use super::CliError;
-use crate::recorder::{Knob, RealtimeSettings};
+use crate::recorder::RealtimeSettings;
 use crate::run::plan::{Role, RunPlan};
 use crate::run::supervisor::{RunEnd, Supervisor, SupervisorError};
 use shared::rt::RtReport;
@@ -96,55 +96,8 @@ pub struct RunArgs {
     pub max_restarts: u32,
 }
 
-fn knob<T: std::fmt::Display>(r: &Option<Result<T, String>>) -> Knob {
-    match r {
-        None => Knob::default(),
-        Some(Ok(v)) => Knob::applied(v.to_string()),
-        Some(Err(e)) => Knob::refused(e.clone()),
-    }
-}
-
 fn read_rt(path: &std::path::Path) -> Option<RtReport> {
     serde_json::from_str(&std::fs::read_to_string(path).ok()?).ok()
-}
-
-/// The real-time settings as the two processes reported them.
-fn realtime_settings(
-    plant: Option<RtReport>,
-    ctl: Option<RtReport>,
-    busy: bool,
-) -> RealtimeSettings {
-    let both = |f: &dyn Fn(&RtReport) -> Knob| -> Knob {
-        let p = plant.as_ref().map(f).unwrap_or_default();
-        let c = ctl.as_ref().map(f).unwrap_or_default();
-        match (p.requested, c.requested) {
-            (false, false) => Knob::default(),
-            _ if p.applied && c.applied => {
-                Knob::applied(format!("plant {}, controller {}", p.detail, c.detail))
-            }
-            _ => Knob::refused(format!(
-                "plant: {}; controller: {}",
-                p.summary(),
-                c.summary()
-            )),
-        }
-    };
-    RealtimeSettings {
-        pinned: both(&|r| knob(&r.pinned)),
-        fifo: both(&|r| knob(&r.fifo)),
-        mlock: both(&|r| {
-            knob(
-                &r.mlock
-                    .as_ref()
-                    .map(|x| x.as_ref().map(|_| "mlockall").map_err(|e| e.clone())),
-            )
-        }),
-        busy_poll: if busy {
-            Knob::applied("controller")
-        } else {
-            Knob::default()
-        },
-    }
 }
 
 /// Runs `bench run`: the [plan](crate::run::plan) from the arguments, the header, then
@@ -219,10 +172,9 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
             return Err(CliError::Failed(f.clone()));
         }
     }
-    let rt = realtime_settings(
-        read_rt(&out.join("rt-plant.json")),
-        read_rt(&out.join("rt-controller.json")),
-        plan.busy_poll,
+    let rt = RealtimeSettings::from_reports(
+        read_rt(&out.join("rt-plant.json")).as_ref(),
+        read_rt(&out.join("rt-controller.json")).as_ref(),
     );
     std::fs::write(
         out.join("realtime.json"),
