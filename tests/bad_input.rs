@@ -4,7 +4,7 @@
 
 mod common;
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use common::{out_dir, run, spawn, summary, text, wait};
 use shared::sample::{rejection, Mode};
@@ -32,24 +32,7 @@ const STEPS: u64 = 400;
 fn the_controller_rejects_each_bad_sample_holds_and_recovers() {
     let out = out_dir("bad-samples");
     let inst = common::instance("bad-samples");
-    let log = out.join("run.dplog");
-    let header = out.join("header.json");
-    std::fs::write(&header, "{}").expect("header");
-    let logger = spawn(&[
-        "logger",
-        "--instance",
-        &inst,
-        "--out",
-        log.to_str().unwrap_or(""),
-        "--header",
-        header.to_str().unwrap_or(""),
-        "--rate-hz",
-        "50",
-    ]);
-    let t = Instant::now();
-    while !log.exists() && t.elapsed() < Duration::from_secs(10) {
-        std::thread::sleep(Duration::from_millis(10));
-    }
+    let (logger, log) = common::start_logger(&inst, &out, "50");
     let controller = spawn(&[
         "controller",
         "run",

@@ -3,7 +3,7 @@
 
 #![allow(dead_code)]
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
@@ -77,4 +77,28 @@ pub fn summary(o: &Output) -> serde_json::Value {
     let s = String::from_utf8_lossy(&o.stdout);
     let line = s.lines().last().unwrap_or("");
     serde_json::from_str(line).unwrap_or_else(|e| panic!("{e}: {}", text(o)))
+}
+
+/// Starts `bench logger` on `inst` writing `out/run.dplog` (with an empty header) and
+/// waits up to 10 s until it has created the log, i.e. until it is subscribed.
+pub fn start_logger(inst: &str, out: &Path, rate_hz: &str) -> (Child, PathBuf) {
+    let log = out.join("run.dplog");
+    let header = out.join("header.json");
+    std::fs::write(&header, "{}").expect("header");
+    let logger = spawn(&[
+        "logger",
+        "--instance",
+        inst,
+        "--out",
+        log.to_str().unwrap_or(""),
+        "--header",
+        header.to_str().unwrap_or(""),
+        "--rate-hz",
+        rate_hz,
+    ]);
+    let t = Instant::now();
+    while !log.exists() && t.elapsed() < Duration::from_secs(10) {
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    (logger, log)
 }

@@ -25,24 +25,7 @@ fn timing_lock() -> std::sync::MutexGuard<'static, ()> {
 fn killing_the_logger_does_not_disturb_the_loop() {
     let out = out_dir("kill-logger");
     let inst = common::instance("kill-logger");
-    let log = out.join("run.dplog");
-    let header = out.join("header.json");
-    std::fs::write(&header, "{}").expect("header");
-    let logger = spawn(&[
-        "logger",
-        "--instance",
-        &inst,
-        "--out",
-        log.to_str().unwrap_or(""),
-        "--header",
-        header.to_str().unwrap_or(""),
-        "--rate-hz",
-        "1000",
-    ]);
-    let t = Instant::now();
-    while !log.exists() && t.elapsed() < Duration::from_secs(10) {
-        std::thread::sleep(Duration::from_millis(10));
-    }
+    let (logger, log) = common::start_logger(&inst, &out, "1000");
     let controller = spawn(&[
         "controller",
         "run",
