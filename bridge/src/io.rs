@@ -345,22 +345,26 @@ impl Drop for LineSource {
     }
 }
 
+/// The first socket address `addr` resolves to.
+fn resolve(addr: &str) -> Result<std::net::SocketAddr, IoError> {
+    let err = |source| IoError::Socket {
+        what: "cannot resolve",
+        addr: addr.to_string(),
+        source,
+    };
+    addr.to_socket_addrs()
+        .map_err(err)?
+        .next()
+        .ok_or_else(|| err(std::io::Error::from(std::io::ErrorKind::NotFound)))
+}
+
 fn connect(addr: &str) -> Result<TcpStream, IoError> {
     let err = |what, source| IoError::Socket {
         what,
         addr: addr.to_string(),
         source,
     };
-    let sa = addr
-        .to_socket_addrs()
-        .map_err(|e| err("cannot resolve", e))?
-        .next()
-        .ok_or_else(|| {
-            err(
-                "cannot resolve",
-                std::io::Error::from(std::io::ErrorKind::NotFound),
-            )
-        })?;
+    let sa = resolve(addr)?;
     let s = TcpStream::connect_timeout(&sa, Duration::from_secs(2))
         .map_err(|e| err("cannot connect to", e))?;
     s.set_read_timeout(Some(POLL))
@@ -474,16 +478,7 @@ impl CommandSink {
             addr: addr.clone(),
             source,
         };
-        let target = addr
-            .to_socket_addrs()
-            .map_err(|e| err("cannot resolve", e))?
-            .next()
-            .ok_or_else(|| {
-                err(
-                    "cannot resolve",
-                    std::io::Error::from(std::io::ErrorKind::NotFound),
-                )
-            })?;
+        let target = resolve(addr)?;
         let local = if target.is_ipv4() {
             "0.0.0.0:0"
         } else {
