@@ -3,7 +3,7 @@
 use controller::arma::ArmaConfig;
 use controller::cost::CostWeights;
 use controller::optimiser::{ActuatorLimits, Search};
-use controller::pid::{Pid, PidGains};
+use controller::pid::PidGains;
 use controller::station::StationKeeper;
 use shared::{ConfigError, Scenario, VesselConfig};
 
@@ -60,10 +60,12 @@ pub fn build_with(
     let limits = ActuatorLimits::default();
     let target = target_of(sc);
     let inner: Box<dyn StationKeeper> = match kind {
-        Kind::Pid => Box::new(
-            Pid::new(PidGains::default(), limits, target, sc.scenario.dt)
-                .with_guidance(controller::cli::heading_mode_of(sc), arma.estimator),
-        ),
+        Kind::Pid => Box::new(controller::cli::build_pid(
+            PidGains::default(),
+            limits,
+            sc,
+            arma.estimator,
+        )),
         Kind::Exact => Box::new(
             Exact::new(
                 scenario_simulator(sc, vessel)?,

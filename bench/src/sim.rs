@@ -228,6 +228,34 @@ mod tests {
         assert_ne!(run_on(Kind::Arma, &other).steps, a.steps);
     }
 
+    /// Catches the noise cure breaking (C4 lost on the way from the scenario's
+    /// `[sensors]` to the cost, or a change that lets the rudder follow the noise again):
+    /// on `dp-disturbed-noisy`, with the weights `bench sim` and `controller run` derive
+    /// from the scenario, `arma` holds at RMS < 0.03 L with at most twice the rudder
+    /// reversals of the same case with exact instruments (C4 = 0 gave 552 against 43).
+    #[test]
+    fn noisy_instruments_hold_without_the_rudder_following_the_noise() {
+        let v = VesselConfig::mariner();
+        let noisy_sc = scenario_file("dp-disturbed-noisy.toml");
+        let mut exact_sc = noisy_sc.clone();
+        exact_sc.sensors = None;
+        let run_with = |sc: &Scenario| {
+            let tuning = Tuning {
+                horizon: 1,
+                weights: CostWeights::for_scenario(sc),
+                search: Search::Exact,
+            };
+            let mut k = build(Kind::Arma, sc, &v, tuning).unwrap();
+            run(sc, &v, k.as_mut()).unwrap().quality
+        };
+        let (noisy, exact) = (run_with(&noisy_sc), run_with(&exact_sc));
+        assert!(noisy.hold_rms_pos_err_l < 0.03, "{noisy:?}");
+        assert!(
+            noisy.rudder_reversals <= 2 * exact.rudder_reversals,
+            "noisy {noisy:?} exact {exact:?}"
+        );
+    }
+
     #[test]
     fn runs_are_deterministic() {
         let a = run_kind(Kind::Arma, "dp-disturbed");

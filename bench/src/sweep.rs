@@ -19,7 +19,7 @@ use shared::{ConfigError, Scenario, VesselConfig};
 use crate::keepers::{build, Kind, Tuning};
 use crate::metrics::Quality;
 use controller::optimiser::ActuatorLimits;
-use controller::pid::{Pid, PidGains};
+use controller::pid::PidGains;
 use controller::station::StationKeeper;
 
 /// The start points `--starts N` takes the first N of (L): the paper's (0, 4), its mirror,
@@ -304,6 +304,9 @@ pub struct Setup<'a> {
     pub tuning: Tuning,
     /// The PID's gains.
     pub pid: PidGains,
+    /// The rudder-move cost C4 for every run; `None`: the scenario's instruments decide
+    /// (`CostWeights::for_scenario`: on with noise, off with exact instruments).
+    pub c4: Option<f64>,
 }
 
 /// Builds controller `kind` for `sc` (the PID with `setup.pid`).
@@ -313,19 +316,20 @@ pub fn keeper(
     setup: &Setup<'_>,
 ) -> Result<Box<dyn StationKeeper>, ConfigError> {
     match kind {
-        Kind::Pid => Ok(Box::new(
-            Pid::new(
-                setup.pid,
-                ActuatorLimits::default(),
-                crate::keepers::target_of(sc),
-                sc.scenario.dt,
-            )
-            .with_guidance(
-                controller::cli::heading_mode_of(sc),
-                controller::arma::ArmaConfig::default().estimator,
-            ),
-        )),
-        _ => build(kind, sc, setup.vessel, setup.tuning),
+        Kind::Pid => Ok(Box::new(controller::cli::build_pid(
+            setup.pid,
+            ActuatorLimits::default(),
+            sc,
+            controller::arma::ArmaConfig::default().estimator,
+        ))),
+        // With noisy instruments the rudder-move cost, as `bench sim` applies it.
+        _ => {
+            let mut tuning = setup.tuning;
+            tuning.weights.c4 = setup
+                .c4
+                .unwrap_or(controller::cost::CostWeights::for_scenario(sc).c4);
+            build(kind, sc, setup.vessel, tuning)
+        }
     }
 }
 
@@ -629,6 +633,7 @@ mod tests {
                 search: controller::arma::ArmaConfig::default().search,
             },
             pid: PidGains::default(),
+            c4: None,
         }
     }
 

@@ -12,8 +12,10 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use crate::arma::{decomposition_from, Arma, ArmaConfig};
-use crate::cost::Target;
+use crate::cost::{CostWeights, Target};
+use crate::estimator::EstimatorConfig;
 use crate::guidance::HeadingMode;
+use crate::optimiser::ActuatorLimits;
 use crate::pid::{Pid, PidGains};
 use crate::process::{self, ControllerSettings};
 use crate::station::StationKeeper;
@@ -155,6 +157,20 @@ pub fn heading_mode_of(sc: &Scenario) -> HeadingMode {
     }
 }
 
+/// Builds the PID baseline for a scenario: `gains` within `limits`, with the same
+/// current estimator (`estimator`, normally `arma`'s) and heading rule (fixed or
+/// weathervane) as `arma`. `bench sim`, `bench sweep` and `controller run --controller
+/// pid` all build it here.
+pub fn build_pid(
+    gains: PidGains,
+    limits: ActuatorLimits,
+    sc: &Scenario,
+    estimator: EstimatorConfig,
+) -> Pid {
+    Pid::new(gains, limits, target_of(sc), sc.scenario.dt)
+        .with_guidance(heading_mode_of(sc), estimator)
+}
+
 /// Builds the ARMA station keeper for a scenario and vessel from `cfg`.
 pub fn build_arma(
     cfg: ArmaConfig,
@@ -197,7 +213,12 @@ pub fn run_process(a: RunArgs) -> Result<(), CliError> {
     };
     let mut cfg = match &a.config {
         Some(p) => load_config(p)?,
-        None => ArmaConfig::default(),
+        // The defaults, with the rudder-move cost for noisy instruments where the
+        // scenario's `[sensors]` add noise (as `bench sim` and `bench sweep` do).
+        None => ArmaConfig {
+            weights: CostWeights::for_scenario(&sc),
+            ..ArmaConfig::default()
+        },
     };
     if let Some(h) = a.horizon {
         check_range("--horizon", h as f64, 1.0, 200.0, false)?;
@@ -239,11 +260,11 @@ pub fn run_process(a: RunArgs) -> Result<(), CliError> {
     });
     let mut keeper: Box<dyn StationKeeper> = match a.controller {
         Kind::Arma => Box::new(build_arma(cfg, &sc, &vessel)?),
-        Kind::Pid => Box::new(Pid::new(
+        Kind::Pid => Box::new(build_pid(
             PidGains::default(),
             cfg.limits,
-            target_of(&sc),
-            sc.scenario.dt,
+            &sc,
+            cfg.estimator,
         )),
     };
     shared::rt::stop::install();
@@ -298,5 +319,54 @@ fn description(
 pub fn run(cli: Cli) -> Result<(), CliError> {
     match cli.command {
         Command::Run(a) => run_process(a),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use shared::scenario::TargetHeading;
+
+    /// Catches a PID built without the shared guidance (as `controller run --controller
+    /// pid` once was): it would neither estimate the current nor weathervane, so the
+    /// multi-process PID would differ from the one `bench sim` and the README measure.
+    #[test]
+    fn the_pid_gets_the_scenarios_heading_rule_and_the_current_estimate() {
+        let mut sc = Scenario::resolve("dp-disturbed").expect("built-in scenario");
+        let fixed = build_pid(
+            PidGains::default(),
+            ActuatorLimits::default(),
+            &sc,
+            EstimatorConfig::default(),
+        );
+        assert_eq!(fixed.guidance().map(|g| g.mode()), Some(HeadingMode::Fixed));
+        sc.target.psi = Some(TargetHeading::Weathervane);
+        let vane = build_pid(
+            PidGains::default(),
+            ActuatorLimits::default(),
+            &sc,
+            EstimatorConfig::default(),
+        );
+        assert_eq!(
+            vane.guidance().map(|g| g.mode()),
+            Some(HeadingMode::Weathervane)
+        );
+    }
+
+    /// Catches `controller run` losing the noisy-instrument rudder-move cost that
+    /// `bench sim` applies: C4 is on exactly when the scenario's instruments add noise.
+    #[test]
+    fn noisy_instruments_turn_the_rudder_move_cost_on() {
+        let sc = Scenario::resolve("dp-disturbed").expect("built-in scenario");
+        assert_eq!(CostWeights::for_scenario(&sc).c4, 0.0);
+        let mut noisy = sc.clone();
+        noisy.sensors = Some(shared::scenario::Sensors::reference_noise());
+        assert_eq!(
+            CostWeights::for_scenario(&noisy).c4,
+            crate::cost::NOISY_INSTRUMENTS_C4
+        );
+        let mut exact = sc;
+        exact.sensors = Some(shared::scenario::Sensors::default());
+        assert_eq!(CostWeights::for_scenario(&exact).c4, 0.0);
     }
 }

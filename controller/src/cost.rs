@@ -107,11 +107,27 @@ impl Default for CostWeights {
     }
 }
 
-/// The L1 rudder-rate weight C4 for noisy instruments (GNSS ~1 m, gyro ~0.1°): on
-/// dp-disturbed-noisy it cuts `arma`'s rudder reversals 552 → 87 at hold RMS 0.023 L; with
-/// exact instruments it leaves a dead band (dp-calm 0.19 L), so the default C4 is 0
-/// (docs/tuning.md §8).
-pub const NOISY_INSTRUMENTS_C4: f64 = 3e-4;
+/// The L1 rudder-rate weight C4 for noisy instruments (GNSS ~1 m, gyro ~0.1°). Chosen
+/// on a held-out grid (`sweeps/c4-tuning.toml`: other currents, start points, wave phases
+/// and noise seeds) as the smallest C4 that kept every held case within twice its
+/// noise-free rudder reversals; on dp-disturbed-noisy, never used to pick it, `arma`
+/// then holds at 0.026 L with 65 reversals (C4 = 0: 552; exact instruments: 43). With
+/// exact instruments it leaves a dead band (dp-calm 0.19 L at 3e-4), so the default C4
+/// is 0 and [`CostWeights::for_scenario`] switches it on (docs/tuning.md §8).
+pub const NOISY_INSTRUMENTS_C4: f64 = 3.5e-4;
+
+impl CostWeights {
+    /// The default weights for a scenario's instruments: C4 =
+    /// [`NOISY_INSTRUMENTS_C4`] where its `[sensors]` add noise, 0 with exact
+    /// instruments. `bench sim`, `bench sweep` and `controller run` all start from this.
+    pub fn for_scenario(sc: &shared::Scenario) -> Self {
+        let noisy = sc.sensors.as_ref().is_some_and(|s| !s.is_exact());
+        Self {
+            c4: if noisy { NOISY_INSTRUMENTS_C4 } else { 0.0 },
+            ..Self::default()
+        }
+    }
+}
 
 /// Integral action on the station (beyond the paper): a steady current or force that the
 /// cost's speed term does not balance leaves a standing position offset. The integrator

@@ -109,6 +109,11 @@ impl Pid {
         self
     }
 
+    /// Its guidance (current estimate and heading rule), if it has one.
+    pub fn guidance(&self) -> Option<&Guidance> {
+        self.guidance.as_ref()
+    }
+
     /// The gains in use.
     pub fn gains(&self) -> &PidGains {
         &self.gains

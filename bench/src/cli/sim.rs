@@ -122,10 +122,7 @@ pub fn run(a: SimArgs) -> Result<(), CliError> {
     let sc = Scenario::resolve(&a.scenario)?;
     let vessel = load_vessel(&a.vessel)?;
     check_range("--horizon", a.horizon as f64, 1.0, 200.0, false)?;
-    let mut weights = CostWeights::default();
-    if sc.sensors.as_ref().is_some_and(|s| !s.is_exact()) {
-        weights.c4 = controller::cost::NOISY_INSTRUMENTS_C4;
-    }
+    let mut weights = CostWeights::for_scenario(&sc);
     for (slot, v) in [
         (&mut weights.c1, a.c1),
         (&mut weights.c2, a.c2),

@@ -55,6 +55,11 @@ pub struct SweepArgs {
     /// Run length (L/U0; 60 = 1500 steps).
     #[arg(long)]
     pub duration: Option<f64>,
+    /// Rudder-move cost C4 for `arma` and `exact` in every run, in [0, 1] (default:
+    /// `controller::cost::NOISY_INSTRUMENTS_C4` with `--noise`, 0 without, as `bench
+    /// sim` decides from the instruments).
+    #[arg(long)]
+    pub c4: Option<f64>,
     /// Worker threads (default: all cores; 1 = serial).
     #[arg(long)]
     pub threads: Option<usize>,
@@ -173,7 +178,11 @@ pub fn run(a: SweepArgs) -> Result<(), CliError> {
             search: controller::arma::ArmaConfig::default().search,
         },
         pid: pid_gains(&a.pid_gains)?,
+        c4: a.c4,
     };
+    if let Some(c4) = a.c4 {
+        check_range("--c4", c4, 0.0, 1.0, false)?;
+    }
     if let Some(rounds) = a.tune_pid {
         let t0 = Instant::now();
         let (g, j) = sweep::tune_pid(&grid, &setup, a.threads, rounds, &mut |l| {
