@@ -38,22 +38,46 @@ mz = 0.00005
 omega = 1.0
 "#;
 
-/// Catches an NMEA loop that does not close (orders not obeyed, states not reaching the
-/// controller), a report that judges the hold on the bridge's states instead of the
-/// vessel's truth, and a ship that is not held: over the whole run the TRUE position
-/// (the vessel's truth file) stays within 0.15 L of the target (measured 0.06 L), the
-/// vessel obeyed an order nearly every tick, and the link latency is in the report.
-#[test]
-fn the_nmea_loop_holds_the_ship_on_its_true_position() {
-    let out = out_dir("bridge-loop");
-    let sc = out.join("held.toml");
-    std::fs::write(&sc, HELD).unwrap();
-    let inst = instance("bridge-loop");
+/// `HELD` through the reference instruments (GNSS σ 1 m 1 Hz with dropouts, heading
+/// σ 0.1° 10 Hz, rate of turn, log; seeded), starting 0.3° west of north so that the
+/// first heading sentence reads ~359.7°.
+fn held_noisy() -> String {
+    HELD.replace("[target]", "psi_deg = -0.3\n\n[target]")
+        + r#"
+[sensors]
+seed = 7
+
+[sensors.gnss]
+sigma_m = 1.0
+rate_hz = 1.0
+dropout = 0.05
+
+[sensors.heading]
+sigma_deg = 0.1
+rate_hz = 10.0
+
+[sensors.rot]
+sigma_deg_s = 0.02
+rate_hz = 10.0
+
+[sensors.log]
+sigma_mps = 0.05
+rate_hz = 1.0
+"#
+}
+
+/// Runs `bench run --bridge` at 100 Hz on scenario text `sc`; returns the report and
+/// the worst TRUE position error (L) over the vessel's truth file.
+fn bridge_loop(name: &str, sc: &str) -> (serde_json::Value, f64, std::path::PathBuf) {
+    let out = out_dir(name);
+    let file = out.join("scenario.toml");
+    std::fs::write(&file, sc).unwrap();
+    let inst = instance(name);
     let o = run(&[
         "run",
         "--bridge",
         "--scenario",
-        sc.to_str().unwrap(),
+        file.to_str().unwrap(),
         "--rate-hz",
         "100",
         "--out",
@@ -65,17 +89,6 @@ fn the_nmea_loop_holds_the_ship_on_its_true_position() {
     assert!(o.status.success(), "{}", text(&o));
     let j: serde_json::Value =
         serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}: {}", text(&o)));
-    assert_eq!(j["control_source"], "vessel truth (truth.csv)", "{j}");
-    assert!(
-        j["control_measured"]["hold_rms_pos_err_L"].is_number(),
-        "{j}"
-    );
-    assert!(
-        j["nmea_link_ns"]["count"].as_u64().unwrap_or(0) > 200,
-        "{j}"
-    );
-    assert!(j["nmea_link_ns"]["p50"].as_u64().unwrap_or(0) > 0, "{j}");
-    // The truth itself: every row within 0.15 L of the target.
     let truth = std::fs::read_to_string(out.join("truth.csv")).unwrap();
     let l = 160.93;
     let mut rows = 0;
@@ -86,6 +99,27 @@ fn the_nmea_loop_holds_the_ship_on_its_true_position() {
         rows += 1;
     }
     assert!(rows >= 290, "{rows} truth rows");
+    (j, worst, out)
+}
+
+/// Catches an NMEA loop that does not close (orders not obeyed, states not reaching the
+/// controller), a report that judges the hold on the bridge's states instead of the
+/// vessel's truth, and a ship that is not held: over the whole run the TRUE position
+/// (the vessel's truth file) stays within 0.15 L of the target (measured 0.06 L), the
+/// vessel obeyed an order nearly every tick, and the link latency is in the report.
+#[test]
+fn the_nmea_loop_holds_the_ship_on_its_true_position() {
+    let (j, worst, out) = bridge_loop("bridge-loop", HELD);
+    assert_eq!(j["control_source"], "vessel truth (truth.csv)", "{j}");
+    assert!(
+        j["control_measured"]["hold_rms_pos_err_L"].is_number(),
+        "{j}"
+    );
+    assert!(
+        j["nmea_link_ns"]["count"].as_u64().unwrap_or(0) > 200,
+        "{j}"
+    );
+    assert!(j["nmea_link_ns"]["p50"].as_u64().unwrap_or(0) > 0, "{j}");
     assert!(worst < 0.15, "true position error up to {worst} L");
     assert!(
         j["control"]["hold_max_pos_err_L"].as_f64().unwrap() < 0.15,
@@ -101,6 +135,27 @@ fn the_nmea_loop_holds_the_ship_on_its_true_position() {
     assert!(v["rudder_orders"].as_u64().unwrap() >= 280, "{v}");
     assert!(v["thrust_orders"].as_u64().unwrap() >= 280, "{v}");
     assert_eq!(v["bad_orders"], 0, "{v}");
+}
+
+/// Catches a bridge whose states the controller refuses on real (noisy) instruments:
+/// a first heading of ~359.7° once became ψ ≈ 2π, noise carried it past the
+/// controller's |ψ| ≤ 2π range check and every later state was rejected (the ship
+/// drifted 60 L off). Here the vessel's instruments add the reference noise and the
+/// ship starts 0.3° west of north: the controller accepts all but the first states
+/// (no fix yet) and holds the true position within 0.15 L.
+#[test]
+fn the_nmea_loop_holds_on_noisy_instruments_starting_west_of_north() {
+    let (j, worst, _) = bridge_loop("bridge-noisy", &held_noisy());
+    let rejected: u64 = j["faults"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|f| f["kind"] == "bad_sample")
+        .flat_map(|f| f["counts"].as_object().unwrap().values())
+        .map(|c| c.as_u64().unwrap_or(0))
+        .sum();
+    assert!(rejected <= 5, "{rejected} states rejected: {}", j["faults"]);
+    assert!(worst < 0.15, "true position error up to {worst} L");
 }
 
 /// A controller on `inst` for `bench sensor-bridge run` to hand-shake with.

@@ -427,9 +427,12 @@ impl StateAssembler {
                     reasons |= reason::HEADING_DEGRADED;
                 }
                 let raw = h.value.to_radians();
+                // Continuous from the first heading on, and that one in (−π, π] like
+                // the plant's ψ: a first 359.9° is −0.1°, not 2π − 0.1° (which the
+                // controller's range check, |ψ| ≤ 2π, refused once noise pushed it over).
                 let psi = match self.last_psi {
                     Some(last) => last + wrap_pi(raw - last),
-                    None => raw,
+                    None => wrap_pi(raw),
                 };
                 self.last_psi = Some(psi);
                 psi
@@ -799,6 +802,22 @@ mod tests {
             s.psi.to_degrees()
         );
         assert_eq!(a.assessment().reasons & reason::HEADING_DEGRADED, 0);
+    }
+
+    /// Catches a first heading just west of north published as ~2π (the plant's ψ and
+    /// the target are ~0; a noisy heading then drifted past 2π and the controller
+    /// rejected every state of a `bench run --bridge` on noisy instruments as out of
+    /// range): 359.9° first is −0.1°, and stays continuous from there.
+    #[test]
+    fn first_heading_is_near_zero_not_two_pi() {
+        let mut a = StateAssembler::new(BridgeConfig::default(), None, 0);
+        full(&mut a, S);
+        a.apply(&heading(359.9, HeadingSource::Ths), S);
+        let p1 = a.sample_at(S, 0).psi;
+        assert!((p1 + 0.1f64.to_radians()).abs() < 1e-12, "{p1}");
+        a.apply(&heading(0.1, HeadingSource::Ths), S);
+        let p2 = a.sample_at(S, 1).psi;
+        assert!((p2 - 0.1f64.to_radians()).abs() < 1e-12, "{p2}");
     }
 
     /// Catches a 2π jump in ψ when the heading crosses north.
