@@ -38,7 +38,9 @@ pub struct Limits {
     pub max_speed_mps: f64,
     /// Largest accepted `|r|` (rad/s).
     pub max_yaw_rate_rps: f64,
-    /// Largest accepted `|ψ|` (rad); the plant does not wrap the heading.
+    /// Largest accepted `|ψ|` (rad). The heading is continuous (neither the plant nor the
+    /// sensor bridge wraps it; the predictor unwraps and centres each window and the
+    /// cost wraps the heading error), so this only catches a broken source: 100 turns.
     pub max_heading_rad: f64,
     /// Largest accepted `|x|` and `|y|` (m) about the scenario's origin or the datum.
     pub max_position_m: f64,
@@ -73,7 +75,8 @@ impl Default for Limits {
 impl Limits {
     /// Limits derived from the vessel's service speed `U0` and length `L`, for a tick of
     /// `dt_nd` (non-dimensional time): speeds up to 2·U0, yaw rate up to 2·U0/L (twice a
-    /// hard-over turn), heading within ±2π, positions within ±1000 km, rudder within
+    /// hard-over turn), heading within ±100 turns (a vessel on the bridge may have turned
+    /// many times since it started), positions within ±1000 km, rudder within
     /// ±90°, thrust within ±10, and per tick a move of at most twice what 2·U0 covers
     /// plus 1 m, a heading change of at most twice what the largest yaw rate turns plus
     /// 0.05 rad. A jump is accepted as real after 20 ticks, a sequence restart after 3.
@@ -85,7 +88,7 @@ impl Limits {
         Self {
             max_speed_mps: max_speed,
             max_yaw_rate_rps: max_r,
-            max_heading_rad: 2.0 * std::f64::consts::PI,
+            max_heading_rad: 200.0 * std::f64::consts::PI,
             max_position_m: 1.0e6,
             max_rudder_rad: std::f64::consts::FRAC_PI_2,
             max_thrust: 10.0,
@@ -127,7 +130,7 @@ impl Limits {
     pub fn validate(&self) -> Result<(), ConfigError> {
         check_range("max_speed_mps", self.max_speed_mps, 0.0, 1.0e3, true)?;
         check_range("max_yaw_rate_rps", self.max_yaw_rate_rps, 0.0, 100.0, true)?;
-        check_range("max_heading_rad", self.max_heading_rad, 0.0, 1.0e3, true)?;
+        check_range("max_heading_rad", self.max_heading_rad, 0.0, 1.0e5, true)?;
         check_range("max_position_m", self.max_position_m, 0.0, 1.0e8, true)?;
         check_range("max_rudder_rad", self.max_rudder_rad, 0.0, 10.0, true)?;
         check_range("max_thrust", self.max_thrust, 0.0, 1.0e3, true)?;
@@ -432,8 +435,8 @@ mod tests {
         assert_eq!(v.counts().rejected(), 27);
     }
 
-    /// Catches a missing range check on speed, yaw rate, heading (±2π), position or the
-    /// applied command, and a limit applied to the wrong sign.
+    /// Catches a missing range check on speed, yaw rate, heading (±100 turns), position
+    /// or the applied command, and a limit applied to the wrong sign.
     #[test]
     fn values_beyond_physics_are_out_of_range() {
         let l = Limits::default();
@@ -444,8 +447,8 @@ mod tests {
             ("-u", |s, l| s.u = -1.01 * l.max_speed_mps),
             ("v", |s, l| s.v = -1.01 * l.max_speed_mps),
             ("r", |s, l| s.r = 1.01 * l.max_yaw_rate_rps),
-            ("psi", |s, _| s.psi = 2.0 * std::f64::consts::PI + 0.01),
-            ("-psi", |s, _| s.psi = -2.0 * std::f64::consts::PI - 0.01),
+            ("psi", |s, l| s.psi = l.max_heading_rad + 0.01),
+            ("-psi", |s, l| s.psi = -l.max_heading_rad - 0.01),
             ("x", |s, l| s.x = 1.01 * l.max_position_m),
             ("rudder", |s, l| s.rudder = -1.01 * l.max_rudder_rad),
             ("thrust", |s, l| s.thrust = 1.01 * l.max_thrust),
@@ -459,9 +462,25 @@ mod tests {
         // Just inside every limit is accepted.
         let mut s = good(20);
         s.u = l.max_speed_mps;
-        s.psi = -l.max_heading_rad + 0.2;
+        // The same heading 99 turns to port: inside the range, and no jump modulo 2π.
+        s.psi -= 99.0 * std::f64::consts::TAU;
         s.x = 1.0;
         assert_eq!(v.check(&s), Ok(()));
+    }
+
+    /// Catches a heading range that refuses a vessel which has turned more than once
+    /// since its source started (a continuous ψ of a few turns, as the sensor bridge
+    /// publishes after a ship has circled): 3 turns and 0.1 rad is accepted, and the
+    /// heading keeps being compared modulo 2π for jumps.
+    #[test]
+    fn a_heading_several_turns_round_is_accepted() {
+        let mut v = fed(3);
+        let mut s = good(3);
+        s.psi += 3.0 * std::f64::consts::TAU;
+        assert_eq!(v.check(&s), Ok(()));
+        let mut s = good(4);
+        s.psi += 3.0 * std::f64::consts::TAU + 1.5;
+        assert_eq!(v.check(&s), Err(rejection::IMPLAUSIBLE_JUMP));
     }
 
     /// Catches a jump check that is missing, that ignores the ticks elapsed (a good

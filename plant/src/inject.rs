@@ -9,7 +9,7 @@
 //! | `nan`        | `x` = NaN                                    | `non_finite`        |
 //! | `inf`        | `r` = +inf                                   | `non_finite`        |
 //! | `range`      | `u` = 60 m/s (beyond any ship's speed)       | `out_of_range`      |
-//! | `heading`    | `ψ` + 4π (outside ±2π)                       | `out_of_range`      |
+//! | `heading`    | `ψ` + 10⁴ rad (beyond the ±100-turn range)   | `out_of_range`      |
 //! | `jump`       | `x` + 1000 m (one tick)                      | `implausible_jump`  |
 //! | `repeat-seq` | `seq` = the previous tick's                  | `out_of_sequence`   |
 //! | `old-seq`    | `seq` = 10 ticks back                        | `out_of_sequence`   |
@@ -70,7 +70,7 @@ impl BadKind {
             BadKind::Nan => s.x = f64::NAN,
             BadKind::Inf => s.r = f64::INFINITY,
             BadKind::Range => s.u = 60.0,
-            BadKind::Heading => s.psi += 4.0 * std::f64::consts::PI,
+            BadKind::Heading => s.psi += 1.0e4,
             BadKind::Jump => s.x += 1000.0,
             BadKind::RepeatSeq => s.seq = s.seq.saturating_sub(1),
             BadKind::OldSeq => s.seq = s.seq.saturating_sub(10),
@@ -324,7 +324,7 @@ mod tests {
         assert_eq!(&seqs[..5], &[0, 0, 1, 2, 2], "tick 3 carries seq 2");
         assert_eq!(seqs[16], 5, "tick 15 carries seq 5");
         assert!(rec.0[3].x.is_nan() && rec.0[2].x == 5.0 && rec.0[4].x == 5.0);
-        assert!(rec.0[17].psi > 2.0 * std::f64::consts::PI);
+        assert!(rec.0[17].psi > 1.0e4);
         let clean = rec.0.iter().filter(|s| s.x == 5.0 && s.psi == 0.1).count();
         assert_eq!(clean, 21 - 2);
     }
