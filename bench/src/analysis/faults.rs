@@ -13,6 +13,12 @@
 //! | `bad_sample` | timings with `rejection ≠ 0`, episodes merged over gaps ≤ [`FaultRules::bad_merge_ticks`] | first rejected | 0 (same tick) | first accepted tick after the episode |
 //! | `overload` | clusters of non-`controller_absent` misses (gaps ≤ [`FaultRules::overload_window_ticks`]) with ≥ [`FaultRules::overload_min_misses`] misses | first miss | 0 | one past the last miss |
 //!
+//! Not a fault: the **start-up wait**, states flagged not `VALID` from the run's first
+//! state until the first accepted one, if that comes within
+//! [`FaultRules::startup_max_s`] (a sensor bridge has no complete state before its first
+//! position fix). It is reported apart ([`startup`], report key `startup`); a longer wait,
+//! or any other cause, is a `bad_sample` from tick 0.
+//!
 //! Tick numbers of supervisor events are the last tick that woke at or before the event
 //! (CLOCK_MONOTONIC, the samples' clock); a controller crash is placed at the first tick
 //! the dead controller left unanswered (the supervisor notices a few ms later). `t_s` is seconds since the run's first tick.
@@ -108,6 +114,9 @@ pub struct FaultRules {
     pub overload_min_misses: u64,
     /// At most this many entries per kind; the rest are summed into the last one.
     pub max_per_kind: usize,
+    /// Longest start-up wait (s from the first tick to the first accepted state) that is
+    /// not a fault.
+    pub startup_max_s: f64,
 }
 
 impl Default for FaultRules {
@@ -118,6 +127,7 @@ impl Default for FaultRules {
             overload_window_ticks: 200,
             overload_min_misses: 5,
             max_per_kind: 50,
+            startup_max_s: 5.0,
         }
     }
 }
@@ -212,6 +222,49 @@ impl<'a> Timeline<'a> {
         let max = w.iter().map(|&(_, d)| d).fold(0.0, f64::max);
         Some((w[0].1, max, w[w.len() - 1].1))
     }
+}
+
+/// The start-up wait: the run's first states, flagged not `VALID` (no position fix yet),
+/// held on until the first accepted state.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Startup {
+    /// States rejected as not valid before the first accepted one.
+    pub states_not_valid: u64,
+    /// The first accepted state's tick.
+    pub first_accepted_tick: u64,
+    /// Seconds from the run's first tick to it.
+    pub t_s: f64,
+}
+
+/// The start-up wait of a run, if its first states were rejected as not valid only and
+/// an accepted state followed within [`FaultRules::startup_max_s`].
+pub fn startup(input: &FaultInput, rules: &FaultRules) -> Option<Startup> {
+    let mut ticks = input.ticks.to_vec();
+    ticks.sort_by_key(|t| t.seq);
+    ticks.dedup_by_key(|t| t.seq);
+    startup_of(&Timeline { ticks, input }, rules)
+}
+
+fn startup_of(tl: &Timeline, rules: &FaultRules) -> Option<Startup> {
+    let mut timings: Vec<&TimingSample> = tl.input.timings.to_vec();
+    timings.sort_by_key(|t| t.seq);
+    let first = timings.first()?;
+    if first.rejection != rejection::NOT_VALID {
+        return None;
+    }
+    let lead = timings
+        .iter()
+        .take_while(|t| t.rejection == rejection::NOT_VALID)
+        .count();
+    let accepted = timings
+        .get(lead)
+        .filter(|t| t.rejection == rejection::NONE)?;
+    let t_s = tl.t_s(tl.wake_of(accepted.seq));
+    (t_s <= rules.startup_max_s).then_some(Startup {
+        states_not_valid: lead as u64,
+        first_accepted_tick: accepted.seq,
+        t_s,
+    })
 }
 
 fn fault(kind: FaultKind, tick: u64, t_s: f64, detail: String) -> Fault {
@@ -476,12 +529,14 @@ fn absent_runs(tl: &Timeline, rules: &FaultRules, out: &mut Vec<Fault>) {
 }
 
 fn bad_samples(tl: &Timeline, rules: &FaultRules, out: &mut Vec<Fault>) {
+    let wait = startup_of(tl, rules);
     let mut rejected: Vec<&TimingSample> = tl
         .input
         .timings
         .iter()
         .copied()
         .filter(|t| t.rejection != rejection::NONE)
+        .filter(|t| wait.is_none_or(|w| t.seq >= w.first_accepted_tick))
         .collect();
     rejected.sort_by_key(|t| t.seq);
     let mut accepted: Vec<u64> = tl
@@ -806,6 +861,52 @@ mod tests {
         assert_eq!(f[1].tick, 70);
         assert_eq!(f[1].counts["implausible_jump"], 1);
         assert_eq!(f[1].recovered_after_ticks, Some(1));
+    }
+
+    /// Catches a healthy sensor-bridge run reported with a fault: its first states have
+    /// no position fix yet (not `VALID`); held on until the first accepted state within
+    /// the start-up limit, they are the start-up wait, not a `bad_sample`. A later
+    /// not-valid episode is still a fault.
+    #[test]
+    fn a_first_fix_wait_is_start_up_not_a_fault() {
+        let mut log = run_n(100, |k| k);
+        for k in [0, 1, 2] {
+            timing(&mut log, k).rejection = rejection::NOT_VALID;
+        }
+        timing(&mut log, 60).rejection = rejection::NOT_VALID;
+        log.states.last_mut().unwrap().flags |= shared::sample::state_flags::FINAL;
+        let a = analyse_with(&log, &[]);
+        let w = a.startup.expect("a start-up wait");
+        assert_eq!((w.states_not_valid, w.first_accepted_tick), (3, 3));
+        assert_eq!(a.faults.len(), 1, "{:#?}", a.faults);
+        assert_eq!(a.faults[0].kind, FaultKind::BadSample);
+        assert_eq!(a.faults[0].tick, 60);
+    }
+
+    /// Catches the start-up rule hiding real faults: a first-fix wait longer than
+    /// `startup_max_s` (here ~6 s), or first states rejected for another cause, are a
+    /// `bad_sample` from tick 0 and no start-up wait.
+    #[test]
+    fn a_long_wait_or_another_cause_at_start_is_a_fault() {
+        let mut slow = run_n(100, |k| k * 100);
+        for k in 0..60 {
+            timing(&mut slow, k).rejection = rejection::NOT_VALID;
+        }
+        slow.states.last_mut().unwrap().flags |= shared::sample::state_flags::FINAL;
+        let a = analyse_with(&slow, &[]);
+        assert!(a.startup.is_none(), "{:?}", a.startup);
+        assert_eq!(a.faults[0].kind, FaultKind::BadSample);
+        assert_eq!(a.faults[0].tick, 0);
+        assert_eq!(a.faults[0].counts["not_valid"], 60);
+
+        let mut bad = run_n(100, |k| k);
+        timing(&mut bad, 0).rejection = rejection::NON_FINITE;
+        timing(&mut bad, 1).rejection = rejection::NOT_VALID;
+        bad.states.last_mut().unwrap().flags |= shared::sample::state_flags::FINAL;
+        let a = analyse_with(&bad, &[]);
+        assert!(a.startup.is_none());
+        assert_eq!(a.faults.len(), 1, "{:#?}", a.faults);
+        assert_eq!(a.faults[0].tick, 0);
     }
 
     /// Catches an overload that is not reported, one reported for a couple of isolated

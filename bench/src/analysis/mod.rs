@@ -25,7 +25,7 @@ pub mod truth;
 
 use std::collections::HashMap;
 
-pub use faults::{Fault, FaultKind, FaultRules};
+pub use faults::{Fault, FaultKind, FaultRules, Startup};
 pub use health::{LogHealth, LoggerLost};
 pub use latency::{Latencies, LatencyStats, LATENCY_NAMES};
 pub use misses::{Budgets, Cause, Miss, MissCauses, MissFlags, Misses, Stage};
@@ -76,6 +76,8 @@ pub struct Analysis {
     pub control: Option<Quality>,
     /// Faults of the run ([`faults`]), by tick.
     pub faults: Vec<Fault>,
+    /// The start-up wait for a first valid state (not a fault), if there was one.
+    pub startup: Option<Startup>,
     /// Things the reader should know.
     pub warnings: Vec<String>,
 }
@@ -255,23 +257,22 @@ pub fn analyse_run(
         .map(|sc| station::station_error(&states, &vessel, sc))
         .unwrap_or_default();
     let command_mode = |seq: u64| j.command_by_seq(seq).map(|c| c.mode);
-    let faults = faults::derive(
-        &faults::FaultInput {
-            ticks: &ticks,
-            timings: &timings,
-            command_mode: &command_mode,
-            misses: &m.list,
-            station_error: &station_error,
-            events,
-            origin_ns: origin,
-            truncated: log.truncated,
-            final_seen: log
-                .states
-                .iter()
-                .any(|s| s.flags & shared::sample::state_flags::FINAL != 0),
-        },
-        &FaultRules::default(),
-    );
+    let fault_input = faults::FaultInput {
+        ticks: &ticks,
+        timings: &timings,
+        command_mode: &command_mode,
+        misses: &m.list,
+        station_error: &station_error,
+        events,
+        origin_ns: origin,
+        truncated: log.truncated,
+        final_seen: log
+            .states
+            .iter()
+            .any(|s| s.flags & shared::sample::state_flags::FINAL != 0),
+    };
+    let faults = faults::derive(&fault_input, &FaultRules::default());
+    let startup = faults::startup(&fault_input, &FaultRules::default());
     Analysis {
         deadline,
         ticks: ticks.len() as u64,
@@ -282,6 +283,7 @@ pub fn analyse_run(
         steps,
         control,
         faults,
+        startup,
         warnings,
     }
 }

@@ -173,6 +173,9 @@ pub struct Report {
     /// `detected_after_ticks`, `recovered_after_ticks`, `detail` (+ `max_excursion_l`,
     /// `end_error_l`, `counts` where they apply).
     pub faults: Vec<Fault>,
+    /// The start-up wait for a first valid state, not a fault (`null` if the first state
+    /// was accepted): `states_not_valid`, `first_accepted_tick`, `t_s`.
+    pub startup: Option<crate::analysis::Startup>,
     /// Real-time settings (as applied, else as requested in the header).
     pub realtime: RealtimeSettings,
     /// Every miss in period order (not in the JSON).
@@ -238,6 +241,7 @@ impl Report {
             bridge: None,
             log: a.health,
             faults: a.faults.clone(),
+            startup: a.startup,
             realtime: h.realtime.clone(),
             misses: m.list.clone(),
             files: Vec::new(),

@@ -222,6 +222,13 @@ fn ticks(v: Option<u64>) -> String {
 
 /// The faults section: one line per fault, or "none".
 fn render_faults(s: &mut String, r: &Report) {
+    if let Some(w) = &r.startup {
+        let _ = writeln!(
+            s,
+            "start-up: {} states without a valid fix held on until tick {} ({:.3} s; not a fault)",
+            w.states_not_valid, w.first_accepted_tick, w.t_s
+        );
+    }
     if r.faults.is_empty() {
         let _ = writeln!(s, "faults: none");
         return;
