@@ -158,6 +158,92 @@ fn the_nmea_loop_holds_on_noisy_instruments_starting_west_of_north() {
     assert!(worst < 0.15, "true position error up to {worst} L");
 }
 
+/// Catches a sensor bridge that does not describe itself to the logger: a run started
+/// by hand (logger with no header or rate, controller, NMEA vessel, bridge) was reported
+/// as lock-step, period 0, "0 planned", so no deadline miss could be counted. Now the
+/// report has the bridge's clock (mode `rate`, 10 ms, the planned ticks), the
+/// controller's scenario, and the source named `bridge`.
+#[test]
+fn a_bridge_run_started_by_hand_reports_the_bridges_clock() {
+    let out = out_dir("bridge-hand");
+    let inst = instance("bridge-hand");
+    let log = out.join("run.dplog");
+    let sc = out.join("held.toml");
+    std::fs::write(&sc, HELD).unwrap();
+    let sc = sc.to_str().unwrap();
+    let logger = common::spawn(&[
+        "logger",
+        "--instance",
+        &inst,
+        "--out",
+        log.to_str().unwrap(),
+        "--max-seconds",
+        "60",
+    ]);
+    let t0 = std::time::Instant::now();
+    while !log.exists() && t0.elapsed() < Duration::from_secs(10) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let ctl = common::spawn(&["controller", "run", "--instance", &inst, "--scenario", sc]);
+    let (nmea, cmd) = (free_port(), free_port());
+    let (nmea_url, cmd_url) = (
+        format!("udp://127.0.0.1:{nmea}"),
+        format!("udp://127.0.0.1:{cmd}"),
+    );
+    let vessel = common::spawn(&[
+        "plant",
+        "run",
+        "--scenario",
+        sc,
+        "--rate-hz",
+        "100",
+        "--steps",
+        "300",
+        "--nmea-out",
+        &nmea_url,
+        "--nmea-cmd-in",
+        &cmd_url,
+        "--nmea-datum",
+        "55.7,12.6",
+        "--startup-timeout",
+        "60",
+    ]);
+    let bridge = common::spawn(&[
+        "sensor-bridge",
+        "run",
+        "--nmea-in",
+        &nmea_url,
+        "--commands-out",
+        &cmd_url,
+        "--datum",
+        "55.7,12.6",
+        "--rate-hz",
+        "100",
+        "--steps",
+        "300",
+        "--instance",
+        &inst,
+    ]);
+    for (name, child) in [
+        ("bridge", bridge),
+        ("vessel", vessel),
+        ("controller", ctl),
+        ("logger", logger),
+    ] {
+        let o = common::wait(child, Duration::from_secs(60));
+        assert!(o.status.success(), "{name}: {}", text(&o));
+    }
+    let o = run(&["report", out.to_str().unwrap(), "--json"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let j: serde_json::Value =
+        serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}: {}", text(&o)));
+    assert_eq!(j["run"]["mode"], "rate", "{}", j["run"]);
+    assert_eq!(j["run"]["period_ns"], 10_000_000, "{}", j["run"]);
+    assert_eq!(j["run"]["steps_planned"], 300, "{}", j["run"]);
+    assert_eq!(j["run"]["scenario"], "held", "{}", j["run"]);
+    assert!(j["periods_scheduled"].as_u64().unwrap_or(0) >= 300, "{j}");
+}
+
 /// A controller on `inst` for `bench sensor-bridge run` to hand-shake with.
 fn controller(inst: &str, out: &std::path::Path) -> Child {
     bench()

@@ -27,6 +27,7 @@ use clap::Args;
 use serde_json::json;
 use shared::cli::CliError;
 use shared::config::check_range;
+use shared::describe::{PacingDescription, Role, RunDescription};
 use shared::{StateSample, VesselConfig};
 
 use crate::bridge_source::BridgeSource;
@@ -197,7 +198,7 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
         other => CliError::Failed(other.to_string()),
     })?;
     let mut source = Counted {
-        inner: BridgeSource::new(nmea, vessel),
+        inner: BridgeSource::new(nmea, vessel.clone()),
         by_reason: [0; 18],
         degraded: 0,
         invalid: 0,
@@ -224,6 +225,9 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
         std::fs::write(p, text)
             .map_err(|e| CliError::Failed(format!("cannot write {}: {e}", p.display())))?;
     }
+    // What this bridge runs, for the logger's header (kept published while it runs):
+    // without it a run started by hand was reported as lock-step with no deadline.
+    let _described = shared::describe::publish_or_warn(&description(&a, &vessel, &settings, rt));
     let result = process::run_source(&mut source, &settings, stop);
     let nmea = &source.inner.nmea;
     let (received, handoff_dropped) = nmea.received_and_dropped();
@@ -262,4 +266,39 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
         Err(PlantError::Config(e)) => Err(e.into()),
         Err(e) => Err(CliError::Failed(e.to_string())),
     }
+}
+
+/// The bridge's run description: its clock and deadline, the vessel file, its NMEA
+/// endpoints and datum, the real-time settings as applied. No scenario: the controller's
+/// description carries it (the logger takes the scenario from there).
+fn description(
+    a: &RunArgs,
+    vessel: &VesselConfig,
+    settings: &PlantSettings,
+    rt: shared::rt::RtReport,
+) -> RunDescription {
+    let period_ns = match settings.pacing {
+        Pacing::Period(p) => p,
+        Pacing::LockStep => 0,
+    };
+    let mut d = RunDescription::new(Role::Bridge, &settings.instance);
+    d.vessel_toml = vessel.to_toml_string();
+    d.pacing = Some(PacingDescription {
+        mode: "rate".into(),
+        period_ns,
+        deadline_fraction: settings.deadline_fraction,
+        deadline_ns: (period_ns as f64 * settings.deadline_fraction) as u64,
+        steps_planned: a.steps.unwrap_or(0),
+        safe_after: settings.safe_after,
+    });
+    d.settings = json!({
+        "nmea_in": a.nmea_in,
+        "commands_out": a.commands_out,
+        "datum": a.datum,
+        "replay_speed": a.replay_speed,
+        "startup_timeout_s": a.startup_timeout,
+        "busy_poll": settings.busy_poll,
+    });
+    d.realtime = rt;
+    d
 }
