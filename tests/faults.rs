@@ -104,9 +104,14 @@ fn a_second_plant_on_the_same_instance_is_refused() {
     assert!(e.contains("another process already publishes"), "{e}");
 }
 
+/// Catches a bad argument that is not one line naming it with exit 2: a missing file,
+/// an unknown scenario, an out-of-range flag of `bench run` (including those only a child
+/// used to check, which made `bench run --horizon 0` wait out the start-up timeout and
+/// exit 1), of `bench sim`'s cost overrides (NaN and negative weights once ran and ended
+/// 76 L off with exit 0), and of the plant and controller.
 #[test]
 fn bad_arguments_are_named_with_exit_code_2() {
-    let cases: [(&[&str], &str); 5] = [
+    let cases: [(&[&str], &str); 11] = [
         (
             &["run", "--vessel", "/nonexistent/v.toml"],
             "/nonexistent/v.toml",
@@ -115,6 +120,12 @@ fn bad_arguments_are_named_with_exit_code_2() {
         (&["run", "--rate-hz", "0"], "--rate-hz"),
         (&["plant", "run", "--rate-hz", "0"], "--rate-hz"),
         (&["controller", "run", "--instance", "bad/name"], "bad/name"),
+        (&["run", "--horizon", "0"], "--horizon"),
+        (&["run", "--rt-priority", "200"], "--rt-priority"),
+        (&["sim", "--c1", "nan"], "--c1"),
+        (&["sim", "--x-ahead=-3"], "--x-ahead"),
+        (&["sim", "--c4", "2"], "--c4"),
+        (&["plant", "run", "--steps", "0"], "--steps"),
     ];
     for (args, needle) in cases {
         let o = run(args);

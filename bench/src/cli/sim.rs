@@ -123,20 +123,35 @@ pub fn run(a: SimArgs) -> Result<(), CliError> {
     let vessel = load_vessel(&a.vessel)?;
     check_range("--horizon", a.horizon as f64, 1.0, 200.0, false)?;
     let mut weights = CostWeights::for_scenario(&sc);
-    for (slot, v) in [
-        (&mut weights.c1, a.c1),
-        (&mut weights.c2, a.c2),
-        (&mut weights.c3, a.c3),
-        (&mut weights.c4, a.c4),
-        (&mut weights.cv, a.cv),
-        (&mut weights.cpsi, a.cpsi),
-        (&mut weights.x_ahead, a.x_ahead),
-        (&mut weights.x_ahead_near, a.x_ahead_near),
-        (&mut weights.near_zone, a.near_zone),
-        (&mut weights.ki, a.ki),
-        (&mut weights.ki_zone, a.ki_zone),
+    // Each override: finite, non-negative and at most `hi` (C1–C3, Cv, Cψ, C4 are
+    // weights; the look-aheads and zones are lengths in L, and X_ahead must be > 0).
+    for (flag, slot, v, lo_open, hi) in [
+        ("--c1", &mut weights.c1, a.c1, false, 1e6),
+        ("--c2", &mut weights.c2, a.c2, false, 1e6),
+        ("--c3", &mut weights.c3, a.c3, false, 1e6),
+        ("--c4", &mut weights.c4, a.c4, false, 1.0),
+        ("--cv", &mut weights.cv, a.cv, false, 1e6),
+        ("--cpsi", &mut weights.cpsi, a.cpsi, false, 1e6),
+        ("--x-ahead", &mut weights.x_ahead, a.x_ahead, true, 1e4),
+        (
+            "--x-ahead-near",
+            &mut weights.x_ahead_near,
+            a.x_ahead_near,
+            true,
+            1e4,
+        ),
+        (
+            "--near-zone",
+            &mut weights.near_zone,
+            a.near_zone,
+            false,
+            1e4,
+        ),
+        ("--ki", &mut weights.ki, a.ki, false, 1e6),
+        ("--ki-zone", &mut weights.ki_zone, a.ki_zone, false, 1e4),
     ] {
         if let Some(v) = v {
+            check_range(flag, v, 0.0, hi, lo_open)?;
             *slot = v;
         }
     }

@@ -304,8 +304,20 @@ impl RunPlan {
             )
         };
         check_range("--deadline-fraction", a.deadline_fraction, 0.0, 1.0, true)?;
+        // Flags a child checks too, checked here first: a bad value is one line and exit 2
+        // at once, not a controller that exits 2 while the plant waits out its start-up
+        // timeout and `bench run` ends with exit 1.
+        if let Some(h) = a.horizon {
+            check_range("--horizon", h as f64, 1.0, 200.0, false)?;
+        }
+        if let Some(p) = a.rt_priority {
+            check_range("--rt-priority", p as f64, 1.0, 99.0, false)?;
+        }
         let steps = match (a.steps, a.duration) {
-            (Some(n), _) => n,
+            (Some(n), _) => {
+                check_range("--steps", n as f64, 1.0, 1e15, false)?;
+                n
+            }
             (None, Some(d)) => {
                 check_range("--duration (s)", d, 0.0, 86_400.0, true)?;
                 if period_ns == 0 {
@@ -530,6 +542,26 @@ mod tests {
     fn value<'a>(args: &'a [String], flag: &str) -> Option<&'a str> {
         let i = args.iter().position(|a| a == flag)?;
         args.get(i + 1).map(String::as_str)
+    }
+
+    /// Catches a bad value for a flag only a child checks reaching the child: `bench run
+    /// --horizon 0` once waited 15 s for a controller that had exited 2, then ended with
+    /// exit 1 and the cause hidden in controller.err. Each is refused up front, naming the
+    /// flag and its range.
+    #[test]
+    fn flags_the_children_check_are_checked_before_any_start() {
+        for (args, flag) in [
+            (&["--horizon", "0"][..], "--horizon"),
+            (&["--horizon", "500"][..], "--horizon"),
+            (&["--rt-priority", "200"][..], "--rt-priority"),
+            (&["--steps", "0"][..], "--steps"),
+        ] {
+            match plan(args) {
+                Err(CliError::BadInput(m)) => assert!(m.contains(flag), "{args:?}: {m}"),
+                other => panic!("{args:?}: {:?}", other.map(|_| ())),
+            }
+        }
+        assert!(plan(&["--horizon", "5", "--steps", "3"]).is_ok());
     }
 
     /// Catches a plan that starts the processes in the wrong order, lets the run end

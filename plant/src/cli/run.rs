@@ -173,6 +173,7 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
         check_range("--rt-priority", p as f64, 1.0, 99.0, false)?;
     }
     let steps = a.steps.unwrap_or_else(|| sc.steps());
+    check_range("--steps", steps as f64, 1.0, 1e15, false)?;
     let inject_bad = match &a.inject_bad {
         Some(spec) => {
             Some(Plan::parse(spec, steps).map_err(|e| CliError::BadInput(e.to_string()))?)

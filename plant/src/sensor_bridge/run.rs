@@ -156,6 +156,9 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
         check_range("--rt-priority", p as f64, 1.0, 99.0, false)?;
     }
     shared::service::validate_instance(&a.instance).map_err(bad)?;
+    if let Some(n) = a.steps {
+        check_range("--steps", n as f64, 1.0, 1e15, false)?;
+    }
     let datum = a
         .datum
         .as_deref()
