@@ -232,6 +232,29 @@ fn a_run_with_a_vessel_file_matches_the_builtin_vessel() {
     }
 }
 
+/// Catches `bench`'s role subcommands treating help and version as errors (they printed
+/// the help on stderr after "error:" with exit 2) and a usage error reported as
+/// "error: error: …": help and version go to stdout with exit 0, and an unknown flag is
+/// one `error:` with exit 2.
+#[test]
+fn role_subcommands_print_help_and_version_like_their_binaries() {
+    for args in [
+        &["plant", "run", "--help"][..],
+        &["controller", "run", "--help"][..],
+        &["sensor-bridge", "decode", "--help"][..],
+        &["sensor-bridge", "--version"][..],
+    ] {
+        let o = run(args);
+        assert_eq!(o.status.code(), Some(0), "{args:?}: {}", text(&o));
+        let out = String::from_utf8_lossy(&o.stdout);
+        assert!(!out.is_empty() && !out.contains("error"), "{args:?}: {out}");
+    }
+    let o = run(&["plant", "run", "--bogus"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("--bogus") && !e.contains("error: error"), "{e}");
+}
+
 /// Catches the panic (exit 101 and a backtrace) of a `bench` command whose output is
 /// piped into a reader that has gone (`bench sim --json | head -c 0`): the binary must end
 /// quietly, as a Unix filter does on SIGPIPE.

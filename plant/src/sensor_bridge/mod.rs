@@ -14,7 +14,11 @@ use shared::cli::CliError;
 
 /// NMEA 0183 sensor bridge: NMEA in, `StateSample` out; commands in, ROR/TRC out.
 #[derive(Debug, Parser)]
-#[command(name = "sensor-bridge", version, about)]
+#[command(
+    name = "sensor-bridge",
+    version,
+    about = "NMEA 0183 sensor bridge: NMEA in, StateSample out; commands in, ROR/TRC out"
+)]
 pub struct Cli {
     /// What to do.
     #[command(subcommand)]
@@ -39,5 +43,23 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Run(a) => run::run(*a),
         Command::Decode(a) => bridge::cli::decode::run(a),
         Command::Monitor(a) => bridge::cli::monitor::run(a),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    /// Catches the bridge's `--help` opening with the plant crate's description (clap's
+    /// `about` defaults to the package's).
+    #[test]
+    fn the_bridge_describes_itself() {
+        use clap::CommandFactory;
+        let about = super::Cli::command()
+            .get_about()
+            .map(|a| a.to_string())
+            .unwrap_or_default();
+        assert!(
+            about.contains("NMEA") && !about.contains("Mariner"),
+            "{about}"
+        );
     }
 }
