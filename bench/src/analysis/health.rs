@@ -8,6 +8,9 @@
 //!   shows no command was published is *unanswered*; every other seq in a gap (its tick
 //!   was lost too, or its tick received the command) is a logger loss.
 //!
+//! * The head: seqs below a topic's first logged one (every topic starts at the plant's
+//!   tick 0) count as above, so a logger started after the plant reports what it missed.
+//!
 //! Ranges are counted by arithmetic (binary search over the unanswered seqs), never
 //! walked, so a corrupted seq cannot make this slow.
 
@@ -70,6 +73,23 @@ pub fn of(log: &RunLog, unanswered: &[u64], bad_records: u64, untimed_timings: u
     for &(topic, count) in &log.dropped {
         add(&mut lost, topic, count);
     }
+    // The head: every topic starts at seq 0 (the plant's tick 0), so seqs below the first
+    // logged one were lost too (a logger that subscribed after the plant had started).
+    let heads = [
+        (LogTopic::State, log.states.iter().map(|s| s.seq).min()),
+        (LogTopic::Tick, log.ticks.iter().map(|s| s.seq).min()),
+        (LogTopic::Command, log.commands.iter().map(|s| s.seq).min()),
+        (LogTopic::Timing, log.timings.iter().map(|s| s.seq).min()),
+    ];
+    for (topic, first) in heads {
+        if let Some(first) = first.filter(|&f| f > 0) {
+            let n = match topic {
+                LogTopic::State | LogTopic::Tick => first,
+                LogTopic::Command | LogTopic::Timing => gap_minus(0, first - 1, unanswered),
+            };
+            add(&mut lost, topic, n);
+        }
+    }
     LogHealth {
         records: log.records,
         dropped: lost.state.saturating_add(lost.tick),
@@ -95,6 +115,32 @@ fn add(lost: &mut LoggerLost, topic: LogTopic, n: u64) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Catches a logger that started after the plant reporting its log "complete": the
+    /// first 3 samples of every topic are missing from an otherwise clean 20-tick log, and
+    /// each topic counts 3 lost by the logger (none unanswered).
+    #[test]
+    fn samples_before_the_first_logged_are_lost_by_the_logger() {
+        use crate::analysis::fixture::run_n;
+        let mut log = run_n(20, |k| k);
+        log.states.retain(|s| s.seq >= 3);
+        log.ticks.retain(|s| s.seq >= 3);
+        log.commands.retain(|s| s.seq >= 3);
+        log.timings.retain(|s| s.seq >= 3);
+        let a = crate::analysis::analyse_run(&log, &[], &crate::analysis::Settings::default());
+        let l = a.health.logger_lost;
+        assert_eq!(
+            (l.state, l.tick, l.command, l.timing),
+            (3, 3, 3, 3),
+            "{:?}",
+            a.health
+        );
+        assert_eq!(a.health.unanswered, 0);
+        // A clean log loses nothing.
+        let clean = run_n(20, |k| k);
+        let a = crate::analysis::analyse_run(&clean, &[], &crate::analysis::Settings::default());
+        assert_eq!(a.health.logger_lost, LoggerLost::default());
+    }
 
     /// Catches a range count that walks the range or miscounts its ends.
     #[test]

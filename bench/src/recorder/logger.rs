@@ -269,6 +269,13 @@ impl Logger {
         let command = ipc::subscriber::<CommandSample>(&node, inst, Topic::Command, buffer)?;
         let timing = ipc::subscriber::<TimingSample>(&node, inst, Topic::Timing, buffer)?;
         let tick = ipc::subscriber::<TickSample>(&node, inst, Topic::Tick, buffer)?;
+        // A run by hand names a log in a folder that may not exist yet.
+        if let Some(dir) = cfg.out.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).map_err(|e| RunLogError::Io {
+                path: dir.display().to_string(),
+                source: e,
+            })?;
+        }
         let writer = LogWriter::create(&cfg.out, &cfg.header)?;
         let (tx, described) = std::sync::mpsc::channel();
         let describe_stop = std::sync::Arc::new(AtomicBool::new(false));
