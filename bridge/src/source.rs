@@ -273,7 +273,12 @@ mod tests {
         let link = src.link();
         assert_eq!((link.count, link.unordered), (1, 0), "{link:?}");
         assert!(link.max > 0 && link.max < 5_000_000_000, "{link:?}");
-        assert!((s.psi.to_degrees() - 191.75).abs() < 1e-9);
+        // THS 191.75° is the first heading: published in (−180°, 180°], as −168.25°.
+        assert!(
+            (s.psi.to_degrees() - (191.75 - 360.0)).abs() < 1e-9,
+            "{}",
+            s.psi
+        );
         src.apply([0.05, 0.2]).unwrap();
         let mut buf = [0u8; 128];
         let n = vessel_cmd.recv(&mut buf).unwrap();
