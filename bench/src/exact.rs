@@ -73,6 +73,10 @@ impl StationKeeper for Exact {
         "exact"
     }
 
+    fn reset(&mut self) {
+        self.guidance.reset();
+    }
+
     fn step(&mut self, obs: &Observation) -> Decision {
         if !is_finite(obs) {
             return Decision::hold(obs.applied, Mode::Hold, rejection::NON_FINITE);

@@ -300,6 +300,12 @@ impl StationKeeper for Arma {
         "arma"
     }
 
+    fn reset(&mut self) {
+        self.predictor.reset();
+        self.guidance.reset();
+        self.last_aim = None;
+    }
+
     fn step(&mut self, obs: &Observation) -> Decision {
         let prev = obs.applied;
         if !is_finite(obs) {
@@ -460,6 +466,24 @@ mod tests {
             }
             u = d.u;
         }
+    }
+
+    /// Catches a reset that leaves the old source's window, network or current estimate
+    /// in place: after a reset the keeper warms up again from an empty window and its
+    /// estimator has seen no fix.
+    #[test]
+    fn reset_forgets_the_window_and_the_estimate() {
+        let mut a = arma();
+        let window = a.predictor().config().window_len();
+        let mut u = [0.0, 0.0];
+        for k in 0..window + 5 {
+            u = a.step(&obs(k, u)).u;
+        }
+        assert!(a.predictor().is_ready() && a.guidance().estimator().fixes() > 0);
+        a.reset();
+        assert!(!a.predictor().is_ready() && !a.predictor().is_trained());
+        assert_eq!(a.guidance().estimator().fixes(), 0);
+        assert_eq!(a.step(&obs(0, u)).mode, Mode::WarmingUp);
     }
 
     #[test]

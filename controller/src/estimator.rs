@@ -114,6 +114,11 @@ pub struct CurrentEstimator {
 }
 
 impl CurrentEstimator {
+    /// Back to the state of [`Self::new`] with the same settings.
+    pub fn reset(&mut self) {
+        *self = Self::new(self.cfg, self.dt);
+    }
+
     /// An estimator for control step `dt` (L/U0), not yet started.
     pub fn new(cfg: EstimatorConfig, dt: f64) -> Self {
         Self {

@@ -82,6 +82,14 @@ impl Guidance {
         }
     }
 
+    /// Forgets the current estimate, the weathervane heading and the integrator (a new
+    /// state source); keeps the station, mode and settings.
+    pub fn reset(&mut self) {
+        self.estimator.reset();
+        self.heading = None;
+        self.integrator = StationIntegrator::default();
+    }
+
     /// The station as configured.
     pub fn station(&self) -> &Target {
         &self.station

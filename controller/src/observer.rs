@@ -282,6 +282,10 @@ impl StationKeeper for Box<dyn StationKeeper> {
     fn step(&mut self, obs: &Observation) -> Decision {
         self.as_mut().step(obs)
     }
+
+    fn reset(&mut self) {
+        self.as_mut().reset()
+    }
 }
 
 #[cfg(test)]

@@ -160,6 +160,17 @@ impl StationKeeper for Pid {
         "pid"
     }
 
+    fn reset(&mut self) {
+        self.int_psi = 0.0;
+        self.int_x = 0.0;
+        self.last_along = None;
+        self.along_rate = 0.0;
+        self.current = None;
+        if let Some(g) = self.guidance.as_mut() {
+            g.reset();
+        }
+    }
+
     fn step(&mut self, obs: &Observation) -> Decision {
         if !is_finite(obs) {
             return Decision::hold(obs.applied, Mode::Hold, rejection::NON_FINITE);

@@ -64,6 +64,10 @@ pub trait StationKeeper {
     fn name(&self) -> &'static str;
     /// One control step.
     fn step(&mut self, obs: &Observation) -> Decision;
+    /// Forgets what was learnt of the previous state source (window, trained network,
+    /// current estimate, integrators): called when the state sequence restarts, i.e. a
+    /// new plant or sensor bridge. No allocation. Default: nothing to forget.
+    fn reset(&mut self) {}
 }
 
 /// The observation of a state sample (SI on the wire → non-dimensional). The bench's

@@ -50,6 +50,8 @@ pub struct ControllerTick<'k> {
     validator: Validator,
     /// The last command decided on an accepted state: what a rejected state holds.
     last_valid: Option<[f64; 2]>,
+    /// Sequence restarts the keeper has been reset for.
+    restarts_seen: u64,
 }
 
 impl<'k> ControllerTick<'k> {
@@ -64,6 +66,7 @@ impl<'k> ControllerTick<'k> {
             injected: 0,
             validator: Validator::new(Limits::default()),
             last_valid: None,
+            restarts_seen: 0,
         }
     }
 
@@ -120,6 +123,14 @@ impl<'k> ControllerTick<'k> {
         let cpu0 = thread_cpu_ns();
         let d = match self.validator.check(s) {
             Ok(()) => {
+                // A new source (the validator accepted a restarted sequence): what the
+                // keeper learnt of the old one is void.
+                let restarts = self.validator.counts().seq_restarts;
+                if restarts != self.restarts_seen {
+                    self.restarts_seen = restarts;
+                    self.keeper.reset();
+                    self.last_valid = None;
+                }
                 let obs = observation_from_state(s, self.units);
                 let d = self.keeper.step(&obs);
                 self.last_valid = Some(d.u);
@@ -249,6 +260,7 @@ mod tests {
     struct Counter {
         steps: u64,
         last_x: f64,
+        resets: u64,
     }
     impl StationKeeper for Counter {
         fn name(&self) -> &'static str {
@@ -258,6 +270,9 @@ mod tests {
             self.steps += 1;
             self.last_x = obs.y[0];
             Decision::hold([0.01 * self.steps as f64, 0.002], Mode::Auto, 0)
+        }
+        fn reset(&mut self) {
+            self.resets += 1;
         }
     }
 
@@ -272,6 +287,34 @@ mod tests {
         }
     }
 
+    /// Catches a controller that keeps what it learnt of a plant after a new one took
+    /// its place (its window, network and current estimate would describe another run):
+    /// when the validator accepts a restarted sequence the keeper is reset, once, and
+    /// steps on from the new source; good states in sequence never reset it.
+    #[test]
+    fn a_restarted_source_resets_the_keeper_once() {
+        let mut k = Counter {
+            steps: 0,
+            last_x: 0.0,
+            resets: 0,
+        };
+        {
+            let mut t = ControllerTick::new(&mut k, Units::new(160.93, 7.7175), None);
+            for seq in 0..30 {
+                t.on_state(&state(seq), monotonic_ns(), 0);
+            }
+            // A new plant: seq 0, 1, 2, … again at its own start position.
+            for seq in 0..10 {
+                let mut s = state(seq);
+                s.x = 500.0 + 0.1 * seq as f64;
+                t.on_state(&s, monotonic_ns(), 0);
+            }
+            assert_eq!(t.rejections().seq_restarts, 1);
+        }
+        assert_eq!(k.resets, 1);
+        assert!((k.last_x - (500.9 / 160.93)).abs() < 1e-9, "{}", k.last_x);
+    }
+
     /// Every cause of rejection, one after another, between good states: catches a body
     /// that trains on a rejected state (the keeper would see it), that answers it with
     /// anything but the last valid command in Hold, that loses the cause on the way to
@@ -281,6 +324,7 @@ mod tests {
         let mut k = Counter {
             steps: 0,
             last_x: 0.0,
+            resets: 0,
         };
         let mut t = ControllerTick::new(&mut k, Units::new(160.93, 7.7175), None);
         let mut seq = 0;
@@ -365,6 +409,7 @@ mod tests {
         let mut k = Counter {
             steps: 0,
             last_x: 0.0,
+            resets: 0,
         };
         let mut t = ControllerTick::new(&mut k, Units::new(160.93, 7.7175), None);
         let s = StateSample {

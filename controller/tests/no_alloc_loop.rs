@@ -175,8 +175,12 @@ fn the_per_tick_path_does_not_allocate_after_warm_up() {
     // either.
     let first_bad = 60 + ticks;
     run_loop_with(first_bad..first_bad + 20, &mut ctx, &mut body, bad_state);
+    // A new source (the sequence starts again at 0): the keeper is reset and warms up
+    // again, allocating nothing either.
+    run_loop(0..60, &mut ctx, &mut body);
     ARMED.with(|a| a.set(false));
     assert_eq!(body.rejections().non_finite, 20);
+    assert_eq!(body.rejections().seq_restarts, 1, "{:?}", body.rejections());
     assert_eq!(
         ALLOCS.load(Ordering::SeqCst),
         0,
@@ -184,8 +188,8 @@ fn the_per_tick_path_does_not_allocate_after_warm_up() {
     );
     let ipc_allocs = IPC_ALLOCS.load(Ordering::SeqCst);
     assert!(
-        ipc_allocs <= 2 * (ticks + 20),
+        ipc_allocs <= 2 * (ticks + 80),
         "iceoryx2: {ipc_allocs} allocations for {} sends",
-        2 * (ticks + 20)
+        2 * (ticks + 80)
     );
 }
