@@ -99,6 +99,10 @@ pub fn run_source(
         }
         None => tick::run(&mut *source, &MonotonicClock, &mut ports, &ts),
     };
+    if r.is_err() && settings.progress {
+        // End the progress line, so that the error is a line of its own.
+        eprintln!();
+    }
     r.map_err(|e| match e {
         TickError::Ipc(e) => PlantError::Ipc(e),
         TickError::Source { tick, source } => PlantError::Sim {
