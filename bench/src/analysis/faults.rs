@@ -16,8 +16,8 @@
 //! Not a fault: the **start-up wait**, states flagged not `VALID` from the run's first
 //! state until the first accepted one, if that comes within
 //! [`FaultRules::startup_max_s`] (a sensor bridge has no complete state before its first
-//! position fix). It is reported apart ([`startup`], report key `startup`); a longer wait,
-//! or any other cause, is a `bad_sample` from tick 0.
+//! position fix). [`derive`] returns it apart (report key `startup`); a longer wait, or
+//! any other cause, is a `bad_sample` from tick 0.
 //!
 //! Tick numbers of supervisor events are the last tick that woke at or before the event
 //! (CLOCK_MONOTONIC, the samples' clock); a controller crash is placed at the first tick
@@ -236,15 +236,8 @@ pub struct Startup {
     pub t_s: f64,
 }
 
-/// The start-up wait of a run, if its first states were rejected as not valid only and
-/// an accepted state followed within [`FaultRules::startup_max_s`].
-pub fn startup(input: &FaultInput, rules: &FaultRules) -> Option<Startup> {
-    let mut ticks = input.ticks.to_vec();
-    ticks.sort_by_key(|t| t.seq);
-    ticks.dedup_by_key(|t| t.seq);
-    startup_of(&Timeline { ticks, input }, rules)
-}
-
+/// The start-up wait: the run's first states rejected as not valid only, and an accepted
+/// state within [`FaultRules::startup_max_s`].
 fn startup_of(tl: &Timeline, rules: &FaultRules) -> Option<Startup> {
     let mut timings: Vec<&TimingSample> = tl.input.timings.to_vec();
     timings.sort_by_key(|t| t.seq);
@@ -289,8 +282,8 @@ fn counts_text(c: &BTreeMap<String, u64>) -> String {
         .join(", ")
 }
 
-/// The faults of a run, sorted by tick.
-pub fn derive(input: &FaultInput, rules: &FaultRules) -> Vec<Fault> {
+/// The faults of a run, sorted by tick, and its start-up wait (not a fault) if it had one.
+pub fn derive(input: &FaultInput, rules: &FaultRules) -> (Vec<Fault>, Option<Startup>) {
     let mut ticks = input.ticks.to_vec();
     ticks.sort_by_key(|t| t.seq);
     ticks.dedup_by_key(|t| t.seq);
@@ -298,11 +291,12 @@ pub fn derive(input: &FaultInput, rules: &FaultRules) -> Vec<Fault> {
     let mut out = Vec::new();
     process_events(&tl, &mut out);
     absent_runs(&tl, rules, &mut out);
-    bad_samples(&tl, rules, &mut out);
+    let startup = startup_of(&tl, rules);
+    bad_samples(&tl, startup, &mut out, rules);
     overload(&tl, rules, &mut out);
     out.sort_by(|a, b| a.tick.cmp(&b.tick).then(a.kind.cmp(&b.kind)));
     excursions(&tl, &mut out);
-    cap(out, rules.max_per_kind)
+    (cap(out, rules.max_per_kind), startup)
 }
 
 fn process_events(tl: &Timeline, out: &mut Vec<Fault>) {
@@ -528,8 +522,7 @@ fn absent_runs(tl: &Timeline, rules: &FaultRules, out: &mut Vec<Fault>) {
     }
 }
 
-fn bad_samples(tl: &Timeline, rules: &FaultRules, out: &mut Vec<Fault>) {
-    let wait = startup_of(tl, rules);
+fn bad_samples(tl: &Timeline, wait: Option<Startup>, out: &mut Vec<Fault>, rules: &FaultRules) {
     let mut rejected: Vec<&TimingSample> = tl
         .input
         .timings

@@ -271,8 +271,7 @@ pub fn analyse_run(
             .iter()
             .any(|s| s.flags & shared::sample::state_flags::FINAL != 0),
     };
-    let faults = faults::derive(&fault_input, &FaultRules::default());
-    let startup = faults::startup(&fault_input, &FaultRules::default());
+    let (faults, startup) = faults::derive(&fault_input, &FaultRules::default());
     Analysis {
         deadline,
         ticks: ticks.len() as u64,
