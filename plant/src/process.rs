@@ -61,6 +61,9 @@ pub enum PlantError {
     /// The controller never answered tick 0.
     #[error("no controller answered on instance {0:?} within the startup timeout")]
     NoController(String),
+    /// Stopped (SIGINT/SIGTERM) before any controller answered tick 0.
+    #[error("stopped on instance {0:?} before any controller answered tick 0")]
+    StoppedBeforeStart(String),
 }
 
 /// Runs the plant for `sc` until `settings.steps` ticks have run (or a stop signal).
@@ -110,5 +113,6 @@ pub fn run_source(
             message: source.to_string(),
         },
         TickError::NoController => PlantError::NoController(settings.instance.clone()),
+        TickError::StoppedBeforeStart => PlantError::StoppedBeforeStart(settings.instance.clone()),
     })
 }

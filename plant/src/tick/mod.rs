@@ -140,6 +140,9 @@ pub enum TickError {
     /// The controller never answered tick 0.
     #[error("no controller answered tick 0 within the startup timeout")]
     NoController,
+    /// A stop signal came while tick 0 still waited for a controller.
+    #[error("stopped while waiting for a controller to answer tick 0")]
+    StoppedBeforeStart,
 }
 
 /// How long the tick-0 handshake waits before republishing its state.
@@ -314,7 +317,10 @@ where
         if w.command.is_some() {
             return Ok((w, sample.t_pub_ns.saturating_add(timeout_ns)));
         }
-        if clock.now_ns() >= give_up || stop() {
+        if stop() {
+            return Err(TickError::StoppedBeforeStart);
+        }
+        if clock.now_ns() >= give_up {
             return Err(TickError::NoController);
         }
     }

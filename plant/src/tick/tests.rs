@@ -440,6 +440,44 @@ fn tick_zero_is_a_handshake_and_the_schedule_starts_after_it() {
     assert_eq!(r.sum.late_dropped, 2);
 }
 
+/// A stop signal while tick 0 waits for a controller: the run ends at once with its own
+/// error. Catches a SIGTERM during the start-up wait reported as "no controller answered
+/// within the startup timeout" (the timeout had not passed).
+#[test]
+fn a_stop_during_the_handshake_is_not_a_missing_controller() {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    // Set once the plant has published tick 0 and waits for an answer.
+    static STOP: AtomicBool = AtomicBool::new(false);
+    fn always_stop() -> bool {
+        STOP.load(Ordering::SeqCst)
+    }
+    let world = Rc::new(World::default());
+    world.now.set(1);
+    let mut port = FakePort::new(
+        &world,
+        Box::new(|_| {
+            STOP.store(true, Ordering::SeqCst);
+            None
+        }),
+    );
+    let mut source = FakeSource::new(&world);
+    let e = run(
+        &mut source,
+        &FakeClock(world.clone()),
+        &mut port,
+        &TickSettings {
+            stop: always_stop,
+            ..settings(5)
+        },
+    );
+    assert!(matches!(e, Err(TickError::StoppedBeforeStart)), "{e:?}");
+    assert!(
+        world.now.get() < 1_000_000_000,
+        "waited out the start-up timeout"
+    );
+    assert!(port.ticks.is_empty());
+}
+
 /// No controller at all: the run fails after the startup timeout. Catches a plant that
 /// runs open-loop without a controller.
 #[test]
