@@ -87,8 +87,7 @@ fn bridge_loop(name: &str, sc: &str) -> (serde_json::Value, f64, std::path::Path
         "--json",
     ]);
     assert!(o.status.success(), "{}", text(&o));
-    let j: serde_json::Value =
-        serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}: {}", text(&o)));
+    let j = common::json_of(&o);
     let truth = std::fs::read_to_string(out.join("truth.csv")).unwrap();
     let l = 160.93;
     let mut rows = 0;
@@ -235,8 +234,7 @@ fn a_bridge_run_started_by_hand_reports_the_bridges_clock() {
     }
     let o = run(&["report", out.to_str().unwrap(), "--json"]);
     assert!(o.status.success(), "{}", text(&o));
-    let j: serde_json::Value =
-        serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}: {}", text(&o)));
+    let j = common::json_of(&o);
     assert_eq!(j["run"]["mode"], "rate", "{}", j["run"]);
     assert_eq!(j["run"]["period_ns"], 10_000_000, "{}", j["run"]);
     assert_eq!(j["run"]["steps_planned"], 300, "{}", j["run"]);

@@ -45,6 +45,12 @@ pub fn text(o: &Output) -> String {
     )
 }
 
+/// The JSON a command printed on stdout (a report, a summary); panics with the whole
+/// output if it is not JSON.
+pub fn json_of(o: &Output) -> serde_json::Value {
+    serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}: {}", text(o)))
+}
+
 /// Spawns `bench ARGS…` with stdout and stderr piped.
 pub fn spawn(args: &[&str]) -> Child {
     bench()

@@ -36,8 +36,7 @@ fn a_short_run_prints_a_report_with_every_documented_key() {
         "--json",
     ]);
     assert!(o.status.success(), "{}", text(&o));
-    let j: serde_json::Value =
-        serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}: {}", text(&o)));
+    let j = common::json_of(&o);
     assert_eq!(j["steps"].as_u64(), Some(150), "{j}");
     assert_eq!(j["schema_version"].as_u64(), Some(2), "{j}");
     for k in ["core_overrun", "late_wakeup", "ipc", "controller_absent"] {
@@ -318,8 +317,7 @@ fn a_run_started_by_hand_reports_what_bench_run_reports() {
         "--json",
     ]);
     assert!(o.status.success(), "{}", text(&o));
-    let by_run: serde_json::Value =
-        serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}: {}", text(&o)));
+    let by_run = common::json_of(&o);
 
     // By hand: logger first (no header), then controller, then plant.
     let out_hand = out_dir("byhand");
@@ -378,8 +376,7 @@ fn a_run_started_by_hand_reports_what_bench_run_reports() {
     }
     let o = run(&["report", out_hand.to_str().unwrap_or("."), "--json"]);
     assert!(o.status.success(), "{}", text(&o));
-    let by_hand: serde_json::Value =
-        serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}: {}", text(&o)));
+    let by_hand = common::json_of(&o);
 
     for k in [
         "scenario",

@@ -225,10 +225,6 @@ fn sigkill(pid: i32) {
     }
 }
 
-fn report_of(o: &std::process::Output) -> serde_json::Value {
-    serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}: {}", text(o)))
-}
-
 fn faults_of<'a>(j: &'a serde_json::Value, kind: &str) -> Vec<&'a serde_json::Value> {
     j["faults"]
         .as_array()
@@ -267,7 +263,7 @@ fn supervised_controller_kill(tag: &str, hz: &str, duration: &str, kill_s: f64) 
     sigkill(ctl);
     let o = wait(run, Duration::from_secs(180));
     assert!(o.status.success(), "{}", text(&o));
-    let j = report_of(&o);
+    let j = common::json_of(&o);
     let lost = faults_of(&j, "controller_lost");
     let restarted = faults_of(&j, "controller_restarted");
     assert_eq!(lost.len(), 1, "{}", j["faults"]);
@@ -443,7 +439,7 @@ fn bench_run_with_a_killed_plant_fails_naming_the_signal_and_reports_the_log() {
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(e.contains("SIGKILL"), "{e}");
-    let j = report_of(&o);
+    let j = common::json_of(&o);
     let lost = faults_of(&j, "plant_lost");
     assert_eq!(lost.len(), 1, "{}", j["faults"]);
     assert!(j["steps"].as_u64().unwrap_or(0) > 100, "{j}");
@@ -506,7 +502,7 @@ fn a_killed_logger_at_a_fixed_rate_does_not_slow_the_loop_and_is_restarted() {
         misses(&pk) <= 3 * misses(&pb) + 60,
         "with the kill {pk}, without {pb}"
     );
-    let j = report_of(&killed);
+    let j = common::json_of(&killed);
     assert_eq!(faults_of(&j, "logger_lost").len(), 1, "{}", j["faults"]);
     assert_eq!(
         faults_of(&j, "logger_restarted").len(),
@@ -596,7 +592,7 @@ fn a_new_run_starts_at_once_on_an_instance_whose_processes_were_all_killed() {
         "--json",
     ]);
     assert!(o.status.success(), "{}", text(&o));
-    let j = report_of(&o);
+    let j = common::json_of(&o);
     assert_eq!(j["steps"].as_u64(), Some(200), "{j}");
     eprintln!(
         "restart on the stale instance took {:.2} s for 1 s of ticks",
@@ -646,7 +642,7 @@ fn an_overloaded_machine_misses_on_late_wake_ups_and_loses_nothing_uncounted() {
         let _ = h.join();
     }
     assert!(o.status.success(), "{}", text(&o));
-    let j = report_of(&o);
+    let j = common::json_of(&o);
     let n = |k: &str| j[k].as_u64().unwrap_or(u64::MAX);
     // Nothing lost uncounted: every scheduled period is in time, missed or unknown, and
     // every planned tick ran (the plant's own count) and is logged or counted lost.
