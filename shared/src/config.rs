@@ -1,8 +1,9 @@
 //! The vessel file: particulars, actuator limits, thrust reading and the one-step
 //! input sensitivities, as TOML.
 //!
-//! The `[hydrodynamics]` table is carried through unparsed: only the plant reads it
-//! (the controller is a black-box learner and never sees the equations of motion).
+//! The `[hydrodynamics]` table is carried through uninterpreted: only the plant reads it
+//! (the controller is a black-box learner and never sees the equations of motion); each
+//! of its values must still be a finite number in range.
 //! Every numeric field is validated; an error names the field and its allowed range.
 
 use serde::{Deserialize, Serialize};
@@ -266,6 +267,22 @@ impl VesselConfig {
                     });
                 }
             }
+        }
+        // The coefficients are the plant's to interpret, but each must be a number in
+        // a sane range (prime units ×1e-5: the Mariner's largest is 15 356).
+        for (key, v) in &self.hydrodynamics {
+            let field = format!("hydrodynamics.{key}");
+            let x = match v {
+                toml::Value::Float(f) => *f,
+                toml::Value::Integer(i) => *i as f64,
+                _ => {
+                    return Err(ConfigError::Invalid {
+                        field,
+                        reason: "must be a number".into(),
+                    })
+                }
+            };
+            check_range(&field, x, -1e6, 1e6, false)?;
         }
         Ok(())
     }

@@ -92,8 +92,8 @@ fn accepts_text(value: &str) -> bool {
 /// Every leaf of every valid document, replaced in turn by each bad value, is refused
 /// with an error naming its key. Catches a field that is not range-checked (NaN, inf
 /// or 1e300 accepted), a wrong type accepted, and an error that does not say which key
-/// is wrong. Known gap, reported rather than hidden: the vessel's `[hydrodynamics]`
-/// table is a free table the parser does not check (see `hydrodynamics_gap` below).
+/// is wrong, including the vessel's `[hydrodynamics]` coefficients (a NaN there was
+/// once accepted).
 #[test]
 fn every_bad_value_in_a_valid_document_is_refused_naming_its_key() {
     let mut failures = Vec::new();
@@ -104,9 +104,6 @@ fn every_bad_value_in_a_valid_document_is_refused_naming_its_key() {
         .chain(vessel_docs().into_iter().map(|d| (d, true)))
     {
         for (i, table, key, value) in leaves(&doc) {
-            if table == "hydrodynamics" {
-                continue;
-            }
             for bad in BAD_VALUES {
                 if accepts_text(&value) && bad.starts_with('"') {
                     continue;
@@ -133,23 +130,6 @@ fn every_bad_value_in_a_valid_document_is_refused_naming_its_key() {
         "only {checked} mutations: the documents were not read"
     );
     assert!(failures.is_empty(), "{}", failures.join("\n"));
-}
-
-/// Documents the vessel parser's known gap so that a fix shows up here: a NaN
-/// hydrodynamic coefficient is accepted today. When the parser starts refusing it, this
-/// test fails and must be turned into an assertion that it is refused.
-#[test]
-fn hydrodynamics_gap() {
-    let doc = MARINER;
-    let leaf = leaves(doc)
-        .into_iter()
-        .find(|l| l.1 == "hydrodynamics")
-        .expect("the Mariner file has a [hydrodynamics] table");
-    let text = replace_line(doc, leaf.0, &leaf.2, "nan");
-    assert!(
-        VesselConfig::from_toml_str(&text, "fuzz").is_ok(),
-        "NaN in [hydrodynamics] is now refused: make this test assert that"
-    );
 }
 
 fn toml_ish() -> impl Strategy<Value = String> {
