@@ -431,6 +431,8 @@ impl Scenario {
         }
         check_range("scenario.duration", h.duration, 0.0, 100_000.0, true)?;
         check_range("scenario.dt", h.dt, 0.0, 1.0, true)?;
+        // At least one control step.
+        check_range("scenario.duration", h.duration, h.dt, 100_000.0, false)?;
         let i = &self.initial;
         for (f, v) in [("initial.x", i.x), ("initial.y", i.y)] {
             check_range(f, v, -1000.0, 1000.0, false)?;
@@ -550,6 +552,14 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.starts_with("scenario.dt = 0"), "{e}");
+        // A run shorter than one step (it once ran zero steps and reported NaN figures).
+        let e = Scenario::from_toml_str(&text.replace("duration = 60.0", "duration = 0.01"), "s")
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            e,
+            "scenario.duration = 0.01 is out of range: allowed [0.04, 100000]"
+        );
     }
 
     #[test]
