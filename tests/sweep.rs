@@ -26,6 +26,10 @@ fn bad_grid_values_exit_2_naming_the_flag() {
         ),
         (vec!["--seeds", "-1"], "--seeds = -1 is out of range"),
         (vec!["--duration", "0"], "--duration = 0 is out of range"),
+        (
+            vec!["--duration", "0.01"],
+            "--duration = 0.01 is out of range: allowed [0.04, 10000]",
+        ),
     ] {
         let out = bench()
             .arg("sweep")

@@ -170,7 +170,14 @@ impl Grid {
         if self.controllers.is_empty() {
             return Err(empty(flags.controllers));
         }
-        check_range(flags.duration, self.duration, 0.0, 10_000.0, true)?;
+        // At least one control step.
+        check_range(
+            flags.duration,
+            self.duration,
+            shared::config::DEFAULT_DT_ND,
+            10_000.0,
+            false,
+        )?;
         for v in self.target {
             check_range("target", v, -100.0, 100.0, false)?;
         }
