@@ -7,6 +7,7 @@
 
 use std::time::Duration;
 
+use shared::describe::PacingDescription;
 use shared::ipc::IpcError;
 use shared::{Scenario, VesselConfig};
 
@@ -39,6 +40,25 @@ pub struct PlantSettings {
     pub progress: bool,
     /// Bad states to publish, for tests only (`--inject-bad`, see [`crate::inject`]).
     pub inject_bad: Option<Plan>,
+}
+
+impl PlantSettings {
+    /// The clock and deadline of these settings for a run description: `mode` (`rate`,
+    /// `realtime`, `lockstep`) and the ticks planned (0: until stopped).
+    pub fn pacing_description(&self, mode: &str, steps_planned: u64) -> PacingDescription {
+        let period_ns = match self.pacing {
+            Pacing::Period(p) => p,
+            Pacing::LockStep => 0,
+        };
+        PacingDescription {
+            mode: mode.into(),
+            period_ns,
+            deadline_fraction: self.deadline_fraction,
+            deadline_ns: (period_ns as f64 * self.deadline_fraction) as u64,
+            steps_planned,
+            safe_after: self.safe_after,
+        }
+    }
 }
 
 /// Plant process failures.

@@ -7,7 +7,7 @@ use super::{CliError, VesselArgs};
 use crate::inject::Plan;
 use crate::process::{self, Pacing, PlantError, PlantSettings};
 use shared::config::check_range;
-use shared::describe::{self, PacingDescription, Role, RunDescription};
+use shared::describe::{self, Role, RunDescription};
 use shared::{Scenario, VesselConfig};
 
 /// `plant run` arguments.
@@ -235,22 +235,15 @@ fn description(
     settings: &PlantSettings,
     rt: shared::rt::RtReport,
 ) -> RunDescription {
-    let (mode, period_ns) = match settings.pacing {
-        Pacing::LockStep => ("lockstep", 0),
-        Pacing::Period(p) if a.realtime => ("realtime", p),
-        Pacing::Period(p) => ("rate", p),
+    let mode = match settings.pacing {
+        Pacing::LockStep => "lockstep",
+        Pacing::Period(_) if a.realtime => "realtime",
+        Pacing::Period(_) => "rate",
     };
     let mut d = RunDescription::new(Role::Plant, &settings.instance);
     d.scenario_toml = sc.to_toml_string();
     d.vessel_toml = vessel.to_toml_string();
-    d.pacing = Some(PacingDescription {
-        mode: mode.into(),
-        period_ns,
-        deadline_fraction: settings.deadline_fraction,
-        deadline_ns: (period_ns as f64 * settings.deadline_fraction) as u64,
-        steps_planned: settings.steps,
-        safe_after: settings.safe_after,
-    });
+    d.pacing = Some(settings.pacing_description(mode, settings.steps));
     d.settings = serde_json::json!({
         "startup_timeout_s": a.startup_timeout,
         "busy_poll": settings.busy_poll,

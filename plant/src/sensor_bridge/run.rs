@@ -27,7 +27,7 @@ use clap::Args;
 use serde_json::json;
 use shared::cli::CliError;
 use shared::config::check_range;
-use shared::describe::{PacingDescription, Role, RunDescription};
+use shared::describe::{Role, RunDescription};
 use shared::{StateSample, VesselConfig};
 
 use crate::bridge_source::BridgeSource;
@@ -280,20 +280,9 @@ fn description(
     settings: &PlantSettings,
     rt: shared::rt::RtReport,
 ) -> RunDescription {
-    let period_ns = match settings.pacing {
-        Pacing::Period(p) => p,
-        Pacing::LockStep => 0,
-    };
     let mut d = RunDescription::new(Role::Bridge, &settings.instance);
     d.vessel_toml = vessel.to_toml_string();
-    d.pacing = Some(PacingDescription {
-        mode: "rate".into(),
-        period_ns,
-        deadline_fraction: settings.deadline_fraction,
-        deadline_ns: (period_ns as f64 * settings.deadline_fraction) as u64,
-        steps_planned: a.steps.unwrap_or(0),
-        safe_after: settings.safe_after,
-    });
+    d.pacing = Some(settings.pacing_description("rate", a.steps.unwrap_or(0)));
     d.settings = json!({
         "nmea_in": a.nmea_in,
         "commands_out": a.commands_out,
