@@ -89,5 +89,12 @@ pub fn build_with(
             Box::new(controller::cli::build_arma(cfg, sc, vessel)?)
         }
     };
-    Ok(inner)
+    // Every keeper acts through the same DP observer (controller::observer).
+    Ok(Box::new(controller::cli::observed(
+        inner,
+        &arma.observer,
+        limits,
+        sc,
+        vessel,
+    )))
 }

@@ -54,7 +54,16 @@ pub struct Quality {
     pub max_abs_rudder_deg: f64,
     /// Reversals of the rudder's direction of motion (moves under 0.05° ignored).
     pub rudder_reversals: u32,
+    /// Total variation of the thrust over the run, Σ|ΔX°|: how much the propeller is
+    /// worked (noise that reaches the thrust raises it).
+    pub thrust_total_variation: f64,
+    /// Share of the steps (0–1) with the thrust at its limit (|X°| within 1e-6 of
+    /// [`THRUST_LIMIT`]).
+    pub thrust_at_limit_share: f64,
 }
+
+/// The thrust limit |X°| the figures count against (the paper's 0.05).
+pub const THRUST_LIMIT: f64 = 0.05;
 
 /// Wraps into (−π, π].
 fn wrap(a: f64) -> f64 {
@@ -88,6 +97,8 @@ pub fn quality_with_heading(
             mean_pose_error_e: f64::NAN,
             max_abs_rudder_deg: f64::NAN,
             rudder_reversals: 0,
+            thrust_total_variation: f64::NAN,
+            thrust_at_limit_share: f64::NAN,
         };
     }
     let last = &steps[n - 1];
@@ -121,6 +132,15 @@ pub fn quality_with_heading(
         }
         last_dir = dir;
     }
+    let thrust_tv = steps
+        .windows(2)
+        .map(|w| (w[1].thrust - w[0].thrust).abs())
+        .sum::<f64>();
+    let at_limit = steps
+        .iter()
+        .filter(|s| s.thrust.abs() >= THRUST_LIMIT - 1e-6)
+        .count() as f64
+        / n as f64;
     Quality {
         final_pos_err_l: d(last),
         final_heading_err_deg: h(last).to_degrees(),
@@ -131,6 +151,8 @@ pub fn quality_with_heading(
         mean_pose_error_e: e,
         max_abs_rudder_deg: max_rudder.to_degrees(),
         rudder_reversals: reversals,
+        thrust_total_variation: thrust_tv,
+        thrust_at_limit_share: at_limit,
     }
 }
 
@@ -173,9 +195,30 @@ mod tests {
         assert!((q.hold_max_heading_err_deg - 1.0).abs() < 1e-9);
         assert_eq!(q.rudder_reversals, 7);
         assert!((q.max_abs_rudder_deg - 0.01f64.to_degrees()).abs() < 1e-9);
+        assert_eq!(
+            (q.thrust_total_variation, q.thrust_at_limit_share),
+            (0.0, 0.0)
+        );
         let e_far = 1.0 + 0.75 * 0.5;
         let e_near = 0.05 + 0.75f64.powf(0.05) * 1f64.to_radians();
         assert!((q.mean_pose_error_e - (3.0 * e_far + 6.0 * e_near) / 9.0).abs() < 1e-12);
+    }
+
+    /// Catches a thrust activity figure that misses chatter or counts the limit wrong:
+    /// a thrust that alternates 0.05 / −0.05 / 0 has a known total variation and share
+    /// of steps at the limit.
+    #[test]
+    fn thrust_activity_of_a_known_run() {
+        let s: Vec<Step> = (0..6)
+            .map(|k| Step {
+                thrust: [0.05, -0.05, 0.0][k % 3],
+                ..step(k as f64, 0.0, 0.0, 0.0, 0.0)
+            })
+            .collect();
+        let q = quality(&s, (0.0, 0.0, 0.0));
+        // |−0.1| + |0.05| + |0.05| + |−0.1| + |0.05| = 0.35
+        assert!((q.thrust_total_variation - 0.35).abs() < 1e-12);
+        assert!((q.thrust_at_limit_share - 4.0 / 6.0).abs() < 1e-12);
     }
 
     #[test]

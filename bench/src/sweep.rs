@@ -251,6 +251,7 @@ impl Grid {
                 seed: c.seed,
                 ..Sensors::reference_noise()
             }),
+            force: Vec::new(),
         }
     }
 }

@@ -23,7 +23,7 @@
 
 use std::f64::consts::PI;
 
-use shared::sample::state_flags;
+use shared::sample::{quantity, state_flags, time_source};
 use shared::StateSample;
 
 use crate::config::{BridgeConfig, Limits};
@@ -483,10 +483,38 @@ impl StateAssembler {
         if reasons & reason::STALENESS != 0 {
             flags |= state_flags::STALE;
         }
-        if reasons & !reason::BENIGN != 0 {
+        // Missing rate or speed (or a speed over ground standing in for one through the
+        // water) is said per quantity (`missing`), not by DEGRADED: the controller's
+        // observer estimates them. DEGRADED is for inputs suspect beyond that.
+        let in_masks = reason::RATE_MISSING | reason::SPEED_MISSING | reason::SPEED_FALLBACK;
+        if reasons & !(reason::BENIGN | in_masks) != 0 {
             flags |= state_flags::DEGRADED;
         }
         self.last = Assessment { reasons, flags };
+
+        // The per-quantity contract: what has no reading (a fallback speed over ground
+        // is not a speed through the water), and the age of each latest reading by the
+        // bridge's receive time.
+        let mut missing = 0;
+        for (why, bits) in [
+            (reason::POSITION_MISSING, quantity::POSITION),
+            (reason::HEADING_MISSING, quantity::HEADING),
+            (reason::RATE_MISSING, quantity::YAW_RATE),
+            (
+                reason::SPEED_MISSING | reason::SPEED_FALLBACK,
+                quantity::SURGE | quantity::SWAY,
+            ),
+        ] {
+            if reasons & why != 0 {
+                missing |= bits;
+            }
+        }
+        let age = |at_ns: Option<u64>| at_ns.map_or(0.0, |a| secs(now_ns.saturating_sub(a)) as f32);
+        let (u, v) = if missing & quantity::SURGE != 0 {
+            (0.0, 0.0)
+        } else {
+            (u, v)
+        };
 
         StateSample {
             seq,
@@ -503,6 +531,12 @@ impl StateAssembler {
             wake_late_ns: 0,
             consecutive_misses: 0,
             flags,
+            missing,
+            age_position_s: age(self.position.map(|p| p.at_ns)),
+            age_heading_s: age(heading.map(|h| h.at_ns)),
+            age_yaw_rate_s: age(self.rot.map(|t| t.at_ns)),
+            time_source: time_source::RECEIVE,
+            ..StateSample::default()
         }
     }
 

@@ -19,6 +19,7 @@ use crate::cost::{
 };
 use crate::estimator::EstimatorConfig;
 use crate::guidance::{Aim, Guidance, HeadingMode};
+use crate::observer::ObserverConfig;
 use crate::optimiser::{minimise, minimise_quadratic_l1, ActuatorLimits, Search};
 use crate::predictor::{LagState, Predictor, PredictorConfig, PredictorError, Rejection};
 use crate::station::{is_finite, Decision, Observation, StationKeeper};
@@ -68,6 +69,8 @@ pub struct ArmaConfig {
     pub dt: f64,
     /// The current estimator that sets the cost's u1 (and v1) each step.
     pub estimator: EstimatorConfig,
+    /// The DP observer in front of the keeper (`[observer]`).
+    pub observer: ObserverConfig,
 }
 
 impl Default for ArmaConfig {
@@ -85,6 +88,7 @@ impl Default for ArmaConfig {
             input_response: InputResponse::Decomposition,
             dt: shared::config::DEFAULT_DT_ND,
             estimator: EstimatorConfig::default(),
+            observer: ObserverConfig::default(),
         }
     }
 }
@@ -429,6 +433,7 @@ mod tests {
             t,
             y: [t * 0.01, 0.5, 0.0, 1.0, 0.0, 0.0],
             applied,
+            ..Default::default()
         }
     }
 
@@ -584,6 +589,7 @@ mod tests {
                 t: k as f64 * dt,
                 y: ship,
                 applied: u,
+                ..Default::default()
             };
             let d = a.step(&o);
             if d.mode == Mode::Auto {

@@ -15,6 +15,7 @@ use crate::arma::{decomposition_from, Arma, ArmaConfig};
 use crate::cost::{CostWeights, Target};
 use crate::estimator::EstimatorConfig;
 use crate::guidance::HeadingMode;
+use crate::observer::{MeasurementNoise, Observed, Observer, ObserverConfig};
 use crate::optimiser::ActuatorLimits;
 use crate::pid::{Pid, PidGains};
 use crate::process::{self, ControllerSettings};
@@ -202,6 +203,28 @@ pub fn build_arma(
         })
 }
 
+/// `inner` behind the DP observer of `cfg`, for a scenario and vessel: the noise of the
+/// scenario's `[sensors]` (exact without), the vessel's one-step input response in the
+/// prediction, the dead-reckoning limit in the controller's time unit. Every keeper the
+/// bench and the controller process run is built through here, so all of them see the
+/// same estimate and none ever reads a quantity the state says is missing.
+pub fn observed<K: StationKeeper>(
+    inner: K,
+    cfg: &ObserverConfig,
+    limits: ActuatorLimits,
+    sc: &Scenario,
+    vessel: &VesselConfig,
+) -> Observed<K> {
+    let units = vessel.units();
+    let noise = MeasurementNoise::of_scenario(sc.sensors.as_ref(), units);
+    let mut observer = Observer::new(noise, cfg.process, sc.scenario.dt);
+    if let Some(s) = &vessel.sensitivity {
+        observer = observer.with_inputs(decomposition_from(s, units));
+    }
+    let limit = units.time_to_nd(cfg.dead_reckoning_limit_s);
+    Observed::new(inner, observer, cfg.mode, limit, limits)
+}
+
 /// Runs `controller run`.
 pub fn run_process(a: RunArgs) -> Result<(), CliError> {
     shared::service::validate_instance(&a.instance)
@@ -258,13 +281,22 @@ pub fn run_process(a: RunArgs) -> Result<(), CliError> {
         "idle_timeout_s": a.idle_timeout,
         "inject": inject.map(|i| serde_json::json!({"stall_ns": i.stall_ns, "every": i.every})),
     });
+    let obs_cfg = cfg.observer;
+    let act = cfg.limits;
     let mut keeper: Box<dyn StationKeeper> = match a.controller {
-        Kind::Arma => Box::new(build_arma(cfg, &sc, &vessel)?),
-        Kind::Pid => Box::new(build_pid(
-            PidGains::default(),
-            cfg.limits,
+        Kind::Arma => Box::new(observed(
+            build_arma(cfg, &sc, &vessel)?,
+            &obs_cfg,
+            act,
             &sc,
-            cfg.estimator,
+            &vessel,
+        )),
+        Kind::Pid => Box::new(observed(
+            build_pid(PidGains::default(), cfg.limits, &sc, cfg.estimator),
+            &obs_cfg,
+            act,
+            &sc,
+            &vessel,
         )),
     };
     shared::rt::stop::install();

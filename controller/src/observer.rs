@@ -1,12 +1,14 @@
-//! The measurement filter: an extended Kalman filter on the ship's kinematics that turns
-//! noisy, held and dropped instrument readings into the smooth state the controller
-//! learns from and acts on.
+//! The DP observer: an extended Kalman filter on the ship's kinematics between the
+//! instruments and the control law. It turns what was measured — any subset of GNSS
+//! position, gyro heading, rate of turn and speed log, each at its own rate, noisy,
+//! held or dropped — into the full state the keepers need, and dead-reckons through a
+//! reference dropout for a bounded time.
 //!
-//! Why: on real instruments (GNSS σ 1 m at 1 Hz, gyro σ 0.1°) a controller that acts on
-//! raw readings moves the rudder with the noise (on `dp-disturbed` the ARMA keeper's
-//! rudder reversals grow from 46 to about 570). DP systems control on an observer's
-//! estimate instead (Fossen's DP observers); this one uses the kinematics alone, so it
-//! needs nothing of the plant's equations of motion:
+//! Why: a real ship measures position and heading, often nothing else; the velocities
+//! are estimated, never assumed measured (Fossen, *Handbook of Marine Craft
+//! Hydrodynamics and Motion Control*, ch. 13: DP observers). This one uses the
+//! kinematics and the vessel's known one-step input response (the sensitivities of the
+//! vessel file, eq. 20) only, so it needs nothing of the plant's equations of motion:
 //!
 //! ```text
 //! state s = (x, y, ψ, u, v, r, c_x, c_y)           non-dimensional, per control step dt
@@ -15,20 +17,37 @@
 //! ψ' = ψ + dt·r,   u' = u,  v' = v,  r' = r           random walks (process noise)
 //! ```
 //!
-//! Each reading updates its own state (scalar sequential updates, no matrix inverse) with
-//! the noise the vessel's instrument table states; a reading identical to the previous
-//! one is a held value (no new fix) and is not used again. Everything is statically
-//! sized: one step costs a few hundred flops and allocates nothing.
+//! The state says per quantity what was measured this step
+//! ([`Observation::measured`]); each measured quantity updates its own state (scalar
+//! sequential updates, no matrix inverse) with the noise the scenario's instrument
+//! table states (exact instruments: a perfect measurement). A quantity that is missing
+//! (no instrument) or held (no new reading) is never used as a measurement: it comes
+//! from the prediction. Without a speed log, the speed through the water and the drift
+//! are not separately observable from position alone; the drift's prior and slow random
+//! walk keep it near zero, so `u, v` are then the ship's velocity over ground in its own
+//! frame and the keepers' holding speed (minus the estimated current) is zero over
+//! ground: consistent, and the keepers act on ground speed.
 //!
-//! [`Observed`] wraps any [`StationKeeper`] so `arma`, `exact` and `pid` can all see the
-//! same estimate. Not wired into a keeper by default yet: measured on noisy instruments it
-//! trades rudder activity against hold accuracy rather than curing it (docs/tuning.md §7).
+//! [`Observed`] wraps any [`StationKeeper`] so `arma`, `exact` and `pid` all see the same
+//! estimate. In [`ObserverMode::Fill`] (the default) a quantity measured this step reaches
+//! the keeper as measured, and only missing and held ones come from the estimate; in
+//! [`ObserverMode::Filter`] every noisy quantity comes from the estimate
+//! (docs/observer.md has the measurements behind the default). When the position or
+//! heading reading is older than [`ObserverConfig::dead_reckoning_limit`] the wrapper
+//! stops dead-reckoning: it commands the safe orders with
+//! [`rejection::REFERENCE_LOST`] until a reference returns.
+//!
+//! Everything is statically sized: one step costs a few hundred flops and allocates
+//! nothing.
 
 use nalgebra::{SMatrix, SVector};
+use serde::{Deserialize, Serialize};
+use shared::sample::{rejection, Mode};
 use shared::scenario::Sensors;
 use shared::Units;
 
 use crate::decomposition::Decomposition;
+use crate::optimiser::ActuatorLimits;
 use crate::station::{is_finite, Decision, Observation, StationKeeper};
 
 const N: usize = 8;
@@ -44,6 +63,16 @@ pub struct MeasurementNoise {
 }
 
 impl MeasurementNoise {
+    /// Every output exact: what a state source without a stated noise gets.
+    pub const EXACT: Self = Self { sigma: [None; 6] };
+
+    /// The noise of a scenario's instrument table, in the controller's units (`EXACT`
+    /// without a table). An absent instrument has no noise: it is never read.
+    pub fn of_scenario(s: Option<&Sensors>, units: Units) -> Self {
+        s.and_then(|s| Self::from_sensors(s, units))
+            .unwrap_or(Self::EXACT)
+    }
+
     /// The noise of a scenario's instrument table, in the controller's units; `None` when
     /// every instrument is exact (nothing to filter).
     pub fn from_sensors(s: &Sensors, units: Units) -> Option<Self> {
@@ -67,7 +96,8 @@ impl MeasurementNoise {
 }
 
 /// Process noise (standard deviation per step, non-dimensional) of the filter's model.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct ProcessNoise {
     /// Position and heading (model error of the kinematics).
     pub pose: f64,
@@ -98,10 +128,13 @@ pub struct Observer {
     dt: f64,
     s: Vec8,
     p: Mat8,
-    last: Option<[f64; 6]>,
+    started: bool,
     inputs: Option<Decomposition>,
     last_applied: [f64; 2],
 }
+
+/// Initial variance (non-dimensional²) of a quantity with no reading at the start.
+const UNKNOWN_VARIANCE: f64 = 1.0;
 
 impl Observer {
     /// A filter for control step `dt` (non-dimensional), not yet initialised.
@@ -122,7 +155,7 @@ impl Observer {
             dt,
             s: Vec8::zeros(),
             p: Mat8::zeros(),
-            last: None,
+            started: false,
             inputs: None,
             last_applied: [0.0; 2],
         }
@@ -147,48 +180,55 @@ impl Observer {
         [self.s[6], self.s[7]]
     }
 
-    /// One step: predict over `dt`, then update with the readings `y`. Returns the
-    /// filtered outputs. Exact outputs (no noise stated) pass through unchanged.
-    pub fn step(&mut self, y: &[f64; 6], applied: [f64; 2]) -> [f64; 6] {
+    /// Forgets everything (a new state source).
+    pub fn reset(&mut self) {
+        self.s = Vec8::zeros();
+        self.p = Mat8::zeros();
+        self.started = false;
+        self.last_applied = [0.0; 2];
+    }
+
+    /// One step: predict over `dt`, then update with what `obs` measured this step.
+    /// Returns the estimate of `(x, y, ψ, u, v, r)`.
+    pub fn step(&mut self, obs: &Observation) -> [f64; 6] {
+        let applied = obs.applied;
         let du = [
             applied[0] - self.last_applied[0],
             applied[1] - self.last_applied[1],
         ];
         self.last_applied = applied;
-        let Some(last) = self.last else {
-            // First reading: start at it, with the instruments' uncertainty.
-            for (i, v) in y.iter().enumerate() {
-                self.s[i] = *v;
-                let sd = self.noise.sigma[i].unwrap_or(0.0);
-                self.p[(i, i)] = sd * sd;
+        if !self.started {
+            // First observation: start at what it has, with the instruments'
+            // uncertainty; what it lacks starts at 0, unknown.
+            for i in 0..6 {
+                let (v, var) = if obs.has(i) {
+                    let sd = self.noise.sigma[i].unwrap_or(0.0);
+                    (obs.y[i], sd * sd)
+                } else {
+                    (0.0, UNKNOWN_VARIANCE)
+                };
+                self.s[i] = v;
+                self.p[(i, i)] = var;
             }
             self.p[(6, 6)] = 0.01;
             self.p[(7, 7)] = 0.01;
-            self.last = Some(*y);
-            return self.output(y);
-        };
+            self.started = true;
+            return self.estimate();
+        }
         self.predict(du);
         for i in 0..6 {
-            match self.noise.sigma[i] {
-                // An exact output is a perfect measurement.
-                None => self.update(i, y[i], 0.0),
-                // A held reading is not a new measurement.
-                Some(sd) if y[i] != last[i] => self.update(i, y[i], sd * sd),
-                Some(_) => {}
+            if !obs.measured(i) {
+                continue; // missing or held: not a measurement
+            }
+            let var = self.noise.sigma[i].map_or(0.0, |sd| sd * sd);
+            self.update(i, obs.y[i], var);
+        }
+        for i in 0..6 {
+            if obs.measured(i) && self.noise.sigma[i].is_none() {
+                self.s[i] = obs.y[i]; // exact: bit for bit, not within round-off
             }
         }
-        self.last = Some(*y);
-        self.output(y)
-    }
-
-    fn output(&self, y: &[f64; 6]) -> [f64; 6] {
-        let mut out = self.estimate();
-        for (i, o) in out.iter_mut().enumerate() {
-            if self.noise.sigma[i].is_none() {
-                *o = y[i];
-            }
-        }
-        out
+        self.estimate()
     }
 
     fn predict(&mut self, du: [f64; 2]) {
@@ -238,21 +278,144 @@ impl Observer {
     }
 }
 
+/// Which quantities the keeper receives from the estimate.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum ObserverMode {
+    /// Measured quantities reach the keeper as measured; missing and held ones come
+    /// from the estimate (dead reckoning through dropouts).
+    #[default]
+    Fill,
+    /// Every noisy quantity comes from the estimate (exact ones as measured).
+    Filter,
+}
+
+/// The observer's settings (`[observer]` of a controller file).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ObserverConfig {
+    /// Which quantities come from the estimate.
+    pub mode: ObserverMode,
+    /// Process noise of the filter's model.
+    pub process: ProcessNoise,
+    /// How long (s, in the source's time) the observer may dead-reckon without a
+    /// position or heading reading before the reference counts as lost.
+    pub dead_reckoning_limit_s: f64,
+}
+
+/// Default [`ObserverConfig::dead_reckoning_limit_s`]: 60 s. A kinematic dead
+/// reckoning at station (speeds of a few cm/s, estimated from the last minutes) drifts
+/// by metres, not ship lengths, in that time; beyond it the estimate is a guess.
+pub const DEFAULT_DEAD_RECKONING_LIMIT_S: f64 = 60.0;
+
+impl Default for ObserverConfig {
+    fn default() -> Self {
+        Self {
+            mode: ObserverMode::Fill,
+            process: ProcessNoise::default(),
+            dead_reckoning_limit_s: DEFAULT_DEAD_RECKONING_LIMIT_S,
+        }
+    }
+}
+
 /// A station keeper that acts on the observer's estimate instead of the raw readings.
 pub struct Observed<K> {
     inner: K,
     observer: Observer,
+    noise: MeasurementNoise,
+    mode: ObserverMode,
+    /// Dead-reckoning limit (L/U0).
+    limit: f64,
+    limits: ActuatorLimits,
+    lost_steps: u64,
+    /// The estimate of `(x, y, ψ)` when each was last measured.
+    at_fix: [Option<f64>; 3],
 }
 
 impl<K: StationKeeper> Observed<K> {
-    /// Wraps `inner` behind `observer`.
-    pub fn new(inner: K, observer: Observer) -> Self {
-        Self { inner, observer }
+    /// Wraps `inner` behind `observer`, in `mode`, dead-reckoning for at most `limit`
+    /// (L/U0); the safe orders move within `limits`.
+    pub fn new(
+        inner: K,
+        observer: Observer,
+        mode: ObserverMode,
+        limit: f64,
+        limits: ActuatorLimits,
+    ) -> Self {
+        Self {
+            inner,
+            noise: observer.noise,
+            observer,
+            mode,
+            limit,
+            limits,
+            lost_steps: 0,
+            at_fix: [None; 3],
+        }
     }
 
     /// The filter.
     pub fn observer(&self) -> &Observer {
         &self.observer
+    }
+
+    /// The wrapped keeper.
+    pub fn inner(&self) -> &K {
+        &self.inner
+    }
+
+    /// Steps on which the reference was lost (the safe orders were commanded).
+    pub fn lost_steps(&self) -> u64 {
+        self.lost_steps
+    }
+
+    /// The observation the keeper sees: what `obs` measured, the rest from `est`.
+    ///
+    /// In `Fill` mode a held position or heading is dead-reckoned from the reading it
+    /// holds: the held reading plus the estimate's motion since that reading
+    /// (`z + x̂ − x̂_fix`), so the keeper's position stays continuous with the raw fixes
+    /// around it. (Swapping the raw fix for the filter's estimate during a dropout made
+    /// the noisy hold worse: `dp-disturbed-noisy` worst seed 0.037 → 0.046 L.)
+    fn merged(&mut self, obs: &Observation, est: &[f64; 6]) -> Observation {
+        let mut y = obs.y;
+        for (i, yi) in y.iter_mut().enumerate() {
+            let pose = i < 3;
+            if pose && obs.measured(i) {
+                self.at_fix[i] = Some(est[i]);
+            }
+            match self.mode {
+                ObserverMode::Fill if obs.measured(i) => {}
+                ObserverMode::Fill => {
+                    match (pose, obs.has(i), self.at_fix.get(i).copied().flatten()) {
+                        (true, true, Some(fix)) => *yi += est[i] - fix,
+                        _ => *yi = est[i],
+                    }
+                }
+                ObserverMode::Filter => {
+                    if !obs.measured(i) || self.noise.sigma[i].is_some() {
+                        *yi = est[i];
+                    }
+                }
+            }
+        }
+        Observation {
+            y,
+            // The keeper sees a complete state.
+            missing: 0,
+            held: 0,
+            ..*obs
+        }
+    }
+
+    /// The safe orders: rudder amidships and no thrust increase, approached within the
+    /// rate limits from the command in force.
+    fn safe(&self, applied: [f64; 2]) -> [f64; 2] {
+        let l = &self.limits;
+        let toward = |from: f64, rate: f64| from - from.clamp(-rate, rate);
+        [
+            toward(applied[0], l.max_rudder_step),
+            toward(applied[1], l.max_thrust_step),
+        ]
     }
 }
 
@@ -261,16 +424,30 @@ impl<K: StationKeeper> StationKeeper for Observed<K> {
         self.inner.name()
     }
 
+    fn reset(&mut self) {
+        self.observer.reset();
+        self.inner.reset();
+        self.at_fix = [None; 3];
+    }
+
     fn step(&mut self, obs: &Observation) -> Decision {
         if !is_finite(obs) {
             // The inner keeper rejects and counts it; never filter a NaN in.
             return self.inner.step(obs);
         }
-        let filtered = Observation {
-            y: self.observer.step(&obs.y, obs.applied),
-            ..*obs
-        };
-        self.inner.step(&filtered)
+        let est = self.observer.step(obs);
+        let reference_missing = !obs.has(0) || !obs.has(2);
+        let too_old = |i: usize, age: f64| !obs.measured(i) && age > self.limit;
+        if reference_missing || too_old(0, obs.age[0]) || too_old(2, obs.age[1]) {
+            self.lost_steps += 1;
+            return Decision::hold(
+                self.safe(obs.applied),
+                Mode::Safe,
+                rejection::REFERENCE_LOST,
+            );
+        }
+        let seen = self.merged(obs, &est);
+        self.inner.step(&seen)
     }
 }
 
@@ -294,6 +471,7 @@ mod tests {
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
     use rand_distr::{Distribution, StandardNormal};
+    use shared::sample::quantity;
 
     fn noise() -> MeasurementNoise {
         MeasurementNoise::from_sensors(
@@ -338,7 +516,10 @@ mod tests {
                 let g: f64 = StandardNormal.sample(&mut rng);
                 *zi += g * n.sigma[i].unwrap();
             }
-            let e = obs.step(&z, [0.0; 2]);
+            let e = obs.step(&Observation {
+                y: z,
+                ..Default::default()
+            });
             if k > 500 {
                 raw2 += (z[0] - y[0]).powi(2) + (z[1] - y[1]).powi(2);
                 est2 += (e[0] - y[0]).powi(2) + (e[1] - y[1]).powi(2);
@@ -365,11 +546,16 @@ mod tests {
         for k in 0..400 {
             let (mut y, _) = truth(k, dt);
             // A fix every 25 steps only; in between the instrument holds the last one.
-            if k % 25 == 0 {
+            let fresh = k % 25 == 0;
+            if fresh {
                 last_fix = [y[0], y[1]];
             }
             (y[0], y[1]) = (last_fix[0], last_fix[1]);
-            e = obs.step(&y, [0.0; 2]);
+            e = obs.step(&Observation {
+                y,
+                held: if fresh { 0 } else { quantity::POSITION },
+                ..Default::default()
+            });
         }
         let (y, _) = truth(399, dt);
         let held_err = ((last_fix[0] - y[0]).powi(2) + (last_fix[1] - y[1]).powi(2)).sqrt();
@@ -385,7 +571,10 @@ mod tests {
         let mut obs = Observer::new(n, ProcessNoise::default(), 0.04);
         for k in 0..50 {
             let (y, _) = truth(k, 0.04);
-            let e = obs.step(&y, [0.0; 2]);
+            let e = obs.step(&Observation {
+                y,
+                ..Default::default()
+            });
             assert_eq!(e[2], y[2]);
         }
         let units = Units {
@@ -393,5 +582,177 @@ mod tests {
             speed_mps: 7.7175,
         };
         assert!(MeasurementNoise::from_sensors(&Sensors::default(), units).is_none());
+    }
+
+    /// A keeper that records what it was shown.
+    struct Spy(Vec<Observation>);
+    impl StationKeeper for Spy {
+        fn name(&self) -> &'static str {
+            "spy"
+        }
+        fn step(&mut self, obs: &Observation) -> Decision {
+            self.0.push(*obs);
+            Decision::hold(obs.applied, Mode::Auto, rejection::NONE)
+        }
+    }
+
+    fn gnss_and_gyro_only(noisy: bool) -> MeasurementNoise {
+        let mut n = noise();
+        if !noisy {
+            n.sigma = [None; 6];
+        }
+        n.sigma[3] = None;
+        n.sigma[4] = None;
+        n.sigma[5] = None;
+        n
+    }
+
+    /// Catches an absent instrument being read: with the rate of turn and the log
+    /// missing, garbage in their fields (what no source may send, but a bug could)
+    /// changes nothing the keeper sees, and the keeper gets a complete state whose
+    /// yaw rate and speeds are estimated from position and heading alone: the yaw rate
+    /// within 10 % of the truth, the ground speed within 0.01 U0.
+    #[test]
+    fn absent_instruments_are_never_read_and_are_estimated() {
+        let dt = 0.04;
+        let run = |garbage: f64| {
+            let obs = Observer::new(gnss_and_gyro_only(true), ProcessNoise::default(), dt);
+            let mut w = Observed::new(
+                Spy(Vec::new()),
+                obs,
+                ObserverMode::Fill,
+                100.0,
+                ActuatorLimits::default(),
+            );
+            let mut rng = ChaCha8Rng::seed_from_u64(9);
+            for k in 0..2000 {
+                let (mut y, _) = truth(k, dt);
+                for i in 0..3 {
+                    let g: f64 = StandardNormal.sample(&mut rng);
+                    y[i] += g * noise().sigma[i].unwrap();
+                }
+                y[3] = garbage;
+                y[4] = -garbage;
+                y[5] = garbage;
+                w.step(&Observation {
+                    t: k as f64 * dt,
+                    y,
+                    missing: quantity::YAW_RATE | quantity::SURGE | quantity::SWAY,
+                    ..Default::default()
+                });
+            }
+            w.inner.0
+        };
+        let clean = run(0.0);
+        let dirty = run(1e6);
+        assert_eq!(clean, dirty, "a missing field was read");
+        let last = clean.last().unwrap();
+        assert_eq!((last.missing, last.held), (0, 0));
+        let (y, c) = truth(1999, dt);
+        assert!(
+            (last.y[5] - y[5]).abs() < 0.1 * y[5].abs(),
+            "r {} vs {}",
+            last.y[5],
+            y[5]
+        );
+        // Without a log the speeds are over ground (the drift is not observable).
+        let (sn, cs) = y[2].sin_cos();
+        let ground_u = y[3] + c[0] * cs + c[1] * sn;
+        assert!(
+            (last.y[3] - ground_u).abs() < 0.01,
+            "u {} vs {ground_u}",
+            last.y[3]
+        );
+    }
+
+    /// Catches dead reckoning that is unbounded in time (the keeper keeps acting on a
+    /// guess) or that gives up at once: with the position held (GNSS lost) the keeper is
+    /// shown the dead-reckoned position, within 0.01 L of the truth, until the fix is
+    /// older than the limit; from then on the wrapper commands the safe orders, moving
+    /// toward zero within the rate limits, with `REFERENCE_LOST`, and counts the steps;
+    /// a new fix hands control back.
+    #[test]
+    fn dead_reckoning_is_bounded_then_flags() {
+        let dt = 0.04;
+        let limit = 1.0; // L/U0: 25 steps
+        let obs = Observer::new(gnss_and_gyro_only(false), ProcessNoise::default(), dt);
+        let lim = ActuatorLimits::default();
+        let mut w = Observed::new(Spy(Vec::new()), obs, ObserverMode::Fill, limit, lim);
+        let mut fix = [0.0; 2];
+        let applied = [0.3, 0.04];
+        let mut decisions = Vec::new();
+        for k in 0..200 {
+            let (mut y, _) = truth(k, dt);
+            let lost = (100..160).contains(&k);
+            if !lost {
+                fix = [y[0], y[1]];
+            }
+            let age = if lost { (k - 99) as f64 * dt } else { 0.0 };
+            (y[0], y[1]) = (fix[0], fix[1]);
+            decisions.push(w.step(&Observation {
+                t: k as f64 * dt,
+                y,
+                applied,
+                missing: quantity::YAW_RATE | quantity::SURGE | quantity::SWAY,
+                held: if lost { quantity::POSITION } else { 0 },
+                age: [age, 0.0],
+            }));
+        }
+        for (k, d) in decisions.iter().enumerate() {
+            let age = if (100..160).contains(&k) {
+                (k - 99) as f64 * dt
+            } else {
+                0.0
+            };
+            if age > limit {
+                assert_eq!(
+                    (d.mode, d.rejection),
+                    (Mode::Safe, rejection::REFERENCE_LOST),
+                    "step {k}"
+                );
+                assert!((d.u[0] - (applied[0] - lim.max_rudder_step)).abs() < 1e-12);
+                assert!((d.u[1] - (applied[1] - lim.max_thrust_step)).abs() < 1e-12);
+            } else {
+                assert_eq!(d.mode, Mode::Auto, "step {k}");
+            }
+        }
+        assert_eq!(
+            w.lost_steps(),
+            decisions.iter().filter(|d| d.mode == Mode::Safe).count() as u64
+        );
+        assert!(w.lost_steps() > 0);
+        // The dead-reckoned positions the keeper saw during the outage.
+        let seen = &w.inner.0;
+        for o in seen
+            .iter()
+            .filter(|o| (100.0 * dt..125.0 * dt).contains(&o.t))
+        {
+            let k = (o.t / dt).round() as usize;
+            let (y, _) = truth(k, dt);
+            let err = (o.y[0] - y[0]).hypot(o.y[1] - y[1]);
+            assert!(err < 0.01, "step {k}: dead-reckoning error {err} L");
+        }
+    }
+
+    /// Catches a reset that keeps the old source's estimate.
+    #[test]
+    fn reset_forgets_the_estimate() {
+        let mut obs = Observer::new(noise(), ProcessNoise::default(), 0.04);
+        for k in 0..100 {
+            let (y, _) = truth(k, 0.04);
+            obs.step(&Observation {
+                y,
+                ..Default::default()
+            });
+        }
+        obs.reset();
+        let y = [5.0, 6.0, 0.5, 0.2, 0.0, 0.0];
+        assert_eq!(
+            obs.step(&Observation {
+                y,
+                ..Default::default()
+            }),
+            y
+        );
     }
 }

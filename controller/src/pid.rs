@@ -245,6 +245,7 @@ mod tests {
             t: 0.0,
             y: [x, y, psi, 1.0, 0.0, 0.0],
             applied,
+            ..Default::default()
         }
     }
 

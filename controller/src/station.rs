@@ -4,11 +4,11 @@
 //! Observations are non-dimensional (see the crate docs); the decision is always a
 //! feasible successor of the command in force.
 
-use shared::sample::{rejection, Mode};
+use shared::sample::{quantity, rejection, Mode};
 use shared::{StateSample, Units};
 
 /// What a controller sees each step (non-dimensional).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Observation {
     /// Time (L/U0).
     pub t: f64,
@@ -16,6 +16,25 @@ pub struct Observation {
     pub y: [f64; 6],
     /// The command in force over the step that ended at this observation (δR rad, X°).
     pub applied: [f64; 2],
+    /// Quantities with no reading ([`shared::sample::quantity`] bits): their entries
+    /// of `y` are 0 and must never be read. 0 = everything measured.
+    pub missing: u32,
+    /// Quantities whose entry of `y` is an earlier reading (none new this step).
+    pub held: u32,
+    /// Age of the latest position and heading readings (L/U0), in the source's time.
+    pub age: [f64; 2],
+}
+
+impl Observation {
+    /// Whether output `i` of `y` was measured this step.
+    pub fn measured(&self, i: usize) -> bool {
+        (self.missing | self.held) & quantity::OF_OUTPUT[i] == 0
+    }
+
+    /// Whether output `i` of `y` holds a reading (this step's or an earlier one).
+    pub fn has(&self, i: usize) -> bool {
+        self.missing & quantity::OF_OUTPUT[i] == 0
+    }
 }
 
 /// What a controller decides.
@@ -85,6 +104,12 @@ pub fn observation_from_state(s: &StateSample, units: Units) -> Observation {
             units.yaw_rate_to_nd(s.r),
         ],
         applied: [s.rudder, s.thrust],
+        missing: s.missing & quantity::ALL,
+        held: s.held & quantity::ALL,
+        age: [
+            units.time_to_nd(f64::from(s.age_position_s)),
+            units.time_to_nd(f64::from(s.age_heading_s)),
+        ],
     }
 }
 

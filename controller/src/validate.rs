@@ -27,7 +27,7 @@
 
 use serde::{Deserialize, Serialize};
 use shared::config::{check_range, ConfigError};
-use shared::sample::{rejection, state_flags};
+use shared::sample::{quantity, rejection, state_flags};
 use shared::{StateSample, Units};
 
 /// Plausibility limits of incoming states (SI units, as on the wire).
@@ -294,10 +294,19 @@ impl Validator {
         if f & state_flags::VALID == 0 {
             return Err(rejection::NOT_VALID);
         }
+        // The per-quantity contract: a state that says what it lacks (`missing`) or
+        // holds (`held`, with ages) goes to the observer, which estimates the rest and
+        // dead-reckons up to its limit. Position and heading it cannot do without.
+        // DEGRADED means an input is suspect beyond what the masks say (frozen,
+        // estimated by the source): rejected. STALE is rejected unless the masks say
+        // which readings are old (then the observer judges their ages).
+        if !s.has(quantity::POSITION) || !s.has(quantity::HEADING) {
+            return Err(rejection::DEGRADED);
+        }
         if f & state_flags::DEGRADED != 0 {
             return Err(rejection::DEGRADED);
         }
-        if f & state_flags::STALE != 0 {
+        if f & state_flags::STALE != 0 && s.held == 0 {
             return Err(rejection::STALE);
         }
         let values = [s.t_sim, s.x, s.y, s.psi, s.u, s.v, s.r, s.rudder, s.thrust];

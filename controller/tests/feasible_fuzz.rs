@@ -83,6 +83,7 @@ fn the_command_is_always_feasible_whatever_the_predictor_learned() {
                 t: k as f64 * 0.04,
                 y,
                 applied: u,
+                ..Default::default()
             };
             if k % 17 == 16 {
                 obs.y[3] = f64::NAN;

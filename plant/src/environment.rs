@@ -50,6 +50,8 @@ impl Environment {
         let mut env = Self::calm()
             .with_current(units, sc.current.speed, sc.current.direction_deg)
             .with_disturbances(&sc.disturbance);
+        let steady: Vec<Harmonic> = sc.force.iter().map(|f| f.as_harmonic()).collect();
+        env = env.with_disturbances(&steady);
         env.current_changes = sc
             .current_change
             .iter()

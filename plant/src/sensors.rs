@@ -18,8 +18,8 @@
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
-use shared::sample::state_flags;
-use shared::scenario::Sensors;
+use shared::sample::{quantity, state_flags, time_source};
+use shared::scenario::{instrument, Absent, Sensors, WaveMotion, MAX_WAVE_COMPONENTS};
 use shared::StateSample;
 
 /// A reading: the instrument, its value and its time of validity (simulated s).
@@ -88,10 +88,74 @@ struct Channel {
     latency_s: f64,
     sigma: f64,
     dropout: f64,
+    /// Constant reading errors (heading rad, rate rad/s, log m/s on both axes).
+    bias: [f64; 2],
     /// Index of the next reading (its validity time is `next · period`).
     next: u64,
     /// A reading taken but not yet delivered (latency < period: at most one).
     pending: Option<Reading>,
+}
+
+/// The first-order Gauss–Markov wander of a GNSS receiver's error, per axis.
+#[derive(Debug, Clone, Copy)]
+struct Wander {
+    sigma: f64,
+    tau_s: f64,
+    /// Current error (m), x and y; `None` until the first fix draws it.
+    w: Option<[f64; 2]>,
+}
+
+/// The wave-frequency motion: fixed components, drawn once from the seed.
+#[derive(Debug, Clone, Copy)]
+struct Waves {
+    n: usize,
+    omega: [f64; MAX_WAVE_COMPONENTS as usize],
+    amp_pos: f64,
+    amp_psi: f64,
+    /// Phases per component: x, y, ψ.
+    phase: [[f64; 3]; MAX_WAVE_COMPONENTS as usize],
+}
+
+impl Waves {
+    fn new(w: &WaveMotion, seed: u64) -> Self {
+        // A stream of its own, so adding waves never changes the other instruments' noise.
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x7761_7665_735f_7766);
+        let n = (w.components.clamp(1, MAX_WAVE_COMPONENTS)) as usize;
+        let mut omega = [0.0; MAX_WAVE_COMPONENTS as usize];
+        let mut phase = [[0.0; 3]; MAX_WAVE_COMPONENTS as usize];
+        for i in 0..n {
+            let period = if n == 1 {
+                w.period_min_s
+            } else {
+                w.period_min_s + (w.period_max_s - w.period_min_s) * i as f64 / (n - 1) as f64
+            };
+            omega[i] = std::f64::consts::TAU / period;
+            for p in &mut phase[i] {
+                *p = rand::Rng::random::<f64>(&mut rng) * std::f64::consts::TAU;
+            }
+        }
+        // Each component's amplitude a gives variance a²/2; n of them: σ² = n·a²/2.
+        let scale = (2.0 / n as f64).sqrt();
+        Self {
+            n,
+            omega,
+            amp_pos: w.position_sigma_m * scale,
+            amp_psi: w.heading_sigma_deg.to_radians() * scale,
+            phase,
+        }
+    }
+
+    /// The motion `(x, y, ψ)` at time `t` (s).
+    fn at(&self, t: f64) -> [f64; 3] {
+        let mut out = [0.0; 3];
+        for i in 0..self.n {
+            let wt = self.omega[i] * t;
+            out[0] += self.amp_pos * (wt + self.phase[i][0]).sin();
+            out[1] += self.amp_pos * (wt + self.phase[i][1]).sin();
+            out[2] += self.amp_psi * (wt + self.phase[i][2]).sin();
+        }
+        out
+    }
 }
 
 /// The seeded sensor model of one `[sensors]` table.
@@ -100,6 +164,9 @@ pub struct SensorModel {
     channels: [Option<Channel>; 4],
     rng: ChaCha8Rng,
     prev: Option<(f64, StateSample)>,
+    wander: Option<Wander>,
+    waves: Option<Waves>,
+    absent: Absent,
 }
 
 fn lerp(a: f64, b: f64, s: f64) -> f64 {
@@ -109,19 +176,28 @@ fn lerp(a: f64, b: f64, s: f64) -> f64 {
 impl SensorModel {
     /// The model of `cfg` (validated by the scenario), at t = 0.
     pub fn new(cfg: &Sensors) -> Self {
-        let ch = |kind, rate_hz: f64, latency_s, sigma, dropout| Channel {
+        let ch = |kind, rate_hz: f64, latency_s, sigma, dropout, bias| Channel {
             kind,
             period_s: 1.0 / rate_hz,
             latency_s,
             sigma,
             dropout,
+            bias,
             next: 0,
             pending: None,
         };
         Self {
             channels: [
-                cfg.gnss
-                    .map(|g| ch(Kind::Gnss, g.rate_hz, g.latency_s, g.sigma_m, g.dropout)),
+                cfg.gnss.map(|g| {
+                    ch(
+                        Kind::Gnss,
+                        g.rate_hz,
+                        g.latency_s,
+                        g.sigma_m,
+                        g.dropout,
+                        [0.0; 2],
+                    )
+                }),
                 cfg.heading.map(|h| {
                     ch(
                         Kind::Heading,
@@ -129,21 +205,59 @@ impl SensorModel {
                         h.latency_s,
                         h.sigma_deg.to_radians(),
                         0.0,
+                        [h.bias_deg.to_radians(), 0.0],
                     )
                 }),
-                cfg.rot
-                    .map(|r| ch(Kind::Rot, r.rate_hz, 0.0, r.sigma_deg_s.to_radians(), 0.0)),
-                cfg.log
-                    .map(|l| ch(Kind::Log, l.rate_hz, 0.0, l.sigma_mps, 0.0)),
+                cfg.rot.map(|r| {
+                    ch(
+                        Kind::Rot,
+                        r.rate_hz,
+                        0.0,
+                        r.sigma_deg_s.to_radians(),
+                        0.0,
+                        [r.bias_deg_s.to_radians(), 0.0],
+                    )
+                }),
+                cfg.log.map(|l| {
+                    ch(
+                        Kind::Log,
+                        l.rate_hz,
+                        0.0,
+                        l.sigma_mps,
+                        0.0,
+                        [l.bias_mps, l.bias_transverse_mps],
+                    )
+                }),
             ],
             rng: ChaCha8Rng::seed_from_u64(cfg.seed),
             prev: None,
+            wander: cfg
+                .gnss
+                .filter(|g| g.wander_sigma_m > 0.0 && g.wander_tau_s > 0.0)
+                .map(|g| Wander {
+                    sigma: g.wander_sigma_m,
+                    tau_s: g.wander_tau_s,
+                    w: None,
+                }),
+            waves: cfg.waves.map(|w| Waves::new(&w, cfg.seed)),
+            absent: cfg.absent,
         }
     }
 
     /// Whether the instrument for position/heading/rate/log is modelled (else exact).
     fn has(&self, kind: Kind) -> bool {
         self.channels[kind as usize].is_some()
+    }
+
+    /// Whether the ship lacks the instrument of `kind` (`[sensors] absent`).
+    fn is_absent(&self, kind: Kind) -> bool {
+        let bit = match kind {
+            Kind::Gnss => instrument::GNSS,
+            Kind::Heading => instrument::HEADING,
+            Kind::Rot => instrument::ROT,
+            Kind::Log => instrument::LOG,
+        };
+        self.absent.contains(bit)
     }
 
     /// Advances to simulated time `t_s`, where the true state is `truth`: every reading
@@ -168,6 +282,7 @@ impl SensorModel {
                 ..*truth
             }
         };
+        let waves = self.waves;
         for ch in self.channels.iter_mut().flatten() {
             if let Some(p) = ch.pending {
                 if p.t() + ch.latency_s <= t_s {
@@ -182,27 +297,54 @@ impl SensorModel {
                 }
                 ch.next += 1;
                 let lost = ch.dropout > 0.0 && rand::Rng::random::<f64>(&mut self.rng) < ch.dropout;
-                let mut n = || -> f64 {
-                    let z: f64 = StandardNormal.sample(&mut self.rng);
-                    z * ch.sigma
+                let rng = &mut self.rng;
+                let mut n = |sigma: f64| -> f64 {
+                    let z: f64 = StandardNormal.sample(rng);
+                    z * sigma
                 };
                 let s = at(t);
+                let wf = waves.map_or([0.0; 3], |w| w.at(t));
                 let reading = match ch.kind {
-                    Kind::Gnss => Reading::Position {
-                        t,
-                        x: s.x + n(),
-                        y: s.y + n(),
-                    },
+                    Kind::Gnss => {
+                        let (ex, ey) = (n(ch.sigma), n(ch.sigma));
+                        // The receiver's slow error evolves at every fix, lost or not.
+                        let w = match self.wander.as_mut() {
+                            Some(wd) => {
+                                let (wx, wy) = match wd.w {
+                                    None => (n(wd.sigma), n(wd.sigma)),
+                                    Some([wx, wy]) => {
+                                        let a = (-ch.period_s / wd.tau_s).exp();
+                                        let q = wd.sigma * (1.0 - a * a).sqrt();
+                                        (a * wx + n(q), a * wy + n(q))
+                                    }
+                                };
+                                wd.w = Some([wx, wy]);
+                                [wx, wy]
+                            }
+                            None => [0.0; 2],
+                        };
+                        Reading::Position {
+                            t,
+                            x: s.x + wf[0] + w[0] + ex,
+                            y: s.y + wf[1] + w[1] + ey,
+                        }
+                    }
                     Kind::Heading => Reading::Heading {
                         t,
-                        psi: s.psi + n(),
+                        psi: s.psi + wf[2] + ch.bias[0] + n(ch.sigma),
                     },
-                    Kind::Rot => Reading::Rot { t, r: s.r + n() },
-                    Kind::Log => Reading::Log {
+                    Kind::Rot => Reading::Rot {
                         t,
-                        u: s.u + n(),
-                        v: s.v + n(),
+                        r: s.r + ch.bias[0] + n(ch.sigma),
                     },
+                    Kind::Log => {
+                        let (eu, ev) = (n(ch.sigma), n(ch.sigma));
+                        Reading::Log {
+                            t,
+                            u: s.u + ch.bias[0] + eu,
+                            v: s.v + ch.bias[1] + ev,
+                        }
+                    }
                 };
                 if lost {
                     continue;
@@ -223,14 +365,22 @@ impl SensorModel {
 /// about once a day at 1 Hz).
 pub const STALE_AFTER_PERIODS: f64 = 3.5;
 
+/// The latest reading of each quantity (its time of validity and value), and whether it
+/// arrived since the previous tick.
+#[derive(Debug, Clone, Copy, Default)]
+struct Latest<T> {
+    reading: Option<(f64, T)>,
+    fresh: bool,
+}
+
 /// The latest reading of each quantity, and the state sample a controller sees.
 #[derive(Debug, Clone)]
 pub struct Instruments {
     model: SensorModel,
-    position: Option<(f64, f64, f64)>,
-    heading: Option<(f64, f64)>,
-    rot: Option<(f64, f64)>,
-    log: Option<(f64, f64, f64)>,
+    position: Latest<(f64, f64)>,
+    heading: Latest<f64>,
+    rot: Latest<f64>,
+    log: Latest<(f64, f64)>,
 }
 
 impl Instruments {
@@ -238,18 +388,21 @@ impl Instruments {
     pub fn new(cfg: &Sensors) -> Self {
         Self {
             model: SensorModel::new(cfg),
-            position: None,
-            heading: None,
-            rot: None,
-            log: None,
+            position: Latest::default(),
+            heading: Latest::default(),
+            rot: Latest::default(),
+            log: Latest::default(),
         }
     }
 
     /// Advances to the tick at `truth.t_sim` and returns what the instruments report:
-    /// `truth` with each modelled quantity replaced by its latest delivered reading.
-    /// A quantity with no reading yet clears `VALID`; one older than
-    /// [`STALE_AFTER_PERIODS`] of its instrument sets `STALE` and `DEGRADED`. The
-    /// actuator feedback (rudder, thrust) and the timing fields pass through.
+    /// `truth` with each modelled quantity replaced by its latest delivered reading, and
+    /// the state's per-quantity contract filled ([`StateSample::missing`], `held`, the
+    /// ages in simulated time, the GNSS quality). An absent instrument's quantities are
+    /// missing (fields 0); a modelled quantity with no reading yet is missing, clears
+    /// `VALID` and sets `DEGRADED`; one older than [`STALE_AFTER_PERIODS`] of its
+    /// instrument is held and sets `STALE`. The actuator feedback (rudder, thrust) and
+    /// the timing fields pass through.
     pub fn observe(&mut self, truth: &StateSample) -> StateSample {
         self.observe_with(truth, |_| {})
     }
@@ -261,53 +414,137 @@ impl Instruments {
         mut each: impl FnMut(Reading),
     ) -> StateSample {
         let t_s = truth.t_sim;
-        let (mut pos, mut hdg, mut rot, mut log) =
-            (self.position, self.heading, self.rot, self.log);
+        let (mut pos, mut hdg, mut rot, mut log) = (
+            Latest {
+                fresh: false,
+                ..self.position
+            },
+            Latest {
+                fresh: false,
+                ..self.heading
+            },
+            Latest {
+                fresh: false,
+                ..self.rot
+            },
+            Latest {
+                fresh: false,
+                ..self.log
+            },
+        );
         self.model.advance(t_s, truth, |r| {
             match r {
-                Reading::Position { t, x, y } => pos = Some((t, x, y)),
-                Reading::Heading { t, psi } => hdg = Some((t, psi)),
-                Reading::Rot { t, r } => rot = Some((t, r)),
-                Reading::Log { t, u, v } => log = Some((t, u, v)),
+                Reading::Position { t, x, y } => {
+                    pos = Latest {
+                        reading: Some((t, (x, y))),
+                        fresh: true,
+                    }
+                }
+                Reading::Heading { t, psi } => {
+                    hdg = Latest {
+                        reading: Some((t, psi)),
+                        fresh: true,
+                    }
+                }
+                Reading::Rot { t, r } => {
+                    rot = Latest {
+                        reading: Some((t, r)),
+                        fresh: true,
+                    }
+                }
+                Reading::Log { t, u, v } => {
+                    log = Latest {
+                        reading: Some((t, (u, v))),
+                        fresh: true,
+                    }
+                }
             }
             each(r);
         });
         (self.position, self.heading, self.rot, self.log) = (pos, hdg, rot, log);
         let mut out = *truth;
-        let mut missing = false;
+        out.time_source = time_source::SIMULATED;
+        let mut not_yet = false;
         let mut stale = false;
-        let mut age = |kind: Kind, t: Option<f64>| {
-            if let Some(ch) = &self.model.channels[kind as usize] {
-                match t {
-                    None => missing = true,
-                    Some(t) => stale |= t_s - t > STALE_AFTER_PERIODS * ch.period_s,
+        // Per instrument: (missing, held, age) of its latest reading.
+        let mut contract = |kind: Kind, reading: Option<f64>, fresh: bool| -> (bool, bool, f32) {
+            if self.model.is_absent(kind) {
+                return (true, false, 0.0);
+            }
+            let Some(ch) = &self.model.channels[kind as usize] else {
+                return (false, false, 0.0); // exact: measured every tick
+            };
+            match reading {
+                None => {
+                    not_yet = true;
+                    (true, false, 0.0)
+                }
+                Some(t) => {
+                    stale |= t_s - t > STALE_AFTER_PERIODS * ch.period_s;
+                    (false, !fresh, (t_s - t) as f32)
                 }
             }
         };
-        age(Kind::Gnss, pos.map(|p| p.0));
-        age(Kind::Heading, hdg.map(|h| h.0));
-        age(Kind::Rot, rot.map(|r| r.0));
-        age(Kind::Log, log.map(|l| l.0));
-        if self.model.has(Kind::Gnss) {
-            if let Some((_, x, y)) = pos {
-                (out.x, out.y) = (x, y);
+        let cp = contract(Kind::Gnss, pos.reading.map(|p| p.0), pos.fresh);
+        let ch = contract(Kind::Heading, hdg.reading.map(|p| p.0), hdg.fresh);
+        let cr = contract(Kind::Rot, rot.reading.map(|p| p.0), rot.fresh);
+        let cl = contract(Kind::Log, log.reading.map(|p| p.0), log.fresh);
+        let mut mark = |c: (bool, bool, f32), bits: u32| {
+            if c.0 {
+                out.missing |= bits;
+            } else if c.1 {
+                out.held |= bits;
             }
+        };
+        mark(cp, quantity::POSITION);
+        mark(ch, quantity::HEADING);
+        mark(cr, quantity::YAW_RATE);
+        mark(cl, quantity::SURGE | quantity::SWAY);
+        (
+            out.age_position_s,
+            out.age_heading_s,
+            out.age_yaw_rate_s,
+            out.age_speed_s,
+        ) = (cp.2, ch.2, cr.2, cl.2);
+        if self.model.has(Kind::Gnss) && out.missing & quantity::POSITION == 0 {
+            out.gnss_quality = 1; // a GNSS fix (the simulated receiver states no more)
         }
-        if let Some((_, psi)) = hdg.filter(|_| self.model.has(Kind::Heading)) {
+        if let Some((_, (x, y))) = pos.reading.filter(|_| self.model.has(Kind::Gnss)) {
+            (out.x, out.y) = (x, y);
+        }
+        if let Some((_, psi)) = hdg.reading.filter(|_| self.model.has(Kind::Heading)) {
             out.psi = psi;
         }
-        if let Some((_, r)) = rot.filter(|_| self.model.has(Kind::Rot)) {
+        if let Some((_, r)) = rot.reading.filter(|_| self.model.has(Kind::Rot)) {
             out.r = r;
         }
-        if let Some((_, u, v)) = log.filter(|_| self.model.has(Kind::Log)) {
+        if let Some((_, (u, v))) = log.reading.filter(|_| self.model.has(Kind::Log)) {
             (out.u, out.v) = (u, v);
         }
-        if missing {
+        // A missing quantity's field holds nothing: never the truth.
+        if out.missing & quantity::POSITION != 0 {
+            (out.x, out.y) = (0.0, 0.0);
+        }
+        if out.missing & quantity::HEADING != 0 {
+            out.psi = 0.0;
+        }
+        if out.missing & quantity::YAW_RATE != 0 {
+            out.r = 0.0;
+        }
+        if out.missing & quantity::SURGE != 0 {
+            out.u = 0.0;
+        }
+        if out.missing & quantity::SWAY != 0 {
+            out.v = 0.0;
+        }
+        if not_yet {
             out.flags &= !state_flags::VALID;
             out.flags |= state_flags::DEGRADED;
         }
+        // An absent instrument is said by `missing`, a stale reading by `held` and its
+        // age: neither is DEGRADED (an input suspect beyond what the masks say).
         if stale {
-            out.flags |= state_flags::STALE | state_flags::DEGRADED;
+            out.flags |= state_flags::STALE;
         }
         out
     }
@@ -369,11 +606,13 @@ mod tests {
                 rate_hz: 1.0,
                 latency_s: 0.0,
                 dropout: 0.0,
+                ..Default::default()
             }),
             heading: Some(HeadingSensor {
                 sigma_deg: 0.5,
                 rate_hz: 1.0,
                 latency_s: 0.0,
+                ..Default::default()
             }),
             ..Default::default()
         };
@@ -407,11 +646,13 @@ mod tests {
                 rate_hz: 1.0,
                 latency_s: 0.0,
                 dropout: 0.0,
+                ..Default::default()
             }),
             heading: Some(HeadingSensor {
                 sigma_deg: 0.0,
                 rate_hz: 10.0,
                 latency_s: 0.0,
+                ..Default::default()
             }),
             ..Default::default()
         };
@@ -442,6 +683,7 @@ mod tests {
             rate_hz: 1.0,
             latency_s: 0.6,
             dropout: 0.0,
+            ..Default::default()
         };
         let cfg = Sensors {
             seed: 3,
@@ -484,6 +726,7 @@ mod tests {
                 rate_hz: 1.0,
                 latency_s: 0.5,
                 dropout: 0.0,
+                ..Default::default()
             }),
             ..Default::default()
         };

@@ -31,6 +31,58 @@ pub mod state_flags {
     pub const FINAL: u32 = 1 << 7;
 }
 
+/// Bits of [`StateSample::missing`] and [`StateSample::held`]: the measured quantities.
+///
+/// A quantity is *measured this tick* iff its bit is in neither mask. A bit in `missing`
+/// means the state's value field for it holds no reading at all (the instrument is
+/// absent, or has not reported yet): the field is 0 and must never be read. A bit in
+/// `held` means the field holds the latest reading, which is older than this tick (its
+/// age is in the matching `age_*_s` field).
+pub mod quantity {
+    /// Ground position x, y (a position reference: GNSS).
+    pub const POSITION: u32 = 1 << 0;
+    /// Heading ψ (gyro compass).
+    pub const HEADING: u32 = 1 << 1;
+    /// Yaw rate r (rate-of-turn sensor).
+    pub const YAW_RATE: u32 = 1 << 2;
+    /// Surge speed through the water u (speed log, longitudinal).
+    pub const SURGE: u32 = 1 << 3;
+    /// Sway speed through the water v (speed log, transverse).
+    pub const SWAY: u32 = 1 << 4;
+    /// Every quantity.
+    pub const ALL: u32 = POSITION | HEADING | YAW_RATE | SURGE | SWAY;
+
+    /// Bits of the six outputs `(x, y, ψ, u, v, r)`, in that order.
+    pub const OF_OUTPUT: [u32; 6] = [POSITION, POSITION, HEADING, SURGE, SWAY, YAW_RATE];
+
+    /// Short names of the set bits, for reports (`position`, `heading`, `yaw_rate`,
+    /// `surge`, `sway`).
+    pub fn names(mask: u32) -> impl Iterator<Item = &'static str> {
+        [
+            (POSITION, "position"),
+            (HEADING, "heading"),
+            (YAW_RATE, "yaw_rate"),
+            (SURGE, "surge"),
+            (SWAY, "sway"),
+        ]
+        .into_iter()
+        .filter(move |(b, _)| mask & b != 0)
+        .map(|(_, n)| n)
+    }
+}
+
+/// Where the ages of a state's readings are measured from, [`StateSample::time_source`].
+pub mod time_source {
+    /// The simulated clock of the plant (readings stamped with their time of validity).
+    pub const SIMULATED: u32 = 0;
+    /// An IEC 61162-450 TAG block's `c:` time.
+    pub const TAG_BLOCK: u32 = 1;
+    /// The sentences' own UTC (with the date from RMC/ZDA).
+    pub const SENTENCE_UTC: u32 = 2;
+    /// The bridge's receive time (the instruments stamped nothing usable).
+    pub const RECEIVE: u32 = 3;
+}
+
 /// Vessel state published by the plant (or the sensor bridge) every tick.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[repr(C)]
@@ -63,9 +115,46 @@ pub struct StateSample {
     pub consecutive_misses: u32,
     /// Bit set of [`state_flags`].
     pub flags: u32,
+    /// Bit set of [`quantity`]: quantities with no reading at all (field is 0, never
+    /// read it).
+    pub missing: u32,
+    /// Bit set of [`quantity`]: quantities whose field holds an earlier reading (no new
+    /// one this tick).
+    pub held: u32,
+    /// Age of the latest position reading at `t_sim`, in the source's time (s); 0 when
+    /// measured exactly this tick, meaningless when missing.
+    pub age_position_s: f32,
+    /// Age of the latest heading reading (s), as `age_position_s`.
+    pub age_heading_s: f32,
+    /// Age of the latest yaw-rate reading (s), as `age_position_s`.
+    pub age_yaw_rate_s: f32,
+    /// Age of the latest speed-log reading (s), as `age_position_s`.
+    pub age_speed_s: f32,
+    /// The position reference's fix quality, as GGA's field 6 (0 no fix, 1 GNSS,
+    /// 2 differential, 4 RTK fixed, 5 RTK float, 6 dead reckoning, …); 0 also when the
+    /// source states none.
+    pub gnss_quality: u32,
+    /// Satellites used in the latest fix (0 when not stated).
+    pub gnss_satellites: u32,
+    /// Horizontal dilution of precision of the latest fix (0 when not stated).
+    pub gnss_hdop: f32,
+    /// One of [`time_source`]: the clock the ages are measured in.
+    pub time_source: u32,
 }
 
-crate::wire_type!(StateSample, "dp::StateSample/v1", {
+impl StateSample {
+    /// Whether quantity `q` (one of [`quantity`]) has a reading in this state.
+    pub fn has(&self, q: u32) -> bool {
+        self.missing & q == 0
+    }
+
+    /// Whether quantity `q` was measured this tick (a reading newer than the last tick).
+    pub fn measured(&self, q: u32) -> bool {
+        (self.missing | self.held) & q == 0
+    }
+}
+
+crate::wire_type!(StateSample, "dp::StateSample/v2", {
     seq: u64,
     t_sim: f64,
     t_pub_ns: u64,
@@ -80,6 +169,16 @@ crate::wire_type!(StateSample, "dp::StateSample/v1", {
     wake_late_ns: u64,
     consecutive_misses: u32,
     flags: u32,
+    missing: u32,
+    held: u32,
+    age_position_s: f32,
+    age_heading_s: f32,
+    age_yaw_rate_s: f32,
+    age_speed_s: f32,
+    gnss_quality: u32,
+    gnss_satellites: u32,
+    gnss_hdop: f32,
+    time_source: u32,
 });
 
 /// Controller modes of [`CommandSample::mode`].
@@ -229,9 +328,14 @@ pub mod rejection {
     pub const DEGRADED: u32 = 7;
     /// The source flagged the state `STALE` (an input older than its freshness limit).
     pub const STALE: u32 = 8;
+    /// The position or heading reference has been lost longer than the observer may
+    /// dead-reckon (its `dead_reckoning_limit_s`): the controller commands the safe
+    /// orders (rudder amidships, no thrust increase, within the rate limits) until a
+    /// reference returns.
+    pub const REFERENCE_LOST: u32 = 9;
 
     /// Every code, in order.
-    pub const ALL: [u32; 9] = [
+    pub const ALL: [u32; 10] = [
         NONE,
         NON_FINITE,
         IMPLAUSIBLE_JUMP,
@@ -241,6 +345,7 @@ pub mod rejection {
         NOT_VALID,
         DEGRADED,
         STALE,
+        REFERENCE_LOST,
     ];
 
     /// A short snake_case name of a code for reports (`"unknown"` for codes not listed).
@@ -255,6 +360,7 @@ pub mod rejection {
             NOT_VALID => "not_valid",
             DEGRADED => "degraded",
             STALE => "stale",
+            REFERENCE_LOST => "reference_lost",
             _ => "unknown",
         }
     }
@@ -306,7 +412,7 @@ mod tests {
     /// A layout change must be a conscious act: bump the `/vN` type name and this test.
     #[test]
     fn sample_layouts_are_fixed() {
-        assert_eq!(size_of::<StateSample>(), 104);
+        assert_eq!(size_of::<StateSample>(), 144);
         assert_eq!(align_of::<StateSample>(), 8);
         assert_eq!(size_of::<CommandSample>(), 56);
         assert_eq!(align_of::<CommandSample>(), 8);
@@ -332,7 +438,7 @@ mod tests {
             ]
         };
         let expected = [
-            ("dp::StateSample/v1", StateSample::LAYOUT_FINGERPRINT),
+            ("dp::StateSample/v2", StateSample::LAYOUT_FINGERPRINT),
             ("dp::CommandSample/v1", CommandSample::LAYOUT_FINGERPRINT),
             ("dp::TimingSample/v2", TimingSample::LAYOUT_FINGERPRINT),
             ("dp::TickSample/v2", TickSample::LAYOUT_FINGERPRINT),

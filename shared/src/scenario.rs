@@ -147,7 +147,7 @@ pub struct CurrentChange {
 }
 
 /// `[sensors.gnss]`: a satellite position fix (both ground axes).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GnssSensor {
     /// Standard deviation of the white position noise on each axis (m).
@@ -160,10 +160,18 @@ pub struct GnssSensor {
     /// Probability that a fix is lost.
     #[serde(default)]
     pub dropout: f64,
+    /// Standard deviation (m, each axis, stationary) of the slowly wandering error of a
+    /// real receiver (multipath, atmosphere): a first-order Gauss–Markov process added to
+    /// the white noise. 0: none.
+    #[serde(default)]
+    pub wander_sigma_m: f64,
+    /// Correlation time of the wandering error (s); required (> 0) with `wander_sigma_m`.
+    #[serde(default)]
+    pub wander_tau_s: f64,
 }
 
 /// `[sensors.heading]`: a gyro compass.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct HeadingSensor {
     /// Standard deviation of the white heading noise (deg).
@@ -173,26 +181,145 @@ pub struct HeadingSensor {
     /// Delivery delay (s); less than one period.
     #[serde(default)]
     pub latency_s: f64,
+    /// Constant error added to every reading (deg): a gyro's residual bias.
+    #[serde(default)]
+    pub bias_deg: f64,
 }
 
 /// `[sensors.rot]`: a rate-of-turn indicator.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RotSensor {
     /// Standard deviation of the white rate noise (deg/s).
     pub sigma_deg_s: f64,
     /// Readings per second of simulated time.
     pub rate_hz: f64,
+    /// Constant error added to every reading (deg/s).
+    #[serde(default)]
+    pub bias_deg_s: f64,
 }
 
 /// `[sensors.log]`: a two-axis speed log through the water.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LogSensor {
     /// Standard deviation of the white noise on the longitudinal and transverse speed (m/s).
     pub sigma_mps: f64,
     /// Readings per second of simulated time.
     pub rate_hz: f64,
+    /// Constant error added to every longitudinal reading (m/s): a log's calibration bias.
+    #[serde(default)]
+    pub bias_mps: f64,
+    /// Constant error added to every transverse reading (m/s).
+    #[serde(default)]
+    pub bias_transverse_mps: f64,
+}
+
+/// `[sensors.waves]`: the first-order wave-frequency motion a real ship shows on top of
+/// its slow drift, added to the measured position and heading (what a DP observer's
+/// wave filter exists to remove). A seeded sum of `components` sinusoids with periods
+/// spread evenly over `[period_min_s, period_max_s]` and random phases; each axis of
+/// the position gets its own phases. The amplitudes are the motion's standard
+/// deviation (each position axis, and heading). The ship's true (low-frequency) state,
+/// which the figures judge, does not include it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WaveMotion {
+    /// Standard deviation of the wave-frequency motion on each position axis (m).
+    pub position_sigma_m: f64,
+    /// Standard deviation of the wave-frequency yaw (deg).
+    #[serde(default)]
+    pub heading_sigma_deg: f64,
+    /// Shortest component period (s).
+    #[serde(default = "default_wave_period_min")]
+    pub period_min_s: f64,
+    /// Longest component period (s).
+    #[serde(default = "default_wave_period_max")]
+    pub period_max_s: f64,
+    /// Number of components (1 to [`MAX_WAVE_COMPONENTS`]).
+    #[serde(default = "default_wave_components")]
+    pub components: u32,
+}
+
+/// Most components of [`WaveMotion`].
+pub const MAX_WAVE_COMPONENTS: u32 = 16;
+
+fn default_wave_period_min() -> f64 {
+    5.0
+}
+fn default_wave_period_max() -> f64 {
+    20.0
+}
+fn default_wave_components() -> u32 {
+    8
+}
+
+/// The instruments a `[sensors]` table can name.
+pub mod instrument {
+    /// The position reference (GNSS).
+    pub const GNSS: u32 = 1 << 0;
+    /// The gyro compass.
+    pub const HEADING: u32 = 1 << 1;
+    /// The rate-of-turn sensor.
+    pub const ROT: u32 = 1 << 2;
+    /// The two-axis speed log.
+    pub const LOG: u32 = 1 << 3;
+    /// Names as written in `absent`, with their bits.
+    pub const NAMES: [(&str, u32); 4] = [
+        ("gnss", GNSS),
+        ("heading", HEADING),
+        ("rot", ROT),
+        ("log", LOG),
+    ];
+}
+
+/// `[sensors] absent = ["rot", "log"]`: instruments the ship does not have. Their
+/// quantities are never measured: the state marks them missing and a controller never
+/// reads them. (A ship with GNSS and a gyro only is the common case.)
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Absent(pub u32);
+
+impl Absent {
+    /// Whether instrument `bit` (one of [`instrument`]) is absent.
+    pub fn contains(&self, bit: u32) -> bool {
+        self.0 & bit != 0
+    }
+    /// Whether no instrument is absent.
+    pub fn is_empty(&self) -> bool {
+        self.0 == 0
+    }
+}
+
+impl Serialize for Absent {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeSeq;
+        let names: Vec<&str> = instrument::NAMES
+            .iter()
+            .filter(|(_, b)| self.contains(*b))
+            .map(|(n, _)| *n)
+            .collect();
+        let mut seq = s.serialize_seq(Some(names.len()))?;
+        for n in names {
+            seq.serialize_element(n)?;
+        }
+        seq.end()
+    }
+}
+
+impl<'de> Deserialize<'de> for Absent {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let names = Vec::<String>::deserialize(d)?;
+        let mut bits = 0;
+        for n in &names {
+            let Some((_, b)) = instrument::NAMES.iter().find(|(k, _)| k == n) else {
+                return Err(serde::de::Error::custom(format!(
+                    "unknown instrument {n:?} in sensors.absent (allowed: gnss, heading, rot, log)"
+                )));
+            };
+            bits |= b;
+        }
+        Ok(Absent(bits))
+    }
 }
 
 /// `[sensors]`: what the ship's instruments report of the true state. Every instrument
@@ -216,6 +343,12 @@ pub struct Sensors {
     /// Speed through the water.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub log: Option<LogSensor>,
+    /// Wave-frequency motion on the measured position and heading.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub waves: Option<WaveMotion>,
+    /// Instruments the ship does not have.
+    #[serde(default, skip_serializing_if = "Absent::is_empty")]
+    pub absent: Absent,
 }
 
 fn default_seed() -> u64 {
@@ -233,26 +366,39 @@ impl Sensors {
                 rate_hz: 1.0,
                 latency_s: 0.0,
                 dropout: 0.05,
+                wander_sigma_m: 0.0,
+                wander_tau_s: 0.0,
             }),
             heading: Some(HeadingSensor {
                 sigma_deg: 0.1,
                 rate_hz: 10.0,
                 latency_s: 0.0,
+                bias_deg: 0.0,
             }),
             rot: Some(RotSensor {
                 sigma_deg_s: 0.02,
                 rate_hz: 10.0,
+                bias_deg_s: 0.0,
             }),
             log: Some(LogSensor {
                 sigma_mps: 0.05,
                 rate_hz: 1.0,
+                bias_mps: 0.0,
+                bias_transverse_mps: 0.0,
             }),
+            waves: None,
+            absent: Absent(0),
         }
     }
 
     /// Whether every instrument is exact (no table, or a table with no instrument).
     pub fn is_exact(&self) -> bool {
-        self.gnss.is_none() && self.heading.is_none() && self.rot.is_none() && self.log.is_none()
+        self.gnss.is_none()
+            && self.heading.is_none()
+            && self.rot.is_none()
+            && self.log.is_none()
+            && self.waves.is_none()
+            && self.absent.is_empty()
     }
 
     /// Checks every field against its allowed range.
@@ -264,19 +410,95 @@ impl Sensors {
             rate("sensors.gnss.rate_hz", g.rate_hz)?;
             latency("sensors.gnss.latency_s", g.latency_s, g.rate_hz)?;
             check_range("sensors.gnss.dropout", g.dropout, 0.0, 1.0, false)?;
+            check_range(
+                "sensors.gnss.wander_sigma_m",
+                g.wander_sigma_m,
+                0.0,
+                1000.0,
+                false,
+            )?;
+            if g.wander_sigma_m > 0.0 {
+                check_range("sensors.gnss.wander_tau_s", g.wander_tau_s, 0.0, 1e6, true)?;
+            } else {
+                check_range("sensors.gnss.wander_tau_s", g.wander_tau_s, 0.0, 1e6, false)?;
+            }
         }
         if let Some(h) = &self.heading {
             check_range("sensors.heading.sigma_deg", h.sigma_deg, 0.0, 180.0, false)?;
             rate("sensors.heading.rate_hz", h.rate_hz)?;
             latency("sensors.heading.latency_s", h.latency_s, h.rate_hz)?;
+            check_range("sensors.heading.bias_deg", h.bias_deg, -180.0, 180.0, false)?;
         }
         if let Some(r) = &self.rot {
             check_range("sensors.rot.sigma_deg_s", r.sigma_deg_s, 0.0, 100.0, false)?;
             rate("sensors.rot.rate_hz", r.rate_hz)?;
+            check_range("sensors.rot.bias_deg_s", r.bias_deg_s, -100.0, 100.0, false)?;
         }
         if let Some(l) = &self.log {
             check_range("sensors.log.sigma_mps", l.sigma_mps, 0.0, 100.0, false)?;
             rate("sensors.log.rate_hz", l.rate_hz)?;
+            check_range("sensors.log.bias_mps", l.bias_mps, -100.0, 100.0, false)?;
+            check_range(
+                "sensors.log.bias_transverse_mps",
+                l.bias_transverse_mps,
+                -100.0,
+                100.0,
+                false,
+            )?;
+        }
+        if let Some(w) = &self.waves {
+            check_range(
+                "sensors.waves.position_sigma_m",
+                w.position_sigma_m,
+                0.0,
+                100.0,
+                false,
+            )?;
+            check_range(
+                "sensors.waves.heading_sigma_deg",
+                w.heading_sigma_deg,
+                0.0,
+                30.0,
+                false,
+            )?;
+            check_range(
+                "sensors.waves.period_min_s",
+                w.period_min_s,
+                0.0,
+                1000.0,
+                true,
+            )?;
+            check_range(
+                "sensors.waves.period_max_s",
+                w.period_max_s,
+                w.period_min_s,
+                1000.0,
+                false,
+            )?;
+            check_range(
+                "sensors.waves.components",
+                w.components as f64,
+                1.0,
+                MAX_WAVE_COMPONENTS as f64,
+                false,
+            )?;
+        }
+        for (name, bit) in instrument::NAMES {
+            let table = match bit {
+                instrument::GNSS => self.gnss.is_some(),
+                instrument::HEADING => self.heading.is_some(),
+                instrument::ROT => self.rot.is_some(),
+                _ => self.log.is_some(),
+            };
+            if self.absent.contains(bit) && table {
+                return Err(ConfigError::Invalid {
+                    field: "sensors.absent".into(),
+                    reason: format!(
+                        "{name:?} is listed absent and also has a [sensors.{name}] table: \
+                         remove one"
+                    ),
+                });
+            }
         }
         Ok(())
     }
@@ -303,6 +525,40 @@ pub struct Scenario {
     /// What the instruments report (absent: the exact state).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sensors: Option<Sensors>,
+    /// Constant environmental loads (a steady wind, a mean wave drift force, a towed
+    /// load): `[[force]]` tables, summed.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub force: Vec<ConstantForce>,
+}
+
+/// `[[force]]`: a steady load on the ship, prime-system force/moment scaled on U0² like
+/// the disturbance harmonics (fy = 3e-4 is roughly a 9–15 m/s beam wind on the Mariner).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ConstantForce {
+    /// Surge force (prime).
+    #[serde(default)]
+    pub fx: f64,
+    /// Sway force (prime), positive to starboard.
+    #[serde(default)]
+    pub fy: f64,
+    /// Yaw moment (prime), positive turning to starboard.
+    #[serde(default)]
+    pub mz: f64,
+}
+
+impl ConstantForce {
+    /// The load as a harmonic of frequency 0 (amplitude · sin(π/2)), which the plant's
+    /// disturbance sum already integrates.
+    pub fn as_harmonic(&self) -> Harmonic {
+        Harmonic {
+            fx: self.fx,
+            fy: self.fy,
+            mz: self.mz,
+            omega: 0.0,
+            phase_rad: std::f64::consts::FRAC_PI_2,
+        }
+    }
 }
 
 /// Names of the built-in scenarios.
@@ -339,6 +595,7 @@ impl Scenario {
             current_change: Vec::new(),
             disturbance: Vec::new(),
             sensors: None,
+            force: Vec::new(),
         };
         match name {
             "dp-calm" => Some(calm),
@@ -489,6 +746,11 @@ impl Scenario {
         }
         if let Some(sensors) = &self.sensors {
             sensors.validate()?;
+        }
+        for (k, f) in self.force.iter().enumerate() {
+            for (name, v) in [("fx", f.fx), ("fy", f.fy), ("mz", f.mz)] {
+                check_range(&format!("force[{k}].{name}"), v, -0.01, 0.01, false)?;
+            }
         }
         for (k, d) in self.disturbance.iter().enumerate() {
             for (name, v) in [("fx", d.fx), ("fy", d.fy), ("mz", d.mz)] {

@@ -9,6 +9,7 @@ use crate::sim;
 use controller::arma::{ArmaConfig, InputResponse};
 use controller::cost::{intermediate_heading, phi, CostWeights};
 use controller::guidance::look_ahead;
+use controller::observer::{ObserverConfig, ObserverMode};
 use controller::optimiser::Search;
 use shared::config::check_range;
 use shared::{Scenario, VesselConfig};
@@ -82,6 +83,173 @@ pub struct SimArgs {
     /// Write figures (path with heading marks, rudder and thrust, x, y, ψ) into DIR.
     #[arg(long, value_name = "DIR")]
     pub plots: Option<PathBuf>,
+    /// Which quantities the keeper takes from the DP observer's estimate: `fill` (the
+    /// default: missing and held ones) or `filter` (every noisy one).
+    #[arg(long, value_enum, default_value_t = ObserverMode::Fill)]
+    pub observer: ObserverMode,
+    /// Run the scenario once per sensor seed in A-B (inclusive; the scenario needs a
+    /// `[sensors]` table) and print each seed's figures and their median and worst.
+    #[arg(long, value_name = "A-B", value_parser = parse_seeds)]
+    pub seeds: Option<(u64, u64)>,
+}
+
+/// Parses `--seeds A-B` (A ≤ B, at most 10 000 seeds).
+fn parse_seeds(v: &str) -> Result<(u64, u64), String> {
+    let bad =
+        || format!("--seeds: expected A-B with integers 0 ≤ A ≤ B and B − A < 10000, got {v:?}");
+    let (a, b) = v.split_once('-').ok_or_else(bad)?;
+    let (a, b): (u64, u64) = (
+        a.trim().parse().map_err(|_| bad())?,
+        b.trim().parse().map_err(|_| bad())?,
+    );
+    if a > b || b - a >= 10_000 {
+        return Err(bad());
+    }
+    Ok((a, b))
+}
+
+/// Median and worst (largest) of `v`.
+fn median_worst(v: &mut [f64]) -> (f64, f64) {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n == 0 {
+        return (f64::NAN, f64::NAN);
+    }
+    let med = if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    };
+    (med, v[n - 1])
+}
+
+/// The figures of one run that the seed summary reports, per seed.
+fn seed_row(
+    seed: u64,
+    q: &crate::metrics::Quality,
+    length_m: f64,
+    lost: usize,
+) -> serde_json::Value {
+    serde_json::json!({
+        "seed": seed,
+        "hold_rms_pos_err_L": q.hold_rms_pos_err_l,
+        "hold_rms_pos_err_m": q.hold_rms_pos_err_l * length_m,
+        "hold_max_pos_err_L": q.hold_max_pos_err_l,
+        "hold_max_heading_err_deg": q.hold_max_heading_err_deg,
+        "settling_time": q.settling_time,
+        "rudder_reversals": q.rudder_reversals,
+        "thrust_total_variation": q.thrust_total_variation,
+        "thrust_at_limit_share": q.thrust_at_limit_share,
+        "reference_lost_steps": lost,
+    })
+}
+
+/// `--seeds`: the scenario once per seed, each seed's figures, then median and worst.
+fn run_seeds(
+    a: &SimArgs,
+    sc: &Scenario,
+    vessel: &VesselConfig,
+    tuning: Tuning,
+    arma: &ArmaConfig,
+    (from, to): (u64, u64),
+) -> Result<(), CliError> {
+    let Some(sensors) = sc.sensors else {
+        return Err(CliError::BadInput(format!(
+            "--seeds: scenario {} has no [sensors] table, so there is no seed to vary",
+            sc.scenario.name
+        )));
+    };
+    let length_m = vessel.units().length_m;
+    let mut rows = Vec::new();
+    let mut name = "";
+    for seed in from..=to {
+        let sc = Scenario {
+            sensors: Some(shared::scenario::Sensors { seed, ..sensors }),
+            ..sc.clone()
+        };
+        let mut keeper = build_with(a.controller, &sc, vessel, tuning, arma.clone())?;
+        name = keeper.name();
+        let r =
+            sim::run(&sc, vessel, keeper.as_mut()).map_err(|e| CliError::Failed(e.to_string()))?;
+        let lost = r
+            .decisions
+            .iter()
+            .filter(|d| d.rejection == shared::sample::rejection::REFERENCE_LOST)
+            .count();
+        let row = seed_row(seed, &r.quality, length_m, lost);
+        if a.json {
+            println!("{row}");
+        }
+        rows.push(row);
+    }
+    let keys = [
+        "hold_rms_pos_err_L",
+        "hold_rms_pos_err_m",
+        "hold_max_pos_err_L",
+        "rudder_reversals",
+        "thrust_total_variation",
+        "thrust_at_limit_share",
+        "reference_lost_steps",
+    ];
+    let mut summary = serde_json::json!({
+        "summary": true,
+        "scenario": sc.scenario.name,
+        "controller": name,
+        "observer": format!("{:?}", a.observer).to_lowercase(),
+        "seeds": format!("{from}-{to}"),
+        "runs": rows.len(),
+    });
+    for k in keys {
+        let mut v: Vec<f64> = rows.iter().filter_map(|r| r[k].as_f64()).collect();
+        let (med, worst) = median_worst(&mut v);
+        summary[k] = serde_json::json!({"median": med, "worst": worst});
+    }
+    if a.json {
+        println!("{summary}");
+    } else {
+        println!(
+            "{name} on {} over sensor seeds {from}-{to} (observer {})",
+            sc.scenario.name, summary["observer"]
+        );
+        println!(
+            "{:>6} {:>10} {:>8} {:>10} {:>9} {:>9} {:>8} {:>6}",
+            "seed",
+            "hold RMS L",
+            "RMS m",
+            "hold max L",
+            "reversals",
+            "thrust TV",
+            "at limit",
+            "lost"
+        );
+        for r in &rows {
+            println!(
+                "{:>6} {:>10.4} {:>8.2} {:>10.4} {:>9} {:>9.3} {:>8.3} {:>6}",
+                r["seed"],
+                r["hold_rms_pos_err_L"].as_f64().unwrap_or(f64::NAN),
+                r["hold_rms_pos_err_m"].as_f64().unwrap_or(f64::NAN),
+                r["hold_max_pos_err_L"].as_f64().unwrap_or(f64::NAN),
+                r["rudder_reversals"],
+                r["thrust_total_variation"].as_f64().unwrap_or(f64::NAN),
+                r["thrust_at_limit_share"].as_f64().unwrap_or(f64::NAN),
+                r["reference_lost_steps"]
+            );
+        }
+        for (label, which) in [("median", "median"), ("worst", "worst")] {
+            let g = |k: &str| summary[k][which].as_f64().unwrap_or(f64::NAN);
+            println!(
+                "{label:>6} {:>10.4} {:>8.2} {:>10.4} {:>9.1} {:>9.3} {:>8.3} {:>6}",
+                g("hold_rms_pos_err_L"),
+                g("hold_rms_pos_err_m"),
+                g("hold_max_pos_err_L"),
+                g("rudder_reversals"),
+                g("thrust_total_variation"),
+                g("thrust_at_limit_share"),
+                g("reference_lost_steps")
+            );
+        }
+    }
+    Ok(())
 }
 
 /// The product's default horizon (`ArmaConfig::default().horizon`).
@@ -173,8 +341,15 @@ pub fn run(a: SimArgs) -> Result<(), CliError> {
             ResponseKind::Shadow => InputResponse::Shadow,
             ResponseKind::Network => InputResponse::Network,
         },
+        observer: ObserverConfig {
+            mode: a.observer,
+            ..ObserverConfig::default()
+        },
         ..ArmaConfig::default()
     };
+    if let Some(seeds) = a.seeds {
+        return run_seeds(&a, &sc, &vessel, tuning, &arma, seeds);
+    }
     let mut keeper = build_with(a.controller, &sc, &vessel, tuning, arma)?;
     let t_run = std::time::Instant::now();
     let r = sim::run(&sc, &vessel, keeper.as_mut()).map_err(|e| CliError::Failed(e.to_string()))?;
@@ -244,6 +419,13 @@ pub fn run(a: SimArgs) -> Result<(), CliError> {
         j["max_optimise_us"] = max_opt_us.into();
         j["mean_predict_us"] = mean_pred_us.into();
         j["run_wall_s"] = wall_s.into();
+        j["hold_rms_pos_err_m"] = (q.hold_rms_pos_err_l * vessel.units().length_m).into();
+        j["reference_lost_steps"] = r
+            .decisions
+            .iter()
+            .filter(|d| d.rejection == shared::sample::rejection::REFERENCE_LOST)
+            .count()
+            .into();
         println!("{j}");
     } else {
         println!(
@@ -270,6 +452,11 @@ pub fn run(a: SimArgs) -> Result<(), CliError> {
         println!("  mean pose error E       {:8.4}", q.mean_pose_error_e);
         println!("  max |rudder|            {:8.2} deg", q.max_abs_rudder_deg);
         println!("  rudder reversals        {:8}", q.rudder_reversals);
+        println!("  thrust total variation  {:8.3}", q.thrust_total_variation);
+        println!(
+            "  thrust at its limit     {:8.1} % of steps",
+            100.0 * q.thrust_at_limit_share
+        );
         println!("  mean realised Φ         {mean_phi:8.5}");
         println!("  evaluations per step    {mean_evals:8.1} (max {max_evals})");
         println!("  optimise time per step  {mean_opt_us:8.1} µs (max {max_opt_us:.1})");
