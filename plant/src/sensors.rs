@@ -90,6 +90,8 @@ struct Channel {
     dropout: f64,
     /// Constant reading errors (heading rad, rate rad/s, log m/s on both axes).
     bias: [f64; 2],
+    /// A scheduled outage `[start, end)` of validity times (s): readings lost.
+    outage: Option<(f64, f64)>,
     /// Index of the next reading (its validity time is `next · period`).
     next: u64,
     /// A reading taken but not yet delivered (latency < period: at most one).
@@ -183,13 +185,16 @@ impl SensorModel {
             sigma,
             dropout,
             bias,
+            outage: None,
             next: 0,
             pending: None,
         };
         Self {
             channels: [
-                cfg.gnss.map(|g| {
-                    ch(
+                cfg.gnss.map(|g| Channel {
+                    outage: (g.outage_s > 0.0)
+                        .then_some((g.outage_start_s, g.outage_start_s + g.outage_s)),
+                    ..ch(
                         Kind::Gnss,
                         g.rate_hz,
                         g.latency_s,
@@ -346,7 +351,8 @@ impl SensorModel {
                         }
                     }
                 };
-                if lost {
+                let in_outage = ch.outage.is_some_and(|(a, b)| (a..b).contains(&t));
+                if lost || in_outage {
                     continue;
                 }
                 if t + ch.latency_s <= t_s {
@@ -553,7 +559,7 @@ impl Instruments {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use shared::scenario::{GnssSensor, HeadingSensor};
+    use shared::scenario::{GnssSensor, HeadingSensor, LogSensor, RotSensor};
 
     fn truth(t: f64) -> StateSample {
         StateSample {
@@ -780,5 +786,197 @@ mod tests {
             }
         }
         assert!(stale > 100 && fresh > 100, "stale {stale} fresh {fresh}");
+    }
+
+    fn gnss(sigma_m: f64) -> GnssSensor {
+        GnssSensor {
+            sigma_m,
+            rate_hz: 1.0,
+            ..Default::default()
+        }
+    }
+
+    /// Catches an absent instrument that reports anyway, or a missing quantity whose
+    /// field leaks the truth: with the rate of turn and the log absent, every state
+    /// marks yaw rate, surge and sway missing, their fields are 0, the state stays
+    /// VALID (position and heading are there) and is not DEGRADED.
+    #[test]
+    fn absent_instruments_are_missing_and_never_report_the_truth() {
+        let cfg = Sensors {
+            gnss: Some(gnss(1.0)),
+            heading: Some(HeadingSensor {
+                sigma_deg: 0.1,
+                rate_hz: 10.0,
+                ..Default::default()
+            }),
+            absent: Absent(instrument::ROT | instrument::LOG),
+            ..Default::default()
+        };
+        let all_missing = quantity::YAW_RATE | quantity::SURGE | quantity::SWAY;
+        for (k, s) in run(&cfg, 100, 0.834).iter().enumerate() {
+            assert_eq!(s.missing, all_missing, "tick {k}");
+            assert_eq!((s.r, s.u, s.v), (0.0, 0.0, 0.0), "tick {k}");
+            assert_ne!(s.flags & state_flags::VALID, 0);
+            assert_eq!(s.flags & state_flags::DEGRADED, 0);
+            assert_eq!(s.gnss_quality, 1);
+        }
+    }
+
+    /// Catches held readings reported as fresh and wrong ages: a 1 Hz GNSS read every
+    /// 0.25 s is measured on one tick in four and held on the other three, with the age
+    /// of its fix.
+    #[test]
+    fn held_readings_carry_their_age() {
+        let cfg = Sensors {
+            gnss: Some(gnss(0.0)),
+            ..Default::default()
+        };
+        let states = run(&cfg, 40, 0.25);
+        for (k, s) in states.iter().enumerate() {
+            let t = k as f64 * 0.25;
+            let age = t - t.floor();
+            assert!((f64::from(s.age_position_s) - age).abs() < 1e-6, "tick {k}");
+            assert_eq!(s.held & quantity::POSITION != 0, k % 4 != 0, "tick {k}");
+        }
+    }
+
+    /// Catches biases not applied (or applied to the wrong instrument): the mean error
+    /// of each instrument is its configured bias.
+    #[test]
+    fn instrument_biases_are_the_mean_errors() {
+        let cfg = Sensors {
+            seed: 4,
+            heading: Some(HeadingSensor {
+                sigma_deg: 0.1,
+                rate_hz: 1.0,
+                bias_deg: 0.5,
+                ..Default::default()
+            }),
+            rot: Some(RotSensor {
+                sigma_deg_s: 0.01,
+                rate_hz: 1.0,
+                bias_deg_s: -0.05,
+            }),
+            log: Some(LogSensor {
+                sigma_mps: 0.05,
+                rate_hz: 1.0,
+                bias_mps: 0.2,
+                bias_transverse_mps: -0.1,
+            }),
+            ..Default::default()
+        };
+        let mut ins = Instruments::new(&cfg);
+        let n = 5000;
+        let mut e = [0.0; 4];
+        for k in 0..n {
+            let t = truth(k as f64);
+            let o = ins.observe(&t);
+            e[0] += o.psi - t.psi;
+            e[1] += o.r - t.r;
+            e[2] += o.u - t.u;
+            e[3] += o.v - t.v;
+        }
+        let m: Vec<f64> = e.iter().map(|x| x / n as f64).collect();
+        assert!((m[0].to_degrees() - 0.5).abs() < 0.01, "{m:?}");
+        assert!((m[1].to_degrees() + 0.05).abs() < 0.002, "{m:?}");
+        assert!(
+            (m[2] - 0.2).abs() < 0.005 && (m[3] + 0.1).abs() < 0.005,
+            "{m:?}"
+        );
+    }
+
+    /// Catches a GNSS wander that is white (no correlation) or of the wrong size: the
+    /// error of a receiver with only the wander has the configured σ, and its lag-1
+    /// autocorrelation at 1 Hz is exp(−1/τ).
+    #[test]
+    fn gnss_wander_is_gauss_markov_with_its_sigma_and_time_constant() {
+        let cfg = Sensors {
+            seed: 11,
+            gnss: Some(GnssSensor {
+                wander_sigma_m: 2.0,
+                wander_tau_s: 20.0,
+                ..gnss(0.0)
+            }),
+            ..Default::default()
+        };
+        let mut ins = Instruments::new(&cfg);
+        let errs: Vec<f64> = (0..40_000)
+            .map(|k| {
+                let t = truth(k as f64);
+                ins.observe(&t).x - t.x
+            })
+            .collect();
+        let n = errs.len() as f64;
+        let var = errs.iter().map(|e| e * e).sum::<f64>() / n;
+        let lag1 = errs.windows(2).map(|w| w[0] * w[1]).sum::<f64>() / (n - 1.0) / var;
+        assert!((var.sqrt() - 2.0).abs() < 0.15, "sd {}", var.sqrt());
+        assert!((lag1 - (-1.0f64 / 20.0).exp()).abs() < 0.02, "lag-1 {lag1}");
+    }
+
+    /// Catches wave motion of the wrong size, missing from the heading, or leaking into
+    /// the instruments it does not touch: the position and heading errors have the
+    /// configured σ; the yaw rate (exact) is untouched.
+    #[test]
+    fn wave_motion_has_its_sigma() {
+        let cfg = Sensors {
+            seed: 2,
+            gnss: Some(gnss(0.0)),
+            heading: Some(HeadingSensor {
+                rate_hz: 1.0,
+                ..Default::default()
+            }),
+            waves: Some(WaveMotion {
+                position_sigma_m: 1.5,
+                heading_sigma_deg: 0.4,
+                period_min_s: 5.0,
+                period_max_s: 20.0,
+                components: 8,
+            }),
+            ..Default::default()
+        };
+        let mut ins = Instruments::new(&cfg);
+        let (mut ex2, mut eh2, n) = (0.0, 0.0, 20_000);
+        for k in 0..n {
+            let t = truth(k as f64 * 0.37);
+            let o = ins.observe(&t);
+            assert_eq!(o.r, t.r);
+            ex2 += (o.x - t.x).powi(2);
+            eh2 += (o.psi - t.psi).powi(2);
+        }
+        let sx = (ex2 / n as f64).sqrt();
+        let sh = (eh2 / n as f64).sqrt().to_degrees();
+        assert!((sx - 1.5).abs() < 0.15, "position sd {sx}");
+        assert!((sh - 0.4).abs() < 0.04, "heading sd {sh}");
+    }
+
+    /// Catches a scheduled outage ignored or misplaced: no fix valid inside it arrives,
+    /// every other one does, and the state's position age grows through it.
+    #[test]
+    fn a_scheduled_outage_loses_exactly_its_fixes() {
+        let cfg = Sensors {
+            gnss: Some(GnssSensor {
+                outage_start_s: 10.0,
+                outage_s: 5.0,
+                ..gnss(0.0)
+            }),
+            ..Default::default()
+        };
+        let mut m = SensorModel::new(&cfg);
+        let mut got = Vec::new();
+        for k in 0..=30 {
+            let t = k as f64;
+            m.advance(t, &truth(t), |r| got.push(r.t()));
+        }
+        let expected: Vec<f64> = (0..=30)
+            .map(f64::from)
+            .filter(|t| !(10.0..15.0).contains(t))
+            .collect();
+        assert_eq!(got, expected);
+        let mut ins = Instruments::new(&cfg);
+        let ages: Vec<f32> = (0..20)
+            .map(|k| ins.observe(&truth(k as f64)).age_position_s)
+            .collect();
+        assert_eq!(ages[14], 5.0);
+        assert_eq!(ages[15], 0.0);
     }
 }

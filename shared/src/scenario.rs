@@ -168,6 +168,14 @@ pub struct GnssSensor {
     /// Correlation time of the wandering error (s); required (> 0) with `wander_sigma_m`.
     #[serde(default)]
     pub wander_tau_s: f64,
+    /// Start of a scheduled outage (s of simulated time): every fix valid in
+    /// `[outage_start_s, outage_start_s + outage_s)` is lost (a receiver lost behind a
+    /// crane, a jammed or failed reference).
+    #[serde(default)]
+    pub outage_start_s: f64,
+    /// Length of the scheduled outage (s); 0: none.
+    #[serde(default)]
+    pub outage_s: f64,
 }
 
 /// `[sensors.heading]`: a gyro compass.
@@ -368,6 +376,8 @@ impl Sensors {
                 dropout: 0.05,
                 wander_sigma_m: 0.0,
                 wander_tau_s: 0.0,
+                outage_start_s: 0.0,
+                outage_s: 0.0,
             }),
             heading: Some(HeadingSensor {
                 sigma_deg: 0.1,
@@ -417,6 +427,14 @@ impl Sensors {
                 1000.0,
                 false,
             )?;
+            check_range(
+                "sensors.gnss.outage_start_s",
+                g.outage_start_s,
+                0.0,
+                1e9,
+                false,
+            )?;
+            check_range("sensors.gnss.outage_s", g.outage_s, 0.0, 1e9, false)?;
             if g.wander_sigma_m > 0.0 {
                 check_range("sensors.gnss.wander_tau_s", g.wander_tau_s, 0.0, 1e6, true)?;
             } else {

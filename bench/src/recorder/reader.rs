@@ -487,76 +487,17 @@ mod tests {
         assert!(matches!(e, RunLogError::BadHeader { .. }), "{e}");
     }
 
-    /// Catches the sample encoding drifting from format version 2: a log written by the
-    /// version-2 build (committed fixture, with the old mirror structs) must read with
-    /// every field in place.
+    /// Catches an old log read with the new state layout (silently misreading every
+    /// state): a log written by the version-2 build (committed fixture) is refused, and
+    /// the message names its version and the versions this build reads.
     #[test]
-    fn a_version_2_log_still_reads() {
+    fn an_old_version_log_is_refused_naming_both_versions() {
         let bytes = include_bytes!("testdata/v2.dplog");
         assert_eq!(u16::from_le_bytes([bytes[5], bytes[6]]), 2);
-        let log = read_log_from(&bytes[..], "v2.dplog").unwrap();
-        assert_eq!(log.version, 2);
-        assert!(!log.truncated);
-        assert_eq!(log.header.instance, "fixture-v2");
-        assert_eq!(log.header.period_ns, 5_000_000);
-        assert_eq!(log.header.realtime.pinned, Knob::applied("cpu 1"));
-        let s = log.states[0];
-        assert_eq!(
-            (s.t_sim, s.t_pub_ns, s.x, s.y, s.psi, s.u, s.v, s.r),
-            (0.5, 11, 1.25, -2.5, 0.125, 1.0, 0.25, -0.5)
-        );
-        assert_eq!(
-            (
-                s.rudder,
-                s.thrust,
-                s.wake_late_ns,
-                s.consecutive_misses,
-                s.flags
-            ),
-            (0.1, 0.2, 7, 3, 5)
-        );
-        let c = log.commands[0];
-        assert_eq!(
-            (
-                c.t_state_pub_ns,
-                c.t_state_recv_ns,
-                c.t_cmd_pub_ns,
-                c.rudder,
-                c.thrust,
-                c.mode
-            ),
-            (11, 12, 13, -0.1, 0.3, 1)
-        );
-        let t = log.timings[0];
-        assert_eq!(
-            (
-                t.train_ns,
-                t.predict_ns,
-                t.optimise_ns,
-                t.core_ns,
-                t.core_cpu_ns,
-                t.wait_start_ns,
-                t.optimiser_iterations
-            ),
-            (1, 2, 3, 4, 5, 6, 7)
-        );
-        let k = log.ticks[0];
-        assert_eq!(
-            (
-                k.due_ns,
-                k.wake_ns,
-                k.state_pub_ns,
-                k.deadline_ns,
-                k.cmd_recv_ns,
-                k.wait_end_ns,
-                k.rudder,
-                k.thrust
-            ),
-            (100, 101, 102, 4_000_100, 103, 104, -0.1, 0.3)
-        );
-        assert_eq!(log.gaps, vec![(LogTopic::State, 1, 1)]);
-        assert_eq!(log.dropped, vec![(LogTopic::Tick, 1)]);
-        assert_eq!(log.end.map(|e| e.records), Some(6));
+        let e = read_log_from(&bytes[..], "v2.dplog").unwrap_err();
+        assert!(matches!(e, RunLogError::BadVersion { found: 2, .. }), "{e}");
+        let msg = e.to_string();
+        assert!(msg.contains("version 2") && msg.contains("4-4"), "{msg}");
     }
 
     /// Catches a version-2 log being allowed to hold version-3 records (a mislabelled

@@ -1,11 +1,11 @@
 //! The run log's on-disk schema: magic, format version, the header, the record kinds,
 //! and the errors of reading and writing them.
 //!
-//! # File format (version 3)
+//! # File format (version 4)
 //!
 //! ```text
 //! b"DPLOG"                      5 bytes magic
-//! u16 little endian             format version (FORMAT_VERSION = 3)
+//! u16 little endian             format version (FORMAT_VERSION = 4)
 //! u32 LE length + postcard      Header
 //! u32 LE length + postcard      Record      (repeated)
 //! u32 LE length + postcard      Record::End (trailer, written on a clean stop)
@@ -21,8 +21,12 @@
 //!
 //! * 2: header, the four samples, `Dropped`, `SeqGap`, `End`.
 //! * 3: adds [`Record::Description`] (a process's run description as JSON). Every
-//!   version-2 log is a valid version-3 log, so both are read ([`READABLE_VERSIONS`]);
-//!   any other version is refused with [`RunLogError::BadVersion`], which names it.
+//!   version-2 log is a valid version-3 log.
+//! * 4: the state sample's per-quantity contract (`StateSample/v2`: `missing`, `held`,
+//!   the ages, GNSS quality, time source). A state of version 2 or 3 does not decode as
+//!   one of version 4, so only version 4 is read ([`READABLE_VERSIONS`]); any other
+//!   version is refused with [`RunLogError::BadVersion`], which names it and the
+//!   versions this build reads.
 
 use serde::{Deserialize, Serialize};
 
@@ -33,9 +37,9 @@ use shared::{CommandSample, StateSample, TickSample, TimingSample};
 /// Magic bytes at the start of every run log.
 pub const MAGIC: &[u8; 5] = b"DPLOG";
 /// The format version this build writes.
-pub const FORMAT_VERSION: u16 = 3;
+pub const FORMAT_VERSION: u16 = 4;
 /// The format versions this build reads.
-pub const READABLE_VERSIONS: std::ops::RangeInclusive<u16> = 2..=3;
+pub const READABLE_VERSIONS: std::ops::RangeInclusive<u16> = 4..=4;
 /// Largest header accepted (bytes): a scenario and a config, far below this.
 pub const MAX_HEADER_LEN: u32 = 16 << 20;
 /// Largest record accepted (bytes); sample records are ~100 bytes, descriptions a few kB.
