@@ -1,7 +1,9 @@
 //! What one framed sentence says: the sentence-level parsers.
 //!
 //! GGA, RMC, GNS, GLL, VTG, VHW and HDT are parsed by the `nmea` crate (AeroRust);
-//! THS, HDG, ROT, VBW and RSA, which it does not cover, are parsed here. Either way the
+//! THS, HDG, ROT, VBW and RSA, which it does not cover, are parsed here. Latitude and
+//! longitude are read from the raw fields by [`lat_lon_fields`] (field widths and minutes
+//! checked), not taken from the crate. Either way the
 //! result is one [`Decoded`] (plain data, no heap), or a [`SentenceError`] saying why the
 //! sentence gives no usable data: its status/quality/mode field says invalid (or its
 //! required fields are empty), its fields do not parse or are out of range, or we do not
@@ -321,11 +323,71 @@ fn opt_range(v: Option<f64>, lo: f64, hi: f64) -> Result<Option<f64>> {
 /// Speeds above this (kn) are taken as corrupt.
 const MAX_SPEED_KN: f64 = 100.0;
 
-fn lat_lon(lat: Option<f64>, lon: Option<f64>) -> Result<(f64, f64)> {
-    match (lat, lon) {
-        (Some(lat), Some(lon)) => Ok((in_range(lat, -90.0, 90.0)?, in_range(lon, -180.0, 180.0)?)),
-        _ => Err(SentenceError::InvalidStatus),
+/// One coordinate in NMEA's fixed-width form: `deg_digits` digits of degrees, two of
+/// whole minutes, then an optional `.` and decimal minutes (`ddmm.mmm` for latitude,
+/// `dddmm.mmm` for longitude). Minutes must be below 60 and the result at most `max`.
+///
+/// gpsd 3.22 (`do_lat_lon`) checks none of this: it reads the field as a number and
+/// takes the hundreds as degrees, so a longitude sent without its leading zero
+/// (`1131.000` for 11°31′) still reads as 11.52° there, and `4875.0` as 48° 75′. The
+/// `nmea` crate instead takes a fixed three degree digits and reads the same
+/// `1131.000` as 113.02°. A field of the wrong width is ambiguous between those two
+/// readings, so it is rejected here as malformed rather than guessed; minutes of 60 or
+/// more are rejected too (no receiver sends them; they mean a corrupt field).
+fn coordinate(text: &str, deg_digits: usize, max: f64) -> Result<f64> {
+    let b = text.as_bytes();
+    let int_len = b.iter().position(|&c| c == b'.').unwrap_or(b.len());
+    if int_len != deg_digits + 2
+        || !b[..int_len].iter().all(u8::is_ascii_digit)
+        || !b[int_len..].iter().skip(1).all(u8::is_ascii_digit)
+    {
+        return Err(SentenceError::Malformed);
     }
+    let deg: f64 = text[..deg_digits]
+        .parse()
+        .map_err(|_| SentenceError::Malformed)?;
+    let minutes_text = &text[deg_digits..];
+    let minutes: f64 = minutes_text
+        .strip_suffix('.')
+        .unwrap_or(minutes_text)
+        .parse()
+        .map_err(|_| SentenceError::Malformed)?;
+    if !(0.0..60.0).contains(&minutes) {
+        return Err(SentenceError::Malformed);
+    }
+    in_range(deg + minutes / 60.0, 0.0, max)
+}
+
+/// Latitude and longitude from their four fields (`ddmm.mmm,N,dddmm.mmm,E`), signed
+/// north and east positive. `Ok(None)` when any of the four is empty (no position, as in
+/// gpsd); a coordinate of the wrong width, minutes ≥ 60, a value beyond 90°/180° or a
+/// hemisphere other than N/S, E/W is malformed (see [`coordinate`]).
+pub fn lat_lon_fields(lat: &str, ns: &str, lon: &str, ew: &str) -> Result<Option<(f64, f64)>> {
+    if lat.is_empty() || ns.is_empty() || lon.is_empty() || ew.is_empty() {
+        return Ok(None);
+    }
+    let lat_deg = coordinate(lat, 2, 90.0)?;
+    let lon_deg = coordinate(lon, 3, 180.0)?;
+    let lat_deg = match ns {
+        "N" => lat_deg,
+        "S" => -lat_deg,
+        _ => return Err(SentenceError::Malformed),
+    };
+    let lon_deg = match ew {
+        "E" => lon_deg,
+        "W" => -lon_deg,
+        _ => return Err(SentenceError::Malformed),
+    };
+    Ok(Some((lat_deg, lon_deg)))
+}
+
+/// [`lat_lon_fields`] on four consecutive fields starting at `first`; no position is
+/// [`SentenceError::InvalidStatus`] (no data).
+fn lat_lon_at(fields: &str, first: usize) -> Result<(f64, f64)> {
+    let mut it = fields.split(',').skip(first);
+    let mut next = || it.next().unwrap_or("");
+    let (lat, ns, lon, ew) = (next(), next(), next(), next());
+    lat_lon_fields(lat, ns, lon, ew)?.ok_or(SentenceError::InvalidStatus)
 }
 
 /// `Invalid` → error; estimated/manual → degraded; the rest (GPS, DGPS, PPS, RTK, float
@@ -346,11 +408,9 @@ fn normalise_heading(deg: f64) -> Result<f64> {
 /// A position-only fix (GGA, GNS, GLL): time of day, checked lat/lon, no speed or course.
 fn position_fix(
     time: Option<NaiveTime>,
-    lat: Option<f64>,
-    lon: Option<f64>,
+    (lat_deg, lon_deg): (f64, f64),
     degraded: bool,
 ) -> Result<(Option<f64>, Data)> {
-    let (lat_deg, lon_deg) = lat_lon(lat, lon)?;
     Ok((
         seconds_of(time),
         Data::Fix {
@@ -384,8 +444,9 @@ fn parse_with_nmea_crate(frame: &Frame<'_>, kind: SentenceKind) -> Result<(Optio
     let parsed = nmea::parse_str(text).map_err(|_| SentenceError::Malformed)?;
     match (kind, parsed) {
         (SentenceKind::Gga, ParseResult::GGA(g)) => {
+            let position = lat_lon_at(frame.fields, 1);
             let degraded = fix_quality(g.fix_type)?;
-            position_fix(g.fix_time, g.latitude, g.longitude, degraded)
+            position_fix(g.fix_time, position?, degraded)
         }
         (SentenceKind::Rmc, ParseResult::RMC(r)) => {
             use nmea::sentences::rmc::{RmcNavigationStatus, RmcStatusOfFix};
@@ -397,7 +458,7 @@ fn parse_with_nmea_crate(frame: &Frame<'_>, kind: SentenceKind) -> Result<(Optio
                 return Err(SentenceError::InvalidStatus);
             }
             let degraded = matches!(r.faa_mode, Some(FaaMode::Estimated | FaaMode::Manual));
-            let (lat_deg, lon_deg) = lat_lon(r.lat, r.lon)?;
+            let (lat_deg, lon_deg) = lat_lon_at(frame.fields, 2)?;
             Ok((
                 seconds_of(r.fix_time),
                 Data::Fix {
@@ -415,8 +476,9 @@ fn parse_with_nmea_crate(frame: &Frame<'_>, kind: SentenceKind) -> Result<(Optio
             if g.nav_status == Some(NavigationStatus::NotValidForNavigation) {
                 return Err(SentenceError::InvalidStatus);
             }
+            let position = lat_lon_at(frame.fields, 1);
             let degraded = fix_quality(Some(FixType::from(g.faa_modes)))?;
-            position_fix(g.fix_time, g.lat, g.lon, degraded)
+            position_fix(g.fix_time, position?, degraded)
         }
         (SentenceKind::Gll, ParseResult::GLL(g)) => {
             use nmea::sentences::FaaMode;
@@ -424,7 +486,7 @@ fn parse_with_nmea_crate(frame: &Frame<'_>, kind: SentenceKind) -> Result<(Optio
                 return Err(SentenceError::InvalidStatus);
             }
             let degraded = matches!(g.faa_mode, Some(FaaMode::Estimated | FaaMode::Manual));
-            position_fix(g.fix_time, g.latitude, g.longitude, degraded)
+            position_fix(g.fix_time, lat_lon_at(frame.fields, 0)?, degraded)
         }
         (SentenceKind::Vtg, ParseResult::VTG(v)) => {
             // The crate drops VTG's mode indicator (field 9, NMEA 2.3+): read it here.
@@ -697,5 +759,63 @@ mod tests {
                 variation_deg: Some(-12.6)
             }
         );
+    }
+
+    /// Catches coordinates of the wrong width being read anyway: a longitude without its
+    /// leading zero (`1131.000`, which the `nmea` crate reads as 113.02° and gpsd as
+    /// 11.52°), a latitude with three degree digits, and minutes of 60 or more, in every
+    /// position sentence (RMC's lat/lon come from the crate otherwise).
+    #[test]
+    fn coordinates_must_have_their_fixed_widths_and_minutes_below_60() {
+        let framed = |body: &str| format!("${body}*{:02X}", checksum(body.as_bytes()));
+        // The `nmea` crate alone takes the short longitude as 113°: why we check here.
+        match nmea::parse_str(&framed("GPGLL,4807.038,N,1131.000,E,123519,A,A")) {
+            Ok(ParseResult::GLL(g)) => {
+                assert!((g.longitude.unwrap() - (113.0 + 1.0 / 60.0)).abs() < 1e-9)
+            }
+            other => panic!("crate behaviour changed: {other:?}"),
+        }
+        // The well-formed sentences are accepted, so each rejection below is the check.
+        for good in [
+            "$GPGGA,123519,4807.038,N,01131.000,E,1,08,0.9,545.4,M,46.9,M,,",
+            "$GPRMC,123519,A,4807.038,N,01131.000,E,0.5,54.7,191194,,",
+            "$GPGLL,4807.038,N,01131.000,E,123519,A,A",
+            "$GPGNS,123519,4807.038,N,01131.000,E,A,08,0.9,545.4,46.9,,,",
+            "$GPGLL,4807,N,01131,E,123519,A,A",
+            "$GPGLL,4807.,N,01131.,E,123519,A,A",
+        ] {
+            let d = parse_line(good).unwrap_or_else(|e| panic!("{good}: {e:?}"));
+            assert!(
+                matches!(d.data, Data::Fix { lat_deg, lon_deg, .. }
+                if (lat_deg - (48.0 + 7.038 / 60.0)).abs() < 1e-3
+                    && (lon_deg - (11.0 + 31.0 / 60.0)).abs() < 1e-3),
+                "{good}"
+            );
+        }
+        for bad in [
+            // Longitude missing its leading zero (two degree digits).
+            "$GPGGA,123519,4807.038,N,1131.000,E,1,08,0.9,545.4,M,46.9,M,,",
+            "$GPRMC,123519,A,4807.038,N,1131.000,E,0.5,54.7,191194,,",
+            "$GPGLL,4807.038,N,1131.000,E,123519,A,A",
+            "$GPGNS,123519,4807.038,N,1131.000,E,A,08,0.9,545.4,46.9,,,",
+            // Latitude with three degree digits, or one.
+            "$GPGLL,04807.038,N,01131.000,E,123519,A,A",
+            "$GPGLL,807.038,N,01131.000,E,123519,A,A",
+            // Minutes of 60 or more.
+            "$GPGLL,4860.000,N,01131.000,E,123519,A,A",
+            "$GPGLL,4807.038,N,01175.000,E,123519,A,A",
+            "$GPRMC,123519,A,4899.999,N,01131.000,E,0.5,54.7,191194,,",
+            // Signs, exponents, hemisphere letters.
+            "$GPGLL,-4807.03,N,01131.000,E,123519,A,A",
+            "$GPGLL,4807.038,N,01131.0e0,E,123519,A,A",
+            "$GPGLL,4807.038,X,01131.000,E,123519,A,A",
+            "$GPGLL,4807.038,N,01131.000,N,123519,A,A",
+            // Beyond the poles / the antimeridian.
+            "$GPGLL,9000.001,N,01131.000,E,123519,A,A",
+            "$GPGLL,4807.038,N,18000.001,E,123519,A,A",
+        ] {
+            assert_eq!(parse_line(bad), Err(SentenceError::Malformed), "{bad}");
+        }
+        assert!(parse_line("$GPGLL,9000.000,S,18000.000,W,123519,A,A").is_ok());
     }
 }
