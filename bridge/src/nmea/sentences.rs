@@ -1,9 +1,12 @@
 //! What one framed sentence says: the sentence-level parsers.
 //!
-//! GGA, RMC, GNS, GLL, VTG, VHW and HDT are parsed by the `nmea` crate (AeroRust);
-//! THS, HDG, ROT, VBW and RSA, which it does not cover, are parsed here. Latitude and
-//! longitude are read from the raw fields by [`lat_lon_fields`] (field widths and minutes
-//! checked), not taken from the crate. Either way the
+//! RMC, VTG, VHW and HDT are parsed by the `nmea` crate (AeroRust). GGA, GNS and GLL
+//! are parsed here, with gpsd 3.22's validity rules, because the crate gets them wrong
+//! or cannot read them: it takes a GGA with no satellites as a fix, rejects a GNS mode
+//! field of three or more characters (one per constellation) and an NMEA 2.0 GLL
+//! without a mode field, and fails on GGA quality codes above 8. THS, HDG, ROT, VBW and
+//! RSA, which it does not cover, are parsed here too. Latitude and longitude are always
+//! read from the raw fields by [`lat_lon_fields`] (field widths and minutes checked). Either way the
 //! result is one [`Decoded`] (plain data, no heap), or a [`SentenceError`] saying why the
 //! sentence gives no usable data: its status/quality/mode field says invalid (or its
 //! required fields are empty), its fields do not parse or are out of range, or we do not
@@ -13,7 +16,6 @@
 //! accepts `nan` and `inf`, and its lat/lon parser does not bound degrees or minutes.
 
 use chrono::{NaiveTime, Timelike};
-use nmea::sentences::FixType;
 use nmea::ParseResult;
 
 use super::line::{checksum, Frame};
@@ -21,13 +23,13 @@ use super::line::{checksum, Frame};
 /// The sentence types the bridge reads.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum SentenceKind {
-    /// GNSS fix data (`nmea` crate).
+    /// GNSS fix data (ours: gpsd's satellite-count and quality rules).
     Gga,
     /// Recommended minimum data (`nmea` crate).
     Rmc,
-    /// GNSS fix data, multi-constellation (`nmea` crate).
+    /// GNSS fix data, multi-constellation (ours: one mode character per system).
     Gns,
-    /// Geographic position (`nmea` crate).
+    /// Geographic position (ours: NMEA 2.0 GLL without a mode field too).
     Gll,
     /// Course and speed over ground (`nmea` crate).
     Vtg,
@@ -90,10 +92,7 @@ impl SentenceKind {
 
     /// Whether the `nmea` crate parses this type (otherwise this crate does).
     pub fn parsed_by_nmea_crate(self) -> bool {
-        matches!(
-            self,
-            Self::Gga | Self::Rmc | Self::Gns | Self::Gll | Self::Vtg | Self::Vhw | Self::Hdt
-        )
+        matches!(self, Self::Rmc | Self::Vtg | Self::Vhw | Self::Hdt)
     }
 }
 
@@ -230,10 +229,12 @@ pub fn parse(frame: &Frame<'_>) -> Result<Decoded> {
         return link_stamp(frame);
     }
     let kind = SentenceKind::from_formatter(&frame.kind).ok_or(SentenceError::Unsupported)?;
-    let (utc_s, data) = if kind.parsed_by_nmea_crate() {
-        parse_with_nmea_crate(frame, kind)?
-    } else {
-        (None, parse_ours(frame.fields, kind)?)
+    let (utc_s, data) = match kind {
+        _ if kind.parsed_by_nmea_crate() => parse_with_nmea_crate(frame, kind)?,
+        SentenceKind::Gga | SentenceKind::Gns | SentenceKind::Gll => {
+            parse_position(frame.fields, kind)?
+        }
+        _ => (None, parse_ours(frame.fields, kind)?),
     };
     Ok(Decoded {
         talker: frame.talker,
@@ -390,16 +391,6 @@ fn lat_lon_at(fields: &str, first: usize) -> Result<(f64, f64)> {
     lat_lon_fields(lat, ns, lon, ew)?.ok_or(SentenceError::InvalidStatus)
 }
 
-/// `Invalid` → error; estimated/manual → degraded; the rest (GPS, DGPS, PPS, RTK, float
-/// RTK, simulation) → valid.
-fn fix_quality(fix: Option<FixType>) -> Result<bool> {
-    match fix {
-        None | Some(FixType::Invalid) => Err(SentenceError::InvalidStatus),
-        Some(FixType::Estimated | FixType::Manual) => Ok(true),
-        Some(_) => Ok(false),
-    }
-}
-
 fn normalise_heading(deg: f64) -> Result<f64> {
     let deg = in_range(deg, 0.0, 360.0)?;
     Ok(if deg >= 360.0 { 0.0 } else { deg })
@@ -407,12 +398,12 @@ fn normalise_heading(deg: f64) -> Result<f64> {
 
 /// A position-only fix (GGA, GNS, GLL): time of day, checked lat/lon, no speed or course.
 fn position_fix(
-    time: Option<NaiveTime>,
+    utc_s: Option<f64>,
     (lat_deg, lon_deg): (f64, f64),
     degraded: bool,
 ) -> Result<(Option<f64>, Data)> {
     Ok((
-        seconds_of(time),
+        utc_s,
         Data::Fix {
             lat_deg,
             lon_deg,
@@ -443,11 +434,6 @@ fn parse_with_nmea_crate(frame: &Frame<'_>, kind: SentenceKind) -> Result<(Optio
     let text = std::str::from_utf8(&buf[..n]).map_err(|_| SentenceError::Malformed)?;
     let parsed = nmea::parse_str(text).map_err(|_| SentenceError::Malformed)?;
     match (kind, parsed) {
-        (SentenceKind::Gga, ParseResult::GGA(g)) => {
-            let position = lat_lon_at(frame.fields, 1);
-            let degraded = fix_quality(g.fix_type)?;
-            position_fix(g.fix_time, position?, degraded)
-        }
         (SentenceKind::Rmc, ParseResult::RMC(r)) => {
             use nmea::sentences::rmc::{RmcNavigationStatus, RmcStatusOfFix};
             use nmea::sentences::FaaMode;
@@ -470,23 +456,6 @@ fn parse_with_nmea_crate(frame: &Frame<'_>, kind: SentenceKind) -> Result<(Optio
                     variation_deg: opt_range(opt_f32(r.magnetic_variation)?, -180.0, 180.0)?,
                 },
             ))
-        }
-        (SentenceKind::Gns, ParseResult::GNS(g)) => {
-            use nmea::sentences::gns::NavigationStatus;
-            if g.nav_status == Some(NavigationStatus::NotValidForNavigation) {
-                return Err(SentenceError::InvalidStatus);
-            }
-            let position = lat_lon_at(frame.fields, 1);
-            let degraded = fix_quality(Some(FixType::from(g.faa_modes)))?;
-            position_fix(g.fix_time, position?, degraded)
-        }
-        (SentenceKind::Gll, ParseResult::GLL(g)) => {
-            use nmea::sentences::FaaMode;
-            if !g.valid || g.faa_mode == Some(FaaMode::DataNotValid) {
-                return Err(SentenceError::InvalidStatus);
-            }
-            let degraded = matches!(g.faa_mode, Some(FaaMode::Estimated | FaaMode::Manual));
-            position_fix(g.fix_time, lat_lon_at(frame.fields, 0)?, degraded)
         }
         (SentenceKind::Vtg, ParseResult::VTG(v)) => {
             // The crate drops VTG's mode indicator (field 9, NMEA 2.3+): read it here.
@@ -601,17 +570,194 @@ fn rudder(value: &str, status: &str) -> Result<Option<f64>> {
     Ok(if valid { v } else { None })
 }
 
-/// The sentences the `nmea` crate does not read.
-fn parse_ours(fields_text: &str, kind: SentenceKind) -> Result<Data> {
-    let mut fields = [""; 16];
+/// Splits the fields into `out` (more than 16 fields is malformed); returns how many.
+fn split_fields<'a>(fields_text: &'a str, out: &mut [&'a str; 16]) -> Result<usize> {
     let mut n = 0;
     for f in fields_text.split(',') {
-        if n == fields.len() {
+        if n == out.len() {
             return Err(SentenceError::Malformed);
         }
-        fields[n] = f;
+        out[n] = f;
         n += 1;
     }
+    Ok(n)
+}
+
+/// A UTC time of day, `hhmmss` with optional decimals, in seconds since midnight; empty
+/// is `None`. Hours ≥ 24, minutes ≥ 60 or seconds ≥ 61 (60 is a leap second) are
+/// malformed.
+fn utc_time(s: &str) -> Result<Option<f64>> {
+    if s.is_empty() {
+        return Ok(None);
+    }
+    let b = s.as_bytes();
+    let (Some(hms), frac) = (b.get(..6), &s[6.min(s.len())..]) else {
+        return Err(SentenceError::Malformed);
+    };
+    if !hms.iter().all(u8::is_ascii_digit)
+        || !(frac.is_empty()
+            || (frac.starts_with('.') && frac[1..].bytes().all(|c| c.is_ascii_digit())))
+    {
+        return Err(SentenceError::Malformed);
+    }
+    let two = |i: usize| f64::from((hms[i] - b'0') * 10 + (hms[i + 1] - b'0'));
+    let (h, m, sec) = (two(0), two(2), two(4));
+    if h >= 24.0 || m >= 60.0 || sec >= 61.0 {
+        return Err(SentenceError::Malformed);
+    }
+    let frac = if frac.len() > 1 {
+        frac.parse::<f64>().map_err(|_| SentenceError::Malformed)?
+    } else {
+        0.0
+    };
+    Ok(Some(h * 3600.0 + m * 60.0 + sec + frac))
+}
+
+/// A count (satellites): digits only; empty reads as 0, as gpsd's `atoi` does.
+fn count(s: &str) -> Result<u32> {
+    if s.is_empty() {
+        return Ok(0);
+    }
+    if s.len() > 3 || !s.bytes().all(|b| b.is_ascii_digit()) {
+        return Err(SentenceError::Malformed);
+    }
+    s.parse().map_err(|_| SentenceError::Malformed)
+}
+
+/// What a fix-status field says: a fix (degraded or not) or none.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum FixStatus {
+    /// A fix; `true` when estimated (dead reckoning) or manual: usable but degraded.
+    Fix(bool),
+    /// No fix.
+    NoFix,
+}
+
+/// GGA fix quality, as gpsd 3.22's `processGGA`: empty is no fix ("no data is no data");
+/// 0 no fix; 1 GPS, 2 DGPS, 3 PPS, 4 RTK, 5 float RTK, 8 simulator are fixes; 6 (dead
+/// reckoning) and 7 (manual input) are fixes, degraded here; any other number gpsd
+/// takes as "status unknown" and still uses the position, so it is a fix here too, but
+/// degraded. A field that is not a number is malformed (gpsd's `atoi` would read it as
+/// 0, no fix).
+fn gga_quality(q: &str) -> Result<FixStatus> {
+    if q.is_empty() {
+        return Ok(FixStatus::NoFix);
+    }
+    Ok(match count(q)? {
+        0 => FixStatus::NoFix,
+        1..=5 | 8 => FixStatus::Fix(false),
+        _ => FixStatus::Fix(true),
+    })
+}
+
+/// GGA needs this many satellites in use for a fix: gpsd 3.22's `processGGA` sets "no
+/// fix" below three, whatever the quality field says (an empty count reads as 0).
+pub const GGA_MIN_SATELLITES: u32 = 3;
+
+/// One FAA mode character (RMC/GLL/VTG/GNS, NMEA 2.3+), as gpsd 3.22's `faa_mode`:
+/// A autonomous, D differential, F float RTK, R RTK, P precise → fix; E estimated (dead
+/// reckoning) and M manual → fix, degraded here; N not valid and S simulator → no fix
+/// (gpsd: "S" is no fix). gpsd takes any other character as a fix; here it is malformed.
+fn faa_mode(c: u8) -> Result<FixStatus> {
+    match c {
+        b'A' | b'D' | b'F' | b'R' | b'P' => Ok(FixStatus::Fix(false)),
+        b'E' | b'M' => Ok(FixStatus::Fix(true)),
+        b'N' | b'S' => Ok(FixStatus::NoFix),
+        _ => Err(SentenceError::Malformed),
+    }
+}
+
+/// GNS modes may be this many characters at most (one per constellation: GPS, GLONASS,
+/// Galileo, BeiDou, QZSS, NavIC, and room for two more).
+pub const GNS_MAX_MODES: usize = 8;
+
+/// The GNS mode field: one FAA mode character per constellation (NMEA 4.x), e.g. `AN`,
+/// `AAN`, `AANN`. A fix if any system has one (the best of them: a non-degraded fix
+/// wins over an estimated one), no fix if all say N (or S); empty is no fix.
+///
+/// gpsd 3.22's `processGNS` looks only at the first character: `NA` (a GLONASS-only
+/// fix) is no fix there. Here every character counts, as the standard means: a
+/// constellation that has no fix does not make the others' solution invalid.
+fn gns_modes(modes: &str) -> Result<FixStatus> {
+    if modes.len() > GNS_MAX_MODES {
+        return Err(SentenceError::Malformed);
+    }
+    let mut best = FixStatus::NoFix;
+    for c in modes.bytes() {
+        match faa_mode(c)? {
+            FixStatus::Fix(false) => best = FixStatus::Fix(false),
+            FixStatus::Fix(true) if best == FixStatus::NoFix => best = FixStatus::Fix(true),
+            _ => {}
+        }
+    }
+    Ok(best)
+}
+
+/// GGA, GNS and GLL: every field is checked for form first (malformed wins), then the
+/// status fields decide whether there is a fix, then the position must be present.
+fn parse_position(fields_text: &str, kind: SentenceKind) -> Result<(Option<f64>, Data)> {
+    let mut fields = [""; 16];
+    let n = split_fields(fields_text, &mut fields)?;
+    let f = &fields[..n];
+    let (utc, position, status) = match kind {
+        // $--GGA,hhmmss.ss,ddmm.mm,a,dddmm.mm,a,q,ss,h.h,a.a,M,g.g,M,x.x,xxxx
+        SentenceKind::Gga => {
+            let utc = utc_time(field(f, 0))?;
+            let position = lat_lon_fields(field(f, 1), field(f, 2), field(f, 3), field(f, 4))?;
+            let mut status = gga_quality(field(f, 5))?;
+            if count(field(f, 6))? < GGA_MIN_SATELLITES {
+                status = FixStatus::NoFix;
+            }
+            num(field(f, 7))?; // HDOP
+            num(field(f, 8))?; // altitude
+            (utc, position, status)
+        }
+        // $--GNS,hhmmss.ss,ddmm.mm,a,dddmm.mm,a,c--c,ss,h.h,a.a,g.g,x.x,xxxx,s
+        SentenceKind::Gns => {
+            let utc = utc_time(field(f, 0))?;
+            let position = lat_lon_fields(field(f, 1), field(f, 2), field(f, 3), field(f, 4))?;
+            let mut status = gns_modes(field(f, 5))?;
+            count(field(f, 6))?;
+            num(field(f, 7))?; // HDOP
+                               // NMEA 4.1 navigational status: S safe, C caution are usable; U unsafe and
+                               // V not valid are no fix, as in gpsd's `processGNS`.
+            match field(f, 12) {
+                "" | "S" | "C" => {}
+                "U" | "V" => status = FixStatus::NoFix,
+                _ => return Err(SentenceError::Malformed),
+            }
+            (utc, position, status)
+        }
+        // $--GLL,ddmm.mm,a,dddmm.mm,a,hhmmss.ss,A[,m]: status A/V; the mode (NMEA 2.3+)
+        // may be absent (NMEA 2.0), and then status A alone is a fix, as in gpsd's
+        // `processGLL`.
+        SentenceKind::Gll => {
+            let position = lat_lon_fields(field(f, 0), field(f, 1), field(f, 2), field(f, 3))?;
+            let utc = utc_time(field(f, 4))?;
+            let valid = match field(f, 5) {
+                "A" => true,
+                "V" | "" => false,
+                _ => return Err(SentenceError::Malformed),
+            };
+            let mode = match field(f, 6).as_bytes() {
+                [] => FixStatus::Fix(false),
+                [c] => faa_mode(*c)?,
+                _ => return Err(SentenceError::Malformed),
+            };
+            (utc, position, if valid { mode } else { FixStatus::NoFix })
+        }
+        _ => return Err(SentenceError::Unsupported),
+    };
+    let FixStatus::Fix(degraded) = status else {
+        return Err(SentenceError::InvalidStatus);
+    };
+    position_fix(utc, position.ok_or(SentenceError::InvalidStatus)?, degraded)
+}
+
+/// The sentences the `nmea` crate does not read, other than the position sentences.
+fn parse_ours(fields_text: &str, kind: SentenceKind) -> Result<Data> {
+    let mut fields = [""; 16];
+    let n = split_fields(fields_text, &mut fields)?;
     let f = &fields[..n];
     match kind {
         // $--THS,x.x,a: heading true, mode A autonomous, E estimated, M manual,
@@ -683,6 +829,7 @@ fn parse_ours(fields_text: &str, kind: SentenceKind) -> Result<Data> {
 mod tests {
     use super::*;
     use crate::nmea::line::{classify, ChecksumPolicy, LineClass};
+    use nmea::sentences::FixType as FixTypeOfCrate;
 
     fn parse_line(s: &str) -> Result<Decoded> {
         match classify(s.as_bytes(), ChecksumPolicy::AcceptMissing) {
@@ -817,5 +964,138 @@ mod tests {
             assert_eq!(parse_line(bad), Err(SentenceError::Malformed), "{bad}");
         }
         assert!(parse_line("$GPGLL,9000.000,S,18000.000,W,123519,A,A").is_ok());
+    }
+
+    fn fix_degraded(s: &str) -> bool {
+        match parse_line(s) {
+            Ok(Decoded {
+                data: Data::Fix { degraded, .. },
+                ..
+            }) => degraded,
+            other => panic!("{s}: not a fix: {other:?}"),
+        }
+    }
+
+    /// Catches a GGA whose quality says fix but which has no (or too few) satellites
+    /// being taken as a fix: gpsd 3.22 sets "no fix" below three satellites in use, and
+    /// an empty count reads as none. Also what the `nmea` crate alone does (a fix).
+    #[test]
+    fn gga_without_satellites_is_no_fix() {
+        let body = "GPGGA,123519,4807.038,N,01131.000,E,1,00,0.9,545.4,M,46.9,M,,";
+        let framed = format!("${body}*{:02X}", checksum(body.as_bytes()));
+        match nmea::parse_str(&framed) {
+            Ok(ParseResult::GGA(g)) => assert_eq!(g.fix_type, Some(FixTypeOfCrate::Gps)),
+            other => panic!("crate behaviour changed: {other:?}"),
+        }
+        for sats in ["00", "0", "", "2", "02"] {
+            let s = format!("$GPGGA,123519,4807.038,N,01131.000,E,1,{sats},0.9,545.4,M,46.9,M,,");
+            assert_eq!(parse_line(&s), Err(SentenceError::InvalidStatus), "{s}");
+            let s = format!("$GPGGA,123519,4807.038,N,01131.000,E,2,{sats},0.9,545.4,M,46.9,M,,");
+            assert_eq!(parse_line(&s), Err(SentenceError::InvalidStatus), "{s}");
+        }
+        assert!(!fix_degraded(
+            "$GPGGA,123519,4807.038,N,01131.000,E,1,03,0.9,545.4,M,46.9,M,,"
+        ));
+        assert_eq!(
+            parse_line("$GPGGA,123519,4807.038,N,01131.000,E,1,x8,0.9,545.4,M,46.9,M,,"),
+            Err(SentenceError::Malformed)
+        );
+    }
+
+    /// Catches GGA quality codes handled unlike gpsd 3.22: 0 and empty are no fix, 1–5
+    /// and 8 fixes, 6/7 (estimated/manual) degraded fixes, and an unknown number (the
+    /// `nmea` crate fails on it) a fix whose status is unknown, taken as degraded; text
+    /// is malformed.
+    #[test]
+    fn gga_quality_codes_as_gpsd() {
+        let gga =
+            |q: &str| format!("$GPGGA,123519,4807.038,N,01131.000,E,{q},08,0.9,545.4,M,46.9,M,,");
+        for q in ["0", ""] {
+            assert_eq!(
+                parse_line(&gga(q)),
+                Err(SentenceError::InvalidStatus),
+                "{q}"
+            );
+        }
+        for q in ["1", "2", "3", "4", "5", "8"] {
+            assert!(!fix_degraded(&gga(q)), "{q}");
+        }
+        for q in ["6", "7", "9", "12"] {
+            assert!(fix_degraded(&gga(q)), "{q}");
+        }
+        for q in ["X", "-1", "1.0"] {
+            assert_eq!(parse_line(&gga(q)), Err(SentenceError::Malformed), "{q}");
+        }
+    }
+
+    /// Catches a GNS mode field of one character per constellation being rejected when
+    /// it has three or more characters (the `nmea` crate reads at most two: `AAN` was
+    /// malformed), and the fix decision: any system with a fix makes a fix, all N (or
+    /// S) is no fix, E/M alone a degraded fix; unknown characters are malformed.
+    #[test]
+    fn gns_modes_one_character_per_constellation() {
+        let gns =
+            |m: &str| format!("$GNGNS,123519,4807.038,N,01131.000,E,{m},08,0.9,545.4,46.9,,,S");
+        let framed = |body: &str| format!("${body}*{:02X}", checksum(body.as_bytes()));
+        assert!(
+            nmea::parse_str(&framed(&gns("AAN")[1..])).is_err(),
+            "crate behaviour changed"
+        );
+        for m in [
+            "A", "AN", "AAN", "AANN", "NNNA", "NR", "NNF", "DDDDDD", "NP", "AE",
+        ] {
+            assert!(!fix_degraded(&gns(m)), "{m}");
+        }
+        for m in ["E", "NNE", "MN", "NNNNM"] {
+            assert!(fix_degraded(&gns(m)), "{m}");
+        }
+        for m in ["N", "NN", "NNN", "NNNN", "S", "NS", ""] {
+            assert_eq!(
+                parse_line(&gns(m)),
+                Err(SentenceError::InvalidStatus),
+                "{m}"
+            );
+        }
+        for m in ["AX", "a", "AAAAAAAAA", "A1"] {
+            assert_eq!(parse_line(&gns(m)), Err(SentenceError::Malformed), "{m}");
+        }
+        // Navigational status U (unsafe) and V (not valid) are no fix, as in gpsd.
+        let nav =
+            |s: &str| format!("$GNGNS,123519,4807.038,N,01131.000,E,AAN,08,0.9,545.4,46.9,,,{s}");
+        assert!(parse_line(&nav("C")).is_ok() && parse_line(&nav("")).is_ok());
+        assert_eq!(parse_line(&nav("U")), Err(SentenceError::InvalidStatus));
+        assert_eq!(parse_line(&nav("V")), Err(SentenceError::InvalidStatus));
+    }
+
+    /// Catches an NMEA 2.0 GLL (status A/V, no mode field) being rejected as malformed
+    /// (the `nmea` crate requires the mode), and its status being ignored.
+    #[test]
+    fn gll_without_mode_field_uses_its_status() {
+        let framed = |body: &str| format!("${body}*{:02X}", checksum(body.as_bytes()));
+        assert!(
+            nmea::parse_str(&framed("GPGLL,4916.45,N,12311.12,W,225444,A")).is_err(),
+            "crate behaviour changed"
+        );
+        assert!(!fix_degraded("$GPGLL,4916.45,N,12311.12,W,225444,A"));
+        assert!(!fix_degraded("$GPGLL,4916.45,N,12311.12,W,225444,A,"));
+        let d = parse_line("$GPGLL,4916.45,N,12311.12,W,225444.5,A").unwrap();
+        assert_eq!(d.utc_s, Some(22.0 * 3600.0 + 54.0 * 60.0 + 44.5));
+        for s in [
+            "$GPGLL,4916.45,N,12311.12,W,225444,V",
+            "$GPGLL,4916.45,N,12311.12,W,225444,",
+            "$GPGLL,4916.45,N,12311.12,W,225444,A,N",
+            "$GPGLL,,,,,225444,A",
+        ] {
+            assert_eq!(parse_line(s), Err(SentenceError::InvalidStatus), "{s}");
+        }
+        assert!(fix_degraded("$GPGLL,4916.45,N,12311.12,W,225444,A,E"));
+        for s in [
+            "$GPGLL,4916.45,N,12311.12,W,225444,X",
+            "$GPGLL,4916.45,N,12311.12,W,225444,A,AA",
+            "$GPGLL,4916.45,N,12311.12,W,256444,A",
+            "$GPGLL,4916.45,N,12311.12,W,2254,A",
+        ] {
+            assert_eq!(parse_line(s), Err(SentenceError::Malformed), "{s}");
+        }
     }
 }
