@@ -7,9 +7,9 @@
 //!
 //! `{"t", "sentence", "lat", "lon", "x", "y", "heading_deg", "rot_deg_min", "sog_kn",
 //! "cog_deg", "valid", "degraded", "reasons"}` (values not yet received are `null`), then
-//! `{"summary": true, "lines", "accepted", "bad_checksum", "missing_checksum",
-//! "malformed", "overlong", "unsupported", "invalid_status", "comments",
-//! "over_nominal", "unchecked"}`.
+//! `{"summary": true, "lines", "accepted", "bad_checksum", "bad_tag_checksum",
+//! "missing_checksum", "malformed", "overlong", "unsupported", "invalid_status",
+//! "comments", "over_nominal", "unchecked", "resynced", "skipped_bytes", "tagged"}`.
 
 use std::io::{BufRead, Read, Write};
 use std::path::Path;
@@ -165,11 +165,13 @@ pub fn decode_file(
     } else {
         writeln!(
             out,
-            "lines {} accepted {} bad_checksum {} missing_checksum {} malformed {} overlong {} \
-             unsupported {} invalid_status {} comments {} over_nominal {} unchecked {}",
+            "lines {} accepted {} bad_checksum {} bad_tag_checksum {} missing_checksum {} \
+             malformed {} overlong {} unsupported {} invalid_status {} comments {} \
+             over_nominal {} unchecked {} resynced {} skipped_bytes {} tagged {}",
             c.lines,
             c.accepted,
             c.bad_checksum,
+            c.bad_tag_checksum,
             c.missing_checksum,
             c.malformed,
             c.overlong,
@@ -177,7 +179,10 @@ pub fn decode_file(
             c.invalid_status,
             c.comments,
             c.over_nominal,
-            c.unchecked
+            c.unchecked,
+            c.resynced,
+            c.skipped_bytes,
+            c.tagged
         )
         .map_err(DecodeError::Write)?;
     }

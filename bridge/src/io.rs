@@ -160,7 +160,7 @@ impl Default for SourceOptions {
 /// The reader thread's counters, readable from any thread without locks.
 #[derive(Debug, Default)]
 struct SharedStats {
-    counters: [AtomicU64; 11],
+    counters: [AtomicU64; 15],
     dropped: AtomicU64,
     reconnects: AtomicU64,
     finished: AtomicBool,
@@ -180,6 +180,10 @@ impl SharedStats {
             c.comments,
             c.over_nominal,
             c.unchecked,
+            c.bad_tag_checksum,
+            c.resynced,
+            c.skipped_bytes,
+            c.tagged,
         ];
         for (a, v) in self.counters.iter().zip(v) {
             a.store(v, Ordering::Relaxed);
@@ -200,6 +204,10 @@ impl SharedStats {
             comments: l(8),
             over_nominal: l(9),
             unchecked: l(10),
+            bad_tag_checksum: l(11),
+            resynced: l(12),
+            skipped_bytes: l(13),
+            tagged: l(14),
         }
     }
 }

@@ -590,6 +590,7 @@ mod tests {
             kind,
             utc_s: None,
             data,
+            tag: None,
         }
     }
     fn fix(lat: f64, lon: f64) -> Decoded {

@@ -11,9 +11,21 @@
 //! * CR LF, LF or CR alone end a line; blank lines are skipped and not counted;
 //! * `#` starts a comment line; `!` (AIS encapsulation) and proprietary `$P…` sentences
 //!   are counted as unsupported;
-//! * a line longer than [`HARD_MAX_LEN`] characters is rejected as `overlong` (82 bytes
-//!   with CR LF is the standard's nominal maximum, but some receivers exceed it; the cap
-//!   of 102 is gpsd's and the `nmea` crate's);
+//! * resynchronisation: a line that does not start with a sentence is searched for one at
+//!   each later `$`, `!` or `\` (TAG block start), as gpsd's packet lexer skips bytes
+//!   until a `$` or `!` starts a packet; the bytes skipped are counted
+//!   ([`Frame::skipped`]). The search stops at the first candidate that is a frame, even
+//!   a rejected one (bad checksum), so a corrupt sentence is never passed over in favour
+//!   of something after it; `$`, `!` and `\` are reserved characters, so a sentence
+//!   body containing one is not a sentence;
+//! * IEC 61162-450: a line (datagram) starting with the `UdPbC\0` header, and any line
+//!   starting with a TAG block `\s:GP0001,c:1700000000*hh\` (as recorders write them),
+//!   has its TAG block(s) checked and decoded ([`TagBlock`]) before the sentence; a TAG
+//!   block whose checksum is wrong rejects the line (`bad_tag_checksum`);
+//! * a sentence longer than [`HARD_MAX_LEN`] characters (not counting a TAG block or
+//!   skipped garbage before it) is rejected as `overlong` (82 bytes with CR LF is the
+//!   standard's nominal maximum, but some receivers exceed it; the cap of 102 is gpsd's
+//!   and the `nmea` crate's);
 //! * anything else that does not fit (binary bytes, truncated lines) is `malformed`.
 
 /// The standard's maximum: 82 bytes including `$` and CR LF, i.e. 80 characters here.
@@ -58,15 +70,85 @@ pub struct Frame<'a> {
     pub fields: &'a str,
     /// Whether the checksum was verified.
     pub checksum: ChecksumState,
-    /// The line is longer than the nominal 82 bytes (but within the hard cap).
+    /// The sentence is longer than the nominal 82 bytes (but within the hard cap).
     pub over_nominal: bool,
+    /// The TAG block(s) before the sentence, if any (IEC 61162-450, NMEA 0183 4.x).
+    pub tag: Option<TagBlock>,
+    /// Bytes of garbage skipped before the sentence or its TAG block (resynchronisation;
+    /// an IEC 61162-450 `UdPbC\0` header is not garbage).
+    pub skipped: usize,
 }
+
+/// The IEC 61162-450 header of a datagram carrying sentences ("UdPbC" and a NUL).
+pub const IEC_61162_450_HEADER: &[u8] = b"UdPbC\0";
+
+/// The longest TAG block accepted: characters between its two `\`. Our bound (a TAG
+/// block carries a few short parameters; anything longer is taken as garbage).
+pub const TAG_MAX_LEN: usize = 80;
+
+/// TAG blocks accepted before one sentence (the standard has one, possibly several
+/// parameters in it; some gateways write groups as separate blocks).
+pub const TAG_MAX_BLOCKS: usize = 4;
+
+/// A TAG block source identifier (`s:`), e.g. `GP0001` (talker + instance under
+/// IEC 61162-450); at most 15 characters, as NMEA 0183 4.10 allows.
+#[derive(Clone, Copy, PartialEq, Eq)]
+pub struct SourceId {
+    bytes: [u8; 15],
+    len: u8,
+}
+
+impl SourceId {
+    /// The identifier, e.g. `GP0001`.
+    pub fn as_str(&self) -> &str {
+        // Only printable ASCII is stored (checked when parsed).
+        std::str::from_utf8(&self.bytes[..usize::from(self.len)]).unwrap_or("")
+    }
+
+    fn new(text: &str) -> Option<Self> {
+        let b = text.as_bytes();
+        if b.is_empty() || b.len() > 15 || !b.iter().all(|c| c.is_ascii_graphic()) {
+            return None;
+        }
+        let mut bytes = [0u8; 15];
+        bytes[..b.len()].copy_from_slice(b);
+        Some(Self {
+            bytes,
+            len: b.len() as u8,
+        })
+    }
+}
+
+impl std::fmt::Debug for SourceId {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{:?}", self.as_str())
+    }
+}
+
+/// What the TAG block(s) before a sentence said (the parameters the bridge reads; the
+/// others — `d:`, `g:`, `n:`, `r:`, `t:`, `i:` — are checked for form and ignored).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct TagBlock {
+    /// `s:` source identifier.
+    pub source: Option<SourceId>,
+    /// `c:` UNIX time of the reading, in milliseconds. NMEA 0183 4.10 (whose TAG blocks
+    /// IEC 61162-450 uses) defines `c:` in seconds; several AIS networks and recorders
+    /// write milliseconds (13 digits). A value of 10¹¹ or more is read as milliseconds
+    /// (as seconds it would be past the year 5000; below it, as milliseconds, before
+    /// 1974), anything smaller as seconds. Not yet used as the reading's source time.
+    pub unix_time_ms: Option<u64>,
+}
+
+/// `c:` values at or above this are milliseconds, below it seconds (see [`TagBlock`]).
+const UNIX_MS_THRESHOLD: u64 = 100_000_000_000;
 
 /// Why framing rejected a line.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Reject {
     /// `*hh` present but not equal to the computed XOR.
     BadChecksum,
+    /// A TAG block's `*hh` is not the XOR of the characters between its `\` and `*`.
+    BadTagChecksum,
     /// No `*hh` and the policy requires one.
     MissingChecksum,
     /// Not a sentence: no `$`, bad address, non-ASCII bytes, bad checksum digits.
@@ -106,10 +188,153 @@ fn hex_digit(b: u8) -> Option<u8> {
 }
 
 /// Classifies one line (without its line end; a trailing CR is tolerated).
+///
+/// An IEC 61162-450 header is taken off first; then the line is tried at its start and,
+/// if no frame starts there, at each later `$`, `!` or `\`. The first candidate that is
+/// a frame (accepted, or rejected for its checksum, length, type or a bad TAG block)
+/// decides the line. Only a line with no such candidate is malformed.
 pub fn classify(line: &[u8], policy: ChecksumPolicy) -> LineClass<'_> {
     let line = line.strip_suffix(b"\r").unwrap_or(line);
     if line.first() == Some(&b'#') {
         return LineClass::Comment;
+    }
+    let line = line.strip_prefix(IEC_61162_450_HEADER).unwrap_or(line);
+    let mut at = 0;
+    while let Some(i) = line[at..]
+        .iter()
+        .position(|b| matches!(b, b'$' | b'!' | b'\\'))
+    {
+        let start = at + i;
+        match classify_at(&line[start..], policy) {
+            None => at = start + 1,
+            Some(LineClass::Sentence(f)) => {
+                return LineClass::Sentence(Frame {
+                    skipped: start,
+                    ..f
+                })
+            }
+            Some(other) => return other,
+        }
+    }
+    LineClass::Rejected(Reject::Malformed)
+}
+
+/// A line that starts at a `$`, `!` or `\`: TAG blocks (if any), then one sentence.
+/// `None` when no frame starts here (look further on).
+fn classify_at(line: &[u8], policy: ChecksumPolicy) -> Option<LineClass<'_>> {
+    let (tag, sentence) = if line.first() == Some(&b'\\') {
+        match tag_blocks(line)? {
+            Ok(t) => t,
+            Err(r) => return Some(LineClass::Rejected(r)),
+        }
+    } else {
+        (None, line)
+    };
+    match classify_sentence(sentence, policy) {
+        LineClass::Sentence(f) => Some(LineClass::Sentence(Frame { tag, ..f })),
+        // After a good TAG block, what follows is that block's sentence, good or bad.
+        LineClass::Rejected(Reject::Malformed) if tag.is_none() => None,
+        other => Some(other),
+    }
+}
+
+/// Reads the TAG blocks at the start of `line` (`\…*hh\`, one or more); returns what
+/// they said and the rest of the line, which must start with a sentence. `None` when the
+/// first `\` has no closing `\` (not a TAG block: garbage); a delimited block with a bad
+/// form is malformed, one with a wrong checksum [`Reject::BadTagChecksum`].
+#[allow(clippy::type_complexity)]
+fn tag_blocks(mut line: &[u8]) -> Option<Result<(Option<TagBlock>, &[u8]), Reject>> {
+    let mut tag = TagBlock::default();
+    let mut blocks = 0;
+    while line.first() == Some(&b'\\') {
+        blocks += 1;
+        let Some(end) = line[1..].iter().position(|&b| b == b'\\') else {
+            // An unclosed first block is not a TAG block; after a good one, malformed.
+            return (blocks > 1).then_some(Err(Reject::Malformed));
+        };
+        let block = &line[1..1 + end];
+        line = &line[end + 2..];
+        if let Err(r) = tag_block(block, blocks, &mut tag) {
+            return Some(Err(r));
+        }
+    }
+    Some(match line.first() {
+        Some(b'$' | b'!') => Ok((Some(tag), line)),
+        _ => Err(Reject::Malformed),
+    })
+}
+
+/// One TAG block's text between its `\`: form, checksum, parameters into `tag`.
+fn tag_block(block: &[u8], nth: usize, tag: &mut TagBlock) -> Result<(), Reject> {
+    if nth > TAG_MAX_BLOCKS || block.len() > TAG_MAX_LEN {
+        return Err(Reject::Malformed);
+    }
+    if !block
+        .iter()
+        .all(|&b| (0x20..0x7f).contains(&b) && b != b'$' && b != b'!')
+    {
+        return Err(Reject::Malformed);
+    }
+    let star = block
+        .iter()
+        .rposition(|&b| b == b'*')
+        .ok_or(Reject::Malformed)?;
+    let (content, digits) = (&block[..star], &block[star + 1..]);
+    let (Some(hi), Some(lo), 2) = (
+        digits.first().copied().and_then(hex_digit),
+        digits.get(1).copied().and_then(hex_digit),
+        digits.len(),
+    ) else {
+        return Err(Reject::Malformed);
+    };
+    if checksum(content) != (hi << 4 | lo) {
+        return Err(Reject::BadTagChecksum);
+    }
+    // Printable ASCII, checked above.
+    let content = std::str::from_utf8(content).map_err(|_| Reject::Malformed)?;
+    tag_parameters(content, tag)
+}
+
+/// The comma-separated `x:value` parameters of one TAG block, into `tag`.
+fn tag_parameters(content: &str, tag: &mut TagBlock) -> Result<(), Reject> {
+    for p in content.split(',') {
+        let b = p.as_bytes();
+        if b.len() < 3 || !b[0].is_ascii_lowercase() || b[1] != b':' {
+            return Err(Reject::Malformed);
+        }
+        let value = &p[2..];
+        match b[0] {
+            b's' => {
+                if tag.source.is_some() {
+                    return Err(Reject::Malformed);
+                }
+                tag.source = Some(SourceId::new(value).ok_or(Reject::Malformed)?);
+            }
+            b'c' => {
+                if tag.unix_time_ms.is_some()
+                    || value.len() > 13
+                    || !value.bytes().all(|c| c.is_ascii_digit())
+                {
+                    return Err(Reject::Malformed);
+                }
+                let v: u64 = value.parse().map_err(|_| Reject::Malformed)?;
+                tag.unix_time_ms = Some(if v >= UNIX_MS_THRESHOLD { v } else { v * 1000 });
+            }
+            _ => {}
+        }
+    }
+    Ok(())
+}
+
+/// One sentence (`$…` or `!…`) to the end of the line.
+fn classify_sentence(line: &[u8], policy: ChecksumPolicy) -> LineClass<'_> {
+    if !line
+        .iter()
+        .skip(1)
+        .all(|&b| (0x20..0x7f).contains(&b) && !matches!(b, b'$' | b'!' | b'\\'))
+    {
+        // Binary bytes, or a reserved start character inside: not one sentence.
+        return LineClass::Rejected(Reject::Malformed);
     }
     if line.len() > HARD_MAX_LEN {
         return LineClass::Rejected(Reject::Overlong);
@@ -117,9 +342,6 @@ pub fn classify(line: &[u8], policy: ChecksumPolicy) -> LineClass<'_> {
     let Ok(text) = std::str::from_utf8(line) else {
         return LineClass::Rejected(Reject::Malformed);
     };
-    if !text.bytes().all(|b| (0x20..0x7f).contains(&b)) {
-        return LineClass::Rejected(Reject::Malformed);
-    }
     let Some(start) = text.as_bytes().first().copied() else {
         return LineClass::Rejected(Reject::Malformed);
     };
@@ -173,6 +395,8 @@ pub fn classify(line: &[u8], policy: ChecksumPolicy) -> LineClass<'_> {
         fields,
         checksum: checksum_state,
         over_nominal: line.len() > NOMINAL_MAX_LEN,
+        tag: None,
+        skipped: 0,
     })
 }
 
@@ -327,8 +551,14 @@ mod tests {
         let line = format!("${}*{:02X}", &p[1..], checksum(&p.as_bytes()[1..]));
         assert_eq!(class(&line), LineClass::Rejected(Reject::Unsupported));
         assert_eq!(
-            classify(b"\xff\xfe$GP", ChecksumPolicy::Require),
+            classify(b"\xff\xfe\x00\x01", ChecksumPolicy::Require),
             LineClass::Rejected(Reject::Malformed)
+        );
+        // Binary bytes before a `$` are skipped (resynchronisation): what follows is
+        // judged on its own, here a truncated sentence.
+        assert_eq!(
+            classify(b"\xff\xfe$GP", ChecksumPolicy::Require),
+            LineClass::Rejected(Reject::MissingChecksum)
         );
         assert_eq!(
             class("GPROT,35.6,A*4E"),
@@ -356,5 +586,152 @@ mod tests {
         s.feed(b"\r$D*00", &mut push);
         s.finish(&mut push);
         assert_eq!(out, ["$A*00", "$BC*00", "<overlong>", "$D*00"]);
+    }
+
+    /// `\<tag>*hh\` with the checksum computed.
+    fn tag(content: &str) -> String {
+        format!("\\{content}*{:02X}\\", checksum(content.as_bytes()))
+    }
+
+    const GGA: &str = "$GNGGA,201153.000,5543.5012,N,01221.2129,E,1,15,0.77,68.8,M,41.7,M,,*4F";
+
+    /// Catches a good sentence lost because garbage came before it on the same line
+    /// (a line that did not start with `$` was malformed whole), a corrupt sentence
+    /// skipped in favour of a later one, and the skipped bytes not being reported.
+    #[test]
+    fn a_sentence_after_garbage_is_found_again() {
+        for (line, skipped) in [
+            (format!("xx{GGA}"), 2),
+            (format!("xx$GARBAGE,1,2*00{GGA}"), 17),
+            (format!("$GPGGA,12,3{GGA}"), 11),
+            (format!("\x00\x7f\u{ff}!!{GGA}"), 6),
+            (format!("\\no tag here{GGA}"), 12),
+        ] {
+            let LineClass::Sentence(f) = classify(line.as_bytes(), ChecksumPolicy::Require) else {
+                panic!(
+                    "{line:?}: {:?}",
+                    classify(line.as_bytes(), ChecksumPolicy::Require)
+                )
+            };
+            assert_eq!(
+                (f.body, f.skipped, f.tag),
+                (&GGA[1..GGA.len() - 3], skipped, None),
+                "{line:?}"
+            );
+        }
+        // A sentence at the start is not "resynchronised".
+        let LineClass::Sentence(f) = class(GGA) else {
+            panic!()
+        };
+        assert_eq!(f.skipped, 0);
+        // The first frame decides: a bad checksum is not passed over for what follows,
+        // and garbage with no frame in it is malformed.
+        assert_eq!(
+            class("xx$GPROT,35.6,A*4E"),
+            LineClass::Rejected(Reject::BadChecksum)
+        );
+        // Two sentences run together: the first is not one sentence (a `$` inside), the
+        // second is found.
+        assert!(matches!(
+            class("xx$GPROT,35.6,A*4E$GPROT,35.6,A*01"),
+            LineClass::Sentence(Frame { skipped: 18, .. })
+        ));
+        assert_eq!(
+            class("xx $ ! \\ garbage"),
+            LineClass::Rejected(Reject::Malformed)
+        );
+    }
+
+    /// Catches IEC 61162-450 datagrams and TAG-block lines not decoding: the `UdPbC\0`
+    /// header, the TAG block checksum (XOR between `\` and `*`), `s:` and `c:` (seconds,
+    /// or milliseconds when 13 digits), several blocks, and the plain TAG prefix of
+    /// recorder files; a wrong TAG checksum rejects the line, whatever follows.
+    #[test]
+    fn iec_61162_450_tag_blocks_are_checked_and_decoded() {
+        let t = tag("s:GP0001,c:1700000000");
+        for line in [
+            format!("UdPbC\0{t}{GGA}"),
+            format!("{t}{GGA}"),
+            format!("UdPbC\0{t}{GGA}\r"),
+        ] {
+            let LineClass::Sentence(f) = classify(line.as_bytes(), ChecksumPolicy::Require) else {
+                panic!(
+                    "{line:?}: {:?}",
+                    classify(line.as_bytes(), ChecksumPolicy::Require)
+                )
+            };
+            let tb = f.tag.expect("tag block");
+            assert_eq!(
+                tb.source.map(|s| s.as_str().to_owned()).as_deref(),
+                Some("GP0001")
+            );
+            assert_eq!(tb.unix_time_ms, Some(1_700_000_000_000));
+            assert_eq!((f.skipped, &f.kind), (0, b"GGA"));
+            assert!(
+                !f.over_nominal,
+                "the TAG block does not count towards the length"
+            );
+        }
+        // Milliseconds, other parameters ignored, two blocks, no `s:`.
+        let line = format!(
+            "{}{}{GGA}",
+            tag("g:1-2-123,c:1700000000123"),
+            tag("n:42,d:EI0001")
+        );
+        let LineClass::Sentence(f) = classify(line.as_bytes(), ChecksumPolicy::Require) else {
+            panic!("{line:?}")
+        };
+        let tb = f.tag.unwrap();
+        assert_eq!(
+            (tb.source, tb.unix_time_ms),
+            (None, Some(1_700_000_000_123))
+        );
+        // Lower-case checksum digits are fine.
+        let good = tag("s:GP0001");
+        let lower = good.to_lowercase().replace("s:gp0001", "s:GP0001");
+        assert!(matches!(
+            classify(format!("{lower}{GGA}").as_bytes(), ChecksumPolicy::Require),
+            LineClass::Sentence(_)
+        ));
+        // Wrong TAG checksum: rejected and counted as such, the good sentence too.
+        let bad = "\\s:GP0001,c:1700000000*00\\";
+        for line in [format!("UdPbC\0{bad}{GGA}"), format!("{bad}{GGA}")] {
+            assert_eq!(
+                classify(line.as_bytes(), ChecksumPolicy::Require),
+                LineClass::Rejected(Reject::BadTagChecksum)
+            );
+        }
+        // Delimited but bad blocks: no checksum, bad parameters, nothing after the block,
+        // a duplicate parameter, a `c:` that is not a number, an overlong source.
+        for t in [
+            "\\s:GP0001\\".to_string(),
+            tag("s"),
+            tag("GP0001"),
+            tag("s:GP0001,c:17000x0000"),
+            tag("s:A,s:B"),
+            tag("c:12345678901234"),
+            tag("s:ABCDEFGHIJKLMNOP"),
+            tag(""),
+        ] {
+            let line = format!("{t}{GGA}");
+            assert_eq!(
+                class(&line),
+                LineClass::Rejected(Reject::Malformed),
+                "{line}"
+            );
+        }
+        assert_eq!(
+            class(&tag("s:GP0001")),
+            LineClass::Rejected(Reject::Malformed)
+        );
+        // After a good TAG block, its sentence is judged as it is (no skipping on).
+        assert_eq!(
+            class(&format!("{t}$GPROT,35.6,A*4E")),
+            LineClass::Rejected(Reject::BadChecksum)
+        );
+        assert_eq!(
+            class(&format!("{t}xx{GGA}")),
+            LineClass::Rejected(Reject::Malformed)
+        );
     }
 }

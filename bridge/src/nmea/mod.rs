@@ -14,9 +14,10 @@ use line::{ChecksumPolicy, ChecksumState, Line, LineClass, LineSplitter, Reject}
 use sentences::{Data, Decoded, SentenceError};
 
 /// Every line read, by outcome. Each line lands in exactly one of `comments`,
-/// `accepted`, `bad_checksum`, `missing_checksum`, `malformed`, `overlong`,
-/// `unsupported` or `invalid_status`; `over_nominal` and `unchecked` are extra marks
-/// on accepted lines.
+/// `accepted`, `bad_checksum`, `bad_tag_checksum`, `missing_checksum`, `malformed`,
+/// `overlong`, `unsupported` or `invalid_status`; `over_nominal`, `unchecked`,
+/// `resynced`, `skipped_bytes` and `tagged` are extra marks on lines that reached the
+/// sentence parsers.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
 pub struct Counters {
     /// Lines read (blank lines are not counted).
@@ -25,6 +26,8 @@ pub struct Counters {
     pub accepted: u64,
     /// Checksum present but wrong.
     pub bad_checksum: u64,
+    /// A TAG block's checksum present but wrong (the line is rejected).
+    pub bad_tag_checksum: u64,
     /// No checksum, rejected by the policy.
     pub missing_checksum: u64,
     /// Not a sentence, or fields that do not parse or are out of range.
@@ -41,6 +44,12 @@ pub struct Counters {
     pub over_nominal: u64,
     /// Accepted lines without a checksum (only with [`ChecksumPolicy::AcceptMissing`]).
     pub unchecked: u64,
+    /// Lines whose sentence was found after leading garbage (resynchronisation).
+    pub resynced: u64,
+    /// Garbage bytes skipped before those sentences.
+    pub skipped_bytes: u64,
+    /// Lines whose sentence came with a TAG block (IEC 61162-450 or a recorder's).
+    pub tagged: u64,
 }
 
 impl Counters {
@@ -49,6 +58,7 @@ impl Counters {
         self.comments
             + self.accepted
             + self.bad_checksum
+            + self.bad_tag_checksum
             + self.missing_checksum
             + self.malformed
             + self.overlong
@@ -134,6 +144,7 @@ impl Reader {
             LineClass::Rejected(r) => {
                 match r {
                     Reject::BadChecksum => c.bad_checksum += 1,
+                    Reject::BadTagChecksum => c.bad_tag_checksum += 1,
                     Reject::MissingChecksum => c.missing_checksum += 1,
                     Reject::Malformed => c.malformed += 1,
                     Reject::Overlong => c.overlong += 1,
@@ -143,6 +154,10 @@ impl Reader {
             }
             LineClass::Sentence(f) => f,
         };
+        // Marks, whatever the parsers say of the sentence.
+        c.resynced += u64::from(frame.skipped > 0);
+        c.skipped_bytes += frame.skipped as u64;
+        c.tagged += u64::from(frame.tag.is_some());
         match sentences::parse(&frame) {
             Ok(d) => {
                 c.accepted += 1;
@@ -200,5 +215,42 @@ mod tests {
         assert_eq!(n, 3);
         assert_eq!(r.take_notice(), Some(Notice::NoMagneticVariation));
         assert_eq!(r.take_notice(), None);
+    }
+
+    /// Catches resynchronised and TAG-block lines not being counted (or counted twice),
+    /// a bad TAG checksum not landing in its own category, and the TAG block's source
+    /// and time not reaching the decoded sentence.
+    #[test]
+    fn resync_and_tag_blocks_are_counted_and_exposed() {
+        let gga = "$GNGGA,201153.000,5543.5012,N,01221.2129,E,1,15,0.77,68.8,M,41.7,M,,*4F";
+        let content = "s:GP0001,c:1700000000";
+        let tag = format!("\\{content}*{:02X}\\", line::checksum(content.as_bytes()));
+        let mut input = Vec::new();
+        input.extend_from_slice(format!("xx{gga}\r\n").as_bytes());
+        input.extend_from_slice(format!("UdPbC\0{tag}{gga}\r\n").as_bytes());
+        input.extend_from_slice(format!("{tag}{gga}\r\n").as_bytes());
+        input.extend_from_slice(format!("\\{content}*00\\{gga}\r\n").as_bytes());
+        let mut r = Reader::new(ChecksumPolicy::Require);
+        let mut out = Vec::new();
+        r.feed(&input, &mut |d| out.push(d));
+        r.finish(&mut |d| out.push(d));
+        let c = r.counters();
+        assert_eq!(c.outcomes(), c.lines, "{c:?}");
+        assert_eq!(
+            (c.lines, c.accepted, c.bad_tag_checksum),
+            (4, 3, 1),
+            "{c:?}"
+        );
+        assert_eq!((c.resynced, c.skipped_bytes, c.tagged), (1, 2, 2), "{c:?}");
+        assert_eq!(out[0].tag, None);
+        for d in &out[1..] {
+            let t = d.tag.expect("tag");
+            assert_eq!(
+                t.source.map(|s| s.as_str().to_owned()).as_deref(),
+                Some("GP0001")
+            );
+            assert_eq!(t.unix_time_ms, Some(1_700_000_000_000));
+            assert_eq!(d.utc_s, out[0].utc_s);
+        }
     }
 }

@@ -18,7 +18,7 @@
 use chrono::{NaiveTime, Timelike};
 use nmea::ParseResult;
 
-use super::line::{checksum, Frame};
+use super::line::{checksum, Frame, TagBlock};
 
 /// The sentence types the bridge reads.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -193,6 +193,10 @@ pub struct Decoded {
     pub utc_s: Option<f64>,
     /// What it says.
     pub data: Data,
+    /// The TAG block that came with it (IEC 61162-450 datagrams, recorder files): its
+    /// source and UNIX time, for a later use as the reading's source time. Not used by
+    /// the state assembly.
+    pub tag: Option<TagBlock>,
 }
 
 impl Decoded {
@@ -241,6 +245,7 @@ pub fn parse(frame: &Frame<'_>) -> Result<Decoded> {
         kind,
         utc_s,
         data,
+        tag: frame.tag,
     })
 }
 
@@ -263,6 +268,7 @@ fn link_stamp(frame: &Frame<'_>) -> Result<Decoded> {
         kind: SentenceKind::Pdpts,
         utc_s: None,
         data: Data::LinkStamp { seq, sent_ns },
+        tag: frame.tag,
     })
 }
 
