@@ -4,8 +4,10 @@
 //! Time is injected (monotonic ns from the caller), so the logic is testable without a
 //! clock. Choices, all documented in `docs/nmea.md`:
 //!
-//! * position from the latest fix of any of GGA/RMC/GNS/GLL, in metres about the datum
-//!   (the first valid fix when none is given);
+//! * position from the latest fix of GGA/GNS, else of RMC/GLL: while a GGA/GNS fix is
+//!   fresh, RMC/GLL positions are not used, so one receiver's GGA and RMC of the same
+//!   epoch make one track, not two alternating ones (see [`StateAssembler::apply`]); in
+//!   metres about the datum (the first valid fix when none is given);
 //! * heading from the freshest-preferred source: THS, else HDT, else HDG corrected to
 //!   true (deviation + variation from HDG, else the last RMC variation; without any
 //!   variation it is magnetic + deviation and flagged). ψ is unwrapped (continuous
@@ -28,7 +30,7 @@ use shared::StateSample;
 
 use crate::config::{BridgeConfig, Limits};
 use crate::geo::{LatLon, LocalFrame};
-use crate::nmea::sentences::{Data, Decoded, HeadingSource};
+use crate::nmea::sentences::{Data, Decoded, HeadingSource, SentenceKind};
 
 /// Why a sample is not perfect: bits of [`Assessment::reasons`].
 pub mod reason {
@@ -206,6 +208,8 @@ pub struct StateAssembler {
     frame: Option<LocalFrame>,
     origin_ns: u64,
     position: Option<Track<(f64, f64)>>,
+    /// When the last GGA/GNS fix arrived (the preferred position sentences).
+    preferred_fix_ns: Option<u64>,
     ths: Option<Track<f64>>,
     hdt: Option<Track<f64>>,
     hdg: Option<Track<f64>>,
@@ -231,6 +235,7 @@ impl StateAssembler {
             frame: datum.map(LocalFrame::new),
             origin_ns,
             position: None,
+            preferred_fix_ns: None,
             ths: None,
             hdt: None,
             hdg: None,
@@ -259,6 +264,15 @@ impl StateAssembler {
     }
 
     /// Takes one decoded sentence received at `rx_ns` (monotonic).
+    ///
+    /// One track per epoch: a receiver usually sends GGA and RMC (or GLL) of the same
+    /// epoch, whose positions can differ in their last digits (different decimals, or
+    /// rounding). Taking each in turn would make the track alternate between them, so
+    /// the position comes from GGA/GNS (which carry quality, satellites and HDOP) while
+    /// one has arrived within the position's stale limit; RMC/GLL positions are used
+    /// only without a fresh GGA/GNS. Whatever the order of the sentences in an epoch,
+    /// the track then follows one sentence. RMC's speed, course and variation are taken
+    /// regardless.
     pub fn apply(&mut self, d: &Decoded, rx_ns: u64) {
         match d.data {
             Data::Fix {
@@ -269,14 +283,23 @@ impl StateAssembler {
                 cog_deg,
                 variation_deg,
             } => {
-                if self.frame.is_none() {
-                    match LatLon::new(lat_deg, lon_deg) {
-                        Ok(datum) => self.frame = Some(LocalFrame::new(datum)),
-                        // Polar fixes cannot be a datum: ignore them.
-                        Err(_) => return,
+                let preferred = matches!(d.kind, SentenceKind::Gga | SentenceKind::Gns);
+                let preferred_fresh = self
+                    .preferred_fix_ns
+                    .is_some_and(|t| secs(rx_ns.saturating_sub(t)) <= self.cfg.position.stale_s);
+                if preferred || !preferred_fresh {
+                    if self.frame.is_none() {
+                        match LatLon::new(lat_deg, lon_deg) {
+                            Ok(datum) => self.frame = Some(LocalFrame::new(datum)),
+                            // Polar fixes cannot be a datum: ignore them.
+                            Err(_) => return,
+                        }
                     }
+                    if preferred {
+                        self.preferred_fix_ns = Some(rx_ns);
+                    }
+                    Track::update(&mut self.position, (lat_deg, lon_deg), degraded, rx_ns);
                 }
-                Track::update(&mut self.position, (lat_deg, lon_deg), degraded, rx_ns);
                 if let Some(sog) = sog_kn {
                     // A ship at rest may send no course; a moving one must.
                     if let Some(cog) = cog_deg.or((sog == 0.0).then_some(0.0)) {
@@ -580,7 +603,6 @@ struct SpeedCandidate {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::nmea::sentences::SentenceKind;
 
     const S: u64 = 1_000_000_000;
 
@@ -874,5 +896,51 @@ mod tests {
         assert_ne!(a.assessment().reasons & reason::POSITION_FAR_FROM_DATUM, 0);
         assert_ne!(s.flags & state_flags::DEGRADED, 0);
         assert_ne!(s.flags & state_flags::VALID, 0);
+    }
+
+    /// Catches the position alternating between GGA and RMC of the same epoch (e.g.
+    /// different decimals from one receiver), in either order within the epoch: while a
+    /// GGA/GNS is fresh the track follows it, RMC still gives speed and course, and RMC
+    /// (or GLL) positions are used again once GGA/GNS has gone stale.
+    #[test]
+    fn one_track_per_epoch_from_gga_not_alternating_with_rmc() {
+        let rmc = |lat: f64, lon: f64, kind: SentenceKind| {
+            dec(
+                kind,
+                Data::Fix {
+                    lat_deg: lat,
+                    lon_deg: lon,
+                    degraded: false,
+                    sog_kn: Some(1.5),
+                    cog_deg: Some(90.0),
+                    variation_deg: None,
+                },
+            )
+        };
+        let mut a = StateAssembler::new(BridgeConfig::default(), None, 0);
+        // u-blox order: RMC first in each epoch, then GGA; RMC rounded differently.
+        a.apply(&rmc(55.000_01, 12.000_01, SentenceKind::Rmc), 0);
+        a.apply(&fix(55.0, 12.0), 10_000_000);
+        let mut track = Vec::new();
+        for k in 1..5u64 {
+            let t = k * S;
+            a.apply(&rmc(55.000_01, 12.000_01, SentenceKind::Rmc), t);
+            track.push(a.latest().lat_deg);
+            a.apply(&rmc(55.000_01, 12.000_01, SentenceKind::Gll), t + 1);
+            track.push(a.latest().lat_deg);
+            a.apply(&fix(55.0, 12.0), t + 10_000_000);
+            track.push(a.latest().lat_deg);
+        }
+        assert!(track.iter().all(|&l| l == Some(55.0)), "{track:?}");
+        assert_eq!(a.latest().sog_kn, Some(1.5), "RMC's speed is still used");
+        // GGA stops: once it is stale (3 s), RMC positions are used again.
+        a.apply(&rmc(55.000_02, 12.0, SentenceKind::Rmc), 6 * S);
+        assert_eq!(a.latest().lat_deg, Some(55.0));
+        a.apply(&rmc(55.000_03, 12.0, SentenceKind::Rmc), 8 * S);
+        assert_eq!(a.latest().lat_deg, Some(55.000_03));
+        // GNS counts as preferred too.
+        a.apply(&dec(SentenceKind::Gns, fix(54.0, 12.0).data), 9 * S);
+        a.apply(&rmc(55.0, 12.0, SentenceKind::Rmc), 9 * S + 1);
+        assert_eq!(a.latest().lat_deg, Some(54.0));
     }
 }
