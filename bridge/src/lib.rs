@@ -1,9 +1,9 @@
 //! The NMEA 0183 sensor bridge: what replaces the simulated plant on a real vessel.
 //!
-//! * [`nmea`]: framing and checksums ([`nmea::line`]), sentence parsers
-//!   ([`nmea::sentences`]; GGA/RMC/GNS/GLL/VTG/VHW/HDT through the `nmea` crate,
-//!   THS/HDG/ROT/VBW/RSA here), ROR/TRC encoders ([`nmea::encode`]), and the counting
-//!   [`nmea::Reader`].
+//! * [`nmea`]: framing, checksums, resynchronisation and IEC 61162-450 TAG blocks
+//!   ([`nmea::line`]), sentence parsers ([`nmea::sentences`]; RMC/VTG/VHW/HDT through
+//!   the `nmea` crate, GGA/GNS/GLL and THS/HDG/ROT/VBW/RSA here), ROR/TRC encoders
+//!   ([`nmea::encode`]), and the counting [`nmea::Reader`].
 //! * [`geo`]: latitude/longitude ↔ local metres about a datum (WGS-84).
 //! * [`state`]: the latest value and age of each quantity → a `StateSample`, with
 //!   staleness and frozen-value checks.

@@ -368,7 +368,7 @@ fn coordinate(text: &str, deg_digits: usize, max: f64) -> Result<f64> {
 /// Latitude and longitude from their four fields (`ddmm.mmm,N,dddmm.mmm,E`), signed
 /// north and east positive. `Ok(None)` when any of the four is empty (no position, as in
 /// gpsd); a coordinate of the wrong width, minutes ≥ 60, a value beyond 90°/180° or a
-/// hemisphere other than N/S, E/W is malformed (see [`coordinate`]).
+/// hemisphere other than N/S, E/W is malformed (gpsd 3.22 checks none of this).
 pub fn lat_lon_fields(lat: &str, ns: &str, lon: &str, ew: &str) -> Result<Option<(f64, f64)>> {
     if lat.is_empty() || ns.is_empty() || lon.is_empty() || ew.is_empty() {
         return Ok(None);
