@@ -597,12 +597,13 @@ fn utc_time(s: &str) -> Result<Option<f64>> {
         return Ok(None);
     }
     let b = s.as_bytes();
-    let (Some(hms), frac) = (b.get(..6), &s[6.min(s.len())..]) else {
+    let Some(hms) = b.get(..6).filter(|h| h.iter().all(u8::is_ascii_digit)) else {
         return Err(SentenceError::Malformed);
     };
-    if !hms.iter().all(u8::is_ascii_digit)
-        || !(frac.is_empty()
-            || (frac.starts_with('.') && frac[1..].bytes().all(|c| c.is_ascii_digit())))
+    // Six ASCII digits: byte 6 is a character boundary.
+    let frac = &s[6..];
+    if !(frac.is_empty()
+        || (frac.starts_with('.') && frac[1..].bytes().all(|c| c.is_ascii_digit())))
     {
         return Err(SentenceError::Malformed);
     }
@@ -1071,6 +1072,18 @@ mod tests {
         assert!(parse_line(&nav("C")).is_ok() && parse_line(&nav("")).is_ok());
         assert_eq!(parse_line(&nav("U")), Err(SentenceError::InvalidStatus));
         assert_eq!(parse_line(&nav("V")), Err(SentenceError::InvalidStatus));
+    }
+
+    /// Catches a panic on a non-ASCII time field (a `Frame` can be built by hand with any
+    /// text; slicing it at byte 6 must not split a character) and bad times accepted.
+    #[test]
+    fn utc_times_are_checked_without_slicing_characters() {
+        assert_eq!(utc_time("12345é"), Err(SentenceError::Malformed));
+        assert_eq!(utc_time("123456é"), Err(SentenceError::Malformed));
+        assert_eq!(utc_time("235960.25"), Ok(Some(86_400.25)));
+        assert_eq!(utc_time("240000"), Err(SentenceError::Malformed));
+        assert_eq!(utc_time("120000."), Ok(Some(43_200.0)));
+        assert_eq!(utc_time(""), Ok(None));
     }
 
     /// Catches an NMEA 2.0 GLL (status A/V, no mode field) being rejected as malformed
