@@ -167,3 +167,66 @@ fn ublox_without_fix_gives_no_position() {
     assert_eq!(c.unsupported, 29, "{c:?}");
     assert_eq!(c.lines, c.comments + 36);
 }
+
+/// `\content*hh\` with its checksum.
+fn tag_block(content: &str) -> String {
+    format!(
+        "\\{content}*{:02X}\\",
+        bridge::nmea::line::checksum(content.as_bytes())
+    )
+}
+
+/// Catches IEC 61162-450 datagrams not decoding through the public reader as the UDP
+/// source feeds them (one `feed` + `finish` per datagram): two sentences each behind
+/// its TAG block after one `UdPbC\0` header, a recorder line with a plain TAG prefix,
+/// a datagram whose TAG checksum is wrong (rejected and counted, its good sentence
+/// too), and one with garbage before its sentence (found again, garbage counted).
+#[test]
+fn iec_61162_450_datagrams_decode_with_their_tag_blocks() {
+    let gga = "$GNGGA,201153.000,5543.5012,N,01221.2129,E,1,15,0.77,68.8,M,41.7,M,,*4F";
+    let ths = "$HETHS,191.75,A*16";
+    let datagrams = [
+        format!(
+            "UdPbC\0{}{gga}\r\n{}{ths}\r\n",
+            tag_block("s:GP0001,n:1,c:1700000000"),
+            tag_block("s:HE0002,n:2,c:1700000000")
+        ),
+        format!("{}{gga}\r\n", tag_block("s:GP0001,c:1700000000250")),
+        format!("UdPbC\0\\s:GP0001,c:1700000000*00\\{gga}\r\n"),
+        format!("UdPbC\0\x01\x02zz{ths}\r\n"),
+    ];
+    let mut r = Reader::new(ChecksumPolicy::Require);
+    let mut out = Vec::new();
+    for d in &datagrams {
+        r.feed(d.as_bytes(), &mut |x| out.push(x));
+        r.finish(&mut |x| out.push(x));
+    }
+    let c = r.counters();
+    assert_eq!(c.outcomes(), c.lines, "{c:?}");
+    assert_eq!(
+        (c.lines, c.accepted, c.bad_tag_checksum),
+        (5, 4, 1),
+        "{c:?}"
+    );
+    assert_eq!((c.tagged, c.resynced, c.skipped_bytes), (3, 1, 4), "{c:?}");
+    let tags: Vec<(Option<String>, Option<u64>)> = out
+        .iter()
+        .map(|d| {
+            d.tag.map_or((None, None), |t| {
+                (t.source.map(|s| s.as_str().to_owned()), t.unix_time_ms)
+            })
+        })
+        .collect();
+    assert_eq!(
+        tags,
+        [
+            (Some("GP0001".into()), Some(1_700_000_000_000)),
+            (Some("HE0002".into()), Some(1_700_000_000_000)),
+            (Some("GP0001".into()), Some(1_700_000_000_250)),
+            (None, None),
+        ]
+    );
+    assert_eq!(out[1].kind, SentenceKind::Ths);
+    let (lat, lon, _) = fix_of(&out[0]);
+    assert!(close(lat, 55.0 + 43.5012 / 60.0) && close(lon, 12.0 + 21.2129 / 60.0));
+}
