@@ -1,5 +1,6 @@
-//! The per-tick path allocates nothing: reading bytes into decoded sentences, applying
-//! them to the state, sampling it, and encoding a command.
+//! The per-tick path allocates nothing: reading bytes (TAG blocks and resynchronisation
+//! included) into decoded sentences, applying them to the state, sampling it, and
+//! encoding a command.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -40,10 +41,19 @@ fn reader_state_and_encoder_do_not_allocate() {
         env!("CARGO_MANIFEST_DIR")
     ))
     .unwrap();
+    // An IEC 61162-450 datagram (header, TAG block) and a line with garbage before its
+    // sentence: the TAG and resynchronisation paths too.
+    let content = "s:GP0001,c:1700000000";
+    let tagged = format!(
+        "UdPbC\0\\{content}*{:02X}\\$HETHS,191.75,A*16\r\nxx$HETHS,191.75,A*16\r\n",
+        bridge::nmea::line::checksum(content.as_bytes())
+    )
+    .into_bytes();
     let mut reader = Reader::new(ChecksumPolicy::Require);
     let mut state = StateAssembler::new(BridgeConfig::default(), None, 0);
     let mut enc = CommandEncoder::new(*b"AG", ThrustMap::default());
     let mut n = 0u64;
+    let mut tagged_seen = 0u64;
     let before = ALLOCS.load(Ordering::Relaxed);
     for k in 0..10u64 {
         reader.feed(&input, &mut |d| {
@@ -51,6 +61,10 @@ fn reader_state_and_encoder_do_not_allocate() {
             n += 1;
         });
         reader.feed(&bad, &mut |d| state.apply(&d, k * 100_000_000));
+        reader.feed(&tagged, &mut |d| {
+            state.apply(&d, k * 100_000_000);
+            tagged_seen += u64::from(d.tag.is_some());
+        });
         reader.finish(&mut |d| state.apply(&d, k * 100_000_000));
         let s = state.sample_at(k * 100_000_000, k);
         enc.encode(s.rudder + 0.01, 0.1).unwrap();
@@ -58,5 +72,6 @@ fn reader_state_and_encoder_do_not_allocate() {
     }
     let after = ALLOCS.load(Ordering::Relaxed);
     assert!(n >= 200, "{n}");
+    assert_eq!(tagged_seen, 10);
     assert_eq!(after - before, 0, "allocations on the per-tick path");
 }
