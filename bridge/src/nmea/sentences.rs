@@ -1,7 +1,12 @@
 //! What one framed sentence says: the sentence-level parsers.
 //!
-//! GGA, RMC, GNS, GLL, VTG, VHW and HDT are parsed by the `nmea` crate (AeroRust);
-//! THS, HDG, ROT, VBW and RSA, which it does not cover, are parsed here. Either way the
+//! RMC, VTG, VHW and HDT are parsed by the `nmea` crate (AeroRust). GGA, GNS and GLL
+//! are parsed here, with gpsd 3.22's validity rules, because the crate gets them wrong
+//! or cannot read them: it takes a GGA with no satellites as a fix, rejects a GNS mode
+//! field of three or more characters (one per constellation) and an NMEA 2.0 GLL
+//! without a mode field, and fails on GGA quality codes above 8. THS, HDG, ROT, VBW and
+//! RSA, which it does not cover, are parsed here too. Latitude and longitude are always
+//! read from the raw fields by [`lat_lon_fields`] (field widths and minutes checked). Either way the
 //! result is one [`Decoded`] (plain data, no heap), or a [`SentenceError`] saying why the
 //! sentence gives no usable data: its status/quality/mode field says invalid (or its
 //! required fields are empty), its fields do not parse or are out of range, or we do not
@@ -11,21 +16,20 @@
 //! accepts `nan` and `inf`, and its lat/lon parser does not bound degrees or minutes.
 
 use chrono::{NaiveTime, Timelike};
-use nmea::sentences::FixType;
 use nmea::ParseResult;
 
-use super::line::{checksum, Frame};
+use super::line::{checksum, Frame, TagBlock};
 
 /// The sentence types the bridge reads.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum SentenceKind {
-    /// GNSS fix data (`nmea` crate).
+    /// GNSS fix data (ours: gpsd's satellite-count and quality rules).
     Gga,
     /// Recommended minimum data (`nmea` crate).
     Rmc,
-    /// GNSS fix data, multi-constellation (`nmea` crate).
+    /// GNSS fix data, multi-constellation (ours: one mode character per system).
     Gns,
-    /// Geographic position (`nmea` crate).
+    /// Geographic position (ours: NMEA 2.0 GLL without a mode field too).
     Gll,
     /// Course and speed over ground (`nmea` crate).
     Vtg,
@@ -88,10 +92,7 @@ impl SentenceKind {
 
     /// Whether the `nmea` crate parses this type (otherwise this crate does).
     pub fn parsed_by_nmea_crate(self) -> bool {
-        matches!(
-            self,
-            Self::Gga | Self::Rmc | Self::Gns | Self::Gll | Self::Vtg | Self::Vhw | Self::Hdt
-        )
+        matches!(self, Self::Rmc | Self::Vtg | Self::Vhw | Self::Hdt)
     }
 }
 
@@ -192,6 +193,10 @@ pub struct Decoded {
     pub utc_s: Option<f64>,
     /// What it says.
     pub data: Data,
+    /// The TAG block that came with it (IEC 61162-450 datagrams, recorder files): its
+    /// source and UNIX time, for a later use as the reading's source time. Not used by
+    /// the state assembly.
+    pub tag: Option<TagBlock>,
 }
 
 impl Decoded {
@@ -228,16 +233,19 @@ pub fn parse(frame: &Frame<'_>) -> Result<Decoded> {
         return link_stamp(frame);
     }
     let kind = SentenceKind::from_formatter(&frame.kind).ok_or(SentenceError::Unsupported)?;
-    let (utc_s, data) = if kind.parsed_by_nmea_crate() {
-        parse_with_nmea_crate(frame, kind)?
-    } else {
-        (None, parse_ours(frame.fields, kind)?)
+    let (utc_s, data) = match kind {
+        _ if kind.parsed_by_nmea_crate() => parse_with_nmea_crate(frame, kind)?,
+        SentenceKind::Gga | SentenceKind::Gns | SentenceKind::Gll => {
+            parse_position(frame.fields, kind)?
+        }
+        _ => (None, parse_ours(frame.fields, kind)?),
     };
     Ok(Decoded {
         talker: frame.talker,
         kind,
         utc_s,
         data,
+        tag: frame.tag,
     })
 }
 
@@ -260,6 +268,7 @@ fn link_stamp(frame: &Frame<'_>) -> Result<Decoded> {
         kind: SentenceKind::Pdpts,
         utc_s: None,
         data: Data::LinkStamp { seq, sent_ns },
+        tag: frame.tag,
     })
 }
 
@@ -321,21 +330,71 @@ fn opt_range(v: Option<f64>, lo: f64, hi: f64) -> Result<Option<f64>> {
 /// Speeds above this (kn) are taken as corrupt.
 const MAX_SPEED_KN: f64 = 100.0;
 
-fn lat_lon(lat: Option<f64>, lon: Option<f64>) -> Result<(f64, f64)> {
-    match (lat, lon) {
-        (Some(lat), Some(lon)) => Ok((in_range(lat, -90.0, 90.0)?, in_range(lon, -180.0, 180.0)?)),
-        _ => Err(SentenceError::InvalidStatus),
+/// One coordinate in NMEA's fixed-width form: `deg_digits` digits of degrees, two of
+/// whole minutes, then an optional `.` and decimal minutes (`ddmm.mmm` for latitude,
+/// `dddmm.mmm` for longitude). Minutes must be below 60 and the result at most `max`.
+///
+/// gpsd 3.22 (`do_lat_lon`) checks none of this: it reads the field as a number and
+/// takes the hundreds as degrees, so a longitude sent without its leading zero
+/// (`1131.000` for 11°31′) still reads as 11.52° there, and `4875.0` as 48° 75′. The
+/// `nmea` crate instead takes a fixed three degree digits and reads the same
+/// `1131.000` as 113.02°. A field of the wrong width is ambiguous between those two
+/// readings, so it is rejected here as malformed rather than guessed; minutes of 60 or
+/// more are rejected too (no receiver sends them; they mean a corrupt field).
+fn coordinate(text: &str, deg_digits: usize, max: f64) -> Result<f64> {
+    let b = text.as_bytes();
+    let int_len = b.iter().position(|&c| c == b'.').unwrap_or(b.len());
+    if int_len != deg_digits + 2
+        || !b[..int_len].iter().all(u8::is_ascii_digit)
+        || !b[int_len..].iter().skip(1).all(u8::is_ascii_digit)
+    {
+        return Err(SentenceError::Malformed);
     }
+    let deg: f64 = text[..deg_digits]
+        .parse()
+        .map_err(|_| SentenceError::Malformed)?;
+    let minutes_text = &text[deg_digits..];
+    let minutes: f64 = minutes_text
+        .strip_suffix('.')
+        .unwrap_or(minutes_text)
+        .parse()
+        .map_err(|_| SentenceError::Malformed)?;
+    if !(0.0..60.0).contains(&minutes) {
+        return Err(SentenceError::Malformed);
+    }
+    in_range(deg + minutes / 60.0, 0.0, max)
 }
 
-/// `Invalid` → error; estimated/manual → degraded; the rest (GPS, DGPS, PPS, RTK, float
-/// RTK, simulation) → valid.
-fn fix_quality(fix: Option<FixType>) -> Result<bool> {
-    match fix {
-        None | Some(FixType::Invalid) => Err(SentenceError::InvalidStatus),
-        Some(FixType::Estimated | FixType::Manual) => Ok(true),
-        Some(_) => Ok(false),
+/// Latitude and longitude from their four fields (`ddmm.mmm,N,dddmm.mmm,E`), signed
+/// north and east positive. `Ok(None)` when any of the four is empty (no position, as in
+/// gpsd); a coordinate of the wrong width, minutes ≥ 60, a value beyond 90°/180° or a
+/// hemisphere other than N/S, E/W is malformed (gpsd 3.22 checks none of this).
+pub fn lat_lon_fields(lat: &str, ns: &str, lon: &str, ew: &str) -> Result<Option<(f64, f64)>> {
+    if lat.is_empty() || ns.is_empty() || lon.is_empty() || ew.is_empty() {
+        return Ok(None);
     }
+    let lat_deg = coordinate(lat, 2, 90.0)?;
+    let lon_deg = coordinate(lon, 3, 180.0)?;
+    let lat_deg = match ns {
+        "N" => lat_deg,
+        "S" => -lat_deg,
+        _ => return Err(SentenceError::Malformed),
+    };
+    let lon_deg = match ew {
+        "E" => lon_deg,
+        "W" => -lon_deg,
+        _ => return Err(SentenceError::Malformed),
+    };
+    Ok(Some((lat_deg, lon_deg)))
+}
+
+/// [`lat_lon_fields`] on four consecutive fields starting at `first`; no position is
+/// [`SentenceError::InvalidStatus`] (no data).
+fn lat_lon_at(fields: &str, first: usize) -> Result<(f64, f64)> {
+    let mut it = fields.split(',').skip(first);
+    let mut next = || it.next().unwrap_or("");
+    let (lat, ns, lon, ew) = (next(), next(), next(), next());
+    lat_lon_fields(lat, ns, lon, ew)?.ok_or(SentenceError::InvalidStatus)
 }
 
 fn normalise_heading(deg: f64) -> Result<f64> {
@@ -345,14 +404,12 @@ fn normalise_heading(deg: f64) -> Result<f64> {
 
 /// A position-only fix (GGA, GNS, GLL): time of day, checked lat/lon, no speed or course.
 fn position_fix(
-    time: Option<NaiveTime>,
-    lat: Option<f64>,
-    lon: Option<f64>,
+    utc_s: Option<f64>,
+    (lat_deg, lon_deg): (f64, f64),
     degraded: bool,
 ) -> Result<(Option<f64>, Data)> {
-    let (lat_deg, lon_deg) = lat_lon(lat, lon)?;
     Ok((
-        seconds_of(time),
+        utc_s,
         Data::Fix {
             lat_deg,
             lon_deg,
@@ -383,10 +440,6 @@ fn parse_with_nmea_crate(frame: &Frame<'_>, kind: SentenceKind) -> Result<(Optio
     let text = std::str::from_utf8(&buf[..n]).map_err(|_| SentenceError::Malformed)?;
     let parsed = nmea::parse_str(text).map_err(|_| SentenceError::Malformed)?;
     match (kind, parsed) {
-        (SentenceKind::Gga, ParseResult::GGA(g)) => {
-            let degraded = fix_quality(g.fix_type)?;
-            position_fix(g.fix_time, g.latitude, g.longitude, degraded)
-        }
         (SentenceKind::Rmc, ParseResult::RMC(r)) => {
             use nmea::sentences::rmc::{RmcNavigationStatus, RmcStatusOfFix};
             use nmea::sentences::FaaMode;
@@ -397,7 +450,7 @@ fn parse_with_nmea_crate(frame: &Frame<'_>, kind: SentenceKind) -> Result<(Optio
                 return Err(SentenceError::InvalidStatus);
             }
             let degraded = matches!(r.faa_mode, Some(FaaMode::Estimated | FaaMode::Manual));
-            let (lat_deg, lon_deg) = lat_lon(r.lat, r.lon)?;
+            let (lat_deg, lon_deg) = lat_lon_at(frame.fields, 2)?;
             Ok((
                 seconds_of(r.fix_time),
                 Data::Fix {
@@ -409,22 +462,6 @@ fn parse_with_nmea_crate(frame: &Frame<'_>, kind: SentenceKind) -> Result<(Optio
                     variation_deg: opt_range(opt_f32(r.magnetic_variation)?, -180.0, 180.0)?,
                 },
             ))
-        }
-        (SentenceKind::Gns, ParseResult::GNS(g)) => {
-            use nmea::sentences::gns::NavigationStatus;
-            if g.nav_status == Some(NavigationStatus::NotValidForNavigation) {
-                return Err(SentenceError::InvalidStatus);
-            }
-            let degraded = fix_quality(Some(FixType::from(g.faa_modes)))?;
-            position_fix(g.fix_time, g.lat, g.lon, degraded)
-        }
-        (SentenceKind::Gll, ParseResult::GLL(g)) => {
-            use nmea::sentences::FaaMode;
-            if !g.valid || g.faa_mode == Some(FaaMode::DataNotValid) {
-                return Err(SentenceError::InvalidStatus);
-            }
-            let degraded = matches!(g.faa_mode, Some(FaaMode::Estimated | FaaMode::Manual));
-            position_fix(g.fix_time, g.latitude, g.longitude, degraded)
         }
         (SentenceKind::Vtg, ParseResult::VTG(v)) => {
             // The crate drops VTG's mode indicator (field 9, NMEA 2.3+): read it here.
@@ -539,17 +576,195 @@ fn rudder(value: &str, status: &str) -> Result<Option<f64>> {
     Ok(if valid { v } else { None })
 }
 
-/// The sentences the `nmea` crate does not read.
-fn parse_ours(fields_text: &str, kind: SentenceKind) -> Result<Data> {
-    let mut fields = [""; 16];
+/// Splits the fields into `out` (more than 16 fields is malformed); returns how many.
+fn split_fields<'a>(fields_text: &'a str, out: &mut [&'a str; 16]) -> Result<usize> {
     let mut n = 0;
     for f in fields_text.split(',') {
-        if n == fields.len() {
+        if n == out.len() {
             return Err(SentenceError::Malformed);
         }
-        fields[n] = f;
+        out[n] = f;
         n += 1;
     }
+    Ok(n)
+}
+
+/// A UTC time of day, `hhmmss` with optional decimals, in seconds since midnight; empty
+/// is `None`. Hours ≥ 24, minutes ≥ 60 or seconds ≥ 61 (60 is a leap second) are
+/// malformed.
+fn utc_time(s: &str) -> Result<Option<f64>> {
+    if s.is_empty() {
+        return Ok(None);
+    }
+    let b = s.as_bytes();
+    let Some(hms) = b.get(..6).filter(|h| h.iter().all(u8::is_ascii_digit)) else {
+        return Err(SentenceError::Malformed);
+    };
+    // Six ASCII digits: byte 6 is a character boundary.
+    let frac = &s[6..];
+    if !(frac.is_empty()
+        || (frac.starts_with('.') && frac[1..].bytes().all(|c| c.is_ascii_digit())))
+    {
+        return Err(SentenceError::Malformed);
+    }
+    let two = |i: usize| f64::from((hms[i] - b'0') * 10 + (hms[i + 1] - b'0'));
+    let (h, m, sec) = (two(0), two(2), two(4));
+    if h >= 24.0 || m >= 60.0 || sec >= 61.0 {
+        return Err(SentenceError::Malformed);
+    }
+    let frac = if frac.len() > 1 {
+        frac.parse::<f64>().map_err(|_| SentenceError::Malformed)?
+    } else {
+        0.0
+    };
+    Ok(Some(h * 3600.0 + m * 60.0 + sec + frac))
+}
+
+/// A count (satellites): digits only; empty reads as 0, as gpsd's `atoi` does.
+fn count(s: &str) -> Result<u32> {
+    if s.is_empty() {
+        return Ok(0);
+    }
+    if s.len() > 3 || !s.bytes().all(|b| b.is_ascii_digit()) {
+        return Err(SentenceError::Malformed);
+    }
+    s.parse().map_err(|_| SentenceError::Malformed)
+}
+
+/// What a fix-status field says: a fix (degraded or not) or none.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum FixStatus {
+    /// A fix; `true` when estimated (dead reckoning) or manual: usable but degraded.
+    Fix(bool),
+    /// No fix.
+    NoFix,
+}
+
+/// GGA fix quality, as gpsd 3.22's `processGGA`: empty is no fix ("no data is no data");
+/// 0 no fix; 1 GPS, 2 DGPS, 3 PPS, 4 RTK, 5 float RTK, 8 simulator are fixes; 6 (dead
+/// reckoning) and 7 (manual input) are fixes, degraded here; any other number gpsd
+/// takes as "status unknown" and still uses the position, so it is a fix here too, but
+/// degraded. A field that is not a number is malformed (gpsd's `atoi` would read it as
+/// 0, no fix).
+fn gga_quality(q: &str) -> Result<FixStatus> {
+    if q.is_empty() {
+        return Ok(FixStatus::NoFix);
+    }
+    Ok(match count(q)? {
+        0 => FixStatus::NoFix,
+        1..=5 | 8 => FixStatus::Fix(false),
+        _ => FixStatus::Fix(true),
+    })
+}
+
+/// GGA needs this many satellites in use for a fix: gpsd 3.22's `processGGA` sets "no
+/// fix" below three, whatever the quality field says (an empty count reads as 0).
+pub const GGA_MIN_SATELLITES: u32 = 3;
+
+/// One FAA mode character (RMC/GLL/VTG/GNS, NMEA 2.3+), as gpsd 3.22's `faa_mode`:
+/// A autonomous, D differential, F float RTK, R RTK, P precise → fix; E estimated (dead
+/// reckoning) and M manual → fix, degraded here; N not valid and S simulator → no fix
+/// (gpsd: "S" is no fix). gpsd takes any other character as a fix; here it is malformed.
+fn faa_mode(c: u8) -> Result<FixStatus> {
+    match c {
+        b'A' | b'D' | b'F' | b'R' | b'P' => Ok(FixStatus::Fix(false)),
+        b'E' | b'M' => Ok(FixStatus::Fix(true)),
+        b'N' | b'S' => Ok(FixStatus::NoFix),
+        _ => Err(SentenceError::Malformed),
+    }
+}
+
+/// GNS modes may be this many characters at most (one per constellation: GPS, GLONASS,
+/// Galileo, BeiDou, QZSS, NavIC, and room for two more).
+pub const GNS_MAX_MODES: usize = 8;
+
+/// The GNS mode field: one FAA mode character per constellation (NMEA 4.x), e.g. `AN`,
+/// `AAN`, `AANN`. A fix if any system has one (the best of them: a non-degraded fix
+/// wins over an estimated one), no fix if all say N (or S); empty is no fix.
+///
+/// gpsd 3.22's `processGNS` looks only at the first character: `NA` (a GLONASS-only
+/// fix) is no fix there. Here every character counts, as the standard means: a
+/// constellation that has no fix does not make the others' solution invalid.
+fn gns_modes(modes: &str) -> Result<FixStatus> {
+    if modes.len() > GNS_MAX_MODES {
+        return Err(SentenceError::Malformed);
+    }
+    let mut best = FixStatus::NoFix;
+    for c in modes.bytes() {
+        match faa_mode(c)? {
+            FixStatus::Fix(false) => best = FixStatus::Fix(false),
+            FixStatus::Fix(true) if best == FixStatus::NoFix => best = FixStatus::Fix(true),
+            _ => {}
+        }
+    }
+    Ok(best)
+}
+
+/// GGA, GNS and GLL: every field is checked for form first (malformed wins), then the
+/// status fields decide whether there is a fix, then the position must be present.
+fn parse_position(fields_text: &str, kind: SentenceKind) -> Result<(Option<f64>, Data)> {
+    let mut fields = [""; 16];
+    let n = split_fields(fields_text, &mut fields)?;
+    let f = &fields[..n];
+    let (utc, position, status) = match kind {
+        // $--GGA,hhmmss.ss,ddmm.mm,a,dddmm.mm,a,q,ss,h.h,a.a,M,g.g,M,x.x,xxxx
+        SentenceKind::Gga => {
+            let utc = utc_time(field(f, 0))?;
+            let position = lat_lon_fields(field(f, 1), field(f, 2), field(f, 3), field(f, 4))?;
+            let mut status = gga_quality(field(f, 5))?;
+            if count(field(f, 6))? < GGA_MIN_SATELLITES {
+                status = FixStatus::NoFix;
+            }
+            num(field(f, 7))?; // HDOP
+            num(field(f, 8))?; // altitude
+            (utc, position, status)
+        }
+        // $--GNS,hhmmss.ss,ddmm.mm,a,dddmm.mm,a,c--c,ss,h.h,a.a,g.g,x.x,xxxx,s
+        SentenceKind::Gns => {
+            let utc = utc_time(field(f, 0))?;
+            let position = lat_lon_fields(field(f, 1), field(f, 2), field(f, 3), field(f, 4))?;
+            let mut status = gns_modes(field(f, 5))?;
+            count(field(f, 6))?;
+            num(field(f, 7))?; // HDOP
+                               // NMEA 4.1 navigational status: S safe, C caution are usable; U unsafe and
+                               // V not valid are no fix, as in gpsd's `processGNS`.
+            match field(f, 12) {
+                "" | "S" | "C" => {}
+                "U" | "V" => status = FixStatus::NoFix,
+                _ => return Err(SentenceError::Malformed),
+            }
+            (utc, position, status)
+        }
+        // $--GLL,ddmm.mm,a,dddmm.mm,a,hhmmss.ss,A[,m]: status A/V; the mode (NMEA 2.3+)
+        // may be absent (NMEA 2.0), and then status A alone is a fix, as in gpsd's
+        // `processGLL`.
+        SentenceKind::Gll => {
+            let position = lat_lon_fields(field(f, 0), field(f, 1), field(f, 2), field(f, 3))?;
+            let utc = utc_time(field(f, 4))?;
+            let valid = match field(f, 5) {
+                "A" => true,
+                "V" | "" => false,
+                _ => return Err(SentenceError::Malformed),
+            };
+            let mode = match field(f, 6).as_bytes() {
+                [] => FixStatus::Fix(false),
+                [c] => faa_mode(*c)?,
+                _ => return Err(SentenceError::Malformed),
+            };
+            (utc, position, if valid { mode } else { FixStatus::NoFix })
+        }
+        _ => return Err(SentenceError::Unsupported),
+    };
+    let FixStatus::Fix(degraded) = status else {
+        return Err(SentenceError::InvalidStatus);
+    };
+    position_fix(utc, position.ok_or(SentenceError::InvalidStatus)?, degraded)
+}
+
+/// The sentences the `nmea` crate does not read, other than the position sentences.
+fn parse_ours(fields_text: &str, kind: SentenceKind) -> Result<Data> {
+    let mut fields = [""; 16];
+    let n = split_fields(fields_text, &mut fields)?;
     let f = &fields[..n];
     match kind {
         // $--THS,x.x,a: heading true, mode A autonomous, E estimated, M manual,
@@ -621,6 +836,7 @@ fn parse_ours(fields_text: &str, kind: SentenceKind) -> Result<Data> {
 mod tests {
     use super::*;
     use crate::nmea::line::{classify, ChecksumPolicy, LineClass};
+    use nmea::sentences::FixType as FixTypeOfCrate;
 
     fn parse_line(s: &str) -> Result<Decoded> {
         match classify(s.as_bytes(), ChecksumPolicy::AcceptMissing) {
@@ -697,5 +913,208 @@ mod tests {
                 variation_deg: Some(-12.6)
             }
         );
+    }
+
+    /// Catches coordinates of the wrong width being read anyway: a longitude without its
+    /// leading zero (`1131.000`, which the `nmea` crate reads as 113.02° and gpsd as
+    /// 11.52°), a latitude with three degree digits, and minutes of 60 or more, in every
+    /// position sentence (RMC's lat/lon come from the crate otherwise).
+    #[test]
+    fn coordinates_must_have_their_fixed_widths_and_minutes_below_60() {
+        let framed = |body: &str| format!("${body}*{:02X}", checksum(body.as_bytes()));
+        // The `nmea` crate alone takes the short longitude as 113°: why we check here.
+        match nmea::parse_str(&framed("GPGLL,4807.038,N,1131.000,E,123519,A,A")) {
+            Ok(ParseResult::GLL(g)) => {
+                assert!((g.longitude.unwrap() - (113.0 + 1.0 / 60.0)).abs() < 1e-9)
+            }
+            other => panic!("crate behaviour changed: {other:?}"),
+        }
+        // The well-formed sentences are accepted, so each rejection below is the check.
+        for good in [
+            "$GPGGA,123519,4807.038,N,01131.000,E,1,08,0.9,545.4,M,46.9,M,,",
+            "$GPRMC,123519,A,4807.038,N,01131.000,E,0.5,54.7,191194,,",
+            "$GPGLL,4807.038,N,01131.000,E,123519,A,A",
+            "$GPGNS,123519,4807.038,N,01131.000,E,A,08,0.9,545.4,46.9,,,",
+            "$GPGLL,4807,N,01131,E,123519,A,A",
+            "$GPGLL,4807.,N,01131.,E,123519,A,A",
+        ] {
+            let d = parse_line(good).unwrap_or_else(|e| panic!("{good}: {e:?}"));
+            assert!(
+                matches!(d.data, Data::Fix { lat_deg, lon_deg, .. }
+                if (lat_deg - (48.0 + 7.038 / 60.0)).abs() < 1e-3
+                    && (lon_deg - (11.0 + 31.0 / 60.0)).abs() < 1e-3),
+                "{good}"
+            );
+        }
+        for bad in [
+            // Longitude missing its leading zero (two degree digits).
+            "$GPGGA,123519,4807.038,N,1131.000,E,1,08,0.9,545.4,M,46.9,M,,",
+            "$GPRMC,123519,A,4807.038,N,1131.000,E,0.5,54.7,191194,,",
+            "$GPGLL,4807.038,N,1131.000,E,123519,A,A",
+            "$GPGNS,123519,4807.038,N,1131.000,E,A,08,0.9,545.4,46.9,,,",
+            // Latitude with three degree digits, or one.
+            "$GPGLL,04807.038,N,01131.000,E,123519,A,A",
+            "$GPGLL,807.038,N,01131.000,E,123519,A,A",
+            // Minutes of 60 or more.
+            "$GPGLL,4860.000,N,01131.000,E,123519,A,A",
+            "$GPGLL,4807.038,N,01175.000,E,123519,A,A",
+            "$GPRMC,123519,A,4899.999,N,01131.000,E,0.5,54.7,191194,,",
+            // Signs, exponents, hemisphere letters.
+            "$GPGLL,-4807.03,N,01131.000,E,123519,A,A",
+            "$GPGLL,4807.038,N,01131.0e0,E,123519,A,A",
+            "$GPGLL,4807.038,X,01131.000,E,123519,A,A",
+            "$GPGLL,4807.038,N,01131.000,N,123519,A,A",
+            // Beyond the poles / the antimeridian.
+            "$GPGLL,9000.001,N,01131.000,E,123519,A,A",
+            "$GPGLL,4807.038,N,18000.001,E,123519,A,A",
+        ] {
+            assert_eq!(parse_line(bad), Err(SentenceError::Malformed), "{bad}");
+        }
+        assert!(parse_line("$GPGLL,9000.000,S,18000.000,W,123519,A,A").is_ok());
+    }
+
+    fn fix_degraded(s: &str) -> bool {
+        match parse_line(s) {
+            Ok(Decoded {
+                data: Data::Fix { degraded, .. },
+                ..
+            }) => degraded,
+            other => panic!("{s}: not a fix: {other:?}"),
+        }
+    }
+
+    /// Catches a GGA whose quality says fix but which has no (or too few) satellites
+    /// being taken as a fix: gpsd 3.22 sets "no fix" below three satellites in use, and
+    /// an empty count reads as none. Also what the `nmea` crate alone does (a fix).
+    #[test]
+    fn gga_without_satellites_is_no_fix() {
+        let body = "GPGGA,123519,4807.038,N,01131.000,E,1,00,0.9,545.4,M,46.9,M,,";
+        let framed = format!("${body}*{:02X}", checksum(body.as_bytes()));
+        match nmea::parse_str(&framed) {
+            Ok(ParseResult::GGA(g)) => assert_eq!(g.fix_type, Some(FixTypeOfCrate::Gps)),
+            other => panic!("crate behaviour changed: {other:?}"),
+        }
+        for sats in ["00", "0", "", "2", "02"] {
+            let s = format!("$GPGGA,123519,4807.038,N,01131.000,E,1,{sats},0.9,545.4,M,46.9,M,,");
+            assert_eq!(parse_line(&s), Err(SentenceError::InvalidStatus), "{s}");
+            let s = format!("$GPGGA,123519,4807.038,N,01131.000,E,2,{sats},0.9,545.4,M,46.9,M,,");
+            assert_eq!(parse_line(&s), Err(SentenceError::InvalidStatus), "{s}");
+        }
+        assert!(!fix_degraded(
+            "$GPGGA,123519,4807.038,N,01131.000,E,1,03,0.9,545.4,M,46.9,M,,"
+        ));
+        assert_eq!(
+            parse_line("$GPGGA,123519,4807.038,N,01131.000,E,1,x8,0.9,545.4,M,46.9,M,,"),
+            Err(SentenceError::Malformed)
+        );
+    }
+
+    /// Catches GGA quality codes handled unlike gpsd 3.22: 0 and empty are no fix, 1–5
+    /// and 8 fixes, 6/7 (estimated/manual) degraded fixes, and an unknown number (the
+    /// `nmea` crate fails on it) a fix whose status is unknown, taken as degraded; text
+    /// is malformed.
+    #[test]
+    fn gga_quality_codes_as_gpsd() {
+        let gga =
+            |q: &str| format!("$GPGGA,123519,4807.038,N,01131.000,E,{q},08,0.9,545.4,M,46.9,M,,");
+        for q in ["0", ""] {
+            assert_eq!(
+                parse_line(&gga(q)),
+                Err(SentenceError::InvalidStatus),
+                "{q}"
+            );
+        }
+        for q in ["1", "2", "3", "4", "5", "8"] {
+            assert!(!fix_degraded(&gga(q)), "{q}");
+        }
+        for q in ["6", "7", "9", "12"] {
+            assert!(fix_degraded(&gga(q)), "{q}");
+        }
+        for q in ["X", "-1", "1.0"] {
+            assert_eq!(parse_line(&gga(q)), Err(SentenceError::Malformed), "{q}");
+        }
+    }
+
+    /// Catches a GNS mode field of one character per constellation being rejected when
+    /// it has three or more characters (the `nmea` crate reads at most two: `AAN` was
+    /// malformed), and the fix decision: any system with a fix makes a fix, all N (or
+    /// S) is no fix, E/M alone a degraded fix; unknown characters are malformed.
+    #[test]
+    fn gns_modes_one_character_per_constellation() {
+        let gns =
+            |m: &str| format!("$GNGNS,123519,4807.038,N,01131.000,E,{m},08,0.9,545.4,46.9,,,S");
+        let framed = |body: &str| format!("${body}*{:02X}", checksum(body.as_bytes()));
+        assert!(
+            nmea::parse_str(&framed(&gns("AAN")[1..])).is_err(),
+            "crate behaviour changed"
+        );
+        for m in [
+            "A", "AN", "AAN", "AANN", "NNNA", "NR", "NNF", "DDDDDD", "NP", "AE",
+        ] {
+            assert!(!fix_degraded(&gns(m)), "{m}");
+        }
+        for m in ["E", "NNE", "MN", "NNNNM"] {
+            assert!(fix_degraded(&gns(m)), "{m}");
+        }
+        for m in ["N", "NN", "NNN", "NNNN", "S", "NS", ""] {
+            assert_eq!(
+                parse_line(&gns(m)),
+                Err(SentenceError::InvalidStatus),
+                "{m}"
+            );
+        }
+        for m in ["AX", "a", "AAAAAAAAA", "A1"] {
+            assert_eq!(parse_line(&gns(m)), Err(SentenceError::Malformed), "{m}");
+        }
+        // Navigational status U (unsafe) and V (not valid) are no fix, as in gpsd.
+        let nav =
+            |s: &str| format!("$GNGNS,123519,4807.038,N,01131.000,E,AAN,08,0.9,545.4,46.9,,,{s}");
+        assert!(parse_line(&nav("C")).is_ok() && parse_line(&nav("")).is_ok());
+        assert_eq!(parse_line(&nav("U")), Err(SentenceError::InvalidStatus));
+        assert_eq!(parse_line(&nav("V")), Err(SentenceError::InvalidStatus));
+    }
+
+    /// Catches a panic on a non-ASCII time field (a `Frame` can be built by hand with any
+    /// text; slicing it at byte 6 must not split a character) and bad times accepted.
+    #[test]
+    fn utc_times_are_checked_without_slicing_characters() {
+        assert_eq!(utc_time("12345é"), Err(SentenceError::Malformed));
+        assert_eq!(utc_time("123456é"), Err(SentenceError::Malformed));
+        assert_eq!(utc_time("235960.25"), Ok(Some(86_400.25)));
+        assert_eq!(utc_time("240000"), Err(SentenceError::Malformed));
+        assert_eq!(utc_time("120000."), Ok(Some(43_200.0)));
+        assert_eq!(utc_time(""), Ok(None));
+    }
+
+    /// Catches an NMEA 2.0 GLL (status A/V, no mode field) being rejected as malformed
+    /// (the `nmea` crate requires the mode), and its status being ignored.
+    #[test]
+    fn gll_without_mode_field_uses_its_status() {
+        let framed = |body: &str| format!("${body}*{:02X}", checksum(body.as_bytes()));
+        assert!(
+            nmea::parse_str(&framed("GPGLL,4916.45,N,12311.12,W,225444,A")).is_err(),
+            "crate behaviour changed"
+        );
+        assert!(!fix_degraded("$GPGLL,4916.45,N,12311.12,W,225444,A"));
+        assert!(!fix_degraded("$GPGLL,4916.45,N,12311.12,W,225444,A,"));
+        let d = parse_line("$GPGLL,4916.45,N,12311.12,W,225444.5,A").unwrap();
+        assert_eq!(d.utc_s, Some(22.0 * 3600.0 + 54.0 * 60.0 + 44.5));
+        for s in [
+            "$GPGLL,4916.45,N,12311.12,W,225444,V",
+            "$GPGLL,4916.45,N,12311.12,W,225444,",
+            "$GPGLL,4916.45,N,12311.12,W,225444,A,N",
+            "$GPGLL,,,,,225444,A",
+        ] {
+            assert_eq!(parse_line(s), Err(SentenceError::InvalidStatus), "{s}");
+        }
+        assert!(fix_degraded("$GPGLL,4916.45,N,12311.12,W,225444,A,E"));
+        for s in [
+            "$GPGLL,4916.45,N,12311.12,W,225444,X",
+            "$GPGLL,4916.45,N,12311.12,W,225444,A,AA",
+            "$GPGLL,4916.45,N,12311.12,W,256444,A",
+            "$GPGLL,4916.45,N,12311.12,W,2254,A",
+        ] {
+            assert_eq!(parse_line(s), Err(SentenceError::Malformed), "{s}");
+        }
     }
 }
