@@ -10,7 +10,7 @@ fn main() {
     shared::cli::default_sigpipe();
     let cli = bench::cli::Cli::parse();
     if let Err(e) = bench::cli::run(cli) {
-        eprintln!("error: {e}");
+        shared::errln!("error: {e}");
         std::process::exit(e.exit_code());
     }
 }

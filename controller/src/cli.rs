@@ -288,7 +288,7 @@ pub fn run_process(a: RunArgs) -> Result<(), CliError> {
     // Exit 2 only when the instance is the problem (busy, another build on it); an IPC
     // failure mid-run is a runtime failure, exit 1.
     let s = process::run(keeper.as_mut(), vessel.units(), &settings).map_err(CliError::from)?;
-    println!("{}", serde_json::to_string(&s).unwrap_or_default());
+    shared::outln!("{}", serde_json::to_string(&s).unwrap_or_default());
     Ok(())
 }
 

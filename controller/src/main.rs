@@ -6,7 +6,7 @@ fn main() {
     shared::cli::default_sigpipe();
     let cli = controller::cli::Cli::parse();
     if let Err(e) = controller::cli::run(cli) {
-        eprintln!("error: {e}");
+        shared::errln!("error: {e}");
         std::process::exit(e.exit_code());
     }
 }

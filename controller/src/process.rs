@@ -144,7 +144,7 @@ pub fn run(
             if !plant_lost && answered_any && quiet > plant_ns {
                 plant_lost = true;
                 sum.plant_lost += 1;
-                eprintln!(
+                shared::errln!(
                     "controller: plant lost: no state for {} ms after seq {last_seq}; commanding nothing, waiting for a plant",
                     quiet / 1_000_000
                 );
@@ -160,7 +160,7 @@ pub fn run(
         if plant_lost {
             plant_lost = false;
             sum.plant_returned += 1;
-            eprintln!(
+            shared::errln!(
                 "controller: a plant publishes again (seq {}) after {} ms",
                 s.seq,
                 recv.saturating_sub(last_state_ns) / 1_000_000

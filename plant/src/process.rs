@@ -124,7 +124,7 @@ pub fn run_source(
     };
     if r.is_err() && settings.progress {
         // End the progress line, so that the error is a line of its own.
-        eprintln!();
+        shared::errln!();
     }
     r.map_err(|e| match e {
         TickError::Ipc(e) => PlantError::Ipc(e),

@@ -362,7 +362,7 @@ pub fn publish_or_warn(d: &RunDescription) -> Option<Published> {
     let node = match crate::ipc::node(&name) {
         Ok(n) => n,
         Err(e) => {
-            eprintln!(
+            crate::errln!(
                 "warning: {}: run description not published: {e}",
                 d.role.name()
             );
@@ -375,7 +375,7 @@ pub fn publish_or_warn(d: &RunDescription) -> Option<Published> {
             _node: node,
         }),
         Err(e) => {
-            eprintln!(
+            crate::errln!(
                 "warning: {}: run description not published: {e}",
                 d.role.name()
             );

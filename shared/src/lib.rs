@@ -5,6 +5,7 @@
 //! * [`service`]: iceoryx2 service names per instance.
 //! * [`describe`]: each process's run description, published for the logger.
 //! * [`ipc`]: opening the instance's iceoryx2 services with agreed settings.
+//! * [`console`]: stdout/stderr writes that count a failure instead of panicking.
 //! * [`cli`]: the command-line error and its exit codes, shared by every binary.
 //! * [`clock`]: CLOCK_MONOTONIC and thread-CPU clocks in nanoseconds, valid across processes.
 //! * [`rt`]: real-time knobs (pinning, SCHED_FIFO, mlockall), absolute sleeps, stop flag.
@@ -17,6 +18,7 @@
 pub mod cli;
 pub mod clock;
 pub mod config;
+pub mod console;
 pub mod describe;
 pub mod fingerprint;
 pub mod ipc;

@@ -88,7 +88,7 @@ pub fn run(a: LoggerArgs) -> Result<(), CliError> {
     };
     let logger = Logger::open(cfg).map_err(fail)?;
     let s = logger.run(stop).map_err(fail)?;
-    eprintln!(
+    shared::errln!(
         "logger: {} records ({} state, {} command, {} timing, {} tick, {} run descriptions), {} samples lost in {} seq gaps, stopped by {:?} -> {}",
         s.end.records,
         s.samples[0],

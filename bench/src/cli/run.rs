@@ -127,7 +127,7 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
     let failed = |e: SupervisorError| CliError::Failed(e.to_string());
     let mut sup = Supervisor::new(&plan).map_err(failed)?;
     sup.start_support().map_err(failed)?;
-    eprintln!(
+    shared::errln!(
         "bench run: {} on {} ({}{}), {} ticks, instance {}, pids logger {} controller {}",
         plan.controller,
         plan.scenario_name,
@@ -184,7 +184,7 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
     let report = crate::report::build_report(&out, &crate::analysis::Settings::default())
         .map_err(|e| CliError::Failed(e.to_string()))?;
     if a.json {
-        println!(
+        shared::outln!(
             "{}",
             std::fs::read_to_string(out.join("report.json")).unwrap_or_default()
         );

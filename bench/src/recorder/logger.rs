@@ -168,7 +168,9 @@ fn read_descriptions(
     let mut errors = 0u64;
     let mut note = |topic: Topic, e: &dyn std::fmt::Display| {
         if errors == 0 {
-            eprintln!("logger: run description ({topic:?}): {e} (further errors counted only)");
+            shared::errln!(
+                "logger: run description ({topic:?}): {e} (further errors counted only)"
+            );
         }
         errors += 1;
     };
@@ -310,7 +312,7 @@ impl Logger {
 
     fn note_receive_error(&mut self, topic: LogTopic, e: impl std::fmt::Debug) {
         if self.receive_errors == 0 {
-            eprintln!(
+            shared::errln!(
                 "logger: receiving {}: {e:?} (further errors counted only)",
                 topic.name()
             );

@@ -260,5 +260,11 @@ fn render_faults(s: &mut String, r: &Report) {
 
 /// Prints the report to stdout.
 pub fn print_report(r: &Report) {
-    print!("{}", render(r));
+    // A console that cannot be written (a full disk) loses the text, never the run:
+    // report.json is written already.
+    shared::console::write(
+        shared::console::Stream::Out,
+        format_args!("{}", render(r)),
+        false,
+    );
 }

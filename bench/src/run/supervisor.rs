@@ -185,7 +185,7 @@ impl<'a> Supervisor<'a> {
         // The record is evidence, not control: a failed write is reported, never fatal.
         if let Ok(line) = serde_json::to_string(&e) {
             if let Err(err) = writeln!(self.record, "{line}") {
-                eprintln!(
+                shared::errln!(
                     "bench run: cannot write {}: {err}",
                     self.record_path.display()
                 );
@@ -346,7 +346,7 @@ impl<'a> Supervisor<'a> {
                         Restart::Never => None,
                     };
                     if let Err(e) = self.spawn(i, backoff) {
-                        eprintln!("bench run: {e}");
+                        shared::errln!("bench run: {e}");
                     }
                 }
                 continue;
@@ -373,7 +373,7 @@ impl<'a> Supervisor<'a> {
                 continue;
             }
             self.note(i, EventKind::Crashed, Some(e), None);
-            eprintln!(
+            shared::errln!(
                 "bench run: the {} ended by {e} (pid {})",
                 spec.role,
                 self.slots[i].proc.as_ref().map(Proc::pid).unwrap_or(0)

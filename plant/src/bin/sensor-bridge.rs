@@ -7,7 +7,7 @@ fn main() {
     // pipe themselves.
     let cli = plant::sensor_bridge::Cli::parse();
     if let Err(e) = plant::sensor_bridge::run(cli) {
-        eprintln!("sensor-bridge: {e}");
+        shared::errln!("sensor-bridge: {e}");
         std::process::exit(e.exit_code());
     }
 }

@@ -137,7 +137,7 @@ fn run_vessel(
             if let Some(p) = &a.truth_out {
                 nmea_vessel::write_truth(p, &truth).map_err(|e| CliError::Failed(e.to_string()))?;
             }
-            println!("{}", serde_json::to_string(&summary).unwrap_or_default());
+            shared::outln!("{}", serde_json::to_string(&summary).unwrap_or_default());
             Ok(())
         }
         Err(e @ VesselError::Socket { .. }) => Err(CliError::BadInput(e.to_string())),
@@ -197,7 +197,7 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
     // The plant owns the clock: wake as close to each due time as the OS allows
     // (Linux's default 50 µs timer slack would add up to 50 µs to every tick).
     if let Err(e) = shared::rt::set_timer_slack_ns(1) {
-        eprintln!("warning: timer slack not reduced: {e}");
+        shared::errln!("warning: timer slack not reduced: {e}");
     }
     if let Some(p) = &a.rt_report {
         let text = serde_json::to_string_pretty(&rt).unwrap_or_default();
@@ -216,7 +216,7 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
     let _described = describe::publish_or_warn(&description(&a, &sc, &vessel, &settings, rt));
     match process::run(&sc, &vessel, &settings) {
         Ok(s) => {
-            println!("{}", serde_json::to_string(&s).unwrap_or_default());
+            shared::outln!("{}", serde_json::to_string(&s).unwrap_or_default());
             Ok(())
         }
         // Exit 2 for a busy or incompatible instance, 1 for IPC failures during the run.

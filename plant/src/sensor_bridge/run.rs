@@ -221,7 +221,7 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
     };
     let rt = shared::rt::apply("sensor-bridge", a.cpu, a.rt_priority, a.mlock, a.busy_poll);
     if let Err(e) = shared::rt::set_timer_slack_ns(1) {
-        eprintln!("warning: timer slack not reduced: {e}");
+        shared::errln!("warning: timer slack not reduced: {e}");
     }
     if let Some(p) = &a.rt_report {
         let text = serde_json::to_string_pretty(&rt).unwrap_or_default();
@@ -262,7 +262,7 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
     }
     match result {
         Ok(_) => {
-            println!("{text}");
+            shared::outln!("{text}");
             Ok(())
         }
         Err(PlantError::Ipc(e)) => Err(CliError::BadInput(e.to_string())),

@@ -287,7 +287,7 @@ where
     }
     if settings.progress {
         progress(sum.ticks, total, &sum);
-        eprintln!();
+        shared::errln!();
     }
     Ok(sum)
 }
@@ -327,8 +327,10 @@ where
 }
 
 fn progress(k: u64, total: u64, sum: &TickSummary) {
-    eprint!(
+    shared::err!(
         "\rplant: tick {k}/{total}, misses {}, skipped periods {}, late dropped {}   ",
-        sum.misses, sum.skipped_periods, sum.late_dropped
+        sum.misses,
+        sum.skipped_periods,
+        sum.late_dropped
     );
 }
