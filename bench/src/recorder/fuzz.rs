@@ -12,7 +12,7 @@ use proptest::prelude::*;
 use proptest::test_runner::Config;
 
 use super::reader::read_log_from;
-use super::schema::{Header, LogTopic, Record, MAGIC};
+use super::schema::{Header, LogTopic, Record, FORMAT_VERSION, MAGIC};
 use super::writer::LogWriter;
 use shared::describe::{Role, RunDescription};
 use shared::{CommandSample, StateSample, TickSample, TimingSample};
@@ -108,7 +108,7 @@ proptest! {
     /// where the header and record decoders see the garbage.
     #[test]
     fn garbage_after_a_valid_preamble_never_panics(
-        version in 2u16..=3,
+        version in FORMAT_VERSION..=FORMAT_VERSION,
         tail in proptest::collection::vec(any::<u8>(), 0..4096),
     ) {
         let mut bytes = MAGIC.to_vec();

@@ -460,7 +460,7 @@ mod tests {
     }
 
     /// Catches a wrong file or an unknown version being misread instead of refused, and
-    /// the version message not naming the version found and the versions read.
+    /// the version message not naming the version found and the version read.
     #[test]
     fn bad_magic_and_old_or_unknown_versions_are_refused_by_name() {
         let e = read_all(b"PK\x03\x04 not a log").unwrap_err();
@@ -470,7 +470,11 @@ mod tests {
             read_all(b"").unwrap_err(),
             RunLogError::BadMagic { .. }
         ));
-        for (v, words) in [(1u16, "an older build"), (9, "a newer build")] {
+        for (v, words) in [
+            (1u16, "an older build"),
+            (3, "an older build"),
+            (9, "a newer build"),
+        ] {
             let mut bytes = write_log(&records(), true);
             bytes[5..7].copy_from_slice(&v.to_le_bytes());
             let e = read_all(&bytes).unwrap_err();
@@ -479,96 +483,29 @@ mod tests {
                 "{e}"
             );
             let msg = e.to_string();
-            assert!(msg.contains(&format!("version {v}")), "{msg}");
-            assert!(msg.contains("versions 2-3") && msg.contains(words), "{msg}");
+            assert!(msg.contains(&format!("version {v};")), "{msg}");
+            assert!(
+                msg.contains("reads version 4 only") && msg.contains(words),
+                "{msg}"
+            );
         }
         let good = write_log(&records(), true);
         let e = read_all(&good[..14]).unwrap_err();
         assert!(matches!(e, RunLogError::BadHeader { .. }), "{e}");
     }
 
-    /// Catches the sample encoding drifting from format version 2: a log written by the
-    /// version-2 build (committed fixture, with the old mirror structs) must read with
-    /// every field in place.
+    /// Catches a log of an older, unchecked format (a committed version-2 log) being
+    /// read instead of refused, and the refusal not naming both versions.
     #[test]
-    fn a_version_2_log_still_reads() {
+    fn a_version_2_log_is_refused_naming_both_versions() {
         let bytes = include_bytes!("testdata/v2.dplog");
         assert_eq!(u16::from_le_bytes([bytes[5], bytes[6]]), 2);
-        let log = read_log_from(&bytes[..], "v2.dplog").unwrap();
-        assert_eq!(log.version, 2);
-        assert!(!log.truncated);
-        assert_eq!(log.header.instance, "fixture-v2");
-        assert_eq!(log.header.period_ns, 5_000_000);
-        assert_eq!(log.header.realtime.pinned, Knob::applied("cpu 1"));
-        let s = log.states[0];
-        assert_eq!(
-            (s.t_sim, s.t_pub_ns, s.x, s.y, s.psi, s.u, s.v, s.r),
-            (0.5, 11, 1.25, -2.5, 0.125, 1.0, 0.25, -0.5)
+        let e = read_log_from(&bytes[..], "v2.dplog").unwrap_err();
+        let msg = e.to_string();
+        assert!(
+            msg.starts_with("v2.dplog: run log format version 2; this build reads version 4"),
+            "{msg}"
         );
-        assert_eq!(
-            (
-                s.rudder,
-                s.thrust,
-                s.wake_late_ns,
-                s.consecutive_misses,
-                s.flags
-            ),
-            (0.1, 0.2, 7, 3, 5)
-        );
-        let c = log.commands[0];
-        assert_eq!(
-            (
-                c.t_state_pub_ns,
-                c.t_state_recv_ns,
-                c.t_cmd_pub_ns,
-                c.rudder,
-                c.thrust,
-                c.mode
-            ),
-            (11, 12, 13, -0.1, 0.3, 1)
-        );
-        let t = log.timings[0];
-        assert_eq!(
-            (
-                t.train_ns,
-                t.predict_ns,
-                t.optimise_ns,
-                t.core_ns,
-                t.core_cpu_ns,
-                t.wait_start_ns,
-                t.optimiser_iterations
-            ),
-            (1, 2, 3, 4, 5, 6, 7)
-        );
-        let k = log.ticks[0];
-        assert_eq!(
-            (
-                k.due_ns,
-                k.wake_ns,
-                k.state_pub_ns,
-                k.deadline_ns,
-                k.cmd_recv_ns,
-                k.wait_end_ns,
-                k.rudder,
-                k.thrust
-            ),
-            (100, 101, 102, 4_000_100, 103, 104, -0.1, 0.3)
-        );
-        assert_eq!(log.gaps, vec![(LogTopic::State, 1, 1)]);
-        assert_eq!(log.dropped, vec![(LogTopic::Tick, 1)]);
-        assert_eq!(log.end.map(|e| e.records), Some(6));
-    }
-
-    /// Catches a version-2 log being allowed to hold version-3 records (a mislabelled
-    /// file must not be half-trusted).
-    #[test]
-    fn a_description_in_a_version_2_log_is_corrupt() {
-        let mut bytes = Vec::new();
-        let mut w = LogWriter::with_version(&mut bytes, "<mem>", &header(), 2).unwrap();
-        w.write(&Record::Description { json: "{}".into() }).unwrap();
-        w.abandon().unwrap();
-        let e = read_all(&bytes).unwrap_err();
-        assert!(matches!(e, RunLogError::Corrupt { index: 0, .. }), "{e}");
     }
 
     /// Catches complete-but-garbage records or absurd length prefixes being read as data

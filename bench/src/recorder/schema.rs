@@ -1,11 +1,11 @@
 //! The run log's on-disk schema: magic, format version, the header, the record kinds,
 //! and the errors of reading and writing them.
 //!
-//! # File format (version 3)
+//! # File format (version 4)
 //!
 //! ```text
 //! b"DPLOG"                      5 bytes magic
-//! u16 little endian             format version (FORMAT_VERSION = 3)
+//! u16 little endian             format version (FORMAT_VERSION = 4)
 //! u32 LE length + postcard      Header
 //! u32 LE length + postcard      Record      (repeated)
 //! u32 LE length + postcard      Record::End (trailer, written on a clean stop)
@@ -20,9 +20,9 @@
 //! # Versions
 //!
 //! * 2: header, the four samples, `Dropped`, `SeqGap`, `End`.
-//! * 3: adds [`Record::Description`] (a process's run description as JSON). Every
-//!   version-2 log is a valid version-3 log, so both are read ([`READABLE_VERSIONS`]);
-//!   any other version is refused with [`RunLogError::BadVersion`], which names it.
+//! * 3: adds [`Record::Description`] (a process's run description as JSON).
+//! * 4: record checksums. Older versions have none, so this build refuses them with
+//!   [`RunLogError::BadVersion`], which names the version found and the one read.
 
 use serde::{Deserialize, Serialize};
 
@@ -33,9 +33,9 @@ use shared::{CommandSample, StateSample, TickSample, TimingSample};
 /// Magic bytes at the start of every run log.
 pub const MAGIC: &[u8; 5] = b"DPLOG";
 /// The format version this build writes.
-pub const FORMAT_VERSION: u16 = 3;
+pub const FORMAT_VERSION: u16 = 4;
 /// The format versions this build reads.
-pub const READABLE_VERSIONS: std::ops::RangeInclusive<u16> = 2..=3;
+pub const READABLE_VERSIONS: std::ops::RangeInclusive<u16> = 4..=4;
 /// Largest header accepted (bytes): a scenario and a config, far below this.
 pub const MAX_HEADER_LEN: u32 = 16 << 20;
 /// Largest record accepted (bytes); sample records are ~100 bytes, descriptions a few kB.
@@ -62,10 +62,13 @@ pub enum RunLogError {
     },
     /// The format version is not one this build reads.
     #[error(
-        "{path}: run log format version {found}; this build reads versions {}-{} (a log from {})",
-        READABLE_VERSIONS.start(),
-        READABLE_VERSIONS.end(),
-        if *found > FORMAT_VERSION { "a newer build: read it with that build" } else { "an older build" }
+        "{path}: run log format version {found}; this build reads version {} only (a log from {})",
+        FORMAT_VERSION,
+        if *found > FORMAT_VERSION {
+            "a newer build: read it with that build"
+        } else {
+            "an older build, without record checksums: read it with that build"
+        }
     )]
     BadVersion {
         /// File.
