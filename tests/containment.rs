@@ -1,4 +1,5 @@
-//! Single failures that must stay contained: a console that cannot be written.
+//! Single failures that must stay contained: a console that cannot be written, a
+//! damaged run log.
 
 mod common;
 
@@ -107,4 +108,60 @@ fn a_full_disk_under_stdout_and_stderr_stops_no_control_process() {
     let run = bench::recorder::read_log(&log).expect("log");
     assert_eq!(run.ticks.len(), 200, "every tick logged");
     assert!(!run.truncated, "the log was closed cleanly");
+}
+
+/// Runs `bench run` for `steps` ticks at 100 Hz into `out` on a fresh instance, with
+/// the JSON report; returns the report.
+fn bench_run(out: &Path, tag: &str, steps: &str) -> serde_json::Value {
+    let inst = common::instance(tag);
+    let o = common::run(&[
+        "run",
+        "--scenario",
+        "dp-calm",
+        "--steps",
+        steps,
+        "--rate-hz",
+        "100",
+        "--out",
+        out.to_str().unwrap_or("."),
+        "--instance",
+        &inst,
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", common::text(&o));
+    common::json_of(&o)
+}
+
+/// One byte of a real run log changed inside a record in the middle: `bench report`
+/// counts exactly one bad record in report.json (`log.bad_records`) and in the text
+/// report, and reads every other record. Catches a log without record checksums (the
+/// changed value read as data, 0 bad records) and a reader that stops at the damage
+/// (everything after it lost, or the report failing).
+#[test]
+fn one_changed_byte_in_a_recorded_log_is_one_bad_record() {
+    let out = out_dir("flipped-byte");
+    let clean = bench_run(&out, "flipped-byte", "150");
+    assert_eq!(clean["log"]["bad_records"].as_u64(), Some(0), "{clean}");
+    let path = out.join("run.dplog");
+    let before = bench::recorder::read_log(&path).expect("log");
+    let mut bytes = std::fs::read(&path).expect("read log");
+    // The middle of the file is inside some record (the header is a few kB at most).
+    let at = bytes.len() / 2;
+    bytes[at] ^= 0x10;
+    std::fs::write(&path, &bytes).expect("write log");
+    let after = bench::recorder::read_log(&path).expect("a damaged log still reads");
+    assert_eq!(after.bad_records, 1);
+    assert_eq!(after.records, before.records - 1, "every other record read");
+    let o = common::run(&["report", out.to_str().unwrap_or("."), "--json"]);
+    assert!(o.status.success(), "{}", common::text(&o));
+    let j = common::json_of(&o);
+    assert_eq!(j["log"]["bad_records"].as_u64(), Some(1), "{j}");
+    assert_eq!(
+        j["log"]["records"].as_u64(),
+        Some(before.records - 1),
+        "{j}"
+    );
+    let o = common::run(&["report", out.to_str().unwrap_or(".")]);
+    let t = String::from_utf8_lossy(&o.stdout);
+    assert!(t.contains("bad records 1"), "{t}");
 }

@@ -42,7 +42,8 @@ pub struct LogHealth {
     pub unanswered: u64,
     /// Samples the logger lost, per topic (module doc).
     pub logger_lost: LoggerLost,
-    /// Records left out because a timestamp lies outside the run's span or a required
+    /// Records left out: damaged in the file (failed their CRC-32 check, see
+    /// `recorder::reader`), or a timestamp lies outside the run's span or a required
     /// field is unset (see `analysis::span`).
     pub bad_records: u64,
     /// Timing records left out of the histograms for want of any timestamp.

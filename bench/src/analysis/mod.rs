@@ -232,7 +232,21 @@ pub fn analyse_run(
         .sum();
     let m = misses::count(&ticks, &j, &settings.budgets, timed, dropped_after);
     let lat = latency::collect(&ticks, &commands, &timings, &j, deadline.period_ns, origin);
-    let health = health::of(log, &m.unanswered, bad as u64, lat.untimed_timings);
+    if log.bad_records > 0 {
+        warnings.push(format!(
+            "{} bad records in the file (failed their CRC-32 check: damaged bytes{}) skipped; \
+             the records after them were read",
+            log.bad_records,
+            log.first_bad_offset
+                .map_or(String::new(), |o| format!(", the first at byte {o}"))
+        ));
+    }
+    let health = health::of(
+        log,
+        &m.unanswered,
+        bad as u64 + log.bad_records,
+        lat.untimed_timings,
+    );
     if health.dropped > 0 {
         warnings.push(format!(
             "the logger lost {} plant samples ({} seq gaps in all topics): their periods count as unknown",

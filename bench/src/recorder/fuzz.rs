@@ -81,6 +81,11 @@ fn valid_log(n: u64, closed: bool) -> Vec<u8> {
     }
 }
 
+/// Frames in [`valid_log`]`(n, true)`, the trailer included.
+fn valid_log_frames(n: u64) -> u64 {
+    4 * n + 2 * n.div_ceil(5) + 1
+}
+
 /// Reads `bytes` and checks the outcome is bounded: no panic (proptest reports one),
 /// within [`BUDGET`], and no more records than the bytes can hold.
 fn read_bounded(bytes: &[u8]) -> Result<(), TestCaseError> {
@@ -89,8 +94,8 @@ fn read_bounded(bytes: &[u8]) -> Result<(), TestCaseError> {
     let took = t.elapsed();
     prop_assert!(took < BUDGET, "read took {took:?} on {} bytes", bytes.len());
     if let Ok(log) = got {
-        // Every record costs at least its 4-byte length prefix and one byte.
-        prop_assert!(log.records <= bytes.len() as u64 / 5);
+        // Every record costs at least its 12-byte frame and one byte.
+        prop_assert!(log.records <= bytes.len() as u64 / 13);
     }
     Ok(())
 }
@@ -124,13 +129,35 @@ proptest! {
         let at = cut.index(full.len() + 1);
         let bytes = &full[..at];
         read_bounded(bytes)?;
-        let header_end = 11 + u32::from_le_bytes([full[7], full[8], full[9], full[10]]) as usize;
+        let header_end = 15 + u32::from_le_bytes([full[7], full[8], full[9], full[10]]) as usize;
         if at >= header_end {
             let log = read_log_from(bytes, "<fuzz>");
             prop_assert!(log.is_ok(), "a cut log must read: {:?}", log.err());
             let log = log.expect("checked");
             prop_assert!(at == full.len() && closed || log.truncated);
+            prop_assert_eq!(log.bad_records, 0, "a cut is not a bad record");
         }
+    }
+
+    /// Catches one changed byte after the header costing more than one record, or
+    /// going unnoticed: exactly one bad record, every other record read (the trailer
+    /// counts as a record here; without it the log reads as not closed).
+    #[test]
+    fn one_changed_byte_is_exactly_one_bad_record(
+        n in 1u64..30,
+        at in any::<prop::sample::Index>(),
+        xor in 1u8..=255,
+    ) {
+        let mut bytes = valid_log(n, true);
+        let frames = valid_log_frames(n);
+        let header_end = 15 + u32::from_le_bytes([bytes[7], bytes[8], bytes[9], bytes[10]]) as usize;
+        let i = header_end + at.index(bytes.len() - header_end);
+        bytes[i] ^= xor;
+        let log = read_log_from(&bytes[..], "<fuzz>");
+        prop_assert!(log.is_ok(), "{:?}", log.err());
+        let log = log.expect("checked");
+        prop_assert_eq!(log.bad_records, 1);
+        prop_assert_eq!(log.records + u64::from(log.end.is_some()), frames - 1);
     }
 
     /// Catches panics and unbounded work on a valid log with bits flipped (lengths,

@@ -1,11 +1,19 @@
 //! The reading side of the run log: record by record ([`LogReader`]) or whole
 //! ([`read_log`] → [`RunLog`]).
 //!
+//! A wrong magic, a version this build does not read, or a header that is cut short,
+//! fails its CRC or does not decode is refused. Every record is checked against its
+//! CRC-32 before it is decoded, so a changed byte is never a silently changed value: a
+//! record that fails its check (or, checked, does not decode) is a **bad record**,
+//! counted ([`LogReader::bad_records`]) and skipped, and the reader resynchronises at the
+//! next record sync marker whose frame passes its check. One damaged stretch of bytes is
+//! one bad record (the reader cannot know how many records the stretch held; a single
+//! changed byte damages exactly one).
+//!
 //! A log whose writer was killed is read up to its last complete record and reported as
-//! truncated (a missing `End` trailer also counts as truncated). A wrong magic, an
-//! unknown version or a corrupt header is refused; a complete record that does not
-//! decode is [`RunLogError::Corrupt`]. Memory is bounded by the bytes actually present:
-//! a length prefix is never trusted for an allocation.
+//! truncated (a missing `End` trailer also counts as truncated); a cut last record is a
+//! truncation, not a bad record. Memory is bounded by the bytes actually present: a
+//! length prefix is never trusted for an allocation beyond [`MAX_RECORD_LEN`].
 
 use std::fs::File;
 use std::io::{BufReader, Read};
@@ -15,27 +23,34 @@ use shared::describe::RunDescription;
 use shared::{CommandSample, StateSample, TickSample, TimingSample};
 
 use super::schema::{
-    EndSummary, Header, LogTopic, Record, RunLogError, MAGIC, MAX_HEADER_LEN, MAX_RECORD_LEN,
-    READABLE_VERSIONS,
+    EndSummary, Header, LogTopic, Record, RunLogError, FRAME_OVERHEAD, MAGIC, MAX_HEADER_LEN,
+    MAX_RECORD_LEN, READABLE_VERSIONS, RECORD_SYNC,
 };
-use super::writer::io_err;
+use super::writer::{crc_of, io_err};
+
+/// Bytes read from the file at a time.
+const CHUNK: usize = 64 * 1024;
 
 /// Reads a run log record by record.
 ///
 /// Iteration ends at the `End` trailer, at the end of the file, or at a record cut short
-/// (then [`LogReader::truncated`] is true). A complete record that does not decode is a
-/// [`RunLogError::Corrupt`] error, after which iteration ends.
+/// (then [`LogReader::truncated`] is true). Bad records are skipped and counted
+/// ([`LogReader::bad_records`]).
 pub struct LogReader<R: Read> {
     inner: R,
     path: String,
     header: Header,
     version: u16,
-    offset: u64,
-    index: u64,
+    /// Bytes read and not yet consumed start at `buf[pos]`, file offset `base + pos`.
+    buf: Vec<u8>,
+    pos: usize,
+    base: u64,
+    eof: bool,
     end: Option<EndSummary>,
     truncated: bool,
     done: bool,
-    buf: Vec<u8>,
+    bad: u64,
+    first_bad_offset: Option<u64>,
 }
 
 impl LogReader<BufReader<File>> {
@@ -67,6 +82,22 @@ fn read_exact_or_less<R: Read>(r: &mut R, len: u32, buf: &mut Vec<u8>) -> std::i
     r.by_ref().take(u64::from(len)).read_to_end(buf)
 }
 
+/// A little-endian u32 at `b[at..at + 4]` (the caller checked the length).
+fn u32_at(b: &[u8], at: usize) -> u32 {
+    u32::from_le_bytes([b[at], b[at + 1], b[at + 2], b[at + 3]])
+}
+
+/// What the bytes at a position hold.
+enum Frame {
+    /// A frame that passed its check: its body is `buf[start..start + len]`, `total`
+    /// bytes in all.
+    Good { len: usize, total: usize },
+    /// Not a frame that passes its check.
+    Bad,
+    /// The file ends before the frame does (or before its length is known).
+    Short,
+}
+
 impl<R: Read> LogReader<R> {
     /// Reads and checks the magic, version and header from `r`; `name` labels errors.
     pub fn new(mut r: R, name: &str) -> Result<Self, RunLogError> {
@@ -95,31 +126,42 @@ impl<R: Read> LogReader<R> {
         if n < 11 {
             return Err(bad_header(format!("file ends after {n} bytes")));
         }
-        let len = u32::from_le_bytes([pre[7], pre[8], pre[9], pre[10]]);
+        let len = u32_at(&pre, 7);
         if len > MAX_HEADER_LEN {
             return Err(bad_header(format!(
                 "header length {len} bytes is implausible"
             )));
         }
         let mut body = Vec::new();
-        let got = read_exact_or_less(&mut r, len, &mut body).map_err(io_err(name))?;
-        if got < len as usize {
+        let got =
+            read_exact_or_less(&mut r, len.saturating_add(4), &mut body).map_err(io_err(name))?;
+        if got < len as usize + 4 {
             return Err(bad_header(format!(
-                "cut short: {got} of {len} header bytes"
+                "cut short: {got} of {} header bytes",
+                len as usize + 4
             )));
         }
-        let header: Header = postcard::from_bytes(&body).map_err(|e| bad_header(e.to_string()))?;
+        let (body, crc) = body.split_at(len as usize);
+        if crc_of(&pre[7..11], body) != u32_at(crc, 0) {
+            return Err(bad_header(
+                "the header fails its CRC-32 check (a changed byte)".to_string(),
+            ));
+        }
+        let header: Header = postcard::from_bytes(body).map_err(|e| bad_header(e.to_string()))?;
         Ok(Self {
             inner: r,
             path: name.to_string(),
             header,
             version,
-            offset: 11 + u64::from(len),
-            index: 0,
+            buf: Vec::new(),
+            pos: 0,
+            base: 11 + u64::from(len) + 4,
+            eof: false,
             end: None,
             truncated: false,
             done: false,
-            buf: Vec::with_capacity(256),
+            bad: 0,
+            first_bad_offset: None,
         })
     }
 
@@ -144,68 +186,179 @@ impl<R: Read> LogReader<R> {
         self.truncated
     }
 
-    /// The next record; `None` at the end. The `End` trailer is returned like any record.
-    pub fn next_record(&mut self) -> Result<Option<Record>, RunLogError> {
-        if self.done {
-            return Ok(None);
+    /// Bad records skipped so far: stretches of bytes that held no record passing its
+    /// CRC-32 check, or a checked record that did not decode (module doc).
+    pub fn bad_records(&self) -> u64 {
+        self.bad
+    }
+
+    /// The file offset of the first bad record, if any.
+    pub fn first_bad_offset(&self) -> Option<u64> {
+        self.first_bad_offset
+    }
+
+    /// Bytes buffered from `pos`.
+    fn avail(&self) -> usize {
+        self.buf.len() - self.pos
+    }
+
+    /// Buffers at least `n` bytes from `pos` (fewer only at the end of the file) and
+    /// returns how many are buffered.
+    fn fill(&mut self, n: usize) -> Result<usize, RunLogError> {
+        if self.avail() >= n || self.eof {
+            return Ok(self.avail());
         }
-        let start = self.offset;
-        let mut len_bytes = [0u8; 4];
-        let n = read_full(&mut self.inner, &mut len_bytes).map_err(io_err(&self.path))?;
-        if n < 4 {
-            // n == 0: end of file at a record boundary; without End it is still truncated.
-            self.done = true;
-            self.truncated = true;
-            return Ok(None);
+        if self.pos > 0 {
+            self.buf.drain(..self.pos);
+            self.base += self.pos as u64;
+            self.pos = 0;
         }
-        let len = u32::from_le_bytes(len_bytes);
-        let corrupt = |detail: String, index| RunLogError::Corrupt {
-            path: self.path.clone(),
-            index,
-            offset: start,
-            detail,
-        };
-        if len == 0 || len > MAX_RECORD_LEN {
-            self.done = true;
-            return Err(corrupt(format!("implausible length {len}"), self.index));
-        }
-        let got =
-            read_exact_or_less(&mut self.inner, len, &mut self.buf).map_err(io_err(&self.path))?;
-        if got < len as usize {
-            self.done = true;
-            self.truncated = true;
-            return Ok(None);
-        }
-        let rec: Record = match postcard::from_bytes(&self.buf) {
-            Ok(r) => r,
-            Err(e) => {
-                self.done = true;
-                return Err(corrupt(e.to_string(), self.index));
+        while self.buf.len() < n && !self.eof {
+            let want = (n - self.buf.len()).max(CHUNK) as u64;
+            let got = self
+                .inner
+                .by_ref()
+                .take(want)
+                .read_to_end(&mut self.buf)
+                .map_err(io_err(&self.path))?;
+            if got == 0 {
+                self.eof = true;
             }
-        };
-        if self.version < 3 && matches!(rec, Record::Description { .. }) {
-            self.done = true;
-            return Err(corrupt(
-                format!("a description record in a version-{} log", self.version),
-                self.index,
-            ));
         }
-        self.offset += 4 + u64::from(len);
-        self.index += 1;
-        if let Record::End {
-            records,
-            dropped,
-            seq_gaps,
-        } = rec
-        {
-            self.end = Some(EndSummary {
+        Ok(self.avail())
+    }
+
+    /// Consumes `n` buffered bytes.
+    fn consume(&mut self, n: usize) {
+        self.pos = (self.pos + n).min(self.buf.len());
+    }
+
+    /// Checks the frame at `pos`.
+    fn frame(&mut self) -> Result<Frame, RunLogError> {
+        if self.fill(8)? < 8 {
+            return Ok(Frame::Short);
+        }
+        let b = &self.buf[self.pos..];
+        if b[..4] != RECORD_SYNC {
+            return Ok(Frame::Bad);
+        }
+        let len = u32_at(b, 4);
+        if len == 0 || len > MAX_RECORD_LEN {
+            return Ok(Frame::Bad);
+        }
+        let len = len as usize;
+        let total = len + FRAME_OVERHEAD;
+        let have = self.fill(total)?;
+        let b = &self.buf[self.pos..];
+        if have < total {
+            // The tail may still be one whole frame whose length field was damaged:
+            // then it is a bad record, not a cut one.
+            if have >= FRAME_OVERHEAD && crc_of(&b[4..8], &b[8..have - 4]) == u32_at(b, have - 4) {
+                return Ok(Frame::Bad);
+            }
+            return Ok(Frame::Short);
+        }
+        if crc_of(&b[4..8], &b[8..8 + len]) != u32_at(b, 8 + len) {
+            return Ok(Frame::Bad);
+        }
+        Ok(Frame::Good { len, total })
+    }
+
+    /// Counts one bad record at the current position.
+    fn note_bad(&mut self) {
+        self.bad += 1;
+        self.first_bad_offset
+            .get_or_insert(self.base + self.pos as u64);
+    }
+
+    /// Skips ahead from a bad frame at `pos` to the next frame that passes its check;
+    /// returns false if the file ends first (everything after `pos` consumed).
+    fn resync(&mut self) -> Result<bool, RunLogError> {
+        self.consume(1);
+        loop {
+            if self.fill(RECORD_SYNC.len())? < RECORD_SYNC.len() {
+                self.consume(self.avail());
+                return Ok(false);
+            }
+            let b = &self.buf[self.pos..];
+            match b.windows(RECORD_SYNC.len()).position(|w| w == RECORD_SYNC) {
+                Some(i) => {
+                    self.consume(i);
+                    match self.frame()? {
+                        Frame::Good { .. } => return Ok(true),
+                        Frame::Bad | Frame::Short => self.consume(1),
+                    }
+                }
+                // Keep the last bytes: a marker may straddle the next read.
+                None => self.consume(b.len() + 1 - RECORD_SYNC.len()),
+            }
+            if self.avail() < RECORD_SYNC.len() && self.eof {
+                self.consume(self.avail());
+                return Ok(false);
+            }
+        }
+    }
+
+    /// The next record; `None` at the end. The `End` trailer is returned like any record.
+    /// Bad records are skipped and counted.
+    pub fn next_record(&mut self) -> Result<Option<Record>, RunLogError> {
+        while !self.done {
+            let (len, total) = match self.frame()? {
+                Frame::Good { len, total } => (len, total),
+                Frame::Short if self.avail() == 0 => {
+                    // The end of the file at a record boundary: without End, truncated.
+                    self.done = true;
+                    self.truncated = true;
+                    return Ok(None);
+                }
+                Frame::Short => {
+                    // A record cut short, unless a good record follows (then the length
+                    // field was damaged: a bad record).
+                    let at = self.base + self.pos as u64;
+                    if self.resync()? {
+                        self.bad += 1;
+                        self.first_bad_offset.get_or_insert(at);
+                        continue;
+                    }
+                    self.done = true;
+                    self.truncated = true;
+                    return Ok(None);
+                }
+                Frame::Bad => {
+                    self.note_bad();
+                    if !self.resync()? {
+                        self.done = true;
+                        self.truncated = true;
+                        return Ok(None);
+                    }
+                    continue;
+                }
+            };
+            let body = &self.buf[self.pos + 8..self.pos + 8 + len];
+            let rec: Result<Record, _> = postcard::from_bytes(body);
+            let Ok(rec) = rec else {
+                // Checked but undecodable (a record kind this build does not know).
+                self.note_bad();
+                self.consume(total);
+                continue;
+            };
+            self.consume(total);
+            if let Record::End {
                 records,
                 dropped,
                 seq_gaps,
-            });
-            self.done = true;
+            } = rec
+            {
+                self.end = Some(EndSummary {
+                    records,
+                    dropped,
+                    seq_gaps,
+                });
+                self.done = true;
+            }
+            return Ok(Some(rec));
         }
-        Ok(Some(rec))
+        Ok(None)
     }
 }
 
@@ -247,6 +400,11 @@ pub struct RunLog {
     pub end: Option<EndSummary>,
     /// The log was cut short or not closed.
     pub truncated: bool,
+    /// Bad records skipped: failed their CRC-32 check or did not decode
+    /// ([`LogReader::bad_records`]).
+    pub bad_records: u64,
+    /// The file offset of the first bad record (of the first segment that has one).
+    pub first_bad_offset: Option<u64>,
 }
 
 impl RunLog {
@@ -313,6 +471,8 @@ pub fn read_log_from<R: Read>(r: R, name: &str) -> Result<RunLog, RunLogError> {
     }
     log.end = r.end();
     log.truncated = r.truncated();
+    log.bad_records = r.bad_records();
+    log.first_bad_offset = r.first_bad_offset();
     let descriptions = std::mem::take(&mut log.descriptions);
     log.header.apply_descriptions(&descriptions);
     log.descriptions = descriptions;
@@ -330,6 +490,7 @@ pub fn read_log(path: &Path) -> Result<RunLog, RunLogError> {
 mod tests {
     use super::*;
     use crate::recorder::schema::{Knob, FORMAT_VERSION};
+    use crate::recorder::writer::crc_of;
     use crate::recorder::writer::LogWriter;
     use shared::describe::{PacingDescription, Role};
 
@@ -508,21 +669,115 @@ mod tests {
         );
     }
 
-    /// Catches complete-but-garbage records or absurd length prefixes being read as data
-    /// (or as a truncation).
+    /// Catches a changed header byte being read as a (different) header.
     #[test]
-    fn a_complete_but_undecodable_record_is_corrupt() {
-        let mut bytes = write_log(&[], false);
-        bytes.extend_from_slice(&2u32.to_le_bytes());
-        bytes.extend_from_slice(&[0xff, 0xff]);
+    fn a_changed_header_byte_is_refused() {
+        let good = write_log(&records(), true);
+        let mut bytes = good.clone();
+        bytes[20] ^= 0x04;
         let e = read_all(&bytes).unwrap_err();
-        assert!(matches!(e, RunLogError::Corrupt { index: 0, .. }), "{e}");
+        assert!(matches!(e, RunLogError::BadHeader { .. }), "{e}");
+        assert!(e.to_string().contains("CRC-32"), "{e}");
+    }
+
+    /// Where each frame of `bytes` (a log written by [`write_log`]) starts, and the end.
+    fn frame_starts(bytes: &[u8]) -> Vec<usize> {
+        let mut at = 11 + u32_at(bytes, 7) as usize + 4;
+        let mut v = vec![at];
+        while at < bytes.len() {
+            at += u32_at(bytes, at + 4) as usize + FRAME_OVERHEAD;
+            v.push(at);
+        }
+        v
+    }
+
+    /// Catches a damaged record costing more than itself (the reader stopping, or
+    /// skipping good records after it) or being read with a changed value: every bit
+    /// of every byte of one record (sync, length, body, CRC) is flipped in turn, and
+    /// each time exactly that record is counted bad and every other record, the
+    /// trailer included, reads as written.
+    #[test]
+    fn one_flipped_bit_in_a_record_is_one_bad_record_and_the_rest_read() {
+        let recs = records();
+        let good = write_log(&recs, true);
+        let starts = frame_starts(&good);
+        let victim = 2; // the Timing record
+        for at in starts[victim]..starts[victim + 1] {
+            for bit in 0..8 {
+                let mut bytes = good.clone();
+                bytes[at] ^= 1 << bit;
+                let mut r = LogReader::new(&bytes[..], "<mem>").unwrap();
+                let mut got = Vec::new();
+                while let Some(x) = r.next_record().unwrap() {
+                    got.push(x);
+                }
+                let mut want = recs.clone();
+                want.remove(victim);
+                assert_eq!(&got[..want.len()], &want[..], "byte {at} bit {bit}");
+                assert!(matches!(got.last(), Some(Record::End { .. })), "byte {at}");
+                assert_eq!(r.bad_records(), 1, "byte {at} bit {bit}");
+                assert_eq!(r.first_bad_offset(), Some(starts[victim] as u64));
+                assert!(!r.truncated());
+            }
+        }
+        // The trailer damaged: one bad record, the log then counts as not closed.
+        let mut bytes = good.clone();
+        bytes[starts[recs.len()] + 9] ^= 1;
+        let log = read_log_from(&bytes[..], "<mem>").unwrap();
+        assert_eq!((log.records, log.bad_records), (recs.len() as u64, 1));
+        assert!(log.truncated && log.end.is_none());
+    }
+
+    /// Catches a flipped bit in a state's `x` being read as another position (before
+    /// the checksum, `x` 1.5 read as 1.5000000000000002 or as 3.0 without a word): the
+    /// state is a bad record and no state with a changed `x` comes out.
+    #[test]
+    fn a_flipped_bit_in_a_states_x_is_a_bad_record_not_a_changed_value() {
+        let recs = records();
+        let good = write_log(&recs, true);
+        let x = 1.5f64.to_le_bytes();
+        let at = good
+            .windows(8)
+            .position(|w| w == x)
+            .expect("the state's x is in the log");
+        for (byte, bit) in [(0, 0), (6, 7), (7, 6)] {
+            let mut bytes = good.clone();
+            bytes[at + byte] ^= 1 << bit;
+            let log = read_log_from(&bytes[..], "<mem>").unwrap();
+            assert_eq!(log.bad_records, 1);
+            assert!(log.states.is_empty(), "a state came out: {:?}", log.states);
+            assert_eq!(log.records, recs.len() as u64 - 1);
+            assert_eq!(
+                (log.commands.len(), log.timings.len(), log.ticks.len()),
+                (1, 1, 1)
+            );
+        }
+    }
+
+    /// Catches a record that passes its check but does not decode (a record kind of a
+    /// newer build) failing the read instead of being one bad record, and an absurd
+    /// length prefix being trusted.
+    #[test]
+    fn a_checked_but_undecodable_record_or_an_absurd_length_is_a_bad_record() {
         let mut bytes = write_log(&[], false);
+        let body = [0xff, 0xff];
+        let len = 2u32.to_le_bytes();
+        bytes.extend_from_slice(&RECORD_SYNC);
+        bytes.extend_from_slice(&len);
+        bytes.extend_from_slice(&body);
+        bytes.extend_from_slice(&crc_of(&len, &body).to_le_bytes());
+        let tail = write_log(&records()[..1], true);
+        let first = frame_starts(&tail)[0];
+        bytes.extend_from_slice(&tail[first..]);
+        let log = read_log_from(&bytes[..], "<mem>").unwrap();
+        assert_eq!((log.bad_records, log.states.len()), (1, 1));
+        assert!(!log.truncated);
+        let mut bytes = write_log(&[], false);
+        bytes.extend_from_slice(&RECORD_SYNC);
         bytes.extend_from_slice(&u32::MAX.to_le_bytes());
-        assert!(matches!(
-            read_all(&bytes).unwrap_err(),
-            RunLogError::Corrupt { .. }
-        ));
+        bytes.extend_from_slice(&[0; 8]);
+        let log = read_log_from(&bytes[..], "<mem>").unwrap();
+        assert_eq!((log.bad_records, log.records), (1, 0));
     }
 
     /// Catches description records not reaching the header `read_log` returns, and a

@@ -1,15 +1,24 @@
 //! The run log's on-disk schema: magic, format version, the header, the record kinds,
-//! and the errors of reading and writing them.
+//! the record framing, and the errors of reading and writing them.
 //!
 //! # File format (version 4)
 //!
 //! ```text
 //! b"DPLOG"                      5 bytes magic
 //! u16 little endian             format version (FORMAT_VERSION = 4)
-//! u32 LE length + postcard      Header
-//! u32 LE length + postcard      Record      (repeated)
-//! u32 LE length + postcard      Record::End (trailer, written on a clean stop)
+//! u32 LE length                 header length n
+//! n bytes postcard              Header
+//! u32 LE CRC-32                 of the length and the header bytes
+//! frame                         Record      (repeated)
+//! frame                         Record::End (trailer, written on a clean stop)
+//!
+//! frame = RECORD_SYNC (4 bytes) | u32 LE length n | n bytes postcard | u32 LE CRC-32
+//!         (the CRC covers the length and the postcard bytes)
 //! ```
+//!
+//! The CRC (CRC-32/ISO-HDLC, as zlib and gzip compute it) makes a changed byte a bad
+//! record instead of a silently changed value; the sync marker lets the reader find the
+//! next record after a bad one (see `reader`).
 //!
 //! Postcard encodes struct fields and enum variants by position. The samples of
 //! `shared` are written as they are (they derive serde; their field order is the wire
@@ -21,7 +30,8 @@
 //!
 //! * 2: header, the four samples, `Dropped`, `SeqGap`, `End`.
 //! * 3: adds [`Record::Description`] (a process's run description as JSON).
-//! * 4: record checksums. Older versions have none, so this build refuses them with
+//! * 4: a CRC-32 after the header and a sync marker and CRC-32 around every record.
+//!   Versions 2 and 3 have no checksums, so this build refuses them with
 //!   [`RunLogError::BadVersion`], which names the version found and the one read.
 
 use serde::{Deserialize, Serialize};
@@ -36,6 +46,11 @@ pub const MAGIC: &[u8; 5] = b"DPLOG";
 pub const FORMAT_VERSION: u16 = 4;
 /// The format versions this build reads.
 pub const READABLE_VERSIONS: std::ops::RangeInclusive<u16> = 4..=4;
+/// The four bytes in front of every record (version 4): where the reader picks up again
+/// after a bad record.
+pub const RECORD_SYNC: [u8; 4] = [0xD7, 0x5C, 0xA9, 0x3E];
+/// Bytes a record's framing adds to its postcard body: sync, length, CRC.
+pub const FRAME_OVERHEAD: usize = 12;
 /// Largest header accepted (bytes): a scenario and a config, far below this.
 pub const MAX_HEADER_LEN: u32 = 16 << 20;
 /// Largest record accepted (bytes); sample records are ~100 bytes, descriptions a few kB.
@@ -81,18 +96,6 @@ pub enum RunLogError {
     BadHeader {
         /// File.
         path: String,
-        /// What is wrong.
-        detail: String,
-    },
-    /// A complete record that cannot be decoded (not a truncation).
-    #[error("{path}: corrupt record #{index} at byte {offset}: {detail}")]
-    Corrupt {
-        /// File.
-        path: String,
-        /// Record number (0-based).
-        index: u64,
-        /// Byte offset of its length prefix.
-        offset: u64,
         /// What is wrong.
         detail: String,
     },

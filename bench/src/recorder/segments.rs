@@ -94,6 +94,8 @@ pub fn join(segments: Vec<RunLog>) -> (RunLog, JoinInfo) {
         log.dropped.extend(next.dropped);
         log.descriptions.extend(next.descriptions);
         log.bad_descriptions += next.bad_descriptions;
+        log.bad_records += next.bad_records;
+        log.first_bad_offset = log.first_bad_offset.or(next.first_bad_offset);
         log.records += next.records;
         log.end = next.end;
         log.truncated = next.truncated;

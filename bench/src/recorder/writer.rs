@@ -1,9 +1,11 @@
-//! The writing side of the run log: magic, version and header at creation, then
-//! length-prefixed records, then the `End` trailer on [`LogWriter::finish`].
+//! The writing side of the run log: magic, version and header (with its CRC-32) at
+//! creation, then framed records (sync marker, length, postcard, CRC-32), then the `End`
+//! trailer on [`LogWriter::finish`].
 //!
 //! The writer flushes at least every [`FLUSH_INTERVAL`] (checked on every write and by
 //! [`LogWriter::flush_if_due`]), so a killed logger loses little; every record is
-//! self-delimiting, so what was flushed stays readable.
+//! self-delimiting and checked, so what was flushed stays readable and a damaged record
+//! is found as such.
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -11,7 +13,8 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use super::schema::{
-    EndSummary, Header, Record, RunLogError, FORMAT_VERSION, MAGIC, MAX_HEADER_LEN,
+    EndSummary, Header, Record, RunLogError, FORMAT_VERSION, MAGIC, MAX_HEADER_LEN, MAX_RECORD_LEN,
+    RECORD_SYNC,
 };
 
 /// The writer flushes at least this often.
@@ -22,6 +25,14 @@ pub(crate) fn io_err(path: &str) -> impl FnOnce(std::io::Error) -> RunLogError +
         path: path.to_string(),
         source,
     }
+}
+
+/// The CRC-32 of a frame: its length bytes, then its body.
+pub(crate) fn crc_of(len: &[u8], body: &[u8]) -> u32 {
+    let mut h = crc32fast::Hasher::new();
+    h.update(len);
+    h.update(body);
+    h.finalize()
 }
 
 /// Writes a run log: the header at creation, then records, then `End` on [`finish`].
@@ -75,6 +86,7 @@ impl<W: Write> LogWriter<W> {
             out.write_all(&version.to_le_bytes())?;
             out.write_all(&len.to_le_bytes())?;
             out.write_all(&body)?;
+            out.write_all(&crc_of(&len.to_le_bytes(), &body).to_le_bytes())?;
             out.flush()
         };
         write().map_err(io_err(name))?;
@@ -92,6 +104,7 @@ impl<W: Write> LogWriter<W> {
     /// [`FLUSH_INTERVAL`] old.
     pub fn write(&mut self, r: &Record) -> Result<(), RunLogError> {
         self.buf.clear();
+        self.buf.extend_from_slice(&RECORD_SYNC);
         self.buf.extend_from_slice(&[0; 4]);
         let encoded = postcard::to_extend(r, std::mem::take(&mut self.buf)).map_err(|e| {
             RunLogError::Encode {
@@ -100,8 +113,16 @@ impl<W: Write> LogWriter<W> {
             }
         })?;
         self.buf = encoded;
-        let len = (self.buf.len() - 4) as u32;
-        self.buf[..4].copy_from_slice(&len.to_le_bytes());
+        let len = u32::try_from(self.buf.len() - 8)
+            .ok()
+            .filter(|&l| l <= MAX_RECORD_LEN)
+            .ok_or_else(|| RunLogError::Encode {
+                path: self.path.clone(),
+                detail: format!("record of {} bytes is too large", self.buf.len() - 8),
+            })?;
+        self.buf[4..8].copy_from_slice(&len.to_le_bytes());
+        let crc = crc_of(&self.buf[4..8], &self.buf[8..]);
+        self.buf.extend_from_slice(&crc.to_le_bytes());
         self.out.write_all(&self.buf).map_err(io_err(&self.path))?;
         self.counts.records += 1;
         match *r {
