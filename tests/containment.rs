@@ -1,5 +1,5 @@
 //! Single failures that must stay contained: a console that cannot be written, a
-//! damaged run log.
+//! damaged run log, an output folder reused from an earlier run.
 
 mod common;
 
@@ -130,6 +130,39 @@ fn bench_run(out: &Path, tag: &str, steps: &str) -> serde_json::Value {
     ]);
     assert!(o.status.success(), "{}", common::text(&o));
     common::json_of(&o)
+}
+
+/// A stale log segment (`run.1.dplog` of an earlier, longer run whose logger was
+/// restarted) and a stale restart's `controller.1.err` sit in a reused `--out`: the
+/// new run's report counts only its own ticks, the stale files are gone, and a file of
+/// the user's in the folder is kept. Catches `bench run` joining an earlier run's
+/// segment to the new log (the report counted 400 + 120 ticks, with a warning about a
+/// restarted logger that never was) and a clean-up that removes files not its own.
+#[test]
+fn a_reused_out_folder_reports_only_the_new_run() {
+    let out = out_dir("reused-out");
+    let stale = out_dir("reused-out-stale");
+    bench_run(&stale, "reused-out-stale", "400");
+    std::fs::copy(stale.join("run.dplog"), out.join("run.1.dplog")).expect("stale segment");
+    std::fs::write(out.join("controller.1.err"), "stale").expect("stale err");
+    std::fs::write(out.join("notes.txt"), "mine").expect("user file");
+    let j = bench_run(&out, "reused-out", "120");
+    assert!(
+        !out.join("run.1.dplog").exists(),
+        "the stale segment was removed"
+    );
+    assert!(!out.join("controller.1.err").exists());
+    assert_eq!(
+        std::fs::read_to_string(out.join("notes.txt"))
+            .ok()
+            .as_deref(),
+        Some("mine")
+    );
+    let log = bench::recorder::read_log(&out.join("run.dplog")).expect("log");
+    assert_eq!(log.ticks.len(), 120, "the new run's own log");
+    assert_eq!(j["log"]["records"].as_u64(), Some(log.records), "{j}");
+    let warnings = j["warnings"].to_string();
+    assert!(!warnings.contains("segments"), "{warnings}");
 }
 
 /// One byte of a real run log changed inside a record in the middle: `bench report`

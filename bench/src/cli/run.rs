@@ -110,15 +110,14 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
     std::fs::create_dir_all(&out)
         .map_err(|e| CliError::Failed(format!("cannot create {}: {e}", out.display())))?;
     let io = |e: std::io::Error| CliError::Failed(e.to_string());
-    for f in [
-        "run.dplog",
-        "rt-plant.json",
-        "rt-controller.json",
-        crate::analysis::truth::TRUTH_FILE,
-        crate::report::BRIDGE_FILE,
-    ] {
-        let _ = std::fs::remove_file(out.join(f));
-    }
+    // An earlier run's files in a reused folder would mix into this run's report (a
+    // stale run.1.dplog is joined as a later log segment): remove them all first.
+    crate::run::outputs::clear_previous(&out).map_err(|e| {
+        CliError::Failed(format!(
+            "cannot clear the earlier run's files in {}: {e}",
+            out.display()
+        ))
+    })?;
     std::fs::write(
         out.join("header.json"),
         serde_json::to_string_pretty(&plan.header).unwrap_or_default(),
