@@ -183,3 +183,73 @@ fn a_bad_input_limits_file_exits_2_naming_the_key() {
         assert!(e.contains(want), "{body}: {e}");
     }
 }
+
+/// The built-in vessel file's text with `from` replaced by `to` (each must be there).
+fn mariner_with(from: &str, to: &str) -> String {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../vessels/mariner.toml");
+    let text = std::fs::read_to_string(path).expect("vessels/mariner.toml");
+    assert!(text.contains(from), "{from} not in {path}");
+    text.replace(from, to)
+}
+
+/// Inconsistent or degenerate vessel settings are refused by `bench run` with exit 2
+/// naming the field, before any child starts (no header.json, no logger.err in the
+/// output folder): sensitivities measured over another dt than the scenario steps, a
+/// mass of 0 or absurdly small, an all-zero sensitivity matrix, a singular one (thrust
+/// parallel to rudder). Catches settings that only a child refused (the controller
+/// exited 2 while the plant waited out its start-up timeout, and `bench run` ended
+/// with exit 1 "no controller answered") or that nobody refused (a mass of 1e-9, a zero
+/// or singular matrix ran).
+#[test]
+fn inconsistent_or_degenerate_vessel_settings_are_refused_before_any_child_starts() {
+    let zero = "[0.0, 0.0, 0.0, 0.0, 0.0, 0.0]";
+    let rudder = "rudder = [0.0001816387713335697, -0.0067922605692279855, 0.0004264521935151366, 0.0006567013554317754, -0.027108912383190752, 0.0015251263039662026]";
+    let thrust = "thrust = [0.042820757693906586, 0.0000007953290222587062, 0.00000002090838896605949, 0.15389985123855526, 0.0000036664465213887, 0.0000000996598280769861]";
+    let cases = [
+        ("dt", mariner_with("dt_nd = 0.04", "dt_nd = 0.05"), "sensitivity.dt_nd"),
+        ("m0", mariner_with("m = 798.0", "m = 0.0"), "hydrodynamics.m"),
+        ("mneg", mariner_with("m = 798.0", "m = -5.0"), "hydrodynamics.m"),
+        ("mtiny", mariner_with("m = 798.0", "m = 1e-9"), "hydrodynamics.m"),
+        (
+            "zero",
+            mariner_with(rudder, &format!("rudder = {zero}")).replace(thrust, &format!("thrust = {zero}")),
+            "sensitivity.rudder",
+        ),
+        (
+            "singular",
+            mariner_with(
+                thrust,
+                "thrust = [0.0003632775426671394, -0.013584521138455971, 0.0008529043870302732, 0.0013134027108635508, -0.054217824766381504, 0.003050252607932405]",
+            ),
+            "sensitivity: the rudder and thrust columns are parallel",
+        ),
+    ];
+    for (tag, body, want) in cases {
+        let dir = out_dir(&format!("bad-vessel-{tag}"));
+        let vessel = dir.join("vessel.toml");
+        std::fs::write(&vessel, body).expect("write");
+        let out = dir.join("out");
+        let o = run(&[
+            "run",
+            "--vessel",
+            vessel.to_str().unwrap_or(""),
+            "--steps",
+            "20",
+            "--out",
+            out.to_str().unwrap_or(""),
+            "--instance",
+            &common::instance(&format!("bad-vessel-{tag}")),
+        ]);
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{tag}: {}", text(&o));
+        assert!(e.contains(want), "{tag}: {e}");
+        assert!(
+            !out.join("header.json").exists(),
+            "{tag}: the run was started"
+        );
+        assert!(
+            !out.join("logger.err").exists(),
+            "{tag}: a child was started"
+        );
+    }
+}

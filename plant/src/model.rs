@@ -153,7 +153,8 @@ impl Coefficients {
                     path: "[hydrodynamics]".into(),
                     message: e.message().trim().replace('\n', "; "),
                 })?;
-        shared::config::check_range("hydrodynamics.m", c.m, 0.0, 1e6, true)?;
+        // The mass in prime units x 1e-5 (the Mariner's is 798): below 1 it is no ship.
+        shared::config::check_range("hydrodynamics.m", c.m, 1.0, 1e6, false)?;
         shared::config::check_range("hydrodynamics.iz", c.iz, 0.0, 1e6, true)?;
         shared::config::check_range("hydrodynamics.xg", c.xg, -0.5, 0.5, false)?;
         Ok(c)

@@ -145,6 +145,39 @@ pub struct Sensitivity {
     pub thrust: [f64; 6],
 }
 
+/// Refuses a sensitivity matrix the controller cannot decompose: an all-zero column
+/// (that input would have no effect) or two parallel columns (the 6×2 matrix is
+/// singular: the effects of rudder and thrust cannot be told apart). Parallel columns
+/// stay parallel under any scaling of the rows, so the test does not depend on the
+/// rows' units; "parallel" is |cos θ| > 1 − 1e-9.
+fn check_sensitivity_rank(s: &Sensitivity) -> Result<(), ConfigError> {
+    let norm = |v: &[f64; 6]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+    let (nr, nt) = (norm(&s.rudder), norm(&s.thrust));
+    for (name, n) in [("sensitivity.rudder", nr), ("sensitivity.thrust", nt)] {
+        // Squares of values below ~1e-154 underflow to 0: such a column is zero too.
+        if n == 0.0 || !n.is_normal() {
+            return Err(ConfigError::Invalid {
+                field: name.into(),
+                reason: "is all zero: that input would have no effect (measure it with \
+                         `plant identify`)"
+                    .into(),
+            });
+        }
+    }
+    let dot: f64 = s.rudder.iter().zip(&s.thrust).map(|(a, b)| a * b).sum();
+    let cos = dot / (nr * nt);
+    if !cos.is_finite() || cos.abs() > 1.0 - 1e-9 {
+        return Err(ConfigError::Invalid {
+            field: "sensitivity".into(),
+            reason: "the rudder and thrust columns are parallel, so the matrix is singular \
+                     (the effects of the two inputs cannot be told apart): measure it with \
+                     `plant identify`"
+                .into(),
+        });
+    }
+    Ok(())
+}
+
 /// A vessel file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -267,6 +300,7 @@ impl VesselConfig {
                     });
                 }
             }
+            check_sensitivity_rank(s)?;
         }
         // The coefficients are the plant's to interpret, but each must be a number in
         // a sane range (prime units ×1e-5: the Mariner's largest is 15 356).
@@ -348,6 +382,45 @@ mod tests {
             .replace("thrust_model = \"acceleration\"\n", "");
         let cfg = VesselConfig::from_toml_str(&text, "t").unwrap();
         assert_eq!(cfg.thrust_model, ThrustModel::Acceleration);
+    }
+
+    /// Catches a sensitivity matrix the controller cannot use being accepted: an
+    /// all-zero matrix or column, and parallel (singular) columns, each refused naming
+    /// the field; the Mariner's nearly orthogonal columns stay accepted.
+    #[test]
+    fn a_zero_or_singular_sensitivity_matrix_is_refused_by_name() {
+        let base = VesselConfig::mariner();
+        let with = |f: &dyn Fn(&mut Sensitivity)| {
+            let mut m = base.clone();
+            if let Some(s) = m.sensitivity.as_mut() {
+                f(s);
+            }
+            m.validate().map_err(|e| e.to_string())
+        };
+        let zero = with(&|s| {
+            s.rudder = [0.0; 6];
+            s.thrust = [0.0; 6];
+        });
+        assert!(
+            zero.as_ref()
+                .is_err_and(|e| e.starts_with("sensitivity.rudder: is all zero")),
+            "{zero:?}"
+        );
+        let thrust = with(&|s| s.thrust = [0.0; 6]);
+        assert!(
+            thrust
+                .as_ref()
+                .is_err_and(|e| e.starts_with("sensitivity.thrust:")),
+            "{thrust:?}"
+        );
+        let parallel = with(&|s| s.thrust = s.rudder.map(|x| -3.0 * x));
+        assert!(
+            parallel.as_ref().is_err_and(
+                |e| e.starts_with("sensitivity: the rudder and thrust columns are parallel")
+            ),
+            "{parallel:?}"
+        );
+        assert!(with(&|_| {}).is_ok());
     }
 
     #[test]

@@ -313,6 +313,22 @@ impl RunPlan {
         if let Some(p) = a.rt_priority {
             check_range("--rt-priority", p as f64, 1.0, 99.0, false)?;
         }
+        // What the children refuse at start-up, refused here first with the field named:
+        // the plant's model of the vessel (`hydrodynamics.m`), and the ARMA controller's
+        // use of the vessel's sensitivities with this scenario (`sensitivity.dt_nd` must
+        // be the scenario's dt). Otherwise the plant would wait out its start-up timeout
+        // for a controller that had already exited 2.
+        plant::model::Mariner::from_config(&vessel)?;
+        if a.controller == RunController::Arma {
+            let mut cfg = controller::arma::ArmaConfig {
+                weights: controller::cost::CostWeights::for_scenario(&sc),
+                ..controller::arma::ArmaConfig::default()
+            };
+            if let Some(h) = a.horizon {
+                cfg.horizon = h;
+            }
+            controller::cli::build_arma(cfg, &sc, &vessel)?;
+        }
         let steps = match (a.steps, a.duration) {
             (Some(n), _) => {
                 check_range("--steps", n as f64, 1.0, 1e15, false)?;
