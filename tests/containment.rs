@@ -1,5 +1,6 @@
 //! Single failures that must stay contained: a console that cannot be written, a
-//! damaged run log, an output folder reused from an earlier run.
+//! damaged run log, an output folder reused from an earlier run, an iceoryx2 instance
+//! another run is using.
 
 mod common;
 
@@ -8,7 +9,7 @@ use std::path::Path;
 use std::process::{Child, Stdio};
 use std::time::{Duration, Instant};
 
-use common::out_dir;
+use common::{out_dir, text};
 
 /// `/dev/full`: every write to it fails with ENOSPC, as a file on a full disk does.
 fn dev_full() -> File {
@@ -197,4 +198,52 @@ fn one_changed_byte_in_a_recorded_log_is_one_bad_record() {
     let o = common::run(&["report", out.to_str().unwrap_or(".")]);
     let t = String::from_utf8_lossy(&o.stdout);
     assert!(t.contains("bad records 1"), "{t}");
+}
+
+/// A `bench run` on an instance another run is using (its logger, controller and plant
+/// are running) is refused at once with exit 2 and a message naming the instance,
+/// before any child starts (no `logger.err`, no `header.json` in its folder), and the
+/// other run goes on to finish cleanly. Catches the second run starting its children
+/// anyway (it waited 5 s for its logger, exited 1, and its report.json held the other
+/// run's data) and a check that disturbs the run it finds.
+#[test]
+fn a_run_on_a_busy_instance_is_refused_before_any_child_starts() {
+    let first_out = out_dir("busy-first");
+    let second_out = out_dir("busy-second");
+    let inst = common::instance("busy");
+    let first = common::spawn(&[
+        "run",
+        "--scenario",
+        "dp-calm",
+        "--steps",
+        "300",
+        "--rate-hz",
+        "50",
+        "--out",
+        first_out.to_str().unwrap_or("."),
+        "--instance",
+        &inst,
+    ]);
+    // The first run's logger is subscribed once the log exists; then its controller
+    // and plant start.
+    wait_for_file(&first_out.join("run.dplog"));
+    let second = common::run(&[
+        "run",
+        "--steps",
+        "10",
+        "--out",
+        second_out.to_str().unwrap_or("."),
+        "--instance",
+        &inst,
+    ]);
+    let first = common::wait(first, Duration::from_secs(60));
+    assert_eq!(second.status.code(), Some(2), "{}", text(&second));
+    let e = String::from_utf8_lossy(&second.stderr);
+    assert!(e.contains(&format!("instance {inst} is in use")), "{e}");
+    assert!(
+        !second_out.join("logger.err").exists(),
+        "a child was started"
+    );
+    assert!(!second_out.join("header.json").exists());
+    assert!(first.status.success(), "{}", text(&first));
 }

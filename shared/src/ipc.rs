@@ -132,6 +132,14 @@ pub enum IpcError {
         #[source]
         source: EventOpenOrCreateError,
     },
+    /// iceoryx2's records of a service could not be read.
+    #[error("{service}: cannot read the service's records: {detail}")]
+    Discovery {
+        /// Service name.
+        service: String,
+        /// iceoryx2's error.
+        detail: String,
+    },
     /// Another process already publishes this topic on this instance.
     #[error(
         "{service}: another process already publishes here (is a second plant or \
@@ -203,6 +211,75 @@ impl IpcError {
                 | IpcError::IncompatibleSettings { .. }
         )
     }
+}
+
+/// A live process attached to one of an instance's services ([`instance_users`]).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct InstanceUser {
+    /// Its iceoryx2 node name (`plant`, `controller`, …), or `?` if unreadable.
+    pub node: String,
+    /// Its process id (0 if unreadable).
+    pub pid: i32,
+}
+
+impl std::fmt::Display for InstanceUser {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{} (pid {})", self.node, self.pid)
+    }
+}
+
+/// The live processes using `instance`: every node that is alive and attached to one
+/// of its services (the four topics, their events, the run descriptions), each once.
+/// Nodes of dead processes do not count (iceoryx2 cleans their resources up when the
+/// services are next opened). Only reads iceoryx2's service and node records: it
+/// creates no node, service or port, so it cannot disturb the run it finds.
+pub fn instance_users(instance: &str) -> Result<Vec<InstanceUser>, IpcError> {
+    use iceoryx2::node::NodeView;
+    let topics = [
+        (Topic::State, MessagingPattern::PublishSubscribe),
+        (Topic::Command, MessagingPattern::PublishSubscribe),
+        (Topic::Timing, MessagingPattern::PublishSubscribe),
+        (Topic::Tick, MessagingPattern::PublishSubscribe),
+        (Topic::StateEvent, MessagingPattern::Event),
+        (Topic::CommandEvent, MessagingPattern::Event),
+        (Topic::SourceDescription, MessagingPattern::Blackboard),
+        (Topic::ControllerDescription, MessagingPattern::Blackboard),
+    ];
+    set_log_level(LogLevel::Error);
+    let mut users: Vec<InstanceUser> = Vec::new();
+    for (topic, pattern) in topics {
+        let name = service_name(instance, topic)?;
+        let sname = service_name_of(&name)?;
+        let details =
+            <Svc as Service>::details(&sname, Config::global_config(), pattern).map_err(|e| {
+                IpcError::Discovery {
+                    service: name.clone(),
+                    detail: e.to_string(),
+                }
+            })?;
+        let nodes = details
+            .and_then(|d| d.dynamic_details)
+            .map(|d| d.nodes)
+            .unwrap_or_default();
+        for n in nodes {
+            if let NodeState::Alive(view) = n {
+                let user = match view.details() {
+                    Some(d) => InstanceUser {
+                        node: d.name().to_string(),
+                        pid: d.process_id().value(),
+                    },
+                    None => InstanceUser {
+                        node: "?".into(),
+                        pid: 0,
+                    },
+                };
+                if !users.contains(&user) {
+                    users.push(user);
+                }
+            }
+        }
+    }
+    Ok(users)
 }
 
 impl From<IpcError> for CliError {

@@ -106,6 +106,20 @@ fn read_rt(path: &std::path::Path) -> Option<RtReport> {
 /// end cleanly or the controller was lost and automatic control never resumed.
 pub fn run(a: RunArgs) -> Result<(), CliError> {
     let plan = RunPlan::from_args(&a)?;
+    // Another run's processes on this instance would take this run's samples and its
+    // report would hold theirs: refuse at once, before any child starts or a file of
+    // the output folder is touched.
+    let users =
+        shared::ipc::instance_users(&plan.instance).map_err(|e| CliError::Failed(e.to_string()))?;
+    if !users.is_empty() {
+        let list: Vec<String> = users.iter().map(|u| u.to_string()).collect();
+        return Err(CliError::BadInput(format!(
+            "instance {} is in use by another run ({}): give another --instance (or none, \
+             for a fresh one) or wait for that run to end",
+            plan.instance,
+            list.join(", ")
+        )));
+    }
     let out = plan.out.clone();
     std::fs::create_dir_all(&out)
         .map_err(|e| CliError::Failed(format!("cannot create {}: {e}", out.display())))?;
