@@ -108,9 +108,12 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
     let plan = RunPlan::from_args(&a)?;
     // Another run's processes on this instance would take this run's samples and its
     // report would hold theirs: refuse at once, before any child starts or a file of
-    // the output folder is touched.
-    let users =
-        shared::ipc::instance_users(&plan.instance).map_err(|e| CliError::Failed(e.to_string()))?;
+    // the output folder is touched. Records that cannot be read are no sign of another
+    // run: say so and go on (a second plant would still be refused at its publisher).
+    let users = shared::ipc::instance_users(&plan.instance).unwrap_or_else(|e| {
+        shared::errln!("warning: bench run: cannot tell whether the instance is in use: {e}");
+        Vec::new()
+    });
     if !users.is_empty() {
         let list: Vec<String> = users.iter().map(|u| u.to_string()).collect();
         return Err(CliError::BadInput(format!(
