@@ -106,19 +106,35 @@ fn read_rt(path: &std::path::Path) -> Option<RtReport> {
 /// end cleanly or the controller was lost and automatic control never resumed.
 pub fn run(a: RunArgs) -> Result<(), CliError> {
     let plan = RunPlan::from_args(&a)?;
+    // Another run's processes on this instance would take this run's samples and its
+    // report would hold theirs: refuse at once, before any child starts or a file of
+    // the output folder is touched. Records that cannot be read are no sign of another
+    // run: say so and go on (a second plant would still be refused at its publisher).
+    let users = shared::ipc::instance_users(&plan.instance).unwrap_or_else(|e| {
+        shared::errln!("warning: bench run: cannot tell whether the instance is in use: {e}");
+        Vec::new()
+    });
+    if !users.is_empty() {
+        let list: Vec<String> = users.iter().map(|u| u.to_string()).collect();
+        return Err(CliError::BadInput(format!(
+            "instance {} is in use by another run ({}): give another --instance (or none, \
+             for a fresh one) or wait for that run to end",
+            plan.instance,
+            list.join(", ")
+        )));
+    }
     let out = plan.out.clone();
     std::fs::create_dir_all(&out)
         .map_err(|e| CliError::Failed(format!("cannot create {}: {e}", out.display())))?;
     let io = |e: std::io::Error| CliError::Failed(e.to_string());
-    for f in [
-        "run.dplog",
-        "rt-plant.json",
-        "rt-controller.json",
-        crate::analysis::truth::TRUTH_FILE,
-        crate::report::BRIDGE_FILE,
-    ] {
-        let _ = std::fs::remove_file(out.join(f));
-    }
+    // An earlier run's files in a reused folder would mix into this run's report (a
+    // stale run.1.dplog is joined as a later log segment): remove them all first.
+    crate::run::outputs::clear_previous(&out).map_err(|e| {
+        CliError::Failed(format!(
+            "cannot clear the earlier run's files in {}: {e}",
+            out.display()
+        ))
+    })?;
     std::fs::write(
         out.join("header.json"),
         serde_json::to_string_pretty(&plan.header).unwrap_or_default(),
@@ -127,7 +143,7 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
     let failed = |e: SupervisorError| CliError::Failed(e.to_string());
     let mut sup = Supervisor::new(&plan).map_err(failed)?;
     sup.start_support().map_err(failed)?;
-    eprintln!(
+    shared::errln!(
         "bench run: {} on {} ({}{}), {} ticks, instance {}, pids logger {} controller {}",
         plan.controller,
         plan.scenario_name,
@@ -184,7 +200,7 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
     let report = crate::report::build_report(&out, &crate::analysis::Settings::default())
         .map_err(|e| CliError::Failed(e.to_string()))?;
     if a.json {
-        println!(
+        shared::outln!(
             "{}",
             std::fs::read_to_string(out.join("report.json")).unwrap_or_default()
         );

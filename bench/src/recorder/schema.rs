@@ -1,15 +1,24 @@
 //! The run log's on-disk schema: magic, format version, the header, the record kinds,
-//! and the errors of reading and writing them.
+//! the record framing, and the errors of reading and writing them.
 //!
 //! # File format (version 4)
 //!
 //! ```text
 //! b"DPLOG"                      5 bytes magic
 //! u16 little endian             format version (FORMAT_VERSION = 4)
-//! u32 LE length + postcard      Header
-//! u32 LE length + postcard      Record      (repeated)
-//! u32 LE length + postcard      Record::End (trailer, written on a clean stop)
+//! u32 LE length                 header length n
+//! n bytes postcard              Header
+//! u32 LE CRC-32                 of the length and the header bytes
+//! frame                         Record      (repeated)
+//! frame                         Record::End (trailer, written on a clean stop)
+//!
+//! frame = RECORD_SYNC (4 bytes) | u32 LE length n | n bytes postcard | u32 LE CRC-32
+//!         (the CRC covers the length and the postcard bytes)
 //! ```
+//!
+//! The CRC (CRC-32/ISO-HDLC, as zlib and gzip compute it) makes a changed byte a bad
+//! record instead of a silently changed value; the sync marker lets the reader find the
+//! next record after a bad one (see `reader`).
 //!
 //! Postcard encodes struct fields and enum variants by position. The samples of
 //! `shared` are written as they are (they derive serde; their field order is the wire
@@ -20,13 +29,12 @@
 //! # Versions
 //!
 //! * 2: header, the four samples, `Dropped`, `SeqGap`, `End`.
-//! * 3: adds [`Record::Description`] (a process's run description as JSON). Every
-//!   version-2 log is a valid version-3 log.
-//! * 4: the state sample's per-quantity contract (`StateSample/v2`: `missing`, `held`,
-//!   the ages, GNSS quality, time source). A state of version 2 or 3 does not decode as
-//!   one of version 4, so only version 4 is read ([`READABLE_VERSIONS`]); any other
-//!   version is refused with [`RunLogError::BadVersion`], which names it and the
-//!   versions this build reads.
+//! * 3: adds [`Record::Description`] (a process's run description as JSON).
+//! * 4: a CRC-32 after the header and a sync marker and CRC-32 around every record; the
+//!   state sample's per-quantity contract (`StateSample/v2`: `missing`, `held`, the
+//!   ages, GNSS quality, time source). Versions 2 and 3 have no checksums and the old
+//!   state layout, so this build refuses them with [`RunLogError::BadVersion`], which
+//!   names the version found and the one read.
 
 use serde::{Deserialize, Serialize};
 
@@ -40,6 +48,11 @@ pub const MAGIC: &[u8; 5] = b"DPLOG";
 pub const FORMAT_VERSION: u16 = 4;
 /// The format versions this build reads.
 pub const READABLE_VERSIONS: std::ops::RangeInclusive<u16> = 4..=4;
+/// The four bytes in front of every record (version 4): where the reader picks up again
+/// after a bad record.
+pub const RECORD_SYNC: [u8; 4] = [0xD7, 0x5C, 0xA9, 0x3E];
+/// Bytes a record's framing adds to its postcard body: sync, length, CRC.
+pub const FRAME_OVERHEAD: usize = 12;
 /// Largest header accepted (bytes): a scenario and a config, far below this.
 pub const MAX_HEADER_LEN: u32 = 16 << 20;
 /// Largest record accepted (bytes); sample records are ~100 bytes, descriptions a few kB.
@@ -66,10 +79,13 @@ pub enum RunLogError {
     },
     /// The format version is not one this build reads.
     #[error(
-        "{path}: run log format version {found}; this build reads versions {}-{} (a log from {})",
-        READABLE_VERSIONS.start(),
-        READABLE_VERSIONS.end(),
-        if *found > FORMAT_VERSION { "a newer build: read it with that build" } else { "an older build" }
+        "{path}: run log format version {found}; this build reads version {} only (a log from {})",
+        FORMAT_VERSION,
+        if *found > FORMAT_VERSION {
+            "a newer build: read it with that build"
+        } else {
+            "an older build, without record checksums: read it with that build"
+        }
     )]
     BadVersion {
         /// File.
@@ -82,18 +98,6 @@ pub enum RunLogError {
     BadHeader {
         /// File.
         path: String,
-        /// What is wrong.
-        detail: String,
-    },
-    /// A complete record that cannot be decoded (not a truncation).
-    #[error("{path}: corrupt record #{index} at byte {offset}: {detail}")]
-    Corrupt {
-        /// File.
-        path: String,
-        /// Record number (0-based).
-        index: u64,
-        /// Byte offset of its length prefix.
-        offset: u64,
         /// What is wrong.
         detail: String,
     },

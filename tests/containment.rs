@@ -1,0 +1,249 @@
+//! Single failures that must stay contained: a console that cannot be written, a
+//! damaged run log, an output folder reused from an earlier run, an iceoryx2 instance
+//! another run is using.
+
+mod common;
+
+use std::fs::{File, OpenOptions};
+use std::path::Path;
+use std::process::{Child, Stdio};
+use std::time::{Duration, Instant};
+
+use common::{out_dir, text};
+
+/// `/dev/full`: every write to it fails with ENOSPC, as a file on a full disk does.
+fn dev_full() -> File {
+    OpenOptions::new()
+        .write(true)
+        .open("/dev/full")
+        .expect("open /dev/full")
+}
+
+/// Spawns `bench ARGS…` with stdout and stderr on `/dev/full`.
+fn spawn_on_full(args: &[&str]) -> Child {
+    common::bench()
+        .args(args)
+        .stdin(Stdio::null())
+        .stdout(dev_full())
+        .stderr(dev_full())
+        .spawn()
+        .expect("spawn")
+}
+
+/// Waits up to `limit` for `child` (killing it then) and returns its exit code.
+fn exit_code(mut child: Child, limit: Duration) -> Option<i32> {
+    let start = Instant::now();
+    loop {
+        if let Ok(Some(s)) = child.try_wait() {
+            return s.code();
+        }
+        if start.elapsed() > limit {
+            let _ = child.kill();
+            return child.wait().ok().and_then(|s| s.code());
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+/// Waits up to 10 s for `p` to exist.
+fn wait_for_file(p: &Path) {
+    let t = Instant::now();
+    while !p.exists() && t.elapsed() < Duration::from_secs(10) {
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+/// Logger, controller and plant run a whole short run with stdout and stderr on
+/// `/dev/full` (a disk that is full): each ends with exit 0 and the log holds every
+/// tick. Catches a control process that prints with `println!`/`eprintln!`, which
+/// panics ("failed printing to stdout", exit 101) on the first failed write: the plant's
+/// progress line and summary, the controller's and the logger's summaries.
+#[test]
+fn a_full_disk_under_stdout_and_stderr_stops_no_control_process() {
+    let out = out_dir("dev-full");
+    let inst = common::instance("dev-full");
+    let log = out.join("run.dplog");
+    let header = out.join("header.json");
+    std::fs::write(&header, "{}").expect("header");
+    let logger = spawn_on_full(&[
+        "logger",
+        "--instance",
+        &inst,
+        "--out",
+        log.to_str().unwrap_or(""),
+        "--header",
+        header.to_str().unwrap_or(""),
+        "--rate-hz",
+        "100",
+    ]);
+    wait_for_file(&log);
+    let controller = spawn_on_full(&[
+        "controller",
+        "run",
+        "--instance",
+        &inst,
+        "--scenario",
+        "dp-calm",
+    ]);
+    let plant = spawn_on_full(&[
+        "plant",
+        "run",
+        "--instance",
+        &inst,
+        "--scenario",
+        "dp-calm",
+        "--rate-hz",
+        "100",
+        "--steps",
+        "200",
+        "--progress",
+    ]);
+    let p = exit_code(plant, Duration::from_secs(60));
+    let c = exit_code(controller, Duration::from_secs(20));
+    let l = exit_code(logger, Duration::from_secs(20));
+    assert_eq!(
+        (p, c, l),
+        (Some(0), Some(0), Some(0)),
+        "plant, controller, logger"
+    );
+    let run = bench::recorder::read_log(&log).expect("log");
+    assert_eq!(run.ticks.len(), 200, "every tick logged");
+    assert!(!run.truncated, "the log was closed cleanly");
+}
+
+/// Runs `bench run` for `steps` ticks at 100 Hz into `out` on a fresh instance, with
+/// the JSON report; returns the report.
+fn bench_run(out: &Path, tag: &str, steps: &str) -> serde_json::Value {
+    let inst = common::instance(tag);
+    let o = common::run(&[
+        "run",
+        "--scenario",
+        "dp-calm",
+        "--steps",
+        steps,
+        "--rate-hz",
+        "100",
+        "--out",
+        out.to_str().unwrap_or("."),
+        "--instance",
+        &inst,
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", common::text(&o));
+    common::json_of(&o)
+}
+
+/// A stale log segment (`run.1.dplog` of an earlier, longer run whose logger was
+/// restarted) and a stale restart's `controller.1.err` sit in a reused `--out`: the
+/// new run's report counts only its own ticks, the stale files are gone, and a file of
+/// the user's in the folder is kept. Catches `bench run` joining an earlier run's
+/// segment to the new log (the report counted 400 + 120 ticks, with a warning about a
+/// restarted logger that never was) and a clean-up that removes files not its own.
+#[test]
+fn a_reused_out_folder_reports_only_the_new_run() {
+    let out = out_dir("reused-out");
+    let stale = out_dir("reused-out-stale");
+    bench_run(&stale, "reused-out-stale", "400");
+    std::fs::copy(stale.join("run.dplog"), out.join("run.1.dplog")).expect("stale segment");
+    std::fs::write(out.join("controller.1.err"), "stale").expect("stale err");
+    std::fs::write(out.join("notes.txt"), "mine").expect("user file");
+    let j = bench_run(&out, "reused-out", "120");
+    assert!(
+        !out.join("run.1.dplog").exists(),
+        "the stale segment was removed"
+    );
+    assert!(!out.join("controller.1.err").exists());
+    assert_eq!(
+        std::fs::read_to_string(out.join("notes.txt"))
+            .ok()
+            .as_deref(),
+        Some("mine")
+    );
+    let log = bench::recorder::read_log(&out.join("run.dplog")).expect("log");
+    assert_eq!(log.ticks.len(), 120, "the new run's own log");
+    assert_eq!(j["log"]["records"].as_u64(), Some(log.records), "{j}");
+    let warnings = j["warnings"].to_string();
+    assert!(!warnings.contains("segments"), "{warnings}");
+}
+
+/// One byte of a real run log changed inside a record in the middle: `bench report`
+/// counts exactly one bad record in report.json (`log.bad_records`) and in the text
+/// report, and reads every other record. Catches a log without record checksums (the
+/// changed value read as data, 0 bad records) and a reader that stops at the damage
+/// (everything after it lost, or the report failing).
+#[test]
+fn one_changed_byte_in_a_recorded_log_is_one_bad_record() {
+    let out = out_dir("flipped-byte");
+    let clean = bench_run(&out, "flipped-byte", "150");
+    assert_eq!(clean["log"]["bad_records"].as_u64(), Some(0), "{clean}");
+    let path = out.join("run.dplog");
+    let before = bench::recorder::read_log(&path).expect("log");
+    let mut bytes = std::fs::read(&path).expect("read log");
+    // The middle of the file is inside some record (the header is a few kB at most).
+    let at = bytes.len() / 2;
+    bytes[at] ^= 0x10;
+    std::fs::write(&path, &bytes).expect("write log");
+    let after = bench::recorder::read_log(&path).expect("a damaged log still reads");
+    assert_eq!(after.bad_records, 1);
+    assert_eq!(after.records, before.records - 1, "every other record read");
+    let o = common::run(&["report", out.to_str().unwrap_or("."), "--json"]);
+    assert!(o.status.success(), "{}", common::text(&o));
+    let j = common::json_of(&o);
+    assert_eq!(j["log"]["bad_records"].as_u64(), Some(1), "{j}");
+    assert_eq!(
+        j["log"]["records"].as_u64(),
+        Some(before.records - 1),
+        "{j}"
+    );
+    let o = common::run(&["report", out.to_str().unwrap_or(".")]);
+    let t = String::from_utf8_lossy(&o.stdout);
+    assert!(t.contains("bad records 1"), "{t}");
+}
+
+/// A `bench run` on an instance another run is using (its logger, controller and plant
+/// are running) is refused at once with exit 2 and a message naming the instance,
+/// before any child starts (no `logger.err`, no `header.json` in its folder), and the
+/// other run goes on to finish cleanly. Catches the second run starting its children
+/// anyway (it waited 5 s for its logger, exited 1, and its report.json held the other
+/// run's data) and a check that disturbs the run it finds.
+#[test]
+fn a_run_on_a_busy_instance_is_refused_before_any_child_starts() {
+    let first_out = out_dir("busy-first");
+    let second_out = out_dir("busy-second");
+    let inst = common::instance("busy");
+    let first = common::spawn(&[
+        "run",
+        "--scenario",
+        "dp-calm",
+        "--steps",
+        "300",
+        "--rate-hz",
+        "50",
+        "--out",
+        first_out.to_str().unwrap_or("."),
+        "--instance",
+        &inst,
+    ]);
+    // The first run's logger is subscribed once the log exists; then its controller
+    // and plant start.
+    wait_for_file(&first_out.join("run.dplog"));
+    let second = common::run(&[
+        "run",
+        "--steps",
+        "10",
+        "--out",
+        second_out.to_str().unwrap_or("."),
+        "--instance",
+        &inst,
+    ]);
+    let first = common::wait(first, Duration::from_secs(60));
+    assert_eq!(second.status.code(), Some(2), "{}", text(&second));
+    let e = String::from_utf8_lossy(&second.stderr);
+    assert!(e.contains(&format!("instance {inst} is in use")), "{e}");
+    assert!(
+        !second_out.join("logger.err").exists(),
+        "a child was started"
+    );
+    assert!(!second_out.join("header.json").exists());
+    assert!(first.status.success(), "{}", text(&first));
+}
