@@ -253,8 +253,12 @@ impl<R: Read> LogReader<R> {
         if have < total {
             // The tail may still be one whole frame whose length field was damaged:
             // then it is a bad record, not a cut one.
-            if have >= FRAME_OVERHEAD && crc_of(&b[4..8], &b[8..have - 4]) == u32_at(b, have - 4) {
-                return Ok(Frame::Bad);
+            // (Its CRC covers the length as written: the tail's own length.)
+            if have >= FRAME_OVERHEAD {
+                let written = u32::try_from(have - FRAME_OVERHEAD).unwrap_or(u32::MAX);
+                if crc_of(&written.to_le_bytes(), &b[8..have - 4]) == u32_at(b, have - 4) {
+                    return Ok(Frame::Bad);
+                }
             }
             return Ok(Frame::Short);
         }
@@ -720,12 +724,22 @@ mod tests {
                 assert!(!r.truncated());
             }
         }
-        // The trailer damaged: one bad record, the log then counts as not closed.
-        let mut bytes = good.clone();
-        bytes[starts[recs.len()] + 9] ^= 1;
-        let log = read_log_from(&bytes[..], "<mem>").unwrap();
-        assert_eq!((log.records, log.bad_records), (recs.len() as u64, 1));
-        assert!(log.truncated && log.end.is_none());
+        // The trailer damaged anywhere (its length made longer than the file is still
+        // one bad record, not a cut one): the log then counts as not closed.
+        let last = starts[recs.len()];
+        for at in last..good.len() {
+            for bit in 0..8 {
+                let mut bytes = good.clone();
+                bytes[at] ^= 1 << bit;
+                let log = read_log_from(&bytes[..], "<mem>").unwrap();
+                assert_eq!(
+                    (log.records, log.bad_records),
+                    (recs.len() as u64, 1),
+                    "trailer byte {at} bit {bit}"
+                );
+                assert!(log.truncated && log.end.is_none());
+            }
+        }
     }
 
     /// Catches a flipped bit in a state's `x` being read as another position (before
