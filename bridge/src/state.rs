@@ -787,7 +787,8 @@ mod tests {
     }
 
     /// Catches SOG/COG resolved on the wrong axis (course 90° with heading 0° is pure
-    /// sway to starboard) and the fallback not being flagged.
+    /// sway to starboard), the fallback not being flagged, and a speed over ground
+    /// passed off as one through the water in the state.
     #[test]
     fn sog_cog_fallback_is_resolved_on_heading_and_flagged() {
         let mut a = StateAssembler::new(BridgeConfig::default(), None, 0);
@@ -804,15 +805,21 @@ mod tests {
             ),
             S,
         );
+        let mut why = 0;
+        let (u, v) = a.speeds(0.0, S, &mut why);
+        assert!(u.abs() < 1e-12 && (v - KNOT_MPS).abs() < 1e-12, "{u} {v}");
+        assert_ne!(why & reason::SPEED_FALLBACK, 0);
+        // In the state, a speed over ground is not a speed through the water: surge and
+        // sway are missing (fields 0) for the controller's observer to estimate, which
+        // is said by the mask, not by DEGRADED.
         let s = a.sample_at(S, 0);
-        assert!(
-            s.u.abs() < 1e-12 && (s.v - KNOT_MPS).abs() < 1e-12,
-            "{} {}",
-            s.u,
-            s.v
-        );
         assert_ne!(a.assessment().reasons & reason::SPEED_FALLBACK, 0);
-        assert_ne!(s.flags & state_flags::DEGRADED, 0);
+        assert_eq!(
+            s.missing & (quantity::SURGE | quantity::SWAY),
+            quantity::SURGE | quantity::SWAY
+        );
+        assert_eq!((s.u, s.v), (0.0, 0.0));
+        assert_eq!(s.flags & state_flags::DEGRADED, 0);
         assert_ne!(s.flags & state_flags::VALID, 0);
     }
 

@@ -940,8 +940,12 @@ mod tests {
             let t = truth(k as f64 * 0.37);
             let o = ins.observe(&t);
             assert_eq!(o.r, t.r);
-            ex2 += (o.x - t.x).powi(2);
-            eh2 += (o.psi - t.psi).powi(2);
+            // Against the truth at each reading's own time (the readings are held
+            // between fixes while the ship moves).
+            let fix = truth(t.t_sim - f64::from(o.age_position_s));
+            let hdg = truth(t.t_sim - f64::from(o.age_heading_s));
+            ex2 += (o.x - fix.x).powi(2);
+            eh2 += (o.psi - hdg.psi).powi(2);
         }
         let sx = (ex2 / n as f64).sqrt();
         let sh = (eh2 / n as f64).sqrt().to_degrees();
