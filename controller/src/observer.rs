@@ -105,6 +105,14 @@ pub struct ProcessNoise {
     pub speed: f64,
     /// Yaw rate.
     pub yaw_rate: f64,
+    /// Yaw rate while no rate-of-turn sensor measures it: the rate then comes from the
+    /// heading alone, and the random walk must follow the rudder's effect quickly or its
+    /// lag destabilises the heading loop (2e-3 made the ship yaw ±8° and end 2.5 L off).
+    /// 2e-2 was picked on held-out cases (`offset-start` with one disturbance harmonic,
+    /// GNSS + gyro, seeds 101–105: hold RMS median 2.46 / 0.87 / 0.23 / 0.089 / 0.070 L
+    /// for 2e-3 / 5e-3 / 1e-2 / 2e-2 / 5e-2, rudder reversals 44 / 54 / 73 / 128 / 307):
+    /// the smallest value within 30 % of the best hold.
+    pub yaw_rate_unmeasured: f64,
     /// Ground drift (how fast the current may change).
     pub drift: f64,
 }
@@ -115,6 +123,7 @@ impl Default for ProcessNoise {
             pose: 1e-5,
             speed: 2e-3,
             yaw_rate: 2e-3,
+            yaw_rate_unmeasured: 2e-2,
             drift: 1e-4,
         }
     }
@@ -131,6 +140,8 @@ pub struct Observer {
     started: bool,
     inputs: Option<Decomposition>,
     last_applied: [f64; 2],
+    /// Yaw-rate process variance per step without a rate-of-turn reading.
+    q_r_unmeasured: f64,
 }
 
 /// Initial variance (non-dimensional²) of a quantity with no reading at the start.
@@ -158,6 +169,7 @@ impl Observer {
             started: false,
             inputs: None,
             last_applied: [0.0; 2],
+            q_r_unmeasured: process.yaw_rate_unmeasured * process.yaw_rate_unmeasured,
         }
     }
 
@@ -215,7 +227,7 @@ impl Observer {
             self.started = true;
             return self.estimate();
         }
-        self.predict(du);
+        self.predict(du, obs.has(5));
         for i in 0..6 {
             if !obs.measured(i) {
                 continue; // missing or held: not a measurement
@@ -231,7 +243,7 @@ impl Observer {
         self.estimate()
     }
 
-    fn predict(&mut self, du: [f64; 2]) {
+    fn predict(&mut self, du: [f64; 2], rate_measured: bool) {
         let dt = self.dt;
         if let Some(d) = &self.inputs {
             let (sn, cs) = self.s[2].sin_cos();
@@ -257,7 +269,11 @@ impl Observer {
         self.s[0] += dt * (u * cs - v * sn + self.s[6]);
         self.s[1] += dt * (u * sn + v * cs + self.s[7]);
         self.s[2] += dt * self.s[5];
-        self.p = f * self.p * f.transpose() + Mat8::from_diagonal(&self.q);
+        let mut q = self.q;
+        if !rate_measured {
+            q[5] = self.q_r_unmeasured;
+        }
+        self.p = f * self.p * f.transpose() + Mat8::from_diagonal(&q);
     }
 
     /// Scalar update of state `i` with measurement `z` of variance `r`.
@@ -627,9 +643,9 @@ mod tests {
             let mut rng = ChaCha8Rng::seed_from_u64(9);
             for k in 0..2000 {
                 let (mut y, _) = truth(k, dt);
-                for i in 0..3 {
+                for (yi, sd) in y.iter_mut().zip(noise().sigma).take(3) {
                     let g: f64 = StandardNormal.sample(&mut rng);
-                    y[i] += g * noise().sigma[i].unwrap();
+                    *yi += g * sd.unwrap();
                 }
                 y[3] = garbage;
                 y[4] = -garbage;
