@@ -10,7 +10,8 @@
 //! | `plant_lost` | supervisor `crashed` plant (else a log ending without the final state and not truncated) | last tick logged | — | — |
 //! | `logger_lost` | supervisor `crashed` logger (else a truncated log) | at the crash | — | first tick logged after the restart |
 //! | `logger_restarted` | supervisor `started`, attempt > 0 | at the restart | — | its first logged tick |
-//! | `bad_sample` | timings with `rejection ≠ 0`, episodes merged over gaps ≤ [`FaultRules::bad_merge_ticks`] | first rejected | 0 (same tick) | first accepted tick after the episode |
+//! | `bad_sample` | timings with `rejection ≠ 0` other than `reference_lost`, episodes merged over gaps ≤ [`FaultRules::bad_merge_ticks`] | first rejected | 0 (same tick) | first accepted tick after the episode |
+//! | `reference_lost` | timings with `rejection = reference_lost` (the observer's dead-reckoning limit passed; safe orders), episodes as `bad_sample` | first such tick | 0 | first accepted tick after the episode |
 //! | `overload` | clusters of non-`controller_absent` misses (gaps ≤ [`FaultRules::overload_window_ticks`]) with ≥ [`FaultRules::overload_min_misses`] misses | first miss | 0 | one past the last miss |
 //!
 //! Not a fault: the **start-up wait**, states flagged not `VALID` from the run's first
@@ -50,6 +51,9 @@ pub enum FaultKind {
     LoggerRestarted,
     /// The controller rejected states (invalid or implausible samples).
     BadSample,
+    /// The position or heading reference was lost past the observer's dead-reckoning
+    /// limit: the controller commanded the safe orders (an alarm on a DP console).
+    ReferenceLost,
     /// A cluster of deadline misses not caused by an absent controller.
     Overload,
 }
@@ -64,6 +68,7 @@ impl FaultKind {
             FaultKind::LoggerLost => "logger_lost",
             FaultKind::LoggerRestarted => "logger_restarted",
             FaultKind::BadSample => "bad_sample",
+            FaultKind::ReferenceLost => "reference_lost",
             FaultKind::Overload => "overload",
         }
     }
@@ -523,12 +528,25 @@ fn absent_runs(tl: &Timeline, rules: &FaultRules, out: &mut Vec<Fault>) {
 }
 
 fn bad_samples(tl: &Timeline, wait: Option<Startup>, out: &mut Vec<Fault>, rules: &FaultRules) {
+    rejection_episodes(tl, wait, out, rules, false);
+    rejection_episodes(tl, wait, out, rules, true);
+}
+
+/// Episodes of rejected states: the `reference_lost` ones (`lost`) or all others.
+fn rejection_episodes(
+    tl: &Timeline,
+    wait: Option<Startup>,
+    out: &mut Vec<Fault>,
+    rules: &FaultRules,
+    lost: bool,
+) {
     let mut rejected: Vec<&TimingSample> = tl
         .input
         .timings
         .iter()
         .copied()
         .filter(|t| t.rejection != rejection::NONE)
+        .filter(|t| (t.rejection == rejection::REFERENCE_LOST) == lost)
         .filter(|t| wait.is_none_or(|w| t.seq >= w.first_accepted_tick))
         .collect();
     rejected.sort_by_key(|t| t.seq);
@@ -559,15 +577,23 @@ fn bad_samples(tl: &Timeline, wait: Option<Startup>, out: &mut Vec<Fault>, rules
         let back = accepted
             .get(accepted.partition_point(|&s| s <= last))
             .copied();
-        let mut f = fault(
-            FaultKind::BadSample,
-            first,
-            tl.t_s(tl.wake_of(first)),
+        let text = if lost {
+            format!(
+                "position or heading reference lost past the dead-reckoning limit on {n} \
+                 ticks over {first}–{last}; the safe orders were commanded"
+            )
+        } else {
             format!(
                 "{n} states rejected over ticks {first}–{last} ({}); the last valid command was held",
                 counts_text(&counts)
-            ),
-        );
+            )
+        };
+        let kind = if lost {
+            FaultKind::ReferenceLost
+        } else {
+            FaultKind::BadSample
+        };
+        let mut f = fault(kind, first, tl.t_s(tl.wake_of(first)), text);
         f.detected_after_ticks = Some(0);
         f.recovered_after_ticks = back.map(|b| b - first);
         f.counts = counts;
@@ -854,6 +880,40 @@ mod tests {
         assert_eq!(f[1].tick, 70);
         assert_eq!(f[1].counts["implausible_jump"], 1);
         assert_eq!(f[1].recovered_after_ticks, Some(1));
+    }
+
+    /// Catches a lost reference reported as a bad sample, merged with one, or not at all:
+    /// a run of `reference_lost` steps is its own `reference_lost` fault with its tick
+    /// range and recovery, beside a separate `bad_sample` episode.
+    #[test]
+    fn a_lost_reference_is_its_own_fault() {
+        let mut log = run_n(100, |k| k);
+        for k in 40..60 {
+            timing(&mut log, k).rejection = rejection::REFERENCE_LOST;
+        }
+        timing(&mut log, 38).rejection = rejection::NON_FINITE;
+        log.states.last_mut().unwrap().flags |= shared::sample::state_flags::FINAL;
+        let f = faults_of(&log, &[]);
+        let lost: Vec<_> = f
+            .iter()
+            .filter(|f| f.kind == FaultKind::ReferenceLost)
+            .collect();
+        assert_eq!(lost.len(), 1, "{f:#?}");
+        assert_eq!(
+            (lost[0].tick, lost[0].recovered_after_ticks),
+            (40, Some(20))
+        );
+        assert_eq!(lost[0].counts["reference_lost"], 20);
+        assert_eq!(lost[0].kind.name(), "reference_lost");
+        let bad: Vec<_> = f
+            .iter()
+            .filter(|f| f.kind == FaultKind::BadSample)
+            .collect();
+        assert_eq!(bad.len(), 1, "{f:#?}");
+        assert_eq!(
+            (bad[0].tick, bad[0].counts.get("reference_lost")),
+            (38, None)
+        );
     }
 
     /// Catches a healthy sensor-bridge run reported with a fault: its first states have
