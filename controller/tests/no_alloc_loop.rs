@@ -1,6 +1,6 @@
 //! Proves the controller process's per-tick path allocates nothing of its own after
 //! warm-up: the process's own ports take the newest state over iceoryx2, the process's
-//! own per-tick body (`ControllerTick::on_state`: convert, run the ARMA station keeper
+//! own per-tick body (`ControllerTick::on_state`: convert, run the DP observer and the ARMA station keeper
 //! train → predict → optimise, time it) answers it, and the ports publish the command
 //! and the timing sample — the same calls, in the same order, as
 //! `controller::process::run`. Then the same for states the validator rejects (the
@@ -158,8 +158,14 @@ fn the_per_tick_path_does_not_allocate_after_warm_up() {
         cmd_sub: ipc::subscriber(&node, &inst, Topic::Command, 16).expect("sub"),
         wait_start: 0,
     };
-    let mut keeper =
-        controller::cli::build_arma(ArmaConfig::default(), &sc, &vessel).expect("arma");
+    // As the controller process builds it: the ARMA keeper behind the DP observer.
+    let mut keeper = controller::cli::observed(
+        controller::cli::build_arma(ArmaConfig::default(), &sc, &vessel).expect("arma"),
+        &controller::observer::ObserverConfig::default(),
+        controller::optimiser::ActuatorLimits::default(),
+        &sc,
+        &vessel,
+    );
     let mut body = ControllerTick::new(&mut keeper, vessel.units(), None);
     // Warm-up: fills the predictor's window and touches every lazily set-up path.
     run_loop(0..60, &mut ctx, &mut body);
