@@ -597,6 +597,39 @@ mod tests {
         assert_eq!((c.not_valid, c.degraded, c.stale, c.accepted), (1, 1, 1, 2));
     }
 
+    /// Catches the per-quantity contract ignored: a state without position or heading
+    /// never reaches the keeper (`degraded`), one that only lacks the rate of turn and
+    /// the log does (the observer estimates them), and a STALE state is accepted when
+    /// its masks say which reading is old and rejected when they do not.
+    #[test]
+    fn the_masks_decide_what_the_observer_can_use() {
+        let mut v = fed(1);
+        for (k, missing) in [quantity::POSITION, quantity::HEADING]
+            .into_iter()
+            .enumerate()
+        {
+            let mut s = good(2 + k as u64);
+            s.missing = missing;
+            assert_eq!(v.check(&s), Err(rejection::DEGRADED), "missing {missing}");
+        }
+        let mut s = good(4);
+        s.missing = quantity::YAW_RATE | quantity::SURGE | quantity::SWAY;
+        (s.r, s.u, s.v) = (0.0, 0.0, 0.0);
+        assert_eq!(v.check(&s), Ok(()));
+        let mut s = good(5);
+        s.flags |= state_flags::STALE;
+        s.held = quantity::POSITION;
+        s.age_position_s = 20.0;
+        assert_eq!(v.check(&s), Ok(()), "stale, and the masks say what");
+        let mut s = good(6);
+        s.flags |= state_flags::STALE;
+        assert_eq!(
+            v.check(&s),
+            Err(rejection::STALE),
+            "stale, and no mask says what"
+        );
+    }
+
     /// Catches a limits file that replaces the vessel's defaults wholesale instead of
     /// overriding the keys it names, or that accepts an unknown key or a bad value.
     #[test]
