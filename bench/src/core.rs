@@ -24,6 +24,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use controller::arma::ArmaConfig;
+use controller::observer::{MeasurementNoise, Observer};
 use controller::optimiser::Search;
 use controller::station::{Decision, StationKeeper};
 use hdrhistogram::Histogram;
@@ -266,6 +267,12 @@ pub struct CoreReport {
     pub optimise: Stats,
     /// The whole `step` call, timed around it.
     pub core: Stats,
+    /// One step of the DP observer (`controller::observer::Observer::step`) on the same
+    /// observations, timed on its own (ns): the cost the observer adds in front of the
+    /// keeper in the controller process.
+    pub observer: Stats,
+    /// Heap allocations per observer step (`null` without the counting allocator).
+    pub observer_allocations_per_step: Option<f64>,
     /// Heap allocations per counted step (`null` without the counting allocator).
     pub allocations_per_step: Option<f64>,
     /// Analytic floating-point operations per step (see [`flops_per_step`]).
@@ -316,6 +323,8 @@ pub fn run(
     let dt_s = units.time_to_si(sc.scenario.dt);
     let per_episode = sc.steps().max(1);
     let mut h = [histogram(), histogram(), histogram(), histogram()];
+    let mut h_obs = histogram();
+    let mut obs_allocs = 0u64;
     let mut counted = 0u64;
     let mut episodes = 0u64;
     let mut allocs = 0u64;
@@ -325,6 +334,14 @@ pub fn run(
         episodes += 1;
         let mut sim = scenario_simulator(sc, vessel)?;
         let mut keeper = controller::cli::build_arma(cfg.clone(), sc, vessel)?;
+        let mut observer = Observer::new(
+            MeasurementNoise::of_scenario(sc.sensors.as_ref(), units),
+            cfg.observer.process,
+            sc.scenario.dt,
+        );
+        if let Some(sens) = &vessel.sensitivity {
+            observer = observer.with_inputs(controller::arma::decomposition_from(sens, units));
+        }
         let mut auto_steps = 0u64;
         for _ in 0..per_episode {
             if counted >= steps {
@@ -336,6 +353,10 @@ pub fn run(
             let d: Decision = keeper.step(black_box(&obs));
             let core = t0.elapsed().as_nanos() as u64;
             let a1 = if counting { thread_allocations() } else { None };
+            let t_obs = Instant::now();
+            black_box(observer.step(black_box(&obs)));
+            let obs_ns = t_obs.elapsed().as_nanos() as u64;
+            let a2 = if counting { thread_allocations() } else { None };
             if d.mode == Mode::Auto {
                 auto_steps += 1;
                 // The first optimising steps of an episode are warm-up (first training).
@@ -348,9 +369,11 @@ pub fn run(
                     {
                         hist.saturating_record(v.max(1));
                     }
-                    if let (Some(a0), Some(a1)) = (a0, a1) {
+                    h_obs.saturating_record(obs_ns.max(1));
+                    if let (Some(a0), Some(a1), Some(a2)) = (a0, a1, a2) {
                         // `thread_allocations` itself allocates once (its probe box).
                         allocs += a1.saturating_sub(a0).saturating_sub(1);
+                        obs_allocs += a2.saturating_sub(a1).saturating_sub(1);
                     }
                 }
             }
@@ -369,6 +392,8 @@ pub fn run(
         predict: stats(&h[1]),
         optimise: stats(&h[2]),
         core,
+        observer: stats(&h_obs),
+        observer_allocations_per_step: counting.then(|| obs_allocs as f64 / counted.max(1) as f64),
         allocations_per_step: counting.then(|| allocs as f64 / counted.max(1) as f64),
         flops_per_step: flops.flops,
         flops,

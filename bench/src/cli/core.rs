@@ -58,6 +58,10 @@ fn print(r: &CoreReport) {
     row("predict", &r.predict);
     row("optimise", &r.optimise);
     row("core", &r.core);
+    row("observer", &r.observer);
+    if let Some(a) = r.observer_allocations_per_step {
+        println!("observer allocations per step: {a}");
+    }
     match r.allocations_per_step {
         Some(a) => println!("allocations per step: {a}"),
         None => println!("allocations per step: not counted (no counting allocator)"),
