@@ -239,6 +239,8 @@ fn plant_summary(out: &std::path::Path) -> serde_json::Value {
 
 /// `bench run --restart-on-crash` at `hz` with its controller SIGKILLed after `kill_s`.
 fn supervised_controller_kill(tag: &str, hz: &str, duration: &str, kill_s: f64) {
+    // A loaded machine stalls a 1 kHz loop for milliseconds: not beside another loop test.
+    let _serial = timing_lock();
     let out = out_dir(tag);
     let inst = common::instance(tag);
     let run = spawn(&[
@@ -264,7 +266,23 @@ fn supervised_controller_kill(tag: &str, hz: &str, duration: &str, kill_s: f64) 
     let o = wait(run, Duration::from_secs(180));
     assert!(o.status.success(), "{}", text(&o));
     let j = common::json_of(&o);
-    let lost = faults_of(&j, "controller_lost");
+    // The kill is one `controller_lost` from the supervisor's record. A shared 2-core
+    // machine can also stall the controller for a few periods (seen in CI at 1 kHz:
+    // "no controller answered periods 5580–5584 (5 misses; no supervisor record)"):
+    // such faults are derived from the misses and tolerated here, never the kill twice.
+    let all_lost = faults_of(&j, "controller_lost");
+    let (lost, stalls): (Vec<_>, Vec<_>) = all_lost.into_iter().partition(|f| {
+        !f["detail"]
+            .as_str()
+            .unwrap_or("")
+            .contains("no supervisor record")
+    });
+    if !stalls.is_empty() {
+        eprintln!(
+            "{tag}: {} controller stalls without a kill: {stalls:?}",
+            stalls.len()
+        );
+    }
     let restarted = faults_of(&j, "controller_restarted");
     assert_eq!(lost.len(), 1, "{}", j["faults"]);
     assert_eq!(restarted.len(), 1, "{}", j["faults"]);
