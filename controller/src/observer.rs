@@ -23,8 +23,9 @@
 //! table states (exact instruments: a perfect measurement). A quantity that is missing
 //! (no instrument) or held (no new reading) is never used as a measurement: it comes
 //! from the prediction. Without a speed log, the speed through the water and the drift
-//! are not separately observable from position alone; the drift's prior and slow random
-//! walk keep it near zero, so `u, v` are then the ship's velocity over ground in its own
+//! are separable only as far as the ship turns (the drift is fixed over ground, the
+//! speed turns with the ship); at a steady heading the drift's prior and slow random walk
+//! keep it near zero, so `u, v` are then the ship's velocity over ground in its own
 //! frame and the keepers' holding speed (minus the estimated current) is zero over
 //! ground: consistent, and the keepers act on ground speed.
 //!
@@ -627,7 +628,7 @@ mod tests {
     /// missing, garbage in their fields (what no source may send, but a bug could)
     /// changes nothing the keeper sees, and the keeper gets a complete state whose
     /// yaw rate and speeds are estimated from position and heading alone: the yaw rate
-    /// within 10 % of the truth, the ground speed within 0.01 U0.
+    /// within 10 % of the truth on average, the velocity over ground within 0.01 U0.
     #[test]
     fn absent_instruments_are_never_read_and_are_estimated() {
         let dt = 0.04;
@@ -657,28 +658,34 @@ mod tests {
                     ..Default::default()
                 });
             }
-            w.inner.0
+            (w.inner.0, w.observer.drift())
         };
-        let clean = run(0.0);
-        let dirty = run(1e6);
+        let (clean, drift) = run(0.0);
+        let (dirty, _) = run(1e6);
         assert_eq!(clean, dirty, "a missing field was read");
         let last = clean.last().unwrap();
         assert_eq!((last.missing, last.held), (0, 0));
         let (y, c) = truth(1999, dt);
+        // The yaw rate from the heading alone is noisy step by step (its random walk is
+        // fast without a rate-of-turn sensor): judged over the last 1000 steps.
+        let tail = &clean[1000..];
+        let r_mean = tail.iter().map(|o| o.y[5]).sum::<f64>() / tail.len() as f64;
         assert!(
-            (last.y[5] - y[5]).abs() < 0.1 * y[5].abs(),
-            "r {} vs {}",
-            last.y[5],
+            (r_mean - y[5]).abs() < 0.1 * y[5].abs(),
+            "r {r_mean} vs {}",
             y[5]
         );
-        // Without a log the speeds are over ground (the drift is not observable).
-        let (sn, cs) = y[2].sin_cos();
-        let ground_u = y[3] + c[0] * cs + c[1] * sn;
-        assert!(
-            (last.y[3] - ground_u).abs() < 0.01,
-            "u {} vs {ground_u}",
-            last.y[3]
-        );
+        // Without a log the split of the ground velocity into speed through the water
+        // and drift is only as good as the turning makes it observable; their sum, the
+        // velocity over ground, must be right.
+        let ground = |u: f64, v: f64, psi: f64, c: [f64; 2]| {
+            let (sn, cs) = psi.sin_cos();
+            [u * cs - v * sn + c[0], u * sn + v * cs + c[1]]
+        };
+        let truth_g = ground(y[3], y[4], y[2], c);
+        let est_g = ground(last.y[3], last.y[4], last.y[2], drift);
+        let err = (est_g[0] - truth_g[0]).hypot(est_g[1] - truth_g[1]);
+        assert!(err < 0.01, "ground velocity {est_g:?} vs {truth_g:?}");
     }
 
     /// Catches dead reckoning that is unbounded in time (the keeper keeps acting on a
