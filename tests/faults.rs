@@ -237,8 +237,25 @@ fn plant_summary(out: &std::path::Path) -> serde_json::Value {
     serde_json::from_str(s.lines().last().unwrap_or("")).unwrap_or_default()
 }
 
-/// `bench run --restart-on-crash` at `hz` with its controller SIGKILLed after `kill_s`.
-fn supervised_controller_kill(tag: &str, hz: &str, duration: &str, kill_s: f64) {
+/// Waits until the run's live log holds a state of tick `tick` or later (the process
+/// start can take seconds on a loaded machine, so a wall-clock sleep does not say where
+/// the loop is).
+fn wait_for_tick(out: &std::path::Path, tick: u64) {
+    let t = Instant::now();
+    while t.elapsed() < Duration::from_secs(60) {
+        if let Ok(l) = bench::recorder::read_log(&out.join("run.dplog")) {
+            if l.states.last().is_some_and(|s| s.seq >= tick) {
+                return;
+            }
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    panic!("the run in {} never reached tick {tick}", out.display());
+}
+
+/// `bench run --restart-on-crash` at `hz` with its controller SIGKILLed once the log
+/// shows tick `kill_tick`.
+fn supervised_controller_kill(tag: &str, hz: &str, duration: &str, kill_tick: u64) {
     // A loaded machine stalls a 1 kHz loop for milliseconds: not beside another loop test.
     let _serial = timing_lock();
     let out = out_dir(tag);
@@ -261,7 +278,7 @@ fn supervised_controller_kill(tag: &str, hz: &str, duration: &str, kill_s: f64) 
     let pid = pid_of(&out, "plant");
     let ctl = pid_of(&out, "controller");
     assert!(pid > 0);
-    std::thread::sleep(Duration::from_secs_f64(kill_s));
+    wait_for_tick(&out, kill_tick);
     sigkill(ctl);
     let o = wait(run, Duration::from_secs(180));
     assert!(o.status.success(), "{}", text(&o));
@@ -329,15 +346,15 @@ fn supervised_controller_kill(tag: &str, hz: &str, duration: &str, kill_s: f64) 
 /// or a report without the fault's detection, recovery and excursion.
 #[test]
 fn a_killed_controller_at_200_hz_is_restarted_and_the_ship_returns_to_station() {
-    // dp-calm settles on station in about 2000 ticks: kill after that (11 s).
-    supervised_controller_kill("sup-200", "200", "18", 11.0);
+    // dp-calm settles on station in about 2000 ticks: kill after that.
+    supervised_controller_kill("sup-200", "200", "18", 2200);
 }
 
 /// The same at 1 kHz, where the restart and warm-up span many more ticks: catches a
 /// recovery that only works when the loop is slow.
 #[test]
 fn a_killed_controller_at_1_khz_is_restarted_and_the_ship_returns_to_station() {
-    supervised_controller_kill("sup-1k", "1000", "8", 3.0);
+    supervised_controller_kill("sup-1k", "1000", "8", 2500);
 }
 
 /// The plant is SIGKILLed under a controller with `--plant-timeout-ms 300`: catches a
