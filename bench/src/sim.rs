@@ -192,6 +192,35 @@ mod tests {
         assert!(q.final_pos_err_l < 0.05, "{q:?}");
     }
 
+    /// Catches the load heading (the steady-load axis of the guidance) breaking: with a
+    /// constant side force fy = 3e-4 under weathervane (`side-force`), `arma` ends within
+    /// 0.01 L of the station (measured 0.0036 L), and with the load heading switched off
+    /// (`kb = 0`, the heading into the current alone) the standing offset of
+    /// X_ahead·tan β returns (measured 0.056 L). A wrong sign winds the heading to its
+    /// 30° bound and fails the first bound.
+    #[test]
+    fn a_steady_side_force_is_held_without_offset_by_turning_into_the_total_load() {
+        let sc = scenario_file("side-force.toml");
+        let v = VesselConfig::mariner();
+        let run_kb = |kb: f64| {
+            let tuning = Tuning {
+                horizon: 1,
+                weights: CostWeights {
+                    kb,
+                    ..CostWeights::for_scenario(&sc)
+                },
+                search: Search::Exact,
+            };
+            let mut k = build(Kind::Arma, &sc, &v, tuning).unwrap();
+            run(&sc, &v, k.as_mut()).unwrap().quality
+        };
+        let with = run_kb(CostWeights::default().kb);
+        let without = run_kb(0.0);
+        assert!(with.final_pos_err_l < 0.01, "{with:?}");
+        assert!(with.hold_rms_pos_err_l < 0.02, "{with:?}");
+        assert!(without.final_pos_err_l > 0.03, "{without:?}");
+    }
+
     /// Catches the estimator (or the guidance around it) degrading the paper's two cases:
     /// `arma` must hold them at RMS ≤ 0.015 / 0.018 L as with the assumed u1 = 1
     /// (measured 0.011 / 0.015 then, 0.006 / 0.014 now), and the weaker current — where

@@ -81,6 +81,12 @@ pub struct CostWeights {
     pub ki: f64,
     /// Position error (L) within which the error is integrated (no wind-up on approach).
     pub ki_zone: f64,
+    /// Load-heading rate under weathervane (beyond the paper; rad per L of cross-track
+    /// error per L/U0; 0 = off): how fast the heading turns from "into the current" to
+    /// "into the total load" ([`crate::guidance::Guidance`]). A steady force or moment
+    /// other than the current needs the ship at an angle to the current, which eq. 22
+    /// would otherwise buy with a standing cross-track offset of X_ahead·tan(angle).
+    pub kb: f64,
 }
 
 impl Default for CostWeights {
@@ -103,6 +109,7 @@ impl Default for CostWeights {
             near_zone: 2.0,
             ki: 0.0,
             ki_zone: 1.0,
+            kb: 0.02,
         }
     }
 }

@@ -64,9 +64,19 @@ pub struct Guidance {
     mode: HeadingMode,
     estimator: CurrentEstimator,
     heading: Option<f64>,
+    load_heading: f64,
     integrator: StationIntegrator,
     dt: f64,
 }
+
+/// Ground speed (U0) below which the ship counts as still for the load-heading
+/// integrator (picked on held-out force cases: 0.005 left offsets of 0.011–0.014 L,
+/// 0.05 let a current change wind it up; docs/observer.md).
+pub const LOAD_HEADING_STILL: f64 = 0.02;
+
+/// Largest angle (rad) between the heading into the current and the heading into the
+/// total load that the load-heading integrator may learn (30°).
+pub const LOAD_HEADING_LIMIT: f64 = 0.52;
 
 impl Guidance {
     /// Guidance to `station` (its `psi` is used by [`HeadingMode::Fixed`]) with control
@@ -77,6 +87,7 @@ impl Guidance {
             mode,
             estimator: CurrentEstimator::new(estimator, dt),
             heading: None,
+            load_heading: 0.0,
             integrator: StationIntegrator::default(),
             dt,
         }
@@ -87,6 +98,7 @@ impl Guidance {
     pub fn reset(&mut self) {
         self.estimator.reset();
         self.heading = None;
+        self.load_heading = 0.0;
         self.integrator = StationIntegrator::default();
     }
 
@@ -105,12 +117,34 @@ impl Guidance {
         &self.estimator
     }
 
-    /// The target heading in use (rad): the fixed one, or the weathervane heading.
+    /// The target heading in use (rad): the fixed one, or the weathervane heading (into
+    /// the current, turned by the learnt [`load_heading`](Self::load_heading)).
     pub fn target_heading(&self) -> f64 {
         match self.mode {
             HeadingMode::Fixed => self.station.psi,
-            HeadingMode::Weathervane => self.heading.unwrap_or(self.station.psi),
+            HeadingMode::Weathervane => match self.heading {
+                Some(h) => wrap_pi(h + self.load_heading),
+                None => self.station.psi,
+            },
         }
+    }
+
+    /// The angle (rad) between the heading into the current and the heading into the
+    /// total load, learnt under weathervane from the cross-track error at the station.
+    ///
+    /// A rudder-and-propeller ship holds still against a steady side force or yaw moment
+    /// only at an angle β to the current: the sway through the water the current then
+    /// gives (`v1`, exact kinematics at any heading) makes the hydrodynamic force that
+    /// balances the load. With the heading into the current alone, eq. 22 reaches that
+    /// angle only through a standing cross-track offset e = X_ahead·tan β (0.05 L for a
+    /// 3e-4 side force). The integrator `β += −kb·e·dt`, active within `ki_zone` of the
+    /// station once the weathervane heading is set, moves the reference heading until e
+    /// is zero: the steady load's third axis (sway force and yaw moment together),
+    /// estimated in the one quantity the controller can act on. Bounded by
+    /// [`LOAD_HEADING_LIMIT`]; 0 in [`HeadingMode::Fixed`] (a fixed heading cannot
+    /// turn into the load).
+    pub fn load_heading(&self) -> f64 {
+        self.load_heading
     }
 
     /// Updates the estimate with the observed outputs only (a step that does not
@@ -129,6 +163,24 @@ impl Guidance {
 
     /// The aim for the step whose observation `y` has just been [`observe`](Self::observe)d.
     pub fn aim(&mut self, w: &CostWeights, y: &[f64; 6]) -> Aim {
+        if self.mode == HeadingMode::Weathervane && self.heading.is_some() && w.kb > 0.0 {
+            let line = Target {
+                psi: self.target_heading(),
+                ..self.station
+            };
+            let (along, cross) = line.offsets(y[0], y[1]);
+            // Only while the ship is still over ground: a ship being pushed off (a new
+            // current the estimate has not caught, a gust) is a transient, not a steady
+            // load, and integrating it winds the heading up for 1/(kb·X_ahead) L/U0.
+            let c = self.estimator.estimate().velocity();
+            let (s, co) = y[PSI].sin_cos();
+            let ground = [co * y[3] - s * y[4] + c[0], s * y[3] + co * y[4] + c[1]];
+            let still = ground[0].hypot(ground[1]) < LOAD_HEADING_STILL;
+            if still && along.hypot(cross) < w.ki_zone {
+                self.load_heading = (self.load_heading - w.kb * cross * self.dt)
+                    .clamp(-LOAD_HEADING_LIMIT, LOAD_HEADING_LIMIT);
+            }
+        }
         let station = Target {
             psi: self.target_heading(),
             ..self.station

@@ -71,6 +71,10 @@ pub struct SimArgs {
     /// Override the zone (L) within which the position error is integrated.
     #[arg(long)]
     pub ki_zone: Option<f64>,
+    /// Override the load-heading rate under weathervane (rad per L per L/U0; 0 = the
+    /// heading into the current only).
+    #[arg(long)]
+    pub kb: Option<f64>,
     /// Vessel file; the built-in Mariner if omitted.
     #[arg(long, value_name = "FILE")]
     pub vessel: Option<PathBuf>,
@@ -317,6 +321,7 @@ pub fn run(a: SimArgs) -> Result<(), CliError> {
         ),
         ("--ki", &mut weights.ki, a.ki, false, 1e6),
         ("--ki-zone", &mut weights.ki_zone, a.ki_zone, false, 1e4),
+        ("--kb", &mut weights.kb, a.kb, false, 10.0),
     ] {
         if let Some(v) = v {
             check_range(flag, v, 0.0, hi, lo_open)?;
