@@ -60,6 +60,15 @@ pub struct ArmaConfig {
     pub search: Search,
     /// Steps each candidate is held for (1 = the paper's one-step cost).
     pub horizon: usize,
+    /// Steps each candidate is held for while the ship is more than `far_distance` from
+    /// the station (0 = always `horizon`; a `horizon` above it wins). A one-step cost sees a sideways push (a
+    /// current that turns) only one step ahead, after the ship has been carried off; a
+    /// few steps see it while the turn into the new current is still cheap. At the
+    /// station the one-step cost holds tighter with fewer rudder reversals. Off by
+    /// default (measured trade-off in the default's comment).
+    pub far_horizon: usize,
+    /// Distance from the station (L) beyond which `far_horizon` applies.
+    pub far_distance: f64,
     /// Use the output decomposition (eq. 20).
     pub decomposition: bool,
     /// Source of the candidate command's effect on the prediction.
@@ -84,6 +93,11 @@ impl Default for ArmaConfig {
             // (docs/performance.md). Newton (4 iterations) where it is not.
             search: Search::Exact,
             horizon: 1,
+            // Off: 5 beyond 0.2 L met the current-turn excursion goal (1.13 → 0.69 L)
+            // but switching at the boundary cost current-change 0.042 → 0.149 L and
+            // dp-calm 0.0055 → 0.0103 L (docs/observer.md).
+            far_horizon: 0,
+            far_distance: 0.2,
             decomposition: true,
             input_response: InputResponse::Decomposition,
             dt: shared::config::DEFAULT_DT_ND,
@@ -335,10 +349,10 @@ impl StationKeeper for Arma {
         // Predict stage: with the decomposition the prediction is affine in the candidate's
         // change, `free + forced·Δu`, and everything the predictor contributes is computed
         // here, once per step.
-        let affine = self.affine_prediction(obs, prev);
+        let horizon = self.horizon_at(&obs.y);
+        let affine = self.affine_prediction(obs, prev, horizon);
         let t2 = std::time::Instant::now();
         let predictor = &self.predictor;
-        let horizon = self.cfg.horizon.max(1);
         let lag0 = predictor.lag_state();
         let cost = |u: [f64; 2]| {
             let du = [u[0] - prev[0], u[1] - prev[1]];
@@ -382,12 +396,27 @@ impl Arma {
     /// (eq. 20); over a horizon the rolled-out free response plus the forced response.
     /// `None` for `InputResponse::Network`, whose prediction depends on the candidate
     /// through the network.
-    fn affine_prediction(&self, obs: &Observation, prev: [f64; 2]) -> Option<AffinePrediction> {
+    /// The horizon for a step at outputs `y`: [`ArmaConfig::far_horizon`] beyond
+    /// [`ArmaConfig::far_distance`] of the station, else [`ArmaConfig::horizon`].
+    pub fn horizon_at(&self, y: &[f64; 6]) -> usize {
+        let st = self.guidance.station();
+        if self.cfg.far_horizon > 0 && (y[0] - st.x).hypot(y[1] - st.y) > self.cfg.far_distance {
+            self.cfg.far_horizon.max(self.cfg.horizon).min(MAX_HORIZON)
+        } else {
+            self.cfg.horizon.max(1)
+        }
+    }
+
+    fn affine_prediction(
+        &self,
+        obs: &Observation,
+        prev: [f64; 2],
+        horizon: usize,
+    ) -> Option<AffinePrediction> {
         if self.cfg.input_response == InputResponse::Network {
             return None;
         }
         let predictor = &self.predictor;
-        let horizon = self.cfg.horizon.max(1);
         match (horizon, predictor.lag_state(), predictor.decomposition()) {
             (n, Some(lag), Some(d)) if n > 1 => {
                 let (free, forced) = free_and_forced(
@@ -452,6 +481,23 @@ mod tests {
             },
         )
         .unwrap()
+    }
+
+    /// Catches the far horizon applying at the station, not applying away from it, or
+    /// shrinking a longer configured horizon.
+    #[test]
+    fn the_far_horizon_applies_only_away_from_the_station() {
+        let mut a = arma();
+        a.cfg.far_horizon = 5;
+        a.cfg.far_distance = 0.2;
+        // The station is (1, 0).
+        assert_eq!(a.horizon_at(&[1.1, 0.0, 0.0, 0.0, 0.0, 0.0]), 1);
+        assert_eq!(a.horizon_at(&[1.0, 0.3, 0.0, 0.0, 0.0, 0.0]), 5);
+        a.cfg.horizon = 8;
+        assert_eq!(a.horizon_at(&[1.0, 0.3, 0.0, 0.0, 0.0, 0.0]), 8);
+        a.cfg.horizon = 1;
+        a.cfg.far_horizon = 0;
+        assert_eq!(a.horizon_at(&[1.0, 3.0, 0.0, 0.0, 0.0, 0.0]), 1);
     }
 
     #[test]
@@ -604,7 +650,9 @@ mod tests {
                         look_ahead(&w, &station, &ship)
                     )
                 );
-                let aff = a.affine_prediction(&o, u).expect("affine");
+                let aff = a
+                    .affine_prediction(&o, u, a.horizon_at(&o.y))
+                    .expect("affine");
                 let cost = |c: [f64; 2]| {
                     let du = [c[0] - u[0], c[1] - u[1]];
                     phi(&w, &target, psi_d, &aff.at(du), du[0])

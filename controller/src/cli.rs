@@ -137,6 +137,8 @@ pub fn load_config(path: &std::path::Path) -> Result<ArmaConfig, ConfigError> {
         reason: e.to_string(),
     })?;
     check_range("horizon", cfg.horizon as f64, 1.0, 200.0, false)?;
+    check_range("far_horizon", cfg.far_horizon as f64, 0.0, 200.0, false)?;
+    check_range("far_distance (L)", cfg.far_distance, 0.0, 1e4, false)?;
     Ok(cfg)
 }
 

@@ -95,6 +95,10 @@ pub struct SimArgs {
     /// `[sensors]` table) and print each seed's figures and their median and worst.
     #[arg(long, value_name = "A-B", value_parser = parse_seeds)]
     pub seeds: Option<(u64, u64)>,
+    /// `arma`'s horizon beyond 0.2 L from the station (steps; 0, the default, =
+    /// `--horizon` everywhere; see `controller::arma::ArmaConfig::far_horizon`).
+    #[arg(long)]
+    pub far_horizon: Option<usize>,
 }
 
 /// Parses `--seeds A-B` (A ≤ B, at most 10 000 seeds).
@@ -349,6 +353,13 @@ pub fn run(a: SimArgs) -> Result<(), CliError> {
         observer: ObserverConfig {
             mode: a.observer,
             ..ObserverConfig::default()
+        },
+        far_horizon: match a.far_horizon {
+            Some(h) => {
+                check_range("--far-horizon", h as f64, 0.0, 200.0, false)?;
+                h
+            }
+            None => ArmaConfig::default().far_horizon,
         },
         ..ArmaConfig::default()
     };
