@@ -24,7 +24,6 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use controller::arma::ArmaConfig;
-use controller::observer::{MeasurementNoise, Observer};
 use controller::optimiser::Search;
 use controller::station::{Decision, StationKeeper};
 use hdrhistogram::Histogram;
@@ -334,14 +333,7 @@ pub fn run(
         episodes += 1;
         let mut sim = scenario_simulator(sc, vessel)?;
         let mut keeper = controller::cli::build_arma(cfg.clone(), sc, vessel)?;
-        let mut observer = Observer::new(
-            MeasurementNoise::of_scenario(sc.sensors.as_ref(), units),
-            cfg.observer.process,
-            sc.scenario.dt,
-        );
-        if let Some(sens) = &vessel.sensitivity {
-            observer = observer.with_inputs(controller::arma::decomposition_from(sens, units));
-        }
+        let mut observer = controller::cli::observer_for(&cfg.observer, sc, vessel);
         let mut auto_steps = 0u64;
         for _ in 0..per_episode {
             if counted >= steps {

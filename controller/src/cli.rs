@@ -217,14 +217,26 @@ pub fn observed<K: StationKeeper>(
     sc: &Scenario,
     vessel: &VesselConfig,
 ) -> Observed<K> {
+    let limit = vessel.units().time_to_nd(cfg.dead_reckoning_limit_s);
+    Observed::new(
+        inner,
+        observer_for(cfg, sc, vessel),
+        cfg.mode,
+        limit,
+        limits,
+    )
+}
+
+/// The DP observer for a scenario's instruments and a vessel's sensitivities (the one
+/// [`observed`] puts in front of a keeper; `bench core` times it on its own).
+pub fn observer_for(cfg: &ObserverConfig, sc: &Scenario, vessel: &VesselConfig) -> Observer {
     let units = vessel.units();
     let noise = MeasurementNoise::of_scenario(sc.sensors.as_ref(), units);
-    let mut observer = Observer::new(noise, cfg.process, sc.scenario.dt);
-    if let Some(s) = &vessel.sensitivity {
-        observer = observer.with_inputs(decomposition_from(s, units));
+    let observer = Observer::new(noise, cfg.process, sc.scenario.dt);
+    match &vessel.sensitivity {
+        Some(s) => observer.with_inputs(decomposition_from(s, units)),
+        None => observer,
     }
-    let limit = units.time_to_nd(cfg.dead_reckoning_limit_s);
-    Observed::new(inner, observer, cfg.mode, limit, limits)
 }
 
 /// Runs `controller run`.

@@ -109,10 +109,8 @@ pub struct ProcessNoise {
     /// Yaw rate while no rate-of-turn sensor measures it: the rate then comes from the
     /// heading alone, and the random walk must follow the rudder's effect quickly or its
     /// lag destabilises the heading loop (2e-3 made the ship yaw ±8° and end 2.5 L off).
-    /// 2e-2 was picked on held-out cases (`offset-start` with one disturbance harmonic,
-    /// GNSS + gyro, seeds 101–105: hold RMS median 2.46 / 0.87 / 0.23 / 0.089 / 0.070 L
-    /// for 2e-3 / 5e-3 / 1e-2 / 2e-2 / 5e-2, rudder reversals 44 / 54 / 73 / 128 / 307):
-    /// the smallest value within 30 % of the best hold.
+    /// 2e-2 was picked on held-out GNSS + gyro cases as the smallest value within 30 %
+    /// of the best hold (the table is in docs/observer.md, "Measured").
     pub yaw_rate_unmeasured: f64,
     /// Ground drift (how fast the current may change).
     pub drift: f64,
