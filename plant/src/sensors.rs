@@ -379,6 +379,24 @@ struct Latest<T> {
     fresh: bool,
 }
 
+impl<T: Copy> Latest<T> {
+    /// The same reading, no longer fresh (a new tick began).
+    fn aged(self) -> Self {
+        Self {
+            fresh: false,
+            ..self
+        }
+    }
+
+    /// A reading valid at `t` that arrived this tick.
+    fn arrived(&mut self, t: f64, value: T) {
+        *self = Self {
+            reading: Some((t, value)),
+            fresh: true,
+        };
+    }
+}
+
 /// The latest reading of each quantity, and the state sample a controller sees.
 #[derive(Debug, Clone)]
 pub struct Instruments {
@@ -421,49 +439,17 @@ impl Instruments {
     ) -> StateSample {
         let t_s = truth.t_sim;
         let (mut pos, mut hdg, mut rot, mut log) = (
-            Latest {
-                fresh: false,
-                ..self.position
-            },
-            Latest {
-                fresh: false,
-                ..self.heading
-            },
-            Latest {
-                fresh: false,
-                ..self.rot
-            },
-            Latest {
-                fresh: false,
-                ..self.log
-            },
+            self.position.aged(),
+            self.heading.aged(),
+            self.rot.aged(),
+            self.log.aged(),
         );
         self.model.advance(t_s, truth, |r| {
             match r {
-                Reading::Position { t, x, y } => {
-                    pos = Latest {
-                        reading: Some((t, (x, y))),
-                        fresh: true,
-                    }
-                }
-                Reading::Heading { t, psi } => {
-                    hdg = Latest {
-                        reading: Some((t, psi)),
-                        fresh: true,
-                    }
-                }
-                Reading::Rot { t, r } => {
-                    rot = Latest {
-                        reading: Some((t, r)),
-                        fresh: true,
-                    }
-                }
-                Reading::Log { t, u, v } => {
-                    log = Latest {
-                        reading: Some((t, (u, v))),
-                        fresh: true,
-                    }
-                }
+                Reading::Position { t, x, y } => pos.arrived(t, (x, y)),
+                Reading::Heading { t, psi } => hdg.arrived(t, psi),
+                Reading::Rot { t, r } => rot.arrived(t, r),
+                Reading::Log { t, u, v } => log.arrived(t, (u, v)),
             }
             each(r);
         });
