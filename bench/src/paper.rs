@@ -6,7 +6,9 @@
 //! trains, and predicts the next sample given the next input.
 
 use controller::arma::decomposition_from;
+use controller::observer::{MeasurementNoise, Observer, ProcessNoise};
 use controller::predictor::{Predictor, PredictorConfig, PredictorError};
+use controller::station::observation_from_state;
 use plant::integrator::Integration;
 use plant::manoeuvre::{self, Record, Side, TrialConfig, TrialError};
 use plant::sensors::Instruments;
@@ -110,12 +112,25 @@ pub fn predict_history(
     vessel: &VesselConfig,
     decomposition: bool,
 ) -> Result<Predictions, PaperError> {
-    predict_history_with(history, units, cfg, vessel, decomposition, None)
+    predict_history_with(history, units, cfg, vessel, decomposition, Seen::Truth)
 }
 
-/// The measured record of a true one through `instruments` (noise, rates, dropouts).
-fn measure(ins: &mut Instruments, r: &Record) -> Record {
-    let m = ins.observe(&StateSample {
+/// What the predictor and the naive baseline are given of the history.
+#[derive(Debug, Clone, Copy)]
+pub enum Seen<'a> {
+    /// The true states.
+    Truth,
+    /// The states measured through these instruments (noise, rates, dropouts).
+    Measured(&'a Sensors),
+    /// The DP observer's estimate (`controller::observer`, its default process noise and
+    /// the vessel's input response) from the states measured through these instruments:
+    /// what the controller's `filter` mode acts on.
+    Observed(&'a Sensors),
+}
+
+/// The measured sample of a true record through `instruments` (noise, rates, dropouts).
+fn measure(ins: &mut Instruments, r: &Record) -> StateSample {
+    ins.observe(&StateSample {
         t_sim: r.t_s,
         x: r.x,
         y: r.y,
@@ -126,27 +141,18 @@ fn measure(ins: &mut Instruments, r: &Record) -> Record {
         rudder: r.rudder,
         thrust: r.thrust,
         ..Default::default()
-    });
-    Record {
-        x: m.x,
-        y: m.y,
-        psi: m.psi,
-        u: m.u,
-        v: m.v,
-        r: m.r,
-        ..*r
-    }
+    })
 }
 
-/// As [`predict_history`], the predictor (and the naive baseline) seeing the history
-/// through `sensors` when given; the errors are always against the true next sample.
+/// As [`predict_history`], the predictor (and the naive baseline) seeing the history as
+/// `seen` says; the errors are always against the true next sample.
 pub fn predict_history_with(
     history: &[Record],
     units: Units,
     cfg: &PredictorConfig,
     vessel: &VesselConfig,
     decomposition: bool,
-    sensors: Option<&Sensors>,
+    seen: Seen<'_>,
 ) -> Result<Predictions, PaperError> {
     let d = if decomposition {
         let s = vessel
@@ -165,13 +171,40 @@ pub fn predict_history_with(
         rudder: Vec::new(),
         naive: Vec::new(),
     };
-    let mut ins = sensors.map(Instruments::new);
+    let (mut ins, mut observer) = match seen {
+        Seen::Truth => (None, None),
+        Seen::Measured(s) => (Some(Instruments::new(s)), None),
+        Seen::Observed(s) => {
+            let noise = MeasurementNoise::of_scenario(Some(s), units);
+            let o = Observer::new(noise, ProcessNoise::default(), DEFAULT_DT_ND);
+            let o = match &vessel.sensitivity {
+                Some(sens) => o.with_inputs(decomposition_from(sens, units)),
+                None => o,
+            };
+            (Some(Instruments::new(s)), Some(o))
+        }
+    };
     let mut last: Option<[f64; 6]> = None;
     for w in history.windows(2) {
         let (now, next) = (&w[0], &w[1]);
-        let seen = match ins.as_mut() {
-            Some(ins) => outputs(units, &measure(ins, now)),
-            None => outputs(units, now),
+        let seen = match (ins.as_mut(), observer.as_mut()) {
+            (Some(ins), Some(o)) => o.step(&observation_from_state(&measure(ins, now), units)),
+            (Some(ins), None) => {
+                let m = measure(ins, now);
+                outputs(
+                    units,
+                    &Record {
+                        x: m.x,
+                        y: m.y,
+                        psi: m.psi,
+                        u: m.u,
+                        v: m.v,
+                        r: m.r,
+                        ..*now
+                    },
+                )
+            }
+            _ => outputs(units, now),
         };
         let prev = last.replace(seen);
         // The rudder recorded at a sample is the value reached at the end of the ramp
@@ -318,16 +351,16 @@ pub fn experiments(
     cfg: &PredictorConfig,
     decomposition: bool,
 ) -> Result<Experiments, PaperError> {
-    experiments_with(vessel, cfg, decomposition, None)
+    experiments_with(vessel, cfg, decomposition, Seen::Truth)
 }
 
-/// As [`experiments`], the measurements seen through `sensors` when given (errors
-/// against the true next sample).
+/// As [`experiments`], the history seen as `seen` says (errors against the true next
+/// sample).
 pub fn experiments_with(
     vessel: &VesselConfig,
     cfg: &PredictorConfig,
     decomposition: bool,
-    sensors: Option<&Sensors>,
+    sensors: Seen<'_>,
 ) -> Result<Experiments, PaperError> {
     let units = vessel.units();
     let zz = zigzag_history(vessel, 15.0, 10.0, 5)?;
@@ -373,12 +406,35 @@ mod tests {
             &v,
             &PredictorConfig::default(),
             true,
-            Some(&Sensors::reference_noise()),
+            Seen::Measured(&Sensors::reference_noise()),
         )
         .unwrap();
         assert_ne!(clean.naive, noisy.naive);
         assert_ne!(clean.table, noisy.table);
         assert!(noisy.table.rows().iter().all(|s| s.avg.is_finite()));
+    }
+
+    /// Catches the DP observer missing from the `noisy_observed` table's path (the
+    /// predictor fed raw measurements, or the truth): with the reference noise the
+    /// observer's estimate cuts the zigzag's one-step position error to below half of
+    /// the raw measurements' (measured 0.445 against 1.48 % of L) and stays above the
+    /// noise-free error (3.5e-4 % of L).
+    #[test]
+    fn the_observer_smooths_what_the_predictor_sees() {
+        let v = VesselConfig::mariner();
+        let noise = Sensors::reference_noise();
+        let cfg = PredictorConfig::default();
+        let raw = experiments_with(&v, &cfg, true, Seen::Measured(&noise)).unwrap();
+        let obs = experiments_with(&v, &cfg, true, Seen::Observed(&noise)).unwrap();
+        let clean = experiments(&v, &cfg, true).unwrap();
+        let (r, o, c) = (
+            raw.table.zigzag_y_pct_l.avg,
+            obs.table.zigzag_y_pct_l.avg,
+            clean.table.zigzag_y_pct_l.avg,
+        );
+        assert!(o < 0.5 * r, "observed {o} raw {r}");
+        assert!(o > 10.0 * c, "observed {o} clean {c}");
+        assert!(obs.table.rows().iter().all(|s| s.avg.is_finite()));
     }
 
     #[test]

@@ -398,13 +398,15 @@ pub fn run(a: PaperArgs) -> Result<(), CliError> {
     }
     let e = paper::experiments(&vessel, &PredictorConfig::default(), true).map_err(failed)?;
     let noise = shared::scenario::Sensors::reference_noise();
-    let noisy = paper::experiments_with(&vessel, &PredictorConfig::default(), true, Some(&noise))
-        .map_err(failed)?;
+    let seen = |s| paper::experiments_with(&vessel, &PredictorConfig::default(), true, s);
+    let noisy = seen(paper::Seen::Measured(&noise)).map_err(failed)?;
+    let observed = seen(paper::Seen::Observed(&noise)).map_err(failed)?;
     let files = figures(&a.plots, &e)?;
     if a.json {
         let mut j = tables_json(&e);
         if let Some(o) = j.as_object_mut() {
             o.insert("noisy".into(), tables_json(&noisy));
+            o.insert("noisy_observed".into(), tables_json(&observed));
         }
         let cases = station_cases(&vessel, &a.plots, false)?;
         if let (Some(o), serde_json::Value::Object(c)) = (j.as_object_mut(), cases) {
@@ -417,6 +419,9 @@ pub fn run(a: PaperArgs) -> Result<(), CliError> {
         println!();
         println!("the same with the reference sensor noise on (GNSS 1 Hz σ 1 m, 5 % dropouts; heading 10 Hz σ 0.1°; rate of turn 10 Hz σ 0.02°/s; log 1 Hz σ 0.05 m/s; seed 1), errors against the true next sample:");
         print_table(&noisy);
+        println!();
+        println!("the same noisy measurements through the DP observer (its estimate is the predictor's and the naive baseline's input):");
+        print_table(&observed);
         station_cases(&vessel, &a.plots, true)?;
         println!("figures (with the station-keeping cases' dp_case*_{{path,actuators,states}}.svg) in {}:", a.plots.display());
         for f in files {
