@@ -18,6 +18,7 @@
 //! Depends on `shared` only: the plant's tick loop uses it as a state source.
 
 pub mod cli;
+pub mod clock;
 pub mod command;
 pub mod config;
 pub mod decode;

@@ -25,9 +25,10 @@
 
 use std::f64::consts::PI;
 
-use shared::sample::{quantity, state_flags, time_source};
+use shared::sample::{quantity, state_flags};
 use shared::StateSample;
 
+use crate::clock::SourceClock;
 use crate::config::{BridgeConfig, Limits};
 use crate::geo::{LatLon, LocalFrame};
 use crate::nmea::sentences::{Data, Decoded, HeadingSource, SentenceKind};
@@ -117,43 +118,48 @@ pub mod reason {
     }
 }
 
-/// The latest value of a quantity: when it was received and when it last changed.
+/// The latest value of a quantity: its time and the time it last changed, in the
+/// bridge's clock ([`SourceClock`]: the instruments' own time where they state one).
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Track<T> {
     value: T,
     /// A quality mark that came with it (estimated fix, magnetic-only heading…).
     marked: bool,
-    at_ns: u64,
-    changed_ns: u64,
+    at_s: f64,
+    changed_s: f64,
+    /// The assembler's count of applied sentences when it arrived (held or new).
+    n: u64,
+}
+
+/// The time of a reading and the count of sentences applied with it.
+#[derive(Debug, Clone, Copy)]
+struct Stamp {
+    at_s: f64,
+    n: u64,
 }
 
 impl<T: Copy + PartialEq> Track<T> {
-    fn update(slot: &mut Option<Self>, value: T, marked: bool, now_ns: u64) {
-        let changed_ns = match slot {
-            Some(t) if t.value == value => t.changed_ns,
-            _ => now_ns,
+    fn update(slot: &mut Option<Self>, value: T, marked: bool, at: Stamp) {
+        let changed_s = match slot {
+            Some(t) if t.value == value => t.changed_s,
+            _ => at.at_s,
         };
         *slot = Some(Track {
             value,
             marked,
-            at_ns: now_ns,
-            changed_ns,
+            at_s: at.at_s,
+            changed_s,
+            n: at.n,
         });
     }
 
-    fn stale(&self, limits: &Limits, now_ns: u64) -> bool {
-        secs(now_ns.saturating_sub(self.at_ns)) > limits.stale_s
+    fn stale(&self, limits: &Limits, now_s: f64) -> bool {
+        now_s - self.at_s > limits.stale_s
     }
 
-    fn frozen(&self, limits: &Limits, now_ns: u64) -> bool {
-        limits
-            .frozen_s
-            .is_some_and(|f| secs(now_ns.saturating_sub(self.changed_ns)) > f)
+    fn frozen(&self, limits: &Limits, now_s: f64) -> bool {
+        limits.frozen_s.is_some_and(|f| now_s - self.changed_s > f)
     }
-}
-
-fn secs(ns: u64) -> f64 {
-    ns as f64 * 1e-9
 }
 
 /// Wraps an angle (rad) into (−π, π].
@@ -206,10 +212,13 @@ pub struct Latest {
 pub struct StateAssembler {
     cfg: BridgeConfig,
     frame: Option<LocalFrame>,
-    origin_ns: u64,
+    clock: SourceClock,
+    /// Sentences applied so far, and how many of them the last sample had seen.
+    applied: u64,
+    sampled: u64,
     position: Option<Track<(f64, f64)>>,
-    /// When the last GGA/GNS fix arrived (the preferred position sentences).
-    preferred_fix_ns: Option<u64>,
+    /// When the last GGA/GNS fix was valid (the preferred position sentences).
+    preferred_fix_s: Option<f64>,
     ths: Option<Track<f64>>,
     hdt: Option<Track<f64>>,
     hdg: Option<Track<f64>>,
@@ -233,9 +242,11 @@ impl StateAssembler {
         Self {
             cfg,
             frame: datum.map(LocalFrame::new),
-            origin_ns,
+            clock: SourceClock::new(origin_ns),
+            applied: 0,
+            sampled: 0,
             position: None,
-            preferred_fix_ns: None,
+            preferred_fix_s: None,
             ths: None,
             hdt: None,
             hdg: None,
@@ -274,6 +285,11 @@ impl StateAssembler {
     /// the track then follows one sentence. RMC's speed, course and variation are taken
     /// regardless.
     pub fn apply(&mut self, d: &Decoded, rx_ns: u64) {
+        self.applied += 1;
+        let at = Stamp {
+            at_s: self.clock.stamp(d, rx_ns),
+            n: self.applied,
+        };
         match d.data {
             Data::Fix {
                 lat_deg,
@@ -285,8 +301,8 @@ impl StateAssembler {
             } => {
                 let preferred = matches!(d.kind, SentenceKind::Gga | SentenceKind::Gns);
                 let preferred_fresh = self
-                    .preferred_fix_ns
-                    .is_some_and(|t| secs(rx_ns.saturating_sub(t)) <= self.cfg.position.stale_s);
+                    .preferred_fix_s
+                    .is_some_and(|t| at.at_s - t <= self.cfg.position.stale_s);
                 if preferred || !preferred_fresh {
                     if self.frame.is_none() {
                         match LatLon::new(lat_deg, lon_deg) {
@@ -296,14 +312,14 @@ impl StateAssembler {
                         }
                     }
                     if preferred {
-                        self.preferred_fix_ns = Some(rx_ns);
+                        self.preferred_fix_s = Some(at.at_s);
                     }
-                    Track::update(&mut self.position, (lat_deg, lon_deg), degraded, rx_ns);
+                    Track::update(&mut self.position, (lat_deg, lon_deg), degraded, at);
                 }
                 if let Some(sog) = sog_kn {
                     // A ship at rest may send no course; a moving one must.
                     if let Some(cog) = cog_deg.or((sog == 0.0).then_some(0.0)) {
-                        Track::update(&mut self.sog_cog, (sog, cog), false, rx_ns);
+                        Track::update(&mut self.sog_cog, (sog, cog), false, at);
                     }
                 }
                 if variation_deg.is_some() {
@@ -319,7 +335,7 @@ impl StateAssembler {
                     HeadingSource::Ths => &mut self.ths,
                     HeadingSource::Hdt => &mut self.hdt,
                 };
-                Track::update(slot, true_deg, degraded, rx_ns);
+                Track::update(slot, true_deg, degraded, at);
             }
             Data::MagneticHeading {
                 magnetic_deg,
@@ -332,28 +348,28 @@ impl StateAssembler {
                 let var = variation_deg.or(self.variation_deg);
                 let t = (magnetic_deg + deviation_deg.unwrap_or(0.0) + var.unwrap_or(0.0))
                     .rem_euclid(360.0);
-                Track::update(&mut self.hdg, t, var.is_none(), rx_ns);
+                Track::update(&mut self.hdg, t, var.is_none(), at);
             }
             Data::RateOfTurn { deg_per_min } => {
-                Track::update(&mut self.rot, deg_per_min, false, rx_ns);
+                Track::update(&mut self.rot, deg_per_min, false, at);
             }
             Data::CourseOverGround { sog_kn, cog_deg } => {
                 if let Some(sog) = sog_kn {
                     if let Some(cog) = cog_deg.or((sog == 0.0).then_some(0.0)) {
-                        Track::update(&mut self.sog_cog, (sog, cog), false, rx_ns);
+                        Track::update(&mut self.sog_cog, (sog, cog), false, at);
                     }
                 }
             }
-            Data::WaterSpeed { stw_kn } => Track::update(&mut self.vhw, stw_kn, false, rx_ns),
+            Data::WaterSpeed { stw_kn } => Track::update(&mut self.vhw, stw_kn, false, at),
             Data::BodySpeeds {
                 water_kn,
                 ground_kn,
             } => {
                 if let Some(w) = water_kn {
-                    Track::update(&mut self.vbw_water, w, false, rx_ns);
+                    Track::update(&mut self.vbw_water, w, false, at);
                 }
                 if let Some(g) = ground_kn {
-                    Track::update(&mut self.vbw_ground, g, false, rx_ns);
+                    Track::update(&mut self.vbw_ground, g, false, at);
                 }
             }
             Data::Rudder {
@@ -366,10 +382,10 @@ impl StateAssembler {
                     (None, Some(p)) => p,
                     (None, None) => return,
                 };
-                Track::update(&mut self.rudder, r, false, rx_ns);
+                Track::update(&mut self.rudder, r, false, at);
             }
-            // Link timing, not vessel state (measured by `NmeaSource`).
-            Data::LinkStamp { .. } => {}
+            // Link timing and clocks, not vessel state (the clock took ZDA's time).
+            Data::LinkStamp { .. } | Data::Time { .. } => {}
         }
     }
 
@@ -406,15 +422,17 @@ impl StateAssembler {
     pub fn sample_at(&mut self, now_ns: u64, seq: u64) -> StateSample {
         let cfg = self.cfg;
         let mut reasons = 0u32;
+        // Ages, staleness and frozen checks in the bridge's clock (the instruments' time).
+        let now_s = self.clock.at(now_ns);
 
         // Position.
         let (x, y) = match (self.position, self.frame) {
             (Some(p), Some(f)) => {
                 let (x, y) = f.to_local(p.value.0, p.value.1);
-                if p.stale(&cfg.position, now_ns) {
+                if p.stale(&cfg.position, now_s) {
                     reasons |= reason::POSITION_STALE;
                 }
-                if p.frozen(&cfg.position, now_ns) {
+                if p.frozen(&cfg.position, now_s) {
                     reasons |= reason::POSITION_FROZEN;
                 }
                 if p.marked {
@@ -436,14 +454,19 @@ impl StateAssembler {
         let fresh = sources
             .iter()
             .flatten()
-            .find(|t| !t.stale(&cfg.heading, now_ns));
-        let heading = fresh.or_else(|| sources.iter().flatten().max_by_key(|t| t.at_ns));
+            .find(|t| !t.stale(&cfg.heading, now_s));
+        let heading = fresh.or_else(|| {
+            sources
+                .iter()
+                .flatten()
+                .max_by(|a, b| a.at_s.total_cmp(&b.at_s))
+        });
         let psi = match heading {
             Some(h) => {
                 if fresh.is_none() {
                     reasons |= reason::HEADING_STALE;
                 }
-                if h.frozen(&cfg.heading, now_ns) {
+                if h.frozen(&cfg.heading, now_s) {
                     reasons |= reason::HEADING_FROZEN;
                 }
                 if h.marked {
@@ -469,10 +492,10 @@ impl StateAssembler {
         // Rate of turn.
         let r = match self.rot {
             Some(t) => {
-                if t.stale(&cfg.rate_of_turn, now_ns) {
+                if t.stale(&cfg.rate_of_turn, now_s) {
                     reasons |= reason::RATE_STALE;
                 }
-                if t.frozen(&cfg.rate_of_turn, now_ns) {
+                if t.frozen(&cfg.rate_of_turn, now_s) {
                     reasons |= reason::RATE_FROZEN;
                 }
                 t.value.to_radians() / 60.0
@@ -484,11 +507,11 @@ impl StateAssembler {
         };
 
         // Speeds, in order of preference.
-        let (u, v) = self.speeds(psi, now_ns, &mut reasons);
+        let (u, v, speed_at) = self.speeds(psi, now_s, &mut reasons);
 
         // Actuators.
         let rudder = match self.rudder {
-            Some(t) if !t.stale(&cfg.rudder, now_ns) => t.value.to_radians(),
+            Some(t) if !t.stale(&cfg.rudder, now_s) => t.value.to_radians(),
             Some(_) => {
                 reasons |= reason::RUDDER_STALE | reason::RUDDER_FROM_COMMAND;
                 self.commanded.0
@@ -532,7 +555,22 @@ impl StateAssembler {
                 missing |= bits;
             }
         }
-        let age = |at_ns: Option<u64>| at_ns.map_or(0.0, |a| secs(now_ns.saturating_sub(a)) as f32);
+        let age = |at_s: Option<f64>| at_s.map_or(0.0, |a| (now_s - a).max(0.0) as f32);
+        // Held: the latest reading came before the last sample (nothing new since).
+        let sampled = self.sampled;
+        let mut held = 0;
+        for (n, bits) in [
+            (self.position.map(|p| p.n), quantity::POSITION),
+            (heading.map(|h| h.n), quantity::HEADING),
+            (self.rot.map(|t| t.n), quantity::YAW_RATE),
+            (speed_at.map(|s| s.n), quantity::SURGE | quantity::SWAY),
+        ] {
+            if n.is_some_and(|n| n <= sampled) {
+                held |= bits;
+            }
+        }
+        held &= !missing;
+        self.sampled = self.applied;
         let (u, v) = if missing & quantity::SURGE != 0 {
             (0.0, 0.0)
         } else {
@@ -541,7 +579,7 @@ impl StateAssembler {
 
         StateSample {
             seq,
-            t_sim: secs(now_ns.saturating_sub(self.origin_ns)),
+            t_sim: self.clock.t_sim(now_ns),
             t_pub_ns: now_ns,
             x,
             y,
@@ -555,21 +593,27 @@ impl StateAssembler {
             consecutive_misses: 0,
             flags,
             missing,
-            age_position_s: age(self.position.map(|p| p.at_ns)),
-            age_heading_s: age(heading.map(|h| h.at_ns)),
-            age_yaw_rate_s: age(self.rot.map(|t| t.at_ns)),
-            time_source: time_source::RECEIVE,
+            held,
+            age_position_s: age(self.position.map(|p| p.at_s)),
+            age_heading_s: age(heading.map(|h| h.at_s)),
+            age_yaw_rate_s: age(self.rot.map(|t| t.at_s)),
+            age_speed_s: age(speed_at.map(|s| s.at_s)),
+            time_source: self.clock.kind(),
             ..StateSample::default()
         }
     }
 
-    /// u, v (m/s) from the preferred fresh speed source; reasons updated.
-    fn speeds(&self, psi: f64, now_ns: u64, reasons: &mut u32) -> (f64, f64) {
+    /// u, v (m/s) from the preferred fresh speed source, and that source's reading;
+    /// reasons updated.
+    fn speeds(&self, psi: f64, now_s: f64, reasons: &mut u32) -> (f64, f64, Option<Stamp>) {
         let lim = &self.cfg.speed;
         let cand = |t: &Track<(f64, f64)>, uv_kn: (f64, f64)| SpeedCandidate {
-            at_ns: t.at_ns,
-            stale: t.stale(lim, now_ns),
-            frozen: t.frozen(lim, now_ns),
+            at: Stamp {
+                at_s: t.at_s,
+                n: t.n,
+            },
+            stale: t.stale(lim, now_s),
+            frozen: t.frozen(lim, now_s),
             uv_kn,
         };
         let over_ground = |sog: f64, cog_deg: f64| {
@@ -584,8 +628,9 @@ impl StateAssembler {
                 let as_pair = Track {
                     value: (t.value, 0.0),
                     marked: t.marked,
-                    at_ns: t.at_ns,
-                    changed_ns: t.changed_ns,
+                    at_s: t.at_s,
+                    changed_s: t.changed_s,
+                    n: t.n,
                 };
                 cand(&as_pair, (t.value, 0.0))
             }),
@@ -601,7 +646,7 @@ impl StateAssembler {
                 .iter()
                 .enumerate()
                 .filter_map(|(i, c)| c.map(|c| (i, c)))
-                .max_by_key(|(_, c)| c.at_ns)
+                .max_by(|(_, a), (_, b)| a.at.at_s.total_cmp(&b.at.at_s))
         });
         match chosen {
             Some((i, c)) => {
@@ -614,11 +659,11 @@ impl StateAssembler {
                 if i != 0 {
                     *reasons |= reason::SPEED_FALLBACK;
                 }
-                (c.uv_kn.0 * KNOT_MPS, c.uv_kn.1 * KNOT_MPS)
+                (c.uv_kn.0 * KNOT_MPS, c.uv_kn.1 * KNOT_MPS, Some(c.at))
             }
             None => {
                 *reasons |= reason::SPEED_MISSING;
-                (0.0, 0.0)
+                (0.0, 0.0, None)
             }
         }
     }
@@ -627,7 +672,7 @@ impl StateAssembler {
 /// One speed source's state at a sample.
 #[derive(Debug, Clone, Copy)]
 struct SpeedCandidate {
-    at_ns: u64,
+    at: Stamp,
     stale: bool,
     frozen: bool,
     /// (ahead, starboard) in knots.
@@ -806,7 +851,7 @@ mod tests {
             S,
         );
         let mut why = 0;
-        let (u, v) = a.speeds(0.0, S, &mut why);
+        let (u, v, _) = a.speeds(0.0, 1.0, &mut why);
         assert!(u.abs() < 1e-12 && (v - KNOT_MPS).abs() < 1e-12, "{u} {v}");
         assert_ne!(why & reason::SPEED_FALLBACK, 0);
         // In the state, a speed over ground is not a speed through the water: surge and
@@ -983,5 +1028,71 @@ mod tests {
         a.apply(&dec(SentenceKind::Gns, fix(54.0, 12.0).data), 9 * S);
         a.apply(&rmc(55.0, 12.0, SentenceKind::Rmc), 9 * S + 1);
         assert_eq!(a.latest().lat_deg, Some(54.0));
+    }
+
+    /// Catches staleness judged by the receive clock when the instruments state their
+    /// own time: a vessel whose clock runs 80× real time sends ZDA every 10 ms of
+    /// receive time (0.8 s of its time) and GGA only once; 50 ms of receive time later
+    /// the fix is 4 s old in the vessel's time, so the position is stale (by receive
+    /// time it would be 0.05 s old and fresh), with its age and the time source said.
+    #[test]
+    fn staleness_is_judged_in_the_instruments_time() {
+        let ms = 1_000_000u64;
+        let zda = |t: f64| Decoded {
+            utc_s: Some(t),
+            ..dec(SentenceKind::Zda, Data::Time { date: None })
+        };
+        let gga = |t: f64| Decoded {
+            utc_s: Some(t),
+            ..fix(60.0, 5.0)
+        };
+        let mut a = StateAssembler::new(BridgeConfig::default(), None, 0);
+        a.apply(&zda(1000.0), 0);
+        a.apply(&gga(1000.0), 0);
+        a.apply(&heading(10.0, HeadingSource::Ths), 0);
+        let s = a.sample_at(0, 0);
+        assert_ne!(s.flags & state_flags::VALID, 0);
+        assert_eq!(s.time_source, shared::sample::time_source::SENTENCE_UTC);
+        for k in 1..=5u64 {
+            a.apply(&zda(1000.0 + 0.8 * k as f64), 10 * ms * k);
+            a.apply(&heading(10.0 + k as f64, HeadingSource::Ths), 10 * ms * k);
+        }
+        let s = a.sample_at(50 * ms, 1);
+        assert_ne!(a.assessment().reasons & reason::POSITION_STALE, 0);
+        assert_eq!(a.assessment().reasons & reason::HEADING_STALE, 0);
+        assert_ne!(s.flags & state_flags::STALE, 0);
+        assert!(
+            (s.age_position_s - 4.0).abs() < 1e-3,
+            "{}",
+            s.age_position_s
+        );
+        assert!(
+            (s.t_sim - 4.0).abs() < 1e-6,
+            "t_sim follows the source: {}",
+            s.t_sim
+        );
+        // The position has not been received since the last sample: held, not new.
+        assert_eq!(s.held & quantity::POSITION, quantity::POSITION);
+        assert_eq!(s.held & quantity::HEADING, 0);
+    }
+
+    /// Catches the frozen check counted in receive time: a heading unchanged over 61 s
+    /// of the vessel's own time (0.61 s of receive time) is frozen.
+    #[test]
+    fn frozen_check_uses_the_instruments_time() {
+        let mut a = StateAssembler::new(BridgeConfig::default(), None, 0);
+        for k in 0..=61u64 {
+            let rx = k * 10_000_000;
+            let t = Decoded {
+                utc_s: Some(k as f64),
+                ..fix(60.0, 5.0 + k as f64 * 1e-6)
+            };
+            a.apply(&t, rx);
+            a.apply(&heading(45.0, HeadingSource::Ths), rx);
+        }
+        a.sample_at(610_000_000, 0);
+        let r = a.assessment().reasons;
+        assert_ne!(r & reason::HEADING_FROZEN, 0);
+        assert_eq!(r & reason::POSITION_FROZEN, 0);
     }
 }

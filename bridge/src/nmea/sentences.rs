@@ -47,6 +47,8 @@ pub enum SentenceKind {
     Vbw,
     /// Rudder sensor angle (ours).
     Rsa,
+    /// Time and date (ours): a clock, no vessel state.
+    Zda,
     /// The project's proprietary link timestamp `$PDPTS` (ours).
     Pdpts,
 }
@@ -67,6 +69,7 @@ impl SentenceKind {
             b"ROT" => Self::Rot,
             b"VBW" => Self::Vbw,
             b"RSA" => Self::Rsa,
+            b"ZDA" => Self::Zda,
             _ => return None,
         })
     }
@@ -86,6 +89,7 @@ impl SentenceKind {
             Self::Rot => "ROT",
             Self::Vbw => "VBW",
             Self::Rsa => "RSA",
+            Self::Zda => "ZDA",
             Self::Pdpts => "PTS",
         }
     }
@@ -173,6 +177,12 @@ pub enum Data {
         /// Send time (ns).
         sent_ns: u64,
     },
+    /// The time and date of a ZDA (the time of day is [`Decoded::utc_s`]): a clock for
+    /// the readings' source time, no vessel state.
+    Time {
+        /// Day, month, year as sent (`None` when the date fields are empty).
+        date: Option<(u8, u8, u16)>,
+    },
     /// Rudder sensor angles (RSA), `None` when the sensor's status is V or empty.
     Rudder {
         /// Starboard (or single) rudder (deg, negative = bow to port).
@@ -238,6 +248,7 @@ pub fn parse(frame: &Frame<'_>) -> Result<Decoded> {
         SentenceKind::Gga | SentenceKind::Gns | SentenceKind::Gll => {
             parse_position(frame.fields, kind)?
         }
+        SentenceKind::Zda => parse_zda(frame.fields)?,
         _ => (None, parse_ours(frame.fields, kind)?),
     };
     Ok(Decoded {
@@ -759,6 +770,38 @@ fn parse_position(fields_text: &str, kind: SentenceKind) -> Result<(Option<f64>,
         return Err(SentenceError::InvalidStatus);
     };
     position_fix(utc, position.ok_or(SentenceError::InvalidStatus)?, degraded)
+}
+
+/// `$--ZDA,hhmmss.ss,dd,mm,yyyy,zh,zm`: UTC time of day and date (local zone fields
+/// checked for form, not used). An empty time is no data; the date fields must be all
+/// empty or all valid (day 1–31, month 1–12, four-digit year).
+fn parse_zda(fields_text: &str) -> Result<(Option<f64>, Data)> {
+    let mut fields = [""; 16];
+    let n = split_fields(fields_text, &mut fields)?;
+    let f = &fields[..n];
+    let utc = utc_time(field(f, 0))?.ok_or(SentenceError::InvalidStatus)?;
+    let (d, m, y) = (field(f, 1), field(f, 2), field(f, 3));
+    let date = if d.is_empty() && m.is_empty() && y.is_empty() {
+        None
+    } else {
+        let day = count(d)?;
+        let month = count(m)?;
+        if y.len() != 4 || !y.bytes().all(|b| b.is_ascii_digit()) {
+            return Err(SentenceError::Malformed);
+        }
+        let year: u16 = y.parse().map_err(|_| SentenceError::Malformed)?;
+        if !(1..=31).contains(&day) || !(1..=12).contains(&month) {
+            return Err(SentenceError::Malformed);
+        }
+        Some((day as u8, month as u8, year))
+    };
+    for zone in [field(f, 4), field(f, 5)] {
+        let digits = zone.strip_prefix('-').unwrap_or(zone);
+        if digits.len() > 2 || !digits.bytes().all(|b| b.is_ascii_digit()) {
+            return Err(SentenceError::Malformed);
+        }
+    }
+    Ok((Some(utc), Data::Time { date }))
 }
 
 /// The sentences the `nmea` crate does not read, other than the position sentences.
