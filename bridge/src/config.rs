@@ -158,6 +158,9 @@ pub struct BridgeConfig {
     pub datum_far_m: f64,
     /// The thrust → TRC demand map.
     pub thrust: ThrustMap,
+    /// How long (s of the bridge's clock) the controller's orders are passed on while
+    /// no usable (`VALID`) state comes; then the safe orders (see [`crate::hold`]).
+    pub hold_limit_s: f64,
 }
 
 impl Default for BridgeConfig {
@@ -188,6 +191,7 @@ impl Default for BridgeConfig {
             },
             datum_far_m: 10_000.0,
             thrust: ThrustMap::default(),
+            hold_limit_s: 2.0,
         }
     }
 }
@@ -201,6 +205,7 @@ impl BridgeConfig {
         self.speed.validate("speed")?;
         self.rudder.validate("rudder")?;
         check("bridge.datum_far_m", self.datum_far_m, 100.0, 1_000_000.0)?;
+        check("bridge.hold_limit_s", self.hold_limit_s, 0.1, 600.0)?;
         self.thrust.validate()
     }
 }

@@ -23,6 +23,7 @@ pub mod command;
 pub mod config;
 pub mod decode;
 pub mod geo;
+pub mod hold;
 pub mod io;
 pub mod nmea;
 pub mod source;

@@ -24,6 +24,7 @@ use shared::StateSample;
 use crate::command::CommandEncoder;
 use crate::config::{BridgeConfig, ConfigError};
 use crate::geo::LatLon;
+use crate::hold::{HoldGuard, ReferenceLost, SAFE_ORDERS};
 use crate::io::{CommandSink, Endpoint, IoError, LineSource, SourceOptions};
 use crate::nmea::encode::EncodeError;
 use crate::nmea::sentences::Data;
@@ -67,6 +68,7 @@ pub struct NmeaSource {
     state: StateAssembler,
     encoder: CommandEncoder,
     sink: Option<CommandSink>,
+    hold: HoldGuard,
     received: u64,
     link: hdrhistogram::Histogram<u64>,
     link_unordered: u64,
@@ -109,6 +111,7 @@ impl NmeaSource {
             state: StateAssembler::new(opts.config, opts.datum, origin_ns),
             encoder: CommandEncoder::new(opts.talker, opts.config.thrust),
             sink,
+            hold: HoldGuard::new(opts.config.hold_limit_s),
             received: 0,
             // 1 ns .. 10 s, 3 significant digits: allocated here, never while recording.
             link: hdrhistogram::Histogram::new_with_bounds(1, 10_000_000_000, 3).map_err(|e| {
@@ -140,19 +143,37 @@ impl NmeaSource {
             n += 1;
         });
         self.received += n;
-        self.state.sample_at(now_ns, seq)
+        let s = self.state.sample_at(now_ns, seq);
+        self.hold.observe(
+            seq,
+            s.t_sim,
+            s.flags & shared::sample::state_flags::VALID != 0,
+        );
+        s
     }
 
     /// Sends the command (rudder rad, thrust X°) as ROR + TRC and notes it as the
-    /// applied actuator state. A send that fails is counted by the sink, not an error.
-    pub fn apply(&mut self, command: [f64; 2]) -> Result<(), SourceError> {
+    /// applied actuator state; past the hold limit without a usable state the safe
+    /// orders go instead ([`crate::hold`]). Returns the orders sent. A send that fails
+    /// is counted by the sink, not an error.
+    pub fn apply(&mut self, command: [f64; 2]) -> Result<[f64; 2], SourceError> {
+        let command = if self.hold.lost() {
+            SAFE_ORDERS
+        } else {
+            command
+        };
         self.encoder.encode(command[0], command[1])?;
         self.state.note_command(command[0], command[1]);
         if let Some(sink) = &mut self.sink {
             sink.send(self.encoder.ror());
             sink.send(self.encoder.trc());
         }
-        Ok(())
+        Ok(command)
+    }
+
+    /// Episodes of the safe orders after the hold limit (`reference_lost`).
+    pub fn reference_lost(&self) -> &ReferenceLost {
+        self.hold.record()
     }
 
     /// The NMEA link latency measured so far.

@@ -35,10 +35,11 @@ impl StateSource for BridgeSource {
         let c = clamp_to_vessel(&self.vessel, command);
         // Clamped and finite, the order always encodes; an error would be a bug of the
         // encoder's ranges, and the link cannot carry it: the run stops with it.
+        // Past the bridge's hold limit without a usable state, the safe orders go
+        // instead: those are what is applied.
         self.nmea
             .apply([c.rudder, c.thrust])
-            .map_err(|e| SourceError::Link(e.to_string()))?;
-        Ok([c.rudder, c.thrust])
+            .map_err(|e| SourceError::Link(e.to_string()))
     }
 }
 

@@ -54,8 +54,8 @@ use std::path::Path;
 use bridge::config::ThrustMap;
 use bridge::geo::{LatLon, LocalFrame};
 use bridge::nmea::encode::{
-    encode_gga, encode_pdpts, encode_rot, encode_rsa, encode_ths, encode_vbw, EncodeError,
-    SentenceBuf,
+    encode_gga, encode_hdt, encode_pdpts, encode_rmc, encode_rot, encode_rsa, encode_ths,
+    encode_vbw, encode_vtg, encode_zda, Date, EncodeError, SentenceBuf,
 };
 use bridge::nmea::orders::{parse_order, Order};
 use bridge::state::KNOT_MPS;
@@ -229,24 +229,73 @@ pub struct NmeaVessel {
     order: [f64; 2],
     sb: SentenceBuf,
     dgram: Datagram,
+    /// HDOP of the GNSS sentences (from the modelled noise).
+    hdop: f64,
+    /// The previous tick's true time and ground position (for the ground velocity).
+    prev_ground: Option<(f64, f64, f64)>,
     /// Counters.
     pub summary: VesselSummary,
     got_order: bool,
 }
 
-/// Encodes one reading into the datagram.
+/// The UTC date of simulated time 0: the vessel's clock is 2026-01-01T00:00:00Z + t_sim.
+pub const SIM_EPOCH_DAYS: i64 = 20_454;
+
+/// The civil date of `t_sim` (s) on the vessel's clock ([`SIM_EPOCH_DAYS`] after
+/// 1970-01-01), by the days-to-civil algorithm of the proleptic Gregorian calendar.
+pub fn sim_date(t_sim: f64) -> Date {
+    let z = SIM_EPOCH_DAYS + (t_sim / 86_400.0).floor() as i64 + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = (doy - (153 * mp + 2) / 5 + 1) as u8;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 } as u8;
+    let year = (yoe + era * 400 + i64::from(month <= 2)) as u16;
+    Date { day, month, year }
+}
+
+/// A receiver's nominal range error (m): the modelled position noise σ over it is the
+/// HDOP the vessel reports (σ 1 m → HDOP 0.7).
+const NOMINAL_UERE_M: f64 = 1.5;
+
+/// Satellites the simulated receiver reports in use (the model has no constellation).
+const SATELLITES: u8 = 12;
+
+/// What the GNSS sentences say beside the position: the ground velocity (m/s, north and
+/// east) and the HDOP.
+#[derive(Debug, Clone, Copy)]
+struct GnssExtras {
+    vel: (f64, f64),
+    hdop: f64,
+}
+
+/// Encodes one reading into the datagram: GNSS as GGA + RMC + VTG (what a receiver
+/// sends each epoch), the gyro as THS + HDT.
 fn push_reading(
     d: &mut Datagram,
     sb: &mut SentenceBuf,
     frame: &LocalFrame,
+    gnss: GnssExtras,
     r: Reading,
 ) -> Result<(), EncodeError> {
     match r {
         Reading::Position { t, x, y } => {
             let (lat, lon) = frame.to_geodetic(x, y);
-            encode_gga(*b"GP", t, lat, lon, sb)?;
+            encode_gga(*b"GP", t, lat, lon, SATELLITES, gnss.hdop, sb)?;
+            d.push(sb);
+            let sog = gnss.vel.0.hypot(gnss.vel.1) / KNOT_MPS;
+            let cog = gnss.vel.1.atan2(gnss.vel.0).to_degrees();
+            encode_rmc(*b"GP", t, sim_date(t), (lat, lon), sog, cog, sb)?;
+            d.push(sb);
+            encode_vtg(*b"GP", sog, cog, sb)?;
         }
-        Reading::Heading { psi, .. } => encode_ths(*b"HE", psi.to_degrees(), sb)?,
+        Reading::Heading { psi, .. } => {
+            encode_ths(*b"HE", psi.to_degrees(), sb)?;
+            d.push(sb);
+            encode_hdt(*b"HE", psi.to_degrees(), sb)?;
+        }
         Reading::Rot { r, .. } => encode_rot(*b"TI", r.to_degrees() * 60.0, sb)?,
         Reading::Log { u, v, .. } => encode_vbw(*b"VD", u / KNOT_MPS, v / KNOT_MPS, sb)?,
     }
@@ -274,6 +323,12 @@ impl NmeaVessel {
                 len: 0,
                 sentences: 0,
             },
+            hdop: sc
+                .sensors
+                .as_ref()
+                .and_then(|s| s.gnss)
+                .map_or(0.5, |g| (g.sigma_m / NOMINAL_UERE_M).clamp(0.5, 99.9)),
+            prev_ground: None,
             summary: VesselSummary::default(),
             got_order: false,
         })
@@ -337,21 +392,38 @@ impl NmeaVessel {
         let (d, sb, frame) = (&mut self.dgram, &mut self.sb, &self.frame);
         d.len = 0;
         let m = self.modelled;
+        let t = truth.t_sim;
+        // The ground velocity over the last step (what a receiver's Doppler measures).
+        let vel = match self.prev_ground {
+            Some((tp, xp, yp)) if t > tp => ((truth.x - xp) / (t - tp), (truth.y - yp) / (t - tp)),
+            Some(_) | None => (0.0, 0.0),
+        };
+        if self.prev_ground.is_none_or(|(tp, _, _)| t > tp) {
+            self.prev_ground = Some((t, truth.x, truth.y));
+        }
+        let gnss = GnssExtras {
+            vel,
+            hdop: self.hdop,
+        };
+        // The receiver's clock first, every tick: the vessel's time in UTC (the bridge
+        // takes its clock from it while fixes drop out).
+        encode_zda(*b"GP", t, sim_date(t), sb)?;
+        d.push(sb);
         let mut err = Ok(());
         if let Some(model) = &mut self.sensors {
             model.advance(truth.t_sim, truth, |r| {
                 if err.is_ok() {
-                    err = push_reading(d, sb, frame, r);
+                    err = push_reading(d, sb, frame, gnss, r);
                 }
             });
         }
         err?;
-        let t = truth.t_sim;
         if !m.gnss {
             push_reading(
                 d,
                 sb,
                 frame,
+                gnss,
                 Reading::Position {
                     t,
                     x: truth.x,
@@ -360,16 +432,17 @@ impl NmeaVessel {
             )?;
         }
         if !m.heading {
-            push_reading(d, sb, frame, Reading::Heading { t, psi: truth.psi })?;
+            push_reading(d, sb, frame, gnss, Reading::Heading { t, psi: truth.psi })?;
         }
         if !m.rot {
-            push_reading(d, sb, frame, Reading::Rot { t, r: truth.r })?;
+            push_reading(d, sb, frame, gnss, Reading::Rot { t, r: truth.r })?;
         }
         if !m.log {
             push_reading(
                 d,
                 sb,
                 frame,
+                gnss,
                 Reading::Log {
                     t,
                     u: truth.u,
@@ -528,6 +601,7 @@ pub fn run(
 #[cfg(test)]
 mod tests {
     use super::*;
+
     use bridge::nmea::sentences::Data;
     use bridge::nmea::{line::ChecksumPolicy, Reader};
     use bridge::state::StateAssembler;
@@ -535,6 +609,20 @@ mod tests {
 
     fn datum() -> LatLon {
         LatLon::new(55.7, 12.6).unwrap()
+    }
+
+    /// Catches a wrong epoch or calendar in the vessel's date (RMC, ZDA): simulated time
+    /// 0 is 2026-01-01, day 59 is 1 March (2026 is not a leap year), 2028-02-29 exists.
+    #[test]
+    fn the_vessels_date_follows_the_calendar() {
+        let d = |t: f64| {
+            let d = sim_date(t);
+            (d.day, d.month, d.year)
+        };
+        assert_eq!(d(0.0), (1, 1, 2026));
+        assert_eq!(d(86_399.9), (1, 1, 2026));
+        assert_eq!(d(59.0 * 86_400.0), (1, 3, 2026));
+        assert_eq!(d((365.0 + 365.0 + 31.0 + 28.0) * 86_400.0), (29, 2, 2028));
     }
 
     /// Catches a vessel whose exact sentences do not decode, through the bridge's own
@@ -561,7 +649,8 @@ mod tests {
             st.apply(&d, 1_000);
         });
         let c = reader.counters();
-        assert_eq!((c.lines, c.accepted), (6, 6), "{c:?}");
+        // ZDA, GGA + RMC + VTG, THS + HDT, ROT, VBW, RSA, PDPTS.
+        assert_eq!((c.lines, c.accepted), (10, 10), "{c:?}");
         assert_eq!(stamp, Some((20, 42)));
         let s = st.sample_at(2_000, 20);
         assert_ne!(s.flags & shared::sample::state_flags::VALID, 0);

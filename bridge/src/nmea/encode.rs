@@ -282,25 +282,22 @@ pub fn encode_trc(
     out.finish()
 }
 
-/// Writes a GGA fix (GPS quality 1, 12 satellites, HDOP 0.8) at `utc_s` seconds since
-/// midnight (taken modulo one day).
-pub fn encode_gga(
-    talker: [u8; 2],
-    utc_s: f64,
-    lat_deg: f64,
-    lon_deg: f64,
-    out: &mut SentenceBuf,
-) -> Result<(), EncodeError> {
+/// A UTC time of day as `hhmmss.sss` parts, from seconds (taken modulo one day):
+/// milliseconds first, so that 59.9996 s never prints as "60.000".
+fn hms(utc_s: f64) -> Result<(u64, u64, f64), EncodeError> {
     let utc = checked("UTC time", utc_s, 0.0, f64::MAX)?.rem_euclid(86_400.0);
-    let lat = checked("latitude", lat_deg, -90.0, 90.0)?;
-    let lon = checked("longitude", lon_deg, -180.0, 180.0)?;
-    // Milliseconds first, so that 59.9996 s never prints as "60.000".
     let ms = (utc * 1000.0).round() as u64 % 86_400_000;
-    let (h, m, sec) = (
+    Ok((
         ms / 3_600_000,
         ms / 60_000 % 60,
         (ms % 60_000) as f64 / 1000.0,
-    );
+    ))
+}
+
+/// Writes `,ddmm.mmmmmmm,N,dddmm.mmmmmmm,E` (7 decimals of a minute, ≈ 0.2 mm).
+fn write_lat_lon(out: &mut SentenceBuf, lat_deg: f64, lon_deg: f64) -> Result<(), EncodeError> {
+    let lat = checked("latitude", lat_deg, -90.0, 90.0)?;
+    let lon = checked("longitude", lon_deg, -180.0, 180.0)?;
     let split = |v: f64| {
         let a = v.abs();
         let mut d = a.trunc();
@@ -314,14 +311,124 @@ pub fn encode_gga(
     };
     let (lat_d, lat_m) = split(lat);
     let (lon_d, lon_m) = split(lon);
-    out.begin(talker, "GGA")?;
     write!(
         out,
-        ",{h:02}{m:02}{sec:06.3},{lat_d:02}{lat_m:010.7},{},{lon_d:03}{lon_m:010.7},{},1,12,0.8,0.0,M,0.0,M,,",
+        ",{lat_d:02}{lat_m:010.7},{},{lon_d:03}{lon_m:010.7},{}",
         if lat < 0.0 { 'S' } else { 'N' },
         if lon < 0.0 { 'W' } else { 'E' },
     )
+    .map_err(|_| EncodeError::TooLong)
+}
+
+/// A calendar date (day, month, year) for the RMC and ZDA encoders.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Date {
+    /// Day of the month (1–31).
+    pub day: u8,
+    /// Month (1–12).
+    pub month: u8,
+    /// Year (four digits).
+    pub year: u16,
+}
+
+/// Writes a GGA fix (GPS quality 1, geoid separation 0, altitude 0 m) at `utc_s` seconds
+/// since midnight (taken modulo one day), with the satellites in use and the HDOP.
+pub fn encode_gga(
+    talker: [u8; 2],
+    utc_s: f64,
+    lat_deg: f64,
+    lon_deg: f64,
+    satellites: u8,
+    hdop: f64,
+    out: &mut SentenceBuf,
+) -> Result<(), EncodeError> {
+    let (h, m, sec) = hms(utc_s)?;
+    let hdop = checked("HDOP", hdop, 0.0, 99.9)?;
+    out.begin(talker, "GGA")?;
+    write!(out, ",{h:02}{m:02}{sec:06.3}").map_err(|_| EncodeError::TooLong)?;
+    write_lat_lon(out, lat_deg, lon_deg)?;
+    write!(out, ",1,{satellites:02},{hdop:.1},0.0,M,0.0,M,,").map_err(|_| EncodeError::TooLong)?;
+    out.finish()
+}
+
+/// Writes an RMC (status A, mode A) at `utc_s` on `date`: position, speed over ground
+/// (kn, 4 decimals) and course over ground (deg true, 2 decimals), no variation.
+pub fn encode_rmc(
+    talker: [u8; 2],
+    utc_s: f64,
+    date: Date,
+    (lat_deg, lon_deg): (f64, f64),
+    sog_kn: f64,
+    cog_deg: f64,
+    out: &mut SentenceBuf,
+) -> Result<(), EncodeError> {
+    let (h, m, sec) = hms(utc_s)?;
+    let sog = checked("speed over ground", sog_kn, 0.0, 100.0)?;
+    let cog = course(cog_deg)?;
+    out.begin(talker, "RMC")?;
+    write!(out, ",{h:02}{m:02}{sec:06.3},A").map_err(|_| EncodeError::TooLong)?;
+    write_lat_lon(out, lat_deg, lon_deg)?;
+    write!(
+        out,
+        ",{sog:.4},{cog:.2},{:02}{:02}{:02},,,A",
+        date.day,
+        date.month,
+        date.year % 100
+    )
     .map_err(|_| EncodeError::TooLong)?;
+    out.finish()
+}
+
+/// A course (deg) in [0, 360) at 2 decimals.
+fn course(deg: f64) -> Result<f64, EncodeError> {
+    let c = checked("course", deg, -1e6, 1e6)?.rem_euclid(360.0);
+    Ok(if c >= 359.995 { 0.0 } else { c })
+}
+
+/// Writes a VTG (mode A): course over ground true (deg), no magnetic course, speed over
+/// ground in knots and km/h.
+pub fn encode_vtg(
+    talker: [u8; 2],
+    sog_kn: f64,
+    cog_deg: f64,
+    out: &mut SentenceBuf,
+) -> Result<(), EncodeError> {
+    let sog = checked("speed over ground", sog_kn, 0.0, 100.0)?;
+    let cog = course(cog_deg)?;
+    out.begin(talker, "VTG")?;
+    write!(out, ",{cog:.2},T,,M,{sog:.4},N,{:.4},K,A", sog * 1.852)
+        .map_err(|_| EncodeError::TooLong)?;
+    out.finish()
+}
+
+/// Writes a ZDA: UTC time of day `utc_s` (taken modulo one day) and `date`, local zone 0.
+pub fn encode_zda(
+    talker: [u8; 2],
+    utc_s: f64,
+    date: Date,
+    out: &mut SentenceBuf,
+) -> Result<(), EncodeError> {
+    let (h, m, sec) = hms(utc_s)?;
+    out.begin(talker, "ZDA")?;
+    write!(
+        out,
+        ",{h:02}{m:02}{sec:06.3},{:02},{:02},{:04},00,00",
+        date.day, date.month, date.year
+    )
+    .map_err(|_| EncodeError::TooLong)?;
+    out.finish()
+}
+
+/// Writes an HDT true heading (deg, 2 decimals; wrapped into [0, 360)), for receivers
+/// that read HDT rather than THS (gpsd, chart plotters).
+pub fn encode_hdt(
+    talker: [u8; 2],
+    heading_deg: f64,
+    out: &mut SentenceBuf,
+) -> Result<(), EncodeError> {
+    let h = course(heading_deg)?;
+    out.begin(talker, "HDT")?;
+    write!(out, ",{h:.2},T").map_err(|_| EncodeError::TooLong)?;
     out.finish()
 }
 
@@ -409,6 +516,8 @@ mod tests {
             86_399.999_6,
             -33.123_456_789,
             -70.987_654_321,
+            12,
+            0.8,
             &mut b,
         )
         .unwrap();
@@ -475,6 +584,71 @@ mod tests {
             }
         );
         assert!(encode_rot(*b"TI", f64::NAN, &mut b).is_err());
+    }
+
+    /// Catches the ship-like sentences of the simulated vessel (RMC with date, VTG, ZDA,
+    /// HDT) not reading back through our parsers as what was meant: date, time, speed,
+    /// course, heading; and a GGA's satellites/HDOP not written as given.
+    #[test]
+    fn ship_sentences_round_trip_with_time_date_speed_and_course() {
+        use crate::nmea::sentences::parse as parse_decoded;
+        let decoded = |b: &SentenceBuf| {
+            let line = b.as_bytes().strip_suffix(b"\r\n").unwrap();
+            match classify(line, ChecksumPolicy::Require) {
+                LineClass::Sentence(f) => parse_decoded(&f).unwrap(),
+                other => panic!("{other:?}: {}", b.as_str()),
+            }
+        };
+        let date = Date {
+            day: 2,
+            month: 1,
+            year: 2026,
+        };
+        let mut b = SentenceBuf::new();
+        encode_rmc(*b"GP", 3_661.25, date, (55.5, 12.25), 3.5, 359.999, &mut b).unwrap();
+        assert!(b.as_bytes().len() <= 82, "{}", b.as_str());
+        assert!(b.as_str().contains(",020126,"), "{}", b.as_str());
+        let d = decoded(&b);
+        assert_eq!(d.utc_s, Some(3_661.25));
+        match d.data {
+            Data::Fix {
+                lat_deg,
+                sog_kn,
+                cog_deg,
+                ..
+            } => {
+                assert!((lat_deg - 55.5).abs() < 1e-9);
+                assert_eq!((sog_kn, cog_deg), (Some(3.5), Some(0.0)));
+            }
+            other => panic!("{other:?}"),
+        }
+        encode_vtg(*b"GP", 1.25, 90.5, &mut b).unwrap();
+        assert_eq!(
+            decoded(&b).data,
+            Data::CourseOverGround {
+                sog_kn: Some(1.25),
+                cog_deg: Some(90.5)
+            }
+        );
+        encode_zda(*b"GP", 86_399.5, date, &mut b).unwrap();
+        assert!(b
+            .as_str()
+            .starts_with("$GPZDA,235959.500,02,01,2026,00,00*"));
+        let d = decoded(&b);
+        assert_eq!(d.utc_s, Some(86_399.5));
+        assert_eq!(
+            d.data,
+            Data::Time {
+                date: Some((2, 1, 2026))
+            }
+        );
+        encode_hdt(*b"HE", -0.25, &mut b).unwrap();
+        match decoded(&b).data {
+            Data::Heading { true_deg, .. } => assert!((true_deg - 359.75).abs() < 1e-4),
+            other => panic!("{other:?}"),
+        }
+        encode_gga(*b"GP", 0.0, 55.0, 12.0, 9, 1.7, &mut b).unwrap();
+        assert!(b.as_str().contains(",1,09,1.7,"), "{}", b.as_str());
     }
 
     /// Catches a checksum over the wrong bytes (e.g. including `$`) or lower-case hex:

@@ -67,6 +67,11 @@ pub struct RunArgs {
     /// Consecutive misses before the safe command (rudder 0, thrust 0).
     #[arg(long, default_value_t = 5)]
     pub safe_after: u32,
+    /// Hold limit (s of the bridge's clock): how long the controller's orders are passed
+    /// on while no state is usable (VALID); then the safe orders (rudder 0, thrust 0)
+    /// until one is, in [0.1, 600].
+    #[arg(long, default_value_t = 2.0, allow_negative_numbers = true)]
+    pub hold_limit: f64,
     /// Seconds tick 0 waits for a controller.
     #[arg(long, default_value_t = 10.0, allow_negative_numbers = true)]
     pub startup_timeout: f64,
@@ -173,6 +178,7 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
     };
     let config = BridgeConfig {
         thrust: bridge::config::ThrustMap::full_scale(vessel.limits.max_thrust),
+        hold_limit_s: a.hold_limit,
         ..BridgeConfig::default()
     };
     let opts = NmeaSourceOptions {
@@ -252,6 +258,7 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
         "handoff_dropped": handoff_dropped,
         "commands_sent": sent,
         "commands_not_sent": send_failed,
+        "reference_lost": nmea.reference_lost(),
         "nmea_link_ns": nmea.link(),
         "nmea_link_measures": "one way, vessel send (CLOCK_MONOTONIC in $PDPTS) to the bridge reader's parse, same host",
     });
@@ -289,6 +296,7 @@ fn description(
         "datum": a.datum,
         "replay_speed": a.replay_speed,
         "startup_timeout_s": a.startup_timeout,
+        "hold_limit_s": a.hold_limit,
         "busy_poll": settings.busy_poll,
     });
     d.realtime = rt;
