@@ -414,3 +414,190 @@ fn a_missing_file_is_exit_2_with_the_path() {
         text(&o)
     );
 }
+
+/// `HELD` with a GNSS receiver that loses 98 % of its 1 Hz fixes (seeded), the gyro,
+/// rate of turn and log exact.
+fn held_gnss_dropouts() -> String {
+    HELD.to_string()
+        + r#"
+[sensors]
+seed = 3
+
+[sensors.gnss]
+sigma_m = 0.5
+rate_hz = 1.0
+dropout = 0.98
+"#
+}
+
+/// Catches staleness judged on the bridge's receive clock: at 200 Hz the vessel runs
+/// ~170× faster than real time, so with 98 % of the GNSS fixes lost a fix is ~50 s of
+/// ship time old on average but under 0.3 s of wall time — by receive time not one tick
+/// was stale (the issue's finding). The bridge now takes its clock from the vessel's
+/// ZDA/GGA times: most ticks are flagged position-stale, the hold limit then sends the
+/// safe orders (counted), and the bridge's `t_sim` follows the vessel's (hundreds of
+/// seconds, not the ~2 s of wall time the run lasts).
+#[test]
+fn gnss_dropouts_in_a_200_hz_run_raise_the_stale_flags() {
+    let out = out_dir("bridge-dropouts");
+    let file = out.join("scenario.toml");
+    std::fs::write(&file, held_gnss_dropouts()).unwrap();
+    let inst = instance("bridge-dropouts");
+    let o = run(&[
+        "run",
+        "--bridge",
+        "--scenario",
+        file.to_str().unwrap(),
+        "--rate-hz",
+        "200",
+        "--out",
+        out.to_str().unwrap(),
+        "--instance",
+        &inst,
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let j = common::json_of(&o);
+    let b = &j["bridge"];
+    let ticks = b["state_ticks"].as_u64().unwrap();
+    let stale = b["ticks_by_reason"]["position_stale"].as_u64().unwrap();
+    assert!(ticks >= 290, "{b}");
+    assert!(
+        stale * 2 > ticks,
+        "{stale} of {ticks} ticks position-stale: {b}"
+    );
+    eprintln!(
+        "{stale} of {ticks} ticks position-stale; reference_lost {}",
+        b["reference_lost"]
+    );
+    // The hold limit then sends the safe orders, and says so.
+    assert!(
+        b["reference_lost"]["episodes"].as_u64().unwrap() >= 1,
+        "{b}"
+    );
+    // The bridge's clock is the vessel's: the logged states' t_sim reach the ship time.
+    let truth = std::fs::read_to_string(out.join("truth.csv")).unwrap();
+    let last_truth_t: f64 = truth
+        .lines()
+        .last()
+        .and_then(|l| l.split(',').nth(1))
+        .and_then(|t| t.parse().ok())
+        .unwrap();
+    let csv = out.join("csv");
+    let o = run(&[
+        "export",
+        out.join("run.dplog").to_str().unwrap(),
+        "--csv",
+        csv.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let states = std::fs::read_to_string(csv.join("state.csv")).unwrap();
+    let last_state_t: f64 = states
+        .lines()
+        .last()
+        .and_then(|l| l.split(',').nth(1))
+        .and_then(|t| t.parse().ok())
+        .unwrap();
+    assert!(
+        last_state_t > 0.5 * last_truth_t && last_truth_t > 100.0,
+        "bridge t_sim {last_state_t} s, vessel {last_truth_t} s"
+    );
+}
+
+/// Catches silent input with an unbounded consequence (the issue: the last orders,
+/// rudder −21.7° and thrust 100 %, kept going out for 8.2 s): a feed of position and
+/// heading, stamped with advancing UTC, stops for 5 s once the bridge is running, then
+/// resumes. The bridge passes the controller's orders on for at most its hold limit
+/// (2 s of its clock) after the last usable state, then sends the safe orders (rudder
+/// 0, thrust 0) — the orders received late in the silence are all safe — and its
+/// summary has exactly one `reference_lost` episode, which ended when the feed came
+/// back.
+#[test]
+fn silent_input_for_5_s_brings_the_safe_orders_after_the_hold_limit() {
+    use std::time::Instant;
+    let out = out_dir("bridge-silent");
+    let inst = instance("bridge-silent");
+    let mut ctl = controller(&inst, &out);
+    let nmea = free_port();
+    let orders = UdpSocket::bind("127.0.0.1:0").unwrap();
+    orders
+        .set_read_timeout(Some(Duration::from_millis(50)))
+        .unwrap();
+    let cmd = orders.local_addr().unwrap().port();
+    let stats = out.join("bridge.json");
+    let mut child = bench()
+        .args([
+            "sensor-bridge",
+            "run",
+            "--nmea-in",
+            &format!("udp://127.0.0.1:{nmea}"),
+            "--commands-out",
+            &format!("udp://127.0.0.1:{cmd}"),
+            "--rate-hz",
+            "50",
+            "--steps",
+            "600",
+            "--instance",
+            &inst,
+            "--stats-out",
+            stats.to_str().unwrap(),
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let t0 = Instant::now();
+    let mut first_order: Option<Instant> = None;
+    let mut late_in_silence: Vec<String> = Vec::new();
+    let mut buf = [0u8; 256];
+    let mut last_feed = Instant::now() - Duration::from_secs(1);
+    while matches!(child.try_wait(), Ok(None)) && t0.elapsed() < Duration::from_secs(60) {
+        let since = first_order.map(|t| t.elapsed());
+        // Feed until 1 s after the first order, then 5 s of silence, then feed again.
+        let silent =
+            since.is_some_and(|d| d > Duration::from_secs(1) && d < Duration::from_secs(6));
+        if !silent && last_feed.elapsed() >= Duration::from_millis(50) {
+            let t = 43_200.0 + t0.elapsed().as_secs_f64();
+            let (h, m, sec) = ((t / 3600.0) as u32, (t / 60.0) as u32 % 60, t % 60.0);
+            let body = format!(
+                "GPGGA,{h:02}{m:02}{sec:06.3},5543.5012,N,01221.2129,E,1,15,0.77,68.8,M,41.7,M,,"
+            );
+            let cs = body.bytes().fold(0u8, |a, b| a ^ b);
+            let feed = format!("${body}*{cs:02X}\r\n$HETHS,191.75,A*16\r\n");
+            let _ = tx.send_to(feed.as_bytes(), ("127.0.0.1", nmea));
+            last_feed = Instant::now();
+        }
+        if let Ok(n) = orders.recv(&mut buf) {
+            first_order.get_or_insert_with(Instant::now);
+            let in_last_second_of_silence =
+                since.is_some_and(|d| d > Duration::from_secs(5) && d < Duration::from_secs(6));
+            if in_last_second_of_silence {
+                late_in_silence.push(String::from_utf8_lossy(&buf[..n]).to_string());
+            }
+        }
+    }
+    let o = child.wait_with_output().unwrap();
+    let _ = ctl.kill();
+    let _ = ctl.wait();
+    assert!(o.status.success(), "{}", text(&o));
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+    let lost = &v["reference_lost"];
+    assert_eq!(lost["hold_limit_s"], 2.0, "{v}");
+    assert_eq!(lost["episodes"], 1, "{v}");
+    let e = &lost["ranges"][0];
+    let held_for = e["t_s"].as_f64().unwrap() - e["last_usable_t_s"].as_f64().unwrap();
+    eprintln!("reference_lost: {lost}; orders held {held_for:.3} s");
+    // Held the limit, and no more than it plus a tick (20 ms) and that tick's lateness.
+    assert!(held_for > 2.0 && held_for < 2.5, "{e}");
+    // Ended when the feed came back, before the run did.
+    assert!(e["last_tick"].as_u64().unwrap() < 599, "{e}");
+    assert!(!late_in_silence.is_empty(), "no orders late in the silence");
+    for o in &late_in_silence {
+        assert!(
+            o.starts_with("$AGROR,0.0,A") || o.starts_with("$AGTRC,1,0.0,"),
+            "not the safe orders late in the silence: {o}"
+        );
+    }
+}

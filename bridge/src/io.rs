@@ -1,6 +1,8 @@
 //! Where NMEA comes from and where commands go.
 //!
-//! * Line sources `udp://ADDR:PORT` (listen), `tcp://HOST:PORT` (connect; reconnects
+//! * Line sources `udp://ADDR:PORT` (listen; an IPv4 multicast group ADDR is joined, on
+//!   the interface of `?iface=A.B.C.D` or the one the kernel routes the group to: IEC
+//!   61162-450 transmission groups), `tcp://HOST:PORT` (connect; reconnects
 //!   every second after a disconnect), `file:PATH` (replayed at the recorded pace times
 //!   `--replay-speed`). The file's pace comes from the UTC time of its fixes
 //!   (GGA/RMC/GNS/GLL): every sentence is released when the last fix time seen, relative
@@ -14,7 +16,7 @@
 //! `try_recv` never blocks nor allocates). When it is full the reader drops and counts.
 
 use std::io::Read;
-use std::net::{TcpStream, ToSocketAddrs, UdpSocket};
+use std::net::{Ipv4Addr, SocketAddrV4, TcpStream, ToSocketAddrs, UdpSocket};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TrySendError};
@@ -31,6 +33,14 @@ use crate::nmea::{Counters, Reader};
 pub enum Endpoint {
     /// `udp://ADDR:PORT`.
     Udp(String),
+    /// `udp://GROUP:PORT[?iface=A.B.C.D]`: an IPv4 multicast group (IEC 61162-450),
+    /// joined on `iface` (unspecified: the kernel's choice by route).
+    UdpMulticast {
+        /// The group and port.
+        group: SocketAddrV4,
+        /// The interface's address.
+        iface: Ipv4Addr,
+    },
     /// `tcp://HOST:PORT`.
     Tcp(String),
     /// `file:PATH`.
@@ -80,7 +90,29 @@ impl Endpoint {
     /// Parses the argument of option `arg` (named in errors).
     pub fn parse(arg: &'static str, s: &str) -> Result<Self, EndpointError> {
         if let Some(rest) = s.strip_prefix("udp://") {
-            Ok(Self::Udp(host_port(arg, s, rest)?))
+            let (addr, iface) = match rest.split_once("?iface=") {
+                Some((a, i)) => (a, Some(i)),
+                None => (rest, None),
+            };
+            let bad = |reason| EndpointError::Address {
+                arg,
+                given: s.to_string(),
+                reason,
+            };
+            let addr = host_port(arg, s, addr)?;
+            match addr.parse::<SocketAddrV4>() {
+                Ok(group) if group.ip().is_multicast() => {
+                    let iface = match iface {
+                        Some(i) => i
+                            .parse()
+                            .map_err(|_| bad("iface must be an IPv4 address"))?,
+                        None => Ipv4Addr::UNSPECIFIED,
+                    };
+                    Ok(Self::UdpMulticast { group, iface })
+                }
+                _ if iface.is_some() => Err(bad("?iface= is for an IPv4 multicast group only")),
+                _ => Ok(Self::Udp(addr)),
+            }
         } else if let Some(rest) = s.strip_prefix("tcp://") {
             Ok(Self::Tcp(host_port(arg, s, rest)?))
         } else if let Some(rest) = s.strip_prefix("file:") {
@@ -279,6 +311,20 @@ impl LineSource {
                         addr: addr.clone(),
                         source,
                     })?;
+                Input::Udp(s)
+            }
+            Endpoint::UdpMulticast { group, iface } => {
+                let err = |what, source| IoError::Socket {
+                    what,
+                    addr: format!("{group} (interface {iface})"),
+                    source,
+                };
+                // Bound to the group's address: only that group's datagrams arrive.
+                let s = UdpSocket::bind(group).map_err(|e| err("cannot bind", e))?;
+                s.join_multicast_v4(group.ip(), iface)
+                    .map_err(|e| err("cannot join the multicast group", e))?;
+                s.set_read_timeout(Some(POLL))
+                    .map_err(|e| err("cannot configure", e))?;
                 Input::Udp(s)
             }
             Endpoint::Tcp(addr) => {
@@ -626,5 +672,74 @@ mod tests {
         std::fs::remove_file(&dir).unwrap();
         assert_eq!(n, 2);
         assert!(el >= Duration::from_millis(240), "{el:?}");
+    }
+
+    /// Catches IEC 61162-450 over UDP multicast not received or not decoded: a
+    /// `UdPbC\0` datagram with a TAG block (`s:` source, `c:` time), sent to a group on
+    /// the loopback interface, is received by a source that joined the group there, its
+    /// sentence decoded with the TAG time, and the state assembled from it takes its
+    /// clock from the TAG block.
+    #[test]
+    fn iec_61162_450_multicast_is_received_on_loopback_with_its_tag_time() {
+        use crate::nmea::line::checksum;
+        use crate::state::StateAssembler;
+        use std::os::fd::AsRawFd;
+        let port = UdpSocket::bind("127.0.0.1:0")
+            .unwrap()
+            .local_addr()
+            .unwrap()
+            .port();
+        let ep = Endpoint::parse(
+            "--nmea-in",
+            &format!("udp://239.192.0.62:{port}?iface=127.0.0.1"),
+        )
+        .unwrap();
+        assert!(matches!(ep, Endpoint::UdpMulticast { .. }), "{ep:?}");
+        let mut src = LineSource::spawn(&ep, SourceOptions::default()).unwrap();
+        let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
+        let lo = libc::in_addr {
+            s_addr: u32::from(Ipv4Addr::LOCALHOST).to_be(),
+        };
+        // SAFETY: a valid socket and a pointer to an in_addr of the size passed.
+        let rc = unsafe {
+            libc::setsockopt(
+                tx.as_raw_fd(),
+                libc::IPPROTO_IP,
+                libc::IP_MULTICAST_IF,
+                (&lo as *const libc::in_addr).cast(),
+                std::mem::size_of::<libc::in_addr>() as libc::socklen_t,
+            )
+        };
+        assert_eq!(rc, 0);
+        let tag = "s:GP0001,c:1700000000123";
+        let gga = "GPGGA,120000.00,5543.5012,N,01221.2129,E,1,15,0.77,68.8,M,41.7,M,,";
+        let dgram = format!(
+            "UdPbC\0\\{tag}*{:02X}\\${gga}*{:02X}\r\n",
+            checksum(tag.as_bytes()),
+            checksum(gga.as_bytes())
+        );
+        let mut got = Vec::new();
+        let t0 = std::time::Instant::now();
+        while got.is_empty() && t0.elapsed() < Duration::from_secs(5) {
+            tx.send_to(dgram.as_bytes(), ("239.192.0.62", port))
+                .unwrap();
+            std::thread::sleep(Duration::from_millis(20));
+            src.drain(|r| got.push(r));
+        }
+        let r = got
+            .first()
+            .copied()
+            .unwrap_or_else(|| panic!("{:?}", src.counters()));
+        let t = r.decoded.tag.unwrap();
+        assert_eq!(t.unix_time_ms, Some(1_700_000_000_123));
+        assert_eq!(
+            t.source.map(|s| s.as_str().to_string()).as_deref(),
+            Some("GP0001")
+        );
+        assert!(src.counters().tagged >= 1);
+        let mut st = StateAssembler::new(crate::BridgeConfig::default(), None, 0);
+        st.apply(&r.decoded, r.rx_ns);
+        let s = st.sample_at(r.rx_ns, 0);
+        assert_eq!(s.time_source, shared::sample::time_source::TAG_BLOCK);
     }
 }

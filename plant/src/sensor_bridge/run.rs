@@ -150,6 +150,7 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
     check_range("--replay-speed", a.replay_speed, 0.0, 1e6, true)?;
     check_range("--rate-hz", a.rate_hz, 0.0, 100_000.0, true)?;
     check_range("--deadline-fraction", a.deadline_fraction, 0.0, 1.0, true)?;
+    check_range("--hold-limit (s)", a.hold_limit, 0.1, 600.0, false)?;
     check_range(
         "--startup-timeout (s)",
         a.startup_timeout,
