@@ -601,3 +601,135 @@ fn silent_input_for_5_s_brings_the_safe_orders_after_the_hold_limit() {
         );
     }
 }
+
+/// Catches a simulated vessel that a real NMEA client cannot use (the issue: gpsd read
+/// fixes with no time, speed or course — GGA only, no date, no RMC/VTG): during a full
+/// closed loop (controller, vessel, bridge) a copy of every datagram the vessel sends
+/// goes to gpsd 3.22 (Debian's `gpsd`, installed by `.ci/run`), and `gpspipe` reports TPV
+/// fixes of mode 3 with a time on the vessel's clock (2026-01-01), a speed and a course.
+#[test]
+fn gpsd_reads_the_simulated_vessel_during_a_closed_loop_as_3d_fixes_with_time_speed_course() {
+    let out = out_dir("bridge-gpsd");
+    let inst = instance("bridge-gpsd");
+    let sc = out.join("held.toml");
+    std::fs::write(&sc, HELD).unwrap();
+    let sc = sc.to_str().unwrap();
+    let (vessel_out, bridge_in, gpsd_in, gpsd_port, cmd) = (
+        free_port(),
+        free_port(),
+        free_port(),
+        free_port(),
+        free_port(),
+    );
+    // The ship's network: every datagram of the vessel to the bridge and to gpsd.
+    let tee = UdpSocket::bind(("127.0.0.1", vessel_out)).unwrap();
+    tee.set_read_timeout(Some(Duration::from_millis(200)))
+        .unwrap();
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let stop2 = stop.clone();
+    let teeing = std::thread::spawn(move || {
+        let mut buf = [0u8; 9000];
+        let mut n_sent = 0u64;
+        while !stop2.load(std::sync::atomic::Ordering::Relaxed) {
+            if let Ok(n) = tee.recv(&mut buf) {
+                for port in [bridge_in, gpsd_in] {
+                    let _ = tee.send_to(&buf[..n], ("127.0.0.1", port));
+                }
+                n_sent += 1;
+            }
+        }
+        n_sent
+    });
+    let mut gpsd = std::process::Command::new("gpsd")
+        .args([
+            "-N",
+            "-n",
+            "-S",
+            &gpsd_port.to_string(),
+            &format!("udp://127.0.0.1:{gpsd_in}"),
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("gpsd (Debian packages gpsd and gpsd-clients; .ci/run installs them)");
+    let ctl = controller(&inst, &out);
+    let vessel = common::spawn(&[
+        "plant",
+        "run",
+        "--scenario",
+        sc,
+        "--rate-hz",
+        "100",
+        "--steps",
+        "1000",
+        "--nmea-out",
+        &format!("udp://127.0.0.1:{vessel_out}"),
+        "--nmea-cmd-in",
+        &format!("udp://127.0.0.1:{cmd}"),
+        "--nmea-datum",
+        "55.7,12.6",
+        "--startup-timeout",
+        "60",
+    ]);
+    let bridge = common::spawn(&[
+        "sensor-bridge",
+        "run",
+        "--nmea-in",
+        &format!("udp://127.0.0.1:{bridge_in}"),
+        "--commands-out",
+        &format!("udp://127.0.0.1:{cmd}"),
+        "--datum",
+        "55.7,12.6",
+        "--rate-hz",
+        "100",
+        "--steps",
+        "1000",
+        "--instance",
+        &inst,
+    ]);
+    // A client while the loop runs: 40 reports (TPV, SKY, …), at most 30 s.
+    std::thread::sleep(Duration::from_secs(2));
+    let pipe = std::process::Command::new("gpspipe")
+        .args(["-w", "-n", "40", &format!("localhost:{gpsd_port}")])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("gpspipe (Debian package gpsd-clients)");
+    let piped = common::wait(pipe, Duration::from_secs(30));
+    let b = common::wait(bridge, Duration::from_secs(60));
+    let v = common::wait(vessel, Duration::from_secs(60));
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    let datagrams = teeing.join().unwrap();
+    let _ = gpsd.kill();
+    let _ = gpsd.wait();
+    let mut ctl = ctl;
+    let _ = ctl.kill();
+    let _ = ctl.wait();
+    assert!(b.status.success(), "bridge: {}", text(&b));
+    assert!(v.status.success(), "vessel: {}", text(&v));
+    assert!(datagrams > 500, "{datagrams} datagrams");
+    let reports = String::from_utf8_lossy(&piped.stdout);
+    let tpv: Vec<serde_json::Value> = reports
+        .lines()
+        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+        .filter(|j| j["class"] == "TPV")
+        .collect();
+    let full: Vec<&serde_json::Value> = tpv
+        .iter()
+        .filter(|t| {
+            t["mode"] == 3
+                && t["time"]
+                    .as_str()
+                    .is_some_and(|s| s.starts_with("2026-01-01T"))
+                && t["speed"].is_number()
+                && t["track"].is_number()
+        })
+        .collect();
+    eprintln!(
+        "{} TPV, {} of mode 3 with time, speed and course; last: {}",
+        tpv.len(),
+        full.len(),
+        tpv.last().cloned().unwrap_or_default()
+    );
+    assert!(full.len() >= 5, "{}\n{}", reports, text(&piped));
+}
