@@ -607,6 +607,9 @@ fn silent_input_for_5_s_brings_the_safe_orders_after_the_hold_limit() {
 /// closed loop (controller, vessel, bridge) a copy of every datagram the vessel sends
 /// goes to gpsd 3.22 (Debian's `gpsd`, installed by `.ci/run`), and `gpspipe` reports TPV
 /// fixes of mode 3 with a time on the vessel's clock (2026-01-01), a speed and a course.
+/// Meanwhile the bridge serves own-ship sentences on a TCP port: a client reading it
+/// receives RMC and HDT, a second client that never reads does not stop the loop (the
+/// bridge runs all its ticks; both clients were accepted).
 #[test]
 fn gpsd_reads_the_simulated_vessel_during_a_closed_loop_as_3d_fixes_with_time_speed_course() {
     let out = out_dir("bridge-gpsd");
@@ -614,13 +617,15 @@ fn gpsd_reads_the_simulated_vessel_during_a_closed_loop_as_3d_fixes_with_time_sp
     let sc = out.join("held.toml");
     std::fs::write(&sc, HELD).unwrap();
     let sc = sc.to_str().unwrap();
-    let (vessel_out, bridge_in, gpsd_in, gpsd_port, cmd) = (
+    let (vessel_out, bridge_in, gpsd_in, gpsd_port, cmd, serve) = (
+        free_port(),
         free_port(),
         free_port(),
         free_port(),
         free_port(),
         free_port(),
     );
+    let stats = out.join("bridge.json");
     // The ship's network: every datagram of the vessel to the bridge and to gpsd.
     let tee = UdpSocket::bind(("127.0.0.1", vessel_out)).unwrap();
     tee.set_read_timeout(Some(Duration::from_millis(200)))
@@ -686,7 +691,35 @@ fn gpsd_reads_the_simulated_vessel_during_a_closed_loop_as_3d_fixes_with_time_sp
         "1000",
         "--instance",
         &inst,
+        "--nmea-serve",
+        &format!("tcp://127.0.0.1:{serve}"),
+        "--stats-out",
+        stats.to_str().unwrap(),
     ]);
+    // Two clients of the serve port: one that never reads, one that reads 20 lines.
+    let connect = || {
+        let t = std::time::Instant::now();
+        loop {
+            match std::net::TcpStream::connect(("127.0.0.1", serve)) {
+                Ok(s) => break s,
+                Err(e) if t.elapsed() > Duration::from_secs(30) => panic!("serve port: {e}"),
+                Err(_) => std::thread::sleep(Duration::from_millis(50)),
+            }
+        }
+    };
+    let _stalled = connect();
+    let served = connect();
+    served
+        .set_read_timeout(Some(Duration::from_secs(10)))
+        .unwrap();
+    let served = std::thread::spawn(move || {
+        use std::io::BufRead;
+        std::io::BufReader::new(served)
+            .lines()
+            .take(20)
+            .map_while(Result::ok)
+            .collect::<Vec<String>>()
+    });
     // A client while the loop runs: 40 reports (TPV, SKY, …), at most 30 s.
     std::thread::sleep(Duration::from_secs(2));
     let pipe = std::process::Command::new("gpspipe")
@@ -706,6 +739,17 @@ fn gpsd_reads_the_simulated_vessel_during_a_closed_loop_as_3d_fixes_with_time_sp
     let _ = ctl.kill();
     let _ = ctl.wait();
     assert!(b.status.success(), "bridge: {}", text(&b));
+    let served = served.join().unwrap();
+    assert!(
+        served.iter().any(|l| l.starts_with("$GPRMC,"))
+            && served.iter().any(|l| l.starts_with("$HEHDT,")),
+        "{served:?}"
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+    assert_eq!(summary["ticks"]["ticks"], 1000, "{summary}");
+    assert_eq!(summary["nmea_serve"]["clients_accepted"], 2, "{summary}");
+    eprintln!("serve port: {}", summary["nmea_serve"]);
     assert!(v.status.success(), "vessel: {}", text(&v));
     assert!(datagrams > 500, "{datagrams} datagrams");
     let reports = String::from_utf8_lossy(&piped.stdout);

@@ -157,6 +157,9 @@ pub enum IoError {
     /// UDP only for commands.
     #[error("--commands-out must be udp://HOST:PORT")]
     CommandsNotUdp,
+    /// TCP only for the own-ship server.
+    #[error("--nmea-serve must be tcp://ADDR:PORT")]
+    ServeNotTcp,
 }
 
 /// A decoded sentence and when the reader thread received it (monotonic ns).

@@ -26,6 +26,7 @@ pub mod geo;
 pub mod hold;
 pub mod io;
 pub mod nmea;
+pub mod serve;
 pub mod source;
 pub mod state;
 

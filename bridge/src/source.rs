@@ -29,6 +29,7 @@ use crate::io::{CommandSink, Endpoint, IoError, LineSource, SourceOptions};
 use crate::nmea::encode::EncodeError;
 use crate::nmea::sentences::Data;
 use crate::nmea::Counters;
+use crate::serve::{NmeaServer, OwnShip, ServeStats};
 use crate::state::{Assessment, StateAssembler};
 
 /// How to open an [`NmeaSource`].
@@ -69,6 +70,7 @@ pub struct NmeaSource {
     encoder: CommandEncoder,
     sink: Option<CommandSink>,
     hold: HoldGuard,
+    server: Option<NmeaServer>,
     received: u64,
     link: hdrhistogram::Histogram<u64>,
     link_unordered: u64,
@@ -112,6 +114,7 @@ impl NmeaSource {
             encoder: CommandEncoder::new(opts.talker, opts.config.thrust),
             sink,
             hold: HoldGuard::new(opts.config.hold_limit_s),
+            server: None,
             received: 0,
             // 1 ns .. 10 s, 3 significant digits: allocated here, never while recording.
             link: hdrhistogram::Histogram::new_with_bounds(1, 10_000_000_000, 3).map_err(|e| {
@@ -144,12 +147,32 @@ impl NmeaSource {
         });
         self.received += n;
         let s = self.state.sample_at(now_ns, seq);
-        self.hold.observe(
-            seq,
-            s.t_sim,
-            s.flags & shared::sample::state_flags::VALID != 0,
-        );
+        let usable = s.flags & shared::sample::state_flags::VALID != 0;
+        self.hold.observe(seq, s.t_sim, usable);
+        if let (Some(server), Some(frame), true) = (&mut self.server, self.state.frame(), usable) {
+            let l = self.state.latest();
+            let heading_deg = s.psi.to_degrees();
+            server.offer(
+                OwnShip {
+                    lat_lon: frame.to_geodetic(s.x, s.y),
+                    heading_deg,
+                    sog_kn: l.sog_kn.unwrap_or(0.0),
+                    cog_deg: l.cog_deg.unwrap_or(heading_deg),
+                },
+                now_ns,
+            );
+        }
         s
+    }
+
+    /// Serves own-ship sentences (RMC, HDT) to TCP clients from now on ([`crate::serve`]).
+    pub fn serve(&mut self, server: NmeaServer) {
+        self.server = Some(server);
+    }
+
+    /// The own-ship server's counters, if one serves.
+    pub fn serve_stats(&self) -> Option<ServeStats> {
+        self.server.as_ref().map(NmeaServer::stats)
     }
 
     /// Sends the command (rudder rad, thrust X°) as ROR + TRC and notes it as the

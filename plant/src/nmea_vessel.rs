@@ -242,18 +242,9 @@ pub struct NmeaVessel {
 pub const SIM_EPOCH_DAYS: i64 = 20_454;
 
 /// The civil date of `t_sim` (s) on the vessel's clock ([`SIM_EPOCH_DAYS`] after
-/// 1970-01-01), by the days-to-civil algorithm of the proleptic Gregorian calendar.
+/// 1970-01-01).
 pub fn sim_date(t_sim: f64) -> Date {
-    let z = SIM_EPOCH_DAYS + (t_sim / 86_400.0).floor() as i64 + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z.rem_euclid(146_097);
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let day = (doy - (153 * mp + 2) / 5 + 1) as u8;
-    let month = if mp < 10 { mp + 3 } else { mp - 9 } as u8;
-    let year = (yoe + era * 400 + i64::from(month <= 2)) as u16;
-    Date { day, month, year }
+    Date::of_unix_day(SIM_EPOCH_DAYS + (t_sim / 86_400.0).floor() as i64)
 }
 
 /// A receiver's nominal range error (m): the modelled position noise σ over it is the

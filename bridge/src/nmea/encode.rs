@@ -331,6 +331,23 @@ pub struct Date {
     pub year: u16,
 }
 
+impl Date {
+    /// The civil date `days` after 1970-01-01 (proleptic Gregorian calendar, the
+    /// days-to-civil algorithm).
+    pub fn of_unix_day(days: i64) -> Self {
+        let z = days + 719_468;
+        let era = z.div_euclid(146_097);
+        let doe = z.rem_euclid(146_097);
+        let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+        let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+        let mp = (5 * doy + 2) / 153;
+        let day = (doy - (153 * mp + 2) / 5 + 1) as u8;
+        let month = if mp < 10 { mp + 3 } else { mp - 9 } as u8;
+        let year = (yoe + era * 400 + i64::from(month <= 2)) as u16;
+        Self { day, month, year }
+    }
+}
+
 /// Writes a GGA fix (GPS quality 1, geoid separation 0, altitude 0 m) at `utc_s` seconds
 /// since midnight (taken modulo one day), with the satellites in use and the HDOP.
 pub fn encode_gga(

@@ -46,6 +46,10 @@ pub struct RunArgs {
     /// Where ROR + TRC go: udp://HOST:PORT.
     #[arg(long, value_name = "URL")]
     pub commands_out: String,
+    /// Serve own-ship RMC + HDT (10 Hz, usable states only) to any number of TCP clients
+    /// on tcp://ADDR:PORT (chart plotters use 10110); never blocks the tick loop.
+    #[arg(long, value_name = "URL")]
+    pub nmea_serve: Option<String>,
     /// Datum of the local frame, decimal degrees (default: the first valid fix).
     #[arg(long, value_name = "LAT,LON", allow_hyphen_values = true)]
     pub datum: Option<String>,
@@ -173,6 +177,12 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
         .map_err(bad)?;
     let nmea_in = Endpoint::parse("--nmea-in", &a.nmea_in).map_err(bad)?;
     let commands_out = Endpoint::parse("--commands-out", &a.commands_out).map_err(bad)?;
+    let nmea_serve = a
+        .nmea_serve
+        .as_deref()
+        .map(|u| Endpoint::parse("--nmea-serve", u))
+        .transpose()
+        .map_err(bad)?;
     let vessel = match &a.vessel {
         Some(p) => VesselConfig::load(p)?,
         None => VesselConfig::mariner(),
@@ -207,6 +217,10 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
         BridgeError::Io(IoError::Socket { .. }) => bad(&e),
         other => CliError::Failed(other.to_string()),
     })?;
+    let mut nmea = nmea;
+    if let Some(ep) = &nmea_serve {
+        nmea.serve(bridge::serve::NmeaServer::bind(ep).map_err(bad)?);
+    }
     let mut source = Counted {
         inner: BridgeSource::new(nmea, vessel.clone()),
         by_reason: [0; 18],
@@ -260,6 +274,7 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
         "commands_sent": sent,
         "commands_not_sent": send_failed,
         "reference_lost": nmea.reference_lost(),
+        "nmea_serve": nmea.serve_stats(),
         "nmea_link_ns": nmea.link(),
         "nmea_link_measures": "one way, vessel send (CLOCK_MONOTONIC in $PDPTS) to the bridge reader's parse, same host",
     });
@@ -294,6 +309,7 @@ fn description(
     d.settings = json!({
         "nmea_in": a.nmea_in,
         "commands_out": a.commands_out,
+        "nmea_serve": a.nmea_serve,
         "datum": a.datum,
         "replay_speed": a.replay_speed,
         "startup_timeout_s": a.startup_timeout,
