@@ -158,13 +158,21 @@ fn bad_input_is_counted_by_category() {
 }
 
 /// Catches a receiver's "no fix" output reaching the state: every position sentence of
-/// the u-blox start-up recording says invalid.
+/// the u-blox start-up recording says invalid; only its ZDA (the receiver's clock,
+/// 2018-09-12 18:16:04 UTC, which the bridge's clock uses) is accepted.
 #[test]
 fn ublox_without_fix_gives_no_position() {
     let (out, c) = decode_all(&data_file("ublox_no_fix.nmea"), ChecksumPolicy::Require);
-    assert!(out.is_empty(), "{out:?}");
+    assert_eq!(out.len(), 1, "{out:?}");
+    assert_eq!(out[0].utc_s, Some(18.0 * 3600.0 + 16.0 * 60.0 + 4.0));
+    assert_eq!(
+        out[0].data,
+        bridge::nmea::sentences::Data::Time {
+            date: Some((12, 9, 2018))
+        }
+    );
     assert_eq!(c.invalid_status, 7, "{c:?}");
-    assert_eq!(c.unsupported, 29, "{c:?}");
+    assert_eq!(c.unsupported, 28, "{c:?}");
     assert_eq!(c.lines, c.comments + 36);
 }
 
