@@ -18,12 +18,15 @@
 //! Depends on `shared` only: the plant's tick loop uses it as a state source.
 
 pub mod cli;
+pub mod clock;
 pub mod command;
 pub mod config;
 pub mod decode;
 pub mod geo;
+pub mod hold;
 pub mod io;
 pub mod nmea;
+pub mod serve;
 pub mod source;
 pub mod state;
 

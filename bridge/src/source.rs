@@ -24,10 +24,12 @@ use shared::StateSample;
 use crate::command::CommandEncoder;
 use crate::config::{BridgeConfig, ConfigError};
 use crate::geo::LatLon;
+use crate::hold::{HoldGuard, ReferenceLost, SAFE_ORDERS};
 use crate::io::{CommandSink, Endpoint, IoError, LineSource, SourceOptions};
 use crate::nmea::encode::EncodeError;
 use crate::nmea::sentences::Data;
 use crate::nmea::Counters;
+use crate::serve::{NmeaServer, OwnShip, ServeStats};
 use crate::state::{Assessment, StateAssembler};
 
 /// How to open an [`NmeaSource`].
@@ -67,6 +69,8 @@ pub struct NmeaSource {
     state: StateAssembler,
     encoder: CommandEncoder,
     sink: Option<CommandSink>,
+    hold: HoldGuard,
+    server: Option<NmeaServer>,
     received: u64,
     link: hdrhistogram::Histogram<u64>,
     link_unordered: u64,
@@ -109,6 +113,8 @@ impl NmeaSource {
             state: StateAssembler::new(opts.config, opts.datum, origin_ns),
             encoder: CommandEncoder::new(opts.talker, opts.config.thrust),
             sink,
+            hold: HoldGuard::new(opts.config.hold_limit_s),
+            server: None,
             received: 0,
             // 1 ns .. 10 s, 3 significant digits: allocated here, never while recording.
             link: hdrhistogram::Histogram::new_with_bounds(1, 10_000_000_000, 3).map_err(|e| {
@@ -140,19 +146,57 @@ impl NmeaSource {
             n += 1;
         });
         self.received += n;
-        self.state.sample_at(now_ns, seq)
+        let s = self.state.sample_at(now_ns, seq);
+        let usable = s.flags & shared::sample::state_flags::VALID != 0;
+        self.hold.observe(seq, s.t_sim, usable);
+        if let (Some(server), Some(frame), true) = (&mut self.server, self.state.frame(), usable) {
+            let l = self.state.latest();
+            let heading_deg = s.psi.to_degrees();
+            server.offer(
+                OwnShip {
+                    lat_lon: frame.to_geodetic(s.x, s.y),
+                    heading_deg,
+                    sog_kn: l.sog_kn.unwrap_or(0.0),
+                    cog_deg: l.cog_deg.unwrap_or(heading_deg),
+                },
+                now_ns,
+            );
+        }
+        s
+    }
+
+    /// Serves own-ship sentences (RMC, HDT) to TCP clients from now on ([`crate::serve`]).
+    pub fn serve(&mut self, server: NmeaServer) {
+        self.server = Some(server);
+    }
+
+    /// The own-ship server's counters, if one serves.
+    pub fn serve_stats(&self) -> Option<ServeStats> {
+        self.server.as_ref().map(NmeaServer::stats)
     }
 
     /// Sends the command (rudder rad, thrust X°) as ROR + TRC and notes it as the
-    /// applied actuator state. A send that fails is counted by the sink, not an error.
-    pub fn apply(&mut self, command: [f64; 2]) -> Result<(), SourceError> {
+    /// applied actuator state; past the hold limit without a usable state the safe
+    /// orders go instead ([`crate::hold`]). Returns the orders sent. A send that fails
+    /// is counted by the sink, not an error.
+    pub fn apply(&mut self, command: [f64; 2]) -> Result<[f64; 2], SourceError> {
+        let command = if self.hold.lost() {
+            SAFE_ORDERS
+        } else {
+            command
+        };
         self.encoder.encode(command[0], command[1])?;
         self.state.note_command(command[0], command[1]);
         if let Some(sink) = &mut self.sink {
             sink.send(self.encoder.ror());
             sink.send(self.encoder.trc());
         }
-        Ok(())
+        Ok(command)
+    }
+
+    /// Episodes of the safe orders after the hold limit (`reference_lost`).
+    pub fn reference_lost(&self) -> &ReferenceLost {
+        self.hold.record()
     }
 
     /// The NMEA link latency measured so far.

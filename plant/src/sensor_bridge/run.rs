@@ -46,6 +46,10 @@ pub struct RunArgs {
     /// Where ROR + TRC go: udp://HOST:PORT.
     #[arg(long, value_name = "URL")]
     pub commands_out: String,
+    /// Serve own-ship RMC + HDT (10 Hz, usable states only) to any number of TCP clients
+    /// on tcp://ADDR:PORT (chart plotters use 10110); never blocks the tick loop.
+    #[arg(long, value_name = "URL")]
+    pub nmea_serve: Option<String>,
     /// Datum of the local frame, decimal degrees (default: the first valid fix).
     #[arg(long, value_name = "LAT,LON", allow_hyphen_values = true)]
     pub datum: Option<String>,
@@ -67,6 +71,11 @@ pub struct RunArgs {
     /// Consecutive misses before the safe command (rudder 0, thrust 0).
     #[arg(long, default_value_t = 5)]
     pub safe_after: u32,
+    /// Hold limit (s of the bridge's clock): how long the controller's orders are passed
+    /// on while no state is usable (VALID); then the safe orders (rudder 0, thrust 0)
+    /// until one is, in [0.1, 600].
+    #[arg(long, default_value_t = 2.0, allow_negative_numbers = true)]
+    pub hold_limit: f64,
     /// Seconds tick 0 waits for a controller.
     #[arg(long, default_value_t = 10.0, allow_negative_numbers = true)]
     pub startup_timeout: f64,
@@ -145,6 +154,7 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
     check_range("--replay-speed", a.replay_speed, 0.0, 1e6, true)?;
     check_range("--rate-hz", a.rate_hz, 0.0, 100_000.0, true)?;
     check_range("--deadline-fraction", a.deadline_fraction, 0.0, 1.0, true)?;
+    check_range("--hold-limit (s)", a.hold_limit, 0.1, 600.0, false)?;
     check_range(
         "--startup-timeout (s)",
         a.startup_timeout,
@@ -167,12 +177,19 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
         .map_err(bad)?;
     let nmea_in = Endpoint::parse("--nmea-in", &a.nmea_in).map_err(bad)?;
     let commands_out = Endpoint::parse("--commands-out", &a.commands_out).map_err(bad)?;
+    let nmea_serve = a
+        .nmea_serve
+        .as_deref()
+        .map(|u| Endpoint::parse("--nmea-serve", u))
+        .transpose()
+        .map_err(bad)?;
     let vessel = match &a.vessel {
         Some(p) => VesselConfig::load(p)?,
         None => VesselConfig::mariner(),
     };
     let config = BridgeConfig {
         thrust: bridge::config::ThrustMap::full_scale(vessel.limits.max_thrust),
+        hold_limit_s: a.hold_limit,
         ..BridgeConfig::default()
     };
     let opts = NmeaSourceOptions {
@@ -200,6 +217,10 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
         BridgeError::Io(IoError::Socket { .. }) => bad(&e),
         other => CliError::Failed(other.to_string()),
     })?;
+    let mut nmea = nmea;
+    if let Some(ep) = &nmea_serve {
+        nmea.serve(bridge::serve::NmeaServer::bind(ep).map_err(bad)?);
+    }
     let mut source = Counted {
         inner: BridgeSource::new(nmea, vessel.clone()),
         by_reason: [0; 18],
@@ -252,6 +273,8 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
         "handoff_dropped": handoff_dropped,
         "commands_sent": sent,
         "commands_not_sent": send_failed,
+        "reference_lost": nmea.reference_lost(),
+        "nmea_serve": nmea.serve_stats(),
         "nmea_link_ns": nmea.link(),
         "nmea_link_measures": "one way, vessel send (CLOCK_MONOTONIC in $PDPTS) to the bridge reader's parse, same host",
     });
@@ -286,9 +309,11 @@ fn description(
     d.settings = json!({
         "nmea_in": a.nmea_in,
         "commands_out": a.commands_out,
+        "nmea_serve": a.nmea_serve,
         "datum": a.datum,
         "replay_speed": a.replay_speed,
         "startup_timeout_s": a.startup_timeout,
+        "hold_limit_s": a.hold_limit,
         "busy_poll": settings.busy_poll,
     });
     d.realtime = rt;
