@@ -22,6 +22,11 @@ use crate::station::StationKeeper;
 use crate::tick::{ControllerTick, Inject};
 use crate::validate::{Counts, Limits};
 
+/// The longest wait for a state before the loop turns again: a controller waiting for a
+/// plant still beats its heartbeat this often, well inside the supervisor's shortest
+/// hang limit (100 ms).
+pub const IDLE_WAIT: Duration = Duration::from_millis(20);
+
 /// Controller process settings.
 #[derive(Debug, Clone)]
 pub struct ControllerSettings {
@@ -127,7 +132,10 @@ pub fn run(
     let idle_ns = u64::try_from(settings.idle_timeout.as_nanos()).unwrap_or(u64::MAX);
     let plant_ns = u64::try_from(settings.plant_timeout.as_nanos()).unwrap_or(u64::MAX);
     let (mut plant_lost, mut answered_any, mut last_seq) = (false, false, 0u64);
+    shared::heartbeat::install();
     loop {
+        // Progress for the supervisor's watchdog: every turn, idle ones included.
+        shared::heartbeat::beat();
         if shared::rt::stop::requested() {
             sum.ended = "signal".into();
             break;
@@ -152,7 +160,7 @@ pub fn run(
             if settings.busy_poll {
                 std::hint::spin_loop();
             } else {
-                ports.wait_state_event(Duration::from_millis(50));
+                ports.wait_state_event(IDLE_WAIT);
             }
             continue;
         };

@@ -21,6 +21,7 @@ pub mod config;
 pub mod console;
 pub mod describe;
 pub mod fingerprint;
+pub mod heartbeat;
 pub mod ipc;
 pub mod rt;
 pub mod sample;

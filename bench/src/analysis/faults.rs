@@ -56,6 +56,15 @@ pub enum FaultKind {
     ReferenceLost,
     /// A cluster of deadline misses not caused by an absent controller.
     Overload,
+    /// The controller made no progress for the hang limit (supervisor watchdog).
+    ControllerHung,
+    /// The logger made no progress for the hang limit.
+    LoggerHung,
+    /// The plant made no progress for the hang limit; `duration_s` is the stall.
+    PlantStalled,
+    /// The ship went further from the station than the position alarm limit, after it
+    /// had first come within it.
+    PositionLost,
 }
 
 impl FaultKind {
@@ -70,6 +79,10 @@ impl FaultKind {
             FaultKind::BadSample => "bad_sample",
             FaultKind::ReferenceLost => "reference_lost",
             FaultKind::Overload => "overload",
+            FaultKind::ControllerHung => "controller_hung",
+            FaultKind::LoggerHung => "logger_hung",
+            FaultKind::PlantStalled => "plant_stalled",
+            FaultKind::PositionLost => "position_lost",
         }
     }
 }
@@ -103,6 +116,10 @@ pub struct Fault {
     /// Counts per cause (bad samples: per rejection cause; overload: per miss cause).
     #[serde(skip_serializing_if = "BTreeMap::is_empty")]
     pub counts: BTreeMap<String, u64>,
+    /// Hangs and stalls: how long the process made no progress (s; to the run's end if
+    /// it never resumed).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub duration_s: Option<f64>,
 }
 
 /// Thresholds of the derivation.
@@ -122,6 +139,8 @@ pub struct FaultRules {
     /// Longest start-up wait (s from the first tick to the first accepted state) that is
     /// not a fault.
     pub startup_max_s: f64,
+    /// Position alarm limit (L): beyond it, once on station, a `position_lost`.
+    pub position_alarm_l: f64,
 }
 
 impl Default for FaultRules {
@@ -133,6 +152,7 @@ impl Default for FaultRules {
             overload_min_misses: 5,
             max_per_kind: 50,
             startup_max_s: 5.0,
+            position_alarm_l: super::alarms::POSITION_ALARM_L,
         }
     }
 }
@@ -277,6 +297,18 @@ fn fault(kind: FaultKind, tick: u64, t_s: f64, detail: String) -> Fault {
         start_error_l: None,
         end_error_l: None,
         counts: BTreeMap::new(),
+        duration_s: None,
+    }
+}
+
+/// Test helpers for other analysis modules.
+#[cfg(test)]
+pub(crate) mod tests_support {
+    use super::*;
+
+    /// A bare fault of `kind` at `tick`.
+    pub fn fault_of(kind: FaultKind, tick: u64) -> Fault {
+        fault(kind, tick, tick as f64, String::new())
     }
 }
 
@@ -295,6 +327,7 @@ pub fn derive(input: &FaultInput, rules: &FaultRules) -> (Vec<Fault>, Option<Sta
     let tl = Timeline { ticks, input };
     let mut out = Vec::new();
     process_events(&tl, &mut out);
+    position_lost(&tl, rules, &mut out);
     absent_runs(&tl, rules, &mut out);
     let startup = startup_of(&tl, rules);
     bad_samples(&tl, startup, &mut out, rules);
@@ -304,29 +337,107 @@ pub fn derive(input: &FaultInput, rules: &FaultRules) -> (Vec<Fault>, Option<Sta
     (cap(out, rules.max_per_kind), startup)
 }
 
+/// The operator's stop of the run (a SIGINT or SIGTERM to `bench run`): not a fault.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Stop {
+    /// The last tick that ran before it.
+    pub tick: u64,
+    /// Seconds since the run's first tick.
+    pub t_s: f64,
+}
+
+/// The operator's stop in the supervisor's record, if there is one.
+pub fn operator_stop(input: &FaultInput) -> Option<Stop> {
+    let e = input
+        .events
+        .iter()
+        .find(|e| e.role == "operator" && e.event == EventKind::Stopped)?;
+    let mut ticks = input.ticks.to_vec();
+    ticks.sort_by_key(|t| t.seq);
+    let tl = Timeline { ticks, input };
+    Some(Stop {
+        tick: tl.tick_at(e.t_ns),
+        t_s: tl.t_s(e.t_ns),
+    })
+}
+
+/// A crash the watchdog caused by killing a hung process (its hang is the fault).
+fn killed_as_hung(e: &SupervisorEvent) -> bool {
+    e.exit
+        .as_deref()
+        .is_some_and(|x| x.contains("killed by the supervisor"))
+}
+
+impl Timeline<'_> {
+    /// The first tick the controller left unanswered at or before `seen` (the tick at
+    /// which the supervisor saw it gone or hung).
+    fn first_unanswered(&self, seen: u64) -> u64 {
+        self.ticks
+            .iter()
+            .rev()
+            .skip_while(|t| t.seq > seen)
+            .find(|t| (self.input.command_mode)(t.seq).is_some())
+            .map_or(seen, |t| (t.seq + 1).min(seen))
+    }
+
+    /// Appends to `f` how the loop rode out a controller outage from tick `k`: the hold,
+    /// the safe command, the return of commands and of automatic control.
+    fn controller_outage(&self, f: &mut Fault, k: u64) {
+        let Some(m) = self.first_miss(k) else {
+            return;
+        };
+        f.detail += &format!("; the plant held from tick {m}");
+        if let Some(s) = self.first_safe(m) {
+            f.detail += &format!(", safe command from tick {s}");
+        }
+        if let Some(b) = self.first_in_time(m) {
+            f.detail += &format!("; commands in time again at tick {b}");
+        }
+        let auto = self.first_auto(m);
+        match auto {
+            Some(a) => f.detail += &format!(", automatic control at tick {a}"),
+            None => f.detail += "; automatic control never resumed",
+        }
+        f.recovered_after_ticks = auto.map(|a| a - k);
+    }
+}
+
 fn process_events(tl: &Timeline, out: &mut Vec<Fault>) {
-    let ev = tl.input.events;
+    let all = tl.input.events;
+    // After an operator's stop, every end is the stop's.
+    let ev = match all
+        .iter()
+        .position(|e| e.role == "operator" && e.event == EventKind::Stopped)
+    {
+        Some(i) => &all[..i],
+        None => all,
+    };
+    let stopped = ev.len() < all.len();
+    let end_ns = tl.ticks.last().map_or(0, |t| t.wake_ns);
     for (n, e) in ev.iter().enumerate() {
         let k = tl.tick_at(e.t_ns);
         let t_s = tl.t_s(e.t_ns);
         let exit = e.exit.clone().unwrap_or_default();
+        let later = &ev[n + 1..];
         let next_start = |role: &str| {
-            ev[n + 1..]
+            later
                 .iter()
                 .find(|x| x.role == role && x.event == EventKind::Started)
         };
+        // The resumption of this hang, if the process resumed (same start).
+        let resumed = || {
+            later
+                .iter()
+                .find(|x| x.role == e.role && x.pid == e.pid && x.event == EventKind::Resumed)
+        };
+        let stall_ms = e.stalled_ms.unwrap_or(0);
+        let stall_ns = stall_ms * 1_000_000;
         match (e.role.as_str(), e.event) {
-            ("controller", EventKind::Crashed) => {
+            ("controller", EventKind::Crashed) if !killed_as_hung(e) => {
                 // The supervisor notices within its poll; the controller died after the
                 // last tick it answered: the fault is the first tick it left unanswered.
                 let seen = k;
-                let k = tl
-                    .ticks
-                    .iter()
-                    .rev()
-                    .skip_while(|t| t.seq > seen)
-                    .find(|t| (tl.input.command_mode)(t.seq).is_some())
-                    .map_or(seen, |t| (t.seq + 1).min(seen));
+                let k = tl.first_unanswered(seen);
                 let mut f = fault(
                     FaultKind::ControllerLost,
                     k,
@@ -336,27 +447,51 @@ fn process_events(tl: &Timeline, out: &mut Vec<Fault>) {
                         e.pid.unwrap_or(0)
                     ),
                 );
-                let miss = tl.first_miss(k);
-                f.detected_after_ticks = miss.map(|m| m - k);
-                if let Some(m) = miss {
-                    f.detail += &format!("; the plant held from tick {m}");
-                    if let Some(s) = tl.first_safe(m) {
-                        f.detail += &format!(", safe command from tick {s}");
-                    }
-                    let back = tl.first_in_time(m);
-                    let auto = tl.first_auto(m);
-                    if let Some(b) = back {
-                        f.detail += &format!("; commands in time again at tick {b}");
-                    }
-                    match auto {
-                        Some(a) => f.detail += &format!(", automatic control at tick {a}"),
-                        None => f.detail += "; automatic control never resumed",
-                    }
-                    f.recovered_after_ticks = auto.map(|a| a - k);
-                }
+                f.detected_after_ticks = tl.first_miss(k).map(|m| m - k);
+                tl.controller_outage(&mut f, k);
                 if next_start("controller").is_none() {
                     f.detail += "; not restarted";
                 }
+                out.push(f);
+            }
+            ("controller", EventKind::Hung) => {
+                // Declared hung now, after `stalled_ms` without progress: the fault is
+                // the first tick it left unanswered; detected when the watchdog said so.
+                let seen = k;
+                let k = tl.first_unanswered(seen);
+                let mut f = fault(
+                    FaultKind::ControllerHung,
+                    k,
+                    tl.t_s(tl.wake_of(k)),
+                    format!(
+                        "the controller (pid {}) made no progress for {stall_ms} ms: declared hung at tick {seen}",
+                        e.pid.unwrap_or(0)
+                    ),
+                );
+                f.detected_after_ticks = Some(seen.saturating_sub(k));
+                let killed = later.iter().find(|x| {
+                    x.role == "controller" && x.pid == e.pid && killed_as_hung(x)
+                });
+                match (killed, resumed()) {
+                    (Some(_), _) => {
+                        f.detail += "; killed";
+                        if next_start("controller").is_some() {
+                            f.detail += " and restarted";
+                        }
+                        f.duration_s = Some(stall_ms as f64 / 1e3);
+                    }
+                    (None, Some(r)) => {
+                        let len = r.stalled_ms.unwrap_or(0);
+                        f.detail += &format!("; progressed again after {len} ms");
+                        f.duration_s = Some(len as f64 / 1e3);
+                    }
+                    (None, None) => {
+                        f.detail += "; never progressed again";
+                        f.duration_s =
+                            Some((end_ns.saturating_sub(e.t_ns) + stall_ns) as f64 / 1e9);
+                    }
+                }
+                tl.controller_outage(&mut f, k);
                 out.push(f);
             }
             ("controller", EventKind::Started) if e.attempt > 0 => {
@@ -378,28 +513,66 @@ fn process_events(tl: &Timeline, out: &mut Vec<Fault>) {
                 if let Some(a) = auto {
                     f.detail += &format!(", warmed up and automatic at tick {a}");
                 }
+                f.detected_after_ticks = Some(0);
                 f.recovered_after_ticks = auto.map(|a| a - k);
                 out.push(f);
             }
-            ("plant", EventKind::Crashed) => {
+            ("plant" | "sensor-bridge", EventKind::Crashed) => {
                 let last = tl.ticks.last().map_or(0, |t| t.seq);
-                out.push(fault(
+                let mut f = fault(
                     FaultKind::PlantLost,
                     last,
                     t_s,
                     format!(
-                        "the plant (pid {}) ended by {exit} after tick {last}",
+                        "the {} (pid {}) ended by {exit} after tick {last}",
+                        e.role,
                         e.pid.unwrap_or(0)
                     ),
-                ));
+                );
+                f.detected_after_ticks = Some(0);
+                out.push(f);
             }
-            ("logger", EventKind::Crashed) => {
+            ("plant" | "sensor-bridge", EventKind::Hung) => {
+                // The last tick before the stall; no tick runs during it.
+                let k0 = tl.tick_at(e.t_ns.saturating_sub(stall_ns));
+                let mut f = fault(
+                    FaultKind::PlantStalled,
+                    k0,
+                    tl.t_s(e.t_ns.saturating_sub(stall_ns)),
+                    format!(
+                        "the {} (pid {}) made no progress after tick {k0}: declared stalled after {stall_ms} ms",
+                        e.role,
+                        e.pid.unwrap_or(0)
+                    ),
+                );
+                f.detected_after_ticks = Some(k.saturating_sub(k0));
+                match resumed() {
+                    Some(r) => {
+                        let len = r.stalled_ms.unwrap_or(0);
+                        let back = tl.ticks.iter().find(|t| t.wake_ns >= r.t_ns.saturating_sub(5_000_000).max(e.t_ns)).map(|t| t.seq);
+                        f.detail += &format!("; ticking again after {len} ms");
+                        if let Some(b) = back {
+                            f.detail += &format!(" (tick {b})");
+                        }
+                        f.duration_s = Some(len as f64 / 1e3);
+                        f.recovered_after_ticks = back.map(|b| b.saturating_sub(k0));
+                    }
+                    None => {
+                        f.detail += "; never ticked again";
+                        f.duration_s =
+                            Some((end_ns.saturating_sub(e.t_ns) + stall_ns) as f64 / 1e9);
+                    }
+                }
+                out.push(f);
+            }
+            ("logger", EventKind::Crashed) if !killed_as_hung(e) => {
                 let mut f = fault(
                     FaultKind::LoggerLost,
                     k,
                     t_s,
                     format!("the logger (pid {}) ended by {exit}", e.pid.unwrap_or(0)),
                 );
+                f.detected_after_ticks = Some(0);
                 if let Some(s) = next_start("logger") {
                     let back = tl.ticks.iter().find(|t| t.wake_ns >= s.t_ns).map(|t| t.seq);
                     if let Some(b) = back {
@@ -408,6 +581,42 @@ fn process_events(tl: &Timeline, out: &mut Vec<Fault>) {
                     f.recovered_after_ticks = back.map(|b| b.saturating_sub(k));
                 } else {
                     f.detail += "; not restarted: later ticks are not in the log";
+                }
+                out.push(f);
+            }
+            ("logger", EventKind::Hung) => {
+                let k0 = tl.tick_at(e.t_ns.saturating_sub(stall_ns));
+                let mut f = fault(
+                    FaultKind::LoggerHung,
+                    k0,
+                    tl.t_s(e.t_ns.saturating_sub(stall_ns)),
+                    format!(
+                        "the logger (pid {}) made no progress for {stall_ms} ms: declared hung at tick {k}",
+                        e.pid.unwrap_or(0)
+                    ),
+                );
+                f.detected_after_ticks = Some(k.saturating_sub(k0));
+                let back_at = match resumed() {
+                    Some(r) => {
+                        let len = r.stalled_ms.unwrap_or(0);
+                        f.detail += &format!("; progressed again after {len} ms");
+                        f.duration_s = Some(len as f64 / 1e3);
+                        Some(r.t_ns)
+                    }
+                    None => {
+                        f.duration_s = Some(stall_ms as f64 / 1e3);
+                        next_start("logger").map(|s| {
+                            f.detail += "; killed and restarted";
+                            s.t_ns
+                        })
+                    }
+                };
+                if let Some(at) = back_at {
+                    let back = tl.ticks.iter().find(|t| t.wake_ns >= at).map(|t| t.seq);
+                    if let Some(b) = back {
+                        f.detail += &format!("; logging again from tick {b}");
+                    }
+                    f.recovered_after_ticks = back.map(|b| b.saturating_sub(k0));
                 }
                 out.push(f);
             }
@@ -424,11 +633,15 @@ fn process_events(tl: &Timeline, out: &mut Vec<Fault>) {
                         e.backoff_ms.unwrap_or(0)
                     ),
                 );
+                f.detected_after_ticks = Some(0);
                 f.recovered_after_ticks = back.map(|b| b.saturating_sub(k));
                 out.push(f);
             }
             _ => {}
         }
+    }
+    if stopped {
+        return;
     }
     // Without a supervisor record of it: the log's own evidence.
     let recorded = |role: &str| {
@@ -438,7 +651,7 @@ fn process_events(tl: &Timeline, out: &mut Vec<Fault>) {
     let last = tl.ticks.last();
     if tl.input.truncated && !recorded("logger") {
         if let Some(t) = last {
-            out.push(fault(
+            let mut f = fault(
                 FaultKind::LoggerLost,
                 t.seq,
                 tl.t_s(t.wake_ns),
@@ -446,12 +659,14 @@ fn process_events(tl: &Timeline, out: &mut Vec<Fault>) {
                     "the log has no End trailer: the logger stopped after tick {}",
                     t.seq
                 ),
-            ));
+            );
+            f.detected_after_ticks = Some(0);
+            out.push(f);
         }
     }
     if !tl.input.final_seen && !tl.input.truncated && !recorded("plant") {
         if let Some(t) = last {
-            out.push(fault(
+            let mut f = fault(
                 FaultKind::PlantLost,
                 t.seq,
                 tl.t_s(t.wake_ns),
@@ -459,8 +674,56 @@ fn process_events(tl: &Timeline, out: &mut Vec<Fault>) {
                     "the log ends at tick {} without the plant's final state",
                     t.seq
                 ),
-            ));
+            );
+            f.detected_after_ticks = Some(0);
+            out.push(f);
         }
+    }
+}
+
+/// The ship further from the station than the position alarm limit, after it had first
+/// come within it: one fault per excursion beyond the limit.
+fn position_lost(tl: &Timeline, rules: &FaultRules, out: &mut Vec<Fault>) {
+    let limit = rules.position_alarm_l;
+    let e = tl.input.station_error;
+    let Some(arm) = e.iter().position(|&(_, d)| d <= limit) else {
+        return;
+    };
+    let mut i = arm;
+    while i < e.len() {
+        if e[i].1 <= limit || e[i].1.is_nan() {
+            i += 1;
+            continue;
+        }
+        let (first, _) = e[i];
+        let j = e[i..]
+            .iter()
+            .position(|&(_, d)| d <= limit)
+            .map(|n| i + n);
+        let max = e[i..j.unwrap_or(e.len())]
+            .iter()
+            .map(|&(_, d)| d)
+            .fold(0.0, f64::max);
+        let mut f = fault(
+            FaultKind::PositionLost,
+            first,
+            tl.t_s(tl.wake_of(first)),
+            format!("the ship went {max:.3} L from the station, beyond the position alarm limit of {limit} L"),
+        );
+        f.detected_after_ticks = Some(0);
+        f.max_excursion_l = Some(max);
+        match j {
+            Some(j) => {
+                f.detail += &format!("; back within it at tick {}", e[j].0);
+                f.recovered_after_ticks = Some(e[j].0 - first);
+                i = j;
+            }
+            None => {
+                f.detail += "; never back within it";
+                i = e.len();
+            }
+        }
+        out.push(f);
     }
 }
 
@@ -469,7 +732,7 @@ fn absent_runs(tl: &Timeline, rules: &FaultRules, out: &mut Vec<Fault>) {
     // Outages already explained, as tick (seq) ranges.
     let mut known: Vec<(u64, u64)> = out
         .iter()
-        .filter(|f| f.kind == FaultKind::ControllerLost)
+        .filter(|f| matches!(f.kind, FaultKind::ControllerLost | FaultKind::ControllerHung))
         .map(|f| {
             (
                 f.tick,
@@ -651,7 +914,15 @@ fn overload(tl: &Timeline, rules: &FaultRules, out: &mut Vec<Fault>) {
 /// Station excursion of controller and plant faults, up to the next fault of those
 /// kinds (or the end of the log).
 fn excursions(tl: &Timeline, out: &mut [Fault]) {
-    let main = |k: FaultKind| matches!(k, FaultKind::ControllerLost | FaultKind::PlantLost);
+    let main = |k: FaultKind| {
+        matches!(
+            k,
+            FaultKind::ControllerLost
+                | FaultKind::ControllerHung
+                | FaultKind::PlantLost
+                | FaultKind::PlantStalled
+        )
+    };
     let starts: Vec<u64> = out
         .iter()
         .filter(|f| main(f.kind))
@@ -716,6 +987,7 @@ mod tests {
             attempt,
             pid: Some(42),
             exit: (event == EventKind::Crashed).then(|| "signal 9 (SIGKILL)".into()),
+            stalled_ms: None,
             backoff_ms: (attempt > 0).then_some(100),
         }
     }
@@ -785,11 +1057,18 @@ mod tests {
         ];
         let f = faults_of(&log, &events);
         let kinds: Vec<FaultKind> = f.iter().map(|f| f.kind).collect();
+        // The drift to 1.86 L passes the 0.5 L position alarm limit at tick 38.
         assert_eq!(
             kinds,
-            [FaultKind::ControllerLost, FaultKind::ControllerRestarted],
+            [
+                FaultKind::ControllerLost,
+                FaultKind::PositionLost,
+                FaultKind::ControllerRestarted
+            ],
             "{f:#?}"
         );
+        assert_eq!(f[1].tick, 38);
+        let f = [f[0].clone(), f[2].clone()];
         let lost = &f[0];
         // Last answered 29: lost from 30, where the plant missed at once.
         assert_eq!(lost.tick, 30);
@@ -812,7 +1091,7 @@ mod tests {
         let re = &f[1];
         assert_eq!(re.tick, 45);
         assert_eq!(re.recovered_after_ticks, Some(10));
-        assert_eq!(re.detected_after_ticks, None);
+        assert_eq!(re.detected_after_ticks, Some(0));
     }
 
     /// Catches a controller gap in a run without a supervisor (started by hand) going
@@ -821,6 +1100,10 @@ mod tests {
     fn an_unrecorded_controller_gap_is_found_in_the_misses_once() {
         let log = controller_gap();
         let f = faults_of(&log, &[]);
+        let f: Vec<Fault> = f
+            .into_iter()
+            .filter(|f| f.kind != FaultKind::PositionLost)
+            .collect();
         assert_eq!(f.len(), 1, "{f:#?}");
         assert_eq!(f[0].kind, FaultKind::ControllerLost);
         assert_eq!(f[0].tick, 30);
@@ -1030,6 +1313,125 @@ mod tests {
         assert_eq!(f[0].recovered_after_ticks, Some(21));
         assert_eq!(f[1].recovered_after_ticks, Some(1));
         assert!(f[2].detail.contains("SIGKILL"), "{:?}", f[2]);
+    }
+
+    fn with_stall(mut e: SupervisorEvent, ms: u64, exit: Option<&str>) -> SupervisorEvent {
+        e.stalled_ms = Some(ms);
+        e.exit = exit.map(str::to_string);
+        e
+    }
+
+    /// Catches a hung controller reported as an ordinary crash (or twice: once hung, once
+    /// for the watchdog's own kill), detected at the wrong tick (the watchdog's
+    /// declaration, not the first miss), or without its outage's recovery.
+    #[test]
+    fn a_hung_controller_killed_by_the_watchdog_is_one_hang() {
+        let log = controller_gap();
+        let events = [
+            with_stall(ev(due(34) + 500_000, "controller", EventKind::Hung, 0), 100, None),
+            with_stall(
+                ev(due(34) + 600_000, "controller", EventKind::Crashed, 0),
+                0,
+                Some("signal 9 (SIGKILL): killed by the supervisor, hung"),
+            ),
+            ev(due(45) + 20_000, "controller", EventKind::Started, 1),
+        ];
+        let f = faults_of(&log, &events);
+        let kinds: Vec<FaultKind> = f
+            .iter()
+            .map(|f| f.kind)
+            .filter(|k| *k != FaultKind::PositionLost)
+            .collect();
+        assert_eq!(
+            kinds,
+            [FaultKind::ControllerHung, FaultKind::ControllerRestarted],
+            "{f:#?}"
+        );
+        let h = &f[0];
+        assert_eq!(h.tick, 30);
+        assert_eq!(h.detected_after_ticks, Some(4), "declared at tick 34");
+        assert_eq!(h.recovered_after_ticks, Some(25));
+        assert_eq!(h.duration_s, Some(0.1));
+        assert!(h.detail.contains("killed and restarted"), "{h:?}");
+        assert!(h.max_excursion_l.is_some());
+    }
+
+    /// Catches a plant stall that is not its own fault, has no length, or is not timed
+    /// from the last tick before it to the first tick after it.
+    #[test]
+    fn a_plant_stall_is_its_own_fault_with_its_length() {
+        let mut log = run_n(100, |k| k);
+        log.states.last_mut().unwrap().flags |= shared::sample::state_flags::FINAL;
+        // No tick woke between tick 50 and tick 51 for 3 s.
+        for k in 51..100 {
+            let t = tick(&mut log, k);
+            t.wake_ns += 3_000_000_000;
+        }
+        let events = [
+            with_stall(ev(due(50) + 101_000_000, "plant", EventKind::Hung, 0), 100, None),
+            with_stall(ev(due(51) + 3_000_000_000, "plant", EventKind::Resumed, 0), 3_000, None),
+        ];
+        let f = faults_of(&log, &events);
+        assert_eq!(f.len(), 1, "{f:#?}");
+        assert_eq!(f[0].kind, FaultKind::PlantStalled);
+        assert_eq!(f[0].tick, 50);
+        assert_eq!(f[0].duration_s, Some(3.0));
+        assert_eq!(f[0].detected_after_ticks, Some(0));
+        assert_eq!(f[0].recovered_after_ticks, Some(1));
+    }
+
+    /// Catches an operator's stop reported as faults (the ends of every process after
+    /// it, a log without the planned final tick) or not reported at all; and a controller
+    /// that exits 0 before the plant's final state not being a loss.
+    #[test]
+    fn an_operator_stop_is_no_fault_but_an_early_clean_exit_is() {
+        let log = run_n(100, |k| k);
+        let stop = ev(due(60) + 100_000, "operator", EventKind::Stopped, 0);
+        let mut crashed = ev(due(61), "plant", EventKind::Crashed, 0);
+        crashed.exit = Some("signal 2 (SIGINT)".into());
+        let events = [stop.clone(), crashed];
+        assert_eq!(faults_of(&log, &events), vec![], "no End, no final: still a stop");
+        let a = analyse_with(&log, &events);
+        assert_eq!(a.stop.map(|s| s.tick), Some(60));
+        let mut early = controller_gap();
+        for t in &mut early.timings {
+            t.rejection = rejection::NONE;
+        }
+        let mut e = ev(due(30), "controller", EventKind::Crashed, 0);
+        e.exit = Some("exit code 0 before the plant's final state".into());
+        let f = faults_of(&early, &[e]);
+        assert_eq!(f[0].kind, FaultKind::ControllerLost, "{f:#?}");
+        assert!(f[0].detail.contains("exit code 0 before"), "{:?}", f[0]);
+    }
+
+    /// Catches a position alarm raised during the approach to the station, missed when
+    /// the ship leaves it, or without its largest distance and return.
+    #[test]
+    fn position_lost_is_armed_on_station() {
+        let log = controller_gap();
+        let f = faults_of(&log, &[]);
+        let p: Vec<&Fault> = f
+            .iter()
+            .filter(|f| f.kind == FaultKind::PositionLost)
+            .collect();
+        assert_eq!(p.len(), 1, "{f:#?}");
+        assert_eq!(p[0].tick, 38);
+        assert!((p[0].max_excursion_l.unwrap() - 300.0 / 160.93).abs() < 0.01);
+        assert!(p[0].recovered_after_ticks.is_some());
+        // Starting far away and arriving is no loss of position.
+        let rules = FaultRules {
+            position_alarm_l: 5.0,
+            ..FaultRules::default()
+        };
+        let a = crate::analysis::analyse_run(
+            &log,
+            &[],
+            &Settings {
+                faults: rules,
+                ..Settings::default()
+            },
+        );
+        assert!(a.faults.iter().all(|f| f.kind != FaultKind::PositionLost));
     }
 
     /// Catches a clean run reporting faults.

@@ -9,10 +9,12 @@
 //! * [`station`]: station-keeping quality from the logged states.
 //! * [`truth`]: the simulated NMEA vessel's true states (hold figures of a bridge run).
 //! * [`faults`]: what failed and when, how soon it was detected and recovered from.
+//! * [`alarms`]: the alarms a DP console would have shown, with their times.
 //!
 //! The writers of `report.json`, the `.hgrm` and `.hlog` files, the SVGs and the text
 //! summary live in [`crate::report`].
 
+pub mod alarms;
 pub mod faults;
 #[cfg(test)]
 pub(crate) mod fixture;
@@ -40,6 +42,8 @@ use shared::{CommandSample, TickSample, TimingSample};
 pub struct Settings {
     /// Stage budgets as shares of the deadline offset.
     pub budgets: Budgets,
+    /// Thresholds of the fault derivation (the position alarm limit among them).
+    pub faults: FaultRules,
 }
 
 /// The deadline as the run defined it.
@@ -78,6 +82,10 @@ pub struct Analysis {
     pub faults: Vec<Fault>,
     /// The start-up wait for a first valid state (not a fault), if there was one.
     pub startup: Option<Startup>,
+    /// The operator's stop of the run (not a fault), if there was one.
+    pub stop: Option<faults::Stop>,
+    /// The alarms a DP console would have shown ([`alarms`]).
+    pub alarms: Vec<alarms::Alarm>,
     /// Things the reader should know.
     pub warnings: Vec<String>,
 }
@@ -285,7 +293,18 @@ pub fn analyse_run(
             .iter()
             .any(|s| s.flags & shared::sample::state_flags::FINAL != 0),
     };
-    let (faults, startup) = faults::derive(&fault_input, &FaultRules::default());
+    let (faults, startup) = faults::derive(&fault_input, &settings.faults);
+    let stop = faults::operator_stop(&fault_input);
+    let wake_of = |seq: u64| {
+        j.tick(seq)
+            .map_or(f64::NAN, |t| t.wake_ns.saturating_sub(origin) as f64 / 1e9)
+    };
+    let alarms = alarms::derive(
+        &faults,
+        &station_error,
+        settings.faults.position_alarm_l * (alarms::POSITION_WARNING_L / alarms::POSITION_ALARM_L),
+        &wake_of,
+    );
     Analysis {
         deadline,
         ticks: ticks.len() as u64,
@@ -297,6 +316,8 @@ pub fn analyse_run(
         control,
         faults,
         startup,
+        stop,
+        alarms,
         warnings,
     }
 }

@@ -33,6 +33,10 @@ pub struct ReportArgs {
     /// Share of the deadline offset the plant's wait may overshoot the deadline, (0, 1].
     #[arg(long, value_name = "F", default_value_t = Budgets::default().plant_wait)]
     pub budget_plant_wait: f64,
+    /// Position alarm limit (L from the station): beyond it, once on station, the run
+    /// has a `position_lost` fault (and `bench run` fails).
+    #[arg(long, value_name = "L", default_value_t = crate::analysis::alarms::POSITION_ALARM_L)]
+    pub position_alarm_l: f64,
 }
 
 impl ReportArgs {
@@ -45,6 +49,10 @@ impl ReportArgs {
                 core: self.budget_core,
                 command_delivery: self.budget_command_delivery,
                 plant_wait: self.budget_plant_wait,
+            },
+            faults: crate::analysis::FaultRules {
+                position_alarm_l: self.position_alarm_l,
+                ..crate::analysis::FaultRules::default()
             },
         }
     }

@@ -10,6 +10,7 @@ use super::CliError;
 use crate::recorder::RealtimeSettings;
 use crate::run::plan::{Role, RunPlan};
 use crate::run::supervisor::{RunEnd, Supervisor, SupervisorError};
+use shared::config::check_range;
 use shared::rt::RtReport;
 
 /// Which controller the controller process runs.
@@ -94,6 +95,16 @@ pub struct RunArgs {
     /// Restarts allowed per process, with --restart-on-crash.
     #[arg(long, default_value_t = 5, requires = "restart_on_crash")]
     pub max_restarts: u32,
+    /// Hang limit (ms): a process whose heartbeat has not advanced for this long is
+    /// hung (a fault; killed and restarted with --restart-on-crash, except the plant).
+    /// Default: 5 tick periods, at least 100 ms.
+    #[arg(long, value_name = "MS")]
+    pub hang_timeout_ms: Option<u64>,
+    /// Position alarm limit (ship lengths from the station): a run whose ship goes
+    /// further has a `position_lost` fault and fails (exit 1).
+    #[arg(long, value_name = "L", default_value_t = crate::analysis::alarms::POSITION_ALARM_L,
+          allow_negative_numbers = true)]
+    pub position_alarm_l: f64,
 }
 
 fn read_rt(path: &std::path::Path) -> Option<RtReport> {
@@ -106,6 +117,7 @@ fn read_rt(path: &std::path::Path) -> Option<RtReport> {
 /// end cleanly or the controller was lost and automatic control never resumed.
 pub fn run(a: RunArgs) -> Result<(), CliError> {
     let plan = RunPlan::from_args(&a)?;
+    check_range("--position-alarm-l", a.position_alarm_l, 0.0, 1e6, true)?;
     // Another run's processes on this instance would take this run's samples and its
     // report would hold theirs: refuse at once, before any child starts or a file of
     // the output folder is touched. Records that cannot be read are no sign of another
@@ -166,10 +178,13 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
     // comes after it.
     let failure = match outcome.end {
         RunEnd::Ended(e) if e.success() => None,
+        // An operator's stop is a stop: the report says so, and the run does not fail.
+        RunEnd::Stopped => None,
         end => Some(format!(
             "the {main_role} ended by {} (controller {}, logger {}{}); see {}",
             match end {
                 RunEnd::Ended(e) => e.to_string(),
+                RunEnd::EndedEarly(e) => format!("{e} before its planned ticks"),
                 RunEnd::Budget => "the time budget running out".into(),
                 RunEnd::Stopped => "a stop signal to bench run".into(),
             },
@@ -197,7 +212,14 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
         serde_json::to_string_pretty(&rt).unwrap_or_default(),
     )
     .map_err(io)?;
-    let report = crate::report::build_report(&out, &crate::analysis::Settings::default())
+    let settings = crate::analysis::Settings {
+        faults: crate::analysis::FaultRules {
+            position_alarm_l: a.position_alarm_l,
+            ..crate::analysis::FaultRules::default()
+        },
+        ..crate::analysis::Settings::default()
+    };
+    let report = crate::report::build_report(&out, &settings)
         .map_err(|e| CliError::Failed(e.to_string()))?;
     if a.json {
         shared::outln!(
@@ -212,14 +234,41 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
     let never = report.faults.iter().find(|f| {
         f.kind == crate::analysis::FaultKind::ControllerLost && f.recovered_after_ticks.is_none()
     });
+    let never = never.or_else(|| {
+        report.faults.iter().find(|f| {
+            f.kind == crate::analysis::FaultKind::ControllerHung
+                && f.recovered_after_ticks.is_none()
+        })
+    });
     let failure = failure.or_else(|| {
         never.map(|f| {
             format!(
-                "the controller was lost at tick {} and automatic control never resumed (see faults)",
+                "the controller was {} at tick {} and automatic control never resumed (see faults)",
+                if f.kind == crate::analysis::FaultKind::ControllerHung { "hung" } else { "lost" },
                 f.tick
             )
         })
     });
+    // Loss of position is a failure, whatever else went well.
+    let failure = failure.or_else(|| {
+        report
+            .faults
+            .iter()
+            .find(|f| f.kind == crate::analysis::FaultKind::PositionLost)
+            .map(|f| {
+                format!(
+                    "position lost: {} (tick {}; --position-alarm-l {})",
+                    f.detail, f.tick, a.position_alarm_l
+                )
+            })
+    });
+    if let Some(st) = &report.stopped {
+        shared::errln!(
+            "bench run: stopped by a signal after tick {} of {} planned",
+            st.tick,
+            plan.steps
+        );
+    }
     match failure {
         Some(f) => Err(CliError::Failed(f)),
         None => Ok(()),

@@ -415,8 +415,10 @@ impl Logger {
     /// Polls until stopped (see the module doc), then closes the log.
     pub fn run(mut self, stop: &AtomicBool) -> Result<LoggerSummary, LoggerError> {
         let started = Instant::now();
+        shared::heartbeat::install();
         let reason = loop {
             self.poll_once()?;
+            shared::heartbeat::beat();
             if stop.load(Ordering::Relaxed) {
                 break StopReason::Signal;
             }

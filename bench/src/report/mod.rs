@@ -176,6 +176,12 @@ pub struct Report {
     /// The start-up wait for a first valid state, not a fault (`null` if the first state
     /// was accepted): `states_not_valid`, `first_accepted_tick`, `t_s`.
     pub startup: Option<crate::analysis::Startup>,
+    /// The operator's stop (SIGINT/SIGTERM to `bench run`), not a fault: `tick`, `t_s`
+    /// (`null`: the run was not stopped).
+    pub stopped: Option<crate::analysis::faults::Stop>,
+    /// Alarms as a DP console lists them ([`crate::analysis::alarms`]): `alarm`, `tick`,
+    /// `t_s`, `cleared_tick`, `detail`.
+    pub alarms: Vec<crate::analysis::alarms::Alarm>,
     /// Real-time settings (as applied, else as requested in the header).
     pub realtime: RealtimeSettings,
     /// Every miss in period order (not in the JSON).
@@ -242,6 +248,8 @@ impl Report {
             log: a.health,
             faults: a.faults.clone(),
             startup: a.startup,
+            stopped: a.stop,
+            alarms: a.alarms.clone(),
             realtime: h.realtime.clone(),
             misses: m.list.clone(),
             files: Vec::new(),

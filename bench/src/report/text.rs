@@ -229,6 +229,14 @@ fn render_faults(s: &mut String, r: &Report) {
             w.states_not_valid, w.first_accepted_tick, w.t_s
         );
     }
+    if let Some(st) = &r.stopped {
+        let _ = writeln!(
+            s,
+            "stopped by the operator after tick {} ({:.3} s; not a fault)",
+            st.tick, st.t_s
+        );
+    }
+    render_alarms(s, r);
     if r.faults.is_empty() {
         let _ = writeln!(s, "faults: none");
         return;
@@ -254,7 +262,32 @@ fn render_faults(s: &mut String, r: &Report) {
         if let Some(x) = f.end_error_l {
             let _ = write!(s, ", {x:.4} L at the end)");
         }
+        if let Some(d) = f.duration_s {
+            let _ = write!(s, ", {d:.3} s without progress");
+        }
         let _ = writeln!(s, "\n    {}", f.detail);
+    }
+}
+
+/// The alarms section: one line per alarm with its time, or "none".
+fn render_alarms(s: &mut String, r: &Report) {
+    if r.alarms.is_empty() {
+        let _ = writeln!(s, "alarms: none");
+        return;
+    }
+    let _ = writeln!(s, "alarms: {}", r.alarms.len());
+    for a in &r.alarms {
+        let _ = writeln!(
+            s,
+            "  {:<17} t = {:8.3} s, tick {}, {}",
+            a.alarm,
+            a.t_s,
+            a.tick,
+            match a.cleared_tick {
+                Some(c) => format!("cleared at tick {c}"),
+                None => "active at the end".to_string(),
+            }
+        );
     }
 }
 

@@ -107,17 +107,20 @@ impl Proc {
         } else {
             Stderr::File
         };
-        Self::spawn_with(role, args, out, stderr, 0)
+        Self::spawn_with(role, args, out, stderr, 0, None)
     }
 
     /// Spawns `bench <role> <args>` for start number `attempt` (0 first, then restarts),
-    /// with stdout in `out/<role>[.<attempt>].out` and stderr as `stderr` says.
+    /// with stdout in `out/<role>[.<attempt>].out` and stderr as `stderr` says. With
+    /// `heartbeat`, the child inherits that descriptor (its close-on-exec flag cleared
+    /// in the child only) and finds its number in [`shared::heartbeat::ENV`].
     pub fn spawn_with(
         role: &'static str,
         args: &[String],
         out: &Path,
         stderr: Stderr,
         attempt: u32,
+        heartbeat: Option<i32>,
     ) -> std::io::Result<Self> {
         let exe = std::env::current_exe()?;
         let stdout = std::fs::File::create(out.join(output_name(role, attempt, "out")))?;
@@ -133,10 +136,21 @@ impl Proc {
             .stdin(Stdio::null())
             .stdout(stdout)
             .stderr(stderr);
-        // SAFETY: prctl is async-signal-safe and touches only the child's own state.
+        if let Some(fd) = heartbeat {
+            cmd.env(shared::heartbeat::ENV, fd.to_string());
+        } else {
+            cmd.env_remove(shared::heartbeat::ENV);
+        }
+        // SAFETY: prctl and fcntl are async-signal-safe and touch only the child's own
+        // state (its copy of the heartbeat descriptor).
         unsafe {
-            cmd.pre_exec(|| {
+            cmd.pre_exec(move || {
                 libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
+                if let Some(fd) = heartbeat {
+                    if libc::fcntl(fd, libc::F_SETFD, 0) != 0 {
+                        return Err(std::io::Error::last_os_error());
+                    }
+                }
                 Ok(())
             });
         }

@@ -176,6 +176,8 @@ pub struct RunPlan {
     pub procs: Vec<ProcSpec>,
     /// Longest the run may take before the plant is stopped.
     pub budget: Duration,
+    /// A process without progress for this long is hung ([`super::liveness`]).
+    pub hang_limit: Duration,
 }
 
 /// A free UDP port on the loopback, chosen now (bound, read, released).
@@ -503,6 +505,13 @@ impl RunPlan {
         }
         let budget = Duration::from_nanos(period_ns.saturating_mul(steps).saturating_mul(3))
             + Duration::from_secs(60);
+        let hang_limit = match a.hang_timeout_ms {
+            Some(ms) => {
+                check_range("--hang-timeout-ms", ms as f64, 50.0, 600_000.0, false)?;
+                Duration::from_millis(ms)
+            }
+            None => super::liveness::hang_limit(period_ns),
+        };
         Ok(Self {
             instance,
             out,
@@ -515,6 +524,7 @@ impl RunPlan {
             busy_poll: a.busy_poll,
             procs,
             budget,
+            hang_limit,
         })
     }
 

@@ -5,8 +5,27 @@
 //! Every end and restart is appended at once to the run's supervisor record,
 //! `faults.jsonl` in the output folder (one [`SupervisorEvent`] per line, times on
 //! CLOCK_MONOTONIC like the samples'), so that the report can place it among the ticks
-//! ([`crate::analysis::faults`]). A clean exit (code 0) is an end, not a crash: the
-//! controller and the logger exit 0 after the plant's final state.
+//! ([`crate::analysis::faults`]).
+//!
+//! **An end before the run's end is a crash, whatever its exit code.** The controller
+//! and the logger end normally (exit 0) only after the plant's final state; one that
+//! ends before it (exit 0 after a SIGTERM included) is recorded `crashed` and restarted
+//! by its policy. The plant (or sensor bridge) ends the run normally only once it has
+//! run every tick it was asked to; an exit 0 before that (its own SIGTERM) is
+//! [`RunEnd::EndedEarly`]. The supervisor reads both facts from the plant's heartbeat
+//! block ([`shared::heartbeat`] flags).
+//!
+//! **A process that makes no progress is hung** ([`super::liveness`]): its heartbeat
+//! counter has not moved for the hang limit (`--hang-timeout-ms`). The supervisor
+//! records `hung` (with the stall so far) and, when its policy restarts it and a
+//! restart is left, kills it (SIGKILL) and restarts it like a crashed one; otherwise it
+//! records `resumed` (with the stall's length) when the counter moves again. The plant
+//! is never killed (it is the run): its stall is recorded and reported. In lock-step the
+//! plant waits for each command as long as it must, and is not judged.
+//!
+//! **An operator's stop** (SIGINT or SIGTERM to `bench run`, e.g. Ctrl-C to the process
+//! group) is recorded as one `stopped` event (role `operator`); the ends that follow it
+//! are `ended`, never crashes.
 //!
 //! The watch loop polls every [`POLL`]; it is not on any real-time path.
 
@@ -15,7 +34,9 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use super::launcher::{Exit, Proc};
+use super::liveness::{Heartbeat, Verdict, Watch};
 use super::plan::{Restart, Role, RunPlan};
+use shared::heartbeat::{FINAL_PUBLISHED, STEPS_COMPLETE};
 
 /// How often the supervisor looks at its children.
 pub const POLL: Duration = Duration::from_millis(5);
@@ -34,6 +55,12 @@ pub enum EventKind {
     Crashed,
     /// Crashed and will not be restarted (no policy, or restarts used up).
     GaveUp,
+    /// No progress (heartbeat) for the hang limit; `stalled_ms` so far.
+    Hung,
+    /// Progress again after a hang; `stalled_ms` is the stall's length.
+    Resumed,
+    /// An operator's stop signal reached `bench run` (role `operator`).
+    Stopped,
 }
 
 /// One line of the supervisor record.
@@ -56,6 +83,9 @@ pub struct SupervisorEvent {
     /// The back-off waited before this restart (ms).
     #[serde(default)]
     pub backoff_ms: Option<u64>,
+    /// `hung`: ms without progress when declared; `resumed`: the stall's length (ms).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stalled_ms: Option<u64>,
 }
 
 /// Supervisor failures (all before the run proper has started).
@@ -92,8 +122,12 @@ pub enum SupervisorError {
 /// Why the run ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum RunEnd {
-    /// The process that ends the run ended this way.
+    /// The process that ends the run ended this way, after all its ticks (or by a
+    /// signal or failure: see the exit).
     Ended(Exit),
+    /// The process that ends the run exited 0 before it had run all its ticks (e.g.
+    /// its own SIGTERM): a failure.
+    EndedEarly(Exit),
     /// The time budget ran out; the plant was stopped.
     Budget,
     /// A stop signal (SIGINT/SIGTERM) reached the launcher; the plant was stopped.
@@ -131,6 +165,10 @@ struct Slot {
     attempt: u32,
     restart_at: Option<Instant>,
     last: Option<Exit>,
+    heartbeat: Option<Heartbeat>,
+    watch: Watch,
+    /// The watchdog killed this start as hung.
+    killed_hung: bool,
 }
 
 /// Runs a plan: [`Supervisor::start_support`], [`Supervisor::start_main`],
@@ -141,6 +179,8 @@ pub struct Supervisor<'a> {
     events: Vec<SupervisorEvent>,
     record: std::fs::File,
     record_path: PathBuf,
+    /// The index of the process that ends the run.
+    main: Option<usize>,
 }
 
 impl<'a> Supervisor<'a> {
@@ -160,6 +200,9 @@ impl<'a> Supervisor<'a> {
                 attempt: 0,
                 restart_at: None,
                 last: None,
+                heartbeat: None,
+                watch: Watch::new(plan.hang_limit),
+                killed_hung: false,
             })
             .collect();
         Ok(Self {
@@ -168,10 +211,22 @@ impl<'a> Supervisor<'a> {
             events: Vec::new(),
             record,
             record_path,
+            main: plan.procs.iter().position(|p| p.ends_run),
         })
     }
 
     fn note(&mut self, i: usize, event: EventKind, exit: Option<Exit>, backoff: Option<Duration>) {
+        self.note_with(i, event, exit.map(|x| x.to_string()), backoff, None);
+    }
+
+    fn note_with(
+        &mut self,
+        i: usize,
+        event: EventKind,
+        exit: Option<String>,
+        backoff: Option<Duration>,
+        stalled: Option<Duration>,
+    ) {
         let slot = &self.slots[i];
         let e = SupervisorEvent {
             t_ns: shared::clock::monotonic_ns(),
@@ -179,9 +234,14 @@ impl<'a> Supervisor<'a> {
             event,
             attempt: slot.attempt,
             pid: slot.proc.as_ref().map(Proc::pid),
-            exit: exit.map(|x| x.to_string()),
+            exit,
             backoff_ms: backoff.map(|d| d.as_millis() as u64),
+            stalled_ms: stalled.map(|d| d.as_millis() as u64),
         };
+        self.write(e);
+    }
+
+    fn write(&mut self, e: SupervisorEvent) {
         // The record is evidence, not control: a failed write is reported, never fatal.
         if let Ok(line) = serde_json::to_string(&e) {
             if let Err(err) = writeln!(self.record, "{line}") {
@@ -197,18 +257,33 @@ impl<'a> Supervisor<'a> {
     fn spawn(&mut self, i: usize, backoff: Option<Duration>) -> Result<(), SupervisorError> {
         let spec = &self.plan.procs[i];
         let attempt = self.slots[i].attempt;
+        // Without a block (memfd refused) the process runs unwatched, as before.
+        let heartbeat = match Heartbeat::new() {
+            Ok(h) => Some(h),
+            Err(e) => {
+                shared::errln!(
+                    "bench run: no heartbeat for the {}: {e}; it is not watched for hangs",
+                    spec.role
+                );
+                None
+            }
+        };
         let p = Proc::spawn_with(
             spec.role.name(),
             &spec.args_for(attempt),
             &self.plan.out,
             spec.stderr,
             attempt,
+            heartbeat.as_ref().map(Heartbeat::fd),
         )
         .map_err(|source| SupervisorError::Spawn {
             role: spec.role,
             source,
         })?;
         self.slots[i].proc = Some(p);
+        self.slots[i].heartbeat = heartbeat;
+        self.slots[i].watch = Watch::new(self.plan.hang_limit);
+        self.slots[i].killed_hung = false;
         self.note(i, EventKind::Started, None, backoff);
         Ok(())
     }
@@ -277,13 +352,23 @@ impl<'a> Supervisor<'a> {
         let deadline = Instant::now() + self.plan.budget;
         let end = loop {
             if shared::rt::stop::requested() {
+                self.write(SupervisorEvent {
+                    t_ns: shared::clock::monotonic_ns(),
+                    role: "operator".into(),
+                    event: EventKind::Stopped,
+                    attempt: 0,
+                    pid: None,
+                    exit: None,
+                    backoff_ms: None,
+                    stalled_ms: None,
+                });
                 break RunEnd::Stopped;
             }
             if Instant::now() >= deadline {
                 break RunEnd::Budget;
             }
-            if let Some(e) = self.watch() {
-                break RunEnd::Ended(e);
+            if let Some(end) = self.watch() {
+                break end;
             }
             std::thread::sleep(POLL);
         };
@@ -310,7 +395,8 @@ impl<'a> Supervisor<'a> {
             let was_running = self.slots[i].last.is_none();
             self.slots[i].last = Some(e);
             if was_running {
-                let kind = if e.success() {
+                // After an operator's stop every end is part of the stop.
+                let kind = if e.success() || end == RunEnd::Stopped {
                     EventKind::Ended
                 } else {
                     EventKind::Crashed
@@ -332,8 +418,63 @@ impl<'a> Supervisor<'a> {
         }
     }
 
-    /// One look at every process; `Some(exit)` when the main process has ended.
-    fn watch(&mut self) -> Option<Exit> {
+    /// Whether the process that ends the run has published its final state (no
+    /// heartbeat block: assumed, as before the watchdog).
+    fn main_final(&self) -> bool {
+        self.main
+            .and_then(|m| self.slots[m].heartbeat.as_ref())
+            .is_none_or(|h| h.has(FINAL_PUBLISHED))
+    }
+
+    /// The watchdog's look at start `i`: records a hang and its end; kills a hung
+    /// process whose policy will restart it.
+    fn look(&mut self, i: usize, now: Instant) {
+        let Some(beats) = self.slots[i].heartbeat.as_ref().map(Heartbeat::beats) else {
+            return;
+        };
+        let spec = &self.plan.procs[i];
+        // A lock-step plant waits for each command as long as it takes.
+        if spec.ends_run && self.plan.period_ns == 0 {
+            return;
+        }
+        match self.slots[i].watch.look(beats, now) {
+            Verdict::Alive => {}
+            Verdict::Hung(quiet) => {
+                self.note_with(i, EventKind::Hung, None, None, Some(quiet));
+                let pid = self.slots[i].proc.as_ref().map_or(0, Proc::pid);
+                let restartable = matches!(spec.restart,
+                    Restart::OnCrash(b) if self.slots[i].attempt < b.max_restarts);
+                if restartable && !spec.ends_run {
+                    shared::errln!(
+                        "bench run: the {} (pid {pid}) made no progress for {} ms: hung; killed, to be restarted",
+                        spec.role,
+                        quiet.as_millis()
+                    );
+                    self.slots[i].killed_hung = true;
+                    if let Some(p) = self.slots[i].proc.as_mut() {
+                        p.signal(libc::SIGKILL);
+                    }
+                } else {
+                    shared::errln!(
+                        "bench run: the {} (pid {pid}) made no progress for {} ms: hung",
+                        spec.role,
+                        quiet.as_millis()
+                    );
+                }
+            }
+            Verdict::Resumed(stall) => {
+                self.note_with(i, EventKind::Resumed, None, None, Some(stall));
+                shared::errln!(
+                    "bench run: the {} progresses again after {} ms",
+                    spec.role,
+                    stall.as_millis()
+                );
+            }
+        }
+    }
+
+    /// One look at every process; `Some(end)` when the main process has ended.
+    fn watch(&mut self) -> Option<RunEnd> {
         let now = Instant::now();
         for i in 0..self.slots.len() {
             let spec = &self.plan.procs[i];
@@ -355,26 +496,53 @@ impl<'a> Supervisor<'a> {
                 continue;
             }
             let Some(e) = self.slots[i].proc.as_mut().and_then(Proc::try_exit) else {
+                self.look(i, now);
                 continue;
             };
             if spec.ends_run {
                 self.slots[i].last = Some(e);
+                let complete = self.slots[i]
+                    .heartbeat
+                    .as_ref()
+                    .is_none_or(|h| h.has(STEPS_COMPLETE));
+                if e.success() && !complete {
+                    self.note_with(
+                        i,
+                        EventKind::Crashed,
+                        Some(format!("{e} before its planned ticks")),
+                        None,
+                        None,
+                    );
+                    return Some(RunEnd::EndedEarly(e));
+                }
                 let kind = if e.success() {
                     EventKind::Ended
                 } else {
                     EventKind::Crashed
                 };
                 self.note(i, kind, Some(e), None);
-                return Some(e);
+                return Some(RunEnd::Ended(e));
             }
-            if e.success() {
+            // An operator's stop reaches every process of the group at once: the ends
+            // it causes are the stop's, seen at the supervisor's next turn.
+            if shared::rt::stop::requested() {
+                return None;
+            }
+            if e.success() && self.main_final() {
                 self.slots[i].last = Some(e);
                 self.note(i, EventKind::Ended, Some(e), None);
                 continue;
             }
-            self.note(i, EventKind::Crashed, Some(e), None);
+            let why = if self.slots[i].killed_hung {
+                format!("{e}: killed by the supervisor, hung")
+            } else if e.success() {
+                format!("{e} before the plant's final state")
+            } else {
+                e.to_string()
+            };
+            self.note_with(i, EventKind::Crashed, Some(why.clone()), None, None);
             shared::errln!(
-                "bench run: the {} ended by {e} (pid {})",
+                "bench run: the {} ended by {why} (pid {})",
                 spec.role,
                 self.slots[i].proc.as_ref().map(Proc::pid).unwrap_or(0)
             );
@@ -383,10 +551,11 @@ impl<'a> Supervisor<'a> {
                     let delay = b.delay(self.slots[i].attempt + 1);
                     self.slots[i].restart_at = Some(now + delay);
                     self.slots[i].proc = None;
+                    self.slots[i].heartbeat = None;
                 }
                 _ => {
                     self.slots[i].last = Some(e);
-                    self.note(i, EventKind::GaveUp, Some(e), None);
+                    self.note_with(i, EventKind::GaveUp, Some(why), None, None);
                 }
             }
         }
@@ -434,6 +603,7 @@ mod tests {
             pid: Some(7),
             exit: Some(Exit::Signal(libc::SIGKILL).to_string()),
             backoff_ms: None,
+            stalled_ms: None,
         };
         let line = serde_json::to_string(&e).unwrap();
         std::fs::write(&p, format!("{line}\nnot json\n\n")).unwrap();

@@ -181,6 +181,7 @@ where
     let mut schedule: Option<Schedule> = None;
     let mut k: u64 = 0;
     let mut last_progress = clock.now_ns();
+    shared::heartbeat::install();
     loop {
         let fin = k >= total || (settings.stop)();
         // 1. Plan and sleep.
@@ -216,6 +217,12 @@ where
         };
         sample.consecutive_misses = consecutive;
         if fin {
+            // The supervisor reads these: a support process ending after the final state
+            // ends normally; a plant that ends without STEPS_COMPLETE ended early.
+            if k >= total {
+                shared::heartbeat::set_flag(shared::heartbeat::STEPS_COMPLETE);
+            }
+            shared::heartbeat::set_flag(shared::heartbeat::FINAL_PUBLISHED);
             sample.t_pub_ns = clock.now_ns();
             port.publish_state(&sample)?;
             break;
@@ -276,6 +283,7 @@ where
         });
         sum.ticks += 1;
         sum.skipped_periods += slot.skipped_before;
+        shared::heartbeat::beat();
         if k == 0 && !lockstep {
             schedule = Some(Schedule::new(clock.now_ns(), period_ns));
         }
