@@ -88,10 +88,20 @@ pub fn summary(o: &Output) -> serde_json::Value {
 /// Starts `bench logger` on `inst` writing `out/run.dplog` (with an empty header) and
 /// waits up to 10 s until it has created the log, i.e. until it is subscribed.
 pub fn start_logger(inst: &str, out: &Path, rate_hz: &str) -> (Child, PathBuf) {
+    start_logger_with(inst, out, rate_hz, spawn)
+}
+
+/// [`start_logger`], spawned by `spawn_fn` (e.g. with its output on `/dev/full`).
+pub fn start_logger_with(
+    inst: &str,
+    out: &Path,
+    rate_hz: &str,
+    spawn_fn: fn(&[&str]) -> Child,
+) -> (Child, PathBuf) {
     let log = out.join("run.dplog");
     let header = out.join("header.json");
     std::fs::write(&header, "{}").expect("header");
-    let logger = spawn(&[
+    let logger = spawn_fn(&[
         "logger",
         "--instance",
         inst,
@@ -102,9 +112,110 @@ pub fn start_logger(inst: &str, out: &Path, rate_hz: &str) -> (Child, PathBuf) {
         "--rate-hz",
         rate_hz,
     ]);
+    wait_for_file(&log, Duration::from_secs(10));
+    (logger, log)
+}
+
+/// Waits up to `limit` for `p` to exist; whether it does.
+pub fn wait_for_file(p: &Path, limit: Duration) -> bool {
     let t = Instant::now();
-    while !log.exists() && t.elapsed() < Duration::from_secs(10) {
+    while !p.exists() && t.elapsed() < limit {
         std::thread::sleep(Duration::from_millis(10));
     }
-    (logger, log)
+    p.exists()
+}
+
+/// Waits up to `limit` for `child` (killing it then) and returns its exit code (`None`
+/// for a signal).
+pub fn exit_code(mut child: Child, limit: Duration) -> Option<i32> {
+    let start = Instant::now();
+    loop {
+        if let Ok(Some(s)) = child.try_wait() {
+            return s.code();
+        }
+        if start.elapsed() > limit {
+            let _ = child.kill();
+            return child.wait().ok().and_then(|s| s.code());
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+/// `bench run` on dp-calm for `steps` ticks at `hz` into `out` on a fresh instance, with
+/// the JSON report and `extra` arguments; its output.
+pub fn bench_run(out: &Path, tag: &str, hz: &str, steps: &str, extra: &[&str]) -> Output {
+    let inst = instance(tag);
+    let mut args = vec![
+        "run",
+        "--scenario",
+        "dp-calm",
+        "--steps",
+        steps,
+        "--rate-hz",
+        hz,
+        "--out",
+        out.to_str().unwrap_or("."),
+        "--instance",
+        &inst,
+        "--json",
+    ];
+    args.extend_from_slice(extra);
+    run(&args)
+}
+
+/// The pid of the running `role` from the supervisor's record in `out` (its newest
+/// start), waiting up to 20 s for it to appear.
+pub fn pid_of(out: &Path, role: &str) -> i32 {
+    let t = Instant::now();
+    while t.elapsed() < Duration::from_secs(20) {
+        let (events, _) = bench::run::supervisor::read_record(&out.join("faults.jsonl"));
+        if let Some(e) = events
+            .iter()
+            .rev()
+            .find(|e| e.role == role && e.event == bench::run::supervisor::EventKind::Started)
+        {
+            return e.pid.unwrap_or(0) as i32;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    panic!("no {role} start in {}", out.display());
+}
+
+/// Sends `sig` to `pid` (read from the supervisor's record).
+pub fn signal(pid: i32, sig: i32) {
+    assert!(pid > 0);
+    // SAFETY: kill with a pid the test read from the supervisor's record.
+    unsafe {
+        libc::kill(pid, sig);
+    }
+}
+
+/// The report's faults of `kind`.
+pub fn faults_of<'a>(j: &'a serde_json::Value, kind: &str) -> Vec<&'a serde_json::Value> {
+    j["faults"]
+        .as_array()
+        .map(|a| a.iter().filter(|f| f["kind"] == kind).collect())
+        .unwrap_or_default()
+}
+
+/// The plant's summary (the last line of `plant.out`).
+pub fn plant_summary(out: &Path) -> serde_json::Value {
+    let s = std::fs::read_to_string(out.join("plant.out")).unwrap_or_default();
+    serde_json::from_str(s.lines().last().unwrap_or("")).unwrap_or_default()
+}
+
+/// Waits until the run's live log holds a state of tick `tick` or later (the process
+/// start can take seconds on a loaded machine, so a wall-clock sleep does not say where
+/// the loop is).
+pub fn wait_for_tick(out: &Path, tick: u64) {
+    let t = Instant::now();
+    while t.elapsed() < Duration::from_secs(60) {
+        if let Ok(l) = bench::recorder::read_log(&out.join("run.dplog")) {
+            if l.states.last().is_some_and(|s| s.seq >= tick) {
+                return;
+            }
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    panic!("the run in {} never reached tick {tick}", out.display());
 }

@@ -7,9 +7,9 @@ mod common;
 use std::fs::{File, OpenOptions};
 use std::path::Path;
 use std::process::{Child, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-use common::{out_dir, text};
+use common::{exit_code, out_dir, text};
 
 /// `/dev/full`: every write to it fails with ENOSPC, as a file on a full disk does.
 fn dev_full() -> File {
@@ -30,29 +30,6 @@ fn spawn_on_full(args: &[&str]) -> Child {
         .expect("spawn")
 }
 
-/// Waits up to `limit` for `child` (killing it then) and returns its exit code.
-fn exit_code(mut child: Child, limit: Duration) -> Option<i32> {
-    let start = Instant::now();
-    loop {
-        if let Ok(Some(s)) = child.try_wait() {
-            return s.code();
-        }
-        if start.elapsed() > limit {
-            let _ = child.kill();
-            return child.wait().ok().and_then(|s| s.code());
-        }
-        std::thread::sleep(Duration::from_millis(10));
-    }
-}
-
-/// Waits up to 10 s for `p` to exist.
-fn wait_for_file(p: &Path) {
-    let t = Instant::now();
-    while !p.exists() && t.elapsed() < Duration::from_secs(10) {
-        std::thread::sleep(Duration::from_millis(10));
-    }
-}
-
 /// Logger, controller and plant run a whole short run with stdout and stderr on
 /// `/dev/full` (a disk that is full): each ends with exit 0 and the log holds every
 /// tick. Catches a control process that prints with `println!`/`eprintln!`, which
@@ -62,21 +39,7 @@ fn wait_for_file(p: &Path) {
 fn a_full_disk_under_stdout_and_stderr_stops_no_control_process() {
     let out = out_dir("dev-full");
     let inst = common::instance("dev-full");
-    let log = out.join("run.dplog");
-    let header = out.join("header.json");
-    std::fs::write(&header, "{}").expect("header");
-    let logger = spawn_on_full(&[
-        "logger",
-        "--instance",
-        &inst,
-        "--out",
-        log.to_str().unwrap_or(""),
-        "--header",
-        header.to_str().unwrap_or(""),
-        "--rate-hz",
-        "100",
-    ]);
-    wait_for_file(&log);
+    let (logger, log) = common::start_logger_with(&inst, &out, "100", spawn_on_full);
     let controller = spawn_on_full(&[
         "controller",
         "run",
@@ -111,24 +74,9 @@ fn a_full_disk_under_stdout_and_stderr_stops_no_control_process() {
     assert!(!run.truncated, "the log was closed cleanly");
 }
 
-/// Runs `bench run` for `steps` ticks at 100 Hz into `out` on a fresh instance, with
-/// the JSON report; returns the report.
+/// `bench run` for `steps` ticks at 100 Hz into `out`; its JSON report.
 fn bench_run(out: &Path, tag: &str, steps: &str) -> serde_json::Value {
-    let inst = common::instance(tag);
-    let o = common::run(&[
-        "run",
-        "--scenario",
-        "dp-calm",
-        "--steps",
-        steps,
-        "--rate-hz",
-        "100",
-        "--out",
-        out.to_str().unwrap_or("."),
-        "--instance",
-        &inst,
-        "--json",
-    ]);
+    let o = common::bench_run(out, tag, "100", steps, &[]);
     assert!(o.status.success(), "{}", common::text(&o));
     common::json_of(&o)
 }
@@ -226,7 +174,7 @@ fn a_run_on_a_busy_instance_is_refused_before_any_child_starts() {
     ]);
     // The first run's logger is subscribed once the log exists; then its controller
     // and plant start.
-    wait_for_file(&first_out.join("run.dplog"));
+    common::wait_for_file(&first_out.join("run.dplog"), Duration::from_secs(10));
     let second = common::run(&[
         "run",
         "--steps",

@@ -37,7 +37,7 @@ pub struct Alarm {
 }
 
 /// The alarms of a run, by tick: one per fault of an alarmed kind, and one per excursion
-/// of `station_error` (seq, L) beyond `warning_l`; `wake_s` gives a tick's time.
+/// of `station_error` (seq, L) beyond `warning_l`; `t_of` gives a tick's time (s).
 pub fn derive(
     faults: &[Fault],
     station_error: &[(u64, f64)],
@@ -74,7 +74,10 @@ pub fn derive(
                 i += 1;
                 continue;
             }
-            let j = e[i..].iter().position(|&(_, d)| d <= warning_l).map(|n| i + n);
+            let j = e[i..]
+                .iter()
+                .position(|&(_, d)| d <= warning_l)
+                .map(|n| i + n);
             let max = e[i..j.unwrap_or(e.len())]
                 .iter()
                 .map(|&(_, d)| d)

@@ -469,9 +469,9 @@ fn process_events(tl: &Timeline, out: &mut Vec<Fault>) {
                     ),
                 );
                 f.detected_after_ticks = Some(seen.saturating_sub(k));
-                let killed = later.iter().find(|x| {
-                    x.role == "controller" && x.pid == e.pid && killed_as_hung(x)
-                });
+                let killed = later
+                    .iter()
+                    .find(|x| x.role == "controller" && x.pid == e.pid && killed_as_hung(x));
                 match (killed, resumed()) {
                     (Some(_), _) => {
                         f.detail += "; killed";
@@ -549,7 +549,11 @@ fn process_events(tl: &Timeline, out: &mut Vec<Fault>) {
                 match resumed() {
                     Some(r) => {
                         let len = r.stalled_ms.unwrap_or(0);
-                        let back = tl.ticks.iter().find(|t| t.wake_ns >= r.t_ns.saturating_sub(5_000_000).max(e.t_ns)).map(|t| t.seq);
+                        let back = tl
+                            .ticks
+                            .iter()
+                            .find(|t| t.wake_ns >= r.t_ns.saturating_sub(5_000_000).max(e.t_ns))
+                            .map(|t| t.seq);
                         f.detail += &format!("; ticking again after {len} ms");
                         if let Some(b) = back {
                             f.detail += &format!(" (tick {b})");
@@ -696,10 +700,7 @@ fn position_lost(tl: &Timeline, rules: &FaultRules, out: &mut Vec<Fault>) {
             continue;
         }
         let (first, _) = e[i];
-        let j = e[i..]
-            .iter()
-            .position(|&(_, d)| d <= limit)
-            .map(|n| i + n);
+        let j = e[i..].iter().position(|&(_, d)| d <= limit).map(|n| i + n);
         let max = e[i..j.unwrap_or(e.len())]
             .iter()
             .map(|&(_, d)| d)
@@ -732,7 +733,12 @@ fn absent_runs(tl: &Timeline, rules: &FaultRules, out: &mut Vec<Fault>) {
     // Outages already explained, as tick (seq) ranges.
     let mut known: Vec<(u64, u64)> = out
         .iter()
-        .filter(|f| matches!(f.kind, FaultKind::ControllerLost | FaultKind::ControllerHung))
+        .filter(|f| {
+            matches!(
+                f.kind,
+                FaultKind::ControllerLost | FaultKind::ControllerHung
+            )
+        })
         .map(|f| {
             (
                 f.tick,
@@ -865,6 +871,28 @@ fn rejection_episodes(
 }
 
 fn overload(tl: &Timeline, rules: &FaultRules, out: &mut Vec<Fault>) {
+    // Misses inside a controller outage (lost or hung, until automatic control again)
+    // are that fault's, not the machine's: a SIGSTOPped controller is still "running",
+    // so its misses read as late wake-ups.
+    let outages: Vec<(u64, u64)> = out
+        .iter()
+        .filter(|f| {
+            matches!(
+                f.kind,
+                FaultKind::ControllerLost | FaultKind::ControllerHung
+            )
+        })
+        .map(|f| {
+            (
+                f.tick,
+                f.recovered_after_ticks.map_or(u64::MAX, |r| f.tick + r),
+            )
+        })
+        .collect();
+    let in_outage = |m: &Miss| {
+        m.seq
+            .is_some_and(|s| outages.iter().any(|&(a, b)| s >= a && s <= b))
+    };
     // (first period, last period, first tick seq, misses per cause)
     type Cluster = (u64, u64, Option<u64>, BTreeMap<String, u64>);
     let mut clusters: Vec<Cluster> = Vec::new();
@@ -872,7 +900,7 @@ fn overload(tl: &Timeline, rules: &FaultRules, out: &mut Vec<Fault>) {
         .input
         .misses
         .iter()
-        .filter(|m| m.cause != Cause::ControllerAbsent)
+        .filter(|m| m.cause != Cause::ControllerAbsent && !in_outage(m))
     {
         let last = m.period + m.count - 1;
         match clusters.last_mut() {
@@ -1328,7 +1356,11 @@ mod tests {
     fn a_hung_controller_killed_by_the_watchdog_is_one_hang() {
         let log = controller_gap();
         let events = [
-            with_stall(ev(due(34) + 500_000, "controller", EventKind::Hung, 0), 100, None),
+            with_stall(
+                ev(due(34) + 500_000, "controller", EventKind::Hung, 0),
+                100,
+                None,
+            ),
             with_stall(
                 ev(due(34) + 600_000, "controller", EventKind::Crashed, 0),
                 0,
@@ -1368,8 +1400,16 @@ mod tests {
             t.wake_ns += 3_000_000_000;
         }
         let events = [
-            with_stall(ev(due(50) + 101_000_000, "plant", EventKind::Hung, 0), 100, None),
-            with_stall(ev(due(51) + 3_000_000_000, "plant", EventKind::Resumed, 0), 3_000, None),
+            with_stall(
+                ev(due(50) + 101_000_000, "plant", EventKind::Hung, 0),
+                100,
+                None,
+            ),
+            with_stall(
+                ev(due(51) + 3_000_000_000, "plant", EventKind::Resumed, 0),
+                3_000,
+                None,
+            ),
         ];
         let f = faults_of(&log, &events);
         assert_eq!(f.len(), 1, "{f:#?}");
@@ -1390,7 +1430,11 @@ mod tests {
         let mut crashed = ev(due(61), "plant", EventKind::Crashed, 0);
         crashed.exit = Some("signal 2 (SIGINT)".into());
         let events = [stop.clone(), crashed];
-        assert_eq!(faults_of(&log, &events), vec![], "no End, no final: still a stop");
+        assert_eq!(
+            faults_of(&log, &events),
+            vec![],
+            "no End, no final: still a stop"
+        );
         let a = analyse_with(&log, &events);
         assert_eq!(a.stop.map(|s| s.tick), Some(60));
         let mut early = controller_gap();
@@ -1432,6 +1476,34 @@ mod tests {
             },
         );
         assert!(a.faults.iter().all(|f| f.kind != FaultKind::PositionLost));
+    }
+
+    /// Catches station figures and the position alarm computed from a state the
+    /// controller rejected (an injected 1000 m jump made the hold max the jump, a NaN
+    /// made the hold RMS NaN, and would now raise a `position_lost`).
+    #[test]
+    fn rejected_states_are_left_out_of_the_station_figures() {
+        let mut log = controller_gap();
+        let t = shared::Scenario::builtin("dp-calm").unwrap().target;
+        for s in &mut log.states {
+            s.x = t.x * 160.93;
+        }
+        log.states[80].x += 1000.0;
+        log.states[90].y = f64::NAN;
+        timing(&mut log, 80).rejection = rejection::IMPLAUSIBLE_JUMP;
+        timing(&mut log, 90).rejection = rejection::NON_FINITE;
+        let a = analyse_with(&log, &[]);
+        assert_eq!(a.states_rejected, 2);
+        assert!(
+            a.faults.iter().all(|f| f.kind != FaultKind::PositionLost),
+            "{:#?}",
+            a.faults
+        );
+        let q = a.control.expect("figures");
+        assert!(
+            q.hold_rms_pos_err_l.is_finite() && q.hold_max_pos_err_l < 0.01,
+            "{q:?}"
+        );
     }
 
     /// Catches a clean run reporting faults.

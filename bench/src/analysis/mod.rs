@@ -86,6 +86,8 @@ pub struct Analysis {
     pub stop: Option<faults::Stop>,
     /// The alarms a DP console would have shown ([`alarms`]).
     pub alarms: Vec<alarms::Alarm>,
+    /// Logged states left out of the station figures: the controller rejected them.
+    pub states_rejected: u64,
     /// Things the reader should know.
     pub warnings: Vec<String>,
 }
@@ -272,6 +274,28 @@ pub fn analyse_run(
         warnings.push(format!("no station-keeping figures: {e}"));
     }
     let vessel = station::vessel_of(log);
+    // Station figures (and the position alarm) from the states the controller accepted:
+    // a state whose seq it rejected (non-finite, out of range, a jump, out of sequence,
+    // no valid fix, reference lost) is no position of the ship. States never answered
+    // (no timing record) are the plant's own and count.
+    let mut rejected_seqs: Vec<u64> = timings
+        .iter()
+        .filter(|t| t.rejection != shared::sample::rejection::NONE)
+        .map(|t| t.seq)
+        .collect();
+    rejected_seqs.sort_unstable();
+    rejected_seqs.dedup();
+    let all_states = states.len();
+    let states: Vec<_> = states
+        .into_iter()
+        .filter(|s| rejected_seqs.binary_search(&s.seq).is_err())
+        .collect();
+    let states_rejected = (all_states - states.len()) as u64;
+    if states_rejected > 0 {
+        warnings.push(format!(
+            "{states_rejected} logged states the controller rejected are left out of the              station-keeping figures (they are no loss of the logger's)"
+        ));
+    }
     let steps = station::steps_of(&states, &vessel);
     let control = scenario.as_ref().ok().map(|s| station::quality(&steps, s));
     let station_error = scenario
@@ -318,6 +342,7 @@ pub fn analyse_run(
         startup,
         stop,
         alarms,
+        states_rejected,
         warnings,
     }
 }

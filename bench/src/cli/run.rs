@@ -240,15 +240,16 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
                 && f.recovered_after_ticks.is_none()
         })
     });
-    let failure = failure.or_else(|| {
-        never.map(|f| {
-            format!(
+    let failure =
+        failure.or_else(|| {
+            never.map(|f| {
+                format!(
                 "the controller was {} at tick {} and automatic control never resumed (see faults)",
                 if f.kind == crate::analysis::FaultKind::ControllerHung { "hung" } else { "lost" },
                 f.tick
             )
-        })
-    });
+            })
+        });
     // Loss of position is a failure, whatever else went well.
     let failure = failure.or_else(|| {
         report

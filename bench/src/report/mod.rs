@@ -159,6 +159,9 @@ pub struct Report {
     pub control: Option<Quality>,
     /// What `control` was computed on: `logged states` or `vessel truth (truth.csv)`.
     pub control_source: String,
+    /// Logged states left out of `control`: the controller rejected them (counted here,
+    /// never as the logger's losses).
+    pub control_states_rejected: u64,
     /// A bridge run: the same figures on the states the controller saw (the bridge's).
     pub control_measured: Option<Quality>,
     /// A bridge run: the NMEA link latency (ns), one way, from the vessel's send
@@ -241,7 +244,8 @@ impl Report {
                 .map(|(n, h)| (n.to_string(), LatencyStats::of(h)))
                 .collect(),
             control: a.control,
-            control_source: "logged states".to_string(),
+            control_source: "logged states the controller accepted".to_string(),
+            control_states_rejected: a.states_rejected,
             control_measured: None,
             nmea_link_ns: None,
             bridge: None,

@@ -184,10 +184,17 @@ mod tests {
         let t0 = Instant::now();
         let ms = |n: u64| t0 + Duration::from_millis(n);
         let mut w = Watch::new(Duration::from_millis(100));
-        assert_eq!(w.look(0, ms(5_000)), Verdict::Alive, "not before a first beat");
+        assert_eq!(
+            w.look(0, ms(5_000)),
+            Verdict::Alive,
+            "not before a first beat"
+        );
         assert_eq!(w.look(1, ms(5_000)), Verdict::Alive);
         assert_eq!(w.look(1, ms(5_099)), Verdict::Alive);
-        assert_eq!(w.look(1, ms(5_100)), Verdict::Hung(Duration::from_millis(100)));
+        assert_eq!(
+            w.look(1, ms(5_100)),
+            Verdict::Hung(Duration::from_millis(100))
+        );
         assert!(w.hung());
         assert_eq!(w.look(1, ms(5_900)), Verdict::Alive, "reported once");
         assert_eq!(

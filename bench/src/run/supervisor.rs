@@ -433,8 +433,9 @@ impl<'a> Supervisor<'a> {
             return;
         };
         let spec = &self.plan.procs[i];
-        // A lock-step plant waits for each command as long as it takes.
-        if spec.ends_run && self.plan.period_ns == 0 {
+        // A lock-step plant waits for each command as long as it takes; after the final
+        // state every process is winding down (summaries, files), no longer looping.
+        if (spec.ends_run && self.plan.period_ns == 0) || self.main_final() {
             return;
         }
         match self.slots[i].watch.look(beats, now) {
