@@ -714,6 +714,29 @@ mod tests {
         assert_eq!(p.spec(Role::Plant).unwrap().restart, Restart::Never);
     }
 
+    /// Catches a hang limit that ignores `--hang-timeout-ms`, accepts one so short a
+    /// healthy controller (idle wake-up 20 ms) would be killed, or a default that is not
+    /// five periods with a 100 ms floor.
+    #[test]
+    fn the_hang_limit_is_settable_and_defaults_to_five_periods() {
+        assert_eq!(
+            plan(&["--rate-hz", "200"]).unwrap().hang_limit,
+            Duration::from_millis(100)
+        );
+        assert_eq!(
+            plan(&["--rate-hz", "10"]).unwrap().hang_limit,
+            Duration::from_millis(500)
+        );
+        assert_eq!(
+            plan(&["--hang-timeout-ms", "250"]).unwrap().hang_limit,
+            Duration::from_millis(250)
+        );
+        assert!(matches!(
+            plan(&["--hang-timeout-ms", "10"]),
+            Err(CliError::BadInput(e)) if e.contains("--hang-timeout-ms")
+        ));
+    }
+
     /// Catches a back-off that does not grow, overflows, or exceeds its cap.
     #[test]
     fn backoff_doubles_up_to_its_cap() {
