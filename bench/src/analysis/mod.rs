@@ -9,10 +9,12 @@
 //! * [`station`]: station-keeping quality from the logged states.
 //! * [`truth`]: the simulated NMEA vessel's true states (hold figures of a bridge run).
 //! * [`faults`]: what failed and when, how soon it was detected and recovered from.
+//! * [`alarms`]: the alarms a DP console would have shown, with their times.
 //!
 //! The writers of `report.json`, the `.hgrm` and `.hlog` files, the SVGs and the text
 //! summary live in [`crate::report`].
 
+pub mod alarms;
 pub mod faults;
 #[cfg(test)]
 pub(crate) mod fixture;
@@ -40,6 +42,8 @@ use shared::{CommandSample, TickSample, TimingSample};
 pub struct Settings {
     /// Stage budgets as shares of the deadline offset.
     pub budgets: Budgets,
+    /// Thresholds of the fault derivation (the position alarm limit among them).
+    pub faults: FaultRules,
 }
 
 /// The deadline as the run defined it.
@@ -78,6 +82,12 @@ pub struct Analysis {
     pub faults: Vec<Fault>,
     /// The start-up wait for a first valid state (not a fault), if there was one.
     pub startup: Option<Startup>,
+    /// The operator's stop of the run (not a fault), if there was one.
+    pub stop: Option<faults::Stop>,
+    /// The alarms a DP console would have shown ([`alarms`]).
+    pub alarms: Vec<alarms::Alarm>,
+    /// Logged states left out of the station figures: the controller rejected them.
+    pub states_rejected: u64,
     /// Things the reader should know.
     pub warnings: Vec<String>,
 }
@@ -264,6 +274,28 @@ pub fn analyse_run(
         warnings.push(format!("no station-keeping figures: {e}"));
     }
     let vessel = station::vessel_of(log);
+    // Station figures (and the position alarm) from the states the controller accepted:
+    // a state whose seq it rejected (non-finite, out of range, a jump, out of sequence,
+    // no valid fix, reference lost) is no position of the ship. States never answered
+    // (no timing record) are the plant's own and count.
+    let mut rejected_seqs: Vec<u64> = timings
+        .iter()
+        .filter(|t| t.rejection != shared::sample::rejection::NONE)
+        .map(|t| t.seq)
+        .collect();
+    rejected_seqs.sort_unstable();
+    rejected_seqs.dedup();
+    let all_states = states.len();
+    let states: Vec<_> = states
+        .into_iter()
+        .filter(|s| rejected_seqs.binary_search(&s.seq).is_err())
+        .collect();
+    let states_rejected = (all_states - states.len()) as u64;
+    if states_rejected > 0 {
+        warnings.push(format!(
+            "{states_rejected} logged states the controller rejected are left out of the              station-keeping figures (they are no loss of the logger's)"
+        ));
+    }
     let steps = station::steps_of(&states, &vessel);
     let control = scenario.as_ref().ok().map(|s| station::quality(&steps, s));
     let station_error = scenario
@@ -285,7 +317,18 @@ pub fn analyse_run(
             .iter()
             .any(|s| s.flags & shared::sample::state_flags::FINAL != 0),
     };
-    let (faults, startup) = faults::derive(&fault_input, &FaultRules::default());
+    let (faults, startup) = faults::derive(&fault_input, &settings.faults);
+    let stop = faults::operator_stop(&fault_input);
+    let wake_of = |seq: u64| {
+        j.tick(seq)
+            .map_or(f64::NAN, |t| t.wake_ns.saturating_sub(origin) as f64 / 1e9)
+    };
+    let alarms = alarms::derive(
+        &faults,
+        &station_error,
+        settings.faults.position_alarm_l * (alarms::POSITION_WARNING_L / alarms::POSITION_ALARM_L),
+        &wake_of,
+    );
     Analysis {
         deadline,
         ticks: ticks.len() as u64,
@@ -297,6 +340,9 @@ pub fn analyse_run(
         control,
         faults,
         startup,
+        stop,
+        alarms,
+        states_rejected,
         warnings,
     }
 }

@@ -159,6 +159,9 @@ pub struct Report {
     pub control: Option<Quality>,
     /// What `control` was computed on: `logged states` or `vessel truth (truth.csv)`.
     pub control_source: String,
+    /// Logged states left out of `control`: the controller rejected them (counted here,
+    /// never as the logger's losses).
+    pub control_states_rejected: u64,
     /// A bridge run: the same figures on the states the controller saw (the bridge's).
     pub control_measured: Option<Quality>,
     /// A bridge run: the NMEA link latency (ns), one way, from the vessel's send
@@ -176,6 +179,12 @@ pub struct Report {
     /// The start-up wait for a first valid state, not a fault (`null` if the first state
     /// was accepted): `states_not_valid`, `first_accepted_tick`, `t_s`.
     pub startup: Option<crate::analysis::Startup>,
+    /// The operator's stop (SIGINT/SIGTERM to `bench run`), not a fault: `tick`, `t_s`
+    /// (`null`: the run was not stopped).
+    pub stopped: Option<crate::analysis::faults::Stop>,
+    /// Alarms as a DP console lists them ([`crate::analysis::alarms`]): `alarm`, `tick`,
+    /// `t_s`, `cleared_tick`, `detail`.
+    pub alarms: Vec<crate::analysis::alarms::Alarm>,
     /// Real-time settings (as applied, else as requested in the header).
     pub realtime: RealtimeSettings,
     /// Every miss in period order (not in the JSON).
@@ -235,13 +244,16 @@ impl Report {
                 .map(|(n, h)| (n.to_string(), LatencyStats::of(h)))
                 .collect(),
             control: a.control,
-            control_source: "logged states".to_string(),
+            control_source: "logged states the controller accepted".to_string(),
+            control_states_rejected: a.states_rejected,
             control_measured: None,
             nmea_link_ns: None,
             bridge: None,
             log: a.health,
             faults: a.faults.clone(),
             startup: a.startup,
+            stopped: a.stop,
+            alarms: a.alarms.clone(),
             realtime: h.realtime.clone(),
             misses: m.list.clone(),
             files: Vec::new(),

@@ -176,6 +176,8 @@ pub struct RunPlan {
     pub procs: Vec<ProcSpec>,
     /// Longest the run may take before the plant is stopped.
     pub budget: Duration,
+    /// A process without progress for this long is hung ([`super::liveness`]).
+    pub hang_limit: Duration,
 }
 
 /// A free UDP port on the loopback, chosen now (bound, read, released).
@@ -503,6 +505,13 @@ impl RunPlan {
         }
         let budget = Duration::from_nanos(period_ns.saturating_mul(steps).saturating_mul(3))
             + Duration::from_secs(60);
+        let hang_limit = match a.hang_timeout_ms {
+            Some(ms) => {
+                check_range("--hang-timeout-ms", ms as f64, 50.0, 600_000.0, false)?;
+                Duration::from_millis(ms)
+            }
+            None => super::liveness::hang_limit(period_ns),
+        };
         Ok(Self {
             instance,
             out,
@@ -515,6 +524,7 @@ impl RunPlan {
             busy_poll: a.busy_poll,
             procs,
             budget,
+            hang_limit,
         })
     }
 
@@ -702,6 +712,29 @@ mod tests {
         assert_eq!(p.spec(Role::Controller).unwrap().restart, want);
         assert_eq!(p.spec(Role::Logger).unwrap().restart, want);
         assert_eq!(p.spec(Role::Plant).unwrap().restart, Restart::Never);
+    }
+
+    /// Catches a hang limit that ignores `--hang-timeout-ms`, accepts one so short a
+    /// healthy controller (idle wake-up 20 ms) would be killed, or a default that is not
+    /// five periods with a 100 ms floor.
+    #[test]
+    fn the_hang_limit_is_settable_and_defaults_to_five_periods() {
+        assert_eq!(
+            plan(&["--rate-hz", "200"]).unwrap().hang_limit,
+            Duration::from_millis(100)
+        );
+        assert_eq!(
+            plan(&["--rate-hz", "10"]).unwrap().hang_limit,
+            Duration::from_millis(500)
+        );
+        assert_eq!(
+            plan(&["--hang-timeout-ms", "250"]).unwrap().hang_limit,
+            Duration::from_millis(250)
+        );
+        assert!(matches!(
+            plan(&["--hang-timeout-ms", "10"]),
+            Err(CliError::BadInput(e)) if e.contains("--hang-timeout-ms")
+        ));
     }
 
     /// Catches a back-off that does not grow, overflows, or exceeds its cap.
