@@ -7,12 +7,51 @@ use controller::estimator::EstimatorConfig;
 use controller::guidance::{Guidance, HeadingMode};
 use controller::optimiser::{minimise, ActuatorLimits, Search};
 use controller::station::{is_finite, Decision, Observation, StationKeeper};
+use plant::integrator::{FixedMethod, Integration};
 use plant::simulator::Simulator;
 use plant::Inputs;
 use shared::sample::{rejection, Mode};
 use shared::Units;
 
 use crate::sim::{nd_outputs, si_state};
+
+/// One classic RK4 step per plant step: the fixed-step option of `bench sweep
+/// --exact-step rk4` (4 derivative evaluations per step against the plant's 4 RKF45
+/// sub-steps of 6 each).
+pub const RK4_AT_PLANT_STEP: Integration = Integration::Fixed {
+    substeps: 1,
+    method: FixedMethod::Rk4,
+};
+
+/// `exact` for scenario `sc` as [`crate::keepers::build`] makes it (guidance, estimator,
+/// the DP observer in front), integrating its candidates with `integration`.
+pub fn keeper_with_integration(
+    sc: &shared::Scenario,
+    vessel: &shared::VesselConfig,
+    tuning: crate::keepers::Tuning,
+    integration: Integration,
+) -> Result<Box<dyn StationKeeper>, shared::ConfigError> {
+    let arma = controller::arma::ArmaConfig::default();
+    let limits = ActuatorLimits::default();
+    let inner = Exact::new(
+        crate::sim::scenario_simulator(sc, vessel)?,
+        sc.scenario.dt,
+        limits,
+        tuning.search,
+        tuning.weights,
+        controller::cli::target_of(sc),
+        tuning.horizon,
+    )
+    .with_integration(integration)
+    .with_guidance(controller::cli::heading_mode_of(sc), arma.estimator);
+    Ok(Box::new(controller::cli::observed(
+        inner,
+        &arma.observer,
+        limits,
+        sc,
+        vessel,
+    )))
+}
 
 /// Exact-model receding-horizon controller.
 pub struct Exact {
@@ -56,6 +95,14 @@ impl Exact {
                 dt_nd,
             ),
         }
+    }
+
+    /// The same controller integrating its candidates with `integration` instead of the
+    /// plant's own (e.g. [`RK4_AT_PLANT_STEP`]: faster, the model then differs from the
+    /// plant by RK4's truncation error).
+    pub fn with_integration(mut self, integration: Integration) -> Self {
+        self.scratch.integration = integration;
+        self
     }
 
     /// The same controller with the target heading chosen by `mode` and the current

@@ -14,6 +14,7 @@ pub mod report;
 pub mod run;
 pub mod sim;
 pub mod sweep;
+pub mod sweep_merge;
 
 use clap::{Parser, Subcommand};
 

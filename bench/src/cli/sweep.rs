@@ -1,5 +1,7 @@
 //! `bench sweep`: a grid of station-keeping scenarios run in process over all cores,
-//! written as CSV and Markdown tables (see [`crate::sweep`]).
+//! written as CSV and Markdown tables (see [`crate::sweep`]); `--shard I/N` runs one
+//! part, `--rows FILE` writes rows as they complete (`--resume` continues such a file),
+//! and `bench sweep merge` ([`super::sweep_merge`]) joins shards into the whole table.
 
 use clap::Args;
 use std::io::IsTerminal;
@@ -8,7 +10,9 @@ use std::time::Instant;
 
 use super::CliError;
 use crate::keepers::{Kind, Tuning};
-use crate::sweep::{self, Grid, Heading, Setup, CLI_FLAGS, STARTS};
+use crate::sweep::journal::{Header, Journal};
+use crate::sweep::shard::Shard;
+use crate::sweep::{self, ExactStep, Grid, Heading, Row, Setup, CLI_FLAGS, STARTS};
 use controller::cost::CostWeights;
 use controller::pid::PidGains;
 use shared::config::check_range;
@@ -16,7 +20,11 @@ use shared::config::check_range;
 /// `bench sweep` arguments. Lists are comma-separated; a flag given overrides the same
 /// key of `--grid`.
 #[derive(Debug, Args)]
+#[command(args_conflicts_with_subcommands = true)]
 pub struct SweepArgs {
+    /// `merge`: join shards' rows files.
+    #[command(subcommand)]
+    pub command: Option<SweepCommand>,
     /// Grid file (TOML: currents, directions_deg, starts = [[x, y], …], seeds,
     /// controllers, heading, disturbance, noise, duration, target).
     #[arg(long, value_name = "FILE")]
@@ -77,9 +85,38 @@ pub struct SweepArgs {
     /// TOML (see docs/tuning.md).
     #[arg(long, value_name = "ROUNDS")]
     pub tune_pid: Option<usize>,
+    /// Run only shard I of N (I from 1 to N: the items whose index is I − 1 modulo N),
+    /// or `auto` / `auto/N` to read the index (and count) from the scheduler's
+    /// environment: SLURM_ARRAY_TASK_ID (with SLURM_ARRAY_TASK_MIN and
+    /// SLURM_ARRAY_TASK_COUNT), JOB_COMPLETION_INDEX or HQ_TASK_ID (0-based, count N
+    /// given).
+    #[arg(long, value_name = "I/N|auto|auto/N")]
+    pub shard: Option<String>,
+    /// Append each row to this file the moment its run completes (CSV lines with the item
+    /// number; `bench sweep merge` joins such files). Replaced unless `--resume`.
+    #[arg(long, value_name = "FILE")]
+    pub rows: Option<PathBuf>,
+    /// Continue the `--rows` file: run only the items it does not hold yet (a file of
+    /// another grid or shard is refused).
+    #[arg(long, requires = "rows")]
+    pub resume: bool,
+    /// The percentile shown beside the median and the worst over seeds, in [0, 100].
+    #[arg(long, default_value_t = 90.0)]
+    pub percentile: f64,
+    /// How `exact` integrates each candidate: `plant` (the plant's own four RKF45
+    /// sub-steps) or `rk4` (one RK4 step per plant step, faster).
+    #[arg(long, value_enum, default_value_t = ExactStep::Plant)]
+    pub exact_step: ExactStep,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+}
+
+/// `bench sweep`'s subcommands.
+#[derive(Debug, clap::Subcommand)]
+pub enum SweepCommand {
+    /// Join shards' `--rows` files into the unsharded table (every item exactly once).
+    Merge(super::sweep_merge::MergeArgs),
 }
 
 fn count(flag: &str, n: i64, max: usize) -> Result<usize, CliError> {
@@ -158,17 +195,44 @@ pub fn pid_gains(p: &Option<PathBuf>) -> Result<PidGains, CliError> {
     })
 }
 
-fn write(p: &PathBuf, text: &str) -> Result<(), CliError> {
+pub(super) fn write(p: &PathBuf, text: &str) -> Result<(), CliError> {
     std::fs::write(p, text)
         .map_err(|e| CliError::Failed(format!("cannot write {}: {e}", p.display())))
 }
 
+/// The shard of `--shard` (the whole grid without it).
+pub fn shard_of(a: &Option<String>) -> Result<Shard, CliError> {
+    match a {
+        None => Ok(Shard::ALL),
+        Some(t) => Shard::parse(t, &|k| std::env::var(k).ok())
+            .map_err(|e| CliError::BadInput(e.to_string())),
+    }
+}
+
+/// The tables printed after a sweep (and after a merge): per case, per controller, and
+/// with more than one seed the spread over seeds.
+pub fn tables(rows: &[Row], grid: &Grid, percentile: f64) -> String {
+    let mut md = sweep::markdown(rows, &grid.controllers);
+    md += "\n";
+    md += &sweep::summary(rows, &grid.controllers);
+    if grid.seeds.len() > 1 {
+        md += "\nOver seeds:\n\n";
+        md += &sweep::stats::markdown(rows, &grid.controllers, percentile);
+    }
+    md
+}
+
 /// Runs `bench sweep`.
 pub fn run(a: SweepArgs) -> Result<(), CliError> {
+    if let Some(SweepCommand::Merge(m)) = a.command {
+        return super::sweep_merge::run(m);
+    }
     let grid = grid_of(&a)?;
     if let Some(t) = a.threads {
         check_range("--threads", t as f64, 1.0, 1024.0, false)?;
     }
+    check_range("--percentile", a.percentile, 0.0, 100.0, false)?;
+    let shard = shard_of(&a.shard)?;
     let vessel = shared::VesselConfig::mariner();
     let setup = Setup {
         vessel: &vessel,
@@ -179,6 +243,7 @@ pub fn run(a: SweepArgs) -> Result<(), CliError> {
         },
         pid: pid_gains(&a.pid_gains)?,
         c4: a.c4,
+        exact_step: a.exact_step,
     };
     if let Some(c4) = a.c4 {
         check_range("--c4", c4, 0.0, 1.0, false)?;
@@ -197,29 +262,61 @@ pub fn run(a: SweepArgs) -> Result<(), CliError> {
         );
         return Ok(());
     }
-    let n_cases = grid.cases().len();
-    let n_runs = n_cases * grid.controllers.len();
+    let header = Header::of(&grid, shard);
+    let (journal, mut done) = match (&a.rows, a.resume) {
+        (None, _) => (None, Vec::new()),
+        (Some(p), false) => (Some(Journal::create(p, &header)), Vec::new()),
+        (Some(p), true) => {
+            let (j, rows) = Journal::resume(p, &header).map_err(|e| match e {
+                sweep::journal::JournalError::Io { .. } => CliError::Failed(e.to_string()),
+                _ => CliError::BadInput(format!("--resume: {e}")),
+            })?;
+            (Some(Ok(j)), rows)
+        }
+    };
+    let journal = journal
+        .transpose()
+        .map_err(|e| CliError::Failed(e.to_string()))?;
+    let have: std::collections::HashSet<usize> = done.iter().map(|(i, _)| *i).collect();
+    let todo: Vec<(usize, sweep::Case, Kind)> = grid
+        .items()
+        .into_iter()
+        .enumerate()
+        .filter(|(i, _)| shard.owns(*i) && !have.contains(i))
+        .map(|(i, (c, k))| (i, c, k))
+        .collect();
+    let n_runs = todo.len();
     let bar = if a.quiet || !std::io::stderr().is_terminal() {
         indicatif::ProgressBar::hidden()
     } else {
         let b = indicatif::ProgressBar::new(n_runs as u64);
         b.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{elapsed_precise} [{bar:40}] {pos}/{len} runs, eta {eta}",
-            )
+            indicatif::ProgressStyle::with_template(&format!(
+                "shard {shard} {{elapsed_precise}} [{{bar:40}}] {{pos}}/{{len}} runs, eta {{eta}}"
+            ))
             .map_err(|e| CliError::Failed(e.to_string()))?,
         );
         b
     };
+    if !done.is_empty() && !a.quiet {
+        eprintln!(
+            "--resume: {} rows already in the file, {n_runs} to run",
+            done.len()
+        );
+    }
     let threads = a.threads.unwrap_or_else(rayon::current_num_threads);
     let t0 = Instant::now();
     use std::sync::atomic::{AtomicU64, Ordering};
     let per_kind: Vec<AtomicU64> = grid.controllers.iter().map(|_| AtomicU64::new(0)).collect();
-    let rows = sweep::run_all(&grid, &setup, Some(threads), &|k, ns| {
-        if let Some(i) = grid.controllers.iter().position(|&c| c == k) {
-            per_kind[i].fetch_add(ns, Ordering::Relaxed);
+    let new = sweep::run_items(&grid, &setup, Some(threads), &todo, &|i, r, ns| {
+        if let Some(j) = &journal {
+            j.append(i, r)?;
         }
-        bar.inc(1)
+        if let Some(k) = grid.controllers.iter().position(|&c| c == r.controller) {
+            per_kind[k].fetch_add(ns, Ordering::Relaxed);
+        }
+        bar.inc(1);
+        Ok(())
     })
     .map_err(|e| CliError::Failed(e.to_string()))?;
     let per_kind: Vec<f64> = per_kind
@@ -229,35 +326,40 @@ pub fn run(a: SweepArgs) -> Result<(), CliError> {
     let cpu_s: f64 = per_kind.iter().sum();
     let wall = t0.elapsed().as_secs_f64();
     bar.finish_and_clear();
+    done.extend(new);
+    done.sort_by_key(|(i, _)| *i);
+    let rows: Vec<Row> = done.into_iter().map(|(_, r)| r).collect();
     if let Some(p) = &a.csv {
         write(p, &sweep::csv(&rows))?;
     }
-    let mut md = sweep::markdown(&rows, &grid.controllers);
-    md += "\n";
-    md += &sweep::summary(&rows, &grid.controllers);
-    let per_core = n_cases as f64 / wall / threads as f64;
+    let mut md = tables(&rows, &grid, a.percentile);
+    let n_k = grid.controllers.len().max(1);
+    // Scenarios run now: runs over controllers (a shard may split a case's controllers).
+    let n_cases = n_runs as f64 / n_k as f64;
+    let steps = (grid.duration / shared::config::DEFAULT_DT_ND).round();
+    let per_core = n_cases / wall / threads as f64;
+    if shard != Shard::ALL {
+        md += &format!("\nshard {shard}: {} of {} runs\n", rows.len(), header.items);
+    }
     md += &format!(
-        "\n{n_cases} scenarios × {} controllers = {n_runs} runs of {} steps in {wall:.2} s on {threads} threads: \
+        "\n{n_cases} scenarios × {n_k} controllers = {n_runs} runs of {steps} steps in {wall:.2} s on {threads} threads: \
          {:.1} scenarios/min ({per_core:.3} scenarios/s/core), {:.1} runs/min\n",
-        grid.controllers.len(),
-        (grid.duration / shared::config::DEFAULT_DT_ND).round(),
-        n_cases as f64 / wall * 60.0,
+        n_cases / wall * 60.0,
         n_runs as f64 / wall * 60.0,
     );
     md += &format!(
         "CPU time {cpu_s:.2} s ({:.1} ms per run): {:.0} scenarios/min on 2 cores at full use \
          ({:.0} runs/min), whatever else the machine runs\n",
         cpu_s / n_runs.max(1) as f64 * 1e3,
-        2.0 * 60.0 * n_cases as f64 / cpu_s,
+        2.0 * 60.0 * n_cases / cpu_s,
         2.0 * 60.0 * n_runs as f64 / cpu_s,
     );
     for (k, s) in grid.controllers.iter().zip(&per_kind) {
         md += &format!(
-            "  {}: {:.1} ms CPU per run of {} steps ({:.0} runs/min on 2 cores)\n",
+            "  {}: {:.1} ms CPU per run of {steps} steps ({:.0} runs/min on 2 cores)\n",
             sweep::kind_name(*k),
-            s / n_cases.max(1) as f64 * 1e3,
-            (grid.duration / shared::config::DEFAULT_DT_ND).round(),
-            2.0 * 60.0 * n_cases as f64 / s,
+            s / n_cases.max(1.0) * 1e3,
+            2.0 * 60.0 * n_cases / s,
         );
     }
     if let Some(p) = &a.markdown {

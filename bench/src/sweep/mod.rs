@@ -7,6 +7,14 @@
 //! `direction` degrees off the bow (flowing toward 180° + direction). Work items are
 //! (scenario, controller) pairs; they are independent and deterministic, so the
 //! parallel result equals the serial one row for row (see the tests).
+//!
+//! [`shard`] splits the items over machines, [`journal`] writes each row as it completes
+//! (and merges shards' files back into the unsharded table), [`stats`] summarises a cell
+//! over its seeds.
+
+pub mod journal;
+pub mod shard;
+pub mod stats;
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -134,6 +142,9 @@ pub enum SweepError {
     /// The thread pool could not be built.
     #[error("thread pool: {0}")]
     Pool(String),
+    /// The rows file could not be written.
+    #[error(transparent)]
+    Journal(#[from] journal::JournalError),
 }
 
 impl Grid {
@@ -202,6 +213,16 @@ impl Grid {
             }
         }
         out
+    }
+
+    /// Every work item, in the order of the table: [`Grid::cases`] order, the grid's
+    /// controllers within a case. A row's index in this list is its `item` number (the
+    /// unit [`shard::Shard`] partitions).
+    pub fn items(&self) -> Vec<(Case, Kind)> {
+        self.cases()
+            .into_iter()
+            .flat_map(|c| self.controllers.iter().map(move |&k| (c, k)))
+            .collect()
     }
 
     /// The scenario of one case.
@@ -315,6 +336,20 @@ pub struct Setup<'a> {
     /// The rudder-move cost C4 for every run; `None`: the scenario's instruments decide
     /// (`CostWeights::for_scenario`: on with noise, off with exact instruments).
     pub c4: Option<f64>,
+    /// How `exact` integrates its candidates.
+    pub exact_step: ExactStep,
+}
+
+/// How the `exact` controller integrates each candidate over its horizon.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum ExactStep {
+    /// The plant's own integration (four RKF45 sub-steps per step): the model is the
+    /// plant to rounding.
+    #[default]
+    Plant,
+    /// One classic RK4 step per plant step: about 1/6 of the derivative evaluations.
+    Rk4,
 }
 
 /// Builds controller `kind` for `sc` (the PID with `setup.pid`).
@@ -336,7 +371,15 @@ pub fn keeper(
             tuning.weights.c4 = setup
                 .c4
                 .unwrap_or(controller::cost::CostWeights::for_scenario(sc).c4);
-            build(kind, sc, setup.vessel, tuning)
+            match (kind, setup.exact_step) {
+                (Kind::Exact, ExactStep::Rk4) => crate::exact::keeper_with_integration(
+                    sc,
+                    setup.vessel,
+                    tuning,
+                    crate::exact::RK4_AT_PLANT_STEP,
+                ),
+                _ => build(kind, sc, setup.vessel, tuning),
+            }
         }
     }
 }
@@ -369,16 +412,36 @@ pub fn run_all(
     threads: Option<usize>,
     tick: &(dyn Fn(Kind, u64) + Sync),
 ) -> Result<Vec<Row>, SweepError> {
-    let items: Vec<(Case, Kind)> = grid
-        .cases()
+    let items: Vec<(usize, Case, Kind)> = grid
+        .items()
         .into_iter()
-        .flat_map(|c| grid.controllers.iter().map(move |&k| (c, k)))
+        .enumerate()
+        .map(|(i, (c, k))| (i, c, k))
         .collect();
-    let one = |(c, k): &(Case, Kind)| {
+    let rows = run_items(grid, setup, threads, &items, &|_, r, ns| {
+        tick(r.controller, ns);
+        Ok(())
+    })?;
+    Ok(rows.into_iter().map(|(_, r)| r).collect())
+}
+
+/// Runs the numbered items given (a shard's, or those a resumed sweep still lacks) and
+/// returns their rows in the order given. `done` is called on the worker thread as each
+/// row completes, with its item number and the run's thread CPU time (ns): the rows file
+/// is written there, so a kill loses at most the runs in flight. An error from `done`
+/// stops the sweep.
+pub fn run_items(
+    grid: &Grid,
+    setup: &Setup<'_>,
+    threads: Option<usize>,
+    items: &[(usize, Case, Kind)],
+    done: &(dyn Fn(usize, &Row, u64) -> Result<(), SweepError> + Sync),
+) -> Result<Vec<(usize, Row)>, SweepError> {
+    let one = |(i, c, k): &(usize, Case, Kind)| {
         let t0 = thread_cpu_ns();
-        let r = run_one(grid, c, *k, setup);
-        tick(*k, thread_cpu_ns().saturating_sub(t0));
-        r
+        let r = run_one(grid, c, *k, setup)?;
+        done(*i, &r, thread_cpu_ns().saturating_sub(t0))?;
+        Ok((*i, r))
     };
     match threads {
         Some(1) => items.iter().map(one).collect(),
@@ -506,32 +569,40 @@ fn settle(q: &Quality) -> String {
         .map_or_else(|| "never".to_string(), |t| format!("{t:.1}"))
 }
 
+/// The CSV table's column line.
+pub const CSV_HEADER: &str =
+    "current_U0,direction_deg,start_x_L,start_y_L,seed,controller,hold_rms_pos_err_L,\
+     hold_max_pos_err_L,hold_max_heading_err_deg,settling_time,mean_pose_error_E,\
+     final_pos_err_L,max_abs_rudder_deg,rudder_reversals\n";
+
+/// One row's CSV fields (no newline); numbers in Rust's shortest round-trip form.
+pub fn csv_fields(r: &Row) -> String {
+    let q = &r.quality;
+    format!(
+        "{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+        r.case.current,
+        r.case.direction_deg,
+        r.case.start[0],
+        r.case.start[1],
+        r.case.seed,
+        kind_name(r.controller),
+        q.hold_rms_pos_err_l,
+        q.hold_max_pos_err_l,
+        q.hold_max_heading_err_deg,
+        q.settling_time.map_or(String::new(), |t| t.to_string()),
+        q.mean_pose_error_e,
+        q.final_pos_err_l,
+        q.max_abs_rudder_deg,
+        q.rudder_reversals
+    )
+}
+
 /// CSV: one line per (case, controller).
 pub fn csv(rows: &[Row]) -> String {
-    let mut out = String::from(
-        "current_U0,direction_deg,start_x_L,start_y_L,seed,controller,hold_rms_pos_err_L,\
-         hold_max_pos_err_L,hold_max_heading_err_deg,settling_time,mean_pose_error_E,\
-         final_pos_err_L,max_abs_rudder_deg,rudder_reversals\n",
-    );
+    let mut out = String::from(CSV_HEADER);
     for r in rows {
-        let q = &r.quality;
-        out += &format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
-            r.case.current,
-            r.case.direction_deg,
-            r.case.start[0],
-            r.case.start[1],
-            r.case.seed,
-            kind_name(r.controller),
-            q.hold_rms_pos_err_l,
-            q.hold_max_pos_err_l,
-            q.hold_max_heading_err_deg,
-            q.settling_time.map_or(String::new(), |t| t.to_string()),
-            q.mean_pose_error_e,
-            q.final_pos_err_l,
-            q.max_abs_rudder_deg,
-            q.rudder_reversals
-        );
+        out += &csv_fields(r);
+        out.push('\n');
     }
     out
 }
@@ -563,21 +634,32 @@ pub fn markdown(rows: &[Row], controllers: &[Kind]) -> String {
     out += "\n";
     out += &rule;
     out += "\n";
-    for chunk in rows.chunks(controllers.len().max(1)) {
-        let c = chunk[0].case;
+    // Rows of one case are consecutive (item order); a shard may hold only some of a
+    // case's controllers: the others are shown as "–".
+    let mut i = 0;
+    while i < rows.len() {
+        let c = rows[i].case;
+        let n = rows[i..].iter().take_while(|r| r.case == c).count();
+        let chunk = &rows[i..i + n];
+        i += n;
         out += &format!(
             "| {} | {} | ({}, {}) | {} |",
             c.current, c.direction_deg, c.start[0], c.start[1], c.seed
         );
-        for r in chunk {
-            let q = &r.quality;
-            out += &format!(
-                " {:.3} / {:.3} | {} | {:.3} |",
-                q.hold_rms_pos_err_l,
-                q.hold_max_pos_err_l,
-                settle(q),
-                q.mean_pose_error_e
-            );
+        for k in controllers {
+            match chunk.iter().find(|r| r.controller == *k) {
+                Some(r) => {
+                    let q = &r.quality;
+                    out += &format!(
+                        " {:.3} / {:.3} | {} | {:.3} |",
+                        q.hold_rms_pos_err_l,
+                        q.hold_max_pos_err_l,
+                        settle(q),
+                        q.mean_pose_error_e
+                    );
+                }
+                None => out += " – | – | – |",
+            }
         }
         if ratio {
             let e = |k| {
@@ -642,6 +724,7 @@ mod tests {
             },
             pid: PidGains::default(),
             c4: None,
+            exact_step: ExactStep::Plant,
         }
     }
 
