@@ -1,11 +1,11 @@
 //! `bench sweep` as a process: bad grid values are refused with exit code 2 and a message
-//! naming the flag and its allowed range; a small grid prints its tables.
+//! naming the flag and its allowed range; a small grid prints its tables; shards merge
+//! into the serial table and a killed sweep resumes without duplicates.
 
-use std::process::Command;
+mod common;
 
-fn bench() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_bench"))
-}
+use common::{bench, out_dir, text};
+use std::path::{Path, PathBuf};
 
 /// Catches a bad grid value that is accepted, exits with another code than 2, or whose
 /// message does not name the flag and the allowed range.
@@ -92,4 +92,206 @@ fn a_small_grid_writes_both_tables() {
         "{text}"
     );
     std::fs::remove_dir_all(&dir).ok();
+}
+
+/// A small grid with more than one seed, start and controller (short runs).
+const GRID: &[&str] = &[
+    "--currents",
+    "0.9,1.0",
+    "--directions",
+    "0,15,-30",
+    "--starts",
+    "2",
+    "--seeds",
+    "2",
+    "--controllers",
+    "arma,pid",
+    "--duration",
+    "4",
+    "--disturbance",
+    "--quiet",
+];
+
+fn sweep(extra: &[&str]) -> std::process::Output {
+    let o = bench()
+        .arg("sweep")
+        .args(GRID)
+        .args(extra)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0), "{extra:?}: {}", text(&o));
+    o
+}
+
+fn p(x: &Path) -> &str {
+    x.to_str().unwrap()
+}
+
+/// Item numbers of a rows file's data lines.
+fn items_of(rows: &Path) -> Vec<usize> {
+    std::fs::read_to_string(rows)
+        .unwrap()
+        .lines()
+        .skip(2)
+        .map(|l| l.split(',').next().unwrap().parse().unwrap())
+        .collect()
+}
+
+/// Catches a shard partition that drops or repeats a case, and a merge that differs from
+/// the unsharded run: for N = 1, 2, 3 and 5 shards (5 does not divide the 48 items) every
+/// item is in exactly one shard's rows file and `bench sweep merge` writes the serial
+/// run's CSV byte for byte.
+#[test]
+fn merged_shards_equal_the_serial_run() {
+    let dir = out_dir("sweep-shards");
+    let serial = dir.join("serial.csv");
+    sweep(&["--threads", "1", "--csv", p(&serial)]);
+    let want = std::fs::read_to_string(&serial).unwrap();
+    assert_eq!(want.lines().count(), 1 + 48, "{want}");
+    for n in [1usize, 2, 3, 5] {
+        let mut files: Vec<PathBuf> = Vec::new();
+        let mut all: Vec<usize> = Vec::new();
+        for i in 1..=n {
+            let f = dir.join(format!("n{n}-{i}.rows"));
+            sweep(&["--shard", &format!("{i}/{n}"), "--rows", p(&f)]);
+            all.extend(items_of(&f));
+            files.push(f);
+        }
+        all.sort_unstable();
+        assert_eq!(all, (0..48).collect::<Vec<_>>(), "{n} shards");
+        // Any order of the files gives the same table.
+        files.reverse();
+        let merged = dir.join(format!("merged-{n}.csv"));
+        let o = bench()
+            .args(["sweep", "merge"])
+            .args(&files)
+            .args(["--csv", p(&merged)])
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+        assert_eq!(
+            std::fs::read_to_string(&merged).unwrap(),
+            want,
+            "{n} shards"
+        );
+    }
+    // A missing shard is refused, naming what is missing.
+    let o = bench()
+        .args(["sweep", "merge", p(&dir.join("n2-1.rows"))])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(
+        text(&o).contains("24 of 48 items are in no file"),
+        "{}",
+        text(&o)
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// Catches a rows file that loses finished rows on a kill, a `--resume` that reruns or
+/// duplicates them, or one that trips over a line cut mid-write: a serial sweep is killed
+/// after its first rows, a torn line is appended, and `--resume` completes the file with
+/// every item exactly once and the serial run's table.
+#[test]
+fn resume_after_a_kill_completes_without_duplicates() {
+    let dir = out_dir("sweep-resume");
+    let serial = dir.join("serial.csv");
+    sweep(&["--threads", "1", "--csv", p(&serial)]);
+    let rows = dir.join("r.rows");
+    let mut child = bench()
+        .arg("sweep")
+        .args(GRID)
+        .args(["--threads", "1", "--rows", p(&rows)])
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    loop {
+        let n = std::fs::read_to_string(&rows).map_or(0, |t| t.lines().count());
+        if n >= 2 + 3 {
+            break;
+        }
+        assert!(child.try_wait().unwrap().is_none(), "sweep ended early");
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let before = items_of(&rows);
+    assert!(before.len() >= 3 && before.len() < 48, "{before:?}");
+    // A line cut by the kill (no newline): must be dropped, not parsed or kept.
+    use std::io::Write;
+    let mut f = std::fs::OpenOptions::new()
+        .append(true)
+        .open(&rows)
+        .unwrap();
+    f.write_all(b"47,1,-30,0,-4,2,pid,0.12").unwrap();
+    drop(f);
+    let o = bench()
+        .arg("sweep")
+        .args(GRID)
+        .args([
+            "--rows",
+            p(&rows),
+            "--resume",
+            "--csv",
+            p(&dir.join("resumed.csv")),
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let mut after = items_of(&rows);
+    // The rows written before the kill are kept as they were, first in the file.
+    assert_eq!(after[..before.len()], before[..]);
+    after.sort_unstable();
+    assert_eq!(after, (0..48).collect::<Vec<_>>());
+    let want = std::fs::read_to_string(&serial).unwrap();
+    assert_eq!(
+        std::fs::read_to_string(dir.join("resumed.csv")).unwrap(),
+        want
+    );
+    let merged = dir.join("merged.csv");
+    let o = bench()
+        .args(["sweep", "merge", p(&rows), "--csv", p(&merged)])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    assert_eq!(std::fs::read_to_string(&merged).unwrap(), want);
+    // A resume with another grid is refused (exit 2), the file untouched.
+    let o = bench()
+        .args([
+            "sweep",
+            "--currents",
+            "0.8",
+            "--rows",
+            p(&rows),
+            "--resume",
+            "--quiet",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(
+        text(&o).contains("written by another sweep"),
+        "{}",
+        text(&o)
+    );
+    assert_eq!(items_of(&rows).len(), 48);
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// Catches seeds not reported as a dimension: with two seeds the output has the
+/// over-seeds table with median / p90 / worst for every cell (3 directions × 2 starts ×
+/// 2 currents × 2 controllers = 24 lines).
+#[test]
+fn seeds_give_median_percentile_and_worst_per_cell() {
+    let o = sweep(&[]);
+    let md = String::from_utf8_lossy(&o.stdout);
+    let table: Vec<&str> = md
+        .lines()
+        .skip_while(|l| !l.starts_with("Over seeds:"))
+        .filter(|l| l.starts_with("| 0.9 |") || l.starts_with("| 1 |"))
+        .collect();
+    assert_eq!(table.len(), 24, "{md}");
+    assert!(md.contains("hold RMS median / p90 / worst (L)"), "{md}");
+    assert!(table.iter().all(|l| l.contains("| 2 |")), "{md}");
 }

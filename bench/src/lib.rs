@@ -3,6 +3,7 @@
 //!
 //! * [`sim`]: deterministic in-process closed-loop runs.
 //! * [`sweep`]: grids of scenarios run in parallel (`bench sweep`).
+//! * [`capability`]: largest current held per direction, by bisection (`bench capability`).
 //! * [`metrics`]: station-keeping quality figures.
 //! * [`exact`]: the exact-model baseline controller (links the plant; bench only).
 //! * [`recorder`]: the run log (schema, writer, reader) and the logger process.
@@ -12,6 +13,7 @@
 //! * [`cli`]: the `bench` command line.
 
 pub mod analysis;
+pub mod capability;
 pub mod cli;
 pub mod core;
 pub mod dpfigs;

@@ -657,6 +657,127 @@ fn legend_entry<DB: DrawingBackend>(
     };
 }
 
+/// One curve of a polar plot: a value per direction.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PolarCurve<'a> {
+    /// Legend text.
+    pub label: &'a str,
+    /// `(direction in degrees, radius)`, drawn in order and closed back to the first;
+    /// a non-finite radius is drawn at 0 (nothing held there).
+    pub points: Vec<(f64, f64)>,
+}
+
+/// Side of a polar figure (px).
+pub const POLAR_SIZE: u32 = 700;
+
+fn xml_escape(t: &str) -> String {
+    svg_text(t)
+        .replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+}
+
+/// A polar plot in the style of a DP capability plot (DNV-ST-0111): 0° at the top (the
+/// target heading, the bow), angles clockwise, the radius from 0 at the centre to
+/// `r_max` at the outer ring (rings every `r_max / 4`, spokes every 30°), one closed
+/// curve per series with its points marked, and a legend. Written as plain SVG text (no
+/// fonts needed). Returns [`PlotError::Empty`] if no curve has a point, and
+/// [`PlotError::Draw`] for a non-positive or non-finite `r_max` or a failed write.
+pub fn polar_svg(
+    path: &Path,
+    title: &str,
+    r_label: &str,
+    r_max: f64,
+    curves: &[PolarCurve<'_>],
+) -> Result<(), PlotError> {
+    if !(r_max.is_finite() && r_max > 0.0) {
+        return Err(draw_error(path, format!("r_max = {r_max} must be > 0")));
+    }
+    if curves.iter().all(|c| c.points.is_empty()) {
+        return Err(empty(path));
+    }
+    let size = POLAR_SIZE as f64;
+    let (cx, cy) = (size / 2.0, size / 2.0 + 20.0);
+    let rad = size / 2.0 - 90.0;
+    let xy = |deg: f64, r: f64| {
+        let a = deg.to_radians();
+        let r = if r.is_finite() {
+            r.clamp(0.0, r_max)
+        } else {
+            0.0
+        };
+        let k = rad * r / r_max;
+        (cx + k * a.sin(), cy - k * a.cos())
+    };
+    let mut out = format!(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" viewBox=\"0 0 {w} {h}\">\n\
+         <rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n\
+         <text x=\"{cx}\" y=\"30\" font-family=\"{FONT}\" font-size=\"{TITLE_FONT_SIZE}\" text-anchor=\"middle\">{t}</text>\n",
+        w = POLAR_SIZE,
+        h = POLAR_SIZE + 40,
+        t = xml_escape(title),
+    );
+    for k in 1..=4 {
+        let r = rad * k as f64 / 4.0;
+        out += &format!(
+            "<circle cx=\"{cx:.1}\" cy=\"{cy:.1}\" r=\"{r:.1}\" fill=\"none\" stroke=\"#bbb\" stroke-width=\"1\"/>\n\
+             <text x=\"{:.1}\" y=\"{:.1}\" font-family=\"{FONT}\" font-size=\"{TICK_FONT_SIZE}\" fill=\"#555\">{}</text>\n",
+            cx + 4.0,
+            cy - r - 4.0,
+            tick_label(&(r_max * k as f64 / 4.0))
+        );
+    }
+    for k in 0..12 {
+        let d = 30.0 * k as f64;
+        let (x, y) = xy(d, r_max);
+        let (lx, ly) = xy(d, r_max * 1.12);
+        out += &format!(
+            "<line x1=\"{cx:.1}\" y1=\"{cy:.1}\" x2=\"{x:.1}\" y2=\"{y:.1}\" stroke=\"#ddd\" stroke-width=\"1\"/>\n\
+             <text x=\"{lx:.1}\" y=\"{:.1}\" font-family=\"{FONT}\" font-size=\"{TICK_FONT_SIZE}\" text-anchor=\"middle\">{d}°</text>\n",
+            ly + 5.0
+        );
+    }
+    for (i, c) in curves.iter().enumerate() {
+        let RGBColor(r, g, b) = PALETTE[i % PALETTE.len()];
+        let colour = format!("#{r:02x}{g:02x}{b:02x}");
+        let pts: Vec<String> = c
+            .points
+            .iter()
+            .map(|&(d, v)| {
+                let (x, y) = xy(d, v);
+                format!("{x:.1},{y:.1}")
+            })
+            .collect();
+        out += &format!(
+            "<polygon points=\"{}\" fill=\"none\" stroke=\"{colour}\" stroke-width=\"{LINE_WIDTH}\"/>\n",
+            pts.join(" ")
+        );
+        for p in &pts {
+            let (x, y) = p.split_once(',').unwrap_or(("0", "0"));
+            out += &format!(
+                "<circle cx=\"{x}\" cy=\"{y}\" r=\"{MARKER_RADIUS}\" fill=\"{colour}\"/>\n"
+            );
+        }
+        let ly = 60.0 + 22.0 * i as f64;
+        out += &format!(
+            "<line x1=\"20\" y1=\"{ly:.1}\" x2=\"{:.1}\" y2=\"{ly:.1}\" stroke=\"{colour}\" stroke-width=\"3\"/>\n\
+             <text x=\"{:.1}\" y=\"{:.1}\" font-family=\"{FONT}\" font-size=\"{LEGEND_FONT_SIZE}\">{}</text>\n",
+            20.0 + LEGEND_SAMPLE as f64,
+            26.0 + LEGEND_SAMPLE as f64,
+            ly + 5.0,
+            xml_escape(c.label)
+        );
+    }
+    out += &format!(
+        "<text x=\"{:.1}\" y=\"{:.1}\" font-family=\"{FONT}\" font-size=\"{DESC_FONT_SIZE}\" text-anchor=\"end\">{}</text>\n</svg>\n",
+        size - 10.0,
+        size + 30.0,
+        xml_escape(r_label)
+    );
+    std::fs::write(path, out).map_err(|e| draw_error(path, e.to_string()))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -686,6 +807,52 @@ mod tests {
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir).expect("create temp dir");
         OutDir(dir)
+    }
+
+    /// Catches a polar plot drawn with the wrong orientation or scale, a curve missing,
+    /// or bad input written as a broken file: 0° at r_max lands at the top of the outer
+    /// ring, 90° to its right, one polygon per curve with the legend labels, a non-finite
+    /// radius at the centre, and empty input or a bad r_max refused with no file.
+    #[test]
+    fn polar_plot_orientation_and_curves() {
+        let dir = out_dir("polar");
+        let p = dir.join("cap.svg");
+        let curves = [
+            PolarCurve {
+                label: "arma",
+                points: vec![(0.0, 1.0), (90.0, 1.0), (180.0, f64::NAN)],
+            },
+            PolarCurve {
+                label: "pid <x>",
+                points: vec![(0.0, 0.5), (90.0, 0.5)],
+            },
+        ];
+        polar_svg(&p, "capability", "U0", 1.0, &curves).unwrap();
+        let svg = read_svg(&p);
+        let polys: Vec<&str> = svg.lines().filter(|l| l.starts_with("<polygon")).collect();
+        assert_eq!(polys.len(), 2, "{svg}");
+        // Centre (350, 370), outer ring radius 260.
+        assert!(
+            polys[0].contains("points=\"350.0,110.0 610.0,370.0 350.0,370.0\""),
+            "{}",
+            polys[0]
+        );
+        assert!(
+            polys[1].contains("points=\"350.0,240.0 480.0,370.0\""),
+            "{}",
+            polys[1]
+        );
+        assert!(svg.contains(">arma</text>") && svg.contains(">pid &lt;x&gt;</text>"));
+        let none = dir.join("none.svg");
+        assert!(matches!(
+            polar_svg(&none, "t", "U0", 1.0, &[]),
+            Err(PlotError::Empty(_))
+        ));
+        assert!(matches!(
+            polar_svg(&none, "t", "U0", 0.0, &curves),
+            Err(PlotError::Draw { .. })
+        ));
+        assert!(!none.exists());
     }
 
     /// Reads an SVG and checks it is a non-empty, complete document.

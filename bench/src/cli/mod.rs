@@ -5,6 +5,7 @@
 //! `bench plant`, `bench controller`, `bench logger` and `bench ipc-echo` are the
 //! processes the launcher starts: hidden from `bench --help`, still callable by hand.
 
+pub mod capability;
 pub mod core;
 pub mod export;
 pub mod ipc;
@@ -40,6 +41,8 @@ pub enum Command {
     Sim(sim::SimArgs),
     /// A grid of station-keeping scenarios in parallel: hold, settling, E per controller.
     Sweep(sweep::SweepArgs),
+    /// Largest current held per direction within a footprint, over seeds: polar plot.
+    Capability(capability::CapabilityArgs),
     /// The paper's predictor experiments: error table, sweep, figures.
     Paper(paper::PaperArgs),
     /// The logger process: writes an instance's samples to a run log (launcher use).
@@ -82,6 +85,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::SensorBridge(a) => run::sensor_bridge(a),
         Command::Sim(a) => sim::run(a),
         Command::Sweep(a) => sweep::run(a),
+        Command::Capability(a) => capability::run(a),
         Command::Paper(a) => paper::run(a),
         Command::Logger(a) => logger::run(a),
         Command::Report(a) => report::run(a),
