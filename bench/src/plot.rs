@@ -667,7 +667,7 @@ pub struct PolarCurve<'a> {
     pub points: Vec<(f64, f64)>,
 }
 
-/// Side of a polar figure (px).
+/// Height of a polar figure's plotting square (px; the figure is [`FIG_WIDTH`] wide).
 pub const POLAR_SIZE: u32 = 700;
 
 fn xml_escape(t: &str) -> String {
@@ -698,7 +698,7 @@ pub fn polar_svg(
         return Err(empty(path));
     }
     let size = POLAR_SIZE as f64;
-    let (cx, cy) = (size / 2.0, size / 2.0 + 20.0);
+    let (cx, cy) = (FIG_WIDTH as f64 / 2.0, size / 2.0 + 20.0);
     let rad = size / 2.0 - 90.0;
     let xy = |deg: f64, r: f64| {
         let a = deg.to_radians();
@@ -713,8 +713,8 @@ pub fn polar_svg(
     let mut out = format!(
         "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" viewBox=\"0 0 {w} {h}\">\n\
          <rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n\
-         <text x=\"{cx}\" y=\"30\" font-family=\"{FONT}\" font-size=\"{TITLE_FONT_SIZE}\" text-anchor=\"middle\">{t}</text>\n",
-        w = POLAR_SIZE,
+         <text x=\"{cx}\" y=\"30\" font-family=\"{FONT}\" font-size=\"{DESC_FONT_SIZE}\" text-anchor=\"middle\">{t}</text>\n",
+        w = FIG_WIDTH,
         h = POLAR_SIZE + 40,
         t = xml_escape(title),
     );
@@ -771,7 +771,7 @@ pub fn polar_svg(
     }
     out += &format!(
         "<text x=\"{:.1}\" y=\"{:.1}\" font-family=\"{FONT}\" font-size=\"{DESC_FONT_SIZE}\" text-anchor=\"end\">{}</text>\n</svg>\n",
-        size - 10.0,
+        FIG_WIDTH as f64 - 10.0,
         size + 30.0,
         xml_escape(r_label)
     );
@@ -831,14 +831,14 @@ mod tests {
         let svg = read_svg(&p);
         let polys: Vec<&str> = svg.lines().filter(|l| l.starts_with("<polygon")).collect();
         assert_eq!(polys.len(), 2, "{svg}");
-        // Centre (350, 370), outer ring radius 260.
+        // Centre (450, 370), outer ring radius 260.
         assert!(
-            polys[0].contains("points=\"350.0,110.0 610.0,370.0 350.0,370.0\""),
+            polys[0].contains("points=\"450.0,110.0 710.0,370.0 450.0,370.0\""),
             "{}",
             polys[0]
         );
         assert!(
-            polys[1].contains("points=\"350.0,240.0 480.0,370.0\""),
+            polys[1].contains("points=\"450.0,240.0 580.0,370.0\""),
             "{}",
             polys[1]
         );
