@@ -164,10 +164,11 @@ impl Journal {
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => String::new(),
             Err(e) => return Err(io(path)(e)),
         };
-        if text.is_empty() {
+        let complete = text.rfind('\n').map_or(0, |i| i + 1);
+        // Empty, or killed before its two header lines were whole: no rows, start again.
+        if text[..complete].lines().count() < 2 {
             return Ok((Self::create(path, header)?, Vec::new()));
         }
-        let complete = text.rfind('\n').map_or(0, |i| i + 1);
         let (found, rows) = parse(path, &text[..complete])?;
         if found.grid_json != header.grid_json || found.shard != header.shard {
             return Err(JournalError::Mismatch {
