@@ -19,6 +19,7 @@ pub mod exact;
 pub mod ipc;
 pub mod keepers;
 pub mod metrics;
+pub mod monitor;
 pub mod paper;
 pub mod plot;
 pub mod recorder;

@@ -9,6 +9,7 @@ pub mod core;
 pub mod export;
 pub mod ipc;
 pub mod logger;
+pub mod monitor;
 pub mod paper;
 pub mod report;
 pub mod run;
@@ -44,6 +45,8 @@ pub enum Command {
     /// The logger process: writes an instance's samples to a run log (launcher use).
     #[command(hide = true)]
     Logger(logger::LoggerArgs),
+    /// Watch a running instance live: plan view, misses by cause, percentiles, faults.
+    Monitor(monitor::MonitorArgs),
     /// Report of a run directory: latencies, deadline misses by cause, quality, plots.
     Report(report::ReportArgs),
     /// Export a run log as CSV files (state, command, timing, tick) and its run descriptions.
@@ -83,6 +86,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Sweep(a) => sweep::run(a),
         Command::Paper(a) => paper::run(a),
         Command::Logger(a) => logger::run(a),
+        Command::Monitor(a) => monitor::run(a),
         Command::Report(a) => report::run(a),
         Command::Export(a) => export::run(a),
         Command::Core(a) => core::run(a),
