@@ -37,6 +37,13 @@ struct Block {
 static BLOCK: OnceLock<Option<Block>> = OnceLock::new();
 
 fn map(fd: i32) -> Option<Block> {
+    // Only a descriptor at least BLOCK_LEN long: a shorter file (a wrong or stale
+    // `DP_HEARTBEAT_FD`) would fault on the first beat (SIGBUS past its end).
+    // SAFETY: fstat writes into the zeroed struct it is given.
+    let mut st: libc::stat = unsafe { std::mem::zeroed() };
+    if unsafe { libc::fstat(fd, &mut st) } != 0 || (st.st_size as u64) < BLOCK_LEN as u64 {
+        return None;
+    }
     // SAFETY: maps BLOCK_LEN bytes of a descriptor the supervisor handed over; the
     // result is checked, and the mapping is never unmapped (it lives as the process).
     let p = unsafe {
@@ -100,6 +107,22 @@ mod tests {
 
     /// Catches a block layout the supervisor would misread: beats and flags written
     /// through a mapping land at their documented offsets of the shared memory.
+    /// Catches a heartbeat mapped over a descriptor shorter than the block (a wrong
+    /// `DP_HEARTBEAT_FD`): the first beat would then die of SIGBUS; it must be refused.
+    #[test]
+    fn a_descriptor_shorter_than_the_block_is_not_mapped() {
+        // SAFETY: an anonymous memfd, left at 0 bytes, then 8, closed at the end.
+        let fd = unsafe { libc::memfd_create(c"hb-short".as_ptr(), libc::MFD_CLOEXEC) };
+        assert!(fd >= 0);
+        assert!(map(fd).is_none());
+        // SAFETY: fd is a valid memfd.
+        assert_eq!(unsafe { libc::ftruncate(fd, 8) }, 0);
+        assert!(map(fd).is_none());
+        assert!(map(-1).is_none());
+        // SAFETY: closes the memfd made above.
+        unsafe { libc::close(fd) };
+    }
+
     #[test]
     fn beats_and_flags_land_at_their_offsets() {
         // SAFETY: an anonymous memfd of BLOCK_LEN bytes, closed at the end.

@@ -431,7 +431,7 @@ fn process_events(tl: &Timeline, out: &mut Vec<Fault>) {
                 .find(|x| x.role == e.role && x.pid == e.pid && x.event == EventKind::Resumed)
         };
         let stall_ms = e.stalled_ms.unwrap_or(0);
-        let stall_ns = stall_ms * 1_000_000;
+        let stall_ns = stall_ms.saturating_mul(1_000_000);
         match (e.role.as_str(), e.event) {
             ("controller", EventKind::Crashed) if !killed_as_hung(e) => {
                 // The supervisor notices within its poll; the controller died after the

@@ -127,12 +127,12 @@ impl Shard {
                     })
                 }
             };
-            return Shard::new(id.saturating_sub(min) + 1, n);
+            return Shard::new(id.saturating_sub(min).saturating_add(1), n);
         }
         for var in ["JOB_COMPLETION_INDEX", "HQ_TASK_ID"] {
             if let Some(i) = num(var)? {
                 let n = count.ok_or(ShardError::NoCount { var })?;
-                return Shard::new(i + 1, n);
+                return Shard::new(i.saturating_add(1), n);
             }
         }
         Err(ShardError::NoScheduler)
