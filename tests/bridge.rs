@@ -443,11 +443,15 @@ fn gnss_dropouts_in_a_200_hz_run_raise_the_stale_flags() {
     let file = out.join("scenario.toml");
     std::fs::write(&file, held_gnss_dropouts()).unwrap();
     let inst = instance("bridge-dropouts");
+    // The ship drifts off under the safe orders (1.55 L in one CI run): that is the
+    // position alarm's business (`position_lost`, exit 1), not this test's.
     let o = run(&[
         "run",
         "--bridge",
         "--scenario",
         file.to_str().unwrap(),
+        "--position-alarm-l",
+        "1000",
         "--rate-hz",
         "200",
         "--out",
