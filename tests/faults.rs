@@ -982,5 +982,11 @@ fn an_operator_stop_is_a_stop_not_a_fault() {
     assert!(o.status.success(), "{}", text(&o));
     let j = common::json_of(&o);
     assert!(j["stopped"]["tick"].as_u64().is_some(), "{}", j["stopped"]);
-    assert_eq!(j["faults"], serde_json::json!([]), "{}", j["faults"]);
+    // No fault from the stop itself. A loaded machine's deadline misses are `overload`
+    // faults of their own (seen in CI: 67 misses over periods 41–308), not the stop's.
+    let not_load: Vec<_> = j["faults"]
+        .as_array()
+        .map(|a| a.iter().filter(|f| f["kind"] != "overload").collect())
+        .unwrap_or_default();
+    assert!(not_load.is_empty(), "{}", j["faults"]);
 }

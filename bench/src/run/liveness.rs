@@ -23,6 +23,20 @@ pub const MIN_HANG: Duration = Duration::from_millis(100);
 /// than [`MIN_HANG`]).
 pub const HANG_PERIODS: u64 = 5;
 
+/// The shortest hang limit of the logger: it writes the record, never touches control,
+/// and a loaded machine stalls its file writes beyond 100 ms (seen in CI: 104 ms, a
+/// healthy logger killed as hung), so it gets a longer limit than the loop's roles.
+pub const LOGGER_MIN_HANG: Duration = Duration::from_secs(1);
+
+/// The hang limit of `role` under the run's limit `limit`: the logger's is at least
+/// [`LOGGER_MIN_HANG`].
+pub fn limit_of(limit: Duration, role: super::plan::Role) -> Duration {
+    match role {
+        super::plan::Role::Logger => limit.max(LOGGER_MIN_HANG),
+        _ => limit,
+    }
+}
+
 /// The default hang limit for a tick period (`period_ns` 0: lock-step).
 pub fn hang_limit(period_ns: u64) -> Duration {
     Duration::from_nanos(period_ns.saturating_mul(HANG_PERIODS)).max(MIN_HANG)
@@ -203,6 +217,20 @@ mod tests {
         );
         assert!(!w.hung());
         assert_eq!(w.look(3, ms(8_050)), Verdict::Alive);
+    }
+
+    /// Catches the logger judged on the loop's 100 ms (a loaded machine's file writes
+    /// stall it that long: a healthy logger killed as hung) or a longer limit shortened.
+    #[test]
+    fn the_logger_waits_longer_than_the_loop() {
+        use super::super::plan::Role;
+        let l = Duration::from_millis(100);
+        assert_eq!(limit_of(l, Role::Logger), LOGGER_MIN_HANG);
+        assert_eq!(limit_of(l, Role::Controller), l);
+        assert_eq!(
+            limit_of(Duration::from_secs(5), Role::Logger),
+            Duration::from_secs(5)
+        );
     }
 
     /// Catches a default limit below 100 ms (a loaded machine's stall would kill a

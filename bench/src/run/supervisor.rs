@@ -195,13 +195,13 @@ impl<'a> Supervisor<'a> {
         let slots = plan
             .procs
             .iter()
-            .map(|_| Slot {
+            .map(|p| Slot {
                 proc: None,
                 attempt: 0,
                 restart_at: None,
                 last: None,
                 heartbeat: None,
-                watch: Watch::new(plan.hang_limit),
+                watch: Watch::new(super::liveness::limit_of(plan.hang_limit, p.role)),
                 killed_hung: false,
             })
             .collect();
@@ -282,7 +282,10 @@ impl<'a> Supervisor<'a> {
         })?;
         self.slots[i].proc = Some(p);
         self.slots[i].heartbeat = heartbeat;
-        self.slots[i].watch = Watch::new(self.plan.hang_limit);
+        self.slots[i].watch = Watch::new(super::liveness::limit_of(
+            self.plan.hang_limit,
+            self.plan.procs[i].role,
+        ));
         self.slots[i].killed_hung = false;
         self.note(i, EventKind::Started, None, backoff);
         Ok(())
