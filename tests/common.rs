@@ -168,11 +168,11 @@ pub fn bench_run(out: &Path, tag: &str, hz: &str, steps: &str, extra: &[&str]) -
 pub fn pid_of(out: &Path, role: &str) -> i32 {
     let t = Instant::now();
     while t.elapsed() < Duration::from_secs(20) {
-        let (events, _) = bench::run::supervisor::read_record(&out.join("faults.jsonl"));
+        let (events, _) = bench::recorder::events::read_record(&out.join("faults.jsonl"));
         if let Some(e) = events
             .iter()
             .rev()
-            .find(|e| e.role == role && e.event == bench::run::supervisor::EventKind::Started)
+            .find(|e| e.role == role && e.event == bench::recorder::events::EventKind::Started)
         {
             return e.pid.unwrap_or(0) as i32;
         }

@@ -808,10 +808,10 @@ fn a_hung_controller_at_200_hz_is_declared_hung_killed_and_restarted() {
         "{}",
         j["faults"]
     );
-    let (events, _) = bench::run::supervisor::read_record(&out.join("faults.jsonl"));
+    let (events, _) = bench::recorder::events::read_record(&out.join("faults.jsonl"));
     assert!(events
         .iter()
-        .any(|e| e.role == "controller" && e.event == bench::run::supervisor::EventKind::Hung));
+        .any(|e| e.role == "controller" && e.event == bench::recorder::events::EventKind::Hung));
     row("controller SIGSTOP 3 s 200 Hz", &o, f, 200.0);
 }
 

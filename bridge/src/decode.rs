@@ -21,7 +21,7 @@ use crate::config::BridgeConfig;
 use crate::geo::LatLon;
 use crate::io::FileClock;
 use crate::nmea::line::ChecksumPolicy;
-use crate::nmea::{Counters, Notice, Reader};
+use crate::nmea::{Counters, Reader};
 use crate::state::{reason, StateAssembler};
 
 /// Decoder options.
@@ -55,16 +55,6 @@ impl DecodeError {
     /// The output's reader went away (`| head`): not a failure.
     pub fn is_broken_pipe(&self) -> bool {
         matches!(self, DecodeError::Write(e) if e.kind() == std::io::ErrorKind::BrokenPipe)
-    }
-}
-
-/// Text of a one-time notice.
-pub fn notice_text(n: Notice) -> &'static str {
-    match n {
-        Notice::NoMagneticVariation => {
-            "HDG received but no magnetic variation is known (neither in HDG nor RMC): \
-             heading = magnetic + deviation, flagged degraded"
-        }
     }
 }
 
@@ -141,7 +131,7 @@ pub fn decode_file(
         }
         reader.feed(&buf, &mut |d| em.emit(&d, out));
         if let Some(notice) = reader.take_notice() {
-            let _ = writeln!(notices, "sensor-bridge: {}", notice_text(notice));
+            let _ = writeln!(notices, "sensor-bridge: {}", notice.text());
         }
         if let Some(e) = em.err.take() {
             return Err(DecodeError::Write(e));

@@ -511,7 +511,7 @@ fn run_reader(
         }
         if let Some(notice) = reader.take_notice() {
             // The reader thread is not the tick path: a one-time notice may print.
-            shared::errln!("sensor-bridge: {}", crate::decode::notice_text(notice));
+            shared::errln!("sensor-bridge: {}", notice.text());
         }
         stats.store(&reader.counters());
     }

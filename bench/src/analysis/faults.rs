@@ -31,7 +31,7 @@ use std::collections::BTreeMap;
 use serde::Serialize;
 
 use super::misses::{in_time, Cause, Miss};
-use crate::run::supervisor::{EventKind, SupervisorEvent};
+use crate::recorder::events::{EventKind, SupervisorEvent};
 use shared::sample::{outcome, rejection, Mode};
 use shared::{TickSample, TimingSample};
 

@@ -178,7 +178,7 @@ pub fn analyse(log: &RunLog, settings: &Settings) -> Analysis {
 /// Analyses `log` with the supervisor's record of the run's processes.
 pub fn analyse_run(
     log: &RunLog,
-    events: &[crate::run::supervisor::SupervisorEvent],
+    events: &[crate::recorder::events::SupervisorEvent],
     settings: &Settings,
 ) -> Analysis {
     let h = &log.header;

@@ -37,7 +37,7 @@ pub struct Cli {
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// The HIL run: plant, controller and logger as separate processes, then the report.
-    Run(run::RunArgs),
+    Run(crate::run::spec::RunSpec),
     /// Deterministic in-process closed-loop run of one scenario and controller.
     Sim(sim::SimArgs),
     /// A grid of station-keeping scenarios in parallel: hold, settling, E per controller.

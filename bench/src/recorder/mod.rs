@@ -6,12 +6,14 @@
 //!   periodic flushes).
 //! * [`reader`]: [`LogReader`] (record by record, tolerant of a cut tail) and
 //!   [`read_log`] → [`RunLog`] (the whole log, run descriptions folded into the header).
+//! * [`events`]: the supervisor record (`faults.jsonl`): process starts, ends, hangs.
 //! * [`segments`]: the segments a restarted logger writes, joined for the report.
 //! * [`logger`]: the logger process (`bench logger`): subscribes to an instance's
 //!   topics and its run descriptions, and writes them.
 //!
 //! `docs/recorder.md` describes the format and the run descriptions for users.
 
+pub mod events;
 pub mod logger;
 pub mod reader;
 pub mod schema;

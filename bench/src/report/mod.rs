@@ -302,13 +302,13 @@ pub fn report_from_log(
     settings.budgets.validate().map_err(ReportError::Setting)?;
     // The supervisor's record of the run's processes, when `bench run` wrote one.
     let (events, bad) =
-        crate::run::supervisor::read_record(&dir.join(crate::run::supervisor::RECORD_FILE));
+        crate::recorder::events::read_record(&dir.join(crate::recorder::events::RECORD_FILE));
     let a = analyse_run(log, &events, settings);
     let mut report = Report::new(log, &a, settings, dir);
     if bad > 0 {
         report.warnings.push(format!(
             "{bad} unreadable lines in {} left out of the faults",
-            crate::run::supervisor::RECORD_FILE
+            crate::recorder::events::RECORD_FILE
         ));
     }
     // What the processes reported applying (written by the launcher after the run)

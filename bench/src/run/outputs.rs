@@ -29,7 +29,7 @@ fn fixed_names() -> Vec<String> {
         "realtime.json",
         "rt-plant.json",
         "rt-controller.json",
-        crate::run::supervisor::RECORD_FILE,
+        crate::recorder::events::RECORD_FILE,
         crate::analysis::truth::TRUTH_FILE,
         crate::report::BRIDGE_FILE,
         "report.json",

@@ -1,6 +1,6 @@
 //! The run plan: the processes a `bench run` starts, as data.
 //!
-//! [`RunPlan::from_args`] turns the command line into the run's header and an ordered
+//! [`RunPlan::from_spec`] turns the command line into the run's header and an ordered
 //! list of [`ProcSpec`]s (role, arguments, restart policy, how to tell it is ready,
 //! whether the run ends when it ends). The [supervisor](super::supervisor) starts the
 //! list in order and restarts from it; nothing else knows how a child's command line is
@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use super::launcher::{self, Stderr};
-use crate::cli::run::{RunArgs, RunController};
+use super::spec::{RunController, RunSpec};
 use crate::recorder::Header;
 use shared::cli::CliError;
 use shared::config::check_range;
@@ -195,7 +195,7 @@ fn free_udp_port() -> Result<u16, CliError> {
 /// (`truth.csv`); the bridge the same rate, steps, deadline and real-time options, and
 /// writes its summary to `bridge.json` (both read by the report).
 fn bridge_procs(
-    a: &RunArgs,
+    a: &RunSpec,
     plant: &ProcSpec,
     instance: &str,
     out: &Path,
@@ -285,7 +285,7 @@ fn bridge_procs(
 impl RunPlan {
     /// The plan for `bench run ARGS`: validates the arguments and files (exit 2 on bad
     /// input) and lays out logger → controller → plant.
-    pub fn from_args(a: &RunArgs) -> Result<Self, CliError> {
+    pub fn from_spec(a: &RunSpec) -> Result<Self, CliError> {
         let sc = Scenario::resolve(&a.scenario)?;
         let vessel = match &a.vessel {
             Some(p) => shared::VesselConfig::load(p)?,
@@ -556,13 +556,13 @@ mod tests {
     #[derive(Parser)]
     struct T {
         #[command(flatten)]
-        run: RunArgs,
+        run: RunSpec,
     }
 
     fn plan(args: &[&str]) -> Result<RunPlan, CliError> {
         let t = T::try_parse_from(std::iter::once("t").chain(args.iter().copied()))
             .map_err(|e| CliError::BadInput(e.to_string()))?;
-        RunPlan::from_args(&t.run)
+        RunPlan::from_spec(&t.run)
     }
 
     fn value<'a>(args: &'a [String], flag: &str) -> Option<&'a str> {

@@ -75,6 +75,18 @@ pub enum Notice {
     NoMagneticVariation,
 }
 
+impl Notice {
+    /// The notice's text for the operator.
+    pub fn text(self) -> &'static str {
+        match self {
+            Notice::NoMagneticVariation => {
+                "HDG received but no magnetic variation is known (neither in HDG nor RMC): \
+                 heading = magnetic + deviation, flagged degraded"
+            }
+        }
+    }
+}
+
 /// Byte stream → decoded sentences, with counters. No allocation per line.
 #[derive(Default)]
 pub struct Reader {
