@@ -82,7 +82,7 @@ fn slurm_array_of_4_shards_merges_to_the_unsharded_table() {
     for k in 0..4 {
         let rows = std::fs::read_to_string(out.join(format!("shard-{k}.rows"))).unwrap();
         assert!(
-            rows.starts_with(&format!("# bench-sweep-rows v1 shard={}/4 ", k + 1)),
+            rows.starts_with(&format!("# bench-sweep-rows v2 shard={}/4 ", k + 1)),
             "{rows}"
         );
     }

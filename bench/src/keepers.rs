@@ -1,14 +1,14 @@
 //! Building the controllers the bench can run, by name, for a scenario and vessel.
 
 use controller::arma::ArmaConfig;
-use controller::cost::CostWeights;
-use controller::optimiser::{ActuatorLimits, Search};
+use controller::optimiser::ActuatorLimits;
 use controller::pid::PidGains;
 use controller::station::StationKeeper;
+use plant::integrator::Integration;
 use shared::{ConfigError, Scenario, VesselConfig};
 
-use crate::exact::Exact;
-use crate::sim::scenario_simulator;
+use crate::exact::{Exact, Knowledge};
+pub use crate::tuning::Tuning;
 
 /// The controllers the bench knows.
 #[derive(
@@ -18,21 +18,26 @@ use crate::sim::scenario_simulator;
 pub enum Kind {
     /// ARMA-FLN predictor + optimiser (the product).
     Arma,
-    /// The same optimiser on the plant's own equations (the paper's validation).
+    /// The same optimiser on the plant's own equations, with the same information as
+    /// `arma`: the observer's state and the estimated current, no true environment.
     Exact,
+    /// The same optimiser on the plant's own equations stepping the true environment
+    /// (current and its changes, disturbance time series, steady loads): an upper bound.
+    Oracle,
     /// Conventional PID on position and heading.
     Pid,
 }
 
-/// Settings shared by the optimising controllers.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Tuning {
-    /// Steps each candidate is held for.
-    pub horizon: usize,
-    /// Cost weights.
-    pub weights: CostWeights,
-    /// Search method.
-    pub search: Search,
+impl Kind {
+    /// The controller's name as on the command line and in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Kind::Arma => "arma",
+            Kind::Exact => Knowledge::Estimated.name(),
+            Kind::Oracle => Knowledge::Oracle.name(),
+            Kind::Pid => "pid",
+        }
+    }
 }
 
 /// The scenario's target in the controllers' non-dimensional terms.
@@ -57,8 +62,23 @@ pub fn build_with(
     tuning: Tuning,
     arma: ArmaConfig,
 ) -> Result<Box<dyn StationKeeper>, ConfigError> {
+    build_integrated(kind, sc, vessel, tuning, arma, None)
+}
+
+/// As [`build_with`], the model-based keepers (`exact`, `oracle`) integrating their
+/// candidates with `integration` (`None`: the plant's own; e.g.
+/// [`crate::exact::RK4_AT_PLANT_STEP`]).
+pub fn build_integrated(
+    kind: Kind,
+    sc: &Scenario,
+    vessel: &VesselConfig,
+    tuning: Tuning,
+    arma: ArmaConfig,
+    integration: Option<Integration>,
+) -> Result<Box<dyn StationKeeper>, ConfigError> {
     let limits = ActuatorLimits::default();
-    let target = target_of(sc);
+    let model =
+        |knowledge| Exact::for_scenario(knowledge, sc, vessel, tuning, arma.estimator, integration);
     let inner: Box<dyn StationKeeper> = match kind {
         Kind::Pid => Box::new(controller::cli::build_pid(
             PidGains::default(),
@@ -66,18 +86,8 @@ pub fn build_with(
             sc,
             arma.estimator,
         )),
-        Kind::Exact => Box::new(
-            Exact::new(
-                scenario_simulator(sc, vessel)?,
-                sc.scenario.dt,
-                limits,
-                tuning.search,
-                tuning.weights,
-                target,
-                tuning.horizon,
-            )
-            .with_guidance(controller::cli::heading_mode_of(sc), arma.estimator),
-        ),
+        Kind::Exact => Box::new(model(Knowledge::Estimated)?),
+        Kind::Oracle => Box::new(model(Knowledge::Oracle)?),
         Kind::Arma => {
             let cfg = ArmaConfig {
                 weights: tuning.weights,

@@ -5,7 +5,10 @@
 //! * [`sweep`]: grids of scenarios run in parallel (`bench sweep`).
 //! * [`capability`]: largest current held per direction, by bisection (`bench capability`).
 //! * [`metrics`]: station-keeping quality figures.
-//! * [`exact`]: the exact-model baseline controller (links the plant; bench only).
+//! * [`exact`]: the model-based keepers `exact` (the plant's model, the observer's
+//!   information) and `oracle` (the plant's model and true environment); link the plant.
+//! * [`keepers`]: building any controller by name ([`tuning`]: their shared settings).
+//! * [`state`]: ship state ↔ state sample ↔ observation conversions.
 //! * [`recorder`]: the run log (schema, writer, reader) and the logger process.
 //! * [`analysis`]: a run log in, its figures out (misses by cause, latencies); pure.
 //! * [`report`]: the report's files (report.json, .hgrm, .hlog, SVG) and text summary.
@@ -28,4 +31,6 @@ pub mod recorder;
 pub mod report;
 pub mod run;
 pub mod sim;
+pub mod state;
 pub mod sweep;
+pub mod tuning;

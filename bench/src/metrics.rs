@@ -156,6 +156,65 @@ pub fn quality_with_heading(
     }
 }
 
+/// How the ship weathered one event of its scenario (a position-reference outage, a
+/// change of the current) that lasted from `start` to `end` (L/U0; equal for a step
+/// change).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct EventResponse {
+    /// When the event began (L/U0).
+    pub start: f64,
+    /// When it ended (L/U0).
+    pub end: f64,
+    /// Largest distance from the station from `start` on (L).
+    #[serde(rename = "excursion_L")]
+    pub excursion_l: f64,
+    /// Largest distance from the station over the [`PRE_EVENT_WINDOW`] before `start`
+    /// (L): how well the ship held before.
+    #[serde(rename = "pre_event_max_L")]
+    pub pre_event_max_l: f64,
+    /// Time after `end` (L/U0) from which the distance stays within
+    /// [`pre_event_max_l`](Self::pre_event_max_l) to the end of the run: back to holding as
+    /// before; 0 if it never left; `None` if still outside at the end.
+    pub recovered_after: Option<f64>,
+    /// Time after `end` (L/U0) from which the distance stays below 0.1 L (the settling
+    /// band of [`Quality::settling_time`], position only); `None` if still outside.
+    pub resettled_after: Option<f64>,
+}
+
+/// The window (L/U0) before an event over which [`EventResponse::pre_event_max_l`] is
+/// taken.
+pub const PRE_EVENT_WINDOW: f64 = 10.0;
+
+/// The [`EventResponse`] of a run toward the station `target` (x, y in L) to an event
+/// from `start` to `end` (L/U0).
+pub fn event_response(steps: &[Step], target: (f64, f64), start: f64, end: f64) -> EventResponse {
+    let d = |s: &Step| (s.x - target.0).hypot(s.y - target.1);
+    let pre_event_max_l = steps
+        .iter()
+        .filter(|s| s.t >= start - PRE_EVENT_WINDOW && s.t < start)
+        .map(d)
+        .fold(0.0, f64::max);
+    let excursion_l = steps
+        .iter()
+        .filter(|s| s.t >= start)
+        .map(d)
+        .fold(0.0, f64::max);
+    let after: Vec<&Step> = steps.iter().filter(|s| s.t >= end).collect();
+    let back_within = |band: f64| match after.iter().rposition(|s| d(s) > band) {
+        None => Some(0.0),
+        Some(i) if i + 1 < after.len() => Some(after[i + 1].t - end),
+        Some(_) => None,
+    };
+    EventResponse {
+        start,
+        end,
+        excursion_l,
+        pre_event_max_l,
+        recovered_after: back_within(pre_event_max_l),
+        resettled_after: back_within(0.1),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -225,5 +284,35 @@ mod tests {
     fn never_settling_gives_none() {
         let s: Vec<Step> = (0..5).map(|k| step(k as f64, 1.0, 0.0, 0.0, 0.0)).collect();
         assert_eq!(quality(&s, (0.0, 0.0, 0.0)).settling_time, None);
+    }
+
+    /// Catches an event response that reads the wrong window or off-by-one recovery
+    /// times: a ship 0.02 L off until t = 20.5, pushed out to 0.3 L, back to 0.05 L at
+    /// t = 22.5 and to 0.02 L from t = 24.5: excursion 0.3, pre-event max 0.02, back
+    /// below 0.1 L 2.5 L/U0 after the event (t = 20), back to 0.02 L 4.5 after; a run
+    /// that ends outside the band has not recovered.
+    #[test]
+    fn event_response_measures_excursion_and_recovery() {
+        let d = |t: f64| match t {
+            t if t < 20.5 => 0.02,
+            t if t < 22.5 => 0.3,
+            t if t < 24.5 => 0.05,
+            _ => 0.02,
+        };
+        let steps: Vec<Step> = (0..=300)
+            .map(|i| {
+                let t = 0.1 * i as f64;
+                step(t, 5.0 + d(t), 0.0, 0.0, 0.0)
+            })
+            .collect();
+        let e = event_response(&steps, (5.0, 0.0), 20.0, 20.0);
+        assert!((e.excursion_l - 0.3).abs() < 1e-9, "{e:?}");
+        assert!((e.pre_event_max_l - 0.02).abs() < 1e-9, "{e:?}");
+        let near = |a: Option<f64>, b: f64| a.is_some_and(|a| (a - b).abs() < 1e-6);
+        assert!(near(e.resettled_after, 2.5), "{e:?}");
+        assert!(near(e.recovered_after, 4.5), "{e:?}");
+        let cut = event_response(&steps[..235], (5.0, 0.0), 20.0, 20.0);
+        assert_eq!(cut.recovered_after, None, "{cut:?}");
+        assert!(near(cut.resettled_after, 2.5), "{cut:?}");
     }
 }

@@ -5,14 +5,14 @@
 //! the same integration path ([`plant::simulator::LOOP_INTEGRATION`]), the same
 //! controller code.
 
-use controller::station::{observation_from_state, Decision, Observation, StationKeeper};
+use controller::station::{observation_from_state, Decision, StationKeeper};
 use plant::integrator::IntegrateError;
 use plant::sensors::Instruments;
 use plant::simulator::{clamp_to_vessel, Simulator};
-use plant::{Inputs, ShipState};
-use shared::{Scenario, StateSample, Units, VesselConfig};
+use shared::{Scenario, VesselConfig};
 
-use crate::metrics::{quality_with_heading, Quality, Step};
+use crate::metrics::{event_response, quality_with_heading, EventResponse, Quality, Step};
+pub use crate::state::{nd_outputs, observe, si_state, state_sample};
 
 /// A finished run.
 #[derive(Debug, Clone)]
@@ -23,52 +23,6 @@ pub struct Run {
     pub decisions: Vec<Decision>,
     /// Station-keeping figures.
     pub quality: Quality,
-}
-
-/// The state sample the plant publishes for a ship state (SI), without timing fields.
-pub fn state_sample(units: Units, s: &ShipState, applied: Inputs, t_s: f64) -> StateSample {
-    StateSample {
-        t_sim: t_s,
-        x: s.x,
-        y: s.y,
-        psi: s.psi,
-        u: units.speed_mps + s.du,
-        v: s.v,
-        r: s.r,
-        rudder: applied.rudder,
-        thrust: applied.thrust,
-        ..Default::default()
-    }
-}
-
-/// The observation a controller gets of a ship state: through the same state sample
-/// and conversion as over IPC.
-pub fn observe(units: Units, s: &ShipState, applied: Inputs, t_s: f64) -> Observation {
-    observation_from_state(&state_sample(units, s, applied, t_s), units)
-}
-
-/// `(x_g, y_g, ψ, u, v, r)` non-dimensional.
-pub fn nd_outputs(units: Units, s: &ShipState) -> [f64; 6] {
-    [
-        units.length_to_nd(s.x),
-        units.length_to_nd(s.y),
-        s.psi,
-        units.speed_to_nd(units.speed_mps + s.du),
-        units.speed_to_nd(s.v),
-        units.yaw_rate_to_nd(s.r),
-    ]
-}
-
-/// The SI ship state of non-dimensional outputs.
-pub fn si_state(units: Units, y: &[f64; 6]) -> ShipState {
-    ShipState {
-        x: units.length_to_si(y[0]),
-        y: units.length_to_si(y[1]),
-        psi: y[2],
-        du: units.speed_to_si(y[3] - 1.0),
-        v: units.speed_to_si(y[4]),
-        r: units.yaw_rate_to_si(y[5]),
-    }
 }
 
 /// The plant-side simulator of a scenario (see [`Simulator::for_scenario`]).
@@ -128,6 +82,29 @@ pub fn run(
         decisions,
         quality: q,
     })
+}
+
+/// The scenario's event the figures after an event are taken on (L/U0, start and end):
+/// its GNSS outage if it has one, else its first scheduled current change.
+pub fn scenario_event(sc: &Scenario, units: shared::Units) -> Option<(f64, f64)> {
+    let outage = sc
+        .sensors
+        .as_ref()
+        .and_then(|s| s.gnss)
+        .filter(|g| g.outage_s > 0.0)
+        .map(|g| {
+            (
+                units.time_to_nd(g.outage_start_s),
+                units.time_to_nd(g.outage_start_s + g.outage_s),
+            )
+        });
+    outage.or_else(|| sc.current_change.first().map(|c| (c.t, c.t)))
+}
+
+/// The run's [`EventResponse`] to its scenario's [`scenario_event`], if it has one.
+pub fn event_of(sc: &Scenario, units: shared::Units, run: &Run) -> Option<EventResponse> {
+    scenario_event(sc, units)
+        .map(|(a, b)| event_response(&run.steps, (sc.target.x, sc.target.y), a, b))
 }
 
 /// Why a run failed.
@@ -293,14 +270,14 @@ mod tests {
     }
 
     #[test]
-    fn arma_paper_method_reaches_the_station_and_tracks_exact() {
+    fn arma_paper_method_reaches_the_station_and_tracks_the_oracle() {
         for sc in ["dp-calm", "dp-disturbed"] {
             let arma = run_kind(Kind::Arma, sc).quality;
-            let exact = run_kind(Kind::Exact, sc).quality;
+            let oracle = run_kind(Kind::Oracle, sc).quality;
             assert!(arma.final_pos_err_l < 0.2, "{sc}: {arma:?}");
             assert!(arma.max_abs_rudder_deg <= 30.0 + 1e-9, "{sc}: {arma:?}");
-            let ratio = arma.mean_pose_error_e / exact.mean_pose_error_e;
-            assert!(ratio < 1.1, "{sc}: arma {arma:?} exact {exact:?}");
+            let ratio = arma.mean_pose_error_e / oracle.mean_pose_error_e;
+            assert!(ratio < 1.1, "{sc}: arma {arma:?} oracle {oracle:?}");
         }
     }
 
@@ -324,22 +301,5 @@ mod tests {
         let noisy = run(&noisy_sc, &v, k.as_mut()).unwrap();
         assert_eq!(exact.steps[0], noisy.steps[0]);
         assert_ne!(exact.steps, noisy.steps);
-    }
-
-    #[test]
-    fn nondimensional_round_trip() {
-        let u = VesselConfig::mariner().units();
-        let s = ShipState {
-            x: 100.0,
-            y: -50.0,
-            psi: 0.3,
-            du: -0.5,
-            v: 0.2,
-            r: 0.001,
-        };
-        let back = si_state(u, &nd_outputs(u, &s));
-        for (a, b) in back.to_array().iter().zip(s.to_array()) {
-            assert!((a - b).abs() < 1e-12, "{back:?} {s:?}");
-        }
     }
 }

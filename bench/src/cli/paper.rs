@@ -317,8 +317,9 @@ fn sweep(vessel: &VesselConfig) -> Result<(), CliError> {
 }
 
 /// The paper's two station-keeping cases (§3.1, §3.2) for every controller: figures in
-/// the style of Figs. 14–21 and the JSON `dp_case1.{arma,exact,pid,arma_h1,exact_h1}`,
-/// `dp_case2.{…}` (the first three at the product's default horizon).
+/// the style of Figs. 14–21 and the JSON
+/// `dp_case1.{arma,exact,oracle,pid,arma_h1,exact_h1,oracle_h1}`, `dp_case2.{…}` (the
+/// first four at the product's default horizon, drawn in the figures).
 fn station_cases(
     vessel: &VesselConfig,
     dir: &Path,
@@ -346,9 +347,11 @@ fn station_cases(
         for (label, kind, h) in [
             ("arma", Kind::Arma, default_h),
             ("exact", Kind::Exact, default_h),
+            ("oracle", Kind::Oracle, default_h),
             ("pid", Kind::Pid, 1),
             ("arma_h1", Kind::Arma, 1),
             ("exact_h1", Kind::Exact, 1),
+            ("oracle_h1", Kind::Oracle, 1),
         ] {
             let mut k = build(kind, &sc, vessel, tuning(h))?;
             let r = crate::sim::run(&sc, vessel, k.as_mut()).map_err(failed)?;
@@ -371,7 +374,7 @@ fn station_cases(
         }
         let traces: Vec<Trace<'_>> = runs
             .iter()
-            .take(3)
+            .take(4)
             .map(|(l, r)| Trace {
                 label: l,
                 steps: &r.steps,

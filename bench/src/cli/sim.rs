@@ -137,8 +137,10 @@ fn seed_row(
     q: &crate::metrics::Quality,
     length_m: f64,
     lost: usize,
+    event: Option<crate::metrics::EventResponse>,
 ) -> serde_json::Value {
     serde_json::json!({
+        "event": event,
         "seed": seed,
         "hold_rms_pos_err_L": q.hold_rms_pos_err_l,
         "hold_rms_pos_err_m": q.hold_rms_pos_err_l * length_m,
@@ -184,7 +186,13 @@ fn run_seeds(
             .iter()
             .filter(|d| d.rejection == shared::sample::rejection::REFERENCE_LOST)
             .count();
-        let row = seed_row(seed, &r.quality, length_m, lost);
+        let row = seed_row(
+            seed,
+            &r.quality,
+            length_m,
+            lost,
+            sim::event_of(&sc, vessel.units(), &r),
+        );
         if a.json {
             println!("{row}");
         }
@@ -211,6 +219,26 @@ fn run_seeds(
         let mut v: Vec<f64> = rows.iter().filter_map(|r| r[k].as_f64()).collect();
         let (med, worst) = median_worst(&mut v);
         summary[k] = serde_json::json!({"median": med, "worst": worst});
+    }
+    if rows.iter().any(|r| !r["event"].is_null()) {
+        // The event figures; a run that never recovered counts in `never`, not in the
+        // median and worst.
+        let mut event = serde_json::Map::new();
+        for k in [
+            "excursion_L",
+            "pre_event_max_L",
+            "recovered_after",
+            "resettled_after",
+        ] {
+            let mut v: Vec<f64> = rows.iter().filter_map(|r| r["event"][k].as_f64()).collect();
+            let never = rows.len() - v.len();
+            let (med, worst) = median_worst(&mut v);
+            event.insert(
+                k.into(),
+                serde_json::json!({"median": med, "worst": worst, "never": never}),
+            );
+        }
+        summary["event"] = event.into();
     }
     if a.json {
         println!("{summary}");
@@ -242,6 +270,9 @@ fn run_seeds(
                 r["thrust_at_limit_share"].as_f64().unwrap_or(f64::NAN),
                 r["reference_lost_steps"]
             );
+        }
+        if let Some(e) = summary.get("event") {
+            println!("  after the scenario's event (median / worst / runs never back): {e}");
         }
         for (label, which) in [("median", "median"), ("worst", "worst")] {
             let g = |k: &str| summary[k][which].as_f64().unwrap_or(f64::NAN);
@@ -442,6 +473,8 @@ pub fn run(a: SimArgs) -> Result<(), CliError> {
             .filter(|d| d.rejection == shared::sample::rejection::REFERENCE_LOST)
             .count()
             .into();
+        j["event"] = serde_json::to_value(sim::event_of(&sc, vessel.units(), &r))
+            .map_err(|e| CliError::Failed(e.to_string()))?;
         println!("{j}");
     } else {
         println!(
@@ -476,6 +509,18 @@ pub fn run(a: SimArgs) -> Result<(), CliError> {
         println!("  mean realised Φ         {mean_phi:8.5}");
         println!("  evaluations per step    {mean_evals:8.1} (max {max_evals})");
         println!("  optimise time per step  {mean_opt_us:8.1} µs (max {max_opt_us:.1})");
+        if let Some(e) = sim::event_of(&sc, vessel.units(), &r) {
+            let after = |t: Option<f64>| t.map_or("never".to_string(), |t| format!("{t:.2} L/U0"));
+            println!(
+                "  event {:.1}–{:.1} L/U0: excursion {:.4} L (before: {:.4} L), back within it after {}, below 0.1 L after {}",
+                e.start,
+                e.end,
+                e.excursion_l,
+                e.pre_event_max_l,
+                after(e.recovered_after),
+                after(e.resettled_after)
+            );
+        }
     }
     Ok(())
 }

@@ -5,7 +5,7 @@
 //! Format (text, one record a line):
 //!
 //! ```text
-//! # bench-sweep-rows v1 shard=I/N items=T grid={…the grid as JSON…}
+//! # bench-sweep-rows v2 shard=I/N items=T grid={…the grid as JSON…}
 //! item,current_U0,…,rudder_reversals,final_heading_err_deg,thrust_total_variation,thrust_at_limit_share
 //! 0,0.9,0,0,4,1,pid,…
 //! ```
@@ -27,8 +27,12 @@ use super::{csv_fields, Case, Grid, Row, CSV_HEADER};
 use crate::keepers::Kind;
 use crate::metrics::Quality;
 
-/// The first word of a rows file.
-const MAGIC: &str = "# bench-sweep-rows v1";
+/// The first word of a rows file. v2: the controller `exact` has the observer's
+/// information only and `oracle` is what v1 called `exact` (true environment).
+const MAGIC: &str = "# bench-sweep-rows v2";
+
+/// The first word of a v1 rows file, refused: its `exact` rows are today's `oracle`.
+const MAGIC_V1: &str = "# bench-sweep-rows v1";
 
 /// Columns after [`CSV_HEADER`]'s.
 const EXTRA_HEADER: &str = "final_heading_err_deg,thrust_total_variation,thrust_at_limit_share";
@@ -108,6 +112,13 @@ impl Header {
     }
 
     fn parse(text: &str) -> Result<Self, String> {
+        if text.starts_with(MAGIC_V1) {
+            return Err(format!(
+                "a rows file of version v1, this build reads v2 only (v1's `exact` \
+                 controller is today's `oracle`; v2's `exact` has the observer's \
+                 information only): run the sweep again"
+            ));
+        }
         let rest = text
             .strip_prefix(MAGIC)
             .ok_or_else(|| format!("not a bench sweep rows file (expected {MAGIC:?})"))?;
@@ -264,6 +275,7 @@ fn parse_row(line: &str) -> Result<(usize, Row), String> {
     let controller = match f[6] {
         "arma" => Kind::Arma,
         "exact" => Kind::Exact,
+        "oracle" => Kind::Oracle,
         "pid" => Kind::Pid,
         other => return Err(format!("controller {other:?}")),
     };
@@ -383,4 +395,25 @@ pub fn merge(paths: &[PathBuf]) -> Result<(Grid, Vec<Row>), MergeError> {
         reason,
     })?;
     Ok((grid, slots.into_iter().flatten().map(|(r, _)| r).collect()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Catches a v1 rows file (written when `exact` was today's `oracle`) being read
+    /// as v2 — its `exact` rows would silently stand for the other controller — or
+    /// refused without saying why: the header parse fails naming both versions and
+    /// `oracle`, and a v2 header of the same shape parses.
+    #[test]
+    fn a_v1_rows_file_is_refused_naming_both_versions() {
+        let rest = " shard=1/1 items=2 grid={}";
+        let e = Header::parse(&format!("{MAGIC_V1}{rest}")).unwrap_err();
+        assert!(
+            e.contains("v1") && e.contains("v2") && e.contains("oracle"),
+            "{e}"
+        );
+        let h = Header::parse(&format!("{MAGIC}{rest}")).unwrap();
+        assert_eq!((h.items, h.grid_json.as_str()), (2, "{}"));
+    }
 }

@@ -24,7 +24,7 @@ use shared::scenario::{
 };
 use shared::{ConfigError, Scenario, VesselConfig};
 
-use crate::keepers::{build, Kind, Tuning};
+use crate::keepers::{Kind, Tuning};
 use crate::metrics::Quality;
 use controller::optimiser::ActuatorLimits;
 use controller::pid::PidGains;
@@ -336,7 +336,7 @@ pub struct Setup<'a> {
     /// The rudder-move cost C4 for every run; `None`: the scenario's instruments decide
     /// (`CostWeights::for_scenario`: on with noise, off with exact instruments).
     pub c4: Option<f64>,
-    /// How `exact` integrates its candidates.
+    /// How `exact` and `oracle` integrate their candidates.
     pub exact_step: ExactStep,
 }
 
@@ -371,15 +371,18 @@ pub fn keeper(
             tuning.weights.c4 = setup
                 .c4
                 .unwrap_or(controller::cost::CostWeights::for_scenario(sc).c4);
-            match (kind, setup.exact_step) {
-                (Kind::Exact, ExactStep::Rk4) => crate::exact::keeper_with_integration(
-                    sc,
-                    setup.vessel,
-                    tuning,
-                    crate::exact::RK4_AT_PLANT_STEP,
-                ),
-                _ => build(kind, sc, setup.vessel, tuning),
-            }
+            let integration = match setup.exact_step {
+                ExactStep::Rk4 => Some(crate::exact::RK4_AT_PLANT_STEP),
+                ExactStep::Plant => None,
+            };
+            crate::keepers::build_integrated(
+                kind,
+                sc,
+                setup.vessel,
+                tuning,
+                controller::arma::ArmaConfig::default(),
+                integration,
+            )
         }
     }
 }
@@ -609,15 +612,11 @@ pub fn csv(rows: &[Row]) -> String {
 
 /// The controller's name as on the command line.
 pub fn kind_name(k: Kind) -> &'static str {
-    match k {
-        Kind::Arma => "arma",
-        Kind::Exact => "exact",
-        Kind::Pid => "pid",
-    }
+    k.name()
 }
 
 /// Markdown: one line per case, for each controller hold RMS / max (L), settling time
-/// (L/U0) and E; with both `arma` and `exact`, the ratio of their E.
+/// (L/U0) and E; with `arma` and `exact` (and/or `oracle`), `arma`'s E over theirs.
 pub fn markdown(rows: &[Row], controllers: &[Kind]) -> String {
     let mut out = String::from("| current (U0) | from (deg) | start (L) | seed |");
     let mut rule = String::from("|---|---|---|---|");
@@ -626,9 +625,18 @@ pub fn markdown(rows: &[Row], controllers: &[Kind]) -> String {
         out += &format!(" {n} hold RMS / max (L) | {n} settling | {n} E |");
         rule += "---|---|---|";
     }
-    let ratio = controllers.contains(&Kind::Arma) && controllers.contains(&Kind::Exact);
-    if ratio {
-        out += " arma/exact E |";
+    let baselines: &[Kind] = if controllers.contains(&Kind::Arma) {
+        &[Kind::Exact, Kind::Oracle]
+    } else {
+        &[]
+    };
+    let baselines: Vec<Kind> = baselines
+        .iter()
+        .copied()
+        .filter(|b| controllers.contains(b))
+        .collect();
+    for b in &baselines {
+        out += &format!(" arma/{} E |", kind_name(*b));
         rule += "---|";
     }
     out += "\n";
@@ -661,14 +669,14 @@ pub fn markdown(rows: &[Row], controllers: &[Kind]) -> String {
                 None => out += " – | – | – |",
             }
         }
-        if ratio {
-            let e = |k| {
-                chunk
-                    .iter()
-                    .find(|r| r.controller == k)
-                    .map_or(f64::NAN, |r| r.quality.mean_pose_error_e)
-            };
-            out += &format!(" {:.3} |", e(Kind::Arma) / e(Kind::Exact));
+        let e = |k| {
+            chunk
+                .iter()
+                .find(|r| r.controller == k)
+                .map_or(f64::NAN, |r| r.quality.mean_pose_error_e)
+        };
+        for b in &baselines {
+            out += &format!(" {:.3} |", e(Kind::Arma) / e(*b));
         }
         out += "\n";
     }
