@@ -182,8 +182,9 @@ pub struct EventResponse {
 }
 
 /// The window (L/U0) before an event over which [`EventResponse::pre_event_max_l`] is
-/// taken.
-pub const PRE_EVENT_WINDOW: f64 = 10.0;
+/// taken. 5: `gnss-outage`'s outage starts 7 L/U0 after the ship settles; 10 reached
+/// back into the approach (0.37 L), which made every recovery trivially immediate.
+pub const PRE_EVENT_WINDOW: f64 = 5.0;
 
 /// The [`EventResponse`] of a run toward the station `target` (x, y in L) to an event
 /// from `start` to `end` (L/U0).
