@@ -11,10 +11,8 @@
 //! (iceoryx2 set-up, the plant's wait for the controller's first answer) is judged by
 //! the start-up timeouts, not by the watchdog.
 
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
-
-use shared::heartbeat::{BEATS_OFFSET, BLOCK_LEN, FLAGS_OFFSET};
 
 /// The shortest hang limit, whatever the tick rate: well above the controller's idle
 /// wake-up (20 ms) and the scheduling stalls of a loaded machine.
@@ -23,101 +21,35 @@ pub const MIN_HANG: Duration = Duration::from_millis(100);
 /// than [`MIN_HANG`]).
 pub const HANG_PERIODS: u64 = 5;
 
-/// The shortest hang limit of the logger: it writes the record, never touches control,
-/// and a loaded machine stalls its file writes beyond 100 ms (seen in CI: 104 ms, a
-/// healthy logger killed as hung), so it gets a longer limit than the loop's roles.
-pub const LOGGER_MIN_HANG: Duration = Duration::from_secs(1);
-
-/// The hang limit of `role` under the run's limit `limit`: the logger's is at least
-/// [`LOGGER_MIN_HANG`].
-pub fn limit_of(limit: Duration, role: super::plan::Role) -> Duration {
-    match role {
-        super::plan::Role::Logger => limit.max(LOGGER_MIN_HANG),
-        _ => limit,
-    }
-}
-
 /// The default hang limit for a tick period (`period_ns` 0: lock-step).
 pub fn hang_limit(period_ns: u64) -> Duration {
     Duration::from_nanos(period_ns.saturating_mul(HANG_PERIODS)).max(MIN_HANG)
 }
 
-/// The supervisor's end of one heartbeat block.
-pub struct Heartbeat {
-    fd: i32,
-    beats: *const AtomicU64,
-    flags: *const AtomicU64,
-    base: *mut libc::c_void,
-}
-
-// SAFETY: the mapping is owned by this value and only read through atomics.
-unsafe impl Send for Heartbeat {}
+/// The supervisor's end of one heartbeat block (made and mapped by
+/// [`shared::heartbeat::Block`], the one place that maps a block).
+pub struct Heartbeat(shared::heartbeat::Block);
 
 impl Heartbeat {
     /// A fresh block (counter and flags 0).
     pub fn new() -> std::io::Result<Self> {
-        // SAFETY: memfd_create with a NUL-terminated name; the result is checked.
-        let fd = unsafe { libc::memfd_create(c"dp-heartbeat".as_ptr(), libc::MFD_CLOEXEC) };
-        if fd < 0 {
-            return Err(std::io::Error::last_os_error());
-        }
-        // SAFETY: fd is our memfd; the results are checked and fd closed on failure.
-        unsafe {
-            if libc::ftruncate(fd, BLOCK_LEN as libc::off_t) != 0 {
-                let e = std::io::Error::last_os_error();
-                libc::close(fd);
-                return Err(e);
-            }
-            let p = libc::mmap(
-                std::ptr::null_mut(),
-                BLOCK_LEN,
-                libc::PROT_READ | libc::PROT_WRITE,
-                libc::MAP_SHARED,
-                fd,
-                0,
-            );
-            if p == libc::MAP_FAILED {
-                let e = std::io::Error::last_os_error();
-                libc::close(fd);
-                return Err(e);
-            }
-            let b = p as *const u8;
-            // The mapping lives until Drop; the pointers are only read through `&self`.
-            Ok(Self {
-                fd,
-                beats: b.add(BEATS_OFFSET) as *const AtomicU64,
-                flags: b.add(FLAGS_OFFSET) as *const AtomicU64,
-                base: p,
-            })
-        }
+        shared::heartbeat::Block::create().map(Self)
     }
 
     /// The descriptor to pass to the child (close-on-exec in this process; the child's
     /// copy has it cleared at spawn).
     pub fn fd(&self) -> i32 {
-        self.fd
+        self.0.fd()
     }
 
     /// Beats so far.
     pub fn beats(&self) -> u64 {
-        // SAFETY: page-aligned offsets inside the live mapping, accessed only atomically.
-        unsafe { (*self.beats).load(Ordering::Relaxed) }
+        self.0.mapping().beats().load(Ordering::Relaxed)
     }
 
     /// Whether `flag` is set.
     pub fn has(&self, flag: u64) -> bool {
-        // SAFETY: as in `beats`.
-        unsafe { (*self.flags).load(Ordering::Acquire) & flag != 0 }
-    }
-}
-
-impl Drop for Heartbeat {
-    fn drop(&mut self) {
-        // SAFETY: unmaps and closes what `new` created, once.
-        unsafe {
-            libc::munmap(self.base, BLOCK_LEN);
-            libc::close(self.fd);
-        }
+        self.0.mapping().flags().load(Ordering::Acquire) & flag != 0
     }
 }
 
@@ -217,20 +149,6 @@ mod tests {
         );
         assert!(!w.hung());
         assert_eq!(w.look(3, ms(8_050)), Verdict::Alive);
-    }
-
-    /// Catches the logger judged on the loop's 100 ms (a loaded machine's file writes
-    /// stall it that long: a healthy logger killed as hung) or a longer limit shortened.
-    #[test]
-    fn the_logger_waits_longer_than_the_loop() {
-        use super::super::plan::Role;
-        let l = Duration::from_millis(100);
-        assert_eq!(limit_of(l, Role::Logger), LOGGER_MIN_HANG);
-        assert_eq!(limit_of(l, Role::Controller), l);
-        assert_eq!(
-            limit_of(Duration::from_secs(5), Role::Logger),
-            Duration::from_secs(5)
-        );
     }
 
     /// Catches a default limit below 100 ms (a loaded machine's stall would kill a

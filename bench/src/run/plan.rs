@@ -109,7 +109,16 @@ pub struct ProcSpec {
     /// Index in `args` of a run-log path that each restart replaces by a new segment's
     /// path ([`segment_path`]), so that a restarted logger never overwrites the log.
     pub segment_arg: Option<usize>,
+    /// Its hang limit: without progress for this long it is hung ([`super::liveness`]).
+    /// The run's limit ([`RunPlan::hang_limit`], `--hang-timeout-ms`); the logger's is
+    /// `--logger-hang-timeout-ms`, by default the run's but at least [`LOGGER_MIN_HANG`].
+    pub hang_limit: Duration,
 }
+
+/// The shortest hang limit of the logger: it writes the record, never touches control,
+/// and a loaded machine stalls its file writes beyond 100 ms (seen in CI: 104 ms, a
+/// healthy logger killed as hung), so it gets a longer limit than the loop's roles.
+pub const LOGGER_MIN_HANG: Duration = Duration::from_secs(1);
 
 impl ProcSpec {
     fn new(role: Role, args: Vec<String>) -> Self {
@@ -121,6 +130,7 @@ impl ProcSpec {
             ready_file: None,
             ends_run: false,
             segment_arg: None,
+            hang_limit: Duration::ZERO,
         }
     }
 
@@ -512,6 +522,25 @@ impl RunPlan {
             }
             None => super::liveness::hang_limit(period_ns),
         };
+        let logger_hang_limit = match a.logger_hang_timeout_ms {
+            Some(ms) => {
+                check_range(
+                    "--logger-hang-timeout-ms",
+                    ms as f64,
+                    50.0,
+                    600_000.0,
+                    false,
+                )?;
+                Duration::from_millis(ms)
+            }
+            None => hang_limit.max(LOGGER_MIN_HANG),
+        };
+        for p in &mut procs {
+            p.hang_limit = match p.role {
+                Role::Logger => logger_hang_limit,
+                _ => hang_limit,
+            };
+        }
         Ok(Self {
             instance,
             out,
@@ -734,6 +763,41 @@ mod tests {
         assert!(matches!(
             plan(&["--hang-timeout-ms", "10"]),
             Err(CliError::BadInput(e)) if e.contains("--hang-timeout-ms")
+        ));
+    }
+
+    /// Catches the logger judged on the loop's 100 ms (a loaded machine's file writes
+    /// stall it that long: a healthy logger killed as hung), a longer limit shortened,
+    /// a process of the plan left without its limit, `--logger-hang-timeout-ms` ignored
+    /// (or applied to the loop's roles) or not range-checked.
+    #[test]
+    fn each_process_has_its_hang_limit_the_loggers_at_least_one_second() {
+        let limit = |args: &[&str], role| {
+            plan(args)
+                .unwrap()
+                .spec(role)
+                .map(|p| p.hang_limit)
+                .unwrap()
+        };
+        let ms = Duration::from_millis;
+        assert_eq!(limit(&["--rate-hz", "200"], Role::Logger), LOGGER_MIN_HANG);
+        assert_eq!(limit(&["--rate-hz", "200"], Role::Controller), ms(100));
+        assert_eq!(limit(&["--rate-hz", "200"], Role::Plant), ms(100));
+        let long = ["--hang-timeout-ms", "5000"];
+        assert_eq!(limit(&long, Role::Logger), ms(5000));
+        assert_eq!(limit(&long, Role::Controller), ms(5000));
+        let own = ["--logger-hang-timeout-ms", "3000"];
+        assert_eq!(limit(&own, Role::Logger), ms(3000));
+        assert_eq!(limit(&own, Role::Controller), ms(100));
+        let short = ["--logger-hang-timeout-ms", "200"];
+        assert_eq!(
+            limit(&short, Role::Logger),
+            ms(200),
+            "set, not raised to 1 s"
+        );
+        assert!(matches!(
+            plan(&["--logger-hang-timeout-ms", "10"]),
+            Err(CliError::BadInput(e)) if e.contains("--logger-hang-timeout-ms")
         ));
     }
 

@@ -92,12 +92,28 @@ pub struct RunSpec {
     pub max_restarts: u32,
     /// Hang limit (ms): a process whose heartbeat has not advanced for this long is
     /// hung (a fault; killed and restarted with --restart-on-crash, except the plant).
-    /// Default: 5 tick periods, at least 100 ms.
+    /// Default: 5 tick periods, at least 100 ms. The logger's is
+    /// --logger-hang-timeout-ms.
     #[arg(long, value_name = "MS")]
     pub hang_timeout_ms: Option<u64>,
+    /// Hang limit of the logger (ms). It never touches control, and a loaded machine
+    /// stalls its file writes beyond 100 ms, so by default it is the run's hang limit
+    /// but at least 1000 ms.
+    #[arg(long, value_name = "MS")]
+    pub logger_hang_timeout_ms: Option<u64>,
     /// Position alarm limit (ship lengths from the station): a run whose ship goes
     /// further has a `position_lost` fault and fails (exit 1).
     #[arg(long, value_name = "L", default_value_t = crate::analysis::alarms::POSITION_ALARM_L,
           allow_negative_numbers = true)]
     pub position_alarm_l: f64,
+    /// Heading warning limit (degrees from the reference heading): an excursion beyond
+    /// it, once on heading, is a `heading_warning` alarm.
+    #[arg(long, value_name = "DEG", default_value_t = crate::analysis::alarms::HEADING_WARNING_DEG,
+          allow_negative_numbers = true)]
+    pub heading_warning_deg: f64,
+    /// Heading alarm limit (degrees from the reference heading): an excursion beyond it,
+    /// once on heading, is a `heading_alarm` alarm.
+    #[arg(long, value_name = "DEG", default_value_t = crate::analysis::alarms::HEADING_ALARM_DEG,
+          allow_negative_numbers = true)]
+    pub heading_alarm_deg: f64,
 }

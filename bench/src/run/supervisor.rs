@@ -155,7 +155,7 @@ impl<'a> Supervisor<'a> {
                 restart_at: None,
                 last: None,
                 heartbeat: None,
-                watch: Watch::new(super::liveness::limit_of(plan.hang_limit, p.role)),
+                watch: Watch::new(p.hang_limit),
                 killed_hung: false,
             })
             .collect();
@@ -236,10 +236,7 @@ impl<'a> Supervisor<'a> {
         })?;
         self.slots[i].proc = Some(p);
         self.slots[i].heartbeat = heartbeat;
-        self.slots[i].watch = Watch::new(super::liveness::limit_of(
-            self.plan.hang_limit,
-            self.plan.procs[i].role,
-        ));
+        self.slots[i].watch = Watch::new(self.plan.procs[i].hang_limit);
         self.slots[i].killed_hung = false;
         self.note(i, EventKind::Started, None, backoff);
         Ok(())
