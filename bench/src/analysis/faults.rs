@@ -143,6 +143,10 @@ pub struct FaultRules {
     pub position_alarm_l: f64,
 }
 
+/// The default position alarm limit (ship lengths from the station): beyond it, once on
+/// station, a `position_lost` fault (and a `position_alarm` alarm).
+pub const POSITION_ALARM_L: f64 = 0.5;
+
 impl Default for FaultRules {
     fn default() -> Self {
         Self {
@@ -152,7 +156,7 @@ impl Default for FaultRules {
             overload_min_misses: 5,
             max_per_kind: 50,
             startup_max_s: 5.0,
-            position_alarm_l: super::alarms::POSITION_ALARM_L,
+            position_alarm_l: POSITION_ALARM_L,
         }
     }
 }
@@ -728,10 +732,10 @@ fn position_lost(tl: &Timeline, rules: &FaultRules, out: &mut Vec<Fault>) {
     }
 }
 
-/// Runs of `controller_absent` misses not explained by a recorded controller crash.
-fn absent_runs(tl: &Timeline, rules: &FaultRules, out: &mut Vec<Fault>) {
-    // Outages already explained, as tick (seq) ranges.
-    let mut known: Vec<(u64, u64)> = out
+/// The controller outages among `faults` (`controller_lost`, `controller_hung`) as tick
+/// ranges from the fault to automatic control again (`u64::MAX`: never).
+fn controller_outages(faults: &[Fault]) -> Vec<(u64, u64)> {
+    faults
         .iter()
         .filter(|f| {
             matches!(
@@ -742,10 +746,17 @@ fn absent_runs(tl: &Timeline, rules: &FaultRules, out: &mut Vec<Fault>) {
         .map(|f| {
             (
                 f.tick,
-                f.tick + f.recovered_after_ticks.unwrap_or(u64::MAX - f.tick),
+                f.recovered_after_ticks
+                    .map_or(u64::MAX, |r| f.tick.saturating_add(r)),
             )
         })
-        .collect();
+        .collect()
+}
+
+/// Runs of `controller_absent` misses not explained by a recorded controller crash.
+fn absent_runs(tl: &Timeline, rules: &FaultRules, out: &mut Vec<Fault>) {
+    // Outages already explained, as tick (seq) ranges.
+    let mut known = controller_outages(out);
     let mut runs: Vec<(u64, u64, u64)> = Vec::new(); // first period, last period, misses
     for m in tl
         .input
@@ -874,21 +885,7 @@ fn overload(tl: &Timeline, rules: &FaultRules, out: &mut Vec<Fault>) {
     // Misses inside a controller outage (lost or hung, until automatic control again)
     // are that fault's, not the machine's: a SIGSTOPped controller is still "running",
     // so its misses read as late wake-ups.
-    let outages: Vec<(u64, u64)> = out
-        .iter()
-        .filter(|f| {
-            matches!(
-                f.kind,
-                FaultKind::ControllerLost | FaultKind::ControllerHung
-            )
-        })
-        .map(|f| {
-            (
-                f.tick,
-                f.recovered_after_ticks.map_or(u64::MAX, |r| f.tick + r),
-            )
-        })
-        .collect();
+    let outages = controller_outages(out);
     let in_outage = |m: &Miss| {
         m.seq
             .is_some_and(|s| outages.iter().any(|&(a, b)| s >= a && s <= b))
@@ -1504,6 +1501,51 @@ mod tests {
             q.hold_rms_pos_err_l.is_finite() && q.hold_max_pos_err_l < 0.01,
             "{q:?}"
         );
+    }
+
+    /// Catches heading excursions of a logged run that never reach the report's alarms
+    /// (the derivation fed no headings), limits not taken from the settings, or a
+    /// heading the controller rejected raising an alarm: the ship turns 7° off the
+    /// reference heading for ticks 60–69 (a warning and an alarm at the defaults, 3° and
+    /// 5°, cleared at 70); a rejected state at tick 80 is 30° off.
+    #[test]
+    fn heading_excursions_of_a_run_are_its_alarms() {
+        let mut log = controller_gap();
+        for s in &mut log.states {
+            if (60..70).contains(&s.seq) {
+                s.psi += 7f64.to_radians();
+            }
+            if s.seq == 80 {
+                s.psi += 30f64.to_radians();
+            }
+        }
+        timing(&mut log, 80).rejection = rejection::IMPLAUSIBLE_JUMP;
+        let heading = |a: &crate::analysis::Analysis| -> Vec<(&str, u64, Option<u64>)> {
+            a.alarms
+                .iter()
+                .filter(|a| a.alarm.starts_with("heading"))
+                .map(|a| (a.alarm, a.tick, a.cleared_tick))
+                .collect()
+        };
+        let a = analyse_with(&log, &[]);
+        assert_eq!(
+            heading(&a),
+            vec![
+                ("heading_alarm", 60, Some(70)),
+                ("heading_warning", 60, Some(70))
+            ],
+            "{:#?}",
+            a.alarms
+        );
+        let wide = Settings {
+            alarms: crate::analysis::alarms::AlarmLimits {
+                heading_warning_deg: 6.0,
+                heading_alarm_deg: 8.0,
+            },
+            ..Settings::default()
+        };
+        let a = crate::analysis::analyse_run(&log, &[], &wide);
+        assert_eq!(heading(&a), vec![("heading_warning", 60, Some(70))]);
     }
 
     /// Catches a clean run reporting faults.

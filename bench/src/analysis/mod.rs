@@ -44,6 +44,8 @@ pub struct Settings {
     pub budgets: Budgets,
     /// Thresholds of the fault derivation (the position alarm limit among them).
     pub faults: FaultRules,
+    /// The heading alarm limits.
+    pub alarms: alarms::AlarmLimits,
 }
 
 /// The deadline as the run defined it.
@@ -302,6 +304,10 @@ pub fn analyse_run(
         .as_ref()
         .map(|sc| station::station_error(&states, &vessel, sc))
         .unwrap_or_default();
+    let heading_error = scenario
+        .as_ref()
+        .map(|sc| station::heading_error(&states, &vessel, sc))
+        .unwrap_or_default();
     let command_mode = |seq: u64| j.command_by_seq(seq).map(|c| c.mode);
     let fault_input = faults::FaultInput {
         ticks: &ticks,
@@ -325,8 +331,12 @@ pub fn analyse_run(
     };
     let alarms = alarms::derive(
         &faults,
-        &station_error,
+        &alarms::Excursions {
+            position_l: &station_error,
+            heading_deg: &heading_error,
+        },
         settings.faults.position_alarm_l * (alarms::POSITION_WARNING_L / alarms::POSITION_ALARM_L),
+        &settings.alarms,
         &wake_of,
     );
     Analysis {

@@ -79,3 +79,28 @@ pub fn station_error(
         })
         .collect()
 }
+
+/// (seq, |heading − the scenario's reference heading| in degrees) of `states`, one per
+/// seq in seq order.
+pub fn heading_error(
+    states: &[&StateSample],
+    vessel: &VesselConfig,
+    sc: &Scenario,
+) -> Vec<(u64, f64)> {
+    let u = vessel.units();
+    let mut states = states.to_vec();
+    states.sort_by_key(|s| s.seq);
+    states.dedup_by_key(|s| s.seq);
+    states
+        .iter()
+        .map(|s| {
+            let reference = sc.reference_heading_at(u.time_to_nd(s.t_sim));
+            (
+                s.seq,
+                controller::cost::wrap_pi(s.psi - reference)
+                    .abs()
+                    .to_degrees(),
+            )
+        })
+        .collect()
+}

@@ -37,6 +37,16 @@ pub struct ReportArgs {
     /// has a `position_lost` fault (and `bench run` fails).
     #[arg(long, value_name = "L", default_value_t = crate::analysis::alarms::POSITION_ALARM_L)]
     pub position_alarm_l: f64,
+    /// Heading warning limit (degrees from the reference heading): an excursion beyond
+    /// it, once on heading, is a `heading_warning` alarm.
+    #[arg(long, value_name = "DEG", default_value_t = crate::analysis::alarms::HEADING_WARNING_DEG,
+          allow_negative_numbers = true)]
+    pub heading_warning_deg: f64,
+    /// Heading alarm limit (degrees from the reference heading): an excursion beyond it,
+    /// once on heading, is a `heading_alarm` alarm.
+    #[arg(long, value_name = "DEG", default_value_t = crate::analysis::alarms::HEADING_ALARM_DEG,
+          allow_negative_numbers = true)]
+    pub heading_alarm_deg: f64,
 }
 
 impl ReportArgs {
@@ -53,6 +63,10 @@ impl ReportArgs {
             faults: crate::analysis::FaultRules {
                 position_alarm_l: self.position_alarm_l,
                 ..crate::analysis::FaultRules::default()
+            },
+            alarms: crate::analysis::alarms::AlarmLimits {
+                heading_warning_deg: self.heading_warning_deg,
+                heading_alarm_deg: self.heading_alarm_deg,
             },
         }
     }
@@ -73,6 +87,7 @@ pub fn run(a: ReportArgs) -> Result<(), CliError> {
     let settings = a.settings();
     // Checked before the log is read: a bad setting is a usage error (exit 2).
     settings.budgets.validate().map_err(CliError::BadInput)?;
+    settings.alarms.validate().map_err(CliError::BadInput)?;
     let r = build_report(&a.dir, &settings)?;
     if a.json {
         let text = serde_json::to_string_pretty(&r).map_err(|e| CliError::Failed(e.to_string()))?;

@@ -24,6 +24,11 @@ fn read_rt(path: &std::path::Path) -> Option<RtReport> {
 pub fn run(a: RunSpec) -> Result<(), CliError> {
     let plan = RunPlan::from_spec(&a)?;
     check_range("--position-alarm-l", a.position_alarm_l, 0.0, 1e6, true)?;
+    let alarm_limits = crate::analysis::alarms::AlarmLimits {
+        heading_warning_deg: a.heading_warning_deg,
+        heading_alarm_deg: a.heading_alarm_deg,
+    };
+    alarm_limits.validate().map_err(CliError::BadInput)?;
     // Another run's processes on this instance would take this run's samples and its
     // report would hold theirs: refuse at once, before any child starts or a file of
     // the output folder is touched. Records that cannot be read are no sign of another
@@ -42,22 +47,29 @@ pub fn run(a: RunSpec) -> Result<(), CliError> {
         )));
     }
     let out = plan.out.clone();
+    // Before any child starts, a folder that cannot be made, cleared or written
+    // (read-only, full) is a bad --out: exit 2, the path named.
     std::fs::create_dir_all(&out)
-        .map_err(|e| CliError::Failed(format!("cannot create {}: {e}", out.display())))?;
-    let io = |e: std::io::Error| CliError::Failed(e.to_string());
+        .map_err(|e| CliError::BadInput(format!("--out: cannot create {}: {e}", out.display())))?;
     // An earlier run's files in a reused folder would mix into this run's report (a
     // stale run.1.dplog is joined as a later log segment): remove them all first.
     crate::run::outputs::clear_previous(&out).map_err(|e| {
-        CliError::Failed(format!(
-            "cannot clear the earlier run's files in {}: {e}",
+        CliError::BadInput(format!(
+            "--out: cannot clear the earlier run's files in {}: {e}",
             out.display()
         ))
     })?;
+    let header = out.join("header.json");
     std::fs::write(
-        out.join("header.json"),
+        &header,
         serde_json::to_string_pretty(&plan.header).unwrap_or_default(),
     )
-    .map_err(io)?;
+    .map_err(|e| {
+        CliError::BadInput(format!(
+            "--out: cannot write {}: {e} (the run's folder must be writable)",
+            header.display()
+        ))
+    })?;
     let failed = |e: SupervisorError| CliError::Failed(e.to_string());
     let mut sup = Supervisor::new(&plan).map_err(failed)?;
     sup.start_support().map_err(failed)?;
@@ -113,16 +125,18 @@ pub fn run(a: RunSpec) -> Result<(), CliError> {
         read_rt(&out.join("rt-plant.json")).as_ref(),
         read_rt(&out.join("rt-controller.json")).as_ref(),
     );
+    let realtime = out.join("realtime.json");
     std::fs::write(
-        out.join("realtime.json"),
+        &realtime,
         serde_json::to_string_pretty(&rt).unwrap_or_default(),
     )
-    .map_err(io)?;
+    .map_err(|e| CliError::Failed(format!("cannot write {}: {e}", realtime.display())))?;
     let settings = crate::analysis::Settings {
         faults: crate::analysis::FaultRules {
             position_alarm_l: a.position_alarm_l,
             ..crate::analysis::FaultRules::default()
         },
+        alarms: alarm_limits,
         ..crate::analysis::Settings::default()
     };
     let report = crate::report::build_report(&out, &settings)
