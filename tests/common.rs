@@ -163,6 +163,26 @@ pub fn bench_run(out: &Path, tag: &str, hz: &str, steps: &str, extra: &[&str]) -
     run(&args)
 }
 
+/// Spawns `bench run` on dp-calm at `hz` into `out` on a fresh instance, with the JSON
+/// report and `extra` arguments (the number of ticks or `--duration` among them).
+pub fn spawn_bench_run(out: &Path, tag: &str, hz: &str, extra: &[&str]) -> Child {
+    let inst = instance(tag);
+    let mut args = vec![
+        "run",
+        "--scenario",
+        "dp-calm",
+        "--rate-hz",
+        hz,
+        "--out",
+        out.to_str().unwrap_or("."),
+        "--instance",
+        &inst,
+        "--json",
+    ];
+    args.extend_from_slice(extra);
+    spawn(&args)
+}
+
 /// The pid of the running `role` from the supervisor's record in `out` (its newest
 /// start), waiting up to 20 s for it to appear.
 pub fn pid_of(out: &Path, role: &str) -> i32 {
@@ -218,4 +238,12 @@ pub fn wait_for_tick(out: &Path, tick: u64) {
         std::thread::sleep(Duration::from_millis(50));
     }
     panic!("the run in {} never reached tick {tick}", out.display());
+}
+
+/// The machine's 1-minute load average (for the figures the tests print).
+pub fn load1() -> String {
+    std::fs::read_to_string("/proc/loadavg")
+        .ok()
+        .and_then(|l| l.split(' ').next().map(str::to_string))
+        .unwrap_or_else(|| "?".into())
 }

@@ -72,6 +72,11 @@ fn a_full_disk_under_stdout_and_stderr_stops_no_control_process() {
     let run = bench::recorder::read_log(&log).expect("log");
     assert_eq!(run.ticks.len(), 200, "every tick logged");
     assert!(!run.truncated, "the log was closed cleanly");
+    eprintln!(
+        "ROW | full disk under the consoles (stdout, stderr on `/dev/full`), 100 Hz | every failed write counted, none fatal | — (nothing stops) | none: {} of 200 ticks logged, log closed | plant {p:?}, controller {c:?}, logger {l:?} | `a_full_disk_under_stdout_and_stderr_stops_no_control_process` | {} |",
+        run.ticks.len(),
+        common::load1()
+    );
 }
 
 /// `bench run` for `steps` ticks at 100 Hz into `out`; its JSON report.
@@ -146,6 +151,14 @@ fn one_changed_byte_in_a_recorded_log_is_one_bad_record() {
     let o = common::run(&["report", out.to_str().unwrap_or(".")]);
     let t = String::from_utf8_lossy(&o.stdout);
     assert!(t.contains("bad records 1"), "{t}");
+    eprintln!(
+        "ROW | one flipped byte in the run log | at read: 1 bad record (CRC-32) of {} | the next record: {} of {} read | — (after the run) | `bench report` {:?} | `one_changed_byte_in_a_recorded_log_is_one_bad_record` | {} |",
+        before.records,
+        after.records,
+        before.records,
+        o.status.code(),
+        common::load1()
+    );
 }
 
 /// A `bench run` on an instance another run is using (its logger, controller and plant
@@ -175,6 +188,7 @@ fn a_run_on_a_busy_instance_is_refused_before_any_child_starts() {
     // The first run's logger is subscribed once the log exists; then its controller
     // and plant start.
     common::wait_for_file(&first_out.join("run.dplog"), Duration::from_secs(10));
+    let asked = std::time::Instant::now();
     let second = common::run(&[
         "run",
         "--steps",
@@ -184,6 +198,7 @@ fn a_run_on_a_busy_instance_is_refused_before_any_child_starts() {
         "--instance",
         &inst,
     ]);
+    let refused_after = asked.elapsed();
     let first = common::wait(first, Duration::from_secs(60));
     assert_eq!(second.status.code(), Some(2), "{}", text(&second));
     let e = String::from_utf8_lossy(&second.stderr);
@@ -194,4 +209,90 @@ fn a_run_on_a_busy_instance_is_refused_before_any_child_starts() {
     );
     assert!(!second_out.join("header.json").exists());
     assert!(first.status.success(), "{}", text(&first));
+    eprintln!(
+        "ROW | a second run on a busy instance | before any child starts ({:.0} ms from the command, start-up included) | — (refused; the running run ends normally, exit {:?}) | — | {:?} | `a_run_on_a_busy_instance_is_refused_before_any_child_starts` | {} |",
+        refused_after.as_secs_f64() * 1e3,
+        first.status.code(),
+        second.status.code(),
+        common::load1()
+    );
+}
+
+/// A folder `bench run` cannot write: for a user, one without write permission; for
+/// root (whom permissions do not stop), a read-only tmpfs mounted on it (unmounted when
+/// dropped). `None` where neither can be made (root without the right to mount).
+struct ReadOnlyDir {
+    dir: std::path::PathBuf,
+    mounted: bool,
+}
+
+impl ReadOnlyDir {
+    fn new(tag: &str) -> Option<Self> {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = out_dir(tag);
+        // SAFETY: geteuid has no preconditions.
+        if unsafe { libc::geteuid() } != 0 {
+            std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o555)).ok()?;
+            return Some(Self {
+                dir,
+                mounted: false,
+            });
+        }
+        let d = dir.to_str()?;
+        let ok = std::process::Command::new("mount")
+            .args(["-t", "tmpfs", "-o", "ro,size=64k", "tmpfs", d])
+            .stderr(Stdio::null())
+            .status()
+            .is_ok_and(|s| s.success());
+        ok.then_some(Self { dir, mounted: true })
+    }
+}
+
+impl Drop for ReadOnlyDir {
+    fn drop(&mut self) {
+        if self.mounted {
+            let _ = std::process::Command::new("umount").arg(&self.dir).status();
+        }
+    }
+}
+
+/// `bench run --out` on a read-only folder is refused with exit 2 before any child
+/// starts, the message naming the file it could not write, and nothing of the run is
+/// left running (the instance has no user). Catches the error that named no path
+/// ("Read-only file system (os error 30)", exit 1) and a run that starts its children
+/// with nowhere to record.
+#[test]
+fn a_read_only_out_folder_is_refused_before_any_child_starts() {
+    let Some(ro) = ReadOnlyDir::new("read-only-out") else {
+        eprintln!("SKIPPED: no read-only folder can be made here (root without mount)");
+        return;
+    };
+    let inst = common::instance("read-only-out");
+    let dir = ro.dir.to_str().unwrap_or(".");
+    let asked = std::time::Instant::now();
+    let o = common::run(&["run", "--steps", "10", "--out", dir, "--instance", &inst]);
+    let refused_after = asked.elapsed();
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    let e = String::from_utf8_lossy(&o.stderr);
+    let header = ro.dir.join("header.json");
+    assert!(e.contains(&header.display().to_string()), "{e}");
+    assert!(e.contains("--out"), "{e}");
+    assert!(!e.contains("panicked"), "{e}");
+    assert_eq!(
+        std::fs::read_dir(&ro.dir).map(|d| d.count()).ok(),
+        Some(0),
+        "nothing written"
+    );
+    assert!(
+        shared::ipc::instance_users(&inst)
+            .unwrap_or_default()
+            .is_empty(),
+        "a child of the refused run is running"
+    );
+    eprintln!(
+        "ROW | a read-only output folder | before any child starts ({:.0} ms from the command) | — (refused, the file named) | — | {:?} | `a_read_only_out_folder_is_refused_before_any_child_starts` | {} |",
+        refused_after.as_secs_f64() * 1e3,
+        o.status.code(),
+        common::load1()
+    );
 }

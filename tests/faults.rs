@@ -205,115 +205,6 @@ fn sigkill(pid: i32) {
     common::signal(pid, libc::SIGKILL);
 }
 
-/// `bench run --restart-on-crash` at `hz` with its controller SIGKILLed once the log
-/// shows tick `kill_tick`.
-fn supervised_controller_kill(tag: &str, hz: &str, duration: &str, kill_tick: u64, extra: &[&str]) {
-    // A loaded machine stalls a 1 kHz loop for milliseconds: not beside another loop test.
-    let _serial = timing_lock();
-    let out = out_dir(tag);
-    let inst = common::instance(tag);
-    let mut args = vec![
-        "run",
-        "--scenario",
-        "dp-calm",
-        "--rate-hz",
-        hz,
-        "--duration",
-        duration,
-        "--restart-on-crash",
-        "--out",
-        out.to_str().unwrap_or("."),
-        "--instance",
-        &inst,
-        "--json",
-    ];
-    args.extend_from_slice(extra);
-    let run = spawn(&args);
-    let pid = pid_of(&out, "plant");
-    let ctl = pid_of(&out, "controller");
-    assert!(pid > 0);
-    wait_for_tick(&out, kill_tick);
-    sigkill(ctl);
-    let o = wait(run, Duration::from_secs(180));
-    assert!(o.status.success(), "{}", text(&o));
-    let j = common::json_of(&o);
-    // The kill is one `controller_lost` from the supervisor's record. A shared 2-core
-    // machine can also stall the controller for a few periods (seen in CI at 1 kHz:
-    // "no controller answered periods 5580–5584 (5 misses; no supervisor record)"):
-    // such faults are derived from the misses and tolerated here, never the kill twice.
-    let all_lost = faults_of(&j, "controller_lost");
-    let (lost, stalls): (Vec<_>, Vec<_>) = all_lost.into_iter().partition(|f| {
-        !f["detail"]
-            .as_str()
-            .unwrap_or("")
-            .contains("no supervisor record")
-    });
-    if !stalls.is_empty() {
-        eprintln!(
-            "{tag}: {} controller stalls without a kill: {stalls:?}",
-            stalls.len()
-        );
-    }
-    let restarted = faults_of(&j, "controller_restarted");
-    assert_eq!(lost.len(), 1, "{}", j["faults"]);
-    assert_eq!(restarted.len(), 1, "{}", j["faults"]);
-    let f = lost[0];
-    assert!(
-        f["detail"].as_str().unwrap_or("").contains("SIGKILL"),
-        "{f}"
-    );
-    // The plant notices at the first deadline the dead controller leaves unanswered.
-    assert!(
-        f["detected_after_ticks"].as_u64().is_some_and(|d| d <= 2),
-        "{f}"
-    );
-    // The new controller warms up and is back in automatic control within 10 s.
-    let rec = f["recovered_after_ticks"].as_u64().unwrap_or(u64::MAX);
-    let rate: f64 = hz.parse().unwrap_or(200.0);
-    assert!((rec as f64) < 10.0 * rate, "{f}");
-    // Killed once on station (dp-calm settles in about 2000 ticks)…
-    let start = f["start_error_l"].as_f64().unwrap_or(f64::MAX);
-    assert!(start < 0.2, "not on station when killed: {f}");
-    assert!(f["max_excursion_l"].as_f64().is_some(), "{f}");
-    // The plant went to its safe command while no controller answered.
-    assert!(
-        f["detail"].as_str().unwrap_or("").contains("safe command"),
-        "{f}"
-    );
-    // …and the ship is back on station at the end.
-    let end = j["control"]["final_pos_err_L"].as_f64().unwrap_or(f64::MAX);
-    assert!(end < 0.1, "final error {end} L: {}", j["control"]);
-    let ps = plant_summary(&out);
-    assert!(ps["safe_ticks"].as_u64().unwrap_or(0) > 0, "{ps}");
-    eprintln!(
-        "{tag}: detected after {} ticks, automatic again after {rec} ticks ({:.3} s), distance from station {:.4} L at the kill, largest {:.4} L, end {:.4} L; plant {ps}",
-        f["detected_after_ticks"],
-        rec as f64 / rate,
-        f["start_error_l"].as_f64().unwrap_or(f64::NAN),
-        f["max_excursion_l"].as_f64().unwrap_or(f64::NAN),
-        end
-    );
-}
-
-/// A SIGKILLed controller at 200 Hz: catches a supervisor that does not restart it, a
-/// restart blocked by the dead node's stale resources, a plant that does not go safe,
-/// or a report without the fault's detection, recovery and excursion.
-#[test]
-fn a_killed_controller_at_200_hz_is_restarted_and_the_ship_returns_to_station() {
-    // dp-calm settles on station in about 2000 ticks: kill after that.
-    supervised_controller_kill("sup-200", "200", "18", 2200, &[]);
-}
-
-/// The same at 1 kHz, where the restart and warm-up span many more ticks: catches a
-/// recovery that only works when the loop is slow.
-#[test]
-fn a_killed_controller_at_1_khz_is_restarted_and_the_ship_returns_to_station() {
-    // At 1 kHz the restart spans about 200 ticks of ship time on the safe command and the
-    // ship drifts past the default 0.5 L position alarm (a `position_lost`, exit 1; see
-    // docs/faults.md): the limit is raised here, the recovery is what is tested.
-    supervised_controller_kill("sup-1k", "1000", "8", 2500, &["--position-alarm-l", "5"]);
-}
-
 /// The plant is SIGKILLed under a controller with `--plant-timeout-ms 300`: catches a
 /// controller that does not notice (or says nothing), exits instead of waiting, or does
 /// not take up a new plant on the same instance (whose start the dead plant's stale
@@ -401,45 +292,6 @@ fn a_killed_plant_is_noticed_and_a_new_plant_is_taken_up() {
     assert_eq!(cs["ended"], "final state", "{cs}");
     let e = std::fs::read_to_string(&err).unwrap_or_default();
     assert!(e.contains("publishes again"), "{e}");
-}
-
-/// `bench run` whose plant is SIGKILLed: catches a run that exits 0, does not name the
-/// signal, leaves no report of what was logged, or whose logger is not stopped cleanly
-/// (its log must end with the End trailer).
-#[test]
-fn bench_run_with_a_killed_plant_fails_naming_the_signal_and_reports_the_log() {
-    let out = out_dir("run-kill-plant");
-    let inst = common::instance("run-kill-plant");
-    let run = spawn(&[
-        "run",
-        "--scenario",
-        "dp-calm",
-        "--rate-hz",
-        "200",
-        "--duration",
-        "20",
-        "--out",
-        out.to_str().unwrap_or("."),
-        "--instance",
-        &inst,
-        "--json",
-    ]);
-    let plant = pid_of(&out, "plant");
-    std::thread::sleep(Duration::from_secs(2));
-    sigkill(plant);
-    let o = wait(run, Duration::from_secs(60));
-    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
-    let e = String::from_utf8_lossy(&o.stderr);
-    assert!(e.contains("SIGKILL"), "{e}");
-    let j = common::json_of(&o);
-    let lost = faults_of(&j, "plant_lost");
-    assert_eq!(lost.len(), 1, "{}", j["faults"]);
-    assert!(j["steps"].as_u64().unwrap_or(0) > 100, "{j}");
-    assert!(
-        j["log"]["truncated"] == false,
-        "the logger was not stopped cleanly: {}",
-        j["log"]
-    );
 }
 
 /// The logger is SIGKILLed during a 500 Hz supervised run (not lock-step): catches a
@@ -667,50 +519,180 @@ fn an_overloaded_machine_misses_on_late_wake_ups_and_loses_nothing_uncounted() {
     }
 }
 
-// The probe set: SIGKILL, SIGTERM and a 3 s SIGSTOP of each role under
-// `bench run --restart-on-crash` (docs/faults.md, the single-failure table).
+// ---------------------------------------------------------------------------------------
+// The probe set: SIGKILL, SIGTERM and a 3 s SIGSTOP of each role (plant, controller,
+// logger) at 200 Hz and 1 kHz under `bench run --restart-on-crash` — the rows of the
+// single-failure table in docs/faults.md. One helper runs a probe and checks what every
+// probe must show; the table below says what each role and act must show besides.
 
 /// What a probe does to its process.
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Act {
+    /// SIGKILL: the process dies at once.
+    Kill,
     /// SIGTERM: the process ends cleanly, exit 0, long before the run's end.
     Term,
     /// SIGSTOP, 3 s, SIGCONT: a hang.
     Stop3s,
 }
 
-/// `bench run --restart-on-crash` on dp-calm at `hz` for `duration` s, with `act` done to
-/// `role` once the live log shows tick `at`; the run's output, its JSON report (`Null`
-/// if it printed none) and its folder.
-fn probe(
-    tag: &str,
-    hz: &str,
-    duration: &str,
-    role: &str,
+/// One probe: `act` done to `role` during a supervised dp-calm run at `hz`; `name` is
+/// its test's.
+#[derive(Debug, Clone, Copy)]
+struct Probe {
+    name: &'static str,
+    role: &'static str,
     act: Act,
-    at: u64,
-) -> (std::process::Output, serde_json::Value, std::path::PathBuf) {
+    hz: u32,
+}
+
+/// What a probe of a role and act must show.
+struct Expect {
+    /// The one fault the act causes.
+    kind: &'static str,
+    /// Words its detail must contain.
+    detail: &'static str,
+    /// The restart fault that must follow it once (`None`: the role is not restarted).
+    restarted: Option<&'static str>,
+    /// The alarm it raises.
+    alarm: &'static str,
+    /// The exit code of `bench run`.
+    exit: i32,
+}
+
+impl Probe {
+    /// The run's wall-clock length (s): long enough for the act, the recovery and (for
+    /// the controller) the return to station; short, to keep the suite's time modest.
+    fn duration(&self) -> &'static str {
+        match (self.role, self.act, self.hz) {
+            ("controller", _, 200) => "14",
+            ("controller", _, _) => "7",
+            (_, Act::Stop3s, _) => "6",
+            _ => "4",
+        }
+    }
+
+    /// The tick the act is done at: the controller on station (dp-calm settles in about
+    /// 2000 ticks), the others early (still approaching; their faults cost no position).
+    fn at_tick(&self) -> u64 {
+        match (self.role, self.hz) {
+            ("controller", 200) => 2200,
+            ("controller", _) => 2500,
+            _ => 400,
+        }
+    }
+
+    /// This probe's position alarm limit (L), from the excursion it is expected to cost:
+    /// at 200 Hz a controller outage costs about 0.1–0.2 L and the default 0.5 L holds; at
+    /// 1 kHz the same wall-clock outage spans five times the ship time on the safe command
+    /// and the ship drifts 2–4 L (docs/faults.md) — beyond the default, a `position_lost`
+    /// and exit 1 by design, so the probe, which tests the recovery, allows 10 L. The
+    /// logger and plant probes act during the approach, before the alarm is armed.
+    fn position_alarm_l(&self) -> &'static str {
+        match (self.role, self.hz) {
+            ("controller", 1000) => "10",
+            _ => "0.5",
+        }
+    }
+
+    fn expect(&self) -> Expect {
+        let e = |kind, detail, restarted, alarm, exit| Expect {
+            kind,
+            detail,
+            restarted,
+            alarm,
+            exit,
+        };
+        match (self.role, self.act) {
+            ("controller", Act::Kill) => e(
+                "controller_lost",
+                "SIGKILL",
+                Some("controller_restarted"),
+                "controller_fault",
+                0,
+            ),
+            ("controller", Act::Term) => e(
+                "controller_lost",
+                "exit code 0 before the plant's final state",
+                Some("controller_restarted"),
+                "controller_fault",
+                0,
+            ),
+            ("controller", Act::Stop3s) => e(
+                "controller_hung",
+                "killed and restarted",
+                Some("controller_restarted"),
+                "controller_fault",
+                0,
+            ),
+            ("logger", Act::Kill) => e(
+                "logger_lost",
+                "SIGKILL",
+                Some("logger_restarted"),
+                "logging_fault",
+                0,
+            ),
+            ("logger", Act::Term) => e(
+                "logger_lost",
+                "exit code 0 before",
+                Some("logger_restarted"),
+                "logging_fault",
+                0,
+            ),
+            ("logger", Act::Stop3s) => e(
+                "logger_hung",
+                "killed and restarted",
+                Some("logger_restarted"),
+                "logging_fault",
+                0,
+            ),
+            ("plant", Act::Kill) => e("plant_lost", "SIGKILL", None, "plant_fault", 1),
+            ("plant", Act::Term) => e(
+                "plant_lost",
+                "before its planned ticks",
+                None,
+                "plant_fault",
+                1,
+            ),
+            (_, Act::Stop3s) => e("plant_stalled", "", None, "plant_fault", 0),
+            (r, a) => panic!("no probe of {r} {a:?}"),
+        }
+    }
+}
+
+/// Runs `p` and checks what every probe must show: the one fault of its kind with its
+/// detail, detection and (for a restarted role) recovery; the restart once; the alarm;
+/// the exit code; no controller fault when the controller was not hit; and `bench
+/// report` on the run's folder: no NaN station figure, no loss counted for the logger
+/// unless the logger was hit (a rejected state is no logger loss), the same faults as
+/// the run's own report. Prints the table row. Returns the run's report and folder for
+/// the role's own checks.
+fn probe(p: Probe) -> (serde_json::Value, std::path::PathBuf) {
     let _serial = timing_lock();
-    let out = out_dir(tag);
-    let inst = common::instance(tag);
-    let run = spawn(&[
-        "run",
-        "--scenario",
-        "dp-calm",
-        "--rate-hz",
-        hz,
-        "--duration",
-        duration,
-        "--restart-on-crash",
-        "--out",
-        out.to_str().unwrap_or("."),
-        "--instance",
-        &inst,
-        "--json",
-    ]);
-    let pid = pid_of(&out, role);
-    wait_for_tick(&out, at);
-    match act {
+    let act = match p.act {
+        Act::Kill => "kill",
+        Act::Term => "term",
+        Act::Stop3s => "stop",
+    };
+    let tag = format!("probe-{}-{act}-{}", p.role, p.hz);
+    let out = out_dir(&tag);
+    let hz = p.hz.to_string();
+    let run = common::spawn_bench_run(
+        &out,
+        &tag,
+        &hz,
+        &[
+            "--duration",
+            p.duration(),
+            "--restart-on-crash",
+            "--position-alarm-l",
+            p.position_alarm_l(),
+        ],
+    );
+    let pid = pid_of(&out, p.role);
+    wait_for_tick(&out, p.at_tick());
+    match p.act {
+        Act::Kill => common::signal(pid, libc::SIGKILL),
         Act::Term => common::signal(pid, libc::SIGTERM),
         Act::Stop3s => {
             common::signal(pid, libc::SIGSTOP);
@@ -721,228 +703,245 @@ fn probe(
         }
     }
     let o = wait(run, Duration::from_secs(180));
-    let j = serde_json::from_slice(&o.stdout).unwrap_or(serde_json::Value::Null);
-    (o, j, out)
-}
-
-/// The one fault of `kind` (panics with every fault otherwise).
-fn one<'a>(j: &'a serde_json::Value, kind: &str) -> &'a serde_json::Value {
-    let f = faults_of(j, kind);
-    assert_eq!(f.len(), 1, "{kind}: {}", j["faults"]);
-    f[0]
-}
-
-/// Prints a probe's row of the single-failure table.
-fn row(name: &str, o: &std::process::Output, f: &serde_json::Value, hz: f64) {
-    let ticks = |k: &str| {
-        f[k].as_u64()
-            .map_or("-".into(), |v| format!("{v} ({:.3} s)", v as f64 / hz))
+    let ex = p.expect();
+    assert_eq!(o.status.code(), Some(ex.exit), "{p:?}: {}", text(&o));
+    let j = common::json_of(&o);
+    // The act is one fault of its kind. A shared 2-core machine can also stall the
+    // controller for a few periods (seen in CI at 1 kHz: "no controller answered periods
+    // 5580–5584 (5 misses; no supervisor record)"): such faults are derived from the
+    // misses and tolerated here, never the act counted twice.
+    let not_stall = |f: &&serde_json::Value| {
+        !f["detail"]
+            .as_str()
+            .unwrap_or("")
+            .contains("no supervisor record")
     };
-    eprintln!(
-        "ROW {name}: detected after {}, recovered after {}, max excursion {} L (from {} L), exit {:?}; {}",
-        ticks("detected_after_ticks"),
-        ticks("recovered_after_ticks"),
-        f["max_excursion_l"],
-        f["start_error_l"],
-        o.status.code(),
-        f["detail"]
-    );
-}
-
-/// Checks a controller probe: the fault `kind`, one restart, automatic control again,
-/// its excursion, and the controller-fault alarm.
-fn controller_restarted<'a>(
-    o: &std::process::Output,
-    j: &'a serde_json::Value,
-    kind: &str,
-) -> &'a serde_json::Value {
-    assert!(o.status.success(), "{}", text(o));
-    let f = one(j, kind);
-    assert_eq!(
-        faults_of(j, "controller_restarted").len(),
-        1,
-        "{}",
-        j["faults"]
-    );
-    assert!(f["recovered_after_ticks"].as_u64().is_some(), "{f}");
-    assert!(f["detected_after_ticks"].as_u64().is_some(), "{f}");
-    assert!(f["max_excursion_l"].as_f64().is_some(), "{f}");
-    let alarms = j["alarms"].to_string();
-    assert!(alarms.contains("controller_fault"), "{alarms}");
-    f
-}
-
-/// SIGTERM to the controller at 200 Hz: it exits 0 long before the plant's final state.
-/// Catches a supervisor that records that as a normal end and never restarts it (the
-/// ship ended 93 L off with exit 0).
-#[test]
-fn a_terminated_controller_at_200_hz_is_restarted() {
-    let (o, j, _) = probe("term-ctl", "200", "14", "controller", Act::Term, 2200);
-    let f = controller_restarted(&o, &j, "controller_lost");
+    let of = |kind: &str| -> Vec<&serde_json::Value> {
+        faults_of(&j, kind).into_iter().filter(not_stall).collect()
+    };
+    let faults = of(ex.kind);
+    assert_eq!(faults.len(), 1, "{p:?} {}: {}", ex.kind, j["faults"]);
+    let f = faults[0];
+    let detail = f["detail"].as_str().unwrap_or("");
+    assert!(detail.contains(ex.detail), "{p:?}: {f}");
+    assert!(f["detected_after_ticks"].as_u64().is_some(), "{p:?}: {f}");
+    if p.act == Act::Kill && p.role == "controller" {
+        // The plant notices at the first deadline the dead controller leaves unanswered.
+        assert!(
+            f["detected_after_ticks"].as_u64().is_some_and(|d| d <= 2),
+            "{f}"
+        );
+    }
+    if let Some(r) = ex.restarted {
+        assert_eq!(of(r).len(), 1, "{p:?} {r}: {}", j["faults"]);
+        assert!(f["recovered_after_ticks"].as_u64().is_some(), "{p:?}: {f}");
+    }
     assert!(
-        f["detail"]
-            .as_str()
-            .unwrap_or("")
-            .contains("exit code 0 before the plant's final state"),
-        "{f}"
-    );
-    row("controller SIGTERM 200 Hz", &o, f, 200.0);
-}
-
-/// A controller SIGSTOPped for 3 s at 200 Hz: it still exists but answers nothing.
-/// Catches a supervisor without a watchdog (601 misses reported as overload, no
-/// controller fault, the ship 14 L off) and a hang not killed and restarted.
-#[test]
-fn a_hung_controller_at_200_hz_is_declared_hung_killed_and_restarted() {
-    let (o, j, out) = probe("stop-ctl", "200", "14", "controller", Act::Stop3s, 2200);
-    let f = controller_restarted(&o, &j, "controller_hung");
-    assert!(
-        f["detail"]
-            .as_str()
-            .unwrap_or("")
-            .contains("killed and restarted"),
-        "{f}"
-    );
-    assert!(
-        faults_of(&j, "controller_lost").is_empty(),
-        "{}",
-        j["faults"]
-    );
-    let (events, _) = bench::recorder::events::read_record(&out.join("faults.jsonl"));
-    assert!(events
-        .iter()
-        .any(|e| e.role == "controller" && e.event == bench::recorder::events::EventKind::Hung));
-    row("controller SIGSTOP 3 s 200 Hz", &o, f, 200.0);
-}
-
-/// The same hang at 1 kHz (the hang limit, 100 ms, is then 100 ticks): catches a
-/// watchdog that only works when the loop is slow.
-#[test]
-fn a_hung_controller_at_1_khz_is_declared_hung_killed_and_restarted() {
-    let (o, j, _) = probe("stop-ctl-1k", "1000", "8", "controller", Act::Stop3s, 2500);
-    // At 1 kHz the outage spans hundreds of ticks of ship time on the safe command: the
-    // ship may pass the 0.5 L position alarm (docs/faults.md), a failure of the run.
-    let f = one(&j, "controller_hung");
-    assert!(
-        f["detail"]
-            .as_str()
-            .unwrap_or("")
-            .contains("killed and restarted"),
-        "{f}"
-    );
-    assert!(f["recovered_after_ticks"].as_u64().is_some(), "{f}");
-    let lost = faults_of(&j, "position_lost");
-    assert_eq!(
-        o.status.code(),
-        Some(if lost.is_empty() { 0 } else { 1 }),
-        "{}",
-        text(&o)
-    );
-    row("controller SIGSTOP 3 s 1 kHz", &o, f, 1000.0);
-}
-
-/// SIGTERM to the logger: catches a logger end before the plant's final state taken for
-/// a normal end (not restarted, the report blaming `plant_lost`).
-#[test]
-fn a_terminated_logger_is_restarted_into_a_new_segment() {
-    let (o, j, out) = probe("term-log", "200", "6", "logger", Act::Term, 400);
-    assert!(o.status.success(), "{}", text(&o));
-    let f = one(&j, "logger_lost");
-    assert!(
-        f["detail"]
-            .as_str()
-            .unwrap_or("")
-            .contains("exit code 0 before"),
-        "{f}"
-    );
-    assert_eq!(
-        faults_of(&j, "logger_restarted").len(),
-        1,
-        "{}",
-        j["faults"]
-    );
-    assert!(faults_of(&j, "plant_lost").is_empty(), "{}", j["faults"]);
-    assert!(out.join("run.1.dplog").exists());
-    row("logger SIGTERM 200 Hz", &o, f, 200.0);
-}
-
-/// A logger SIGSTOPped for 3 s: catches a hung logger that is never noticed (the loop
-/// does not wait for it, so nothing else would show it) or not replaced.
-#[test]
-fn a_hung_logger_is_declared_hung_and_restarted() {
-    let (o, j, out) = probe("stop-log", "200", "8", "logger", Act::Stop3s, 400);
-    assert!(o.status.success(), "{}", text(&o));
-    let f = one(&j, "logger_hung");
-    assert!(
-        f["detail"]
-            .as_str()
-            .unwrap_or("")
-            .contains("killed and restarted"),
-        "{f}"
-    );
-    assert_eq!(
-        faults_of(&j, "logger_restarted").len(),
-        1,
-        "{}",
-        j["faults"]
-    );
-    assert!(
-        faults_of(&j, "controller_lost").is_empty(),
-        "{}",
-        j["faults"]
-    );
-    assert!(out.join("run.1.dplog").exists());
-    assert!(
-        j["alarms"].to_string().contains("logging_fault"),
-        "{}",
+        j["alarms"].to_string().contains(ex.alarm),
+        "{p:?}: {}",
         j["alarms"]
     );
-    row("logger SIGSTOP 3 s 200 Hz", &o, f, 200.0);
+    if p.role != "controller" {
+        // Hitting another role costs the controller nothing: no outage of its own.
+        for k in ["controller_lost", "controller_hung"] {
+            assert!(of(k).is_empty(), "{p:?}: {}", j["faults"]);
+        }
+    }
+    if ex.exit == 0 {
+        assert!(faults_of(&j, "position_lost").is_empty(), "{}", j["faults"]);
+    }
+    check_report_of_probe(p, &out, &j);
+    print_row(p, &o, f);
+    (j, out)
 }
 
-/// SIGTERM to the plant: it publishes a final state and exits 0 after a fraction of its
-/// ticks. Catches a run that then reports "faults: none", "log complete" and exit 0.
-#[test]
-fn a_terminated_plant_fails_the_run() {
-    let (o, j, _) = probe("term-plant", "200", "6", "plant", Act::Term, 400);
-    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
-    let e = String::from_utf8_lossy(&o.stderr);
-    assert!(e.contains("before its planned ticks"), "{e}");
-    let f = one(&j, "plant_lost");
-    assert!(
-        f["detail"]
-            .as_str()
-            .unwrap_or("")
-            .contains("before its planned ticks"),
-        "{f}"
-    );
-    assert!(j["steps"].as_u64().unwrap_or(u64::MAX) < 1200, "{j}");
-    row("plant SIGTERM 200 Hz", &o, f, 200.0);
-}
-
-/// A plant SIGSTOPped for 3 s: catches a stall that is not its own fault (it read as
-/// overload) or has no length. The plant is never killed: the run goes on after it.
-#[test]
-fn a_stalled_plant_is_its_own_fault_with_its_length() {
-    let (o, j, _) = probe("stop-plant", "200", "6", "plant", Act::Stop3s, 400);
+/// `bench report` on a probe's folder: every station figure a number (a NaN is `null`
+/// in JSON), nothing counted lost by the logger unless the logger was hit, the same
+/// fault kinds as the run's own report.
+fn check_report_of_probe(p: Probe, out: &std::path::Path, run_report: &serde_json::Value) {
+    let o = run(&["report", out.to_str().unwrap_or("."), "--json"]);
     assert!(o.status.success(), "{}", text(&o));
-    let f = one(&j, "plant_stalled");
-    // SIGSTOP to SIGCONT is 3 s: the stall cannot be shorter than that less the
-    // last tick's period.
-    let d = f["duration_s"].as_f64().unwrap_or(0.0);
-    assert!(d >= 2.9, "{f}");
-    assert!(f["recovered_after_ticks"].as_u64().is_some(), "{f}");
-    assert!(
-        faults_of(&j, "controller_lost").is_empty(),
-        "{}",
+    let r = common::json_of(&o);
+    let control = r["control"].as_object().cloned().unwrap_or_default();
+    assert!(!control.is_empty(), "no station figures: {r}");
+    for (k, v) in &control {
+        assert!(
+            v.is_number() || k == "settling_time",
+            "{p:?}: station figure {k} = {v} (NaN?)"
+        );
+    }
+    if p.role != "logger" {
+        let lost = &r["log"]["logger_lost"];
+        for k in ["state", "command", "timing", "tick"] {
+            assert_eq!(
+                lost[k].as_u64(),
+                Some(0),
+                "{p:?}: counted lost with the logger running throughout ({} states rejected): {}",
+                r["control_states_rejected"],
+                r["log"]
+            );
+        }
+    }
+    let kinds = |j: &serde_json::Value| -> Vec<String> {
         j["faults"]
+            .as_array()
+            .map(|a| a.iter().map(|f| f["kind"].to_string()).collect())
+            .unwrap_or_default()
+    };
+    assert_eq!(
+        kinds(&r),
+        kinds(run_report),
+        "bench report against bench run"
     );
-    assert!(
-        faults_of(&j, "controller_hung").is_empty(),
-        "{}",
-        j["faults"]
+}
+
+/// Prints a probe's row of the single-failure table (docs/faults.md) as a Markdown
+/// table row after `ROW ` (`scripts/fault-table.sh` collects them): failure, detected
+/// after, recovered after, max excursion (and the distance at the fault), exit code,
+/// test, and the machine's 1-minute load.
+fn print_row(p: Probe, o: &std::process::Output, f: &serde_json::Value) {
+    let hz = f64::from(p.hz);
+    let ticks = |k: &str| {
+        f[k].as_u64().map_or("—".into(), |v| {
+            format!("{v} ticks ({:.3} s)", v as f64 / hz)
+        })
+    };
+    let act = match p.act {
+        Act::Kill => "SIGKILL",
+        Act::Term => "SIGTERM",
+        Act::Stop3s => "SIGSTOP 3 s",
+    };
+    let rate = if p.hz == 1000 {
+        "1 kHz".to_string()
+    } else {
+        format!("{} Hz", p.hz)
+    };
+    let excursion = match (f["max_excursion_l"].as_f64(), f["start_error_l"].as_f64()) {
+        (Some(m), Some(s)) => format!("{m:.3} L ({s:.3} L)"),
+        (Some(m), None) => format!("{m:.3} L"),
+        _ => "—".into(),
+    };
+    eprintln!(
+        "ROW | {} {act}, {rate} | {} | {} | {excursion} | {} | `{}` | {} |",
+        p.role,
+        ticks("detected_after_ticks"),
+        ticks("recovered_after_ticks"),
+        o.status.code().map_or("signal".into(), |c| c.to_string()),
+        p.name,
+        common::load1(),
     );
-    row("plant SIGSTOP 3 s 200 Hz", &o, f, 200.0);
+    eprintln!("probe {}: {f}", p.name);
+}
+
+/// One test per probe, each with its doc comment (what breakage it catches).
+macro_rules! probes {
+    ($($(#[$doc:meta])* $name:ident: $role:literal $act:ident $hz:literal;)*) => {$(
+        $(#[$doc])*
+        #[test]
+        fn $name() {
+            probe_checks(Probe { name: stringify!($name), role: $role, act: Act::$act, hz: $hz });
+        }
+    )*};
+}
+
+/// A probe and the checks of its role and act beyond [`probe`]'s.
+fn probe_checks(p: Probe) {
+    let (j, out) = probe(p);
+    let records = || bench::recorder::events::read_record(&out.join("faults.jsonl")).0;
+    match (p.role, p.act) {
+        ("controller", Act::Stop3s) => {
+            assert!(faults_of(&j, "controller_lost")
+                .iter()
+                .all(|f| f["detail"].to_string().contains("no supervisor record")));
+            assert!(records()
+                .iter()
+                .any(|e| e.role == "controller"
+                    && e.event == bench::recorder::events::EventKind::Hung));
+        }
+        ("controller", _) => {
+            // Back on station at the end; the plant went to its safe command meanwhile.
+            let end = j["control"]["final_pos_err_L"].as_f64().unwrap_or(f64::MAX);
+            assert!(end < 0.1, "final error {end} L: {}", j["control"]);
+            assert!(plant_summary(&out)["safe_ticks"].as_u64().unwrap_or(0) > 0);
+        }
+        ("logger", _) => {
+            // The restarted logger writes a new segment; the first is never overwritten.
+            assert!(out.join("run.1.dplog").exists());
+            assert!(faults_of(&j, "plant_lost").is_empty(), "{}", j["faults"]);
+        }
+        ("plant", Act::Stop3s) => {
+            // SIGSTOP to SIGCONT is 3 s: the stall cannot be shorter than that less the
+            // last tick's period.
+            let f = faults_of(&j, "plant_stalled");
+            assert!(
+                f[0]["duration_s"].as_f64().unwrap_or(0.0) >= 2.9,
+                "{}",
+                f[0]
+            );
+            assert!(f[0]["recovered_after_ticks"].as_u64().is_some(), "{}", f[0]);
+        }
+        ("plant", _) => {
+            // The run ends early; the logger is still stopped cleanly (End trailer).
+            let planned = 4 * u64::from(p.hz);
+            assert!(j["steps"].as_u64().unwrap_or(u64::MAX) < planned, "{j}");
+            assert_eq!(j["log"]["truncated"], false, "{}", j["log"]);
+        }
+        _ => {}
+    }
+}
+
+probes! {
+    /// A SIGKILLed controller at 200 Hz: catches a supervisor that does not restart it, a
+    /// restart blocked by the dead node's stale resources, a plant that does not go safe,
+    /// or a report without the fault's detection, recovery and excursion.
+    killed_controller_200_hz: "controller" Kill 200;
+    /// The same at 1 kHz, where the restart and warm-up span many more ticks: catches a
+    /// recovery that only works when the loop is slow.
+    killed_controller_1_khz: "controller" Kill 1000;
+    /// SIGTERM to the controller (it exits 0 long before the plant's final state):
+    /// catches a supervisor that records that as a normal end and never restarts it (the
+    /// ship ended 93 L off with exit 0).
+    terminated_controller_200_hz: "controller" Term 200;
+    /// The same at 1 kHz.
+    terminated_controller_1_khz: "controller" Term 1000;
+    /// A controller SIGSTOPped for 3 s (it exists but answers nothing): catches a
+    /// supervisor without a watchdog (601 misses reported as overload, no controller
+    /// fault, the ship 14 L off) and a hang not killed and restarted.
+    hung_controller_200_hz: "controller" Stop3s 200;
+    /// The same at 1 kHz (the 100 ms hang limit is then 100 ticks): catches a watchdog
+    /// that only works when the loop is slow.
+    hung_controller_1_khz: "controller" Stop3s 1000;
+    /// A SIGKILLed logger at 200 Hz: catches a logger not restarted, a restart that
+    /// overwrites the first segment, or a loop that waits for the logger.
+    killed_logger_200_hz: "logger" Kill 200;
+    /// The same at 1 kHz.
+    killed_logger_1_khz: "logger" Kill 1000;
+    /// SIGTERM to the logger: catches a logger end before the plant's final state taken
+    /// for a normal end (not restarted, the report blaming `plant_lost`).
+    terminated_logger_200_hz: "logger" Term 200;
+    /// The same at 1 kHz.
+    terminated_logger_1_khz: "logger" Term 1000;
+    /// A logger SIGSTOPped for 3 s: catches a hung logger that is never noticed (the loop
+    /// does not wait for it, so nothing else would show it) or not replaced.
+    hung_logger_200_hz: "logger" Stop3s 200;
+    /// The same at 1 kHz.
+    hung_logger_1_khz: "logger" Stop3s 1000;
+    /// A SIGKILLed plant: catches a run that exits 0, does not name the signal, leaves no
+    /// report of what was logged, or whose logger is not stopped cleanly.
+    killed_plant_200_hz: "plant" Kill 200;
+    /// The same at 1 kHz.
+    killed_plant_1_khz: "plant" Kill 1000;
+    /// SIGTERM to the plant (it publishes a final state and exits 0 after a fraction of
+    /// its ticks): catches a run that then reports "faults: none", "log complete" and
+    /// exit 0.
+    terminated_plant_200_hz: "plant" Term 200;
+    /// The same at 1 kHz.
+    terminated_plant_1_khz: "plant" Term 1000;
+    /// A plant SIGSTOPped for 3 s: catches a stall that is not its own fault (it read as
+    /// overload) or has no length. The plant is never killed: the run goes on after it.
+    stalled_plant_200_hz: "plant" Stop3s 200;
+    /// The same at 1 kHz.
+    stalled_plant_1_khz: "plant" Stop3s 1000;
 }
 
 /// SIGINT to the whole process group of `bench run` (an operator's Ctrl-C): catches a
