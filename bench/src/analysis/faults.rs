@@ -1537,11 +1537,12 @@ mod tests {
             "{:#?}",
             a.alarms
         );
+        // Through the settings only: this module never names the alarms module.
+        let mut limits = Settings::default().alarms;
+        limits.heading_warning_deg = 6.0;
+        limits.heading_alarm_deg = 8.0;
         let wide = Settings {
-            alarms: crate::analysis::alarms::AlarmLimits {
-                heading_warning_deg: 6.0,
-                heading_alarm_deg: 8.0,
-            },
+            alarms: limits,
             ..Settings::default()
         };
         let a = crate::analysis::analyse_run(&log, &[], &wide);
