@@ -270,11 +270,7 @@ fn resume_after_a_kill_completes_without_duplicates() {
         .output()
         .unwrap();
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
-    assert!(
-        text(&o).contains("written by another sweep"),
-        "{}",
-        text(&o)
-    );
+    assert!(text(&o).contains("written by another run"), "{}", text(&o));
     assert_eq!(items_of(&rows).len(), 48);
     std::fs::remove_dir_all(&dir).ok();
 }
@@ -294,4 +290,95 @@ fn seeds_give_median_percentile_and_worst_per_cell() {
     assert_eq!(table.len(), 24, "{md}");
     assert!(md.contains("hold RMS median / p90 / worst (L)"), "{md}");
     assert!(table.iter().all(|l| l.contains("| 2 |")), "{md}");
+}
+
+/// A small capability analysis (short runs, coarse bisection): 3 directions × 2
+/// controllers = 6 bisections over 2 seeds.
+const CAPABILITY: &[&str] = &[
+    "capability",
+    "--directions",
+    "0,90,180",
+    "--controllers",
+    "pid,arma",
+    "--seeds",
+    "2",
+    "--duration",
+    "6",
+    "--range",
+    "0.5,1.5",
+    "--tolerance",
+    "0.1",
+    "--disturbance",
+    "--quiet",
+];
+
+fn capability(extra: &[&str]) -> std::process::Output {
+    let o = bench().args(CAPABILITY).args(extra).output().unwrap();
+    assert_eq!(o.status.code(), Some(0), "{extra:?}: {}", text(&o));
+    o
+}
+
+/// Catches a capability shard partition that drops or repeats a bisection, a merge
+/// that differs from the unsharded analysis, or a resume that reruns what a shard's
+/// file holds: for N = 2 and 4 shards (4 does not divide the 6 bisections) every item
+/// is in exactly one rows file and `bench capability merge` writes the unsharded run's
+/// CSV and JSON byte for byte; a merge missing a shard and one mixing another
+/// analysis's file are refused with exit 2.
+#[test]
+fn merged_capability_shards_equal_the_unsharded_analysis() {
+    let dir = out_dir("capability-shards");
+    let whole_csv = dir.join("whole.csv");
+    let whole = capability(&["--threads", "1", "--json", "--csv", p(&whole_csv)]);
+    let want_csv = std::fs::read_to_string(&whole_csv).unwrap();
+    assert_eq!(want_csv.lines().count(), 1 + 6, "{want_csv}");
+    for n in [2usize, 4] {
+        let mut files: Vec<PathBuf> = Vec::new();
+        let mut all: Vec<usize> = Vec::new();
+        for i in 1..=n {
+            let f = dir.join(format!("n{n}-{i}.rows"));
+            capability(&["--shard", &format!("{i}/{n}"), "--rows", p(&f)]);
+            all.extend(items_of(&f));
+            files.push(f);
+        }
+        all.sort_unstable();
+        assert_eq!(all, (0..6).collect::<Vec<_>>(), "{n} shards");
+        files.reverse();
+        let merged = dir.join(format!("merged-{n}.csv"));
+        let o = bench()
+            .args(["capability", "merge"])
+            .args(&files)
+            .args(["--json", "--csv", p(&merged)])
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+        assert_eq!(std::fs::read_to_string(&merged).unwrap(), want_csv, "{n}");
+        assert_eq!(o.stdout, whole.stdout, "{n} shards: JSON");
+    }
+    // A shard's file resumed runs nothing more and gives the same rows.
+    let f = dir.join("n2-1.rows");
+    let before = std::fs::read_to_string(&f).unwrap();
+    let o = capability(&["--shard", "1/2", "--rows", p(&f), "--resume"]);
+    assert!(text(&o).contains("0 bisections, 0 probes"), "{}", text(&o));
+    assert_eq!(std::fs::read_to_string(&f).unwrap(), before);
+    // A missing shard is refused.
+    let o = bench()
+        .args(["capability", "merge", p(&f)])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(
+        text(&o).contains("3 of 6 items are in no file"),
+        "{}",
+        text(&o)
+    );
+    // A shard of another analysis (another footprint) is refused.
+    let other = dir.join("other.rows");
+    capability(&["--max-rms", "0.2", "--shard", "2/2", "--rows", p(&other)]);
+    let o = bench()
+        .args(["capability", "merge", p(&f), p(&other)])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("different runs"), "{}", text(&o));
+    std::fs::remove_dir_all(&dir).ok();
 }

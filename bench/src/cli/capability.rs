@@ -1,23 +1,29 @@
 //! `bench capability`: the largest current each controller holds within a footprint,
 //! per direction, by bisection over seeds; JSON, CSV and a polar capability plot (see
-//! [`crate::capability`] and docs/envelope.md).
+//! [`crate::capability`] and docs/envelope.md). `--shard I/N` runs a part, `--rows FILE`
+//! writes each bisection as it completes (`--resume` continues such a file), and `bench
+//! capability merge` ([`super::capability_merge`]) joins shards into the whole result.
 
 use clap::Args;
-use std::io::IsTerminal;
-use std::path::PathBuf;
 use std::time::Instant;
 
-use super::sweep::{pid_gains, write};
+use super::capability_report::{report, OutputArgs};
+use super::shard_args::JobArgs;
 use super::CliError;
-use crate::capability::{self, Footprint, Spec};
-use crate::keepers::{Kind, Tuning};
-use crate::sweep::{ExactStep, Heading, Setup};
-use controller::cost::CostWeights;
+use crate::capability::{self, Entry, Footprint, Spec, SteadyLoad};
+use crate::keepers::Kind;
+use crate::sweep::journal::Header;
+use crate::sweep::shard::Shard;
+use crate::sweep::Heading;
 use shared::config::check_range;
 
 /// `bench capability` arguments.
 #[derive(Debug, Args)]
+#[command(args_conflicts_with_subcommands = true)]
 pub struct CapabilityArgs {
+    /// `merge`: join shards' rows files.
+    #[command(subcommand)]
+    pub command: Option<CapabilityCommand>,
     /// Directions the current comes from, relative to the target heading (deg), each in
     /// [0, 360) (default 0, 10, …, 350).
     #[arg(long, value_delimiter = ',')]
@@ -48,39 +54,41 @@ pub struct CapabilityArgs {
     /// Target heading rule (as `bench sweep`).
     #[arg(long, value_enum, default_value_t = Heading::Fixed)]
     pub heading: Heading,
-    /// The paper's eq. 23 disturbance on, phases seeded (seed 1: the paper's).
-    #[arg(long)]
-    pub disturbance: bool,
-    /// The reference sensor noise on, seeded.
-    #[arg(long)]
-    pub noise: bool,
     /// Run length per probe (L/U0); the hold is judged over its last third.
     #[arg(long, default_value_t = 60.0)]
     pub duration: f64,
     /// Start point X,Y (L; default: on the target).
     #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     pub start: Option<Vec<f64>>,
-    /// How `exact` integrates its candidates (as `bench sweep --exact-step`).
-    #[arg(long, value_enum, default_value_t = ExactStep::Plant)]
-    pub exact_step: ExactStep,
-    /// PID gains file (TOML, as `bench sweep --pid-gains`).
-    #[arg(long, value_name = "FILE")]
-    pub pid_gains: Option<PathBuf>,
-    /// Worker threads (default: all cores).
-    #[arg(long)]
-    pub threads: Option<usize>,
-    /// Print the result as JSON instead of the table.
-    #[arg(long)]
-    pub json: bool,
-    /// Write the CSV table here.
-    #[arg(long, value_name = "FILE")]
-    pub csv: Option<PathBuf>,
-    /// Write the polar capability plot here (SVG, one curve per controller).
-    #[arg(long, value_name = "FILE")]
-    pub svg: Option<PathBuf>,
-    /// No progress bar.
-    #[arg(long)]
-    pub quiet: bool,
+    /// A steady load (a mean wind, `[[force]]`) beside the current: its size as a prime
+    /// force on U0², in [0, 0.01] (3e-4 is roughly a 9–15 m/s beam wind on the Mariner);
+    /// it is the same in every probe. Needs `--heading fixed` or `into-current` (the
+    /// load is on the ship's axes, set for the target heading).
+    #[arg(long, value_name = "F")]
+    pub load: Option<f64>,
+    /// The direction the steady load comes from, off the current's (deg, in [-180, 180];
+    /// 0: with the current, 90: from 90° clockwise of it).
+    #[arg(
+        long,
+        value_name = "DEG",
+        default_value_t = 0.0,
+        allow_hyphen_values = true,
+        requires = "load"
+    )]
+    pub load_offset: f64,
+    /// Disturbance, noise, C4, `exact`'s integration, PID gains, threads, sharding.
+    #[command(flatten)]
+    pub job: JobArgs,
+    /// Where the result goes.
+    #[command(flatten)]
+    pub output: OutputArgs,
+}
+
+/// `bench capability`'s subcommands.
+#[derive(Debug, clap::Subcommand)]
+pub enum CapabilityCommand {
+    /// Join shards' `--rows` files into the unsharded result (every bisection once).
+    Merge(super::capability_merge::MergeArgs),
 }
 
 const TARGET: [f64; 2] = [5.0, 0.0];
@@ -146,6 +154,24 @@ fn spec_of(a: &CapabilityArgs) -> Result<Spec, CliError> {
             )))
         }
     };
+    let load = match a.load {
+        None => None,
+        Some(f) => {
+            check_range("--load", f, 0.0, 0.01, false)?;
+            check_range("--load-offset", a.load_offset, -180.0, 180.0, false)?;
+            if a.heading == Heading::Weathervane {
+                return Err(CliError::BadInput(
+                    "--load needs --heading fixed or into-current: the load is on the ship's \
+                     axes, set for a known target heading"
+                        .into(),
+                ));
+            }
+            Some(SteadyLoad {
+                force: f,
+                offset_deg: a.load_offset,
+            })
+        }
+    };
     Ok(Spec {
         directions_deg: directions,
         controllers: a.controllers.clone(),
@@ -157,122 +183,72 @@ fn spec_of(a: &CapabilityArgs) -> Result<Spec, CliError> {
         range: [lo, hi],
         tolerance: a.tolerance,
         heading: a.heading,
-        disturbance: a.disturbance,
-        noise: a.noise,
+        disturbance: a.job.disturbance,
+        noise: a.job.noise,
         duration: a.duration,
         start,
         target: TARGET,
+        load,
     })
 }
 
 /// Runs `bench capability`.
 pub fn run(a: CapabilityArgs) -> Result<(), CliError> {
-    let spec = spec_of(&a)?;
-    if let Some(t) = a.threads {
-        check_range("--threads", t as f64, 1.0, 1024.0, false)?;
+    if let Some(CapabilityCommand::Merge(m)) = a.command {
+        return super::capability_merge::run(m);
     }
+    let spec = spec_of(&a)?;
+    let shard = a.job.sharding.shard()?;
     let vessel = shared::VesselConfig::mariner();
-    let setup = Setup {
-        vessel: &vessel,
-        tuning: Tuning {
-            horizon: super::sim::DEFAULT_HORIZON,
-            weights: CostWeights::default(),
-            search: controller::arma::ArmaConfig::default().search,
-        },
-        pid: pid_gains(&a.pid_gains)?,
-        c4: None,
-        exact_step: a.exact_step,
+    let setup = a.job.setup(&vessel)?;
+    let jobs = capability::jobs(&spec);
+    let header = Header {
+        shard,
+        items: jobs.len(),
+        // A spec of numbers, lists and enums always serialises.
+        spec_json: serde_json::to_string(&spec).unwrap_or_default(),
     };
-    let jobs = spec.controllers.len() * spec.directions_deg.len();
-    let bar = if a.quiet || !std::io::stderr().is_terminal() {
-        indicatif::ProgressBar::hidden()
-    } else {
-        let b = indicatif::ProgressBar::new(jobs as u64);
-        b.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{elapsed_precise} [{bar:40}] {pos}/{len} directions × controllers, eta {eta}",
-            )
-            .map_err(|e| CliError::Failed(e.to_string()))?,
+    let work = a.job.sharding.work::<Entry, _>(&header, &jobs)?;
+    let (journal, mut done) = (work.journal, work.done);
+    let todo: Vec<(usize, Kind, f64)> =
+        work.todo.into_iter().map(|(i, (k, d))| (i, k, d)).collect();
+    let bar = a.job.bar(todo.len(), shard, "directions × controllers")?;
+    if !done.is_empty() && !a.job.quiet {
+        eprintln!(
+            "--resume: {} bisections already in the file, {} to run",
+            done.len(),
+            todo.len()
         );
-        b
-    };
+    }
     let t0 = Instant::now();
-    let result = capability::run(&spec, &setup, a.threads, &|| bar.inc(1))
-        .map_err(|e| CliError::Failed(e.to_string()))?;
+    let new = capability::run_items(&spec, &setup, a.job.threads, &todo, &|i, e| {
+        if let Some(j) = &journal {
+            j.append(i, e)?;
+        }
+        bar.inc(1);
+        Ok(())
+    })
+    .map_err(|e| CliError::Failed(e.to_string()))?;
     bar.finish_and_clear();
     let wall = t0.elapsed().as_secs_f64();
-    if let Some(p) = &a.csv {
-        write(p, &capability::csv(&result))?;
-    }
-    if let Some(p) = &a.svg {
-        let labels: Vec<String> = result
-            .iter()
-            .map(|(k, _)| crate::sweep::kind_name(*k).to_string())
-            .collect();
-        let curves: Vec<crate::plot::PolarCurve<'_>> = result
-            .iter()
-            .zip(&labels)
-            .map(|((_, pts), l)| crate::plot::PolarCurve {
-                label: l,
-                points: pts
-                    .iter()
-                    .map(|p| (p.direction_deg, p.max_current.unwrap_or(0.0)))
-                    .collect(),
-            })
-            .collect();
-        let title = format!(
-            "Mariner current capability: hold RMS ≤ {} L, excursion ≤ {} L, {} seeds",
-            spec.footprint.max_rms_l,
-            spec.footprint.max_excursion_l,
-            spec.seeds.len()
-        );
-        crate::plot::polar_svg(
-            p,
-            &title,
-            "largest current held (U0), from direction off the target heading",
-            spec.range[1],
-            &curves,
-        )
-        .map_err(|e| CliError::Failed(e.to_string()))?;
-    }
-    let probes: u32 = result
-        .iter()
-        .flat_map(|(_, p)| p.iter().map(|p| p.probes))
-        .sum();
+    let probes: u32 = new.iter().map(|(_, e)| e.point.probes).sum();
     let runs = probes as usize * spec.seeds.len();
-    let tail = format!(
-        "{jobs} bisections, {probes} probes × {} seeds = {runs} runs of {} steps in {wall:.1} s ({:.0} runs/min)",
+    let mut tail = format!(
+        "{} bisections, {probes} probes × {} seeds = {runs} runs of {} steps in {wall:.1} s ({:.0} runs/min)",
+        new.len(),
         spec.seeds.len(),
         (spec.duration / shared::config::DEFAULT_DT_ND).round(),
         runs as f64 / wall * 60.0
     );
-    if a.json {
-        println!("{}", capability::json(&spec, &result));
-        eprintln!("{tail}");
-        return Ok(());
+    if shard != Shard::ALL {
+        tail = format!(
+            "shard {shard}: {} of {} bisections; {tail}",
+            done.len() + new.len(),
+            jobs.len()
+        );
     }
-    let mut md = String::from("| direction (deg) |");
-    let mut rule = String::from("|---|");
-    for (k, _) in &result {
-        md += &format!(" {} max current (U0) |", crate::sweep::kind_name(*k));
-        rule += "---|";
-    }
-    md += "\n";
-    md += &rule;
-    md += "\n";
-    for (i, d) in spec.directions_deg.iter().enumerate() {
-        md += &format!("| {d} |");
-        for (_, pts) in &result {
-            let p = &pts[i];
-            md += &match (p.max_current, p.limit) {
-                (None, _) => format!(" < {} |", spec.range[0]),
-                (Some(m), capability::Limit::AboveRange) => format!(" ≥ {m} |"),
-                (Some(m), _) => format!(" {m:.3} |"),
-            };
-        }
-        md += "\n";
-    }
-    md += &format!("\n{tail}\n");
-    print!("{md}");
-    Ok(())
+    done.extend(new);
+    done.sort_by_key(|(i, _)| *i);
+    let entries: Vec<Entry> = done.into_iter().map(|(_, e)| e).collect();
+    report(&spec, &entries, &a.output, &tail)
 }

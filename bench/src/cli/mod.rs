@@ -6,6 +6,8 @@
 //! processes the launcher starts: hidden from `bench --help`, still callable by hand.
 
 pub mod capability;
+pub mod capability_merge;
+pub mod capability_report;
 pub mod core;
 pub mod export;
 pub mod ipc;
@@ -14,6 +16,7 @@ pub mod monitor;
 pub mod paper;
 pub mod report;
 pub mod run;
+pub mod shard_args;
 pub mod sim;
 pub mod sweep;
 pub mod sweep_merge;

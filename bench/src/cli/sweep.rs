@@ -4,17 +4,15 @@
 //! and `bench sweep merge` ([`super::sweep_merge`]) joins shards into the whole table.
 
 use clap::Args;
-use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::time::Instant;
 
+use super::shard_args::{write, JobArgs};
 use super::CliError;
-use crate::keepers::{Kind, Tuning};
-use crate::sweep::journal::{Header, Journal};
+use crate::keepers::Kind;
+use crate::sweep::journal::Header;
 use crate::sweep::shard::Shard;
-use crate::sweep::{self, ExactStep, Grid, Heading, Row, Setup, CLI_FLAGS, STARTS};
-use controller::cost::CostWeights;
-use controller::pid::PidGains;
+use crate::sweep::{self, Grid, Heading, Row, CLI_FLAGS, STARTS};
 use shared::config::check_range;
 
 /// `bench sweep` arguments. Lists are comma-separated; a flag given overrides the same
@@ -54,26 +52,9 @@ pub struct SweepArgs {
     /// the current is not along the initial heading.
     #[arg(long, conflicts_with = "heading")]
     pub weathervane: bool,
-    /// The paper's eq. 23 disturbance on.
-    #[arg(long)]
-    pub disturbance: bool,
-    /// The reference sensor noise on (GNSS σ 1 m 1 Hz with dropouts, heading σ 0.1°, …).
-    #[arg(long)]
-    pub noise: bool,
     /// Run length (L/U0; 60 = 1500 steps).
     #[arg(long)]
     pub duration: Option<f64>,
-    /// Rudder-move cost C4 for `arma` and `exact` in every run, in [0, 1] (default:
-    /// `controller::cost::NOISY_INSTRUMENTS_C4` with `--noise`, 0 without, as `bench
-    /// sim` decides from the instruments).
-    #[arg(long)]
-    pub c4: Option<f64>,
-    /// Worker threads (default: all cores; 1 = serial).
-    #[arg(long)]
-    pub threads: Option<usize>,
-    /// PID gains file (TOML with the keys of `controller::pid::PidGains`).
-    #[arg(long, value_name = "FILE")]
-    pub pid_gains: Option<PathBuf>,
     /// Write the CSV table here.
     #[arg(long, value_name = "FILE")]
     pub csv: Option<PathBuf>,
@@ -85,31 +66,12 @@ pub struct SweepArgs {
     /// TOML (see docs/tuning.md).
     #[arg(long, value_name = "ROUNDS")]
     pub tune_pid: Option<usize>,
-    /// Run only shard I of N (I from 1 to N: the items whose index is I − 1 modulo N),
-    /// or `auto` / `auto/N` to read the index (and count) from the scheduler's
-    /// environment: SLURM_ARRAY_TASK_ID (with SLURM_ARRAY_TASK_MIN and
-    /// SLURM_ARRAY_TASK_COUNT), JOB_COMPLETION_INDEX or HQ_TASK_ID (0-based, count N
-    /// given).
-    #[arg(long, value_name = "I/N|auto|auto/N")]
-    pub shard: Option<String>,
-    /// Append each row to this file the moment its run completes (CSV lines with the item
-    /// number; `bench sweep merge` joins such files). Replaced unless `--resume`.
-    #[arg(long, value_name = "FILE")]
-    pub rows: Option<PathBuf>,
-    /// Continue the `--rows` file: run only the items it does not hold yet (a file of
-    /// another grid or shard is refused).
-    #[arg(long, requires = "rows")]
-    pub resume: bool,
     /// The percentile shown beside the median and the worst over seeds, in [0, 100].
     #[arg(long, default_value_t = 90.0)]
     pub percentile: f64,
-    /// How `exact` integrates each candidate: `plant` (the plant's own four RKF45
-    /// sub-steps) or `rk4` (one RK4 step per plant step, faster).
-    #[arg(long, value_enum, default_value_t = ExactStep::Plant)]
-    pub exact_step: ExactStep,
-    /// No progress bar.
-    #[arg(long)]
-    pub quiet: bool,
+    /// Disturbance, noise, C4, `exact`'s integration, PID gains, threads, sharding.
+    #[command(flatten)]
+    pub job: JobArgs,
 }
 
 /// `bench sweep`'s subcommands.
@@ -170,56 +132,13 @@ pub fn grid_of(a: &SweepArgs) -> Result<Grid, CliError> {
     if a.weathervane {
         g.heading = Heading::Weathervane;
     }
-    g.disturbance |= a.disturbance;
-    g.noise |= a.noise;
+    g.disturbance |= a.job.disturbance;
+    g.noise |= a.job.noise;
     if let Some(d) = a.duration {
         g.duration = d;
     }
     g.validate(&CLI_FLAGS)?;
     Ok(g)
-}
-
-/// Loads `--pid-gains` or the defaults.
-pub fn pid_gains(p: &Option<PathBuf>) -> Result<PidGains, CliError> {
-    let Some(p) = p else {
-        return Ok(PidGains::default());
-    };
-    let text = std::fs::read_to_string(p)
-        .map_err(|e| CliError::BadInput(format!("--pid-gains {}: {e}", p.display())))?;
-    toml::from_str(&text).map_err(|e| {
-        CliError::BadInput(format!(
-            "--pid-gains {}: {}",
-            p.display(),
-            e.message().trim()
-        ))
-    })
-}
-
-pub(super) fn write(p: &PathBuf, text: &str) -> Result<(), CliError> {
-    std::fs::write(p, text)
-        .map_err(|e| CliError::Failed(format!("cannot write {}: {e}", p.display())))
-}
-
-/// The shard of `--shard` (the whole grid without it).
-pub fn shard_of(a: &Option<String>) -> Result<Shard, CliError> {
-    match a {
-        None => Ok(Shard::ALL),
-        Some(t) => Shard::parse(t, &|k| std::env::var(k).ok())
-            .map_err(|e| CliError::BadInput(e.to_string())),
-    }
-}
-
-/// The tables printed after a sweep (and after a merge): per case, per controller, and
-/// with more than one seed the spread over seeds.
-pub fn tables(rows: &[Row], grid: &Grid, percentile: f64) -> String {
-    let mut md = sweep::markdown(rows, &grid.controllers);
-    md += "\n";
-    md += &sweep::summary(rows, &grid.controllers);
-    if grid.seeds.len() > 1 {
-        md += "\nOver seeds:\n\n";
-        md += &sweep::stats::markdown(rows, &grid.controllers, percentile);
-    }
-    md
 }
 
 /// Runs `bench sweep`.
@@ -228,30 +147,14 @@ pub fn run(a: SweepArgs) -> Result<(), CliError> {
         return super::sweep_merge::run(m);
     }
     let grid = grid_of(&a)?;
-    if let Some(t) = a.threads {
-        check_range("--threads", t as f64, 1.0, 1024.0, false)?;
-    }
     check_range("--percentile", a.percentile, 0.0, 100.0, false)?;
-    let shard = shard_of(&a.shard)?;
+    let shard = a.job.sharding.shard()?;
     let vessel = shared::VesselConfig::mariner();
-    let setup = Setup {
-        vessel: &vessel,
-        tuning: Tuning {
-            horizon: super::sim::DEFAULT_HORIZON,
-            weights: CostWeights::default(),
-            search: controller::arma::ArmaConfig::default().search,
-        },
-        pid: pid_gains(&a.pid_gains)?,
-        c4: a.c4,
-        exact_step: a.exact_step,
-    };
-    if let Some(c4) = a.c4 {
-        check_range("--c4", c4, 0.0, 1.0, false)?;
-    }
+    let setup = a.job.setup(&vessel)?;
     if let Some(rounds) = a.tune_pid {
         let t0 = Instant::now();
-        let (g, j) = sweep::tune_pid(&grid, &setup, a.threads, rounds, &mut |l| {
-            if !a.quiet {
+        let (g, j) = sweep::tune_pid(&grid, &setup, a.job.threads, rounds, &mut |l| {
+            if !a.job.quiet {
                 eprintln!("{l}")
             }
         });
@@ -263,48 +166,19 @@ pub fn run(a: SweepArgs) -> Result<(), CliError> {
         return Ok(());
     }
     let header = Header::of(&grid, shard);
-    let (journal, mut done) = match (&a.rows, a.resume) {
-        (None, _) => (None, Vec::new()),
-        (Some(p), false) => (Some(Journal::create(p, &header)), Vec::new()),
-        (Some(p), true) => {
-            let (j, rows) = Journal::resume(p, &header).map_err(|e| match e {
-                sweep::journal::JournalError::Io { .. } => CliError::Failed(e.to_string()),
-                _ => CliError::BadInput(format!("--resume: {e}")),
-            })?;
-            (Some(Ok(j)), rows)
-        }
-    };
-    let journal = journal
-        .transpose()
-        .map_err(|e| CliError::Failed(e.to_string()))?;
-    let have: std::collections::HashSet<usize> = done.iter().map(|(i, _)| *i).collect();
-    let todo: Vec<(usize, sweep::Case, Kind)> = grid
-        .items()
-        .into_iter()
-        .enumerate()
-        .filter(|(i, _)| shard.owns(*i) && !have.contains(i))
-        .map(|(i, (c, k))| (i, c, k))
-        .collect();
+    let work = a.job.sharding.work::<Row, _>(&header, &grid.items())?;
+    let (journal, mut done) = (work.journal, work.done);
+    let todo: Vec<(usize, sweep::Case, Kind)> =
+        work.todo.into_iter().map(|(i, (c, k))| (i, c, k)).collect();
     let n_runs = todo.len();
-    let bar = if a.quiet || !std::io::stderr().is_terminal() {
-        indicatif::ProgressBar::hidden()
-    } else {
-        let b = indicatif::ProgressBar::new(n_runs as u64);
-        b.set_style(
-            indicatif::ProgressStyle::with_template(&format!(
-                "shard {shard} {{elapsed_precise}} [{{bar:40}}] {{pos}}/{{len}} runs, eta {{eta}}"
-            ))
-            .map_err(|e| CliError::Failed(e.to_string()))?,
-        );
-        b
-    };
-    if !done.is_empty() && !a.quiet {
+    let bar = a.job.bar(n_runs, shard, "runs")?;
+    if !done.is_empty() && !a.job.quiet {
         eprintln!(
             "--resume: {} rows already in the file, {n_runs} to run",
             done.len()
         );
     }
-    let threads = a.threads.unwrap_or_else(rayon::current_num_threads);
+    let threads = a.job.threads.unwrap_or_else(rayon::current_num_threads);
     let t0 = Instant::now();
     use std::sync::atomic::{AtomicU64, Ordering};
     let per_kind: Vec<AtomicU64> = grid.controllers.iter().map(|_| AtomicU64::new(0)).collect();
@@ -332,7 +206,7 @@ pub fn run(a: SweepArgs) -> Result<(), CliError> {
     if let Some(p) = &a.csv {
         write(p, &sweep::csv(&rows))?;
     }
-    let mut md = tables(&rows, &grid, a.percentile);
+    let mut md = sweep::tables(&rows, &grid, a.percentile);
     let n_k = grid.controllers.len().max(1);
     // Scenarios run now: runs over controllers (a shard may split a case's controllers).
     let n_cases = n_runs as f64 / n_k as f64;

@@ -1,12 +1,13 @@
 //! `bench sweep merge`: joins the `--rows` files of a sweep's shards into the table an
-//! unsharded run gives, row for row (see [`crate::sweep::journal::merge`]).
+//! unsharded run gives, row for row (see [`crate::sweep::journal::merge_sweep`]).
 
 use clap::Args;
 use std::path::PathBuf;
 
-use super::sweep::{tables, write};
+use super::shard_args::write;
 use super::CliError;
-use crate::sweep::journal::{merge, MergeError};
+use crate::sweep::journal::{merge_sweep, MergeError};
+use crate::sweep::tables;
 use shared::config::check_range;
 
 /// `bench sweep merge` arguments.
@@ -29,7 +30,7 @@ pub struct MergeArgs {
 /// Runs `bench sweep merge`.
 pub fn run(a: MergeArgs) -> Result<(), CliError> {
     check_range("--percentile", a.percentile, 0.0, 100.0, false)?;
-    let (grid, rows) = merge(&a.files).map_err(|e| match e {
+    let (grid, rows) = merge_sweep(&a.files).map_err(|e| match e {
         MergeError::Journal(crate::sweep::journal::JournalError::Io { .. }) => {
             CliError::Failed(e.to_string())
         }

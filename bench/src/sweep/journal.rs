@@ -1,8 +1,10 @@
-//! A sweep's rows file (`--rows FILE`): every finished row is appended as one CSV line
-//! the moment its run completes, so a killed sweep keeps what it did and `--resume`
-//! runs only the items not yet written.
+//! A rows file (`--rows FILE`) of a sharded job: every finished record is appended as
+//! one CSV line the moment it completes, so a killed job keeps what it did and
+//! `--resume` runs only the items not yet written. `bench sweep` writes [`super::Row`]s,
+//! `bench capability` its bisections ([`crate::capability::Entry`]); both through the
+//! [`Record`] trait.
 //!
-//! Format (text, one record a line):
+//! Format (text, one record a line), for the sweep:
 //!
 //! ```text
 //! # bench-sweep-rows v1 shard=I/N items=T grid={…the grid as JSON…}
@@ -10,8 +12,8 @@
 //! 0,0.9,0,0,4,1,pid,…
 //! ```
 //!
-//! `item` is the row's index in the grid's item order ([`super::Grid::items`]); the
-//! columns after it are those of [`super::csv`] plus the rest of
+//! `item` is the record's index in the job's item order ([`super::Grid::items`] for a
+//! sweep); the sweep's columns after it are those of [`super::csv`] plus the rest of
 //! [`crate::metrics::Quality`], so a row read back equals the row written (numbers are
 //! written in Rust's shortest round-trip form and parsed back exactly). Each line goes to
 //! the file in one `write` call on a file opened for appending; a line cut by a kill is
@@ -19,6 +21,7 @@
 
 use std::fs::{File, OpenOptions};
 use std::io::Write;
+use std::marker::PhantomData;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
@@ -27,11 +30,88 @@ use super::{csv_fields, Case, Grid, Row, CSV_HEADER};
 use crate::keepers::Kind;
 use crate::metrics::Quality;
 
-/// The first word of a rows file.
-const MAGIC: &str = "# bench-sweep-rows v1";
+/// What a rows file holds: one record per line after `item,`.
+pub trait Record: Sized {
+    /// The first words of the file (`# bench-sweep-rows v1`).
+    const MAGIC: &'static str;
+    /// The header's key for the job's description (`grid`, `spec`).
+    const SPEC: &'static str;
+    /// The column names after `item,` (no newline).
+    fn columns() -> String;
+    /// The record's fields after `item,` (no newline; shortest round-trip numbers).
+    fn fields(&self) -> String;
+    /// The record of the fields after `item,` (the inverse of [`Record::fields`]).
+    fn parse(fields: &[&str]) -> Result<Self, String>;
+}
 
 /// Columns after [`CSV_HEADER`]'s.
 const EXTRA_HEADER: &str = "final_heading_err_deg,thrust_total_variation,thrust_at_limit_share";
+
+impl Record for Row {
+    const MAGIC: &'static str = "# bench-sweep-rows v1";
+    const SPEC: &'static str = "grid";
+
+    fn columns() -> String {
+        format!("{},{EXTRA_HEADER}", CSV_HEADER.trim_end())
+    }
+
+    fn fields(&self) -> String {
+        let q = &self.quality;
+        format!(
+            "{},{},{},{}",
+            csv_fields(self),
+            q.final_heading_err_deg,
+            q.thrust_total_variation,
+            q.thrust_at_limit_share
+        )
+    }
+
+    fn parse(f: &[&str]) -> Result<Self, String> {
+        if f.len() != 17 {
+            return Err(format!("{} fields, expected 18", f.len() + 1));
+        }
+        let num = |i: usize| -> Result<f64, String> {
+            f[i].parse::<f64>()
+                .map_err(|_| format!("field {} = {:?} is not a number", i + 2, f[i]))
+        };
+        let int = |i: usize| -> Result<u64, String> {
+            f[i].parse::<u64>()
+                .map_err(|_| format!("field {} = {:?} is not a whole number", i + 2, f[i]))
+        };
+        let settling_time = if f[9].is_empty() { None } else { Some(num(9)?) };
+        Ok(Row {
+            case: Case {
+                current: num(0)?,
+                direction_deg: num(1)?,
+                start: [num(2)?, num(3)?],
+                seed: int(4)?,
+            },
+            controller: parse_kind(f[5])?,
+            quality: Quality {
+                hold_rms_pos_err_l: num(6)?,
+                hold_max_pos_err_l: num(7)?,
+                hold_max_heading_err_deg: num(8)?,
+                settling_time,
+                mean_pose_error_e: num(10)?,
+                final_pos_err_l: num(11)?,
+                max_abs_rudder_deg: num(12)?,
+                rudder_reversals: u32::try_from(int(13)?).map_err(|e| e.to_string())?,
+                final_heading_err_deg: num(14)?,
+                thrust_total_variation: num(15)?,
+                thrust_at_limit_share: num(16)?,
+            },
+        })
+    }
+}
+
+/// A controller's name as written by [`super::kind_name`], read back.
+pub fn parse_kind(name: &str) -> Result<Kind, String> {
+    <Kind as clap::ValueEnum>::value_variants()
+        .iter()
+        .copied()
+        .find(|&k| super::kind_name(k) == name)
+        .ok_or_else(|| format!("controller {name:?}"))
+}
 
 /// Why a rows file could not be written or read.
 #[derive(Debug, thiserror::Error)]
@@ -54,14 +134,14 @@ pub enum JournalError {
         /// What is wrong.
         reason: String,
     },
-    /// `--resume` on a file of another grid or shard.
-    #[error("{path}: written by another sweep ({found}); this one is {expected}: give another --rows file or the same grid and --shard")]
+    /// `--resume` on a file of another job or shard.
+    #[error("{path}: written by another run ({found}); this one is {expected}: give another --rows file or the same arguments and --shard")]
     Mismatch {
         /// The file.
         path: String,
         /// Its header.
         found: String,
-        /// This sweep's header.
+        /// This run's header.
         expected: String,
     },
 }
@@ -78,10 +158,11 @@ fn io(path: &Path) -> impl Fn(std::io::Error) -> JournalError + '_ {
 pub struct Header {
     /// The shard that wrote it.
     pub shard: Shard,
-    /// Items in the whole grid.
+    /// Items in the whole job.
     pub items: usize,
-    /// The grid, as the JSON text written (compared as text between files).
-    pub grid_json: String,
+    /// The job (a sweep's grid, a capability analysis's spec) as the JSON text written
+    /// (compared as text between files).
+    pub spec_json: String,
 }
 
 impl Header {
@@ -91,74 +172,88 @@ impl Header {
             shard,
             items: grid.items().len(),
             // A grid of numbers, lists and enums always serialises.
-            grid_json: serde_json::to_string(grid).unwrap_or_default(),
+            spec_json: serde_json::to_string(grid).unwrap_or_default(),
         }
     }
 
-    fn line(&self) -> String {
+    /// The sweep grid it names.
+    pub fn grid(&self) -> Result<Grid, String> {
+        serde_json::from_str(&self.spec_json).map_err(|e| e.to_string())
+    }
+
+    fn line<R: Record>(&self) -> String {
         format!(
-            "{MAGIC} shard={} items={} grid={}\n",
-            self.shard, self.items, self.grid_json
+            "{} shard={} items={} {}={}\n",
+            R::MAGIC,
+            self.shard,
+            self.items,
+            R::SPEC,
+            self.spec_json
         )
     }
 
-    /// The grid it names.
-    pub fn grid(&self) -> Result<Grid, String> {
-        serde_json::from_str(&self.grid_json).map_err(|e| e.to_string())
-    }
-
-    fn parse(text: &str) -> Result<Self, String> {
+    fn parse<R: Record>(text: &str) -> Result<Self, String> {
         let rest = text
-            .strip_prefix(MAGIC)
-            .ok_or_else(|| format!("not a bench sweep rows file (expected {MAGIC:?})"))?;
+            .strip_prefix(R::MAGIC)
+            .ok_or_else(|| format!("not a rows file of this command (expected {:?})", R::MAGIC))?;
         let rest = rest.trim_start();
         let (shard, rest) = rest
             .strip_prefix("shard=")
             .and_then(|r| r.split_once(' '))
             .ok_or("no shard=I/N")?;
         let shard = Shard::parse(shard, &|_| None).map_err(|e| e.to_string())?;
-        let (items, grid) = rest
+        let (items, spec) = rest
             .strip_prefix("items=")
             .and_then(|r| r.split_once(' '))
             .ok_or("no items=T")?;
         let items = items.parse().map_err(|_| format!("items={items:?}"))?;
-        let grid_json = grid.strip_prefix("grid=").ok_or("no grid=")?.to_string();
+        let spec_json = spec
+            .strip_prefix(R::SPEC)
+            .and_then(|r| r.strip_prefix('='))
+            .ok_or_else(|| format!("no {}=", R::SPEC))?
+            .to_string();
         Ok(Self {
             shard,
             items,
-            grid_json,
+            spec_json,
         })
     }
 }
 
-fn column_line() -> String {
-    format!("item,{},{EXTRA_HEADER}\n", CSV_HEADER.trim_end())
+fn column_line<R: Record>() -> String {
+    format!("item,{}\n", R::columns())
 }
 
 /// A rows file open for appending; shared by the worker threads.
 #[derive(Debug)]
-pub struct Journal {
+pub struct Journal<R> {
     file: Mutex<File>,
     path: PathBuf,
+    record: PhantomData<fn(&R)>,
 }
 
-impl Journal {
+impl<R: Record> Journal<R> {
+    fn open(file: File, path: &Path) -> Self {
+        Self {
+            file: Mutex::new(file),
+            path: path.to_path_buf(),
+            record: PhantomData,
+        }
+    }
+
     /// A new file (an existing one is replaced) with `header`.
     pub fn create(path: &Path, header: &Header) -> Result<Self, JournalError> {
         let mut f = File::create(path).map_err(io(path))?;
-        f.write_all((header.line() + &column_line()).as_bytes())
+        f.write_all((header.line::<R>() + &column_line::<R>()).as_bytes())
             .map_err(io(path))?;
-        Ok(Self {
-            file: Mutex::new(f),
-            path: path.to_path_buf(),
-        })
+        Ok(Self::open(f, path))
     }
 
-    /// Opens `path` to continue it: its rows (in file order) are returned and new rows
-    /// are appended after them. A missing or empty file is created. A last line without
-    /// its newline (cut by a kill) is dropped from the file. A file of another grid or
-    /// shard is refused.
-    pub fn resume(path: &Path, header: &Header) -> Result<(Self, Vec<(usize, Row)>), JournalError> {
+    /// Opens `path` to continue it: its records (in file order) are returned and new
+    /// ones are appended after them. A missing or empty file is created. A last line
+    /// without its newline (cut by a kill) is dropped from the file. A file of another
+    /// job or shard is refused.
+    pub fn resume(path: &Path, header: &Header) -> Result<(Self, Vec<(usize, R)>), JournalError> {
         let text = match std::fs::read_to_string(path) {
             Ok(t) => t,
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => String::new(),
@@ -169,12 +264,12 @@ impl Journal {
         if text[..complete].lines().count() < 2 {
             return Ok((Self::create(path, header)?, Vec::new()));
         }
-        let (found, rows) = parse(path, &text[..complete])?;
-        if found.grid_json != header.grid_json || found.shard != header.shard {
+        let (found, rows) = parse::<R>(path, &text[..complete])?;
+        if found.spec_json != header.spec_json || found.shard != header.shard {
             return Err(JournalError::Mismatch {
                 path: path.display().to_string(),
-                found: format!("shard {} of grid {}", found.shard, found.grid_json),
-                expected: format!("shard {} of grid {}", header.shard, header.grid_json),
+                found: format!("shard {} of {} {}", found.shard, R::SPEC, found.spec_json),
+                expected: format!("shard {} of {} {}", header.shard, R::SPEC, header.spec_json),
             });
         }
         let f = OpenOptions::new()
@@ -187,25 +282,12 @@ impl Journal {
             .append(true)
             .open(path)
             .map_err(io(path))?;
-        Ok((
-            Self {
-                file: Mutex::new(f),
-                path: path.to_path_buf(),
-            },
-            rows,
-        ))
+        Ok((Self::open(f, path), rows))
     }
 
-    /// Appends one row (one `write` of the whole line).
-    pub fn append(&self, item: usize, row: &Row) -> Result<(), JournalError> {
-        let q = &row.quality;
-        let line = format!(
-            "{item},{},{},{},{}\n",
-            csv_fields(row),
-            q.final_heading_err_deg,
-            q.thrust_total_variation,
-            q.thrust_at_limit_share
-        );
+    /// Appends one record (one `write` of the whole line).
+    pub fn append(&self, item: usize, record: &R) -> Result<(), JournalError> {
+        let line = format!("{item},{}\n", record.fields());
         // A poisoned lock only means another writer panicked; the file is still whole
         // lines, so keep writing.
         let mut f = self.file.lock().unwrap_or_else(|p| p.into_inner());
@@ -213,88 +295,43 @@ impl Journal {
     }
 }
 
-/// Reads a rows file: its header and its rows in file order. A last line without its
+/// Reads a rows file: its header and its records in file order. A last line without its
 /// newline is ignored (a run killed while writing it).
-pub fn read(path: &Path) -> Result<(Header, Vec<(usize, Row)>), JournalError> {
+pub fn read<R: Record>(path: &Path) -> Result<(Header, Vec<(usize, R)>), JournalError> {
     let text = std::fs::read_to_string(path).map_err(io(path))?;
     let complete = text.rfind('\n').map_or(0, |i| i + 1);
     parse(path, &text[..complete])
 }
 
-fn parse(path: &Path, text: &str) -> Result<(Header, Vec<(usize, Row)>), JournalError> {
+fn parse<R: Record>(path: &Path, text: &str) -> Result<(Header, Vec<(usize, R)>), JournalError> {
     let bad = |line: usize, reason: String| JournalError::Format {
         path: path.display().to_string(),
         line,
         reason,
     };
     let mut lines = text.lines();
-    let header = Header::parse(lines.next().unwrap_or_default()).map_err(|r| bad(1, r))?;
+    let header = Header::parse::<R>(lines.next().unwrap_or_default()).map_err(|r| bad(1, r))?;
     match lines.next() {
         Some(l) if l.starts_with("item,") => {}
-        _ => return Err(bad(2, "no column line (item,current_U0,…)".into())),
+        _ => return Err(bad(2, format!("no column line (item,{})", R::columns()))),
     }
     let mut rows = Vec::new();
     for (i, l) in lines.enumerate() {
         let n = i + 3;
-        let (item, row) = parse_row(l).map_err(|r| bad(n, r))?;
+        let f: Vec<&str> = l.split(',').collect();
+        let item: usize = f[0]
+            .parse()
+            .map_err(|_| bad(n, format!("item {:?} is not a whole number", f[0])))?;
         if item >= header.items {
             return Err(bad(
                 n,
-                format!("item {item} beyond the grid's {}", header.items),
+                format!("item {item} beyond the job's {}", header.items),
             ));
         }
-        rows.push((item, row));
+        let record = R::parse(&f[1..]).map_err(|r| bad(n, r))?;
+        rows.push((item, record));
     }
     Ok((header, rows))
-}
-
-fn parse_row(line: &str) -> Result<(usize, Row), String> {
-    let f: Vec<&str> = line.split(',').collect();
-    if f.len() != 18 {
-        return Err(format!("{} fields, expected 18", f.len()));
-    }
-    let num = |i: usize| -> Result<f64, String> {
-        f[i].parse::<f64>()
-            .map_err(|_| format!("field {} = {:?} is not a number", i + 1, f[i]))
-    };
-    let int = |i: usize| -> Result<u64, String> {
-        f[i].parse::<u64>()
-            .map_err(|_| format!("field {} = {:?} is not a whole number", i + 1, f[i]))
-    };
-    let controller = match f[6] {
-        "arma" => Kind::Arma,
-        "exact" => Kind::Exact,
-        "pid" => Kind::Pid,
-        other => return Err(format!("controller {other:?}")),
-    };
-    let settling_time = if f[10].is_empty() {
-        None
-    } else {
-        Some(num(10)?)
-    };
-    let row = Row {
-        case: Case {
-            current: num(1)?,
-            direction_deg: num(2)?,
-            start: [num(3)?, num(4)?],
-            seed: int(5)?,
-        },
-        controller,
-        quality: Quality {
-            hold_rms_pos_err_l: num(7)?,
-            hold_max_pos_err_l: num(8)?,
-            hold_max_heading_err_deg: num(9)?,
-            settling_time,
-            mean_pose_error_e: num(11)?,
-            final_pos_err_l: num(12)?,
-            max_abs_rudder_deg: num(13)?,
-            rudder_reversals: u32::try_from(int(14)?).map_err(|e| e.to_string())?,
-            final_heading_err_deg: num(15)?,
-            thrust_total_variation: num(16)?,
-            thrust_at_limit_share: num(17)?,
-        },
-    };
-    Ok((int(0)? as usize, row))
 }
 
 /// Why shards' rows files do not make one table.
@@ -306,13 +343,15 @@ pub enum MergeError {
     /// No file given.
     #[error("no rows files given")]
     Empty,
-    /// Files of different grids.
-    #[error("{a} and {b} are rows of different grids")]
+    /// Files of different jobs (grids, specs).
+    #[error("{a} and {b} are rows of different runs (another {spec} or command)")]
     Grids {
         /// One file.
         a: String,
         /// Another.
         b: String,
+        /// What differs (`grid`, `spec`).
+        spec: &'static str,
     },
     /// An item in two files (or twice in one).
     #[error("item {item} is in both {a} and {b} (the same shard given twice?)")]
@@ -336,23 +375,25 @@ pub enum MergeError {
     },
 }
 
-/// Merges shards' rows files into the grid's rows in item order (the unsharded table),
-/// with the grid they came from. Every item must be in exactly one file.
-pub fn merge(paths: &[PathBuf]) -> Result<(Grid, Vec<Row>), MergeError> {
+/// Merges shards' rows files into the job's records in item order (the unsharded
+/// table), with the header of the first file (its shard aside, the same in every file).
+/// Every item must be in exactly one file.
+pub fn merge<R: Record>(paths: &[PathBuf]) -> Result<(Header, Vec<R>), MergeError> {
     let first = paths.first().ok_or(MergeError::Empty)?;
     let mut header: Option<Header> = None;
-    let mut slots: Vec<Option<(Row, usize)>> = Vec::new();
+    let mut slots: Vec<Option<(R, usize)>> = Vec::new();
     for (k, p) in paths.iter().enumerate() {
-        let (h, rows) = read(p)?;
+        let (h, rows) = read::<R>(p)?;
         match &header {
             None => {
-                slots = vec![None; h.items];
+                slots = (0..h.items).map(|_| None).collect();
                 header = Some(h);
             }
-            Some(h0) if h0.grid_json != h.grid_json || h0.items != h.items => {
+            Some(h0) if h0.spec_json != h.spec_json || h0.items != h.items => {
                 return Err(MergeError::Grids {
                     a: first.display().to_string(),
                     b: p.display().to_string(),
+                    spec: R::SPEC,
                 })
             }
             Some(_) => {}
@@ -377,10 +418,21 @@ pub fn merge(paths: &[PathBuf]) -> Result<(Grid, Vec<Row>), MergeError> {
             first,
         });
     }
+    Ok((
+        header,
+        slots.into_iter().flatten().map(|(r, _)| r).collect(),
+    ))
+}
+
+/// [`merge`] of a sweep's rows files, with the grid they came from.
+pub fn merge_sweep(paths: &[PathBuf]) -> Result<(Grid, Vec<Row>), MergeError> {
+    let (header, rows) = merge::<Row>(paths)?;
     let grid = header.grid().map_err(|reason| JournalError::Format {
-        path: first.display().to_string(),
+        path: paths
+            .first()
+            .map_or(String::new(), |p| p.display().to_string()),
         line: 1,
         reason,
     })?;
-    Ok((grid, slots.into_iter().flatten().map(|(r, _)| r).collect()))
+    Ok((grid, rows))
 }

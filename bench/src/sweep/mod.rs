@@ -384,11 +384,34 @@ pub fn keeper(
     }
 }
 
+/// The tables printed after a sweep (and after a merge): per case, per controller, and
+/// with more than one seed the spread over seeds (median, `percentile`, worst).
+pub fn tables(rows: &[Row], grid: &Grid, percentile: f64) -> String {
+    let mut md = markdown(rows, &grid.controllers);
+    md += "\n";
+    md += &summary(rows, &grid.controllers);
+    if grid.seeds.len() > 1 {
+        md += "\nOver seeds:\n\n";
+        md += &stats::markdown(rows, &grid.controllers, percentile);
+    }
+    md
+}
+
 /// Runs one work item.
 pub fn run_one(grid: &Grid, case: &Case, kind: Kind, setup: &Setup<'_>) -> Result<Row, SweepError> {
-    let sc = grid.scenario(case);
-    let mut k = keeper(kind, &sc, setup)?;
-    let r = crate::sim::run(&sc, setup.vessel, k.as_mut()).map_err(|source| SweepError::Run {
+    run_scenario(&grid.scenario(case), case, kind, setup)
+}
+
+/// Runs controller `kind` on `sc`, the scenario of `case` (perhaps with more in it, as a
+/// capability probe's steady load): the row of `case`.
+pub fn run_scenario(
+    sc: &Scenario,
+    case: &Case,
+    kind: Kind,
+    setup: &Setup<'_>,
+) -> Result<Row, SweepError> {
+    let mut k = keeper(kind, sc, setup)?;
+    let r = crate::sim::run(sc, setup.vessel, k.as_mut()).map_err(|source| SweepError::Run {
         scenario: sc.scenario.name.clone(),
         controller: kind,
         source,
@@ -437,20 +460,32 @@ pub fn run_items(
     items: &[(usize, Case, Kind)],
     done: &(dyn Fn(usize, &Row, u64) -> Result<(), SweepError> + Sync),
 ) -> Result<Vec<(usize, Row)>, SweepError> {
-    let one = |(i, c, k): &(usize, Case, Kind)| {
+    on_pool(threads, items, |(i, c, k)| {
         let t0 = thread_cpu_ns();
         let r = run_one(grid, c, *k, setup)?;
         done(*i, &r, thread_cpu_ns().saturating_sub(t0))?;
         Ok((*i, r))
-    };
+    })
+}
+
+/// `f` over `items`, results in the order of `items`: `threads` `Some(1)` serially in
+/// this thread, `Some(n)` on a pool of n, `None` on rayon's global pool (all cores). The
+/// first error stops the work.
+pub fn on_pool<T: Sync, R: Send>(
+    threads: Option<usize>,
+    items: &[T],
+    f: impl Fn(&T) -> Result<R, SweepError> + Sync,
+) -> Result<Vec<R>, SweepError> {
+    // A shared reference to a Sync closure is Send: every worker calls the same one.
+    let f = &f;
     match threads {
-        Some(1) => items.iter().map(one).collect(),
+        Some(1) => items.iter().map(f).collect(),
         Some(n) => rayon::ThreadPoolBuilder::new()
             .num_threads(n)
             .build()
             .map_err(|e| SweepError::Pool(e.to_string()))?
-            .install(|| items.par_iter().map(one).collect()),
-        None => items.par_iter().map(one).collect(),
+            .install(|| items.par_iter().map(f).collect()),
+        None => items.par_iter().map(f).collect(),
     }
 }
 
