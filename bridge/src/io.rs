@@ -3,8 +3,9 @@
 //! * Line sources `udp://ADDR:PORT` (listen; an IPv4 multicast group ADDR is joined, on
 //!   the interface of `?iface=A.B.C.D` or the one the kernel routes the group to: IEC
 //!   61162-450 transmission groups), `tcp://HOST:PORT` (connect; reconnects
-//!   every second after a disconnect), `file:PATH` (replayed at the recorded pace times
-//!   `--replay-speed`). The file's pace comes from the UTC time of its fixes
+//!   every second after a disconnect), `serial:DEVICE[?baud=N]` (a serial port, 8N1, 4800
+//!   baud by default as NMEA 0183 specifies; reopened every second after an error),
+//!   `file:PATH` (replayed at the recorded pace times `--replay-speed`). The file's pace comes from the UTC time of its fixes
 //!   (GGA/RMC/GNS/GLL): every sentence is released when the last fix time seen, relative
 //!   to the first, has elapsed (÷ speed); sentences before the first time are released
 //!   at once. A file without times replays as fast as it can be read.
@@ -43,15 +44,28 @@ pub enum Endpoint {
     },
     /// `tcp://HOST:PORT`.
     Tcp(String),
+    /// `serial:DEVICE[?baud=N]`: a serial port (8 data bits, no parity, 1 stop bit).
+    Serial {
+        /// The device, e.g. `/dev/ttyUSB0`.
+        path: String,
+        /// Baud rate, one of [`BAUD_RATES`].
+        baud: u32,
+    },
     /// `file:PATH`.
     File(PathBuf),
 }
+
+/// The baud rates `serial:` accepts: NMEA 0183's 4800 (the default), IEC 61162-2's 38400
+/// (AIS, high-speed instruments) and the other standard rates receivers are set to.
+pub const BAUD_RATES: [u32; 8] = [1200, 2400, 4800, 9600, 19200, 38400, 57600, 115200];
 
 /// A bad endpoint argument (exit code 2).
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum EndpointError {
     /// Unknown scheme.
-    #[error("{arg}: {given:?} must be udp://ADDR:PORT, tcp://HOST:PORT or file:PATH")]
+    #[error(
+        "{arg}: {given:?} must be udp://ADDR:PORT, tcp://HOST:PORT, serial:DEVICE[?baud=N] or file:PATH"
+    )]
     Scheme {
         /// The option, e.g. `--nmea-in`.
         arg: &'static str,
@@ -115,6 +129,33 @@ impl Endpoint {
             }
         } else if let Some(rest) = s.strip_prefix("tcp://") {
             Ok(Self::Tcp(host_port(arg, s, rest)?))
+        } else if let Some(rest) = s.strip_prefix("serial:") {
+            let bad = |reason| EndpointError::Address {
+                arg,
+                given: s.to_string(),
+                reason,
+            };
+            let (path, baud) = match rest.split_once('?') {
+                None => (rest, 4800),
+                Some((p, q)) => {
+                    let v = q.strip_prefix("baud=").ok_or(bad(
+                        "the only parameter is baud=N (e.g. serial:/dev/ttyUSB0?baud=4800)",
+                    ))?;
+                    match v.parse::<u32>() {
+                        Ok(b) if BAUD_RATES.contains(&b) => (p, b),
+                        _ => return Err(bad(
+                            "baud must be one of 1200, 2400, 4800, 9600, 19200, 38400, 57600, 115200",
+                        )),
+                    }
+                }
+            };
+            if path.is_empty() {
+                return Err(bad("missing device path"));
+            }
+            Ok(Self::Serial {
+                path: path.to_string(),
+                baud,
+            })
         } else if let Some(rest) = s.strip_prefix("file:") {
             if rest.is_empty() {
                 return Err(EndpointError::Address {
@@ -153,6 +194,16 @@ pub enum IoError {
         addr: String,
         /// Why.
         source: std::io::Error,
+    },
+    /// The serial device cannot be opened or configured (exit code 2: a bad argument).
+    #[error("--nmea-in: cannot open serial device {path} at {baud} baud: {source}")]
+    Serial {
+        /// The device.
+        path: String,
+        /// The baud rate.
+        baud: u32,
+        /// Why.
+        source: serialport::Error,
     },
     /// UDP only for commands.
     #[error("--commands-out must be udp://HOST:PORT")]
@@ -293,6 +344,7 @@ pub struct LineSource {
 enum Input {
     Udp(UdpSocket),
     Tcp(String, Option<TcpStream>),
+    Serial(String, u32, Option<Box<dyn serialport::SerialPort>>),
     File(std::fs::File),
 }
 
@@ -333,6 +385,10 @@ impl LineSource {
             Endpoint::Tcp(addr) => {
                 let s = connect(addr)?;
                 Input::Tcp(addr.clone(), Some(s))
+            }
+            Endpoint::Serial { path, baud } => {
+                let p = open_serial(path, *baud)?;
+                Input::Serial(path.clone(), *baud, Some(p))
             }
             Endpoint::File(p) => {
                 let f = std::fs::File::open(p).map_err(|source| IoError::Open {
@@ -429,6 +485,21 @@ fn connect(addr: &str) -> Result<TcpStream, IoError> {
     Ok(s)
 }
 
+fn open_serial(path: &str, baud: u32) -> Result<Box<dyn serialport::SerialPort>, IoError> {
+    serialport::new(path, baud)
+        .data_bits(serialport::DataBits::Eight)
+        .parity(serialport::Parity::None)
+        .stop_bits(serialport::StopBits::One)
+        .flow_control(serialport::FlowControl::None)
+        .timeout(POLL)
+        .open()
+        .map_err(|source| IoError::Serial {
+            path: path.to_string(),
+            baud,
+            source,
+        })
+}
+
 fn run_reader(
     mut input: Input,
     opts: SourceOptions,
@@ -496,6 +567,29 @@ fn run_reader(
                     if let Ok(s) = connect(addr) {
                         stats.reconnects.fetch_add(1, Ordering::Relaxed);
                         *stream = Some(s);
+                    }
+                }
+            },
+            Input::Serial(path, baud, port) => match port {
+                Some(p) => match p.read(&mut buf) {
+                    Ok(0) => {}
+                    Ok(n) => reader.feed(&buf[..n], &mut |d| send(d, false, &mut clock)),
+                    Err(e)
+                        if matches!(
+                            e.kind(),
+                            std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                        ) => {}
+                    Err(_) => {
+                        // Device gone (unplugged, the pty's other end closed): reopen.
+                        reader.finish(&mut |d| send(d, false, &mut clock));
+                        *port = None;
+                    }
+                },
+                None => {
+                    std::thread::sleep(Duration::from_secs(1));
+                    if let Ok(p) = open_serial(path, *baud) {
+                        stats.reconnects.fetch_add(1, Ordering::Relaxed);
+                        *port = Some(p);
                     }
                 }
             },
@@ -597,14 +691,47 @@ mod tests {
             Endpoint::parse("--nmea-in", "file:log.nmea"),
             Ok(Endpoint::File("log.nmea".into()))
         );
-        assert!(matches!(
+        assert_eq!(
             Endpoint::parse("--nmea-in", "serial:/dev/ttyS0"),
+            Ok(Endpoint::Serial {
+                path: "/dev/ttyS0".into(),
+                baud: 4800
+            })
+        );
+        assert_eq!(
+            Endpoint::parse("--nmea-in", "serial:/dev/ttyUSB0?baud=38400"),
+            Ok(Endpoint::Serial {
+                path: "/dev/ttyUSB0".into(),
+                baud: 38400
+            })
+        );
+        let e = Endpoint::parse("--nmea-in", "serial:/dev/ttyS0?baud=4801").unwrap_err();
+        assert!(e.to_string().contains("baud must be one of"), "{e}");
+        let e = Endpoint::parse("--nmea-in", "serial:/dev/ttyS0?speed=4800").unwrap_err();
+        assert!(e.to_string().contains("baud=N"), "{e}");
+        assert!(Endpoint::parse("--nmea-in", "serial:?baud=4800").is_err());
+        assert!(matches!(
+            Endpoint::parse("--nmea-in", "com1"),
             Err(EndpointError::Scheme { .. })
         ));
         let e = Endpoint::parse("--nmea-in", "tcp://host:99999").unwrap_err();
         assert!(e.to_string().contains("[1, 65535]"), "{e}");
         assert!(Endpoint::parse("--nmea-in", "udp://:10").is_err());
         assert!(Endpoint::parse("--nmea-in", "file:").is_err());
+    }
+
+    /// Catches a missing serial device accepted (or reported without its path) at open.
+    #[test]
+    fn a_missing_serial_device_is_an_error_naming_it() {
+        let ep = Endpoint::parse("--nmea-in", "serial:/dev/nonexistent-tty-bridge").unwrap();
+        let e = LineSource::spawn(&ep, SourceOptions::default())
+            .err()
+            .expect("a missing device must not open");
+        let m = e.to_string();
+        assert!(
+            m.contains("/dev/nonexistent-tty-bridge") && m.contains("4800"),
+            "{m}"
+        );
     }
 
     /// Catches a file clock that stops at midnight or runs backwards on an out-of-order

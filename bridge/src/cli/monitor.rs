@@ -20,7 +20,8 @@ use crate::state::reason;
 /// Arguments of `monitor`.
 #[derive(Debug, Args)]
 pub struct MonitorArgs {
-    /// NMEA input: udp://ADDR:PORT (listen), tcp://HOST:PORT (connect) or file:PATH.
+    /// NMEA input: udp://ADDR:PORT (listen), tcp://HOST:PORT (connect),
+    /// serial:DEVICE[?baud=N] (8N1, 4800 baud by default) or file:PATH.
     #[arg(long, value_name = "URL")]
     pub nmea_in: String,
     /// Replay speed of a file input (1 = recorded pace), in (0, 1000000].
@@ -84,9 +85,9 @@ pub fn run(a: MonitorArgs) -> Result<(), CliError> {
     };
     let origin = shared::clock::monotonic_ns();
     let mut src = NmeaSource::open(opts, origin).map_err(|e| match e {
-        SourceError::Io(IoError::Open { .. }) | SourceError::Config(_) => {
-            CliError::BadInput(e.to_string())
-        }
+        SourceError::Io(IoError::Open { .. })
+        | SourceError::Io(IoError::Serial { .. })
+        | SourceError::Config(_) => CliError::BadInput(e.to_string()),
         other => CliError::Failed(other.to_string()),
     })?;
     let period = Duration::from_secs_f64(1.0 / rate);

@@ -37,7 +37,8 @@ use crate::source::{SourceError, StateSource};
 /// `sensor-bridge run` arguments.
 #[derive(Debug, Args)]
 pub struct RunArgs {
-    /// NMEA input: udp://ADDR:PORT (listen), tcp://HOST:PORT (connect) or file:PATH.
+    /// NMEA input: udp://ADDR:PORT (listen), tcp://HOST:PORT (connect),
+    /// serial:DEVICE[?baud=N] (8N1, 4800 baud by default) or file:PATH.
     #[arg(long, value_name = "URL")]
     pub nmea_in: String,
     /// Replay speed of a file input (1 = recorded pace), in (0, 1000000].
@@ -211,6 +212,7 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
     shared::rt::stop::install();
     let nmea = NmeaSource::open(opts, shared::clock::monotonic_ns()).map_err(|e| match e {
         BridgeError::Io(IoError::Open { .. })
+        | BridgeError::Io(IoError::Serial { .. })
         | BridgeError::Io(IoError::CommandsNotUdp)
         | BridgeError::Config(_) => bad(&e),
         // A socket that cannot be bound (address in use, bad host) is a bad argument too.
