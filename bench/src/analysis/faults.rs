@@ -301,6 +301,55 @@ fn fault(kind: FaultKind, tick: u64, t_s: f64, detail: String) -> Fault {
     }
 }
 
+/// The sensor bridge's own `reference_lost` episodes (its summary, `bridge.json`:
+/// `reference_lost.ranges[] = {first_tick, last_tick, last_usable_t_s, t_s}`) as
+/// `reference_lost` faults: no usable state for the bridge's hold limit, so the bridge
+/// itself sent the safe orders from `first_tick` to `last_tick`. Recovered the tick
+/// after `last_tick` unless that is the run's last tick (`last_run_tick`). Episodes the
+/// summary could not list (`not_listed`) are named in the last fault's detail.
+/// `t_of` gives a tick's time since the run's first tick (s).
+pub fn bridge_reference_lost(
+    bridge: &serde_json::Value,
+    last_run_tick: Option<u64>,
+    t_of: &dyn Fn(u64) -> f64,
+) -> Vec<Fault> {
+    let lost = &bridge["reference_lost"];
+    let limit = lost["hold_limit_s"].as_f64().unwrap_or(f64::NAN);
+    let mut out: Vec<Fault> = lost["ranges"]
+        .as_array()
+        .map(Vec::as_slice)
+        .unwrap_or_default()
+        .iter()
+        .filter_map(|r| {
+            let (first, last) = (r["first_tick"].as_u64()?, r["last_tick"].as_u64()?);
+            let last = last.max(first);
+            let held = r["t_s"].as_f64().unwrap_or(f64::NAN)
+                - r["last_usable_t_s"].as_f64().unwrap_or(f64::NAN);
+            let mut f = fault(
+                FaultKind::ReferenceLost,
+                first,
+                t_of(first),
+                format!(
+                    "sensor bridge: no usable state for {held:.2} s (hold limit {limit} s); safe orders sent ticks {first}-{last}"
+                ),
+            );
+            f.detected_after_ticks = Some(0);
+            f.recovered_after_ticks = match last_run_tick {
+                Some(end) if last < end => Some(last + 1 - first),
+                _ => None,
+            };
+            f.counts.insert("safe_order_ticks".into(), last + 1 - first);
+            Some(f)
+        })
+        .collect();
+    let not_listed = lost["not_listed"].as_u64().unwrap_or(0);
+    if let (Some(f), true) = (out.last_mut(), not_listed > 0) {
+        f.detail
+            .push_str(&format!("; {not_listed} later episodes not listed"));
+    }
+    out
+}
+
 /// Test helpers for other analysis modules.
 #[cfg(test)]
 pub(crate) mod tests_support {
@@ -1225,6 +1274,27 @@ mod tests {
             (bad[0].tick, bad[0].counts.get("reference_lost")),
             (38, None)
         );
+    }
+
+    /// Catches the bridge's `reference_lost` episodes left out of the report's faults, or
+    /// given the wrong tick range or recovery: two episodes from a bridge summary become
+    /// two faults at their first ticks, the first recovered the tick after its last, the
+    /// second (to the run's end) never.
+    #[test]
+    fn the_bridges_reference_lost_episodes_become_faults_with_their_ticks() {
+        let b = serde_json::json!({"reference_lost": {"hold_limit_s": 2.0, "episodes": 2,
+            "ticks": 31, "not_listed": 0, "ranges": [
+            {"first_tick": 100, "last_tick": 119, "last_usable_t_s": 1.0, "t_s": 3.02},
+            {"first_tick": 140, "last_tick": 150, "last_usable_t_s": 4.0, "t_s": 6.0}]}});
+        let f = bridge_reference_lost(&b, Some(150), &|k| k as f64 * 0.02);
+        assert_eq!(f.len(), 2, "{f:#?}");
+        assert!(f.iter().all(|f| f.kind == FaultKind::ReferenceLost));
+        assert_eq!((f[0].tick, f[0].recovered_after_ticks), (100, Some(20)));
+        assert_eq!((f[1].tick, f[1].recovered_after_ticks), (140, None));
+        assert_eq!(f[0].counts["safe_order_ticks"], 20);
+        assert!((f[0].t_s - 2.0).abs() < 1e-12);
+        assert!(f[0].detail.contains("ticks 100-119"), "{}", f[0].detail);
+        assert!(bridge_reference_lost(&serde_json::json!({}), None, &|_| 0.0).is_empty());
     }
 
     /// Catches a healthy sensor-bridge run reported with a fault: its first states have

@@ -363,11 +363,32 @@ fn add_bridge_run(report: &mut Report, log: &RunLog, a: &Analysis, dir: &Path) {
                     mean: l["mean"].as_f64().filter(|_| count > 0),
                     count,
                 });
+                add_bridge_faults(report, log, &v);
                 report.bridge = Some(v);
             }
             Err(e) => report.warnings.push(format!("{BRIDGE_FILE}: {e}")),
         }
     }
+}
+
+/// The bridge's `reference_lost` episodes as faults and alarms of the report.
+fn add_bridge_faults(report: &mut Report, log: &RunLog, bridge: &serde_json::Value) {
+    use crate::analysis::{alarms, faults};
+    let first = log.ticks.iter().map(|t| t.wake_ns).min().unwrap_or(0);
+    let t_of = |seq: u64| {
+        log.ticks
+            .iter()
+            .find(|t| t.seq == seq)
+            .map_or(f64::NAN, |t| t.wake_ns.saturating_sub(first) as f64 / 1e9)
+    };
+    let last = log.ticks.iter().map(|t| t.seq).max();
+    let lost = faults::bridge_reference_lost(bridge, last, &t_of);
+    report.alarms.extend(alarms::derive(&lost, &[], 0.0, &t_of));
+    report
+        .alarms
+        .sort_by(|a, b| a.tick.cmp(&b.tick).then(a.alarm.cmp(b.alarm)));
+    report.faults.extend(lost);
+    report.faults.sort_by_key(|f| f.tick);
 }
 
 fn write_file(report: &mut Report, name: &str, bytes: &[u8]) -> Result<(), ReportError> {
