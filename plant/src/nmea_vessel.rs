@@ -44,11 +44,20 @@
 //! SI): the report's hold figures of a bridge run are on this true position, not on the
 //! noisy position the bridge received.
 //!
+//! # IEC 61162-450
+//!
+//! To a multicast group (`--nmea-out udp://239.192.0.1:60001[?iface=A.B.C.D]`, a
+//! transmission group of a ship's network) the datagram is framed as IEC 61162-450
+//! specifies: the `UdPbC\0` header, then each sentence behind a checksummed TAG block
+//! `\s:GP0001,c:MS*hh\` (source identifier; `c:` the vessel's UTC in milliseconds, as
+//! recorders and AIS networks write it), so the bridge takes its clock from the TAG
+//! time. Sent from the interface `iface` names (the socket is bound to it), TTL 1.
+//!
 //! The loop does not allocate, log or lock; its syscalls are the clock, the sleep and the
 //! two sockets (the link itself).
 
 use std::io::Write;
-use std::net::{SocketAddr, ToSocketAddrs, UdpSocket};
+use std::net::{Ipv4Addr, SocketAddr, ToSocketAddrs, UdpSocket};
 use std::path::Path;
 
 use bridge::config::ThrustMap;
@@ -69,8 +78,11 @@ use crate::tick::{Clock, Schedule};
 /// How the vessel links and paces.
 #[derive(Debug, Clone)]
 pub struct VesselOptions {
-    /// Where the sensor sentences go (`HOST:PORT`, UDP).
+    /// Where the sensor sentences go (`HOST:PORT`, UDP; a multicast `GROUP:PORT`).
     pub nmea_out: String,
+    /// `Some(interface address)`: `nmea_out` is an IPv4 multicast group, sent to from
+    /// that interface (unspecified: the kernel's route) with IEC 61162-450 framing.
+    pub multicast_iface: Option<Ipv4Addr>,
     /// Where orders are received (`ADDR:PORT`, UDP, bound here).
     pub cmd_in: String,
     /// Datum of the local frame (the bridge must use the same one).
@@ -190,11 +202,14 @@ struct Modelled {
 
 impl Modelled {
     fn of(s: Option<&Sensors>) -> Self {
+        // An absent instrument (`[sensors] absent`) is the model's too: it sends nothing,
+        // rather than the exact value an instrument left out of the tables sends.
+        use shared::scenario::instrument;
         s.map_or_else(Self::default, |s| Self {
-            gnss: s.gnss.is_some(),
-            heading: s.heading.is_some(),
-            rot: s.rot.is_some(),
-            log: s.log.is_some(),
+            gnss: s.gnss.is_some() || s.absent.contains(instrument::GNSS),
+            heading: s.heading.is_some() || s.absent.contains(instrument::HEADING),
+            rot: s.rot.is_some() || s.absent.contains(instrument::ROT),
+            log: s.log.is_some() || s.absent.contains(instrument::LOG),
         })
     }
 }
@@ -204,18 +219,48 @@ struct Datagram {
     bytes: [u8; 8192],
     len: usize,
     sentences: u64,
+    /// The TAG block put before every sentence (IEC 61162-450), `tag[..tag_len]`.
+    tag: [u8; 64],
+    tag_len: usize,
 }
+
+/// The IEC 61162-450 datagram header.
+const IEC_450_HEADER: &[u8] = b"UdPbC\0";
+/// The vessel's source identifier in TAG blocks (`s:`).
+const TAG_SOURCE: &str = "GP0001";
 
 impl Datagram {
     fn push(&mut self, s: &SentenceBuf) {
         let b = s.as_bytes();
+        let t = self.tag_len;
         // A full datagram drops the sentence (never happens at the rates modelled:
-        // ~40 bytes a sentence, 8 KiB a tick).
-        if self.len + b.len() <= self.bytes.len() {
+        // ~40 bytes a sentence (+ 30 of TAG block), 8 KiB a tick).
+        if self.len + t + b.len() <= self.bytes.len() {
+            self.bytes[self.len..self.len + t].copy_from_slice(&self.tag[..t]);
+            self.len += t;
             self.bytes[self.len..self.len + b.len()].copy_from_slice(b);
             self.len += b.len();
             self.sentences += 1;
         }
+    }
+
+    /// Starts an IEC 61162-450 datagram: the header, and the TAG block
+    /// `\s:GP0001,c:MS*hh\` for every sentence of it (no allocation).
+    fn start_iec_450(&mut self, unix_ms: u64) {
+        self.bytes[..IEC_450_HEADER.len()].copy_from_slice(IEC_450_HEADER);
+        self.len = IEC_450_HEADER.len();
+        let mut body = [0u8; 40];
+        let n = {
+            let mut w = &mut body[..];
+            let _ = write!(w, "s:{TAG_SOURCE},c:{unix_ms}");
+            40 - w.len()
+        };
+        let cs = bridge::nmea::line::checksum(&body[..n]);
+        let mut w = &mut self.tag[..];
+        let _ = w.write_all(b"\\");
+        let _ = w.write_all(&body[..n]);
+        let _ = write!(w, "*{cs:02X}\\");
+        self.tag_len = 64 - w.len();
     }
 }
 
@@ -236,6 +281,8 @@ pub struct NmeaVessel {
     /// Counters.
     pub summary: VesselSummary,
     got_order: bool,
+    /// IEC 61162-450 framing (header + TAG blocks).
+    iec_450: bool,
 }
 
 /// The UTC date of simulated time 0: the vessel's clock is 2026-01-01T00:00:00Z + t_sim.
@@ -313,7 +360,10 @@ impl NmeaVessel {
                 bytes: [0; 8192],
                 len: 0,
                 sentences: 0,
+                tag: [0; 64],
+                tag_len: 0,
             },
+            iec_450: false,
             hdop: sc
                 .sensors
                 .as_ref()
@@ -323,6 +373,12 @@ impl NmeaVessel {
             summary: VesselSummary::default(),
             got_order: false,
         })
+    }
+
+    /// Frames every later datagram as IEC 61162-450 (header, TAG blocks with the
+    /// vessel's UTC), for a multicast transmission group.
+    pub fn set_iec_61162_450(&mut self, on: bool) {
+        self.iec_450 = on;
     }
 
     /// The true state now (vessel tick `seq`).
@@ -382,8 +438,13 @@ impl NmeaVessel {
     ) -> Result<&[u8], EncodeError> {
         let (d, sb, frame) = (&mut self.dgram, &mut self.sb, &self.frame);
         d.len = 0;
+        d.tag_len = 0;
         let m = self.modelled;
         let t = truth.t_sim;
+        if self.iec_450 {
+            let ms = (SIM_EPOCH_DAYS as f64 * 86_400.0 + t.max(0.0)) * 1000.0;
+            d.start_iec_450(ms.round() as u64);
+        }
         // The ground velocity over the last step (what a receiver's Doppler measures).
         let vel = match self.prev_ground {
             Some((tp, xp, yp)) if t > tp => ((truth.x - xp) / (t - tp), (truth.y - yp) / (t - tp)),
@@ -482,12 +543,19 @@ impl Link {
         cmd.set_nonblocking(true)
             .map_err(socket_err("cannot configure", &o.cmd_in))?;
         let target = resolve(&o.nmea_out)?;
-        let local = if target.is_ipv4() {
-            "0.0.0.0:0"
-        } else {
-            "[::]:0"
+        // To a multicast group: bound to the interface's address, which makes Linux send
+        // the group's datagrams out of that interface.
+        let local = match (o.multicast_iface, target.is_ipv4()) {
+            (Some(i), _) => SocketAddr::from((i, 0)),
+            (None, true) => SocketAddr::from((Ipv4Addr::UNSPECIFIED, 0)),
+            (None, false) => SocketAddr::from((std::net::Ipv6Addr::UNSPECIFIED, 0)),
         };
         let out = UdpSocket::bind(local).map_err(socket_err("cannot bind for", &o.nmea_out))?;
+        if o.multicast_iface.is_some() {
+            out.set_multicast_ttl_v4(1)
+                .and_then(|_| out.set_multicast_loop_v4(true))
+                .map_err(socket_err("cannot configure", &o.nmea_out))?;
+        }
         out.connect(target)
             .map_err(socket_err("cannot connect to", &o.nmea_out))?;
         out.set_nonblocking(true)
@@ -539,6 +607,7 @@ pub fn run(
         tick: 0,
         message: e.to_string(),
     })?;
+    v.set_iec_61162_450(opts.multicast_iface.is_some());
     let mut link = Link::open(opts)?;
     let steps = opts.steps.max(1);
     let mut truth = Vec::with_capacity(usize::try_from(steps).unwrap_or(1 << 20).min(1 << 24));
@@ -723,5 +792,87 @@ mod tests {
             (ths as f64 - 10.0 * sim_s).abs() <= 2.0,
             "{ths} in {sim_s} s"
         );
+    }
+
+    /// Catches a vessel that sends exact rate-of-turn and log sentences for instruments
+    /// the scenario says the ship lacks (`absent = ["rot", "log"]`, GNSS + gyro only):
+    /// the bridge would then report a rate and speeds no such ship measures. Here GGA
+    /// and THS are sent, TIROT and VDVBW never.
+    #[test]
+    fn absent_instruments_send_no_sentences() {
+        let sc = Scenario::resolve(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../scenarios/dp-disturbed-gnss-gyro.toml"
+        ))
+        .unwrap();
+        let vessel = VesselConfig::mariner();
+        let mut v = NmeaVessel::new(&sc, &vessel, datum()).unwrap();
+        let mut text = String::new();
+        for k in 0..200 {
+            if k > 0 {
+                v.step(k).unwrap();
+            }
+            let t = v.truth(k);
+            text += &String::from_utf8_lossy(v.sentences(k, &t, || 0).unwrap());
+        }
+        assert!(text.contains("$GPGGA") && text.contains("$HETHS"), "{text}");
+        assert!(!text.contains("ROT,") && !text.contains("VBW,"), "{text}");
+    }
+
+    /// Catches a vessel whose IEC 61162-450 output does not reach a multicast group or
+    /// does not decode: datagrams sent to a group on the loopback interface arrive at a
+    /// bridge source that joined it there, every sentence behind a TAG block with the
+    /// vessel's source and its UTC (2026-01-01 + t_sim, in ms), none with a bad TAG
+    /// checksum, and the state assembled from them is on the TAG clock.
+    #[test]
+    fn iec_61162_450_to_a_multicast_group_on_loopback_decodes_with_tag_time() {
+        use bridge::io::{Endpoint, LineSource, SourceOptions};
+        let port = UdpSocket::bind("127.0.0.1:0")
+            .unwrap()
+            .local_addr()
+            .unwrap()
+            .port();
+        let group = format!("239.192.0.64:{port}");
+        let ep = Endpoint::parse("--nmea-in", &format!("udp://{group}?iface=127.0.0.1")).unwrap();
+        let mut src = LineSource::spawn(&ep, SourceOptions::default()).unwrap();
+        let sc = Scenario::resolve("dp-calm").unwrap();
+        let mut v = NmeaVessel::new(&sc, &VesselConfig::mariner(), datum()).unwrap();
+        v.set_iec_61162_450(true);
+        let opts = VesselOptions {
+            nmea_out: group,
+            multicast_iface: Some(Ipv4Addr::LOCALHOST),
+            cmd_in: "127.0.0.1:0".into(),
+            datum: datum(),
+            period_ns: 10_000_000,
+            steps: 1,
+            startup_timeout_ns: 0,
+        };
+        let link = Link::open(&opts).unwrap();
+        let t0 = v.truth(0);
+        let mut got = Vec::new();
+        let start = std::time::Instant::now();
+        while got.len() < 5 && start.elapsed() < std::time::Duration::from_secs(5) {
+            link.send(&mut v, 0, &t0).unwrap();
+            std::thread::sleep(std::time::Duration::from_millis(20));
+            src.drain(|r| got.push(r));
+        }
+        assert!(got.len() >= 5, "{:?}", src.counters());
+        let epoch_ms = SIM_EPOCH_DAYS as u64 * 86_400_000;
+        for r in &got {
+            let tag = r.decoded.tag.expect("every sentence has a TAG block");
+            assert_eq!(tag.unix_time_ms, Some(epoch_ms), "{tag:?}");
+            assert_eq!(
+                tag.source.map(|s| s.as_str().to_string()).as_deref(),
+                Some("GP0001")
+            );
+        }
+        let c = src.counters();
+        assert_eq!((c.bad_tag_checksum, c.malformed), (0, 0), "{c:?}");
+        let mut st = StateAssembler::new(BridgeConfig::default(), Some(datum()), 0);
+        for r in &got {
+            st.apply(&r.decoded, r.rx_ns);
+        }
+        let s = st.sample_at(got[got.len() - 1].rx_ns, 0);
+        assert_eq!(s.time_source, shared::sample::time_source::TAG_BLOCK);
     }
 }

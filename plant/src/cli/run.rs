@@ -60,7 +60,8 @@ pub struct RunArgs {
     /// Print a progress line.
     #[arg(long)]
     pub progress: bool,
-    /// Be a vessel that speaks NMEA: send the sensor sentences here (udp://HOST:PORT)
+    /// Be a vessel that speaks NMEA: send the sensor sentences here (udp://HOST:PORT;
+    /// to a multicast group udp://GROUP:PORT[?iface=A.B.C.D] framed as IEC 61162-450)
     /// instead of publishing states over iceoryx2 (needs --nmea-cmd-in).
     #[arg(
         long,
@@ -116,8 +117,13 @@ fn run_vessel(
     let (Some(out), Some(cmd)) = (&a.nmea_out, &a.nmea_cmd_in) else {
         return Err(CliError::BadInput("--nmea-out needs --nmea-cmd-in".into()));
     };
+    let (nmea_out, multicast_iface) = match bridge::io::Endpoint::parse("--nmea-out", out) {
+        Ok(bridge::io::Endpoint::UdpMulticast { group, iface }) => (group.to_string(), Some(iface)),
+        _ => (udp_addr("--nmea-out", out)?, None),
+    };
     let opts = VesselOptions {
-        nmea_out: udp_addr("--nmea-out", out)?,
+        nmea_out,
+        multicast_iface,
         cmd_in: udp_addr("--nmea-cmd-in", cmd)?,
         datum: bridge::geo::LatLon::parse(&a.nmea_datum)
             .map_err(|e| CliError::BadInput(e.to_string()))?,
