@@ -6,16 +6,21 @@
 //! one object per line:
 //!
 //! `{"t", "sentence", "lat", "lon", "x", "y", "heading_deg", "rot_deg_min", "sog_kn",
-//! "cog_deg", "valid", "degraded", "reasons"}` (values not yet received are `null`), then
-//! `{"summary": true, "lines", "accepted", "bad_checksum", "bad_tag_checksum",
-//! "missing_checksum", "malformed", "overlong", "unsupported", "invalid_status",
-//! "comments", "over_nominal", "unchecked", "resynced", "skipped_bytes", "tagged"}`.
+//! "cog_deg", "valid", "degraded", "reasons", "usable", "missing"}` (values not yet
+//! received are `null`; `usable`: the controller acts on this state — [`usable`];
+//! `missing`: the quantities with no reading, e.g. `["yaw_rate", "surge", "sway"]` from
+//! GNSS + gyro), then `{"summary": true, "lines", "accepted", "bad_checksum",
+//! "bad_tag_checksum", "missing_checksum", "malformed", "overlong", "unsupported",
+//! "invalid_status", "comments", "over_nominal", "unchecked", "resynced",
+//! "skipped_bytes", "tagged", "states", "states_after_first_usable",
+//! "usable_after_first_usable"}`.
 
 use std::io::{BufRead, Read, Write};
 use std::path::Path;
 
 use serde::Serialize;
-use shared::sample::state_flags;
+use shared::sample::{quantity, state_flags};
+use shared::StateSample;
 
 use crate::config::BridgeConfig;
 use crate::geo::LatLon;
@@ -83,6 +88,8 @@ struct Record<'a> {
     valid: bool,
     degraded: bool,
     reasons: Vec<&'static str>,
+    usable: bool,
+    missing: Vec<&'static str>,
 }
 
 #[derive(Serialize)]
@@ -90,6 +97,32 @@ struct Summary {
     summary: bool,
     #[serde(flatten)]
     counters: Counters,
+    #[serde(flatten)]
+    usable: UsableCounts,
+}
+
+/// How many decoded states the controller would act on.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct UsableCounts {
+    /// States (one per accepted sentence).
+    pub states: u64,
+    /// States from the first usable one on (it included).
+    pub states_after_first_usable: u64,
+    /// Usable states among those.
+    pub usable_after_first_usable: u64,
+}
+
+/// Whether the controller acts on `s` (`controller::validate`'s flag rules): `VALID`
+/// (fresh position and heading), not `DEGRADED`, and not `STALE` unless the `held` mask
+/// says which readings are old. What is not measured (rate, speeds through the water)
+/// is in `missing` and left to the controller's observer.
+pub fn usable(s: &StateSample) -> bool {
+    let f = s.flags;
+    f & state_flags::VALID != 0
+        && s.has(quantity::POSITION)
+        && s.has(quantity::HEADING)
+        && f & state_flags::DEGRADED == 0
+        && (f & state_flags::STALE == 0 || s.held != 0)
 }
 
 fn opt(v: Option<f64>, decimals: usize) -> String {
@@ -127,6 +160,7 @@ pub fn decode_file(
         clock: &mut clock,
         seq: &mut seq,
         err: None,
+        usable: UsableCounts::default(),
     };
     let mut buf = Vec::with_capacity(8192);
     loop {
@@ -152,12 +186,14 @@ pub fn decode_file(
         return Err(DecodeError::Write(e));
     }
     let c = reader.counters();
+    let u = em.usable;
     if opts.json {
         serde_json::to_writer(
             &mut *out,
             &Summary {
                 summary: true,
                 counters: c,
+                usable: u,
             },
         )
         .map_err(|e| DecodeError::Write(e.into()))?;
@@ -167,7 +203,8 @@ pub fn decode_file(
             out,
             "lines {} accepted {} bad_checksum {} bad_tag_checksum {} missing_checksum {} \
              malformed {} overlong {} unsupported {} invalid_status {} comments {} \
-             over_nominal {} unchecked {} resynced {} skipped_bytes {} tagged {}",
+             over_nominal {} unchecked {} resynced {} skipped_bytes {} tagged {} \
+             states {} usable {} of {} after the first usable",
             c.lines,
             c.accepted,
             c.bad_checksum,
@@ -182,7 +219,10 @@ pub fn decode_file(
             c.unchecked,
             c.resynced,
             c.skipped_bytes,
-            c.tagged
+            c.tagged,
+            u.states,
+            u.usable_after_first_usable,
+            u.states_after_first_usable
         )
         .map_err(DecodeError::Write)?;
     }
@@ -196,6 +236,7 @@ struct Emitter<'a> {
     clock: &'a mut FileClock,
     seq: &'a mut u64,
     err: Option<std::io::Error>,
+    usable: UsableCounts,
 }
 
 impl Emitter<'_> {
@@ -209,8 +250,15 @@ impl Emitter<'_> {
         let t = self.clock.now();
         let now_ns = (t * 1e9) as u64;
         self.state.apply(d, now_ns);
-        self.state.sample_at(now_ns, *self.seq);
+        let sample = self.state.sample_at(now_ns, *self.seq);
         *self.seq += 1;
+        let usable = usable(&sample);
+        let u = &mut self.usable;
+        u.states += 1;
+        if usable || u.states_after_first_usable > 0 {
+            u.states_after_first_usable += 1;
+            u.usable_after_first_usable += u64::from(usable);
+        }
         let a = self.state.assessment();
         let l = self.state.latest();
         let name = d.name();
@@ -230,6 +278,8 @@ impl Emitter<'_> {
                 valid,
                 degraded: a.flags & state_flags::DEGRADED != 0,
                 reasons: reason::names(a.reasons & !reason::BENIGN),
+                usable,
+                missing: quantity::names(sample.missing).collect(),
             };
             serde_json::to_writer(&mut *out, &rec)
                 .map_err(std::io::Error::from)
@@ -254,5 +304,70 @@ impl Emitter<'_> {
         if let Err(e) = r {
             self.err = Some(e);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::nmea::line::checksum;
+
+    fn framed(body: &str) -> String {
+        format!("${body}*{:02X}\r\n", checksum(body.as_bytes()))
+    }
+
+    /// Catches a GNSS + gyro stream (no rate of turn, no log: most real vessels) decoded
+    /// as unusable, or usable without saying what it lacks: after the first fix and
+    /// heading every state is `usable`, with `missing` = yaw rate, surge, sway, and the
+    /// summary counts them; a state without a heading yet is not usable.
+    #[test]
+    fn gnss_and_gyro_alone_make_usable_states_that_list_what_is_missing() {
+        let mut text = String::new();
+        for k in 0..20u32 {
+            // CONSTRUCTED: GGA at 2 Hz (the field layout of the MediaTek line in
+            // tests/data), the position moving 0.0001' a fix, and a gyro's HDT after it.
+            let lon = 1221.2129 + f64::from(k) * 0.0001;
+            let secs = 10.0 + f64::from(k) * 0.5;
+            text += &framed(&format!(
+                "GNGGA,2011{secs:04.1},5543.5012,N,0{lon:.4},E,1,15,0.77,68.8,M,41.7,M,,"
+            ));
+            if k > 0 {
+                text += &framed(&format!("HEHDT,{:.2},T", 41.87 + f64::from(k) * 0.01));
+            }
+        }
+        let p = std::env::temp_dir().join(format!("bridge-usable-{}.nmea", std::process::id()));
+        std::fs::write(&p, text).unwrap();
+        let mut out = Vec::new();
+        let opts = DecodeOptions {
+            json: true,
+            ..DecodeOptions::default()
+        };
+        decode_file(&p, opts, &mut out, &mut std::io::sink()).unwrap();
+        std::fs::remove_file(&p).unwrap();
+        let lines: Vec<serde_json::Value> = String::from_utf8(out)
+            .unwrap()
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap())
+            .collect();
+        let (summary, records) = lines.split_last().unwrap();
+        assert_eq!(records[0]["usable"], false, "{}", records[0]);
+        let first = records.iter().position(|r| r["usable"] == true).unwrap();
+        assert!(records[first..].iter().all(|r| r["usable"] == true));
+        assert_eq!(
+            records[first]["missing"],
+            serde_json::json!(["yaw_rate", "surge", "sway"]),
+            "{}",
+            records[first]
+        );
+        assert_eq!(summary["states"], records.len(), "{summary}");
+        assert_eq!(
+            summary["usable_after_first_usable"],
+            records.len() - first,
+            "{summary}"
+        );
+        assert_eq!(
+            summary["states_after_first_usable"],
+            summary["usable_after_first_usable"]
+        );
     }
 }
