@@ -185,44 +185,16 @@ fn a_bridge_run_started_by_hand_reports_the_bridges_clock() {
     }
     let ctl = common::spawn(&["controller", "run", "--instance", &inst, "--scenario", sc]);
     let (nmea, cmd) = (free_port(), free_port());
-    let (nmea_url, cmd_url) = (
-        format!("udp://127.0.0.1:{nmea}"),
-        format!("udp://127.0.0.1:{cmd}"),
-    );
-    let vessel = common::spawn(&[
-        "plant",
-        "run",
-        "--scenario",
-        sc,
-        "--rate-hz",
-        "100",
-        "--steps",
-        "300",
-        "--nmea-out",
-        &nmea_url,
-        "--nmea-cmd-in",
-        &cmd_url,
-        "--nmea-datum",
-        "55.7,12.6",
-        "--startup-timeout",
-        "60",
-    ]);
-    let bridge = common::spawn(&[
-        "sensor-bridge",
-        "run",
-        "--nmea-in",
-        &nmea_url,
-        "--commands-out",
-        &cmd_url,
-        "--datum",
-        "55.7,12.6",
-        "--rate-hz",
-        "100",
-        "--steps",
-        "300",
-        "--instance",
+    let nmea_url = format!("udp://127.0.0.1:{nmea}");
+    let vessel = spawn_vessel(sc, "100", "300", &nmea_url, cmd);
+    let bridge = spawn_bridge(
         &inst,
-    ]);
+        &nmea_url,
+        cmd,
+        "100",
+        "300",
+        &["--datum", "55.7,12.6"],
+    );
     for (name, child) in [
         ("bridge", bridge),
         ("vessel", vessel),
@@ -259,62 +231,135 @@ fn controller(inst: &str, out: &std::path::Path) -> Child {
         .unwrap()
 }
 
+/// A UDP port for a child process to bind: one the kernel just gave (bound to port 0,
+/// then released), never one handed out before in this test process — the tests run in
+/// parallel threads, and a port released by one was handed again to another. Ports the
+/// test itself receives on are bound and kept instead (the orders in the silent test).
 fn free_port() -> u16 {
-    UdpSocket::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
+    use std::sync::Mutex;
+    static GIVEN: Mutex<Vec<u16>> = Mutex::new(Vec::new());
+    let mut given = GIVEN.lock().unwrap_or_else(|e| e.into_inner());
+    loop {
+        let p = UdpSocket::bind("127.0.0.1:0")
+            .unwrap()
+            .local_addr()
+            .unwrap()
+            .port();
+        if !given.contains(&p) {
+            given.push(p);
+            return p;
+        }
+    }
+}
+
+/// Spawns `bench sensor-bridge run` on instance `inst`: NMEA from `nmea_in`, orders to
+/// UDP port `cmd` on the loopback, `steps` ticks at `hz`, then the `extra` arguments.
+fn spawn_bridge(
+    inst: &str,
+    nmea_in: &str,
+    cmd: u16,
+    hz: &str,
+    steps: &str,
+    extra: &[&str],
+) -> Child {
+    let cmd_out = format!("udp://127.0.0.1:{cmd}");
+    let mut args = vec![
+        "sensor-bridge",
+        "run",
+        "--nmea-in",
+        nmea_in,
+        "--commands-out",
+        &cmd_out,
+        "--rate-hz",
+        hz,
+        "--steps",
+        steps,
+        "--instance",
+        inst,
+    ];
+    args.extend_from_slice(extra);
+    common::spawn(&args)
+}
+
+/// Spawns the simulated NMEA vessel (`bench plant run`) on scenario file `sc`: `steps`
+/// ticks at `hz`, sentences to `nmea_out`, orders received on UDP port `cmd`, datum
+/// 55.7° N 12.6° E.
+fn spawn_vessel(sc: &str, hz: &str, steps: &str, nmea_out: &str, cmd: u16) -> Child {
+    common::spawn(&[
+        "plant",
+        "run",
+        "--scenario",
+        sc,
+        "--rate-hz",
+        hz,
+        "--steps",
+        steps,
+        "--nmea-out",
+        nmea_out,
+        "--nmea-cmd-in",
+        &format!("udp://127.0.0.1:{cmd}"),
+        "--nmea-datum",
+        "55.7,12.6",
+        "--startup-timeout",
+        "60",
+    ])
 }
 
 /// Runs `bench sensor-bridge run` for 150 ticks at 50 Hz with `extra` arguments while
-/// the test sends `feed` to its NMEA input every 20 ms; returns the exit status, stderr
-/// and the stats summary.
+/// the test sends `feed` to its UDP NMEA input every 20 ms; returns the exit status,
+/// stderr and the stats summary.
 fn bridge_with_feed(
     tag: &str,
     extra: &[&str],
     feed: &[u8],
 ) -> (Option<i32>, String, serde_json::Value) {
+    let nmea = free_port();
+    bridge_fed_by(
+        tag,
+        &format!("udp://127.0.0.1:{nmea}"),
+        extra,
+        move |feed| {
+            let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
+            move || {
+                let _ = tx.send_to(&feed, ("127.0.0.1", nmea));
+            }
+        },
+        feed,
+    )
+}
+
+/// Runs `bench sensor-bridge run --nmea-in NMEA_IN` for 150 ticks at 50 Hz against a
+/// controller, with `extra` arguments; `sender(feed)` (called in the feeding thread)
+/// makes the function that writes `feed` once to that input, called every 20 ms while
+/// the bridge runs. Returns the exit status, stderr and the stats summary.
+fn bridge_fed_by<F, S>(
+    tag: &str,
+    nmea_in: &str,
+    extra: &[&str],
+    sender: F,
+    feed: &[u8],
+) -> (Option<i32>, String, serde_json::Value)
+where
+    F: FnOnce(Vec<u8>) -> S + Send + 'static,
+    S: FnMut(),
+{
     let out = out_dir(tag);
     let inst = instance(tag);
     let mut ctl = controller(&inst, &out);
-    let (nmea, cmd) = (free_port(), free_port());
+    let cmd = free_port();
     let stats = out.join("bridge.json");
-    let mut args: Vec<String> = [
-        "sensor-bridge",
-        "run",
-        "--nmea-in",
-        &format!("udp://127.0.0.1:{nmea}"),
-        "--commands-out",
-        &format!("udp://127.0.0.1:{cmd}"),
-        "--rate-hz",
-        "50",
-        "--steps",
-        "150",
-        "--instance",
-        &inst,
-        "--stats-out",
-        stats.to_str().unwrap(),
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect();
-    args.extend(extra.iter().map(|s| s.to_string()));
-    let child = bench()
-        .args(&args)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let mut args = vec!["--stats-out", stats.to_str().unwrap()];
+    args.extend_from_slice(extra);
+    let child = spawn_bridge(&inst, nmea_in, cmd, "50", "150", &args);
     let t0 = std::time::Instant::now();
     let pid = child.id();
     let feed = feed.to_vec();
     let feeder = std::thread::spawn(move || {
+        let mut send = sender(feed);
         // Until the bridge is gone (its stats file is written at the end), at most 30 s.
         let alive = || std::path::Path::new(&format!("/proc/{pid}")).exists();
         while alive() && t0.elapsed() < Duration::from_secs(30) {
-            let _ = tx.send_to(&feed, ("127.0.0.1", nmea));
+            send();
             std::thread::sleep(Duration::from_millis(20));
         }
     });
@@ -356,6 +401,136 @@ fn a_garbage_stream_is_counted_and_the_bridge_keeps_running() {
     // ROR + TRC every tick; nobody listens here, so the refused ones are counted.
     let tried = v["commands_sent"].as_u64().unwrap() + v["commands_not_sent"].as_u64().unwrap();
     assert!(tried >= 2 * 149, "{v}");
+}
+
+/// Catches a serial input that does not open, configure or read its device: the bridge
+/// reads `serial:PTY?baud=4800` (one end of a socat pty pair) while the test writes real
+/// sentences to the other end; it runs its 150 ticks, the sentences are accepted and the
+/// states are valid. A missing device is exit 2 naming it and its baud rate, and a bad
+/// baud rate is exit 2 naming `baud`.
+#[test]
+fn a_serial_input_over_a_socat_pty_pair_makes_valid_states() {
+    let out = out_dir("bridge-serial");
+    let (a, b) = (out.join("ttyA"), out.join("ttyB"));
+    let mut socat = std::process::Command::new("socat")
+        .args([
+            "-d",
+            "-d",
+            &format!("pty,raw,echo=0,link={}", a.display()),
+            &format!("pty,raw,echo=0,link={}", b.display()),
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("socat (Debian package socat; .ci/run installs it)");
+    assert!(
+        common::wait_for_file(&a, Duration::from_secs(10))
+            && common::wait_for_file(&b, Duration::from_secs(10)),
+        "socat made no pty pair"
+    );
+    let b2 = b.clone();
+    let (code, err, v) = bridge_fed_by(
+        "bridge-serial",
+        &format!("serial:{}?baud=4800", a.display()),
+        &[],
+        move |feed| {
+            use std::io::Write;
+            use std::os::unix::fs::OpenOptionsExt;
+            // Non-blocking: a full pty buffer (the bridge not reading yet, or gone) must
+            // not hang the feeder; such writes are dropped.
+            let mut tty = std::fs::OpenOptions::new()
+                .write(true)
+                .custom_flags(libc::O_NONBLOCK)
+                .open(&b2)
+                .unwrap();
+            move || {
+                let _ = tty.write_all(&feed);
+            }
+        },
+        GOOD,
+    );
+    let _ = socat.kill();
+    let _ = socat.wait();
+    assert_eq!(code, Some(0), "{err}\n{v}");
+    assert_eq!(v["ticks"]["ticks"], 150, "{v}");
+    assert!(v["lines"]["accepted"].as_u64().unwrap() > 50, "{v}");
+    assert!(v["invalid_ticks"].as_u64().unwrap() < 20, "{v}");
+    // A missing device and a bad baud rate: exit 2, named.
+    for (url, needle) in [
+        (
+            "serial:/dev/nonexistent-tty-404?baud=9600",
+            "/dev/nonexistent-tty-404 at 9600 baud",
+        ),
+        ("serial:/dev/ttyS0?baud=4801", "baud must be one of"),
+    ] {
+        let o = run(&[
+            "sensor-bridge",
+            "run",
+            "--nmea-in",
+            url,
+            "--commands-out",
+            "udp://127.0.0.1:9",
+            "--instance",
+            &instance("bridge-serial-bad"),
+        ]);
+        assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+        assert!(
+            String::from_utf8_lossy(&o.stderr).contains(needle),
+            "{}",
+            text(&o)
+        );
+    }
+}
+
+/// Catches a real GNSS + gyro feed the controller holds on (the issue: a public
+/// recording replayed through `sensor-bridge run` with a controller was 150 of 150 ticks
+/// `DEGRADED`): the R/V Nathaniel B. Palmer Seapath 330 excerpt (GGA, RMC, VTG, ZDA, HDT
+/// behind a logger's timestamps; bridge/tests/data, OpenRVDAS, MIT) replayed at 5× its
+/// pace against a controller for 150 ticks at 50 Hz: no tick is `DEGRADED`, only the
+/// start-up ticks before the first fix and heading are invalid, the hold limit never
+/// sends the safe orders, and an order goes out every tick.
+#[test]
+fn a_public_seapath_recording_replayed_through_the_bridge_is_acted_on() {
+    let out = out_dir("bridge-recording");
+    let inst = instance("bridge-recording");
+    let mut ctl = controller(&inst, &out);
+    let stats = out.join("bridge.json");
+    let file = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../bridge/tests/data/nbp1406_seapath330.nmea"
+    );
+    let child = spawn_bridge(
+        &inst,
+        &format!("file:{file}"),
+        free_port(),
+        "50",
+        "150",
+        &[
+            "--replay-speed",
+            "5",
+            "--stats-out",
+            stats.to_str().unwrap(),
+        ],
+    );
+    let o = common::wait(child, Duration::from_secs(60));
+    let _ = ctl.kill();
+    let _ = ctl.wait();
+    assert!(o.status.success(), "{}", text(&o));
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+    eprintln!(
+        "recording replay: {} ticks, {} degraded, {} invalid, reference_lost {}, {} orders sent",
+        v["state_ticks"],
+        v["degraded_ticks"],
+        v["invalid_ticks"],
+        v["reference_lost"]["episodes"],
+        v["commands_sent"]
+    );
+    assert_eq!(v["ticks"]["ticks"], 150, "{v}");
+    assert_eq!(v["degraded_ticks"], 0, "{v}");
+    assert!(v["invalid_ticks"].as_u64().unwrap() < 15, "{v}");
+    assert_eq!(v["reference_lost"]["episodes"], 0, "{v}");
+    assert!(v["commands_sent"].as_u64().unwrap() >= 149, "{v}");
 }
 
 /// Catches a datum far from the fixes passing unnoticed (the flat-earth frame is wrong
@@ -479,6 +654,31 @@ fn gnss_dropouts_in_a_200_hz_run_raise_the_stale_flags() {
         b["reference_lost"]["episodes"].as_u64().unwrap() >= 1,
         "{b}"
     );
+    // And the report lists each listed episode as a `reference_lost` fault and alarm
+    // with its tick range.
+    let ranges = b["reference_lost"]["ranges"].as_array().unwrap();
+    let lost: Vec<_> = common::faults_of(&j, "reference_lost")
+        .into_iter()
+        .filter(|f| {
+            f["detail"]
+                .as_str()
+                .is_some_and(|d| d.starts_with("sensor bridge"))
+        })
+        .collect();
+    assert_eq!(lost.len(), ranges.len(), "{}", j["faults"]);
+    for (f, r) in lost.iter().zip(ranges) {
+        assert_eq!(f["tick"], r["first_tick"], "{f}");
+        let range = format!("ticks {}-{}", r["first_tick"], r["last_tick"]);
+        assert!(f["detail"].as_str().unwrap().contains(&range), "{f} {r}");
+    }
+    let alarms = j["alarms"].as_array().unwrap();
+    assert!(
+        ranges.iter().all(|r| alarms
+            .iter()
+            .any(|a| a["alarm"] == "reference_lost" && a["tick"] == r["first_tick"])),
+        "{}",
+        j["alarms"]
+    );
     // The bridge's clock is the vessel's: the logged states' t_sim reach the ship time.
     let truth = std::fs::read_to_string(out.join("truth.csv")).unwrap();
     let last_truth_t: f64 = truth
@@ -509,47 +709,37 @@ fn gnss_dropouts_in_a_200_hz_run_raise_the_stale_flags() {
 }
 
 /// Catches silent input with an unbounded consequence (the issue: the last orders,
-/// rudder −21.7° and thrust 100 %, kept going out for 8.2 s): a feed of position and
-/// heading, stamped with advancing UTC, stops for 5 s once the bridge is running, then
-/// resumes. The bridge passes the controller's orders on for at most its hold limit
-/// (2 s of its clock) after the last usable state, then sends the safe orders (rudder
-/// 0, thrust 0) — the orders received late in the silence are all safe — and its
-/// summary has exactly one `reference_lost` episode, which ended when the feed came
-/// back.
+/// rudder −21.7° and thrust 100 %, kept going out for 8.2 s), and a report that does not
+/// raise it: a feed of position and heading, stamped with advancing UTC, stops for 5 s
+/// once the bridge is running, then resumes. In the bridge's own (ship) time, as logged:
+/// every tick before the safe orders is within the hold limit (2 s) of the last usable
+/// state and the first safe-order tick is past it; the orders received late in the
+/// silence are all the safe ones (rudder 0, thrust 0); the summary has exactly one
+/// `reference_lost` episode, ended when the feed came back; and `bench report` on the
+/// run lists it as a `reference_lost` fault and alarm at its first tick, with its range.
 #[test]
-fn silent_input_for_5_s_brings_the_safe_orders_after_the_hold_limit() {
+fn silent_input_for_5_s_brings_the_safe_orders_after_the_hold_limit_and_the_alarm() {
     use std::time::Instant;
     let out = out_dir("bridge-silent");
     let inst = instance("bridge-silent");
+    let (logger, log) = common::start_logger(&inst, &out, "50");
     let mut ctl = controller(&inst, &out);
     let nmea = free_port();
+    // The orders' port is the test's: bound here and kept (no race for it).
     let orders = UdpSocket::bind("127.0.0.1:0").unwrap();
     orders
         .set_read_timeout(Some(Duration::from_millis(50)))
         .unwrap();
     let cmd = orders.local_addr().unwrap().port();
     let stats = out.join("bridge.json");
-    let mut child = bench()
-        .args([
-            "sensor-bridge",
-            "run",
-            "--nmea-in",
-            &format!("udp://127.0.0.1:{nmea}"),
-            "--commands-out",
-            &format!("udp://127.0.0.1:{cmd}"),
-            "--rate-hz",
-            "50",
-            "--steps",
-            "600",
-            "--instance",
-            &inst,
-            "--stats-out",
-            stats.to_str().unwrap(),
-        ])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut child = spawn_bridge(
+        &inst,
+        &format!("udp://127.0.0.1:{nmea}"),
+        cmd,
+        "50",
+        "600",
+        &["--stats-out", stats.to_str().unwrap()],
+    );
     let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
     let t0 = Instant::now();
     let mut first_order: Option<Instant> = None;
@@ -581,22 +771,26 @@ fn silent_input_for_5_s_brings_the_safe_orders_after_the_hold_limit() {
             }
         }
     }
-    let o = child.wait_with_output().unwrap();
+    let o = common::wait(child, Duration::from_secs(30));
     let _ = ctl.kill();
     let _ = ctl.wait();
+    let lo = common::wait(logger, Duration::from_secs(30));
     assert!(o.status.success(), "{}", text(&o));
+    assert!(lo.status.success(), "logger: {}", text(&lo));
     let v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
     let lost = &v["reference_lost"];
     assert_eq!(lost["hold_limit_s"], 2.0, "{v}");
     assert_eq!(lost["episodes"], 1, "{v}");
     let e = &lost["ranges"][0];
-    let held_for = e["t_s"].as_f64().unwrap() - e["last_usable_t_s"].as_f64().unwrap();
-    eprintln!("reference_lost: {lost}; orders held {held_for:.3} s");
-    // Held the limit, and no more than it plus a tick (20 ms) and that tick's lateness.
-    assert!(held_for > 2.0 && held_for < 2.5, "{e}");
+    let (first, last) = (
+        e["first_tick"].as_u64().unwrap(),
+        e["last_tick"].as_u64().unwrap(),
+    );
+    let last_usable = e["last_usable_t_s"].as_f64().unwrap();
+    eprintln!("reference_lost: {lost}");
     // Ended when the feed came back, before the run did.
-    assert!(e["last_tick"].as_u64().unwrap() < 599, "{e}");
+    assert!(last < 599, "{e}");
     assert!(!late_in_silence.is_empty(), "no orders late in the silence");
     for o in &late_in_silence {
         assert!(
@@ -604,6 +798,61 @@ fn silent_input_for_5_s_brings_the_safe_orders_after_the_hold_limit() {
             "not the safe orders late in the silence: {o}"
         );
     }
+    // Held at most the limit, in the bridge's time: the logged state of the tick before
+    // the first safe orders is within 2 s of the last usable one, that tick's is past it.
+    let csv = out.join("csv");
+    let x = run(&[
+        "export",
+        log.to_str().unwrap(),
+        "--csv",
+        csv.to_str().unwrap(),
+    ]);
+    assert!(x.status.success(), "{}", text(&x));
+    let states = std::fs::read_to_string(csv.join("state.csv")).unwrap();
+    let t_of = |seq: u64| -> f64 {
+        states
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').collect::<Vec<_>>())
+            .find(|f| f[0].parse::<u64>().ok() == Some(seq))
+            .and_then(|f| f[1].parse().ok())
+            .unwrap_or_else(|| panic!("no logged state of tick {seq}"))
+    };
+    let (before, at) = (t_of(first - 1) - last_usable, t_of(first) - last_usable);
+    eprintln!(
+        "held {before:.3} s at tick {}, {at:.3} s at tick {first}",
+        first - 1
+    );
+    assert!(before <= 2.0 && at > 2.0, "{before} {at} {e}");
+    // The report raises it: a `reference_lost` fault and alarm at the first tick.
+    let r = run(&["report", out.to_str().unwrap(), "--json"]);
+    assert!(r.status.success(), "{}", text(&r));
+    let j = common::json_of(&r);
+    let faults: Vec<_> = common::faults_of(&j, "reference_lost")
+        .into_iter()
+        .filter(|f| {
+            f["detail"]
+                .as_str()
+                .is_some_and(|d| d.starts_with("sensor bridge"))
+        })
+        .collect();
+    assert_eq!(faults.len(), 1, "{}", j["faults"]);
+    assert_eq!(faults[0]["tick"], first, "{}", faults[0]);
+    let range = format!("ticks {first}-{last}");
+    assert!(
+        faults[0]["detail"].as_str().unwrap().contains(&range),
+        "{}",
+        faults[0]
+    );
+    assert!(
+        j["alarms"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|a| a["alarm"] == "reference_lost" && a["tick"] == first),
+        "{}",
+        j["alarms"]
+    );
 }
 
 /// Catches a simulated vessel that a real NMEA client cannot use (the issue: gpsd read
@@ -636,18 +885,19 @@ fn gpsd_reads_the_simulated_vessel_during_a_closed_loop_as_3d_fixes_with_time_sp
         .unwrap();
     let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     let stop2 = stop.clone();
+    let teed = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
+    let teed2 = teed.clone();
     let teeing = std::thread::spawn(move || {
         let mut buf = [0u8; 9000];
-        let mut n_sent = 0u64;
         while !stop2.load(std::sync::atomic::Ordering::Relaxed) {
             if let Ok(n) = tee.recv(&mut buf) {
                 for port in [bridge_in, gpsd_in] {
                     let _ = tee.send_to(&buf[..n], ("127.0.0.1", port));
                 }
-                n_sent += 1;
+                teed2.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
             }
         }
-        n_sent
+        teed2.load(std::sync::atomic::Ordering::Relaxed)
     });
     let mut gpsd = std::process::Command::new("gpsd")
         .args([
@@ -662,44 +912,29 @@ fn gpsd_reads_the_simulated_vessel_during_a_closed_loop_as_3d_fixes_with_time_sp
         .spawn()
         .expect("gpsd (Debian packages gpsd and gpsd-clients; .ci/run installs them)");
     let ctl = controller(&inst, &out);
-    let vessel = common::spawn(&[
-        "plant",
-        "run",
-        "--scenario",
+    let vessel = spawn_vessel(
         sc,
-        "--rate-hz",
         "100",
-        "--steps",
         "1000",
-        "--nmea-out",
         &format!("udp://127.0.0.1:{vessel_out}"),
-        "--nmea-cmd-in",
-        &format!("udp://127.0.0.1:{cmd}"),
-        "--nmea-datum",
-        "55.7,12.6",
-        "--startup-timeout",
-        "60",
-    ]);
-    let bridge = common::spawn(&[
-        "sensor-bridge",
-        "run",
-        "--nmea-in",
-        &format!("udp://127.0.0.1:{bridge_in}"),
-        "--commands-out",
-        &format!("udp://127.0.0.1:{cmd}"),
-        "--datum",
-        "55.7,12.6",
-        "--rate-hz",
-        "100",
-        "--steps",
-        "1000",
-        "--instance",
+        cmd,
+    );
+    let serve_url = format!("tcp://127.0.0.1:{serve}");
+    let bridge = spawn_bridge(
         &inst,
-        "--nmea-serve",
-        &format!("tcp://127.0.0.1:{serve}"),
-        "--stats-out",
-        stats.to_str().unwrap(),
-    ]);
+        &format!("udp://127.0.0.1:{bridge_in}"),
+        cmd,
+        "100",
+        "1000",
+        &[
+            "--datum",
+            "55.7,12.6",
+            "--nmea-serve",
+            &serve_url,
+            "--stats-out",
+            stats.to_str().unwrap(),
+        ],
+    );
     // Two clients of the serve port: one that never reads, one that reads 20 lines.
     let connect = || {
         let t = std::time::Instant::now();
@@ -724,8 +959,16 @@ fn gpsd_reads_the_simulated_vessel_during_a_closed_loop_as_3d_fixes_with_time_sp
             .map_while(Result::ok)
             .collect::<Vec<String>>()
     });
-    // A client while the loop runs: 40 reports (TPV, SKY, …), at most 30 s.
-    std::thread::sleep(Duration::from_secs(2));
+    // A client while the loop runs: once the vessel's datagrams are flowing to gpsd
+    // (100 teed, ~1 s of the loop) and gpsd accepts clients (at most 30 s), 40 reports
+    // (TPV, SKY, …), at most 30 s.
+    let t = std::time::Instant::now();
+    while t.elapsed() < Duration::from_secs(30)
+        && (teed.load(std::sync::atomic::Ordering::Relaxed) < 100
+            || std::net::TcpStream::connect(("127.0.0.1", gpsd_port)).is_err())
+    {
+        std::thread::sleep(Duration::from_millis(20));
+    }
     let pipe = std::process::Command::new("gpspipe")
         .args(["-w", "-n", "40", &format!("localhost:{gpsd_port}")])
         .stdout(Stdio::piped())

@@ -290,19 +290,22 @@ mod tests {
             srv.last_offer_ns = None;
         }
         assert!(rmc && hdt, "last line {line:?}");
-        // Flood: 4000 offers at the server's pace, while the reader drains.
+        // Flood at the server's pace: each offer, then a blocking read of what the
+        // reading client was sent (the loop waits on the server, it does not spin),
+        // until the silent client's buffers are full and its sentences are dropped.
         let mut reader = lines.into_inner();
-        reader.set_nonblocking(true).unwrap();
+        reader
+            .set_read_timeout(Some(Duration::from_secs(2)))
+            .unwrap();
         let mut buf = [0u8; 65536];
-        let mut k = 0u64;
         let t1 = std::time::Instant::now();
-        while srv.stats().dropped_slow_client == 0 && t1.elapsed() < Duration::from_secs(30) {
-            k += 1;
+        for k in 1..=2_000_000u64 {
+            if srv.stats().dropped_slow_client > 0 || t1.elapsed() > Duration::from_secs(30) {
+                break;
+            }
             srv.offer(ship, k * SERVE_INTERVAL_NS);
-            while let Ok(n) = std::io::Read::read(&mut reader, &mut buf) {
-                if n == 0 {
-                    break;
-                }
+            if matches!(std::io::Read::read(&mut reader, &mut buf), Ok(0)) {
+                break;
             }
         }
         let st = srv.stats();
