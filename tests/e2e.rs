@@ -38,8 +38,14 @@ fn a_short_run_prints_a_report_with_every_documented_key() {
     assert!(o.status.success(), "{}", text(&o));
     let j = common::json_of(&o);
     assert_eq!(j["steps"].as_u64(), Some(150), "{j}");
-    assert_eq!(j["schema_version"].as_u64(), Some(2), "{j}");
-    for k in ["core_overrun", "late_wakeup", "ipc", "controller_absent"] {
+    assert_eq!(j["schema_version"].as_u64(), Some(3), "{j}");
+    for k in [
+        "core_overrun",
+        "preempted",
+        "late_wakeup",
+        "ipc",
+        "controller_absent",
+    ] {
         assert!(j["misses_by_cause"][k].is_u64(), "{k}: {j}");
     }
     // Every scheduled period is in time, missed or unknown, and every miss has a cause.
@@ -54,10 +60,16 @@ fn a_short_run_prints_a_report_with_every_documented_key() {
         n("missed_ticks") + n("skipped_periods"),
         "{j}"
     );
-    let causes: u64 = ["core_overrun", "late_wakeup", "ipc", "controller_absent"]
-        .iter()
-        .map(|k| j["misses_by_cause"][k].as_u64().unwrap_or(0))
-        .sum();
+    let causes: u64 = [
+        "core_overrun",
+        "preempted",
+        "late_wakeup",
+        "ipc",
+        "controller_absent",
+    ]
+    .iter()
+    .map(|k| j["misses_by_cause"][k].as_u64().unwrap_or(0))
+    .sum();
     assert_eq!(causes, n("deadline_misses"), "{j}");
     assert!(j["run"]["deadline"].is_string(), "{j}");
     for name in [

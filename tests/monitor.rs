@@ -62,7 +62,13 @@ fn once_json_shows_a_live_run() {
         }
     }
     assert!(s["monitor"]["received"][0].as_u64().unwrap_or(0) > 0, "{s}");
-    let causes = ["core_overrun", "late_wakeup", "ipc", "controller_absent"];
+    let causes = [
+        "core_overrun",
+        "preempted",
+        "late_wakeup",
+        "ipc",
+        "controller_absent",
+    ];
     let sum: u64 = causes
         .iter()
         .map(|c| s["misses_by_cause"][c].as_u64().expect("cause count"))

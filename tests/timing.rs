@@ -9,8 +9,10 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Stdio};
 use std::time::{Duration, Instant};
 
+use bench::analysis::{analyse, Cause, Settings};
 use bench::recorder::{read_log, Header, RunLog};
 use common::{out_dir, text};
+use shared::clock::monotonic_ns;
 use shared::sample::outcome;
 
 /// One role (`bench logger|controller|plant …`) with stdout and stderr in `out`.
@@ -61,7 +63,7 @@ fn timed_run(
     rate_hz: u64,
     steps: u64,
     controller_extra: &[&str],
-    during: impl FnOnce(&Path, &Child),
+    during: impl FnOnce(&Path, &Child, &Child),
 ) -> (PathBuf, RunLog, serde_json::Value) {
     let out = out_dir(tag);
     let inst = common::instance(tag);
@@ -124,7 +126,7 @@ fn timed_run(
             "--progress",
         ],
     );
-    during(&out, &plant);
+    during(&out, &plant, &controller);
     let plant_ok = wait(&mut plant, Duration::from_secs(180));
     let ctl_ok = wait(&mut controller, Duration::from_secs(30));
     let log_ok = wait(&mut logger, Duration::from_secs(30));
@@ -161,7 +163,7 @@ fn injected_core_overruns_are_each_one_core_overrun_miss() {
         200,
         600,
         &["--inject-stall-us", "4500", "--inject-every", "50"],
-        |_, _| {},
+        |_, _, _| {},
     );
     let ticks = log.ticks.len() as u64;
     assert_eq!(ticks, 600);
@@ -192,6 +194,16 @@ fn injected_core_overruns_are_each_one_core_overrun_miss() {
         Some(injected.len() as u64),
         "injected {injected:?}\n{report}"
     );
+    // Which ticks, not only how many: the core overruns are exactly the injected ones.
+    let a = analyse(&log, &Settings::default());
+    let overruns: Vec<u64> = a
+        .misses
+        .list
+        .iter()
+        .filter(|m| m.cause == Cause::CoreOverrun)
+        .filter_map(|m| m.seq)
+        .collect();
+    assert_eq!(overruns, injected, "{:?}", a.misses.by_cause);
 }
 
 /// The plant stopped with SIGSTOP for 50 ms at 1 kHz, then continued: about 50
@@ -202,7 +214,7 @@ fn injected_core_overruns_are_each_one_core_overrun_miss() {
 /// misses), a catch-up burst (no skip record), and a report that ignores skips.
 #[test]
 fn a_stopped_plant_counts_every_lost_period_as_a_miss() {
-    let (out, log, report) = timed_run("sigstop", 1000, 4000, &[], |out, plant| {
+    let (out, log, report) = timed_run("sigstop", 1000, 4000, &[], |out, plant, _| {
         // Wait until the plant ticks (its progress line appears after the handshake).
         let t = Instant::now();
         while !read(out, "plant.err").contains("plant: tick")
@@ -246,4 +258,164 @@ fn a_stopped_plant_counts_every_lost_period_as_a_miss() {
     assert!(misses >= 45, "deadline_misses {misses}\n{report}");
     let rs = report["skipped_periods"].as_u64().unwrap_or(0);
     assert!(rs > 0, "skipped_periods {rs}\n{report}");
+}
+
+/// Waits until the plant ticks (its progress line appears after the handshake).
+fn wait_for_ticks(out: &Path) {
+    let t = Instant::now();
+    while !read(out, "plant.err").contains("plant: tick") && t.elapsed() < Duration::from_secs(120)
+    {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// The controller stopped with SIGSTOP for 50 ms at 1 kHz mid-run, then continued.
+/// The ticks whose state was published while it was stopped (and the 5 ms after, while
+/// it catches up) must all be misses of a stopped process — `late_wakeup` (scheduling)
+/// or `controller_absent` — and at least 40 of them; none may be transport (`ipc`),
+/// `core_overrun` or `preempted`: a stopped thread neither delivers slowly nor runs
+/// long. Catches the old attribution (a waiting controller that got its state late was
+/// ipc) and a stop's wait counted as the core's time.
+#[test]
+fn a_stopped_controller_is_scheduling_never_transport() {
+    let window = std::cell::Cell::new((0u64, 0u64));
+    let (_out, log, _report) = timed_run("ctlstop", 1000, 3000, &[], |out, _, controller| {
+        wait_for_ticks(out);
+        std::thread::sleep(Duration::from_millis(500));
+        let t0 = monotonic_ns();
+        signal(controller, libc::SIGSTOP);
+        std::thread::sleep(Duration::from_millis(50));
+        signal(controller, libc::SIGCONT);
+        window.set((t0, monotonic_ns() + 5_000_000));
+    });
+    let (from, to) = window.get();
+    let a = analyse(&log, &Settings::default());
+    let in_window: Vec<(u64, Cause)> = a
+        .misses
+        .list
+        .iter()
+        .filter_map(|m| {
+            let t = log.ticks.iter().find(|t| Some(t.seq) == m.seq)?;
+            (from..=to)
+                .contains(&t.state_pub_ns)
+                .then_some((t.seq, m.cause))
+        })
+        .collect();
+    assert!(
+        in_window.len() >= 40,
+        "{} misses in the stop window: {in_window:?} {:?}",
+        in_window.len(),
+        a.misses.by_cause
+    );
+    for (seq, c) in &in_window {
+        assert!(
+            matches!(c, Cause::LateWakeup | Cause::ControllerAbsent),
+            "seq {seq}: {c:?} ({in_window:?})"
+        );
+    }
+}
+
+/// Makes the calling thread SCHED_FIFO at `prio` pinned to `cpu`; the error says why not.
+fn fifo_on(cpu: usize, prio: i32) -> Result<(), String> {
+    // SAFETY: plain syscalls on the calling thread with structs we own.
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        libc::CPU_SET(cpu, &mut set);
+        if libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) != 0 {
+            return Err(format!(
+                "sched_setaffinity: {}",
+                std::io::Error::last_os_error()
+            ));
+        }
+        let p = libc::sched_param {
+            sched_priority: prio,
+        };
+        if libc::sched_setscheduler(0, libc::SCHED_FIFO, &p) != 0 {
+            return Err(format!("SCHED_FIFO: {}", std::io::Error::last_os_error()));
+        }
+    }
+    Ok(())
+}
+
+/// A competing SCHED_FIFO thread pinned on the controller's CPU spins 3 ms in every
+/// 10 ms while the controller (pinned there too, ordinary priority) runs a 200 Hz run
+/// whose core is made to take 1.5 ms of CPU per step (the injection knob, every state;
+/// the core's share is 2 ms). A spin that starts during a core takes the CPU from it for
+/// up to 3 ms: its wall time overruns, its own time does not, and the kernel's run-queue
+/// delay says why. Every missed tick whose core waited ≥ 1 ms on the run queue must be
+/// `preempted` (at least 5 of them), and no miss may be `core_overrun`. Skipped, with
+/// the reason printed, only if SCHED_FIFO is refused here. Catches preemption read as
+/// the code's overrun (the thread-CPU rule alone), evidence not measured or not logged,
+/// and a preempted core attributed to another cause.
+#[test]
+fn a_fifo_spinner_on_the_controllers_cpu_is_preempted_not_core_overrun() {
+    let cpu = 1usize.min(std::thread::available_parallelism().map_or(1, |n| n.get()) - 1);
+    // Probe once in a scratch thread: is SCHED_FIFO permitted?
+    if let Ok(Err(e)) = std::thread::spawn(move || fifo_on(cpu, 10)).join() {
+        println!("SKIPPED: SCHED_FIFO is not permitted here ({e})");
+        return;
+    }
+    let cpu_s = cpu.to_string();
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let bursts = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
+    let (log, _report) = {
+        let (stop2, bursts2) = (stop.clone(), bursts.clone());
+        let (_out, log, report) = timed_run(
+            "fifo",
+            200,
+            800,
+            &[
+                "--cpu",
+                &cpu_s,
+                "--inject-stall-us",
+                "1500",
+                "--inject-every",
+                "1",
+            ],
+            move |out, _, _| {
+                wait_for_ticks(out);
+                std::thread::spawn(move || {
+                    if fifo_on(cpu, 10).is_err() {
+                        return;
+                    }
+                    while !stop2.load(std::sync::atomic::Ordering::Relaxed) {
+                        let t = monotonic_ns();
+                        while monotonic_ns() - t < 3_000_000 {
+                            std::hint::spin_loop();
+                        }
+                        bursts2.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                        std::thread::sleep(Duration::from_millis(7));
+                    }
+                });
+            },
+        );
+        stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        (log, report)
+    };
+    let a = analyse(&log, &Settings::default());
+    let preempted_cores: Vec<u64> = log
+        .timings
+        .iter()
+        .filter(|t| t.core_run_delay_ns >= 1_000_000)
+        .map(|t| t.seq)
+        .collect();
+    let missed: Vec<(u64, Cause)> = a
+        .misses
+        .list
+        .iter()
+        .filter_map(|m| m.seq.map(|s| (s, m.cause)))
+        .filter(|(s, _)| preempted_cores.contains(s))
+        .collect();
+    let n = bursts.load(std::sync::atomic::Ordering::Relaxed);
+    assert!(
+        missed.len() >= 5,
+        "{} bursts, {} cores with ≥ 1 ms run-queue delay, misses among them {missed:?}; {:?}",
+        n,
+        preempted_cores.len(),
+        a.misses.by_cause
+    );
+    for (seq, c) in &missed {
+        assert_eq!(*c, Cause::Preempted, "seq {seq}: {missed:?}");
+    }
+    assert_eq!(a.misses.by_cause.core_overrun, 0, "{:?}", a.misses.by_cause);
 }

@@ -23,6 +23,7 @@ pub mod observer;
 pub mod optimiser;
 pub mod pid;
 pub mod predictor;
+pub mod preempt;
 pub mod process;
 pub mod station;
 pub mod tick;

@@ -9,6 +9,13 @@
 //! first state. The per-tick path after warm-up allocates nothing of its own: the
 //! station keeper is allocation-free and samples are written in place into shared
 //! memory.
+//!
+//! Preemption evidence ([`crate::preempt`]) is read at two stage boundaries per step —
+//! the state's receipt and the end of the core (which is also the start of the next
+//! wait) — and filled into the step's `TimingSample`: the run-queue delay and the
+//! context switches of the core, the run-queue delay of the wait, and the voluntary
+//! switches of the wait beyond one per blocking wait call (a stop or a block that was
+//! not the wait itself).
 
 use std::time::Duration;
 
@@ -18,6 +25,7 @@ use shared::sample::state_flags;
 use shared::service::Topic;
 use shared::{CommandSample, StateSample, TimingSample, Units};
 
+use crate::preempt::Probe;
 use crate::station::StationKeeper;
 use crate::tick::{ControllerTick, Inject};
 use crate::validate::{Counts, Limits};
@@ -132,6 +140,11 @@ pub fn run(
     let idle_ns = u64::try_from(settings.idle_timeout.as_nanos()).unwrap_or(u64::MAX);
     let plant_ns = u64::try_from(settings.plant_timeout.as_nanos()).unwrap_or(u64::MAX);
     let (mut plant_lost, mut answered_any, mut last_seq) = (false, false, 0u64);
+    let probe = Probe::new();
+    let evidence = probe.evidence();
+    let mut wait_mark = probe.mark();
+    // Blocking wait calls since the wait began (each may cost one voluntary switch).
+    let mut blocking_waits: u64 = 0;
     shared::heartbeat::install();
     loop {
         // Progress for the supervisor's watchdog: every turn, idle ones included.
@@ -160,11 +173,13 @@ pub fn run(
             if settings.busy_poll {
                 std::hint::spin_loop();
             } else {
+                blocking_waits += 1;
                 ports.wait_state_event(IDLE_WAIT);
             }
             continue;
         };
         let recv = monotonic_ns();
+        let recv_mark = probe.mark();
         if plant_lost {
             plant_lost = false;
             sum.plant_returned += 1;
@@ -177,9 +192,20 @@ pub fn run(
         last_state_ns = recv;
         last_seq = s.seq;
         answered_any = true;
-        let (cmd, timing) = body.on_state(&s, recv, wait_start);
+        let (cmd, mut timing) = body.on_state(&s, recv, wait_start);
+        let end_mark = probe.mark();
+        let core = end_mark.since(&recv_mark);
+        let wait = recv_mark.since(&wait_mark);
+        timing.core_run_delay_ns = core.run_delay_ns;
+        timing.core_invol_switches = sat32(core.invol);
+        timing.core_vol_switches = sat32(core.vol);
+        timing.wait_run_delay_ns = wait.run_delay_ns;
+        timing.wait_extra_switches = sat32(wait.vol.saturating_sub(blocking_waits));
+        timing.evidence = evidence;
         ports.publish(cmd, timing)?;
         wait_start = monotonic_ns();
+        wait_mark = end_mark;
+        blocking_waits = 0;
         if s.flags & state_flags::FINAL != 0 {
             sum.ended = "final state".into();
             break;
@@ -189,4 +215,8 @@ pub fn run(
     sum.injected_stalls = body.injected();
     sum.states = *body.rejections();
     Ok(sum)
+}
+
+fn sat32(v: u64) -> u32 {
+    u32::try_from(v).unwrap_or(u32::MAX)
 }

@@ -156,6 +156,7 @@ impl<'k> ControllerTick<'k> {
             wait_start_ns,
             optimiser_iterations: d.evaluations,
             rejection: d.rejection,
+            ..TimingSample::default()
         };
         let cmd = CommandSample {
             seq: s.seq,

@@ -565,7 +565,8 @@ pub fn run(
     // Tick k ≥ 1 at t_first + P/2 + (k − 1)·P: the schedule's period p is due at
     // t0 + p·P, so t0 = t_first + P/2 − P.
     let first = clock.now_ns() + period / 2;
-    let mut schedule = Schedule::new(first.saturating_sub(period), period);
+    // No command deadline here: a period is skipped once its due time has passed.
+    let mut schedule = Schedule::new(first.saturating_sub(period), period, 0);
     for k in 1..steps {
         if stop() {
             break;

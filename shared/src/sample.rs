@@ -268,8 +268,10 @@ pub struct TickSample {
     pub state_pub_ns: u64,
     /// The deadline for the command (ns, absolute).
     pub deadline_ns: u64,
-    /// When the matching command was received (ns), 0 if it was not received while the
-    /// plant waited for it. The command was in time iff `0 < cmd_recv_ns ≤ deadline_ns`.
+    /// When the matching command was received (ns) during this tick's wait, in time or
+    /// after the deadline; 0 if it was not received while the plant waited for it (a
+    /// later receipt is in a later tick's `late_seq`/`late_recv_ns`). The command was in
+    /// time iff `0 < cmd_recv_ns ≤ deadline_ns`.
     pub cmd_recv_ns: u64,
     /// When the plant stopped waiting for the command (ns): its receipt, or the wake-up
     /// after the deadline. `wait_end_ns − deadline_ns` of a miss is the wait's overshoot.
@@ -286,11 +288,17 @@ pub struct TickSample {
     pub thrust: f64,
     /// One of [`outcome`].
     pub outcome: u32,
-    /// Late commands (for earlier ticks) received and dropped while waiting.
+    /// Late commands (for earlier ticks, or this tick's after its deadline) received and
+    /// dropped while waiting.
     pub late_dropped: u32,
+    /// The seq of the newest command for an earlier tick received during this tick's
+    /// wait (valid iff `late_recv_ns != 0`): a late command matched to its own tick.
+    pub late_seq: u64,
+    /// When that late command was received (ns); 0 if none was.
+    pub late_recv_ns: u64,
 }
 
-crate::wire_type!(TickSample, "dp::TickSample/v2", {
+crate::wire_type!(TickSample, "dp::TickSample/v3", {
     seq: u64,
     due_ns: u64,
     wake_ns: u64,
@@ -304,6 +312,8 @@ crate::wire_type!(TickSample, "dp::TickSample/v2", {
     thrust: f64,
     outcome: u32,
     late_dropped: u32,
+    late_seq: u64,
+    late_recv_ns: u64,
 });
 
 /// Why a controller step did not produce a fresh optimised command.
@@ -390,9 +400,28 @@ pub struct TimingSample {
     pub optimiser_iterations: u32,
     /// One of [`rejection`].
     pub rejection: u32,
+    /// Run-queue delay of the controller thread during the step, from the state's
+    /// receipt to the end of the core (ns, `/proc/thread-self/schedstat`): time it was
+    /// runnable but not running.
+    pub core_run_delay_ns: u64,
+    /// Run-queue delay during the wait for this state, from the end of the previous step
+    /// to the receipt (ns): the part of the state's delivery the thread spent woken but
+    /// not yet run.
+    pub wait_run_delay_ns: u64,
+    /// Involuntary context switches during the step (`getrusage(RUSAGE_THREAD)`).
+    pub core_invol_switches: u32,
+    /// Voluntary context switches during the step: the core never blocks, so one means
+    /// the thread was stopped (SIGSTOP) or blocked (a page fault on I/O).
+    pub core_vol_switches: u32,
+    /// Voluntary context switches during the wait beyond one per blocking wait call: the
+    /// thread was stopped or blocked while it waited, not just waiting for the event.
+    pub wait_extra_switches: u32,
+    /// Which of these counters were measured: bit 0 the run-queue delays, bit 1 the
+    /// switch counts (0: not measured, e.g. an older controller).
+    pub evidence: u32,
 }
 
-crate::wire_type!(TimingSample, "dp::TimingSample/v2", {
+crate::wire_type!(TimingSample, "dp::TimingSample/v3", {
     seq: u64,
     train_ns: u64,
     predict_ns: u64,
@@ -402,6 +431,12 @@ crate::wire_type!(TimingSample, "dp::TimingSample/v2", {
     wait_start_ns: u64,
     optimiser_iterations: u32,
     rejection: u32,
+    core_run_delay_ns: u64,
+    wait_run_delay_ns: u64,
+    core_invol_switches: u32,
+    core_vol_switches: u32,
+    wait_extra_switches: u32,
+    evidence: u32,
 });
 
 #[cfg(test)]
@@ -416,9 +451,9 @@ mod tests {
         assert_eq!(align_of::<StateSample>(), 8);
         assert_eq!(size_of::<CommandSample>(), 56);
         assert_eq!(align_of::<CommandSample>(), 8);
-        assert_eq!(size_of::<TimingSample>(), 64);
+        assert_eq!(size_of::<TimingSample>(), 96);
         assert_eq!(align_of::<TimingSample>(), 8);
-        assert_eq!(size_of::<TickSample>(), 96);
+        assert_eq!(size_of::<TickSample>(), 112);
         assert_eq!(align_of::<TickSample>(), 8);
     }
 
@@ -440,8 +475,8 @@ mod tests {
         let expected = [
             ("dp::StateSample/v2", StateSample::LAYOUT_FINGERPRINT),
             ("dp::CommandSample/v1", CommandSample::LAYOUT_FINGERPRINT),
-            ("dp::TimingSample/v2", TimingSample::LAYOUT_FINGERPRINT),
-            ("dp::TickSample/v2", TickSample::LAYOUT_FINGERPRINT),
+            ("dp::TimingSample/v3", TimingSample::LAYOUT_FINGERPRINT),
+            ("dp::TickSample/v3", TickSample::LAYOUT_FINGERPRINT),
         ];
         for (name, (base, fp)) in names.iter().zip(expected) {
             assert_eq!(*name, format!("{base}#{fp:016x}"));

@@ -104,7 +104,9 @@ pub fn not_received(log: &mut RunLog, k: u64) {
     t.cmd_recv_ns = 0;
     t.wait_end_ns = t.deadline_ns + 10_000;
 }
-/// Moves tick k's command publication (and the plant's receipt, if still in time).
+/// Moves tick k's command publication and the plant's receipt 5 µs later: in its own
+/// wait if by the deadline, else (as the plant records it) late, in tick k + 1's wait —
+/// drained when that wait begins, or at its arrival if later.
 pub fn publish_at(log: &mut RunLog, k: u64, at: u64) {
     cmd(log, k).t_cmd_pub_ns = at;
     let t = tick(log, k);
@@ -113,6 +115,18 @@ pub fn publish_at(log: &mut RunLog, k: u64, at: u64) {
         t.wait_end_ns = at + 5_000;
     } else {
         not_received(log, k);
+        late_receipt(log, k, at + 5_000);
+    }
+}
+/// Tick k's command arrives at `at`, after its deadline: the plant records it in tick
+/// k + 1's wait (drained when that wait begins, or at its arrival if later).
+pub fn late_receipt(log: &mut RunLog, k: u64, at: u64) {
+    if let Some(n) = log.ticks.iter_mut().find(|t| t.seq == k + 1) {
+        let t = at.max(n.state_pub_ns + 1_000);
+        if t <= n.wait_end_ns {
+            (n.late_seq, n.late_recv_ns) = (k, t);
+            n.late_dropped += 1;
+        }
     }
 }
 

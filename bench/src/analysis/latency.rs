@@ -9,8 +9,8 @@
 //! | `train`, `predict`, `optimise`, `core` | the `TimingSample` of each controller step | the step's start: its command's `t_state_recv_ns`, else its `wait_start_ns`, else its tick's `state_pub_ns` |
 //! | `state_to_command` | `t_cmd_pub_ns − t_state_pub_ns` of each command | `t_cmd_pub_ns` |
 //! | `command_to_plant` | `cmd_recv_ns − t_cmd_pub_ns`, ticks that received their command (late ones too) | `cmd_recv_ns` |
-//! | `wake_lateness` | `wake_ns − original due` (timed modes), the original due being `due_ns − skipped_before·P`: a stalled tick's lateness counts from the period it should have run in | `wake_ns` |
-//! | `wait_overshoot` | `wait_end_ns − deadline_ns` of missed ticks: how long past its deadline the plant's wait for the command lasted | `wait_end_ns` |
+//! | `wake_lateness` | `wake_ns − due_ns` (timed modes), each tick from its own due time: a stall is counted once, as the lateness of the tick it stalled and the periods skipped after it, never again as lateness of the tick after the skip | `wake_ns` |
+//! | `wait_overshoot` | `wait_end_ns − deadline_ns` of missed ticks that waited (state published by the deadline): how long past its deadline the plant's wait for the command lasted; a tick that woke after its deadline never waited | `wait_end_ns` |
 //!
 //! Each sample lands in exactly one interval, by its own timestamp: interval `i` holds
 //! `[origin + i·1 s, origin + (i+1)·1 s)`, the origin being the first tick's wake-up
@@ -206,12 +206,14 @@ pub(crate) fn collect(
             }
         }
         if t.due_ns != 0 && period_ns != 0 {
-            let original_due = t
-                .due_ns
-                .saturating_sub(t.skipped_before.saturating_mul(period_ns));
-            s.record(6, t.wake_ns, t.wake_ns.saturating_sub(original_due));
+            s.record(6, t.wake_ns, t.wake_ns.saturating_sub(t.due_ns));
         }
-        if !super::misses::in_time(t) && t.wait_end_ns != 0 && t.wait_end_ns >= t.deadline_ns {
+        let waited = t.state_pub_ns <= t.deadline_ns;
+        if !super::misses::in_time(t)
+            && waited
+            && t.wait_end_ns != 0
+            && t.wait_end_ns >= t.deadline_ns
+        {
             s.record(7, t.wait_end_ns, t.wait_end_ns - t.deadline_ns);
         }
     }

@@ -12,7 +12,8 @@
 //!   `0 < cmd_recv_ns ≤ deadline_ns` (checked here, not read from the tick's `outcome`;
 //!   disagreements are counted);
 //! * **missed tick**: its tick ran but the command was not received by the deadline;
-//! * **skipped**: no tick ran in it (the plant woke more than a period late); a miss;
+//! * **skipped**: no tick ran in it (the plant ran late and the period's deadline passed
+//!   before it could run it); a miss;
 //! * **unknown**: no tick record for it and no tick says it was skipped: the logger lost
 //!   the record (a seq gap) or the record is bad. Never counted as in time nor as a miss.
 //!
@@ -29,15 +30,17 @@
 //! | stage | time | share (default) |
 //! |---|---|---|
 //! | `plant_wake` | `state_pub − due` (timed modes) | 0.25 |
-//! | `controller_wake` | `t_state_recv − state_pub`, the controller **not** waiting when the state was published | 0.125 |
-//! | `state_delivery` | `t_state_recv − state_pub`, the controller already waiting (`wait_start ≤ state_pub`) | 0.125 |
-//! | `core` | the core's thread-CPU time `core_cpu_ns` (also: the controller was busy, when the state came, with a step whose CPU time overran) | 0.5 |
-//! | `preemption` | the core's wall time `core_ns` over the `core` share while its CPU time was not | 0.5 |
-//! | `command_delivery` | `cmd_recv − t_cmd_pub`; or published by the deadline and never received | 0.125 |
-//! | `plant_wait` | the plant's wait overshoot `wait_end − deadline` | 0.25 |
+//! | `controller_wake` | `t_state_recv − state_pub` over its share, the controller **not** waiting when the state was published, or waiting but not running (its run-queue delay during the wait brings the rest under the share, or it was stopped: `wait_extra_switches > 0`) | 0.125 |
+//! | `state_delivery` | `t_state_recv − state_pub` over its share, the controller waiting (`wait_start ≤ state_pub`) and running: the delivery less its run-queue delay still over the share, no stop | 0.125 |
+//! | `core` | the code's own time: `min(core_cpu_ns, core_ns − core_run_delay_ns)` (also: the controller was busy, when the state came, with a step whose CPU time overran) | 0.5 |
+//! | `preemption` | the core's wall time `core_ns` over the `core` share while its own time was not | 0.5 |
+//! | `command_delivery` | `cmd_recv − t_cmd_pub`, the receipt during the tick's own wait or — late — during a later tick's (`late_seq`/`late_recv_ns`); or published by the deadline and never received | 0.125 |
+//! | `plant_wait` | the plant's wait overshoot `wait_end − deadline`, only if it waited (`state_pub ≤ deadline`) | 0.25 |
 //!
 //! Without `wait_end_ns` (0, older logs) the command's receipt stands in for the end of
-//! the plant's wait (the wait ends at the receipt).
+//! the plant's wait (the wait ends at the receipt). Without preemption evidence
+//! (`TimingSample::evidence` 0: an older controller) the code's own time is the CPU
+//! time and a waiting controller counts as running.
 //!
 //! The controller was *waiting* when `wait_start_ns` (end of its previous step) is at or
 //! before the state's publication; without `wait_start_ns` the previous command's
@@ -45,23 +48,38 @@
 //!
 //! # Rule table (first rule that holds is the primary cause)
 //!
+//! One rule per cause, from measured times only, the same for plant and controller:
+//! **transport** (`ipc`) iff a sample was published in time and its delivery, with the
+//! receiver waiting and running, took longer than its budget; **scheduling**
+//! (`late_wakeup`) for a process (plant or controller) woken or run late; **core
+//! overrun** only where the code's own time exceeded its budget; **preempted** where the
+//! core's wall time did and the kernel says the CPU was taken from it; **controller
+//! absent** where no controller was running.
+//!
 //! | # | the missed tick's timeline | primary cause | stage |
 //! |---|---|---|---|
-//! | 1 | its own step's `core_cpu_ns` > core share | `core_overrun` | core |
-//! | 2 | no command for it was ever published (none in the log, `cmd_recv_ns = 0`) and no controller was running: not waiting at the state's publication and not busy with an earlier step (see below) | `controller_absent` | – |
-//! | 3 | no command published, but a controller was running (it woke late, was busy, or answered a newer state) | `late_wakeup` | controller_wake |
-//! | 4 | command published by the deadline (`t_cmd_pub ≤ deadline`), not received by it, and the plant overslept its wait (`plant_wait` overran) | `late_wakeup` | plant_wait |
-//! | 5 | command published by the deadline, not received by it | `ipc` | command_delivery |
-//! | 6 | command published after the deadline (computed late): the first overrun stage of plant_wake, controller_wake, preemption → `late_wakeup`; else state_delivery → `ipc`; else (no stage over its share: time lost outside the timed core) → `late_wakeup` | as listed | as listed |
-//! | 7 | a skipped period | `late_wakeup` | plant_wake |
+//! | 1 | no command for it was published (none in the log, no receipt) and no controller was running: not waiting at the state's publication and not busy with an earlier step (see below) | `controller_absent` | – |
+//! | 2 | no command published, but a controller was running (it woke late, was busy, or answered a newer state) | `late_wakeup` | controller_wake |
+//! | 3 | command published by the deadline (`t_cmd_pub ≤ deadline`), and the plant, which waited, overslept its wait (`plant_wait` overran): the receiver was not running | `late_wakeup` | plant_wait |
+//! | 4 | command published by the deadline and its delivery over budget (received late, or never) | `ipc` | command_delivery |
+//! | 5 | the code's own time over the core share | `core_overrun` | core |
+//! | 6 | the plant published late (`plant_wake` overran) | `late_wakeup` | plant_wake |
+//! | 7 | the controller got the state late while not waiting or not running (`controller_wake`) | `late_wakeup` | controller_wake |
+//! | 8 | the core's wall time over its share (`preemption`): with a run-queue delay or an involuntary switch in the core → `preempted`; else (stopped: a voluntary switch, or not measured) → `late_wakeup` | as listed | preemption |
+//! | 9 | the state slow to a waiting, running controller (`state_delivery`) | `ipc` | state_delivery |
+//! | 10 | none of these (the time was lost outside the timed stages) | `late_wakeup` | – |
+//! | 11 | a skipped period | `late_wakeup` | plant_wake |
 //!
-//! Rule 1 comes first: an overrunning core is the code's fault whatever else happened.
-//! Rule 6 puts every late wake-up and preemption before IPC: a command computed late on a
-//! descheduled thread is not an IPC miss. Skipped periods (rule 7) are the plant's own
-//! stall: the plant never waits for a command past its deadline, so a period is skipped
-//! only when the plant itself ran late (stopped, descheduled, or its step overran).
+//! Rules 3–4 come before the core: a command that was out by the deadline missed
+//! because of its delivery, whatever the core took (its overrun is a flag). Rule 5
+//! comes before the wake-ups: an overrunning core is the code's fault even when the
+//! plant was late too (a flag). A command computed late on a late-woken or preempted
+//! thread is never transport. Skipped periods (rule 11) are the plant's own stall: the
+//! plant never waits for a command past its deadline, so a period is skipped only when
+//! the plant itself ran late (stopped, descheduled, or its step overran) and the
+//! period's deadline had passed.
 //!
-//! **Controller running** (rules 2–3) for tick k without a command: the controller was
+//! **Controller running** (rules 1–2) for tick k without a command: the controller was
 //! busy if the last command before k was published after state k; it was waiting if the
 //! next answered command's `wait_start_ns` is at or before state k's publication (it
 //! waited, then answered a newer state). A controller restarted after k has
@@ -78,7 +96,7 @@ use serde::Serialize;
 
 use super::Join;
 use shared::sample::Mode;
-use shared::TickSample;
+use shared::{TickSample, TimingSample};
 
 /// Shares of the deadline offset `D` per stage (module doc). Each in (0, 1].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -154,8 +172,12 @@ pub struct BudgetsNs {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Cause {
-    /// The controller's compute (CPU time) exceeded its budget.
+    /// The code's own time in the core (its CPU time, less any run-queue delay) exceeded
+    /// its budget.
     CoreOverrun,
+    /// The core's wall time exceeded its budget, its own time did not, and the kernel
+    /// says why: the thread waited on the run queue or was switched out involuntarily.
+    Preempted,
     /// OS scheduling: a late wake-up of the plant or controller, or a preempted core.
     LateWakeup,
     /// The command was published in time but received late, or the state was slow to
@@ -170,6 +192,7 @@ impl Cause {
     pub fn name(self) -> &'static str {
         match self {
             Cause::CoreOverrun => "core_overrun",
+            Cause::Preempted => "preempted",
             Cause::LateWakeup => "late_wakeup",
             Cause::Ipc => "ipc",
             Cause::ControllerAbsent => "controller_absent",
@@ -271,6 +294,7 @@ pub struct Miss {
 #[allow(missing_docs)]
 pub struct MissCauses {
     pub core_overrun: u64,
+    pub preempted: u64,
     pub late_wakeup: u64,
     pub ipc: u64,
     pub controller_absent: u64,
@@ -280,6 +304,7 @@ impl MissCauses {
     fn add(&mut self, c: Cause, n: u64) {
         let slot = match c {
             Cause::CoreOverrun => &mut self.core_overrun,
+            Cause::Preempted => &mut self.preempted,
             Cause::LateWakeup => &mut self.late_wakeup,
             Cause::Ipc => &mut self.ipc,
             Cause::ControllerAbsent => &mut self.controller_absent,
@@ -289,7 +314,7 @@ impl MissCauses {
 
     /// Sum over causes.
     pub fn total(&self) -> u64 {
-        self.core_overrun + self.late_wakeup + self.ipc + self.controller_absent
+        self.core_overrun + self.preempted + self.late_wakeup + self.ipc + self.controller_absent
     }
 }
 
@@ -387,6 +412,58 @@ pub struct StateLeg {
     pub waiting: bool,
     /// Not waiting, and the step it was busy with overran its core share.
     pub busy_overrun: bool,
+    /// What the kernel says of the controller during its wait (`None`: not measured).
+    pub wait: Option<WaitEvidence>,
+}
+
+/// The controller thread's scheduling during its wait for the state (the step's
+/// `TimingSample`, measured by `controller::preempt`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct WaitEvidence {
+    /// Run-queue delay during the wait (ns): woken but not yet run.
+    pub run_delay_ns: u64,
+    /// Voluntary switches beyond one per blocking wait call: stopped or blocked.
+    pub extra_switches: u32,
+}
+
+/// The step's core: its times and what the kernel says about it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct CoreLeg {
+    /// Thread-CPU time of the core (ns).
+    pub cpu_ns: u64,
+    /// Wall time of the core (ns).
+    pub wall_ns: u64,
+    /// Preemption evidence, `None` when the controller did not measure it.
+    pub evidence: Option<CoreEvidence>,
+}
+
+/// Preemption evidence of one core (`TimingSample`, `controller::preempt`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct CoreEvidence {
+    /// Run-queue delay during the core (ns); 0 if not measured.
+    pub run_delay_ns: u64,
+    /// Involuntary context switches during the core.
+    pub invol: u32,
+    /// Voluntary switches during the core (the core never blocks: stopped or blocked).
+    pub vol: u32,
+}
+
+impl CoreLeg {
+    /// The code's own time: the thread-CPU time, and with a measured run-queue delay no
+    /// more than the wall time less it (time spent runnable but not running is not the
+    /// code's).
+    pub fn own_ns(&self) -> u64 {
+        match self.evidence {
+            Some(e) => self.cpu_ns.min(self.wall_ns.saturating_sub(e.run_delay_ns)),
+            None => self.cpu_ns,
+        }
+    }
+
+    /// The kernel took the CPU from the core: run-queue delay or an involuntary switch.
+    pub fn preempted(&self) -> bool {
+        self.evidence
+            .is_some_and(|e| e.run_delay_ns > 0 || e.invol > 0)
+    }
 }
 
 /// What attribution reads of one missed tick (module doc).
@@ -398,14 +475,20 @@ pub struct Timeline {
     pub offset: u64,
     /// `state_pub − due` (timed modes).
     pub plant_wake: Option<u64>,
+    /// The plant published the state by the deadline, so it waited for the command.
+    pub plant_waited: bool,
     /// The state's path (needs the command record).
     pub state: Option<StateLeg>,
-    /// The step's core CPU and wall time (needs the timing record).
-    pub core: Option<(u64, u64)>,
+    /// The step's core (needs the timing record).
+    pub core: Option<CoreLeg>,
     /// The command's publication (needs the command record).
     pub cmd_pub: Option<u64>,
-    /// The plant's receipt, 0 if none while it waited.
+    /// The plant's receipt of this tick's command during its own wait (`cmd_recv_ns`, in
+    /// time or late); 0 if not received in it.
     pub cmd_recv: u64,
+    /// Its late receipt during a later tick's wait (`late_seq`/`late_recv_ns`), with the
+    /// start of that wait (the later tick's `state_pub_ns`).
+    pub late_recv: Option<(u64, u64)>,
     /// The end of the plant's wait, 0 if unknown.
     pub wait_end: u64,
     /// A command for the tick was published (a record, or the plant received one).
@@ -414,20 +497,54 @@ pub struct Timeline {
     pub presence: Presence,
 }
 
-/// Primary cause, its stage and the flags of one missed tick (module doc, rules 1–6).
+/// How long the command was on its way while the plant waited for it (ns): from its
+/// publication to its receipt in the tick's own wait; else the part of its own wait
+/// after the publication (up to the wait's end, the deadline if unknown) plus, for a
+/// late receipt, the time from the publication or the start of the receiving wait,
+/// whichever is later, to the receipt. A command the plant was not waiting for (it
+/// arrived between waits) is not delayed by its transport. `None` without a publication.
+pub fn delivery_waiting(tl: &Timeline) -> Option<u64> {
+    let p = tl.cmd_pub?;
+    if tl.cmd_recv != 0 {
+        return Some(tl.cmd_recv.saturating_sub(p));
+    }
+    let end = if tl.wait_end != 0 {
+        tl.wait_end
+    } else {
+        tl.deadline
+    };
+    let own = if tl.plant_waited {
+        end.saturating_sub(p)
+    } else {
+        0
+    };
+    let later = tl
+        .late_recv
+        .map_or(0, |(r, from)| r.saturating_sub(p.max(from)));
+    Some(own + later)
+}
+
+/// Primary cause, its stage and the flags of one missed tick (module doc, rules 1–9).
 pub fn attribute(tl: &Timeline, b: &Budgets) -> (Cause, Option<Stage>, StageSet) {
     let bud = b.ns(tl.offset);
     let mut over = StageSet::default();
     if tl.plant_wake.is_some_and(|w| w > bud.plant_wake) {
         over.insert(Stage::PlantWake);
     }
+    // The state leg: a delay over budget is the transport's only if the controller was
+    // waiting and running; its run-queue delay or a stop makes it a late wake-up.
+    let mut state_transport = false;
     if let Some(s) = tl.state {
         if s.delay > bud.state_delivery {
-            over.insert(if s.waiting {
-                Stage::StateDelivery
-            } else {
-                Stage::ControllerWake
+            let running = s.wait.is_none_or(|w| {
+                w.extra_switches == 0 && s.delay.saturating_sub(w.run_delay_ns) > bud.state_delivery
             });
+            if s.waiting && running {
+                state_transport = true;
+                over.insert(Stage::StateDelivery);
+            } else {
+                over.insert(Stage::ControllerWake);
+            }
         }
         if s.busy_overrun {
             over.insert(Stage::Core);
@@ -438,48 +555,48 @@ pub fn attribute(tl: &Timeline, b: &Budgets) -> (Cause, Option<Stage>, StageSet)
             over.insert(Stage::Core);
         }
     }
-    let own_overrun = tl.core.is_some_and(|(cpu, _)| cpu > bud.core);
+    let own_overrun = tl.core.is_some_and(|c| c.own_ns() > bud.core);
     if own_overrun {
         over.insert(Stage::Core);
-    } else if tl.core.is_some_and(|(_, wall)| wall > bud.core) {
+    } else if tl.core.is_some_and(|c| c.wall_ns > bud.core) {
         over.insert(Stage::Preemption);
     }
-    if let Some(p) = tl.cmd_pub {
-        let late = if tl.cmd_recv != 0 {
-            tl.cmd_recv.saturating_sub(p) > bud.command_delivery
-        } else {
-            p <= tl.deadline
-        };
-        if late {
-            over.insert(Stage::CommandDelivery);
-        }
+    let published_in_time = tl.cmd_pub.is_some_and(|p| p <= tl.deadline);
+    let delivery_over = delivery_waiting(tl).is_some_and(|d| d > bud.command_delivery);
+    if delivery_over {
+        over.insert(Stage::CommandDelivery);
     }
-    if tl.wait_end > tl.deadline && tl.wait_end - tl.deadline > bud.plant_wait {
+    if tl.plant_waited && tl.wait_end > tl.deadline && tl.wait_end - tl.deadline > bud.plant_wait {
         over.insert(Stage::PlantWait);
     }
-    let (cause, stage) = if own_overrun {
-        (Cause::CoreOverrun, Some(Stage::Core))
-    } else if !tl.published {
+    let core_stage = |c: &CoreLeg| {
+        if c.preempted() {
+            Cause::Preempted
+        } else {
+            Cause::LateWakeup
+        }
+    };
+    let (cause, stage) = if !tl.published {
         match tl.presence {
             Presence::Absent => (Cause::ControllerAbsent, None),
             Presence::Running { .. } => (Cause::LateWakeup, Some(Stage::ControllerWake)),
         }
-    } else if tl.cmd_pub.is_some_and(|p| p <= tl.deadline) {
-        if over.contains(Stage::PlantWait) {
-            (Cause::LateWakeup, Some(Stage::PlantWait))
-        } else {
-            (Cause::Ipc, Some(Stage::CommandDelivery))
-        }
+    } else if published_in_time && over.contains(Stage::PlantWait) {
+        (Cause::LateWakeup, Some(Stage::PlantWait))
+    } else if published_in_time && delivery_over {
+        (Cause::Ipc, Some(Stage::CommandDelivery))
+    } else if own_overrun {
+        (Cause::CoreOverrun, Some(Stage::Core))
+    } else if over.contains(Stage::PlantWake) {
+        (Cause::LateWakeup, Some(Stage::PlantWake))
+    } else if over.contains(Stage::ControllerWake) {
+        (Cause::LateWakeup, Some(Stage::ControllerWake))
+    } else if let Some(c) = tl.core.filter(|_| over.contains(Stage::Preemption)) {
+        (core_stage(&c), Some(Stage::Preemption))
+    } else if state_transport {
+        (Cause::Ipc, Some(Stage::StateDelivery))
     } else {
-        [
-            (Stage::PlantWake, Cause::LateWakeup),
-            (Stage::ControllerWake, Cause::LateWakeup),
-            (Stage::Preemption, Cause::LateWakeup),
-            (Stage::StateDelivery, Cause::Ipc),
-        ]
-        .into_iter()
-        .find(|&(s, _)| over.contains(s))
-        .map_or((Cause::LateWakeup, None), |(s, c)| (c, Some(s)))
+        (Cause::LateWakeup, None)
     };
     if let Some(s) = stage {
         over.remove(s);
@@ -495,6 +612,28 @@ fn offset_of(t: &TickSample) -> u64 {
         t.state_pub_ns
     };
     t.deadline_ns.saturating_sub(from)
+}
+
+/// The core leg of a timing record.
+pub fn core_leg(x: &TimingSample) -> CoreLeg {
+    let measured = x.evidence != 0;
+    CoreLeg {
+        cpu_ns: x.core_cpu_ns,
+        wall_ns: x.core_ns,
+        evidence: measured.then_some(CoreEvidence {
+            run_delay_ns: x.core_run_delay_ns,
+            invol: x.core_invol_switches,
+            vol: x.core_vol_switches,
+        }),
+    }
+}
+
+/// The wait evidence of a timing record (`None`: not measured).
+pub fn wait_evidence(x: &TimingSample) -> Option<WaitEvidence> {
+    (x.evidence != 0).then_some(WaitEvidence {
+        run_delay_ns: x.wait_run_delay_ns,
+        extra_switches: x.wait_extra_switches,
+    })
 }
 
 /// The timeline of tick `t` from the joined records.
@@ -515,9 +654,11 @@ fn timeline(t: &TickSample, j: &Join, b: &Budgets) -> Timeline {
             delay: c.t_state_recv_ns.saturating_sub(t.state_pub_ns),
             waiting,
             busy_overrun: !waiting && prev.is_some_and(|p| overran(p.seq)),
+            wait: timing.and_then(wait_evidence),
         }
     });
-    let published = cmd.is_some() || t.cmd_recv_ns != 0;
+    let late_recv = j.late_receipt(t.seq);
+    let published = cmd.is_some() || t.cmd_recv_ns != 0 || late_recv.is_some();
     let presence = if published {
         Presence::Running {
             busy_overrun: false,
@@ -529,10 +670,12 @@ fn timeline(t: &TickSample, j: &Join, b: &Budgets) -> Timeline {
         deadline: t.deadline_ns,
         offset,
         plant_wake: (t.due_ns != 0).then(|| t.state_pub_ns.saturating_sub(t.due_ns)),
+        plant_waited: t.state_pub_ns <= t.deadline_ns,
         state,
-        core: timing.map(|x| (x.core_cpu_ns, x.core_ns)),
+        core: timing.map(core_leg),
         cmd_pub: cmd.map(|c| c.t_cmd_pub_ns).filter(|&p| p != 0),
         cmd_recv: t.cmd_recv_ns,
+        late_recv,
         // The wait ends at the receipt: without a recorded wait end, the receipt stands in.
         wait_end: if t.wait_end_ns != 0 {
             t.wait_end_ns
@@ -777,7 +920,7 @@ mod tests {
         },
         Row {
             name: "published 1 ns before the deadline, received after",
-            reason: "published in time, so a late receipt is ipc, even though the core was preempted (flagged)",
+            reason: "published in time but delivered in 20 µs (within budget): computed late on a core whose wall time overran without evidence (an older controller): late wake-up, not ipc",
             log: || {
                 let mut l = run_with(|k| k);
                 let t = timing(&mut l, 5);
@@ -789,7 +932,7 @@ mod tests {
                 t.wait_end_ns = dl + 20_000;
                 l
             },
-            misses: &[(5, 1, Cause::Ipc, &[Stage::Preemption])],
+            misses: &[(5, 1, Cause::LateWakeup, &[])],
             skipped: 0,
             unknown: 0,
             unanswered: 0,
@@ -815,7 +958,7 @@ mod tests {
         },
         Row {
             name: "received 1 ns after the deadline",
-            reason: "strictly late though the plant recorded it in time: published in time → ipc",
+            reason: "strictly late though the plant recorded it in time; published 5 µs before the deadline and delivered in 5 µs: no delivery over budget, so not ipc but time lost outside the timed stages",
             log: || {
                 let mut l = run_with(|k| k);
                 let dl = tick(&mut l, 5).deadline_ns;
@@ -825,7 +968,7 @@ mod tests {
                 t.outcome = outcome::IN_TIME;
                 l
             },
-            misses: &[(5, 1, Cause::Ipc, &[])],
+            misses: &[(5, 1, Cause::LateWakeup, &[])],
             skipped: 0,
             unknown: 0,
             unanswered: 0,
@@ -1026,6 +1169,203 @@ mod tests {
                 (5, 1, Cause::CoreOverrun, &[]),
                 (6, 1, Cause::LateWakeup, &[Stage::Core]),
             ],
+            skipped: 0,
+            unknown: 0,
+            unanswered: 0,
+            disagreements: 0,
+        },
+        Row {
+            name: "published in time, received in the next tick's wait",
+            reason: "the plant woke on its timeout 10 µs after the deadline without it and received it in tick 6's wait: the real shape of a transport miss, measured from the late receipt",
+            log: || {
+                let mut l = run_with(|k| k);
+                not_received(&mut l, 5);
+                let at = tick(&mut l, 6).state_pub_ns + 2_000;
+                late_receipt(&mut l, 5, at);
+                l
+            },
+            misses: &[(5, 1, Cause::Ipc, &[])],
+            skipped: 0,
+            unknown: 0,
+            unanswered: 0,
+            disagreements: 0,
+        },
+        Row {
+            name: "published in time, never received",
+            reason: "no receipt in any wait: a delivery over any budget to a plant that woke at its deadline (running)",
+            log: || {
+                let mut l = run_with(|k| k);
+                not_received(&mut l, 5);
+                l
+            },
+            misses: &[(5, 1, Cause::Ipc, &[])],
+            skipped: 0,
+            unknown: 0,
+            unanswered: 0,
+            disagreements: 0,
+        },
+        Row {
+            name: "published in time, the core's own time also over",
+            reason: "CPU 450 µs > 400 µs, but the command was out 60 µs before the deadline and received 90 µs after it: its delivery missed (ipc), the core is a flag",
+            log: || {
+                let mut l = run_with(|k| k);
+                let t = timing(&mut l, 5);
+                (t.core_cpu_ns, t.core_ns) = (450_000, 460_000);
+                let dl = tick(&mut l, 5).deadline_ns;
+                cmd(&mut l, 5).t_cmd_pub_ns = dl - 60_000;
+                let t = tick(&mut l, 5);
+                (t.cmd_recv_ns, t.wait_end_ns) = (dl + 90_000, dl + 90_000);
+                l
+            },
+            misses: &[(5, 1, Cause::Ipc, &[Stage::Core])],
+            skipped: 0,
+            unknown: 0,
+            unanswered: 0,
+            disagreements: 0,
+        },
+        Row {
+            name: "preempted core",
+            reason: "wall 700 µs, CPU 38 µs, 650 µs on the run queue and one involuntary switch: preempted, not the code's fault",
+            log: || {
+                let mut l = run_with(|k| k);
+                let t = timing(&mut l, 5);
+                (t.core_cpu_ns, t.core_ns) = (38_000, 700_000);
+                (t.core_run_delay_ns, t.core_invol_switches, t.evidence) = (650_000, 1, 3);
+                let at = cmd(&mut l, 5).t_state_recv_ns + 705_000;
+                publish_at(&mut l, 5, at);
+                l
+            },
+            misses: &[(5, 1, Cause::Preempted, &[])],
+            skipped: 0,
+            unknown: 0,
+            unanswered: 0,
+            disagreements: 0,
+        },
+        Row {
+            name: "preempted core whose CPU clock absorbed the wait",
+            reason: "CPU 690 µs of a 700 µs wall time, but 650 µs of it on the run queue: the code's own time is 50 µs, so preempted",
+            log: || {
+                let mut l = run_with(|k| k);
+                let t = timing(&mut l, 5);
+                (t.core_cpu_ns, t.core_ns) = (690_000, 700_000);
+                (t.core_run_delay_ns, t.core_invol_switches, t.evidence) = (650_000, 1, 3);
+                let at = cmd(&mut l, 5).t_state_recv_ns + 705_000;
+                publish_at(&mut l, 5, at);
+                l
+            },
+            misses: &[(5, 1, Cause::Preempted, &[])],
+            skipped: 0,
+            unknown: 0,
+            unanswered: 0,
+            disagreements: 0,
+        },
+        Row {
+            name: "a CPU stall that was also preempted briefly",
+            reason: "CPU 790 µs, wall 810 µs, 15 µs on the run queue: the code's own time (790 µs) is over: core overrun",
+            log: || {
+                let mut l = run_with(|k| k);
+                let t = timing(&mut l, 5);
+                (t.core_cpu_ns, t.core_ns) = (790_000, 810_000);
+                (t.core_run_delay_ns, t.core_invol_switches, t.evidence) = (15_000, 1, 3);
+                let at = cmd(&mut l, 5).t_state_recv_ns + 815_000;
+                publish_at(&mut l, 5, at);
+                l
+            },
+            misses: &[(5, 1, Cause::CoreOverrun, &[])],
+            skipped: 0,
+            unknown: 0,
+            unanswered: 0,
+            disagreements: 0,
+        },
+        Row {
+            name: "stopped mid-core",
+            reason: "wall 900 µs, CPU 38 µs, no run-queue delay, one voluntary switch (SIGSTOP): scheduling, not preempted",
+            log: || {
+                let mut l = run_with(|k| k);
+                let t = timing(&mut l, 5);
+                (t.core_cpu_ns, t.core_ns) = (38_000, 900_000);
+                (t.core_vol_switches, t.evidence) = (1, 3);
+                let at = cmd(&mut l, 5).t_state_recv_ns + 905_000;
+                publish_at(&mut l, 5, at);
+                l
+            },
+            misses: &[(5, 1, Cause::LateWakeup, &[])],
+            skipped: 0,
+            unknown: 0,
+            unanswered: 0,
+            disagreements: 0,
+        },
+        Row {
+            name: "a waiting controller woken but not run",
+            reason: "state 5 took 790 µs to a waiting controller, 760 µs of them on the run queue: the rest (30 µs) is within budget, so scheduling, not transport",
+            log: || {
+                let mut l = run_with(|k| k);
+                let sp = tick(&mut l, 5).state_pub_ns;
+                cmd(&mut l, 5).t_state_recv_ns = sp + 790_000;
+                let t = timing(&mut l, 5);
+                (t.wait_run_delay_ns, t.evidence) = (760_000, 3);
+                publish_at(&mut l, 5, sp + 835_000);
+                l
+            },
+            misses: &[(5, 1, Cause::LateWakeup, &[])],
+            skipped: 0,
+            unknown: 0,
+            unanswered: 0,
+            disagreements: 0,
+        },
+        Row {
+            name: "a waiting controller stopped in its wait",
+            reason: "state 5 took 790 µs, no run-queue delay but an extra voluntary switch (stopped): scheduling",
+            log: || {
+                let mut l = run_with(|k| k);
+                let sp = tick(&mut l, 5).state_pub_ns;
+                cmd(&mut l, 5).t_state_recv_ns = sp + 790_000;
+                let t = timing(&mut l, 5);
+                (t.wait_extra_switches, t.evidence) = (1, 3);
+                publish_at(&mut l, 5, sp + 835_000);
+                l
+            },
+            misses: &[(5, 1, Cause::LateWakeup, &[])],
+            skipped: 0,
+            unknown: 0,
+            unanswered: 0,
+            disagreements: 0,
+        },
+        Row {
+            name: "a waiting, running controller with a slow state (measured)",
+            reason: "state 5 took 790 µs to a waiting controller, 20 µs on the run queue, no stop: transport",
+            log: || {
+                let mut l = run_with(|k| k);
+                let sp = tick(&mut l, 5).state_pub_ns;
+                cmd(&mut l, 5).t_state_recv_ns = sp + 790_000;
+                let t = timing(&mut l, 5);
+                (t.wait_run_delay_ns, t.evidence) = (20_000, 3);
+                publish_at(&mut l, 5, sp + 835_000);
+                l
+            },
+            misses: &[(5, 1, Cause::Ipc, &[])],
+            skipped: 0,
+            unknown: 0,
+            unanswered: 0,
+            disagreements: 0,
+        },
+        Row {
+            name: "a plant that woke after its deadline never waited",
+            reason: "tick 5 woke 850 µs late, past its deadline, and looked once: late wake-up, and no plant_wait flag for a wait it never had",
+            log: || {
+                let mut l = run_with(|k| k);
+                let t = tick(&mut l, 5);
+                t.wake_ns = t.due_ns + 850_000;
+                t.state_pub_ns = t.wake_ns + 5_000;
+                t.wait_end_ns = t.state_pub_ns + 1_000;
+                t.cmd_recv_ns = 0;
+                let sp = t.state_pub_ns;
+                let c = cmd(&mut l, 5);
+                (c.t_state_pub_ns, c.t_state_recv_ns) = (sp, sp + 5_000);
+                publish_at(&mut l, 5, sp + 50_000);
+                l
+            },
+            misses: &[(5, 1, Cause::LateWakeup, &[])],
             skipped: 0,
             unknown: 0,
             unanswered: 0,

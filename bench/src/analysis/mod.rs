@@ -100,6 +100,9 @@ pub struct Join<'a> {
     ticks: HashMap<u64, &'a TickSample>,
     /// (seq, index into `sorted`) of the commands in seq order, one per seq.
     sorted: Vec<&'a CommandSample>,
+    /// seq → the plant's receipt of its command during a later tick's wait (late), and
+    /// the start of that wait (the later tick's state publication).
+    late: HashMap<u64, (u64, u64)>,
 }
 
 impl<'a> Join<'a> {
@@ -115,6 +118,7 @@ impl<'a> Join<'a> {
             timings: HashMap::with_capacity(timings.len()),
             ticks: HashMap::with_capacity(ticks.len()),
             sorted: Vec::with_capacity(commands.len()),
+            late: HashMap::new(),
         };
         for &c in commands {
             j.commands.entry(c.seq).or_insert(c);
@@ -127,6 +131,11 @@ impl<'a> Join<'a> {
         }
         for &t in ticks {
             j.ticks.entry(t.seq).or_insert(t);
+            if t.late_recv_ns != 0 && t.late_seq < t.seq {
+                j.late
+                    .entry(t.late_seq)
+                    .or_insert((t.late_recv_ns, t.state_pub_ns));
+            }
         }
         j.sorted = j.commands.values().copied().collect();
         j.sorted.sort_unstable_by_key(|c| c.seq);
@@ -145,6 +154,12 @@ impl<'a> Join<'a> {
     /// The first command with this seq.
     pub fn command_by_seq(&self, seq: u64) -> Option<&'a CommandSample> {
         self.commands.get(&seq).copied()
+    }
+
+    /// When the plant received tick `seq`'s command late, during a later tick's wait,
+    /// and when that wait began.
+    pub fn late_receipt(&self, seq: u64) -> Option<(u64, u64)> {
+        self.late.get(&seq).copied()
     }
 
     /// The first timing with this seq.

@@ -12,6 +12,7 @@ pub mod ipc;
 pub mod logger;
 pub mod monitor;
 pub mod paper;
+pub mod repeat;
 pub mod report;
 pub mod run;
 pub mod sim;
@@ -51,6 +52,8 @@ pub enum Command {
     Logger(logger::LoggerArgs),
     /// Watch a running instance live: plan view, misses by cause, percentiles, faults.
     Monitor(monitor::MonitorArgs),
+    /// The same `bench run` N times: median and min–max of its timing figures.
+    Repeat(repeat::RepeatArgs),
     /// Report of a run directory: latencies, deadline misses by cause, quality, plots.
     Report(report::ReportArgs),
     /// Export a run log as CSV files (state, command, timing, tick) and its run descriptions.
@@ -92,6 +95,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Paper(a) => paper::run(a),
         Command::Logger(a) => logger::run(a),
         Command::Monitor(a) => monitor::run(a),
+        Command::Repeat(a) => repeat::run(a),
         Command::Report(a) => report::run(a),
         Command::Export(a) => export::run(a),
         Command::Core(a) => core::run(a),

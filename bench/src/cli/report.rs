@@ -23,7 +23,7 @@ pub struct ReportArgs {
     /// Share of the deadline offset the state's path to the controller may take, (0, 1].
     #[arg(long, value_name = "F", default_value_t = Budgets::default().state_delivery)]
     pub budget_state_delivery: f64,
-    /// Share of the deadline offset the controller's core may take (CPU time for
+    /// Share of the deadline offset the controller's core may take (its own time for
     /// core_overrun, wall time for preemption), (0, 1].
     #[arg(long, value_name = "F", default_value_t = Budgets::default().core)]
     pub budget_core: f64,

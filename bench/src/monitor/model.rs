@@ -35,7 +35,9 @@ use hdrhistogram::Histogram;
 use serde::Serialize;
 
 use crate::analysis::latency::{new_hist, LATENCY_NAMES};
-use crate::analysis::misses::{attribute, in_time, Budgets, Presence, StateLeg, Timeline};
+use crate::analysis::misses::{
+    attribute, core_leg, in_time, wait_evidence, Budgets, Presence, StateLeg, Timeline,
+};
 use crate::analysis::{Cause, LatencyStats};
 use crate::recorder::logger::SeqTracker;
 use crate::recorder::RealtimeSettings;
@@ -55,9 +57,10 @@ pub const TICK_LAG: usize = 16;
 const JOIN_KEPT: usize = 256;
 const NS: u64 = 1_000_000_000;
 
-/// The four causes in JSON order.
-const CAUSES: [Cause; 4] = [
+/// The five causes in JSON order.
+const CAUSES: [Cause; 5] = [
     Cause::CoreOverrun,
+    Cause::Preempted,
     Cause::LateWakeup,
     Cause::Ipc,
     Cause::ControllerAbsent,
@@ -66,9 +69,10 @@ const CAUSES: [Cause; 4] = [
 fn cause_index(c: Cause) -> usize {
     match c {
         Cause::CoreOverrun => 0,
-        Cause::LateWakeup => 1,
-        Cause::Ipc => 2,
-        Cause::ControllerAbsent => 3,
+        Cause::Preempted => 1,
+        Cause::LateWakeup => 2,
+        Cause::Ipc => 3,
+        Cause::ControllerAbsent => 4,
     }
 }
 
@@ -116,24 +120,26 @@ pub struct FaultCounts {
 #[allow(missing_docs)]
 pub struct CauseCounts {
     pub core_overrun: u64,
+    pub preempted: u64,
     pub late_wakeup: u64,
     pub ipc: u64,
     pub controller_absent: u64,
 }
 
 impl CauseCounts {
-    fn of(a: [u64; 4]) -> Self {
+    fn of(a: [u64; 5]) -> Self {
         Self {
             core_overrun: a[0],
-            late_wakeup: a[1],
-            ipc: a[2],
-            controller_absent: a[3],
+            preempted: a[1],
+            late_wakeup: a[2],
+            ipc: a[3],
+            controller_absent: a[4],
         }
     }
 
     /// Sum over causes.
     pub fn total(&self) -> u64 {
-        self.core_overrun + self.late_wakeup + self.ipc + self.controller_absent
+        self.core_overrun + self.preempted + self.late_wakeup + self.ipc + self.controller_absent
     }
 }
 
@@ -240,7 +246,7 @@ pub struct Model {
     pending: VecDeque<TickSample>,
     next_period: Option<u64>,
     periods: PeriodCounts,
-    misses: [u64; 4],
+    misses: [u64; 5],
     recent: VecDeque<(u64, usize, u64)>,
     newest_wake_ns: u64,
     totals: Vec<Histogram<u64>>,
@@ -274,7 +280,7 @@ impl Model {
             pending: VecDeque::new(),
             next_period: None,
             periods: PeriodCounts::default(),
-            misses: [0; 4],
+            misses: [0; 5],
             recent: VecDeque::new(),
             newest_wake_ns: 0,
             totals: LATENCY_NAMES.iter().map(|_| new_hist()).collect(),
@@ -472,13 +478,15 @@ impl Model {
                 self.record(5, t.cmd_recv_ns, t.cmd_recv_ns - p);
             }
         }
-        if t.due_ns != 0 {
-            if let Some(p) = self.period_ns(t) {
-                let due = t.due_ns.saturating_sub(t.skipped_before.saturating_mul(p));
-                self.record(6, t.wake_ns, t.wake_ns.saturating_sub(due));
-            }
+        // As the report: lateness from the tick's own due, overshoot of ticks that waited.
+        if t.due_ns != 0 && self.period_ns(t).is_some() {
+            self.record(6, t.wake_ns, t.wake_ns.saturating_sub(t.due_ns));
         }
-        if !in_time(t) && t.wait_end_ns != 0 && t.wait_end_ns >= t.deadline_ns {
+        if !in_time(t)
+            && t.state_pub_ns <= t.deadline_ns
+            && t.wait_end_ns != 0
+            && t.wait_end_ns >= t.deadline_ns
+        {
             self.record(7, t.wait_end_ns, t.wait_end_ns - t.deadline_ns);
         }
         self.last_tick = Some(*t);
@@ -630,9 +638,16 @@ impl Model {
                 delay: c.t_state_recv_ns.saturating_sub(t.state_pub_ns),
                 waiting,
                 busy_overrun: !waiting && prev.is_some_and(|p| overran(p.seq)),
+                wait: timing.and_then(wait_evidence),
             }
         });
-        let published = cmd.is_some() || t.cmd_recv_ns != 0;
+        // A late receipt is in a later tick: seen here only if that tick is already in.
+        let late_recv = self
+            .pending
+            .iter()
+            .find(|k| k.late_recv_ns != 0 && k.late_seq == t.seq && k.seq > t.seq)
+            .map(|k| (k.late_recv_ns, k.state_pub_ns));
+        let published = cmd.is_some() || t.cmd_recv_ns != 0 || late_recv.is_some();
         let presence = if published {
             Presence::Running {
                 busy_overrun: false,
@@ -652,10 +667,12 @@ impl Model {
             deadline: t.deadline_ns,
             offset,
             plant_wake: (t.due_ns != 0).then(|| t.state_pub_ns.saturating_sub(t.due_ns)),
+            plant_waited: t.state_pub_ns <= t.deadline_ns,
             state,
-            core: timing.map(|x| (x.core_cpu_ns, x.core_ns)),
+            core: timing.map(core_leg),
             cmd_pub: cmd.map(|c| c.t_cmd_pub_ns).filter(|&p| p != 0),
             cmd_recv: t.cmd_recv_ns,
+            late_recv,
             wait_end: if t.wait_end_ns != 0 {
                 t.wait_end_ns
             } else {
@@ -681,7 +698,7 @@ impl Model {
     /// Everything the monitor shows, now.
     pub fn snapshot(&self) -> Snapshot {
         let s = self.state.as_ref();
-        let mut recent = [0u64; 4];
+        let mut recent = [0u64; 5];
         for &(_, i, n) in &self.recent {
             recent[i] += n;
         }
@@ -812,6 +829,7 @@ mod tests {
             s.misses_by_cause,
             CauseCounts {
                 core_overrun: b.core_overrun,
+                preempted: b.preempted,
                 late_wakeup: b.late_wakeup,
                 ipc: b.ipc,
                 controller_absent: b.controller_absent

@@ -35,9 +35,10 @@ fn us(v: Option<u64>) -> String {
     v.map_or("-".into(), |x| format!("{:.1}", x as f64 / 1e3))
 }
 
-fn causes(c: &CauseCounts) -> [(&'static str, u64); 4] {
+fn causes(c: &CauseCounts) -> [(&'static str, u64); 5] {
     [
         ("core_overrun", c.core_overrun),
+        ("preempted", c.preempted),
         ("late_wakeup", c.late_wakeup),
         ("ipc", c.ipc),
         ("controller_absent", c.controller_absent),

@@ -650,7 +650,7 @@ mod tests {
             let msg = e.to_string();
             assert!(msg.contains(&format!("version {v};")), "{msg}");
             assert!(
-                msg.contains("reads version 4 only") && msg.contains(words),
+                msg.contains("reads version 5 only") && msg.contains(words),
                 "{msg}"
             );
         }
@@ -668,7 +668,7 @@ mod tests {
         let e = read_log_from(&bytes[..], "v2.dplog").unwrap_err();
         let msg = e.to_string();
         assert!(
-            msg.starts_with("v2.dplog: run log format version 2; this build reads version 4"),
+            msg.starts_with("v2.dplog: run log format version 2; this build reads version 5"),
             "{msg}"
         );
     }

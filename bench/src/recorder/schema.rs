@@ -1,11 +1,11 @@
 //! The run log's on-disk schema: magic, format version, the header, the record kinds,
 //! the record framing, and the errors of reading and writing them.
 //!
-//! # File format (version 4)
+//! # File format (version 5)
 //!
 //! ```text
 //! b"DPLOG"                      5 bytes magic
-//! u16 little endian             format version (FORMAT_VERSION = 4)
+//! u16 little endian             format version (FORMAT_VERSION = 5)
 //! u32 LE length                 header length n
 //! n bytes postcard              Header
 //! u32 LE CRC-32                 of the length and the header bytes
@@ -35,6 +35,9 @@
 //!   ages, GNSS quality, time source). Versions 2 and 3 have no checksums and the old
 //!   state layout, so this build refuses them with [`RunLogError::BadVersion`], which
 //!   names the version found and the one read.
+//! * 5: late command receipts in the tick sample (`TickSample/v3`: `late_seq`,
+//!   `late_recv_ns`) and preemption evidence in the timing sample (`TimingSample/v3`).
+//!   Version 4 has the old layouts and is refused the same way.
 
 use serde::{Deserialize, Serialize};
 
@@ -45,10 +48,10 @@ use shared::{CommandSample, StateSample, TickSample, TimingSample};
 /// Magic bytes at the start of every run log.
 pub const MAGIC: &[u8; 5] = b"DPLOG";
 /// The format version this build writes.
-pub const FORMAT_VERSION: u16 = 4;
+pub const FORMAT_VERSION: u16 = 5;
 /// The format versions this build reads.
-pub const READABLE_VERSIONS: std::ops::RangeInclusive<u16> = 4..=4;
-/// The four bytes in front of every record (version 4): where the reader picks up again
+pub const READABLE_VERSIONS: std::ops::RangeInclusive<u16> = 5..=5;
+/// The four bytes in front of every record (since version 4): where the reader picks up again
 /// after a bad record.
 pub const RECORD_SYNC: [u8; 4] = [0xD7, 0x5C, 0xA9, 0x3E];
 /// Bytes a record's framing adds to its postcard body: sync, length, CRC.

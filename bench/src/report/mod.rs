@@ -18,6 +18,7 @@ pub mod hgrm;
 pub mod hlog;
 pub mod plots;
 pub mod text;
+pub mod throttle;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -40,7 +41,8 @@ use crate::recorder::{RealtimeSettings, RunLog, RunLogError};
 pub const LOG_FILE: &str = "run.dplog";
 /// Version of `report.json`'s layout: bumped when a key changes meaning or goes away.
 /// 2: misses per scheduled period, attribution from the timeline, logger losses apart.
-pub const SCHEMA_VERSION: u32 = 2;
+/// 3: the `preempted` cause; `ipc` only for a delivery over budget to a running receiver; late receipts recorded; wake lateness from each tick's own due; wait overshoot only for ticks that waited.
+pub const SCHEMA_VERSION: u32 = 3;
 
 /// Report failures.
 #[derive(Debug, thiserror::Error)]
@@ -106,7 +108,7 @@ pub struct RunInfo {
 /// The report. Serialised as `report.json` (`docs/timing.md` lists every key):
 /// `schema_version`, `run`, `steps`, `periods_scheduled`, `periods_in_time`,
 /// `missed_ticks`, `skipped_periods`, `unknown_periods`, `deadline_misses`,
-/// `misses_by_cause.{core_overrun,late_wakeup,ipc,controller_absent}`,
+/// `misses_by_cause.{core_overrun,preempted,late_wakeup,ipc,controller_absent}`,
 /// `miss_flags.{plant_wake,controller_wake,state_delivery,core,preemption,command_delivery,plant_wait}`,
 /// `budgets.*` (shares), `budgets_ns.*`, `longest_miss_run`, `late_commands_dropped`,
 /// `outcome_disagreements`, `latency_ns.<name>.{p50,p90,p99,p999,max,mean,count}` for
@@ -318,6 +320,9 @@ pub fn report_from_log(
         .and_then(|t| serde_json::from_str(&t).ok())
     {
         report.realtime = rt;
+    }
+    if let Some(w) = throttle::warning(&report.realtime, throttle::read_limit()) {
+        report.warnings.push(w);
     }
     add_bridge_run(&mut report, log, &a, dir);
     std::fs::create_dir_all(dir).map_err(|e| write_err(dir, e))?;
@@ -560,7 +565,13 @@ mod tests {
             assert!(v[k].is_u64(), "missing {k}");
         }
         assert!(v["control"]["final_pos_err_L"].is_number());
-        for k in ["core_overrun", "late_wakeup", "ipc", "controller_absent"] {
+        for k in [
+            "core_overrun",
+            "preempted",
+            "late_wakeup",
+            "ipc",
+            "controller_absent",
+        ] {
             assert!(v["misses_by_cause"][k].is_u64(), "misses_by_cause.{k}");
         }
         for s in crate::analysis::Stage::ALL {

@@ -94,8 +94,8 @@ pub fn render(r: &Report) -> String {
     };
     let _ = writeln!(
         s,
-        "deadline misses: {} ({pct:.2}% of known periods): core overrun {}, late wake-up {}, ipc {}, controller absent {}; longest run {}; late commands dropped {}",
-        r.deadline_misses, c.core_overrun, c.late_wakeup, c.ipc, c.controller_absent,
+        "deadline misses: {} ({pct:.2}% of known periods): core overrun {}, preempted {}, late wake-up (scheduling) {}, ipc (transport) {}, controller absent {}; longest run {}; late commands dropped {}",
+        r.deadline_misses, c.core_overrun, c.preempted, c.late_wakeup, c.ipc, c.controller_absent,
         r.longest_miss_run, r.late_commands_dropped
     );
     if r.deadline_misses > 0 {

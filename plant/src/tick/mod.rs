@@ -9,10 +9,11 @@
 //! starts with the controller absent. Its `due_ns` and `period` are 0. When tick 0 has
 //! been applied, the clock reads `t0` and **period p is due at `t0 + p·P`** (absolute,
 //! `clock_nanosleep` with `TIMER_ABSTIME`). Before sleeping for the next tick the loop
-//! takes the next period p + 1; if its due time is already in the past (an overrun or a
-//! stall of the plant), it takes instead the first period whose due time is not in the
+//! takes the next period p + 1; if its deadline is already in the past (an overrun or a
+//! stall of the plant), it takes instead the first period whose deadline is not in the
 //! past and records the periods in between as skipped (`TickSample::skipped_before`):
-//! those periods ran no tick and are deadline misses. There is never a burst of catch-up
+//! those periods ran no tick and are deadline misses. A period whose due time has
+//! passed but whose deadline has not is run at once, late: it may still be met. There is never a burst of catch-up
 //! ticks (ros2_control semantics). A tick that was stalled while it slept wakes late and
 //! its lateness (`StateSample::wake_late_ns = wake − due`) is measured from its own,
 //! original due time. `seq` numbers the ticks that ran (contiguous); `period` numbers
@@ -50,8 +51,9 @@
 //!
 //! `seq` tick number; `due_ns` due time (0 for tick 0 and lock-step); `wake_ns` clock
 //! after the sleep; `state_pub_ns` just before the state was sent; `deadline_ns` as
-//! above; `cmd_recv_ns` receive time of the matching command if received in time, else
-//! 0; `wait_end_ns` when the wait ended (the receipt, or the first clock reading past
+//! above; `cmd_recv_ns` receive time of the matching command during this tick's wait,
+//! in time or late, else 0; `late_seq`, `late_recv_ns` the newest command for an earlier
+//! tick received during this wait and its receive time (0: none); `wait_end_ns` when the wait ended (the receipt, or the first clock reading past
 //! the deadline, so `wait_end_ns − deadline_ns` of a miss is the wait's overshoot);
 //! `period`, `skipped_before` as above; `rudder`, `thrust` the command the source applied
 //! after this tick (after its limits); `outcome`; `late_dropped` late commands dropped
@@ -219,12 +221,13 @@ where
         if fin {
             // The supervisor reads these: a support process ending after the final state
             // ends normally; a plant that ends without STEPS_COMPLETE ended early.
-            if k >= total {
-                shared::heartbeat::set_flag(shared::heartbeat::STEPS_COMPLETE);
-            }
-            shared::heartbeat::set_flag(shared::heartbeat::FINAL_PUBLISHED);
-            sample.t_pub_ns = clock.now_ns();
-            port.publish_state(&sample)?;
+            publish_final(
+                clock,
+                port,
+                &mut sample,
+                k >= total,
+                &mut shared::heartbeat::set_flag,
+            )?;
             break;
         }
         // 3. Publish and wait.
@@ -280,12 +283,14 @@ where
             thrust: applied[1],
             outcome: oc,
             late_dropped: w.late,
+            late_seq: w.late_seq,
+            late_recv_ns: w.late_recv_ns,
         });
         sum.ticks += 1;
         sum.skipped_periods += slot.skipped_before;
         shared::heartbeat::beat();
         if k == 0 && !lockstep {
-            schedule = Some(Schedule::new(clock.now_ns(), period_ns));
+            schedule = Some(Schedule::new(clock.now_ns(), period_ns, deadline_off));
         }
         k += 1;
         if settings.progress && clock.now_ns().saturating_sub(last_progress) > 1_000_000_000 {
@@ -298,6 +303,25 @@ where
         shared::errln!();
     }
     Ok(sum)
+}
+
+/// Publishes the final state and sets the supervisor's flags: `STEPS_COMPLETE` first
+/// (when every tick ran), `FINAL_PUBLISHED` only once the state is out (a failed
+/// publish leaves it unset, so a support process is not told the run ended normally).
+fn publish_final<C: Clock + ?Sized, P: CommandPort + ?Sized>(
+    clock: &C,
+    port: &mut P,
+    sample: &mut shared::StateSample,
+    complete: bool,
+    set_flag: &mut dyn FnMut(u64),
+) -> Result<(), IpcError> {
+    if complete {
+        set_flag(shared::heartbeat::STEPS_COMPLETE);
+    }
+    sample.t_pub_ns = clock.now_ns();
+    port.publish_state(sample)?;
+    set_flag(shared::heartbeat::FINAL_PUBLISHED);
+    Ok(())
 }
 
 /// Tick 0: republish state 0 until the controller answers it or the startup timeout

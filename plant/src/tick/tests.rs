@@ -226,10 +226,13 @@ fn on_time_ticks_follow_the_grid_and_apply_their_commands() {
 }
 
 /// A stall of 50 periods while the plant sleeps (SIGSTOP): the stalled tick keeps its
-/// period and its original due time (lateness 50 P), misses, and the next tick is
-/// scheduled at the first due time in the future with the 50 periods in between
-/// recorded as skipped. Catches contiguous periods, lateness measured from a re-based
-/// due time, a burst of catch-up ticks, and the stale command being applied.
+/// period and its original due time (lateness 50 P), misses, and the next tick runs in
+/// the first period whose deadline is not in the past (period 60: due 10 µs ago,
+/// deadline ahead), with the 49 periods in between recorded as skipped; the stalled
+/// tick's command, received during tick 11's wait, is recorded there as a late receipt
+/// for seq 10. Catches contiguous periods, lateness measured from a re-based due time,
+/// a burst of catch-up ticks, a skip of a period that could still be met, a late
+/// receipt not recorded, and the stale command being applied.
 #[test]
 fn a_stall_while_sleeping_skips_the_lost_periods_and_keeps_the_original_due() {
     // The fake is deterministic: find t0 from an unstalled run, then rerun with the
@@ -260,22 +263,29 @@ fn a_stall_while_sleeping_skips_the_lost_periods_and_keeps_the_original_due() {
     assert_eq!(t10.cmd_recv_ns, 0);
     let t11 = r.port.ticks[11];
     assert_eq!(t11.seq, 11);
-    assert_eq!(t11.period, 61, "first due time in the future");
-    assert_eq!(t11.skipped_before, 50);
-    assert_eq!(t11.due_ns, t0(&r) + 61 * P);
+    assert_eq!(t11.period, 60, "first deadline in the future");
+    assert_eq!(t11.skipped_before, 49);
+    assert_eq!(t11.due_ns, t0(&r) + 60 * P);
+    assert!(t11.wake_ns > t11.due_ns, "run at once, late");
     assert!(t11.wake_ns - t11.due_ns < P, "no catch-up burst");
     assert_eq!(t11.outcome, outcome::IN_TIME);
     assert_eq!(t11.late_dropped, 1, "tick 10's command arrived late");
+    let s10 = r.port.states.iter().find(|s| s.seq == 10).unwrap();
+    assert_eq!(
+        (t11.late_seq, t11.late_recv_ns),
+        (10, s10.t_pub_ns + 100_000),
+        "the late receipt, matched to its tick"
+    );
     assert_eq!(t11.rudder, rudder_of(11));
     assert!(r
         .port
         .ticks
         .iter()
         .all(|t| t.seq == 10 || t.rudder != rudder_of(10)));
-    assert_eq!(r.sum.skipped_periods, 50);
+    assert_eq!(r.sum.skipped_periods, 49);
     assert_eq!(r.sum.misses, 1);
     // After the stall the schedule is back on the grid.
-    assert_eq!(r.port.ticks[12].period, 62);
+    assert_eq!(r.port.ticks[12].period, 61);
 }
 
 /// A stall between ticks (the source's step takes 30 periods): the next tick is not run
@@ -287,12 +297,12 @@ fn an_overrun_between_ticks_skips_forward_without_a_burst() {
         s.apply_stall.insert(20, 30 * P);
     });
     let t21 = r.port.ticks[21];
-    // Tick 20 started at t0 + 20 P and its apply ended after 30.9 P: period 51 is the
-    // first due time not in the past.
-    assert_eq!((t21.seq, t21.period, t21.skipped_before), (21, 51, 30));
-    assert!(t21.wake_ns - t21.due_ns < P);
+    // Tick 20 started at t0 + 20 P and its apply ended 30 P + 110 µs later: period 50
+    // (due 110 µs ago, deadline 690 µs ahead) is the first that can still be met.
+    assert_eq!((t21.seq, t21.period, t21.skipped_before), (21, 50, 29));
+    assert_eq!(t21.wake_ns - t21.due_ns, 110_000);
     assert_eq!(t21.outcome, outcome::IN_TIME);
-    assert_eq!(r.sum.skipped_periods, 30);
+    assert_eq!(r.sum.skipped_periods, 29);
     assert_eq!(r.sum.misses, 0);
 }
 
@@ -316,7 +326,11 @@ fn the_deadline_is_inclusive_and_strict() {
     assert_eq!(t3.cmd_recv_ns, t3.deadline_ns);
     let t4 = r.port.ticks[4];
     assert_eq!(t4.outcome, outcome::MISSED_HOLD);
-    assert_eq!(t4.cmd_recv_ns, 0);
+    assert_eq!(
+        t4.cmd_recv_ns,
+        t4.deadline_ns + 1,
+        "a late receipt is recorded"
+    );
     assert_eq!(t4.late_dropped, 1);
     assert_eq!(t4.rudder, rudder_of(3), "held");
     assert_eq!(t4.wait_end_ns, t4.deadline_ns + 1);
@@ -333,7 +347,10 @@ fn a_command_taken_after_the_deadline_is_a_miss_even_if_it_was_queued() {
     });
     for t in &r.port.ticks[1..] {
         assert_ne!(t.outcome, outcome::IN_TIME, "seq {}", t.seq);
-        assert_eq!(t.cmd_recv_ns, 0);
+        assert!(
+            t.cmd_recv_ns > t.deadline_ns,
+            "the late receipt is recorded"
+        );
         assert!(t.wait_end_ns > t.deadline_ns);
         assert!(t.late_dropped >= 1);
     }
@@ -359,12 +376,36 @@ fn late_commands_are_counted_and_dropped_never_applied_later() {
     let t5 = r.port.ticks[5];
     assert_eq!(t5.outcome, outcome::MISSED_HOLD);
     assert_eq!(t5.rudder, rudder_of(4));
+    assert_eq!(t5.cmd_recv_ns, 0, "not received during its own wait");
     let t6 = r.port.ticks[6];
     assert_eq!(t6.outcome, outcome::IN_TIME);
     assert_eq!(t6.late_dropped, 1);
+    assert_eq!(
+        (t6.late_seq, t6.late_recv_ns),
+        (5, t5.state_pub_ns + 900_000),
+        "tick 5's command, received in tick 6's wait, matched to tick 5"
+    );
     assert_eq!(t6.rudder, rudder_of(6));
     assert!(!r.source.applied.contains(&[rudder_of(5), 0.0]));
     assert_eq!(r.sum.late_dropped, 1);
+}
+
+/// An overrun of 1.2 periods between ticks: the next period's due time has passed but
+/// its deadline has not, so it runs at once, late, and is met — nothing is skipped.
+/// Catches a skip decided from the due time (the old policy skipped it).
+#[test]
+fn a_late_period_whose_deadline_can_be_met_is_run_not_skipped() {
+    let r = run_with(30, Box::new(|_| Some(100_000)), |_, _, s| {
+        s.apply_stall.insert(20, 6 * P / 5);
+    });
+    let t21 = r.port.ticks[21];
+    assert_eq!((t21.seq, t21.period, t21.skipped_before), (21, 21, 0));
+    // Tick 20's state at due, receipt +100 µs, apply 10 µs + 1200 µs: period 21 is due
+    // 310 µs before the decision, its deadline 490 µs after.
+    assert_eq!(t21.wake_ns - t21.due_ns, 310_000);
+    assert_eq!(t21.outcome, outcome::IN_TIME);
+    assert_eq!(r.sum.skipped_periods, 0);
+    assert_eq!(r.sum.misses, 0);
 }
 
 /// The controller falls silent for ticks 10–17 with `safe_after = 3`: ticks 10 and 11
@@ -494,4 +535,52 @@ fn no_controller_fails_the_handshake() {
     );
     assert!(matches!(e, Err(TickError::NoController)), "{e:?}");
     assert!(port.ticks.is_empty());
+}
+
+/// The final state and the supervisor's flags, in order: `STEPS_COMPLETE` before the
+/// publish, `FINAL_PUBLISHED` only after it (the order bug set it before). Catches the
+/// flag set before the state is out (a support process told the run ended normally
+/// while the final state could still fail to publish) and `STEPS_COMPLETE` set for a
+/// run cut short.
+#[test]
+fn final_published_is_set_only_after_the_final_state_is_out() {
+    let world = Rc::new(World::default());
+    let events: Rc<RefCell<Vec<String>>> = Rc::default();
+    struct OrderPort(Rc<RefCell<Vec<String>>>);
+    impl CommandPort for OrderPort {
+        fn publish_state(&mut self, s: &StateSample) -> Result<(), IpcError> {
+            self.0.borrow_mut().push(format!("publish {}", s.seq));
+            Ok(())
+        }
+        fn publish_tick(&mut self, _: &TickSample) {}
+        fn try_recv(&mut self) -> Option<CommandSample> {
+            None
+        }
+        fn wait(&mut self, _: u64) {}
+    }
+    let clock = FakeClock(world.clone());
+    for complete in [true, false] {
+        events.borrow_mut().clear();
+        let mut port = OrderPort(events.clone());
+        let mut sample = StateSample {
+            seq: 7,
+            ..StateSample::default()
+        };
+        let ev = events.clone();
+        let mut flag = move |f: u64| ev.borrow_mut().push(format!("flag {f}"));
+        publish_final(&clock, &mut port, &mut sample, complete, &mut flag).expect("publish");
+        let want: Vec<String> = if complete {
+            vec![
+                format!("flag {}", shared::heartbeat::STEPS_COMPLETE),
+                "publish 7".into(),
+                format!("flag {}", shared::heartbeat::FINAL_PUBLISHED),
+            ]
+        } else {
+            vec![
+                "publish 7".into(),
+                format!("flag {}", shared::heartbeat::FINAL_PUBLISHED),
+            ]
+        };
+        assert_eq!(*events.borrow(), want);
+    }
 }

@@ -5,6 +5,11 @@
 //! command the plant only finds after the deadline — even one already queued when the
 //! plant looked, because the plant itself woke late — is a miss, and is dropped as late.
 //! Commands for earlier ticks are counted and dropped; they are never applied.
+//!
+//! Every receipt is recorded, in time or not: the matching command's stamp in
+//! [`Wait::recv_ns`] (also when it is past the deadline), and the newest command for an
+//! earlier tick in [`Wait::late_seq`] / [`Wait::late_recv_ns`], so that the report matches
+//! a late command to its own tick and measures its delivery instead of inferring it.
 
 use shared::CommandSample;
 
@@ -16,13 +21,19 @@ use super::port::CommandPort;
 pub struct Wait {
     /// The matching command, if it was received in time.
     pub command: Option<CommandSample>,
-    /// When it was received (ns); 0 without one.
+    /// When the matching command was received (ns), in time or after the deadline; 0 if
+    /// it was not received during the wait.
     pub recv_ns: u64,
     /// When the wait ended: the receipt, or the first clock reading past `stop_ns`.
     pub end_ns: u64,
     /// Late commands received and dropped: for earlier ticks, or for this tick but
     /// received after the deadline.
     pub late: u32,
+    /// The seq of the newest command received for an earlier tick (valid iff
+    /// `late_recv_ns != 0`).
+    pub late_seq: u64,
+    /// When that command was received (ns); 0 if none was.
+    pub late_recv_ns: u64,
 }
 
 /// How to wait between looks at the queue.
@@ -50,10 +61,20 @@ pub fn wait_for_command<C: Clock + ?Sized, P: CommandPort + ?Sized>(
     loop {
         while let Some(c) = port.try_recv() {
             let t = clock.now_ns();
-            if c.seq == seq && t <= deadline_ns && w.command.is_none() {
-                w.command = Some(c);
+            if c.seq == seq && w.recv_ns == 0 {
                 w.recv_ns = t;
-            } else if c.seq <= seq {
+                if t <= deadline_ns {
+                    w.command = Some(c);
+                } else {
+                    w.late = w.late.saturating_add(1);
+                }
+            } else if c.seq < seq {
+                w.late = w.late.saturating_add(1);
+                if w.late_recv_ns == 0 || c.seq >= w.late_seq {
+                    (w.late_seq, w.late_recv_ns) = (c.seq, t);
+                }
+            } else if c.seq == seq {
+                // A second copy (the handshake republishes state 0).
                 w.late = w.late.saturating_add(1);
             }
         }
