@@ -15,6 +15,7 @@
 
 use super::config::{PredictorConfig, MAX_NF, N_INPUTS, N_OUTPUTS};
 use super::rng::SplitMix64;
+use super::transcendental::tanh;
 use super::window::Window;
 
 /// Index arithmetic of a feature row.
@@ -73,11 +74,14 @@ impl Enhancements {
         }
     }
 
-    /// Evaluates the nodes for the normalised input `u_hat` into `out[..n]`.
+    /// Evaluates the nodes for the normalised input `u_hat` into `out[..n]`; with
+    /// `activate` false, only their pre-activations `A_j·Û + b_j` (the caller applies
+    /// `tanh` to many at once).
     #[inline]
-    pub(crate) fn eval(&self, u_hat: [f64; N_INPUTS], out: &mut [f64]) {
+    pub(crate) fn eval(&self, u_hat: [f64; N_INPUTS], out: &mut [f64], activate: bool) {
         for ((o, a), b) in out.iter_mut().zip(&self.a[..self.n]).zip(&self.b[..self.n]) {
-            *o = (a[0] * u_hat[0] + a[1] * u_hat[1] + b).tanh();
+            let x = a[0] * u_hat[0] + a[1] * u_hat[1] + b;
+            *o = if activate { tanh(x) } else { x };
         }
     }
 }
@@ -126,7 +130,8 @@ impl Scaling {
 }
 
 /// Writes the feature row for an output whose inputs are `u_lag(r) = U(k−r)`,
-/// `r = 0..=m_u`, and previous outputs `y_lag(q) = Y(k−q)`, `q = 1..=m_y`.
+/// `r = 0..=m_u`, and previous outputs `y_lag(q) = Y(k−q)`, `q = 1..=m_y`; with `activate`
+/// false the enhancement slots hold the nodes' pre-activations (see [`Enhancements::eval`]).
 #[inline]
 pub(crate) fn fill_row(
     lay: &Layout,
@@ -135,6 +140,7 @@ pub(crate) fn fill_row(
     u_lag: impl Fn(usize) -> [f64; N_INPUTS],
     y_lag: impl Fn(usize) -> [f64; N_OUTPUTS],
     out: &mut [f64],
+    activate: bool,
 ) {
     for r in 0..=lay.m_u {
         let uh = sc.u_hat(u_lag(r));
@@ -150,5 +156,5 @@ pub(crate) fn fill_row(
         }
     }
     let es = lay.enh_start();
-    enh.eval(sc.u_hat(u_lag(0)), &mut out[es..es + lay.n_f]);
+    enh.eval(sc.u_hat(u_lag(0)), &mut out[es..es + lay.n_f], activate);
 }

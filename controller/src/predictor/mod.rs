@@ -26,21 +26,25 @@
 
 mod config;
 mod features;
+mod kernels;
 mod lag;
 mod rng;
 mod solve;
+mod transcendental;
 mod window;
 
 pub use config::{
     ConfigError, PredictorConfig, SampleLimits, TrainingMethod, INPUT_NAMES, MAX_FEATURES, MAX_K,
     MAX_MEM, MAX_NF, N_INPUTS, N_OUTPUTS, OUTPUT_NAMES,
 };
+pub use kernels::Path;
 pub use lag::LagState;
 pub use rng::SplitMix64;
 
 use crate::decomposition::Decomposition;
 use features::{fill_row, Enhancements, Layout, Scaling};
-use solve::{dot, Solver};
+use kernels::{dot_scalar as dot, padded, STRIDE};
+use solve::{Dual, Rows, Solver, Targets, Weights};
 use thiserror::Error;
 use window::{wrap_pi, Window, PSI};
 
@@ -146,16 +150,48 @@ impl Default for Cache {
 }
 
 /// The trained network.
+///
+/// The dual ridge (the default) keeps its **dual form**: `õ_m(φ) = c_m + Σ_i α_im
+/// Φc_i·(φ − μ)`, the centred training rows `Φc`, their column means `μ` and the
+/// coefficients `α` — the weights `w_m = Φcᵀ α_m` (`6·K·P` multiply-adds) are never
+/// formed. The other methods keep primal weights: `õ_m(φ) = bias_m + φ·w_m`.
 #[derive(Debug, Clone)]
 struct Model {
     trained: bool,
+    /// The dual form is in force (else the primal weights).
+    dual: bool,
     sc: Scaling,
     /// Increment scale per output.
     st: [f64; N_OUTPUTS],
-    /// Weights on the raw (uncentred) normalised features, output-major `6×P`.
-    w: Vec<f64>,
-    /// `õ = bias + φ·w`.
+    /// Primal: weights on the raw (uncentred) normalised features, per output (zero past
+    /// `P`).
+    w: Box<Weights>,
+    /// Primal: `õ = bias + φ·w`.
     bias: [f64; N_OUTPUTS],
+    /// Dual: the centred training rows (zero past `P`).
+    phi_c: Box<Rows>,
+    /// Dual: their column means (zero past `P`).
+    mu: [f64; STRIDE],
+    /// Dual: the coefficients.
+    alpha: Dual,
+    /// Dual: the intercepts.
+    c: [f64; N_OUTPUTS],
+}
+
+impl Model {
+    /// Dual form: `g_i = Φc_i·d` for the first `k` rows (`d` padded to whole vectors).
+    #[inline]
+    fn row_products(&self, path: Path, k: usize, d: &[f64], g: &mut [f64; MAX_K]) {
+        for (gi, row) in g[..k].iter_mut().zip(&self.phi_c[..k]) {
+            *gi = kernels::dot(path, &row[..d.len()], d);
+        }
+    }
+
+    /// Dual form: `Σ_i α_im x_i` for output `m`.
+    #[inline]
+    fn combine(&self, k: usize, m: usize, x: impl Fn(usize) -> f64) -> f64 {
+        (0..k).map(|i| self.alpha[i][m] * x(i)).sum()
+    }
 }
 
 /// The on-line trained ARMA functional-link predictor.
@@ -174,16 +210,22 @@ pub struct Predictor {
     enh: Enhancements,
     window: Window,
     solver: Solver,
-    /// Training design matrix `K×P` (centred in place during training).
-    phi: Vec<f64>,
+    /// The kernels' code path (AVX2 + FMA where the CPU has it).
+    path: Path,
+    /// Training design matrix `K×P`, fixed stride (centred in place during training).
+    phi: Box<Rows>,
+    /// Pre-activations of the `K×N_f` enhancement nodes, gathered for one `tanh` pass.
+    enh_args: [f64; MAX_K * MAX_NF],
     /// Column means of `phi`.
-    mu: Vec<f64>,
-    /// Centred `atanh` targets, `6×K`.
-    z: Vec<f64>,
-    /// `tanh`-space targets, `6×K`.
-    tau: Vec<f64>,
-    /// Weights being computed, `6×P` (swapped into the model on success).
-    w_new: Vec<f64>,
+    mu: [f64; STRIDE],
+    /// Centred `atanh` targets, per output.
+    z: Targets,
+    /// `tanh`-space targets, per output.
+    tau: Targets,
+    /// Weights being computed (swapped into the model on success).
+    w_new: Box<Weights>,
+    /// Dual coefficients being computed (copied into the model on success).
+    alpha_new: Dual,
     model: Model,
     cache: Cache,
     rejected: u64,
@@ -206,21 +248,30 @@ impl Predictor {
         }
         let layout = Layout::new(&cfg);
         let (k, p) = (cfg.k, layout.p);
+        let path = Path::detect();
         Ok(Self {
             enh: Enhancements::new(cfg.n_f, cfg.seed),
             window: Window::new(cfg.window_len()),
-            solver: Solver::new(k, p),
-            phi: vec![0.0; k * p],
-            mu: vec![0.0; p],
-            z: vec![0.0; N_OUTPUTS * k],
-            tau: vec![0.0; N_OUTPUTS * k],
-            w_new: vec![0.0; N_OUTPUTS * p],
+            solver: Solver::new(k, p, path),
+            path,
+            phi: Box::new([[0.0; STRIDE]; MAX_K]),
+            enh_args: [0.0; MAX_K * MAX_NF],
+            mu: [0.0; STRIDE],
+            z: [[0.0; MAX_K]; N_OUTPUTS],
+            tau: [[0.0; MAX_K]; N_OUTPUTS],
+            w_new: Box::new([[0.0; STRIDE]; N_OUTPUTS]),
+            alpha_new: [[0.0; N_OUTPUTS]; MAX_K],
             model: Model {
                 trained: false,
+                dual: false,
                 sc: Scaling::default(),
                 st: [0.0; N_OUTPUTS],
-                w: vec![0.0; N_OUTPUTS * p],
+                w: Box::new([[0.0; STRIDE]; N_OUTPUTS]),
                 bias: [0.0; N_OUTPUTS],
+                phi_c: Box::new([[0.0; STRIDE]; MAX_K]),
+                mu: [0.0; STRIDE],
+                alpha: [[0.0; N_OUTPUTS]; MAX_K],
+                c: [0.0; N_OUTPUTS],
             },
             cache: Cache::default(),
             rejected: 0,
@@ -235,6 +286,20 @@ impl Predictor {
     /// The configuration in force.
     pub fn config(&self) -> &PredictorConfig {
         &self.cfg
+    }
+
+    /// The kernels' code path in use ([`Path::detect`] at construction).
+    pub fn path(&self) -> Path {
+        self.path
+    }
+
+    /// Uses the kernels' code path `path` from now on (e.g. [`Path::Scalar`] to compare
+    /// against the SIMD path). A path the CPU lacks is not in [`Path::available`].
+    pub fn set_path(&mut self, path: Path) {
+        if Path::available().contains(&path) {
+            self.path = path;
+            self.solver.set_path(path);
+        }
     }
 
     /// The output decomposition in force, if any.
@@ -371,8 +436,19 @@ impl Predictor {
                 &sc,
                 |r| w.u(t - r),
                 |q| w.y(t - q),
-                &mut self.phi[i * p..(i + 1) * p],
+                &mut self.phi[i][..p],
+                false,
             );
+        }
+        // The enhancement nodes' tanh in one vectorised pass over all rows.
+        let (es, nf) = (self.layout.enh_start(), self.layout.n_f);
+        let args = &mut self.enh_args[..k * nf];
+        for (i, a) in args.chunks_exact_mut(nf.max(1)).enumerate().take(k) {
+            a.copy_from_slice(&self.phi[i][es..es + nf]);
+        }
+        transcendental::tanh_slice(self.path, args);
+        for (i, a) in args.chunks_exact(nf.max(1)).enumerate().take(k) {
+            self.phi[i][es..es + nf].copy_from_slice(a);
         }
 
         // Targets: one-step increments less the linear decomposition terms.
@@ -383,7 +459,7 @@ impl Predictor {
             let lin = self.linear(yp[PSI], w.u(t), w.u(t - 1));
             for l in 0..N_OUTPUTS {
                 let d = y[l] - yp[l] - lin[l];
-                self.tau[l * k + i] = d;
+                self.tau[l][i] = d;
                 st[l] = st[l].max(d.abs());
             }
         }
@@ -395,30 +471,29 @@ impl Predictor {
         for l in 0..N_OUTPUTS {
             let inv = 1.0 / st[l];
             for i in 0..k {
-                let tau = self.tau[l * k + i] * inv;
-                self.tau[l * k + i] = tau;
-                let z = tau.atanh();
-                self.z[l * k + i] = z;
-                zbar[l] += z;
+                self.tau[l][i] *= inv;
             }
-            zbar[l] /= k as f64;
-            for i in 0..k {
-                self.z[l * k + i] -= zbar[l];
+            let z = &mut self.z[l][..k];
+            z.copy_from_slice(&self.tau[l][..k]);
+            transcendental::atanh_slice(self.path, z);
+            zbar[l] = z.iter().sum::<f64>() / k as f64;
+            for x in z.iter_mut() {
+                *x -= zbar[l];
             }
         }
 
         // Centre the columns (unpenalised bias).
         self.mu.fill(0.0);
-        for i in 0..k {
-            for (m, x) in self.mu.iter_mut().zip(&self.phi[i * p..(i + 1) * p]) {
+        for row in &self.phi[..k] {
+            for (m, x) in self.mu[..p].iter_mut().zip(&row[..p]) {
                 *m += x;
             }
         }
-        for m in self.mu.iter_mut() {
+        for m in self.mu[..p].iter_mut() {
             *m /= k as f64;
         }
-        for i in 0..k {
-            for (x, m) in self.phi[i * p..(i + 1) * p].iter_mut().zip(&self.mu) {
+        for row in self.phi[..k].iter_mut() {
+            for (x, m) in row[..p].iter_mut().zip(&self.mu[..p]) {
                 *x -= m;
             }
         }
@@ -431,8 +506,26 @@ impl Predictor {
             TrainingMethod::DualRidge => {
                 self.solver.gram(&self.phi);
                 self.solver
-                    .dual_ridge(&self.phi, &self.z, lambda, &mut self.w_new)
+                    .dual_coefficients(&self.z, lambda, &mut self.alpha_new)
                     .map_err(singular)?;
+                let finite = self.alpha_new[..k]
+                    .iter()
+                    .all(|a| a.iter().all(|x| x.is_finite()));
+                if !(finite && c.iter().all(|x| x.is_finite())) {
+                    return Err(PredictorError::NonFinite);
+                }
+                // The centred rows become the model's; the old ones are overwritten by
+                // the next training.
+                std::mem::swap(&mut self.model.phi_c, &mut self.phi);
+                self.model.mu = self.mu;
+                self.model.alpha = self.alpha_new;
+                self.model.c = c;
+                self.model.dual = true;
+                self.model.sc = sc;
+                self.model.st = st;
+                self.model.trained = true;
+                self.refresh_cache();
+                return Ok(());
             }
             TrainingMethod::PrimalRidge => {
                 self.solver
@@ -459,13 +552,18 @@ impl Predictor {
 
         let mut bias = [0.0; N_OUTPUTS];
         for l in 0..N_OUTPUTS {
-            bias[l] = c[l] - dot(&self.mu, &self.w_new[l * p..(l + 1) * p]);
+            bias[l] = c[l] - dot(&self.mu[..p], &self.w_new[l][..p]);
         }
-        if !(self.w_new.iter().all(|x| x.is_finite()) && bias.iter().all(|x| x.is_finite())) {
+        let finite = self
+            .w_new
+            .iter()
+            .all(|wl| wl[..p].iter().all(|x| x.is_finite()));
+        if !(finite && bias.iter().all(|x| x.is_finite())) {
             return Err(PredictorError::NonFinite);
         }
         std::mem::swap(&mut self.model.w, &mut self.w_new);
         self.model.bias = bias;
+        self.model.dual = false;
         self.model.sc = sc;
         self.model.st = st;
         self.model.trained = true;
@@ -512,13 +610,37 @@ impl Predictor {
                 |r| if r == 0 { sc.ref_u } else { w.u(n - r) },
                 |q| w.y(n - q),
                 &mut row[..p],
+                true,
             );
-            let es = self.layout.enh_start();
-            for l in 0..N_OUTPUTS {
-                let wl = &self.model.w[l * p..(l + 1) * p];
-                cache.c[l] = self.model.bias[l] + dot(&row[N_INPUTS..es], &wl[N_INPUTS..es]);
-                cache.w_u0[l] = [wl[0], wl[1]];
-                cache.w_enh[l][..self.layout.n_f].copy_from_slice(&wl[es..p]);
+            let (es, nf) = (self.layout.enh_start(), self.layout.n_f);
+            let md = &self.model;
+            if md.dual {
+                // c_m + Σ_i α_im Φc_i·(φ − μ) with the candidate's features left out of
+                // φ (their −μ part stays): K dots of the padded length.
+                let (k, n) = (self.cfg.k, padded(p));
+                let mut d = [0.0; STRIDE];
+                for f in 0..p {
+                    let fixed = (N_INPUTS..es).contains(&f);
+                    d[f] = if fixed { row[f] } else { 0.0 } - md.mu[f];
+                }
+                let mut g = [0.0; MAX_K];
+                md.row_products(self.path, k, &d[..n], &mut g);
+                for l in 0..N_OUTPUTS {
+                    cache.c[l] = md.c[l] + md.combine(k, l, |i| g[i]);
+                    for j in 0..N_INPUTS {
+                        cache.w_u0[l][j] = md.combine(k, l, |i| md.phi_c[i][j]);
+                    }
+                    for j in 0..nf {
+                        cache.w_enh[l][j] = md.combine(k, l, |i| md.phi_c[i][es + j]);
+                    }
+                }
+            } else {
+                for l in 0..N_OUTPUTS {
+                    let wl = &md.w[l][..p];
+                    cache.c[l] = md.bias[l] + dot(&row[N_INPUTS..es], &wl[N_INPUTS..es]);
+                    cache.w_u0[l] = [wl[0], wl[1]];
+                    cache.w_enh[l][..nf].copy_from_slice(&wl[es..p]);
+                }
             }
             cache.net = true;
         }
@@ -546,13 +668,13 @@ impl Predictor {
             let uh = self.model.sc.u_hat(u_next);
             let nf = self.layout.n_f;
             let mut e = [0.0; MAX_NF];
-            self.enh.eval(uh, &mut e[..nf]);
+            self.enh.eval(uh, &mut e[..nf], true);
             for (l, yl) in y.iter_mut().enumerate() {
                 let o = c.c[l]
                     + c.w_u0[l][0] * uh[0]
                     + c.w_u0[l][1] * uh[1]
                     + dot(&c.w_enh[l][..nf], &e[..nf]);
-                *yl += self.model.st[l] * o.tanh();
+                *yl += self.model.st[l] * transcendental::tanh(o);
             }
         }
         y
@@ -594,10 +716,26 @@ impl Predictor {
                 |r| if r == 0 { u_next } else { lag.u[r - 1] },
                 |q| lag.y[q - 1],
                 &mut row[..p],
+                true,
             );
-            for (l, yl) in y.iter_mut().enumerate() {
-                let o = self.model.bias[l] + dot(&row[..p], &self.model.w[l * p..(l + 1) * p]);
-                *yl += self.model.st[l] * o.tanh();
+            let md = &self.model;
+            if md.dual {
+                let (k, n) = (self.cfg.k, padded(p));
+                let mut d = [0.0; STRIDE];
+                for f in 0..p {
+                    d[f] = row[f] - md.mu[f];
+                }
+                let mut g = [0.0; MAX_K];
+                md.row_products(self.path, k, &d[..n], &mut g);
+                for (l, yl) in y.iter_mut().enumerate() {
+                    let o = md.c[l] + md.combine(k, l, |i| g[i]);
+                    *yl += md.st[l] * transcendental::tanh(o);
+                }
+            } else {
+                for (l, yl) in y.iter_mut().enumerate() {
+                    let o = md.bias[l] + dot(&row[..p], &md.w[l][..p]);
+                    *yl += md.st[l] * transcendental::tanh(o);
+                }
             }
         }
         y

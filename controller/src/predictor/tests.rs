@@ -262,6 +262,10 @@ fn error_stays_bounded_over_a_long_run() {
     );
 }
 
+/// The dual ridge predicts in its dual form (`c + Σ α_i Φc_i·(φ − μ)`, weights never
+/// formed), the primal ridge from formed weights: the same estimator, so the predictions
+/// agree to 1e-9. Catches a dual-form cache that drops the candidate columns' `−μ` part,
+/// uses uncentred rows or the wrong output's coefficients.
 #[test]
 fn dual_and_primal_ridge_give_the_same_predictions() {
     let (a, pa, _, u) = run(
@@ -482,5 +486,45 @@ fn errors_are_reported() {
     assert_eq!(
         p.train(),
         Err(PredictorError::NotReady { have: 1, need: 20 })
+    );
+}
+
+/// The SIMD (AVX2 + FMA) and scalar kernel paths train the same network: two predictors
+/// fed the same 600 zigzag samples, one forced onto the scalar path, predict the same
+/// outputs after every training to 1e-9 (absolute, non-dimensional; the paths differ only
+/// in rounding, amplified by the ridge system's conditioning). Catches a vector kernel
+/// that drops a tail, mixes lanes or skips the padding rule. Skipped in effect (both
+/// predictors scalar) on a CPU without AVX2/FMA.
+#[test]
+fn scalar_and_simd_paths_predict_the_same() {
+    let cfg = cfg_with(TrainingMethod::DualRidge);
+    let mut fast = Predictor::new(cfg.clone(), Some(toy::decomposition())).unwrap();
+    let mut slow = Predictor::new(cfg, Some(toy::decomposition())).unwrap();
+    slow.set_path(Path::Scalar);
+    assert_eq!(slow.path(), Path::Scalar);
+    assert_eq!(fast.path(), Path::detect());
+    let mut s = toy::START;
+    let mut worst: f64 = 0.0;
+    for k in 0..600u32 {
+        let d = if (k / 40) % 2 == 0 { 0.3 } else { -0.3 };
+        let u = [d, 0.0];
+        s = toy::step(&s, u[0], u[1]);
+        fast.push(u, s).unwrap();
+        slow.push(u, s).unwrap();
+        if fast.is_ready() {
+            fast.train().unwrap();
+            slow.train().unwrap();
+            for cand in [[0.0, 0.0], [0.35, 0.01], [-0.35, -0.01]] {
+                let (a, b) = (fast.predict(cand), slow.predict(cand));
+                for l in 0..6 {
+                    worst = worst.max((a[l] - b[l]).abs());
+                }
+            }
+        }
+    }
+    assert!(worst < 1e-9, "largest difference {worst:e}");
+    println!(
+        "scalar vs {:?}: largest prediction difference {worst:e}",
+        fast.path()
     );
 }

@@ -1,0 +1,271 @@
+//! The dense kernels of a training step on fixed-stride storage, with an AVX2 + FMA path
+//! chosen at run time and the scalar path kept.
+//!
+//! Rows of the design matrix are stored with a fixed stride of [`STRIDE`] values (the
+//! largest feature count rounded up to 4), zero-padded past the configured `P`: a dot
+//! product may run over the padded length [`padded`]`(P)` in whole 4-lane vectors and
+//! still sums exactly the `P` real products (the padding is zero in every row).
+//!
+//! * [`Path::Scalar`]: four independent accumulators, separate multiply and add (what the
+//!   baseline x86-64 target gives; no FMA instruction exists there);
+//! * [`Path::Avx2Fma`]: 256-bit vectors, `vfmadd231pd`, selected by
+//!   `is_x86_feature_detected!("avx2")` and `("fma")` once, in [`Path::detect`].
+//!
+//! The two paths round differently (fused vs separate multiply-add, other summation
+//! order): they agree to a relative 1e-13 of the sum of |products| (the tests below).
+
+use super::config::MAX_FEATURES;
+
+/// Row stride of the fixed-size design matrix: [`MAX_FEATURES`] rounded up to 4.
+pub(crate) const STRIDE: usize = MAX_FEATURES.div_ceil(4) * 4;
+
+/// `p` rounded up to a whole number of 4-lane vectors (≤ [`STRIDE`]).
+pub(crate) const fn padded(p: usize) -> usize {
+    p.div_ceil(4) * 4
+}
+
+/// Which code path the kernels take.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Path {
+    /// Baseline x86-64 / any target: scalar multiply and add, four accumulators.
+    Scalar,
+    /// AVX2 vectors with fused multiply-adds (only constructed when the CPU has both).
+    #[cfg(target_arch = "x86_64")]
+    Avx2Fma,
+}
+
+impl Path {
+    /// The fastest path this CPU supports.
+    pub fn detect() -> Self {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
+            return Path::Avx2Fma;
+        }
+        Path::Scalar
+    }
+
+    /// Every path this CPU can run (the scalar one first).
+    pub fn available() -> Vec<Path> {
+        let mut v = vec![Path::Scalar];
+        if Path::detect() != Path::Scalar {
+            v.push(Path::detect());
+        }
+        v
+    }
+
+    /// A short name for reports (`scalar`, `avx2+fma`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Path::Scalar => "scalar",
+            #[cfg(target_arch = "x86_64")]
+            Path::Avx2Fma => "avx2+fma",
+        }
+    }
+}
+
+/// `a·b` over the common length, four scalar accumulators.
+#[inline(always)]
+pub(crate) fn dot_scalar(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut acc = [0.0f64; 4];
+    let mut ca = a.chunks_exact(4);
+    let mut cb = b.chunks_exact(4);
+    for (x, y) in (&mut ca).zip(&mut cb) {
+        acc[0] += x[0] * y[0];
+        acc[1] += x[1] * y[1];
+        acc[2] += x[2] * y[2];
+        acc[3] += x[3] * y[3];
+    }
+    let mut s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+    for (x, y) in ca.remainder().iter().zip(cb.remainder()) {
+        s += x * y;
+    }
+    s
+}
+
+#[cfg(target_arch = "x86_64")]
+mod avx2 {
+    use std::arch::x86_64::*;
+
+    /// Horizontal sum of a 4-lane vector.
+    #[target_feature(enable = "avx2,fma")]
+    fn hsum(v: __m256d) -> f64 {
+        let lo = _mm256_castpd256_pd128(v);
+        let hi = _mm256_extractf128_pd::<1>(v);
+        let s = _mm_add_pd(lo, hi);
+        let h = _mm_unpackhi_pd(s, s);
+        _mm_cvtsd_f64(_mm_add_sd(s, h))
+    }
+
+    /// `a·b`, `a.len() == b.len()` a multiple of 4 (checked by the caller).
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) fn dot4(a: &[f64], b: &[f64]) -> f64 {
+        let n = a.len().min(b.len()) / 4 * 4;
+        let (mut s0, mut s1) = (_mm256_setzero_pd(), _mm256_setzero_pd());
+        let mut i = 0;
+        while i + 8 <= n {
+            // SAFETY: i + 8 ≤ n ≤ len of both slices.
+            unsafe {
+                s0 = _mm256_fmadd_pd(
+                    _mm256_loadu_pd(a.as_ptr().add(i)),
+                    _mm256_loadu_pd(b.as_ptr().add(i)),
+                    s0,
+                );
+                s1 = _mm256_fmadd_pd(
+                    _mm256_loadu_pd(a.as_ptr().add(i + 4)),
+                    _mm256_loadu_pd(b.as_ptr().add(i + 4)),
+                    s1,
+                );
+            }
+            i += 8;
+        }
+        if i < n {
+            // SAFETY: i + 4 ≤ n.
+            unsafe {
+                s0 = _mm256_fmadd_pd(
+                    _mm256_loadu_pd(a.as_ptr().add(i)),
+                    _mm256_loadu_pd(b.as_ptr().add(i)),
+                    s0,
+                );
+            }
+        }
+        hsum(_mm256_add_pd(s0, s1))
+    }
+
+    /// `y += a·x` over the common length rounded down to 4.
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) fn axpy4(a: f64, x: &[f64], y: &mut [f64]) {
+        let n = x.len().min(y.len()) / 4 * 4;
+        let va = _mm256_set1_pd(a);
+        let mut i = 0;
+        while i < n {
+            // SAFETY: i + 4 ≤ n ≤ len of both slices.
+            unsafe {
+                let p = y.as_mut_ptr().add(i);
+                let v = _mm256_fmadd_pd(va, _mm256_loadu_pd(x.as_ptr().add(i)), _mm256_loadu_pd(p));
+                _mm256_storeu_pd(p, v);
+            }
+            i += 4;
+        }
+    }
+}
+
+/// `a·b` over the common length on `path`. On the AVX2 path the length must be a multiple
+/// of 4 (the padded rows are); any other length takes the scalar path.
+#[inline]
+pub(crate) fn dot(path: Path, a: &[f64], b: &[f64]) -> f64 {
+    match path {
+        #[cfg(target_arch = "x86_64")]
+        Path::Avx2Fma if a.len().min(b.len()).is_multiple_of(4) => {
+            // SAFETY: `Path::Avx2Fma` exists only after AVX2 and FMA were detected.
+            unsafe { avx2::dot4(a, b) }
+        }
+        _ => dot_scalar(a, b),
+    }
+}
+
+/// `y += a·x` over the common length on `path` (a multiple of 4 on the AVX2 path, as
+/// for [`dot`]).
+#[inline]
+pub(crate) fn axpy(path: Path, a: f64, x: &[f64], y: &mut [f64]) {
+    match path {
+        #[cfg(target_arch = "x86_64")]
+        Path::Avx2Fma if x.len().min(y.len()).is_multiple_of(4) => {
+            // SAFETY: as in `dot`.
+            unsafe { avx2::axpy4(a, x, y) }
+        }
+        _ => {
+            for (yi, xi) in y.iter_mut().zip(x) {
+                *yi += a * xi;
+            }
+        }
+    }
+}
+
+/// The Gram matrix `G = Φ Φᵀ` of the first `k` rows of `phi` (each `n` long, `n` a
+/// multiple of 4 on the AVX2 path): the lower triangle computed, mirrored.
+pub(crate) fn gram<const S: usize, const K: usize>(
+    path: Path,
+    phi: &[[f64; S]],
+    k: usize,
+    n: usize,
+    g: &mut [[f64; K]],
+) {
+    for j in 0..k {
+        for i in j..k {
+            let s = dot(path, &phi[i][..n], &phi[j][..n]);
+            g[i][j] = s;
+            g[j][i] = s;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::predictor::config::MAX_K;
+    use crate::predictor::rng::SplitMix64;
+
+    /// Both paths compute the same dot products, axpys and Gram matrix to a relative 1e-13
+    /// of the sum of |products| (they differ only in rounding): catches a vector loop that
+    /// skips its tail, mixes up lanes, or reads past the real length.
+    #[test]
+    fn scalar_and_simd_paths_agree() {
+        let mut rng = SplitMix64::new(17);
+        let paths = Path::available();
+        for n in [4usize, 8, 12, 20, 48, 84] {
+            let a: Vec<f64> = (0..n).map(|_| rng.uniform(-2.0, 2.0)).collect();
+            let b: Vec<f64> = (0..n).map(|_| rng.uniform(-2.0, 2.0)).collect();
+            let exact: f64 = a.iter().zip(&b).map(|(x, y)| x * y).sum();
+            let scale: f64 = a.iter().zip(&b).map(|(x, y)| (x * y).abs()).sum();
+            for &p in &paths {
+                let d = dot(p, &a, &b);
+                assert!(
+                    (d - exact).abs() <= 1e-13 * scale,
+                    "{p:?} n={n}: {d} vs {exact}"
+                );
+                let mut y = b.clone();
+                axpy(p, 0.7, &a, &mut y);
+                for i in 0..n {
+                    assert!((y[i] - (b[i] + 0.7 * a[i])).abs() <= 1e-15 * (1.0 + y[i].abs()));
+                }
+            }
+        }
+        let (k, n) = (15, 48);
+        let mut phi = vec![[0.0; STRIDE]; k];
+        for row in phi.iter_mut() {
+            for x in row[..47].iter_mut() {
+                *x = rng.uniform(-1.0, 1.0);
+            }
+        }
+        let mut g_ref = [[0.0; MAX_K]; MAX_K];
+        gram(Path::Scalar, &phi, k, n, &mut g_ref);
+        for &p in &paths {
+            let mut g = [[0.0; MAX_K]; MAX_K];
+            gram(p, &phi, k, n, &mut g);
+            for i in 0..k {
+                for j in 0..k {
+                    assert!(
+                        (g[i][j] - g_ref[i][j]).abs() <= 1e-13 * 47.0,
+                        "{p:?} {i},{j}"
+                    );
+                    assert_eq!(g[i][j], g[j][i]);
+                }
+                let direct: f64 = (0..47).map(|f| phi[i][f] * phi[i][f]).sum();
+                assert!((g[i][i] - direct).abs() < 1e-12);
+            }
+        }
+    }
+
+    /// The padding rule: a dot over the padded length equals the dot over the real length
+    /// when the padding is zero. Catches a stride or padding smaller than the features.
+    #[test]
+    fn padding_covers_every_feature_count() {
+        assert!(STRIDE >= MAX_FEATURES && STRIDE.is_multiple_of(4));
+        for p in 1..=MAX_FEATURES {
+            assert!(padded(p) >= p && padded(p) < p + 4 && padded(p) <= STRIDE);
+        }
+    }
+}
