@@ -7,7 +7,8 @@ use common::*;
 use std::time::Duration;
 
 /// Catches a monitor that cannot attach to a live run, or whose snapshot lacks the ship,
-/// the target, the misses by cause or the stage percentiles; one that is not listed by
+/// the target, the current, the misses by cause, the stage percentiles, the logger's
+/// live counts, the faults and alarms or the real-time settings; one that is not listed by
 /// discovery; and one that counts misses the run did not have (each cause's count over
 /// its collection must stay within the report's count for the whole run).
 #[test]
@@ -62,6 +63,21 @@ fn once_json_shows_a_live_run() {
         }
     }
     assert!(s["monitor"]["received"][0].as_u64().unwrap_or(0) > 0, "{s}");
+    // dp-disturbed's current, from the plant's run description.
+    assert!(
+        s["current"]["speed_u0"].as_f64().unwrap_or(0.0) > 0.0,
+        "{s}"
+    );
+    assert!(s["current"]["toward_deg"].as_f64().is_some(), "{s}");
+    // The logger's live counts: it has received states, and lost none it should have.
+    assert!(s["logger"]["received"][0].as_u64().unwrap_or(0) > 0, "{s}");
+    assert_eq!(s["logger"]["lost"].as_array().map(Vec::len), Some(4), "{s}");
+    // Faults and alarms, and the real-time settings as the processes reported them.
+    assert!(s["faults"].is_object(), "{s}");
+    assert!(s["alarms"].is_array(), "{s}");
+    for k in ["pinned", "fifo", "mlock", "busy_poll"] {
+        assert!(s["realtime"][k].is_object(), "realtime.{k}: {s}");
+    }
     let causes = ["core_overrun", "late_wakeup", "ipc", "controller_absent"];
     let sum: u64 = causes
         .iter()
@@ -146,12 +162,66 @@ fn tmux(sock: &str, args: &[&str]) -> std::process::Output {
         .expect("tmux (Debian package tmux; .ci/run installs it)")
 }
 
+/// The arguments of the runs the terminal test compares: 2000 periods at 200 Hz.
+fn tui_run_args<'a>(inst: &'a str, out: &'a std::path::Path) -> Vec<&'a str> {
+    vec![
+        "run",
+        "--instance",
+        inst,
+        "--rate-hz",
+        "200",
+        "--duration",
+        "10",
+        "--controller",
+        "pid",
+        "--out",
+        out.to_str().unwrap_or(""),
+    ]
+}
+
+/// Periods of a [`tui_run_args`] run.
+const TUI_PERIODS: u64 = 2000;
+
+/// Misses of a run (report.json, summed over the causes) and the samples its logger
+/// lost (summed over the topics).
+fn misses_and_losses_of(out: &std::path::Path) -> (u64, u64) {
+    let r: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join("report.json")).expect("report.json"),
+    )
+    .expect("report json");
+    let misses = ["core_overrun", "late_wakeup", "ipc", "controller_absent"]
+        .iter()
+        .map(|c| r["misses_by_cause"][c].as_u64().expect("cause count"))
+        .sum();
+    let lost = ["state", "command", "timing", "tick"]
+        .iter()
+        .map(|t| r["log"]["logger_lost"][t].as_u64().expect("logger_lost"))
+        .sum();
+    (misses, lost)
+}
+
 /// Catches a terminal UI that does not come up against a live run, does not show the
-/// ship, the target, the misses by cause and the stage percentiles, or does not quit on
-/// `q`: the monitor runs in a detached tmux session, the screen is read with
-/// `capture-pane`, `q` is sent with `send-keys`.
+/// ship, the target, the current, the misses by cause, the stage percentiles, the
+/// logger's losses and the real-time settings, or does not quit on `q` (the monitor
+/// runs in a detached tmux session, the screen is read with `capture-pane`, `q` is sent
+/// with `send-keys`, after the run has ended: the monitor watches the whole run); and a
+/// monitor that slows the loop or takes its samples: the run watched must not miss
+/// more than `max(2 × m, m + 2 % of its periods)`, `m` the misses of the same run
+/// without a monitor just before, and its logger must not lose more than the
+/// unwatched run's logger plus 1 % of the periods. A monitor in the loop's way (a
+/// blocking publisher, a lock the plant waits on, a subscriber that starves the
+/// logger's) misses most periods; the slack is for the shared machine, whose unwatched
+/// runs differ from one to the next by up to ~1 %. No timing is asserted.
 #[test]
 fn the_terminal_ui_shows_a_live_run_and_quits_on_q() {
+    let bare_inst = instance("monitor-bare");
+    let bare_out = out_dir("monitor-bare");
+    let bare = wait(
+        spawn(&tui_run_args(&bare_inst, &bare_out)),
+        Duration::from_secs(120),
+    );
+    assert_eq!(bare.status.code(), Some(0), "{}", text(&bare));
+    let (without, without_lost) = misses_and_losses_of(&bare_out);
     let inst = instance("monitor-tui");
     let out = out_dir("monitor-tui");
     let sock = format!("{inst}-tmux");
@@ -171,27 +241,18 @@ fn the_terminal_ui_shows_a_live_run_and_quits_on_q() {
         ],
     );
     assert!(o.status.success(), "{}", text(&o));
-    let run = spawn(&[
-        "run",
-        "--instance",
-        &inst,
-        "--rate-hz",
-        "200",
-        "--duration",
-        "10",
-        "--controller",
-        "pid",
-        "--out",
-        out.to_str().unwrap_or(""),
-    ]);
+    let run = spawn(&tui_run_args(&inst, &out));
     let want = [
         "[live]",
         "ship",
         "target",
+        "U0) toward",
         "late_wakeup",
         "core_overrun",
         "core ",
         "p99",
+        "logger lost: state ",
+        "real time: pinned",
     ];
     let start = std::time::Instant::now();
     let mut screen = String::new();
@@ -204,6 +265,8 @@ fn the_terminal_ui_shows_a_live_run_and_quits_on_q() {
         std::thread::sleep(Duration::from_millis(200));
     }
     let shown = want.iter().all(|w| screen.contains(w));
+    // The monitor stays attached until the run is over, then `q`.
+    let report = wait(run, Duration::from_secs(120));
     let _ = tmux(&sock, &["send-keys", "-t", "m", "q"]);
     let start = std::time::Instant::now();
     let mut quit = false;
@@ -217,8 +280,24 @@ fn the_terminal_ui_shows_a_live_run_and_quits_on_q() {
     if !quit {
         let _ = tmux(&sock, &["kill-server"]);
     }
-    let report = wait(run, Duration::from_secs(120));
     assert!(shown, "the screen lacks one of {want:?}:\n{screen}");
     assert!(quit, "q did not end the monitor:\n{screen}");
     assert_eq!(report.status.code(), Some(0), "{}", text(&report));
+    let (with, with_lost) = misses_and_losses_of(&out);
+    let limit = (2 * without).max(without + TUI_PERIODS / 50);
+    assert!(
+        with <= limit,
+        "the watched run missed {with} of {TUI_PERIODS} periods, the unwatched {without} \
+         (limit {limit})"
+    );
+    let lost_limit = without_lost + TUI_PERIODS / 100;
+    assert!(
+        with_lost <= lost_limit,
+        "the watched run's logger lost {with_lost} samples, the unwatched's {without_lost} \
+         (limit {lost_limit})"
+    );
+    eprintln!(
+        "monitor comparison: misses {with} watched, {without} unwatched (limit {limit}); \
+         logger lost {with_lost} watched, {without_lost} unwatched, of {TUI_PERIODS} periods"
+    );
 }

@@ -229,7 +229,8 @@ impl std::fmt::Display for InstanceUser {
 }
 
 /// The live processes using `instance`: every node that is alive and attached to one
-/// of its services (the four topics, their events, the run descriptions), each once.
+/// of its services (the four topics, their events, the run descriptions, the logger's
+/// status), each once.
 /// Nodes of dead processes do not count (iceoryx2 cleans their resources up when the
 /// services are next opened). Only reads iceoryx2's service and node records: it
 /// creates no node, service or port, so it cannot disturb the run it finds.
@@ -244,6 +245,7 @@ pub fn instance_users(instance: &str) -> Result<Vec<InstanceUser>, IpcError> {
         (Topic::CommandEvent, MessagingPattern::Event),
         (Topic::SourceDescription, MessagingPattern::Blackboard),
         (Topic::ControllerDescription, MessagingPattern::Blackboard),
+        (Topic::LoggerStatus, MessagingPattern::Blackboard),
     ];
     set_log_level(LogLevel::Error);
     let mut users: Vec<InstanceUser> = Vec::new();

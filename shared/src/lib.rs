@@ -23,6 +23,7 @@ pub mod describe;
 pub mod fingerprint;
 pub mod heartbeat;
 pub mod ipc;
+pub mod logstatus;
 pub mod rt;
 pub mod sample;
 pub mod scenario;

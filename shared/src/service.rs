@@ -25,6 +25,8 @@ pub enum Topic {
     SourceDescription,
     /// Blackboard with the controller's run description ([`crate::describe`]).
     ControllerDescription,
+    /// Blackboard with the logger's live counts ([`crate::logstatus`]).
+    LoggerStatus,
 }
 
 impl Topic {
@@ -38,6 +40,7 @@ impl Topic {
             Topic::CommandEvent => "command/event",
             Topic::SourceDescription => "describe/source",
             Topic::ControllerDescription => "describe/controller",
+            Topic::LoggerStatus => "logger/status",
         }
     }
 }

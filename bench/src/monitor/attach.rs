@@ -18,9 +18,9 @@ use std::time::{Duration, Instant};
 use iceoryx2::prelude::*;
 
 use super::model::Model;
-use shared::describe;
 use shared::ipc::{self, IpcError, IpcNode, Sub, Svc};
 use shared::service::Topic;
+use shared::{describe, logstatus};
 use shared::{CommandSample, StateSample, TickSample, TimingSample};
 
 /// Node name of every monitor (skipped when telling whether a run is alive).
@@ -33,6 +33,8 @@ pub const QUIET: Duration = Duration::from_secs(2);
 pub const FINAL_GRACE: Duration = Duration::from_millis(300);
 /// How often the run descriptions are read while attached.
 pub const DESCRIBE_EVERY: Duration = Duration::from_secs(1);
+/// How often the logger's live counts are read while attached.
+pub const STATUS_EVERY: Duration = Duration::from_millis(250);
 
 /// Monitor failures.
 #[derive(Debug, thiserror::Error)]
@@ -117,6 +119,7 @@ struct Ports {
     last_state: Instant,
     final_at: Option<Instant>,
     last_described: Option<Instant>,
+    last_status: Option<Instant>,
     // Dropped last: the ports belong to it.
     node: IpcNode,
 }
@@ -169,13 +172,14 @@ impl Monitor {
             last_state: Instant::now(),
             final_at: None,
             last_described: None,
+            last_status: None,
             node,
         });
         Ok(())
     }
 
     /// Attaches if a run is alive, drains every subscriber into `model`, reads the run
-    /// descriptions now and then, and detaches when the run is over (module doc).
+    /// descriptions and the logger's live counts now and then, and detaches when the run is over (module doc).
     pub fn poll(&mut self, model: &mut Model) -> Result<Status, MonitorError> {
         if self.ports.is_none() {
             if !run_alive(&self.instance)? {
@@ -242,6 +246,12 @@ impl Monitor {
                 if let Ok(Some(d)) = describe::read(&p.node, &self.instance, topic) {
                     model.describe(&d);
                 }
+            }
+        }
+        if p.last_status.is_none_or(|t| t.elapsed() >= STATUS_EVERY) {
+            p.last_status = Some(Instant::now());
+            if let Ok(Some(s)) = logstatus::read(&p.node, &self.instance) {
+                model.logger_status(&s);
             }
         }
         let ended = p.final_at.is_some_and(|t| t.elapsed() >= FINAL_GRACE);

@@ -8,20 +8,24 @@
 //!   ship lengths L).
 //! * **Misses by cause**: each tick is checked as the report checks it
 //!   (`0 < cmd_recv ≤ deadline`, [`crate::analysis::misses::in_time`]); a missed tick's
-//!   cause comes from [`crate::analysis::misses::attribute`] over its timeline (the
-//!   command and timing of the same `seq`), skipped periods are `late_wakeup`, as in the
-//!   report. Totals for the whole run and for the last [`WINDOW_S`] seconds (by the
+//!   cause is the report's own ([`crate::analysis::misses::count`] over the tick and the
+//!   last [`JOIN_KEPT`] commands and timings), skipped periods are `late_wakeup`, as in
+//!   the report. Totals for the whole run and for the last [`WINDOW_S`] seconds (by the
 //!   ticks' wake-up times). A tick is attributed once its command's timing has arrived,
-//!   or after [`TICK_LAG`] later ticks (the timing of a step may come after its tick).
-//!   One approximation: a tick no command answered counts as `controller_absent` unless
-//!   a command published after its state (or a later command) has been seen, a shorter
-//!   form of the report's rule.
+//!   or after [`TICK_LAG`] later ticks (the timing of a step, or the next command that
+//!   tells a busy controller from an absent one, may come after the tick).
 //! * **Latencies**: the report's eight stages ([`LATENCY_NAMES`], the same values), HDR
 //!   histograms for the whole run and per second; the window merges the last
 //!   [`WINDOW_S`] seconds.
 //! * **Faults and alarms**: states not valid, degraded, stale or in safe mode, ticks that
 //!   applied the safe command, controller rejections by code, and the transitions of
 //!   these as events (the last [`EVENTS_KEPT`]).
+//! * **Current**: the scenario's current in force at the latest state (speed and the
+//!   direction it flows toward). The controller estimates the current on-line but
+//!   publishes no estimate (no sample field carries it), so the monitor shows the
+//!   scenario's, what the plant applies.
+//! * **Logger**: the logger's live counts per topic ([`shared::logstatus`]), read by
+//!   the attachment about every [`super::attach::STATUS_EVERY`].
 //! * **Losses**: samples this monitor lost (gaps in `seq` of the plant's topics, state
 //!   and tick: its subscriber buffer overflowed), and commands missing between those
 //!   seen (controller skips or losses), as the logger counts them.
@@ -35,13 +39,14 @@ use hdrhistogram::Histogram;
 use serde::Serialize;
 
 use crate::analysis::latency::{new_hist, LATENCY_NAMES};
-use crate::analysis::misses::{attribute, in_time, Budgets, Presence, StateLeg, Timeline};
-use crate::analysis::{Cause, LatencyStats};
+use crate::analysis::misses::{count, in_time, Budgets};
+use crate::analysis::{Cause, Join, LatencyStats};
 use crate::recorder::logger::SeqTracker;
 use crate::recorder::RealtimeSettings;
 use shared::describe::{Role, RunDescription};
+use shared::logstatus::LoggerStatus;
 use shared::sample::{outcome, rejection, state_flags, Mode};
-use shared::{CommandSample, Scenario, StateSample, TickSample, TimingSample, VesselConfig};
+use shared::{CommandSample, Scenario, StateSample, TickSample, TimingSample, Units, VesselConfig};
 
 /// Positions kept in the trail.
 pub const TRAIL_LEN: usize = 4000;
@@ -52,7 +57,7 @@ pub const EVENTS_KEPT: usize = 50;
 /// Later ticks after which a tick is attributed without its timing.
 pub const TICK_LAG: usize = 16;
 /// Commands and timings kept for joining with their ticks.
-const JOIN_KEPT: usize = 256;
+pub const JOIN_KEPT: usize = 256;
 const NS: u64 = 1_000_000_000;
 
 /// The four causes in JSON order.
@@ -81,6 +86,21 @@ pub struct TargetView {
     pub y_m: f64,
     /// Fixed heading (deg); `None` under weathervane (the controller chooses it).
     pub heading_deg: Option<f64>,
+}
+
+/// The water's current in force, as the scenario sets it (what the plant applies). The
+/// controller's own estimate is not published on any
+/// topic, so the monitor shows the scenario's.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct CurrentView {
+    /// Speed over ground (m/s).
+    pub speed_mps: f64,
+    /// Speed as a fraction of the vessel's service speed U0.
+    pub speed_u0: f64,
+    /// Direction the water flows toward (deg; 0 = +x north, 90 = +y east).
+    pub toward_deg: f64,
+    /// Where the figure comes from: `scenario`.
+    pub source: &'static str,
 }
 
 /// One fault or alarm transition.
@@ -193,6 +213,8 @@ pub struct Snapshot {
     pub distance_m: Option<f64>,
     /// The station to keep (from the run description).
     pub target: Option<TargetView>,
+    /// The current in force at the latest state (from the run description's scenario).
+    pub current: Option<CurrentView>,
     /// Ship length (m) the target was converted with.
     pub ship_length_m: f64,
     /// Positions in the trail.
@@ -217,6 +239,9 @@ pub struct Snapshot {
     pub events: Vec<FaultEvent>,
     /// The monitor's own losses.
     pub monitor: Losses,
+    /// The logger's live counts (received and lost per topic), `None` while no logger
+    /// publishes them.
+    pub logger: Option<LoggerStatus>,
     /// Real-time settings of plant and controller (from their run descriptions).
     pub realtime: Option<RealtimeSettings>,
 }
@@ -252,6 +277,9 @@ pub struct Model {
     seq: [SeqTracker; 4],
     losses: Losses,
     target: Option<TargetView>,
+    scenario: Option<Scenario>,
+    units: Units,
+    logger: Option<LoggerStatus>,
     length_m: f64,
     source_rt: Option<shared::rt::RtReport>,
     controller_rt: Option<shared::rt::RtReport>,
@@ -286,6 +314,9 @@ impl Model {
             seq: [SeqTracker::default(); 4],
             losses: Losses::default(),
             target: None,
+            scenario: None,
+            units: VesselConfig::mariner().units(),
+            logger: None,
             length_m: VesselConfig::mariner().vessel.length_m,
             source_rt: None,
             controller_rt: None,
@@ -300,6 +331,8 @@ impl Model {
         let mut fresh = Self::new(&self.instance);
         fresh.runs_seen = self.runs_seen;
         fresh.target = self.target;
+        fresh.scenario = self.scenario.take();
+        fresh.units = self.units;
         fresh.length_m = self.length_m;
         fresh.period_ns = self.period_ns;
         fresh.source_rt = self.source_rt.take();
@@ -319,6 +352,7 @@ impl Model {
             Role::Plant | Role::Bridge => {
                 if let Ok(v) = VesselConfig::from_toml_str(&d.vessel_toml, "vessel_toml") {
                     self.length_m = v.vessel.length_m;
+                    self.units = v.units();
                 }
                 if let Ok(sc) = Scenario::from_toml_str(&d.scenario_toml, "scenario_toml") {
                     let t = sc.target;
@@ -327,12 +361,31 @@ impl Model {
                         y_m: t.y * self.length_m,
                         heading_deg: (!t.is_weathervane()).then_some(t.psi_deg),
                     });
+                    self.scenario = Some(sc);
                 }
                 self.source_rt = Some(d.realtime.clone());
                 self.period_ns = d.pacing.as_ref().map(|p| p.period_ns);
             }
             Role::Controller => self.controller_rt = Some(d.realtime.clone()),
         }
+    }
+
+    /// The logger's live counts ([`shared::logstatus`]).
+    pub fn logger_status(&mut self, s: &LoggerStatus) {
+        self.logger = Some(*s);
+    }
+
+    /// The current in force at the latest state (at the start before any state).
+    fn current(&self) -> Option<CurrentView> {
+        let sc = self.scenario.as_ref()?;
+        let t = self.state.map_or(0.0, |s| self.units.time_to_nd(s.t_sim));
+        let (speed, toward) = sc.current_at(t);
+        Some(CurrentView {
+            speed_mps: self.units.speed_to_si(speed),
+            speed_u0: speed,
+            toward_deg: toward,
+            source: "scenario",
+        })
     }
 
     fn event(&mut self, tick: u64, what: String) {
@@ -584,8 +637,7 @@ impl Model {
             self.periods.in_time += 1;
         } else {
             self.periods.missed_ticks += 1;
-            let tl = self.timeline(t);
-            let (cause, _, _) = attribute(&tl, &self.budgets);
+            let cause = self.cause_of(t);
             self.miss(t.wake_ns, cause, 1);
         }
         self.next_period = Some(period + 1);
@@ -600,70 +652,18 @@ impl Model {
         }
     }
 
-    /// The timeline of a missed tick, as the report builds it from the joined records.
-    fn timeline(&self, t: &TickSample) -> Timeline {
-        let offset = t.deadline_ns.saturating_sub(if t.due_ns != 0 {
-            t.due_ns
-        } else {
-            t.state_pub_ns
-        });
-        let core_budget = self.budgets.ns(offset).core;
-        let cmd = self
-            .commands
+    /// The cause of missed tick `t`: the report's own attribution
+    /// ([`crate::analysis::misses::count`]) over the commands and timings kept.
+    fn cause_of(&self, t: &TickSample) -> Cause {
+        let commands: Vec<&CommandSample> = self.commands.iter().collect();
+        let timings: Vec<&TimingSample> = self.timings.iter().collect();
+        let j = Join::new(&commands, &timings, &[t]);
+        // Untimed (each tick its own period): only the tick's own miss is listed.
+        let m = count(&[t], &j, &self.budgets, false, 0);
+        m.list
             .iter()
-            .rev()
-            .find(|c| c.seq == t.seq && c.t_state_pub_ns == t.state_pub_ns)
-            .or_else(|| self.command_of(t.seq));
-        let timing = self.timing_of(t.seq);
-        let prev = self.commands.iter().rev().find(|c| c.seq < t.seq);
-        let overran = |seq: u64| {
-            self.timing_of(seq)
-                .is_some_and(|x| x.core_cpu_ns > core_budget)
-        };
-        let state = cmd.filter(|c| c.t_state_recv_ns != 0).map(|c| {
-            let wait_start = timing
-                .map(|x| x.wait_start_ns)
-                .filter(|&w| w != 0)
-                .or_else(|| prev.map(|p| p.t_cmd_pub_ns).filter(|&w| w != 0));
-            let waiting = wait_start.is_some_and(|w| w <= t.state_pub_ns);
-            StateLeg {
-                delay: c.t_state_recv_ns.saturating_sub(t.state_pub_ns),
-                waiting,
-                busy_overrun: !waiting && prev.is_some_and(|p| overran(p.seq)),
-            }
-        });
-        let published = cmd.is_some() || t.cmd_recv_ns != 0;
-        let presence = if published {
-            Presence::Running {
-                busy_overrun: false,
-            }
-        } else if let Some(p) = prev.filter(|p| p.t_cmd_pub_ns > t.state_pub_ns) {
-            Presence::Running {
-                busy_overrun: overran(p.seq),
-            }
-        } else if self.commands.iter().any(|c| c.seq > t.seq) {
-            Presence::Running {
-                busy_overrun: false,
-            }
-        } else {
-            Presence::Absent
-        };
-        Timeline {
-            deadline: t.deadline_ns,
-            offset,
-            plant_wake: (t.due_ns != 0).then(|| t.state_pub_ns.saturating_sub(t.due_ns)),
-            state,
-            core: timing.map(|x| (x.core_cpu_ns, x.core_ns)),
-            cmd_pub: cmd.map(|c| c.t_cmd_pub_ns).filter(|&p| p != 0),
-            cmd_recv: t.cmd_recv_ns,
-            wait_end: if t.wait_end_ns != 0 {
-                t.wait_end_ns
-            } else {
-                t.cmd_recv_ns
-            },
-            published,
-            presence,
-        }
+            .find(|x| x.seq == Some(t.seq))
+            .map_or(Cause::LateWakeup, |x| x.cause)
     }
 
     /// The window's latency histograms merged, one per stage.
@@ -716,6 +716,7 @@ impl Model {
                 .zip(self.target)
                 .map(|(p, t)| (p[0] - t.x_m).hypot(p[1] - t.y_m)),
             target: self.target,
+            current: self.current(),
             ship_length_m: self.length_m,
             trail_len: self.trail.len(),
             periods: self.periods,
@@ -728,6 +729,7 @@ impl Model {
             alarms: self.alarms.clone(),
             events: self.events.iter().cloned().collect(),
             monitor: self.losses,
+            logger: self.logger,
             realtime,
         }
     }
@@ -981,5 +983,43 @@ mod tests {
             what,
             ["stale on", "safe_mode on", "stale off", "safe_mode off"]
         );
+    }
+
+    /// Catches a current taken from the wrong time or in the wrong units: a scenario
+    /// whose current changes at t = 10 L/U0 shows the first current before and the new
+    /// one after, in m/s with the vessel's units.
+    #[test]
+    fn the_current_follows_the_scenario_in_force() {
+        let mut sc = Scenario::builtin("dp-calm").expect("built-in");
+        sc.current = shared::scenario::Current {
+            speed: 0.2,
+            direction_deg: 90.0,
+        };
+        sc.current_change = vec![shared::scenario::CurrentChange {
+            t: 10.0,
+            speed: 0.5,
+            direction_deg: 200.0,
+        }];
+        let mut d = RunDescription::new(Role::Plant, "cur");
+        d.scenario_toml = sc.to_toml_string();
+        let mut m = Model::new("cur");
+        m.describe(&d);
+        let u = VesselConfig::mariner().units();
+        let c = m.snapshot().current.expect("current from the description");
+        assert_eq!((c.speed_u0, c.toward_deg), (0.2, 90.0));
+        assert!((c.speed_mps - u.speed_to_si(0.2)).abs() < 1e-12);
+        let mut s = StateSample {
+            seq: 1,
+            t_sim: u.time_to_si(10.5),
+            flags: state_flags::VALID,
+            ..StateSample::default()
+        };
+        m.state(&s);
+        let c = m.snapshot().current.expect("current");
+        assert_eq!((c.speed_u0, c.toward_deg), (0.5, 200.0));
+        s.seq = 2;
+        s.t_sim = u.time_to_si(9.0);
+        m.state(&s);
+        assert_eq!(m.snapshot().current.map(|c| c.speed_u0), Some(0.2));
     }
 }

@@ -3,10 +3,11 @@
 //!
 //! Layout: a title line (instance, tick, simulated time, mode, run state); left, the plan
 //! view (north up, east right: the scenario's x axis up, y to the right) with the trail,
-//! the ship as an arrow along its heading, the target as a cross with its heading line;
+//! the ship as an arrow along its heading, the target as a cross with its heading line,
+//! the scenario's current as an arrow in the top-left corner;
 //! right, the ship's figures, the misses by cause (last 10 s and the run), the stage
 //! percentiles (last 10 s: p50, p99, max; the run: p99, max; µs), faults and alarms,
-//! and the monitor's own losses with the run's real-time settings.
+//! the monitor's own losses, the logger's live losses and the run's real-time settings.
 
 use ratatui::layout::{Constraint, Direction, Layout, Rect};
 use ratatui::style::{Color, Modifier, Style};
@@ -85,6 +86,13 @@ pub fn text_lines(s: &Snapshot) -> Vec<String> {
             ))
     ));
     out.push(format!(
+        "current (scenario): {}",
+        s.current.map_or("-".into(), |c| format!(
+            "{:.2} m/s ({:.3} U0) toward {:.0}°",
+            c.speed_mps, c.speed_u0, c.toward_deg
+        ))
+    ));
+    out.push(format!(
         "misses: {} of {} periods ({} skipped, {} unknown)",
         s.deadline_misses, s.periods.scheduled, s.periods.skipped, s.periods.unknown
     ));
@@ -146,6 +154,18 @@ pub fn text_lines(s: &Snapshot) -> Vec<String> {
         "monitor lost: state {}, tick {}; commands missing {}",
         s.monitor.state, s.monitor.tick, s.monitor.command_gaps
     ));
+    out.push(match &s.logger {
+        Some(l) => format!(
+            "logger lost: state {}, command {}, timing {}, tick {} (of {} received); receive errors {}",
+            l.lost[0],
+            l.lost[1],
+            l.lost[2],
+            l.lost[3],
+            l.received.iter().sum::<u64>(),
+            l.receive_errors
+        ),
+        None => "logger lost: - (no logger publishing)".into(),
+    });
     if let Some(rt) = &s.realtime {
         out.push(format!(
             "real time: pinned {}; SCHED_FIFO {}; mlockall {}; busy-poll {}",
@@ -178,6 +198,36 @@ fn bounds(s: &Snapshot, trail: &[[f64; 2]]) -> ([f64; 2], [f64; 2]) {
     let (cx, cy) = ((xmin + xmax) / 2.0, (ymin + ymax) / 2.0);
     // East (y) is horizontal, north (x) vertical.
     ([cy - half, cy + half], [cx - half, cx + half])
+}
+
+/// An arrow from `from` (east, north) of length `len` along bearing `a` (rad, 0 =
+/// north, clockwise), with its head.
+fn arrow(
+    ctx: &mut ratatui::widgets::canvas::Context<'_>,
+    from: (f64, f64),
+    a: f64,
+    len: f64,
+    color: Color,
+) {
+    let (e, n) = from;
+    let tip = (e + len * a.sin(), n + len * a.cos());
+    ctx.draw(&Line {
+        x1: e,
+        y1: n,
+        x2: tip.0,
+        y2: tip.1,
+        color,
+    });
+    for side in [-1.0, 1.0] {
+        let b = a + side * 2.6;
+        ctx.draw(&Line {
+            x1: tip.0,
+            y1: tip.1,
+            x2: tip.0 + len * 0.27 * b.sin(),
+            y2: tip.1 + len * 0.27 * b.cos(),
+            color,
+        });
+    }
 }
 
 fn plan_view(f: &mut Frame, area: Rect, s: &Snapshot, trail: &[[f64; 2]]) {
@@ -219,28 +269,18 @@ fn plan_view(f: &mut Frame, area: Rect, s: &Snapshot, trail: &[[f64; 2]]) {
                 }
                 ctx.print(t.y_m + scale * 0.4, t.x_m - scale * 0.4, "target");
             }
+            if let Some(c) = s.current.filter(|c| c.speed_u0 > 0.0) {
+                // A fixed-length arrow in the top-left corner, along the flow.
+                let a = c.toward_deg.to_radians();
+                let (e0, n0) = (east[0] + scale * 1.5, north[1] - scale * 1.5);
+                arrow(ctx, (e0, n0), a, scale, Color::Cyan);
+                ctx.print(e0 - scale * 1.2, n0 - scale * 1.4, "current");
+            }
             if let (Some(p), Some(h)) = (s.position, s.heading_deg) {
                 let h = h.to_radians();
                 let (e, n) = (p[1], p[0]);
-                let (le, ln) = (scale * h.sin(), scale * h.cos());
-                ctx.draw(&Line {
-                    x1: e - le * 0.5,
-                    y1: n - ln * 0.5,
-                    x2: e + le,
-                    y2: n + ln,
-                    color: Color::Yellow,
-                });
-                // Arrow head.
-                for side in [-1.0, 1.0] {
-                    let a = h + side * 2.6;
-                    ctx.draw(&Line {
-                        x1: e + le,
-                        y1: n + ln,
-                        x2: e + le + scale * 0.4 * a.sin(),
-                        y2: n + ln + scale * 0.4 * a.cos(),
-                        color: Color::Yellow,
-                    });
-                }
+                let back = (e - scale * 0.5 * h.sin(), n - scale * 0.5 * h.cos());
+                arrow(ctx, back, h, scale * 1.5, Color::Yellow);
                 ctx.print(e + scale * 0.4, n + scale * 0.4, "ship");
             }
         });
@@ -391,5 +431,40 @@ mod tests {
         let plan = plan_part(&rows, 120);
         assert!(plan.contains("ship"), "{plan}");
         assert!(!plan.contains("target"), "{plan}");
+    }
+
+    /// Catches a plan view without the current's arrow, or a figures panel without the
+    /// current or the logger's live losses: the recorded run's scenario has a current
+    /// (1 U0 toward 180°), and a logger status with losses is shown per topic.
+    #[test]
+    fn the_current_and_the_logger_losses_are_shown() {
+        let mut m = recorded();
+        m.logger_status(&shared::logstatus::LoggerStatus {
+            pid: 1,
+            received: [400, 399, 399, 398],
+            lost: [3, 0, 1, 2],
+            ..Default::default()
+        });
+        let rows = screen(&m, Link::Attached, 160, 45);
+        let plan = plan_part(&rows, 160);
+        assert!(plan.contains("current"), "{plan}");
+        let all = rows.join("\n");
+        assert!(all.contains("toward 180°"), "{all}");
+        assert!(
+            all.contains("logger lost: state 3, command 0, timing 1, tick 2 (of 1596 received)"),
+            "{all}"
+        );
+        let mut calm = Model::new("calm");
+        calm.state(&shared::StateSample {
+            seq: 1,
+            flags: shared::sample::state_flags::VALID,
+            ..Default::default()
+        });
+        let rows = screen(&calm, Link::Attached, 160, 45);
+        assert!(
+            !plan_part(&rows, 160).contains("current"),
+            "no scenario, no arrow"
+        );
+        assert!(rows.join("\n").contains("no logger publishing"));
     }
 }

@@ -17,6 +17,10 @@
 //! [`state_flags::FINAL`], or after [`LoggerConfig::max_duration`]; then it writes the
 //! `End` trailer.
 //!
+//! Live counts: after each poll that received samples, the logger publishes what it
+//! received and lost per topic on the instance's logger status blackboard
+//! ([`shared::logstatus`]), for `bench monitor`.
+//!
 //! Run descriptions: a side thread of the logger reads the state source's and the
 //! controller's description blackboards every [`DESCRIBE_POLL`] (opening a service takes
 //! file-system work that must not stall the draining of the subscribers) and hands each
@@ -31,6 +35,7 @@ use std::time::{Duration, Instant};
 
 use shared::describe::{self, RunDescription};
 use shared::ipc::{self, Sub, MAX_BUFFER};
+use shared::logstatus::{LoggerStatus, StatusWriter};
 use shared::sample::state_flags;
 use shared::service::Topic;
 use shared::{CommandSample, StateSample, TickSample, TimingSample};
@@ -240,7 +245,9 @@ pub struct Logger {
     writer: LogWriter<std::fs::File>,
     seq: [SeqTracker; 4],
     samples: [u64; 4],
+    lost: [u64; 4],
     receive_errors: u64,
+    status: Option<StatusWriter>,
     final_state: Option<(u64, Instant)>,
     described: std::sync::mpsc::Receiver<RunDescription>,
     describe_stop: std::sync::Arc<AtomicBool>,
@@ -279,6 +286,18 @@ impl Logger {
             })?;
         }
         let writer = LogWriter::create(&cfg.out, &cfg.header)?;
+        let initial = LoggerStatus {
+            pid: std::process::id(),
+            ..LoggerStatus::default()
+        };
+        // The live counts are for watchers only: without them the log is still whole.
+        let status = match StatusWriter::create(&node, inst, initial) {
+            Ok(w) => Some(w),
+            Err(e) => {
+                shared::errln!("warning: logger: live counts not published: {e}");
+                None
+            }
+        };
         let (tx, described) = std::sync::mpsc::channel();
         let describe_stop = std::sync::Arc::new(AtomicBool::new(false));
         let describe_thread = {
@@ -300,7 +319,9 @@ impl Logger {
             writer,
             seq: [SeqTracker::default(); 4],
             samples: [0; 4],
+            lost: [0; 4],
             receive_errors: 0,
+            status,
             final_state: None,
             described,
             describe_stop,
@@ -335,6 +356,7 @@ impl Logger {
         let i = topic as usize;
         if let Some((from, to)) = self.seq[i].observe(seq) {
             self.writer.write(&Record::SeqGap { topic, from, to })?;
+            self.lost[i] += to - from + 1;
         }
         self.samples[i] += 1;
         self.writer.write(&rec)?;
@@ -409,7 +431,27 @@ impl Logger {
         }
         self.poll_descriptions()?;
         self.writer.flush_if_due()?;
+        if n > 0 {
+            self.publish_status();
+        }
         Ok(n)
+    }
+
+    /// The counts so far, as published for watchers ([`shared::logstatus`]).
+    pub fn status(&self) -> LoggerStatus {
+        LoggerStatus {
+            pid: std::process::id(),
+            reserved: 0,
+            received: self.samples,
+            lost: self.lost,
+            receive_errors: self.receive_errors,
+        }
+    }
+
+    fn publish_status(&self) {
+        if let Some(w) = &self.status {
+            w.update(&self.status());
+        }
     }
 
     /// Polls until stopped (see the module doc), then closes the log.
@@ -456,6 +498,8 @@ impl Logger {
                     topic: LogTopic::Tick,
                     count: missing,
                 })?;
+                self.lost[LogTopic::Tick as usize] += missing;
+                self.publish_status();
             }
         }
         let (end, _) = self.writer.finish()?;
@@ -496,8 +540,8 @@ mod tests {
         assert_eq!(t.observe(3), None);
     }
 
-    /// Catches lost samples going unrecorded (a seq gap must become a `SeqGap`), a
-    /// topic not logged, the final state not stopping the logger, and a published run
+    /// Catches lost samples going unrecorded (a seq gap must become a `SeqGap`, and show
+    /// in the live counts a monitor reads), a topic not logged, the final state not stopping the logger, and a published run
     /// description not reaching the log's header (or being written more than once).
     #[test]
     fn logs_every_topic_and_records_a_skipped_seq_as_a_gap() {
@@ -534,6 +578,20 @@ mod tests {
         let _describer = describe::publish(&node, &plant).unwrap();
         // Seq 2 of the state topic is skipped; seq 4 is final.
         for k in 0..5u64 {
+            if k == 4 {
+                // Before the final state: the live counts show the gap.
+                let t = Instant::now();
+                let status = loop {
+                    let s = shared::logstatus::read(&node, &inst).unwrap();
+                    if s.is_some_and(|s| s.received[3] == 4) || t.elapsed().as_secs() > 10 {
+                        break s;
+                    }
+                    std::thread::sleep(Duration::from_millis(5));
+                };
+                let status = status.expect("the logger publishes its counts");
+                assert_eq!(status.received, [3, 4, 4, 4]);
+                assert_eq!(status.lost, [1, 0, 0, 0]);
+            }
             let flags = if k == 4 { state_flags::FINAL } else { 0 };
             if k != 2 {
                 let s = StateSample {
