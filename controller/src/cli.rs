@@ -79,9 +79,6 @@ pub struct RunArgs {
     /// subset); defaults derived from the vessel and the scenario's step if omitted.
     #[arg(long, value_name = "FILE")]
     pub input_limits: Option<PathBuf>,
-    /// Busy-poll for states instead of event wake-ups.
-    #[arg(long)]
-    pub busy_poll: bool,
     /// Stop after this many seconds without a state.
     #[arg(long, default_value_t = 30.0)]
     pub idle_timeout: f64,
@@ -89,18 +86,9 @@ pub struct RunArgs {
     /// summary's `plant_lost`) and wait for a plant to publish again.
     #[arg(long, default_value_t = 1000.0)]
     pub plant_timeout_ms: f64,
-    /// Pin to this CPU.
-    #[arg(long)]
-    pub cpu: Option<usize>,
-    /// SCHED_FIFO priority (1-99).
-    #[arg(long)]
-    pub rt_priority: Option<i32>,
-    /// mlockall.
-    #[arg(long)]
-    pub mlock: bool,
-    /// Write the real-time settings report (JSON) here.
-    #[arg(long, value_name = "FILE")]
-    pub rt_report: Option<PathBuf>,
+    /// CPU, priority, memory locking, busy-polling (for states), report.
+    #[command(flatten)]
+    pub rt: shared::rt::RtArgs,
     /// FAULT INJECTION FOR TESTS: busy-spin this many µs of CPU time inside the core on
     /// every N-th answered state (see --inject-every), so those steps really overrun.
     #[arg(
@@ -269,9 +257,7 @@ pub fn run_process(a: RunArgs) -> Result<(), CliError> {
         86_400_000.0,
         true,
     )?;
-    if let Some(p) = a.rt_priority {
-        check_range("--rt-priority", p as f64, 1.0, 99.0, false)?;
-    }
+    a.rt.check()?;
     let base_limits = Limits::for_vessel(vessel.units(), sc.scenario.dt);
     let limits = match &a.input_limits {
         Some(p) => Limits::load(p, base_limits)?,
@@ -291,7 +277,7 @@ pub fn run_process(a: RunArgs) -> Result<(), CliError> {
     let cfg_desc = serde_json::json!({
         "horizon": cfg.horizon,
         "config_file": a.config.as_ref().map(|p| p.display().to_string()),
-        "busy_poll": a.busy_poll,
+        "busy_poll": a.rt.knobs.busy_poll,
         "idle_timeout_s": a.idle_timeout,
         "inject": inject.map(|i| serde_json::json!({"stall_ns": i.stall_ns, "every": i.every})),
     });
@@ -314,18 +300,15 @@ pub fn run_process(a: RunArgs) -> Result<(), CliError> {
         )),
     };
     shared::rt::stop::install();
-    let rt = shared::rt::apply("controller", a.cpu, a.rt_priority, a.mlock, a.busy_poll);
-    if let Some(p) = &a.rt_report {
-        let text = serde_json::to_string_pretty(&rt).unwrap_or_default();
-        std::fs::write(p, text)
-            .map_err(|e| CliError::Failed(format!("cannot write {}: {e}", p.display())))?;
-    }
+    let rt = a.rt.apply("controller");
+    a.rt.write_report(&rt)
+        .map_err(|e| CliError::Failed(e.to_string()))?;
     // What this controller runs, for the logger's header (kept published while it runs).
     let _described =
         shared::describe::publish_or_warn(&description(&a, &sc, &vessel, &cfg_desc, rt));
     let settings = ControllerSettings {
         instance: a.instance,
-        busy_poll: a.busy_poll,
+        busy_poll: a.rt.knobs.busy_poll,
         idle_timeout: Duration::from_secs_f64(a.idle_timeout),
         plant_timeout: Duration::from_secs_f64(a.plant_timeout_ms / 1000.0),
         inject,

@@ -34,6 +34,34 @@ pub fn default_sigpipe() {
     }
 }
 
+/// Runs one role's command line inside another binary (`bench plant ARGS…` as the
+/// `plant` binary would run `plant ARGS…`): `args` parsed by `C` under the name `name`
+/// (help and version go to stdout with success; a usage error is bad input, exit 2, in
+/// clap's own words), then `run`; the role's exit 2 stays bad input, anything else is a
+/// failure. The one dispatch for every role `bench` re-enters itself as.
+pub fn run_role<C: clap::Parser>(
+    name: &str,
+    args: Vec<String>,
+    run: impl FnOnce(C) -> Result<(), CliError>,
+) -> Result<(), CliError> {
+    let cli = match C::try_parse_from(std::iter::once(name.to_string()).chain(args)) {
+        Ok(c) => c,
+        Err(e) if !e.use_stderr() => {
+            let _ = e.print();
+            return Ok(());
+        }
+        Err(e) => {
+            let text = e.to_string();
+            let text = text.strip_prefix("error: ").unwrap_or(&text);
+            return Err(CliError::BadInput(text.trim_end().to_string()));
+        }
+    };
+    run(cli).map_err(|e| match e.exit_code() {
+        2 => CliError::BadInput(e.to_string()),
+        _ => CliError::Failed(e.to_string()),
+    })
+}
+
 impl From<ConfigError> for CliError {
     fn from(e: ConfigError) -> Self {
         CliError::BadInput(e.to_string())
@@ -43,6 +71,38 @@ impl From<ConfigError> for CliError {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[derive(Debug, clap::Parser)]
+    struct Role {
+        #[arg(long)]
+        fail: Option<i32>,
+    }
+
+    fn role(r: Role) -> Result<(), CliError> {
+        match r.fail {
+            Some(2) => Err(CliError::BadInput("bad".into())),
+            Some(_) => Err(CliError::Failed("failed".into())),
+            None => Ok(()),
+        }
+    }
+
+    /// Catches a role whose arguments are not handed over, a usage error or a role's
+    /// bad input that does not exit 2, a role's failure that does, and `--help` taken
+    /// as an error.
+    #[test]
+    fn a_role_runs_with_its_own_command_line_and_exit_codes() {
+        let s = |v: &[&str]| v.iter().map(|x| x.to_string()).collect::<Vec<_>>();
+        assert!(run_role("role", s(&[]), role).is_ok());
+        let code = |v: &[&str]| run_role("role", s(v), role).map_err(|e| e.exit_code());
+        assert_eq!(code(&["--fail", "2"]), Err(2));
+        assert_eq!(code(&["--fail", "1"]), Err(1));
+        assert_eq!(code(&["--no-such-flag"]), Err(2));
+        assert_eq!(code(&["--help"]), Ok(()));
+        let e = run_role("role", s(&["--bogus"]), role)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("--bogus") && !e.starts_with("error:"), "{e}");
+    }
 
     #[test]
     fn bad_input_exits_2_and_failures_1() {

@@ -91,6 +91,172 @@ pub fn apply(
     }
 }
 
+/// The real-time knobs every loop process takes (plant, sensor bridge, controller) and
+/// `bench run` hands to them: written once here, flattened into each command line
+/// (`#[command(flatten)]`).
+#[derive(Debug, Clone, Default, PartialEq, Eq, clap::Args)]
+pub struct RtKnobs {
+    /// SCHED_FIFO priority (1-99).
+    #[arg(long, allow_negative_numbers = true)]
+    pub rt_priority: Option<i32>,
+    /// mlockall.
+    #[arg(long)]
+    pub mlock: bool,
+    /// Busy-poll instead of waiting on the event (the plant and the bridge for the
+    /// command, the controller for the state).
+    #[arg(long)]
+    pub busy_poll: bool,
+}
+
+impl RtKnobs {
+    /// Checks the ranges: `--rt-priority` in [1, 99].
+    pub fn check(&self) -> Result<(), crate::ConfigError> {
+        match self.rt_priority {
+            Some(p) => crate::config::check_range("--rt-priority", p as f64, 1.0, 99.0, false),
+            None => Ok(()),
+        }
+    }
+
+    /// The flags that give a child process these knobs.
+    pub fn to_args(&self) -> Vec<String> {
+        let mut v = Vec::new();
+        if let Some(p) = self.rt_priority {
+            v.extend(["--rt-priority".to_string(), p.to_string()]);
+        }
+        if self.mlock {
+            v.push("--mlock".into());
+        }
+        if self.busy_poll {
+            v.push("--busy-poll".into());
+        }
+        v
+    }
+}
+
+/// A loop process's real-time arguments: its CPU, the [`RtKnobs`] and where to write
+/// what the OS granted.
+#[derive(Debug, Clone, Default, PartialEq, Eq, clap::Args)]
+pub struct RtArgs {
+    /// Pin to this CPU.
+    #[arg(long)]
+    pub cpu: Option<usize>,
+    /// Priority, memory locking, busy-polling.
+    #[command(flatten)]
+    pub knobs: RtKnobs,
+    /// Write the real-time settings report (JSON) here.
+    #[arg(long, value_name = "FILE")]
+    pub rt_report: Option<std::path::PathBuf>,
+}
+
+impl RtArgs {
+    /// Checks the ranges ([`RtKnobs::check`]).
+    pub fn check(&self) -> Result<(), crate::ConfigError> {
+        self.knobs.check()
+    }
+
+    /// Applies the knobs to the calling thread ([`apply`]) as `role`.
+    pub fn apply(&self, role: &str) -> RtReport {
+        let k = &self.knobs;
+        apply(role, self.cpu, k.rt_priority, k.mlock, k.busy_poll)
+    }
+
+    /// Writes `report` as JSON to `--rt-report`, if given.
+    pub fn write_report(&self, report: &RtReport) -> Result<(), std::io::Error> {
+        match &self.rt_report {
+            Some(p) => std::fs::write(p, serde_json::to_string_pretty(report).unwrap_or_default())
+                .map_err(|e| {
+                    std::io::Error::new(e.kind(), format!("cannot write {}: {e}", p.display()))
+                }),
+            None => Ok(()),
+        }
+    }
+
+    /// The flags that give a child process these arguments.
+    pub fn to_args(&self) -> Vec<String> {
+        let mut v = Vec::new();
+        if let Some(c) = self.cpu {
+            v.extend(["--cpu".to_string(), c.to_string()]);
+        }
+        if let Some(p) = &self.rt_report {
+            v.extend(["--rt-report".to_string(), p.display().to_string()]);
+        }
+        v.extend(self.knobs.to_args());
+        v
+    }
+}
+
+/// How the tick loop is paced (the plant and `bench run`): a fixed rate, real time, or
+/// lock-step; written once here, flattened into both command lines.
+#[derive(Debug, Clone, Default, PartialEq, clap::Args)]
+pub struct PacingArgs {
+    /// Fixed tick rate (Hz), in (0, 100000]; the default mode (plant 100 Hz, bench run
+    /// 200 Hz).
+    #[arg(long, conflicts_with_all = ["realtime", "lockstep"], allow_negative_numbers = true)]
+    pub rate_hz: Option<f64>,
+    /// Real time: one tick per dt of simulated time (dt·L/U0 seconds).
+    #[arg(long, conflicts_with = "lockstep")]
+    pub realtime: bool,
+    /// Lock-step: no clock, every tick waits for its command.
+    #[arg(long)]
+    pub lockstep: bool,
+}
+
+/// The pacing resolved: mode name (`rate`, `realtime`, `lockstep`) and tick period.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Paced {
+    /// `rate`, `realtime` or `lockstep`.
+    pub mode: &'static str,
+    /// Tick period (ns); 0 in lock-step.
+    pub period_ns: u64,
+    /// The rate (Hz) of a `rate` run, as given or the default.
+    pub rate_hz: Option<f64>,
+}
+
+impl PacingArgs {
+    /// The mode and period: `default_hz` when no mode is given, one tick per `dt_s`
+    /// seconds in real time. Fails with the field named when the rate is out of
+    /// (0, 100000].
+    pub fn resolve(&self, default_hz: f64, dt_s: f64) -> Result<Paced, crate::ConfigError> {
+        Ok(if self.lockstep {
+            Paced {
+                mode: "lockstep",
+                period_ns: 0,
+                rate_hz: None,
+            }
+        } else if self.realtime {
+            Paced {
+                mode: "realtime",
+                period_ns: (dt_s * 1e9) as u64,
+                rate_hz: None,
+            }
+        } else {
+            let hz = self.rate_hz.unwrap_or(default_hz);
+            crate::config::check_range("--rate-hz", hz, 0.0, 100_000.0, true)?;
+            Paced {
+                mode: "rate",
+                period_ns: (1e9 / hz) as u64,
+                rate_hz: Some(hz),
+            }
+        })
+    }
+}
+
+impl Paced {
+    /// The flags that give a child process this pacing.
+    pub fn to_args(&self) -> Vec<String> {
+        match self.mode {
+            "lockstep" => vec!["--lockstep".into()],
+            "realtime" => vec!["--realtime".into()],
+            _ => vec![
+                "--rate-hz".into(),
+                self.rate_hz
+                    .unwrap_or(1e9 / self.period_ns.max(1) as f64)
+                    .to_string(),
+            ],
+        }
+    }
+}
+
 /// Sleeps until CLOCK_MONOTONIC reaches `deadline_ns` (absolute; no drift).
 pub fn sleep_until(deadline_ns: u64) {
     let ts = libc::timespec {
@@ -158,6 +324,93 @@ mod tests {
         let now = unsafe { libc::prctl(libc::PR_GET_TIMERSLACK, 0, 0, 0, 0) };
         assert_eq!(now, 1);
         let _ = set_timer_slack_ns(50_000);
+    }
+
+    #[derive(Debug, clap::Parser)]
+    struct Cmd {
+        #[command(flatten)]
+        rt: RtArgs,
+        #[command(flatten)]
+        pacing: PacingArgs,
+    }
+
+    fn parse(args: &[&str]) -> Result<Cmd, clap::Error> {
+        use clap::Parser;
+        Cmd::try_parse_from(std::iter::once("x").chain(args.iter().copied()))
+    }
+
+    /// Catches a flattened flag renamed or dropped (every process takes the same
+    /// spelling), a child that would not get the flags it was given back from
+    /// `to_args` (the launcher's hand-over), and an out-of-range priority passing.
+    #[test]
+    fn the_real_time_flags_parse_and_round_trip() {
+        let c = parse(&[
+            "--cpu",
+            "1",
+            "--rt-priority",
+            "50",
+            "--mlock",
+            "--busy-poll",
+            "--rt-report",
+            "r.json",
+        ])
+        .unwrap();
+        let want = RtArgs {
+            cpu: Some(1),
+            knobs: RtKnobs {
+                rt_priority: Some(50),
+                mlock: true,
+                busy_poll: true,
+            },
+            rt_report: Some("r.json".into()),
+        };
+        assert_eq!(c.rt, want);
+        assert!(c.rt.check().is_ok());
+        let back = c.rt.to_args();
+        let again = parse(&back.iter().map(String::as_str).collect::<Vec<_>>()).unwrap();
+        assert_eq!(again.rt, want);
+        let bad = parse(&["--rt-priority", "0"])
+            .unwrap()
+            .rt
+            .check()
+            .unwrap_err();
+        assert!(bad.to_string().contains("--rt-priority"), "{bad}");
+        assert!(parse(&["--rt-priority", "120"])
+            .unwrap()
+            .rt
+            .check()
+            .is_err());
+        assert_eq!(parse(&[]).unwrap().rt, RtArgs::default());
+    }
+
+    /// Catches a pacing resolved to the wrong mode or period, a default rate not used,
+    /// a bad rate passing, two modes accepted together, and a child not given the same
+    /// pacing back.
+    #[test]
+    fn the_pacing_resolves_and_round_trips() {
+        let p = |a: &[&str]| parse(a).unwrap().pacing.resolve(100.0, 0.25).unwrap();
+        assert_eq!((p(&[]).mode, p(&[]).period_ns), ("rate", 10_000_000));
+        assert_eq!(p(&["--rate-hz", "200"]).period_ns, 5_000_000);
+        assert_eq!(p(&["--realtime"]).period_ns, 250_000_000);
+        assert_eq!(
+            (p(&["--lockstep"]).mode, p(&["--lockstep"]).period_ns),
+            ("lockstep", 0)
+        );
+        for a in [&["--rate-hz", "200"][..], &["--realtime"], &["--lockstep"]] {
+            let back = p(a).to_args();
+            assert_eq!(
+                p(&back.iter().map(String::as_str).collect::<Vec<_>>()),
+                p(a),
+                "{a:?}"
+            );
+        }
+        let bad = parse(&["--rate-hz", "-1"])
+            .unwrap()
+            .pacing
+            .resolve(100.0, 0.25);
+        assert!(bad.unwrap_err().to_string().contains("--rate-hz"));
+        assert!(parse(&["--rate-hz", "10", "--lockstep"]).is_err());
+        assert!(parse(&["--realtime", "--lockstep"]).is_err());
     }
 
     #[test]

@@ -190,51 +190,17 @@ pub struct PassThrough {
     pub args: Vec<String>,
 }
 
-/// Parses a role's command line as its own binary would: help and version go to stdout
-/// with success (`None`), a usage error is bad input (exit 2) in clap's own words.
-fn parse_role<C: clap::Parser>(name: &str, args: Vec<String>) -> Result<Option<C>, CliError> {
-    match C::try_parse_from(std::iter::once(name.to_string()).chain(args)) {
-        Ok(c) => Ok(Some(c)),
-        Err(e) if !e.use_stderr() => {
-            let _ = e.print();
-            Ok(None)
-        }
-        Err(e) => {
-            let text = e.to_string();
-            let text = text.strip_prefix("error: ").unwrap_or(&text);
-            Err(CliError::BadInput(text.trim_end().to_string()))
-        }
-    }
-}
-
-/// A role's error as `bench`'s: exit 2 stays bad input, anything else a failure.
-fn role_error(e: CliError) -> CliError {
-    match e.exit_code() {
-        2 => CliError::BadInput(e.to_string()),
-        _ => CliError::Failed(e.to_string()),
-    }
-}
-
 /// Runs `bench plant …` as the `plant` binary would.
 pub fn plant(a: PassThrough) -> Result<(), CliError> {
-    match parse_role::<plant::cli::Cli>("plant", a.args)? {
-        Some(cli) => plant::cli::run(cli).map_err(role_error),
-        None => Ok(()),
-    }
+    shared::cli::run_role("plant", a.args, plant::cli::run)
 }
 
 /// Runs `bench sensor-bridge …` as the `sensor-bridge` binary would.
 pub fn sensor_bridge(a: PassThrough) -> Result<(), CliError> {
-    match parse_role::<plant::sensor_bridge::Cli>("sensor-bridge", a.args)? {
-        Some(cli) => plant::sensor_bridge::run(cli).map_err(role_error),
-        None => Ok(()),
-    }
+    shared::cli::run_role("sensor-bridge", a.args, plant::sensor_bridge::run)
 }
 
 /// Runs `bench controller …` as the `controller` binary would.
 pub fn controller(a: PassThrough) -> Result<(), CliError> {
-    match parse_role::<controller::cli::Cli>("controller", a.args)? {
-        Some(cli) => controller::cli::run(cli).map_err(role_error),
-        None => Ok(()),
-    }
+    shared::cli::run_role("controller", a.args, controller::cli::run)
 }

@@ -202,7 +202,7 @@ fn bridge_procs(
     steps: u64,
     rate_hz: f64,
 ) -> Result<Vec<ProcSpec>, CliError> {
-    if a.lockstep {
+    if a.pacing.lockstep {
         return Err(CliError::BadInput(
             "--bridge needs a clock: the NMEA vessel runs on its own; use --rate-hz or --realtime"
                 .into(),
@@ -264,22 +264,22 @@ fn bridge_procs(
     if let Some(f) = &a.vessel {
         b.extend([s("--vessel"), path(f)]);
     }
-    if let Some(c) = a.cpu_plant {
-        b.extend([s("--cpu"), c.to_string()]);
-    }
-    if let Some(p) = a.rt_priority {
-        b.extend([s("--rt-priority"), p.to_string()]);
-    }
-    if a.mlock {
-        b.push(s("--mlock"));
-    }
-    if a.busy_poll {
-        b.push(s("--busy-poll"));
-    }
+    b.extend(rt_args(a, a.cpu_plant));
     let mut bridge = ProcSpec::new(Role::SensorBridge, b);
     bridge.stderr = Stderr::Inherit;
     bridge.ends_run = true;
     Ok(vec![vessel, bridge])
+}
+
+/// A child's real-time flags: its CPU and the run's knobs (`--rt-report` is the
+/// caller's).
+fn rt_args(a: &RunSpec, cpu: Option<usize>) -> Vec<String> {
+    shared::rt::RtArgs {
+        cpu,
+        knobs: a.rt.clone(),
+        rt_report: None,
+    }
+    .to_args()
 }
 
 impl RunPlan {
@@ -292,19 +292,8 @@ impl RunPlan {
             None => shared::VesselConfig::mariner(),
         };
         let dt_s = vessel.units().time_to_si(sc.scenario.dt);
-        let (mode, period_ns, pacing): (&'static str, u64, Vec<String>) = if a.lockstep {
-            ("lockstep", 0, vec!["--lockstep".into()])
-        } else if a.realtime {
-            ("realtime", (dt_s * 1e9) as u64, vec!["--realtime".into()])
-        } else {
-            let hz = a.rate_hz.unwrap_or(200.0);
-            check_range("--rate-hz", hz, 0.0, 100_000.0, true)?;
-            (
-                "rate",
-                (1e9 / hz) as u64,
-                vec!["--rate-hz".into(), hz.to_string()],
-            )
-        };
+        let paced = a.pacing.resolve(200.0, dt_s)?;
+        let (mode, period_ns, pacing) = (paced.mode, paced.period_ns, paced.to_args());
         check_range("--deadline-fraction", a.deadline_fraction, 0.0, 1.0, true)?;
         // Flags a child checks too, checked here first: a bad value is one line and exit 2
         // at once, not a controller that exits 2 while the plant waits out its start-up
@@ -312,9 +301,7 @@ impl RunPlan {
         if let Some(h) = a.horizon {
             check_range("--horizon", h as f64, 1.0, 200.0, false)?;
         }
-        if let Some(p) = a.rt_priority {
-            check_range("--rt-priority", p as f64, 1.0, 99.0, false)?;
-        }
+        a.rt.check()?;
         // What the children refuse at start-up, refused here first with the field named:
         // the plant's model of the vessel (`hydrodynamics.m`), and the ARMA controller's
         // use of the vessel's sensitivities with this scenario (`sensitivity.dt_nd` must
@@ -368,7 +355,7 @@ impl RunPlan {
         header.config = serde_json::json!({
             "horizon": a.horizon, "deadline_fraction": a.deadline_fraction,
             "cpu_plant": a.cpu_plant, "cpu_controller": a.cpu_controller,
-            "rt_priority": a.rt_priority, "mlock": a.mlock, "busy_poll": a.busy_poll,
+            "rt_priority": a.rt.rt_priority, "mlock": a.rt.mlock, "busy_poll": a.rt.busy_poll,
             "vessel_toml": vessel.to_toml_string(),
         })
         .to_string();
@@ -416,18 +403,7 @@ impl RunPlan {
         if let Some(v) = &a.vessel {
             ctl.extend([s("--vessel"), path(v)]);
         }
-        if let Some(c) = a.cpu_controller {
-            ctl.extend([s("--cpu"), c.to_string()]);
-        }
-        if let Some(p) = a.rt_priority {
-            ctl.extend([s("--rt-priority"), p.to_string()]);
-        }
-        if a.mlock {
-            ctl.push(s("--mlock"));
-        }
-        if a.busy_poll {
-            ctl.push(s("--busy-poll"));
-        }
+        ctl.extend(rt_args(a, a.cpu_controller));
         let controller_spec = ProcSpec::new(Role::Controller, ctl);
 
         // 3. Plant (its tick 0 waits for the controller); the run ends with it.
@@ -449,18 +425,7 @@ impl RunPlan {
         if let Some(v) = &a.vessel {
             pl.extend([s("--vessel"), path(v)]);
         }
-        if let Some(c) = a.cpu_plant {
-            pl.extend([s("--cpu"), c.to_string()]);
-        }
-        if let Some(p) = a.rt_priority {
-            pl.extend([s("--rt-priority"), p.to_string()]);
-        }
-        if a.mlock {
-            pl.push(s("--mlock"));
-        }
-        if a.busy_poll {
-            pl.push(s("--busy-poll"));
-        }
+        pl.extend(rt_args(a, a.cpu_plant));
         let mut plant = ProcSpec::new(Role::Plant, pl);
         plant.stderr = Stderr::Inherit;
         plant.ends_run = true;
@@ -521,7 +486,7 @@ impl RunPlan {
             steps,
             controller,
             scenario_name: sc.scenario.name.clone(),
-            busy_poll: a.busy_poll,
+            busy_poll: a.rt.busy_poll,
             procs,
             budget,
             hang_limit,

@@ -23,15 +23,9 @@ pub struct RunSpec {
     /// Built-in scenario name (dp-calm, dp-disturbed) or a scenario file.
     #[arg(long, default_value = "dp-disturbed")]
     pub scenario: String,
-    /// Fixed tick rate (Hz); the default mode, at 200 Hz.
-    #[arg(long, conflicts_with_all = ["realtime", "lockstep"], allow_negative_numbers = true)]
-    pub rate_hz: Option<f64>,
-    /// Real time: one tick per dt of simulated time.
-    #[arg(long, conflicts_with = "lockstep")]
-    pub realtime: bool,
-    /// Lock-step: no clock, the plant waits for each command.
-    #[arg(long)]
-    pub lockstep: bool,
+    /// Fixed rate (default 200 Hz), real time or lock-step.
+    #[command(flatten)]
+    pub pacing: shared::rt::PacingArgs,
     /// Wall-clock duration (s); the number of ticks is rate × duration.
     #[arg(long, conflicts_with = "steps", allow_negative_numbers = true)]
     pub duration: Option<f64>,
@@ -62,15 +56,9 @@ pub struct RunSpec {
     /// Pin the controller to this CPU.
     #[arg(long)]
     pub cpu_controller: Option<usize>,
-    /// SCHED_FIFO priority for plant and controller (1-99).
-    #[arg(long)]
-    pub rt_priority: Option<i32>,
-    /// mlockall in plant and controller.
-    #[arg(long)]
-    pub mlock: bool,
-    /// Busy-poll in the controller (and the plant's command wait).
-    #[arg(long)]
-    pub busy_poll: bool,
+    /// Priority, memory locking and busy-polling, for plant and controller alike.
+    #[command(flatten)]
+    pub rt: shared::rt::RtKnobs,
     /// Print the report as JSON.
     #[arg(long)]
     pub json: bool,

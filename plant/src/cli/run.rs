@@ -18,15 +18,9 @@ pub struct RunArgs {
     pub scenario: String,
     #[command(flatten)]
     pub vessel: VesselArgs,
-    /// Fixed tick rate (Hz).
-    #[arg(long, conflicts_with_all = ["realtime", "lockstep"], allow_negative_numbers = true)]
-    pub rate_hz: Option<f64>,
-    /// Real time: one tick per dt of simulated time (dt·L/U0 seconds).
-    #[arg(long, conflicts_with = "lockstep")]
-    pub realtime: bool,
-    /// Lock-step: no clock, every tick waits for its command.
-    #[arg(long)]
-    pub lockstep: bool,
+    /// Fixed rate (default 100 Hz), real time or lock-step.
+    #[command(flatten)]
+    pub pacing: shared::rt::PacingArgs,
     /// Deadline after the due time, as a fraction of the period.
     #[arg(long, default_value_t = 0.8, allow_negative_numbers = true)]
     pub deadline_fraction: f64,
@@ -42,21 +36,9 @@ pub struct RunArgs {
     /// Seconds tick 0 waits for a controller (and a lock-step tick for its command).
     #[arg(long, default_value_t = 10.0)]
     pub startup_timeout: f64,
-    /// Pin to this CPU.
-    #[arg(long)]
-    pub cpu: Option<usize>,
-    /// SCHED_FIFO priority (1-99).
-    #[arg(long)]
-    pub rt_priority: Option<i32>,
-    /// mlockall.
-    #[arg(long)]
-    pub mlock: bool,
-    /// Busy-poll for commands instead of waiting on the event.
-    #[arg(long)]
-    pub busy_poll: bool,
-    /// Write the real-time settings report (JSON) here.
-    #[arg(long, value_name = "FILE")]
-    pub rt_report: Option<std::path::PathBuf>,
+    /// CPU, priority, memory locking, busy-polling, report.
+    #[command(flatten)]
+    pub rt: shared::rt::RtArgs,
     /// Print a progress line.
     #[arg(long)]
     pub progress: bool,
@@ -152,14 +134,9 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
     shared::service::validate_instance(&a.instance)
         .map_err(|e| CliError::BadInput(e.to_string()))?;
     let dt_s = vessel.units().time_to_si(sc.scenario.dt);
-    let pacing = if a.lockstep {
-        Pacing::LockStep
-    } else if a.realtime {
-        Pacing::Period((dt_s * 1e9) as u64)
-    } else {
-        let hz = a.rate_hz.unwrap_or(100.0);
-        check_range("--rate-hz", hz, 0.0, 100_000.0, true)?;
-        Pacing::Period((1e9 / hz) as u64)
+    let pacing = match a.pacing.resolve(100.0, dt_s)? {
+        p if p.mode == "lockstep" => Pacing::LockStep,
+        p => Pacing::Period(p.period_ns),
     };
     check_range("--deadline-fraction", a.deadline_fraction, 0.0, 1.0, true)?;
     check_range(
@@ -169,9 +146,7 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
         3600.0,
         true,
     )?;
-    if let Some(p) = a.rt_priority {
-        check_range("--rt-priority", p as f64, 1.0, 99.0, false)?;
-    }
+    a.rt.check()?;
     let steps = a.steps.unwrap_or_else(|| sc.steps());
     check_range("--steps", steps as f64, 1.0, 1e15, false)?;
     let inject_bad = match &a.inject_bad {
@@ -188,22 +163,19 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
         safe_after: a.safe_after.max(1),
         safe_command: [0.0, 0.0],
         startup_timeout: Duration::from_secs_f64(a.startup_timeout),
-        busy_poll: a.busy_poll,
+        busy_poll: a.rt.knobs.busy_poll,
         progress: a.progress,
         inject_bad,
     };
     shared::rt::stop::install();
-    let rt = shared::rt::apply("plant", a.cpu, a.rt_priority, a.mlock, a.busy_poll);
+    let rt = a.rt.apply("plant");
     // The plant owns the clock: wake as close to each due time as the OS allows
     // (Linux's default 50 µs timer slack would add up to 50 µs to every tick).
     if let Err(e) = shared::rt::set_timer_slack_ns(1) {
         shared::errln!("warning: timer slack not reduced: {e}");
     }
-    if let Some(p) = &a.rt_report {
-        let text = serde_json::to_string_pretty(&rt).unwrap_or_default();
-        std::fs::write(p, text)
-            .map_err(|e| CliError::Failed(format!("cannot write {}: {e}", p.display())))?;
-    }
+    a.rt.write_report(&rt)
+        .map_err(|e| CliError::Failed(e.to_string()))?;
     if a.nmea_out.is_some() {
         let Pacing::Period(p) = settings.pacing else {
             return Err(CliError::BadInput(
@@ -237,7 +209,7 @@ fn description(
 ) -> RunDescription {
     let mode = match settings.pacing {
         Pacing::LockStep => "lockstep",
-        Pacing::Period(_) if a.realtime => "realtime",
+        Pacing::Period(_) if a.pacing.realtime => "realtime",
         Pacing::Period(_) => "rate",
     };
     let mut d = RunDescription::new(Role::Plant, &settings.instance);

@@ -82,21 +82,9 @@ pub struct RunArgs {
     /// Accept sentences without a `*hh` checksum.
     #[arg(long)]
     pub accept_missing_checksum: bool,
-    /// Pin to this CPU.
-    #[arg(long)]
-    pub cpu: Option<usize>,
-    /// SCHED_FIFO priority (1-99).
-    #[arg(long)]
-    pub rt_priority: Option<i32>,
-    /// mlockall.
-    #[arg(long)]
-    pub mlock: bool,
-    /// Busy-poll for commands instead of waiting on the event.
-    #[arg(long)]
-    pub busy_poll: bool,
-    /// Write the real-time settings report (JSON) here.
-    #[arg(long, value_name = "FILE")]
-    pub rt_report: Option<PathBuf>,
+    /// CPU, priority, memory locking, busy-polling, report.
+    #[command(flatten)]
+    pub rt: shared::rt::RtArgs,
     /// Write the run's summary (JSON) here.
     #[arg(long, value_name = "FILE")]
     pub stats_out: Option<PathBuf>,
@@ -162,9 +150,7 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
         3600.0,
         true,
     )?;
-    if let Some(p) = a.rt_priority {
-        check_range("--rt-priority", p as f64, 1.0, 99.0, false)?;
-    }
+    a.rt.check()?;
     shared::service::validate_instance(&a.instance).map_err(bad)?;
     if let Some(n) = a.steps {
         check_range("--steps", n as f64, 1.0, 1e15, false)?;
@@ -236,19 +222,16 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
         safe_after: a.safe_after.max(1),
         safe_command: [0.0, 0.0],
         startup_timeout: Duration::from_secs_f64(a.startup_timeout),
-        busy_poll: a.busy_poll,
+        busy_poll: a.rt.knobs.busy_poll,
         progress: a.progress,
         inject_bad: None,
     };
-    let rt = shared::rt::apply("sensor-bridge", a.cpu, a.rt_priority, a.mlock, a.busy_poll);
+    let rt = a.rt.apply("sensor-bridge");
     if let Err(e) = shared::rt::set_timer_slack_ns(1) {
         shared::errln!("warning: timer slack not reduced: {e}");
     }
-    if let Some(p) = &a.rt_report {
-        let text = serde_json::to_string_pretty(&rt).unwrap_or_default();
-        std::fs::write(p, text)
-            .map_err(|e| CliError::Failed(format!("cannot write {}: {e}", p.display())))?;
-    }
+    a.rt.write_report(&rt)
+        .map_err(|e| CliError::Failed(e.to_string()))?;
     // What this bridge runs, for the logger's header (kept published while it runs):
     // without it a run started by hand was reported as lock-step with no deadline.
     let _described = shared::describe::publish_or_warn(&description(&a, &vessel, &settings, rt));
