@@ -8,7 +8,9 @@
 //! * [`xy_svg`]: a single x–y chart, optionally with equal units on both axes so that
 //!   trajectories are not distorted;
 //! * [`percentile_svg`]: latency against percentile on HdrHistogram's log-scaled
-//!   "1 − q" axis (0%, 90%, 99%, 99.9%, …).
+//!   "1 − q" axis (0%, 90%, 99%, 99.9%, …), the latency on a logarithmic axis (a 5 µs
+//!   median and a 2 ms maximum both readable), the legend in a band right of the
+//!   plotting area so that it never covers a curve.
 //!
 //! Axis ranges come from the data with a 5% margin. Points with a NaN or infinite
 //! coordinate (or a magnitude above 10³⁰⁰, which could not be given a finite margin) are
@@ -143,8 +145,12 @@ type DrawError = DrawingAreaErrorKind<std::io::Error>;
 /// Plotters' error type for drawing into any backend `DB`.
 type DbError<DB> = DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>;
 
-/// A chart with a linear f64 y axis and an f64 x axis of type `X` (linear, or [`NinesAxis`]).
-type Chart<'a, DB, X> = ChartContext<'a, DB, Cartesian2d<X, RangedCoordf64>>;
+/// A chart with an f64 x axis of type `X` (linear, or [`NinesAxis`]) and an f64 y axis
+/// of type `Y` (linear, or [`LogAxis`]).
+type Chart<'a, DB, X, Y = RangedCoordf64> = ChartContext<'a, DB, Cartesian2d<X, Y>>;
+
+/// Width of the legend band right of a [`percentile_svg`] plotting area (px).
+pub const LEGEND_BAND: u32 = 190;
 
 /// Stacked panels over a shared x axis (e.g. rudder, y, ψ vs time), one SVG file.
 ///
@@ -246,14 +252,18 @@ pub fn xy_svg(
     })
 }
 
-/// A histogram-style latency plot: x = percentile (log-scaled "1 − q" axis like HdrHistogram's plots: 0%, 90%, 99%, 99.9%, 99.99%), y = value; one series per metric.
+/// A histogram-style latency plot: x = percentile (log-scaled "1 − q" axis like HdrHistogram's plots: 0%, 90%, 99%, 99.9%, 99.99%), y = value on a logarithmic axis; one series per metric.
 ///
 /// Each series is `(label, points)` with points `(q, value)`, q the quantile in `[0, 1)`;
 /// points are sorted by q and joined by a solid line. The x position is `−log10(1 − q)`,
 /// so each decade of "nines" gets the same width; the axis runs from 0% to the first
-/// whole number of nines at or above the largest q (at least 90%). Points with q outside
-/// `[0, 1)` or a non-finite value are skipped; [`PlotError::Empty`] if none remain.
-/// The figure is [`FIG_WIDTH`] × [`XY_HEIGHT`] px.
+/// whole number of nines at or above the largest q (at least 90%). The y position is
+/// `log10(value)`, ticks at the decades (and at 2 and 5 × each decade when the data
+/// span fewer than two), labelled with the value ([`LogAxis`]). Points with q outside
+/// `[0, 1)` or a value that is not finite and positive are skipped; [`PlotError::Empty`]
+/// if none remain. The legend (one entry per labelled series) is drawn in a band
+/// [`LEGEND_BAND`] px wide right of the plotting area, outside the curves. The figure is
+/// [`FIG_WIDTH`] × [`XY_HEIGHT`] px.
 pub fn percentile_svg(
     path: &Path,
     title: &str,
@@ -265,11 +275,14 @@ pub fn percentile_svg(
         .map(|(label, points)| {
             let mut points: Vec<(f64, f64)> = points
                 .iter()
-                .filter(|&&(q, v)| (0.0..1.0).contains(&q) && plottable(v))
+                .filter(|&&(q, v)| (0.0..1.0).contains(&q) && plottable(v) && v > 0.0)
                 .copied()
                 .collect();
             points.sort_by(|a, b| a.0.total_cmp(&b.0));
-            let points = points.into_iter().map(|(q, v)| (nines(q), v)).collect();
+            let points = points
+                .into_iter()
+                .map(|(q, v)| (nines(q), v.log10()))
+                .collect();
             Series {
                 label,
                 points,
@@ -288,17 +301,59 @@ pub fn percentile_svg(
         linear: (-x_margin..decades + x_margin).into(),
         decades: decades as u32,
     };
+    let y_axis = LogAxis {
+        linear: (y.lo..y.hi).into(),
+    };
     render(path, (FIG_WIDTH, XY_HEIGHT), |root| {
         let body = draw_title(root, title)?;
-        let mut chart = xy_builder(&body).build_cartesian_2d(x_axis, y.lo..y.hi)?;
+        let (plot_area, legend_area) = body.split_horizontally(FIG_WIDTH - LEGEND_BAND);
+        let mut chart = xy_builder(&plot_area).build_cartesian_2d(x_axis, y_axis)?;
         let mut mesh = chart.configure_mesh();
         style_mesh(&mut mesh)
             .x_desc("percentile")
             .y_desc(svg_text(y_label));
         mesh.draw()?;
         draw_frame(&chart)?;
-        draw_all_series(&mut chart, &converted)
+        draw_series(&mut chart, &converted, false)?;
+        draw_legend_beside(&legend_area, &converted)
     })
+}
+
+/// The legend of `series` in `area` (a band beside the plotting area): one line sample
+/// and label per labelled series, from the top, in palette order.
+fn draw_legend_beside<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    series: &[Series<'_>],
+) -> Result<(), DbError<DB>> {
+    let style = TextStyle::from((FONT, LEGEND_FONT_SIZE).into_font())
+        .pos(Pos::new(HPos::Left, VPos::Center));
+    let x0 = 8;
+    let mut y = (MARGIN_TOP + 12) as i32;
+    for (i, s) in series.iter().enumerate() {
+        if s.label.is_empty() {
+            continue;
+        }
+        let colour = PALETTE[i % PALETTE.len()];
+        let line = colour.stroke_width(LINE_WIDTH);
+        let w = LEGEND_SAMPLE;
+        match s.style {
+            Style::Solid => area.draw(&PathElement::new([(x0, y), (x0 + w, y)], line))?,
+            Style::Dashed => area.draw(&DashedPathElement::new(
+                [(x0, y), (x0 + w, y)],
+                DASH_LENGTH / 2,
+                DASH_GAP / 2,
+                line,
+            ))?,
+            Style::Markers => area.draw(&Circle::new(
+                (x0 + w / 2, y),
+                MARKER_RADIUS,
+                colour.filled(),
+            ))?,
+        }
+        area.draw_text(&svg_text(s.label), &style, (x0 + w + 8, y))?;
+        y += LEGEND_FONT_SIZE as i32 + 8;
+    }
+    Ok(())
 }
 
 /// A closed interval `[lo, hi]` of one axis.
@@ -435,6 +490,83 @@ impl ValueFormatter<f64> for NinesAxis {
     }
 }
 
+/// A logarithmic value axis: the data are given as `log10(value)`; ticks at the whole
+/// decades, and at 2 and 5 × each decade when the range spans fewer than two, labelled
+/// with the value ([`log_label`]: "1", "20", "0.5", "1e6").
+struct LogAxis {
+    linear: RangedCoordf64,
+}
+
+impl LogAxis {
+    /// The tick positions (log10 of the values) within `lo..=hi`, at most `max`.
+    fn ticks(lo: f64, hi: f64, max: usize) -> Vec<f64> {
+        // Data are at most 1e300 and at least 5e-324 in value: ±400 decades bound it.
+        if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
+            return Vec::new();
+        }
+        let (lo, hi) = (lo.max(-400.0), hi.min(400.0));
+        let first = lo.floor() as i32;
+        let last = hi.floor() as i32;
+        let inside = |v: &f64| *v >= lo - 1e-9 && *v <= hi + 1e-9;
+        let decades: Vec<f64> = (first..=last).map(f64::from).filter(inside).collect();
+        let mut pts = decades.clone();
+        if decades.len() < 2 {
+            pts = (first..=last)
+                .flat_map(|k| [1.0f64, 2.0, 5.0].map(|m| f64::from(k) + m.log10()))
+                .filter(inside)
+                .collect();
+        }
+        let max = max.max(1);
+        if pts.len() > max {
+            let step = pts.len().div_ceil(max);
+            pts = decades.into_iter().step_by(step.max(1)).collect();
+        }
+        pts
+    }
+}
+
+impl Ranged for LogAxis {
+    type FormatOption = NoDefaultFormatting;
+    type ValueType = f64;
+
+    fn map(&self, value: &f64, limit: (i32, i32)) -> i32 {
+        self.linear.map(value, limit)
+    }
+
+    fn key_points<Hint: KeyPointHint>(&self, hint: Hint) -> Vec<f64> {
+        if hint.weight().allow_light_points() {
+            return Vec::new();
+        }
+        let r = self.linear.range();
+        LogAxis::ticks(r.start, r.end, hint.max_num_points())
+    }
+
+    fn range(&self) -> std::ops::Range<f64> {
+        self.linear.range()
+    }
+}
+
+impl ValueFormatter<f64> for LogAxis {
+    fn format(value: &f64) -> String {
+        log_label(*value)
+    }
+}
+
+/// The value at log10 position `x`, rounded to one significant digit (ticks are at 1,
+/// 2 and 5 × 10^k): "1", "20", "0.05", and "1e6" from a million up.
+fn log_label(x: f64) -> String {
+    let e = (x + 1e-9).floor();
+    let m = 10f64.powf(x - e).round();
+    if e >= 6.0 {
+        format!("{m}e{e}")
+    } else if e >= 0.0 {
+        format!("{}", (m * 10f64.powf(e)).round())
+    } else {
+        let decimals = (-e) as usize;
+        format!("{:.*}", decimals, m * 10f64.powf(e))
+    }
+}
+
 /// Whether one coordinate can be placed on an axis.
 fn plottable(v: f64) -> bool {
     v.is_finite() && v.abs() <= MAX_ABS
@@ -566,9 +698,10 @@ where
 }
 
 /// A thin black box around the plotting area.
-fn draw_frame<DB: DrawingBackend, X>(chart: &Chart<'_, DB, X>) -> Result<(), DbError<DB>>
+fn draw_frame<DB: DrawingBackend, X, Y>(chart: &Chart<'_, DB, X, Y>) -> Result<(), DbError<DB>>
 where
     X: Ranged<ValueType = f64>,
+    Y: Ranged<ValueType = f64>,
 {
     // In pixels relative to the plotting area's corner; figure sizes are far below i32::MAX.
     let area = chart.plotting_area().strip_coord_spec();
@@ -590,7 +723,21 @@ fn draw_all_series<'a, DB: DrawingBackend + 'a, X>(
 where
     X: Ranged<ValueType = f64>,
 {
-    let legend = series.len() > 1 && series.iter().any(|s| !s.label.is_empty());
+    draw_series(chart, series, true)
+}
+
+/// Draws every series in palette order; with `legend_inside`, a legend in the plotting
+/// area's upper right if there is more than one series and at least one has a label.
+fn draw_series<'a, DB: DrawingBackend + 'a, X, Y>(
+    chart: &mut Chart<'a, DB, X, Y>,
+    series: &[Series<'_>],
+    legend_inside: bool,
+) -> Result<(), DbError<DB>>
+where
+    X: Ranged<ValueType = f64>,
+    Y: Ranged<ValueType = f64>,
+{
+    let legend = legend_inside && series.len() > 1 && series.iter().any(|s| !s.label.is_empty());
     for (i, s) in series.iter().enumerate() {
         let colour = PALETTE[i % PALETTE.len()];
         let line = colour.stroke_width(LINE_WIDTH);
@@ -1052,6 +1199,100 @@ mod tests {
             assert!(texts.contains(&tick), "missing tick {tick:?} in {texts:?}");
         }
         assert!(!texts.contains(&"99.999%"), "axis longer than the data");
+    }
+
+    /// `(text, x, y)` of every `<text>` element (its anchor point, px).
+    fn placed_texts(svg: &str) -> Vec<(String, i32, i32)> {
+        let attr = |l: &str, k: &str| -> i32 {
+            let key = format!(" {k}=\"");
+            l.find(&key)
+                .and_then(|i| l[i + key.len()..].split('"').next())
+                .and_then(|v| v.parse::<f64>().ok())
+                .map_or(i32::MIN, |v| v as i32)
+        };
+        let mut lines = svg.lines();
+        let mut out = Vec::new();
+        while let Some(line) = lines.next() {
+            if line.starts_with("<text") {
+                let t = lines.next().unwrap_or_default().to_string();
+                out.push((t, attr(line, "x"), attr(line, "y")));
+            }
+        }
+        out
+    }
+
+    /// Catches a latency axis that is linear again (ticks not at the decades, or not
+    /// evenly spaced per decade), tick labels that do not name the values, and a legend
+    /// drawn inside the plotting area, over the curves.
+    #[test]
+    fn percentile_latency_axis_is_logarithmic_and_the_legend_beside_it() {
+        let dir = out_dir("logaxis");
+        let path = dir.join("latency.svg");
+        let quantiles = [0.0, 0.5, 0.9, 0.99, 0.999];
+        // 2 µs to 5 ms: three and a half decades.
+        let curve = |base: f64| -> Vec<(f64, f64)> {
+            quantiles
+                .iter()
+                .map(|&q| (q, base * 10f64.powf(nines(q))))
+                .collect()
+        };
+        let metrics = [("core", curve(2.0)), ("round trip", curve(5.0))];
+        percentile_svg(&path, "L", "latency (µs)", &metrics).expect("draw");
+        let svg = read_svg(&path);
+        let placed = placed_texts(&svg);
+        let y_of = |t: &str| {
+            placed
+                .iter()
+                .find(|p| p.0 == t)
+                .map(|p| p.2)
+                .unwrap_or_else(|| panic!("no tick {t:?} in {placed:?}"))
+        };
+        let (y10, y100, y1000) = (y_of("10"), y_of("100"), y_of("1000"));
+        assert!(y10 > y100 && y100 > y1000, "values grow upwards");
+        assert!(
+            ((y10 - y100) - (y100 - y1000)).abs() <= 1,
+            "decades unevenly spaced: {y10} {y100} {y1000}"
+        );
+        assert!(
+            !placed.iter().any(|p| p.0 == "2000" || p.0 == "500"),
+            "linear ticks: {placed:?}"
+        );
+        let legend_x = FIG_WIDTH - LEGEND_BAND;
+        for label in ["core", "round trip"] {
+            let (_, x, _) = placed
+                .iter()
+                .find(|p| p.0 == label)
+                .unwrap_or_else(|| panic!("no legend entry {label:?}"));
+            assert!(*x >= legend_x as i32, "{label} at x = {x}, inside the plot");
+        }
+        // Every curve stays left of the legend band.
+        for colour in ["#1F77B4", "#FF7F0E"] {
+            for run in polylines(&svg, colour) {
+                if run.len() > 2 {
+                    assert!(run.iter().all(|p| p.0 < legend_x as i32), "{run:?}");
+                }
+            }
+        }
+    }
+
+    /// Catches log tick labels that misname their value and ticks off the 1-2-5 grid.
+    #[test]
+    fn log_ticks_and_labels() {
+        assert_eq!(log_label(0.0), "1");
+        assert_eq!(log_label(1.0), "10");
+        assert_eq!(log_label(3.0), "1000");
+        assert_eq!(log_label(2f64.log10() + 1.0), "20");
+        assert_eq!(log_label(-1.0), "0.1");
+        assert_eq!(log_label(5f64.log10() - 2.0), "0.05");
+        assert_eq!(log_label(7.0), "1e7");
+        assert_eq!(LogAxis::ticks(-0.5, 3.5, 10), vec![0.0, 1.0, 2.0, 3.0]);
+        let fine: Vec<String> = LogAxis::ticks(0.2, 1.8, 10)
+            .iter()
+            .map(|&v| log_label(v))
+            .collect();
+        assert_eq!(fine, ["2", "5", "10", "20", "50"]);
+        assert_eq!(LogAxis::ticks(0.0, 20.0, 5).len(), 5);
+        assert!(LogAxis::ticks(f64::NAN, 1.0, 5).is_empty());
     }
 
     #[test]
