@@ -382,3 +382,111 @@ fn every_quoted_command_names_existing_subcommands_and_flags() {
         bad.join("\n")
     );
 }
+
+/// The words of a quoted command up to a pipe or a redirection, shell quotes removed.
+fn command_words(words: &[String]) -> Vec<String> {
+    words
+        .iter()
+        .take_while(|w| !(w.starts_with('|') || w.starts_with('>') || w.starts_with("2>")))
+        .map(|w| w.trim_matches(|c| c == '"' || c == '\'').to_string())
+        .filter(|w| !w.is_empty())
+        .collect()
+}
+
+/// A placeholder the prose explains (`N`, `FILE`, `LAT,LON`, `$OUT`): not a value clap
+/// could check.
+fn is_placeholder(w: &str) -> bool {
+    w.starts_with('$')
+        || w.starts_with('<')
+        || (w.chars().any(|c| c.is_ascii_uppercase())
+            && w.chars()
+                .all(|c| c.is_ascii_uppercase() || c.is_ascii_digit() || "_,.".contains(c)))
+}
+
+/// `words` without the flags whose value is a placeholder (and without the value).
+fn without_placeholders(words: &[String]) -> Vec<String> {
+    let mut out: Vec<String> = Vec::new();
+    for w in words {
+        if is_placeholder(w) {
+            if out.last().is_some_and(|f| f.starts_with("--")) {
+                out.pop();
+            }
+            continue;
+        }
+        out.push(w.clone());
+    }
+    out
+}
+
+/// Whether `program words…` is a command line its binary accepts: parsed in process
+/// by the binary's own clap definition (value types and ranges clap checks, conflicts,
+/// required arguments); `bench plant|controller|vessel|sensor-bridge …` as the role's.
+fn parse_as(program: &str, words: &[String]) -> Result<(), String> {
+    use clap::Parser;
+    if program == "bench" {
+        let role = match words.first().map(String::as_str) {
+            Some("plant" | "vessel") => Some("plant"),
+            Some("controller") => Some("controller"),
+            Some("sensor-bridge") => Some("sensor-bridge"),
+            _ => None,
+        };
+        if let Some(r) = role {
+            return parse_as(r, &words[1..]);
+        }
+    }
+    let argv = std::iter::once(program.to_string()).chain(words.iter().cloned());
+    let r = match program {
+        "bench" => bench::cli::Cli::try_parse_from(argv).map(drop),
+        "plant" => plant::cli::Cli::try_parse_from(argv).map(drop),
+        "controller" => controller::cli::Cli::try_parse_from(argv).map(drop),
+        "sensor-bridge" => plant::sensor_bridge::Cli::try_parse_from(argv).map(drop),
+        other => return Err(format!("unknown program {other}")),
+    };
+    match r {
+        Ok(()) => Ok(()),
+        // --help, --version.
+        Err(e) if !e.use_stderr() => Ok(()),
+        Err(e) => Err(e.to_string().lines().next().unwrap_or_default().to_string()),
+    }
+}
+
+/// Catches a command quoted in the README or docs that its binary no longer accepts as
+/// written (short of running it): a value of the wrong type, two flags that now
+/// conflict, a required argument added, a positional argument removed. Each quote is
+/// parsed in process by its binary's own command-line definition, flags whose value is
+/// a placeholder the prose explains (`--steps N`) left out.
+#[test]
+fn every_quoted_command_parses_as_written() {
+    let root = root();
+    let mut n = 0;
+    let mut bad = Vec::new();
+    for (page, text) in pages() {
+        let rel = page
+            .strip_prefix(&root)
+            .unwrap_or(&page)
+            .display()
+            .to_string();
+        for q in quoted_commands(&rel, &text) {
+            let words = without_placeholders(&command_words(&q.words));
+            n += 1;
+            if let Err(e) = parse_as(q.program, &words) {
+                bad.push(format!(
+                    "{}: `{} {}`: {e}",
+                    q.origin,
+                    q.program,
+                    words.join(" ")
+                ));
+            }
+        }
+    }
+    assert!(
+        n >= 10,
+        "found only {n} quoted commands: the parser lost them"
+    );
+    assert!(
+        bad.is_empty(),
+        "{} of {n} quoted commands do not parse:\n{}",
+        bad.len(),
+        bad.join("\n")
+    );
+}
