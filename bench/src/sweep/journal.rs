@@ -113,11 +113,12 @@ impl Header {
 
     fn parse(text: &str) -> Result<Self, String> {
         if text.starts_with(MAGIC_V1) {
-            return Err(format!(
+            return Err(
                 "a rows file of version v1, this build reads v2 only (v1's `exact` \
                  controller is today's `oracle`; v2's `exact` has the observer's \
                  information only): run the sweep again"
-            ));
+                    .to_string(),
+            );
         }
         let rest = text
             .strip_prefix(MAGIC)
