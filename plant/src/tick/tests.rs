@@ -380,10 +380,14 @@ fn late_commands_are_counted_and_dropped_never_applied_later() {
     let t6 = r.port.ticks[6];
     assert_eq!(t6.outcome, outcome::IN_TIME);
     assert_eq!(t6.late_dropped, 1);
-    assert_eq!(
-        (t6.late_seq, t6.late_recv_ns),
-        (5, t5.state_pub_ns + 900_000),
-        "tick 5's command, received in tick 6's wait, matched to tick 5"
+    // It arrived 900 µs after state 5, between the waits: it is drained, and stamped,
+    // during tick 6's wait.
+    assert_eq!(t6.late_seq, 5, "tick 5's command, matched to tick 5");
+    assert!(
+        t6.late_recv_ns >= t5.state_pub_ns + 900_000
+            && t6.late_recv_ns >= t6.state_pub_ns
+            && t6.late_recv_ns <= t6.wait_end_ns,
+        "received in tick 6's wait: {t5:?} {t6:?}"
     );
     assert_eq!(t6.rudder, rudder_of(6));
     assert!(!r.source.applied.contains(&[rudder_of(5), 0.0]));
