@@ -1,21 +1,24 @@
-//! `bench core`: the controller's per-step core measured in process, against the
+//! `bench core`: the controller's per-tick path measured in process, against the
 //! arithmetic it has to do.
 //!
-//! The keeper is the one the controller process runs (built by
-//! [`controller::cli::build_arma`] from the same scenario, vessel and configuration), fed
-//! by the plant's simulator in the same thread; the scenario is restarted (new plant, new
-//! keeper) as often as needed to collect the requested number of steady-state steps.
-//! Warm-up steps (window not yet full) are not counted.
+//! Exactly what the controller process runs for each state: [`ControllerTick::on_state`]
+//! (validation, the DP observer, the ARMA keeper built by [`controller::cli::build_arma`]
+//! with the scenario's cost weights — `CostWeights::for_scenario`, as `controller run`
+//! without `--config` — and wrapped by [`controller::cli::observed`]), fed by the plant's
+//! simulator in the same thread through the same `StateSample`. The scenario is restarted
+//! (new plant, new keeper) as often as needed to collect the requested number of
+//! steady-state steps. Warm-up steps (window not yet full, first trainings) are not counted.
 //!
 //! Per counted step it records the keeper's own stage times (train, predict, optimise:
-//! read at the stage boundaries), the wall time of the whole `step` call (*core*), and the
-//! heap allocations made inside it (a counting global allocator, [`CountingAlloc`], which
-//! the `bench` binary installs: one thread-local increment per allocation).
+//! read at the stage boundaries), the body's wall time from the state's receipt to the end
+//! of the core (`TimingSample::core_ns`, what a HIL run reports as *core*), and the heap
+//! allocations made inside `on_state` (a counting global allocator, [`CountingAlloc`],
+//! which the `bench` binary installs: one thread-local increment per allocation).
 //!
 //! The *floor* is the step's arithmetic, counted analytically from the sizes
-//! ([`flops_per_step`]), at this machine's measured scalar rate ([`scalar_rate`]: four
-//! independent scalar multiply-add chains, no SIMD), plus its `tanh`/`atanh` evaluations
-//! at the measured cost of a `tanh`.
+//! ([`flops_per_step`], a `tanh` counted at its approximation's 53 flops, an `atanh` at 40), at this
+//! CPU's measured **peak** FMA rate ([`peak_rate`]: ten independent 4-lane fused
+//! multiply-add chains, AVX2; the scalar rate where the CPU has no AVX2/FMA).
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -25,14 +28,16 @@ use std::time::Instant;
 
 use controller::arma::ArmaConfig;
 use controller::optimiser::Search;
-use controller::station::{Decision, StationKeeper};
+use controller::tick::ControllerTick;
+use controller::validate::Limits;
 use hdrhistogram::Histogram;
 use plant::simulator::clamp_to_vessel;
 use serde::Serialize;
-use shared::sample::Mode;
+use shared::clock::monotonic_ns;
+use shared::sample::{state_flags, Mode};
 use shared::{Scenario, VesselConfig};
 
-use crate::sim::{observe, scenario_simulator, RunError};
+use crate::sim::{scenario_simulator, state_sample, RunError};
 
 thread_local! {
     static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
@@ -118,14 +123,25 @@ fn stats(h: &Histogram<u64>) -> Stats {
 pub struct FlopCount {
     /// Floating-point operations (a multiply-add counts 2), everything but `tanh`/`atanh`.
     pub flops: u64,
+    /// Of which the DP observer.
+    pub observe: u64,
     /// Of which training.
     pub train: u64,
     /// Of which the predictor after training.
     pub predict: u64,
     /// Of which the optimiser.
     pub optimise: u64,
-    /// `tanh` and `atanh` evaluations.
-    pub transcendentals: u64,
+    /// `tanh` evaluations.
+    pub tanh: u64,
+    /// `atanh` evaluations.
+    pub atanh: u64,
+}
+
+impl FlopCount {
+    /// Everything, the transcendentals at [`TANH_FLOPS`] and [`ATANH_FLOPS`] each.
+    pub fn total(&self) -> u64 {
+        self.flops + self.tanh * TANH_FLOPS + self.atanh * ATANH_FLOPS
+    }
 }
 
 /// Counts the step's arithmetic for configuration `cfg` at horizon 1 with the dual
@@ -133,20 +149,27 @@ pub struct FlopCount {
 /// undercounts Gauss–Newton and horizons > 1).
 ///
 /// With `K` rows, window `W = K + max(m_u, m_y)`, `P = 2(m_u + 1) + 6 m_y + N_f` features
-/// and 6 outputs, training is: scaling over the window (`8W` compare-subtracts, 2 each),
-/// the design matrix (`K(P − N_f)` normalisations, 2 each; `K·N_f` nodes, 4 + a `tanh`),
-/// targets (`6K`: increment 2, decomposition 4, scale 1, `atanh`, centre 2), centring the
-/// columns (`2KP`), the Gram matrix (`K(K+1)/2` dots of length `P`), the Cholesky factor
-/// (`K³/3`), six pairs of triangular solves (`2K²` each), the weights `Φcᵀα` (`6·2KP`),
-/// the biases (`6·2P`) and the prediction cache (a row, and six dots of length
-/// `P − 2 − N_f`). Predicting the free response is one row's nodes and six dots of length
-/// `N_f + 2`; the optimiser's cost is `evaluations × (affine prediction 24 + Φ 20)`, plus
-/// the quadratic model (`6 × 12`) for the exact search.
+/// and 6 outputs:
+///
+/// * the observer (8 states, dense as written): `F P Fᵀ` (`2·2·8³`) plus the process
+///   noise (`8²`) and the kinematics (40), and six scalar updates (gain 8, state 16,
+///   `P −= k·row` `2·8²`, symmetrising `2·8²`);
+/// * training: scaling over the window (`8W` compare-subtracts, 2 each), the design matrix
+///   (`K(P − N_f)` normalisations, 2 each; `K·N_f` nodes, 4 + a `tanh`), targets (`6K`:
+///   increment 2, decomposition 4, scale 1, `atanh`, centre 2), centring the columns
+///   (`2KP`), the Gram matrix (`K(K+1)/2` dots of length `P`), the Cholesky factor
+///   (`K³/3`), six pairs of triangular solves (`2K²` each) — the dual form: no weights
+///   are formed — and the prediction cache (a row, its centring `P`, `K` dots of length
+///   `P`, the six intercepts `2K` and the candidate columns' weights `6·2K(2 + N_f)`);
+/// * predicting the free response: one row's nodes and six dots of length `N_f + 2`;
+/// * the optimiser: `evaluations × (affine prediction 24 + Φ 20)`, plus the quadratic
+///   model (`6 × 12`) for the exact search.
 pub fn flops_per_step(cfg: &ArmaConfig, evaluations: f64) -> FlopCount {
     let p = &cfg.predictor;
     let (k, nf) = (p.k as u64, p.n_f as u64);
     let w = k + p.m_u.max(p.m_y) as u64;
     let np = (2 * (p.m_u + 1) + 6 * p.m_y + p.n_f) as u64;
+    let observe = 2 * 2 * 512 + 64 + 40 + 6 * (8 + 16 + 2 * 64 + 2 * 64);
     let train = 8 * w * 2
         + k * (np - nf) * 2
         + k * nf * 4
@@ -155,34 +178,41 @@ pub fn flops_per_step(cfg: &ArmaConfig, evaluations: f64) -> FlopCount {
         + k * (k + 1) / 2 * 2 * np
         + k * k * k / 3
         + 6 * 2 * k * k
-        + 6 * 2 * k * np
-        + 6 * 2 * np
         + (np - nf) * 2
         + nf * 4
-        + 6 * 2 * (np - 2 - nf);
+        + np
+        + k * 2 * np
+        + 6 * 2 * k
+        + 6 * 2 * k * (2 + nf);
     let predict = 4 + nf * 4 + 6 * (2 * (nf + 2) + 2) + 6 * 4;
     let model = if cfg.search == Search::Exact { 72 } else { 0 };
     let optimise = (evaluations * 44.0).round() as u64 + model;
     FlopCount {
-        flops: train + predict + optimise,
+        flops: observe + train + predict + optimise,
+        observe,
         train,
         predict,
         optimise,
-        transcendentals: k * nf + 6 * k + nf + nf + 6,
+        tanh: k * nf + nf + nf + 6,
+        atanh: 6 * k,
     }
 }
 
-/// This machine's measured scalar arithmetic rates.
+/// Flops of one `tanh` of the predictor's approximation (its reduction, polynomial and
+/// reconstruction, counted from `controller/src/predictor/transcendental.rs`).
+pub const TANH_FLOPS: u64 = 53;
+
+/// Flops of one `atanh` of the predictor's approximation (counted as [`TANH_FLOPS`]).
+pub const ATANH_FLOPS: u64 = 40;
+
+/// This CPU's measured arithmetic rates.
 #[derive(Debug, Clone, Copy, Serialize)]
-pub struct ScalarRate {
-    /// A dot product of length 47 with one accumulator (each add waits for the previous
-    /// one), as a plain `iter().zip().map().sum()` is written: Gflop/s.
-    pub dot_gflops: f64,
-    /// The same with four independent scalar accumulators (the scalar units' throughput,
-    /// no SIMD): Gflop/s. The floor is taken at this rate.
-    pub independent_gflops: f64,
-    /// One `tanh` of independent arguments (throughput, ns).
-    pub tanh_ns: f64,
+pub struct Rates {
+    /// Peak rate: ten independent 4-lane FMA chains (AVX2 + FMA; a fused multiply-add
+    /// counts 2 flops), Gflop/s. `null` where the CPU has no AVX2/FMA.
+    pub peak_fma_gflops: Option<f64>,
+    /// Four independent scalar multiply-add chains (no SIMD), Gflop/s.
+    pub scalar_gflops: f64,
     /// One `Instant::now()` (ns).
     pub clock_ns: f64,
 }
@@ -191,23 +221,52 @@ fn best_of<F: FnMut() -> f64>(mut f: F) -> f64 {
     (0..5).map(|_| f()).fold(f64::INFINITY, f64::min)
 }
 
-/// Measures the scalar rates (best of five runs of each loop, ~10 ms in all). The inputs
-/// pass through `black_box` by mutable reference each repetition, so nothing is hoisted.
-pub fn scalar_rate() -> ScalarRate {
+/// Ten independent chains `acc = acc·m + c` of 4-lane FMAs, `reps` rounds: 80 flops a
+/// round. Returns a value depending on every chain (so nothing is optimised away).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn fma_chains(reps: usize, m: f64, c: f64) -> f64 {
+    use std::arch::x86_64::*;
+    let (vm, vc) = (_mm256_set1_pd(m), _mm256_set1_pd(c));
+    let mut acc = [_mm256_set1_pd(1.0); 10];
+    for _ in 0..reps {
+        for a in acc.iter_mut() {
+            *a = _mm256_fmadd_pd(*a, vm, vc);
+        }
+    }
+    let mut s = _mm256_setzero_pd();
+    for a in acc {
+        s = _mm256_add_pd(s, a);
+    }
+    let mut out = [0.0; 4];
+    // SAFETY: `out` holds 4 f64.
+    unsafe { _mm256_storeu_pd(out.as_mut_ptr(), s) };
+    out.iter().sum()
+}
+
+/// The peak FMA rate (Gflop/s), or `None` without AVX2 + FMA.
+fn peak_fma() -> Option<f64> {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        const REPS: usize = 200_000;
+        let secs = best_of(|| {
+            let t = Instant::now();
+            // SAFETY: AVX2 and FMA were detected just above.
+            black_box(unsafe { fma_chains(REPS, black_box(0.999_999), black_box(1e-6)) });
+            t.elapsed().as_secs_f64()
+        });
+        return Some((80 * REPS) as f64 / secs / 1e9);
+    }
+    None
+}
+
+/// Measures the rates (best of five runs of each loop, ~20 ms in all). The inputs pass
+/// through `black_box`, so nothing is hoisted.
+pub fn peak_rate() -> Rates {
     const N: usize = 48;
     const REPS: usize = 20_000;
     let mut a: Vec<f64> = (0..N).map(|i| 1.0 + i as f64 * 1e-3).collect();
     let mut b: Vec<f64> = (0..N).map(|i| 0.5 - i as f64 * 1e-4).collect();
-    let dot_s = best_of(|| {
-        let t = Instant::now();
-        let mut s = 0.0;
-        for _ in 0..REPS {
-            let (a, b) = (black_box(&mut a), black_box(&mut b));
-            s += a.iter().zip(b.iter()).map(|(x, y)| x * y).sum::<f64>();
-        }
-        black_box(s);
-        t.elapsed().as_secs_f64()
-    });
     let ind_s = best_of(|| {
         let t = Instant::now();
         let mut acc = [0.0f64; 4];
@@ -223,20 +282,6 @@ pub fn scalar_rate() -> ScalarRate {
         black_box(acc);
         t.elapsed().as_secs_f64()
     });
-    let mut xs: Vec<f64> = (0..64).map(|i| -0.9 + i as f64 * 0.028).collect();
-    let tanh_reps = REPS / 16;
-    let tanh_s = best_of(|| {
-        let t = Instant::now();
-        let mut s = 0.0;
-        for _ in 0..tanh_reps {
-            let xs = black_box(&mut xs);
-            for x in xs.iter() {
-                s += x.tanh();
-            }
-        }
-        black_box(s);
-        t.elapsed().as_secs_f64()
-    });
     let clock_s = best_of(|| {
         let t = Instant::now();
         for _ in 0..REPS {
@@ -244,11 +289,9 @@ pub fn scalar_rate() -> ScalarRate {
         }
         t.elapsed().as_secs_f64()
     });
-    let flops = (2 * N * REPS) as f64;
-    ScalarRate {
-        dot_gflops: flops / dot_s / 1e9,
-        independent_gflops: flops / ind_s / 1e9,
-        tanh_ns: tanh_s / (64 * tanh_reps) as f64 * 1e9,
+    Rates {
+        peak_fma_gflops: peak_fma(),
+        scalar_gflops: (2 * N * REPS) as f64 / ind_s / 1e9,
         clock_ns: clock_s / REPS as f64 * 1e9,
     }
 }
@@ -264,25 +307,24 @@ pub struct CoreReport {
     pub predict: Stats,
     /// The optimiser.
     pub optimise: Stats,
-    /// The whole `step` call, timed around it.
+    /// The whole per-tick body (`on_state`: validation, observer, keeper), from receipt to
+    /// the end of the core, as `TimingSample::core_ns` in a HIL run.
     pub core: Stats,
-    /// One step of the DP observer (`controller::observer::Observer::step`) on the same
-    /// observations, timed on its own (ns): the cost the observer adds in front of the
-    /// keeper in the controller process.
-    pub observer: Stats,
-    /// Heap allocations per observer step (`null` without the counting allocator).
-    pub observer_allocations_per_step: Option<f64>,
-    /// Heap allocations per counted step (`null` without the counting allocator).
+    /// Heap allocations per counted `on_state` call (`null` without the counting
+    /// allocator).
     pub allocations_per_step: Option<f64>,
-    /// Analytic floating-point operations per step (see [`flops_per_step`]).
+    /// The kernels' code path the predictor took (`avx2+fma` or `scalar`).
+    pub kernel_path: &'static str,
+    /// Analytic floating-point operations per step (see [`flops_per_step`]), the
+    /// transcendentals included ([`FlopCount::total`]).
     pub flops_per_step: u64,
     /// The same, split by stage.
     pub flops: FlopCount,
-    /// Measured scalar rates.
-    pub scalar: ScalarRate,
-    /// Gflop/s the floor is taken at (`scalar.independent_gflops`).
-    pub scalar_gflops: f64,
-    /// `flops / scalar_gflops + transcendentals × tanh_ns` (ns).
+    /// Measured rates.
+    pub rates: Rates,
+    /// The rate the floor is taken at: the peak FMA rate (the scalar rate without AVX2).
+    pub floor_gflops: f64,
+    /// `flops_per_step / floor_gflops` (ns).
     pub floor_ns: f64,
     /// `core.p50 / floor_ns`.
     pub ratio_p50_to_floor: f64,
@@ -311,7 +353,16 @@ pub fn loadavg() -> Option<f64> {
         .ok()
 }
 
-/// Runs `steps` steady-state steps of the ARMA keeper built from `cfg` on scenario `sc`.
+/// What one episode's per-tick loop accumulates.
+struct Tally {
+    h: [Histogram<u64>; 4],
+    counted: u64,
+    allocs: u64,
+    evaluations: u64,
+}
+
+/// Runs `steps` steady-state steps of the controller's per-tick body around the ARMA
+/// keeper built from `cfg` on scenario `sc`.
 pub fn run(
     sc: &Scenario,
     vessel: &VesselConfig,
@@ -321,79 +372,83 @@ pub fn run(
     let units = vessel.units();
     let dt_s = units.time_to_si(sc.scenario.dt);
     let per_episode = sc.steps().max(1);
-    let mut h = [histogram(), histogram(), histogram(), histogram()];
-    let mut h_obs = histogram();
-    let mut obs_allocs = 0u64;
-    let mut counted = 0u64;
+    let limits = Limits::for_vessel(units, sc.scenario.dt);
+    let mut t = Tally {
+        h: [histogram(), histogram(), histogram(), histogram()],
+        counted: 0,
+        allocs: 0,
+        evaluations: 0,
+    };
     let mut episodes = 0u64;
-    let mut allocs = 0u64;
-    let mut evaluations = 0u64;
     let counting = thread_allocations().is_some();
-    while counted < steps {
+    let mut path = controller::predictor::Path::Scalar;
+    while t.counted < steps {
         episodes += 1;
         let mut sim = scenario_simulator(sc, vessel)?;
-        let mut keeper = controller::cli::build_arma(cfg.clone(), sc, vessel)?;
-        let mut observer = controller::cli::observer_for(&cfg.observer, sc, vessel);
+        let arma = controller::cli::build_arma(cfg.clone(), sc, vessel)?;
+        path = arma.predictor().path();
+        let mut keeper = controller::cli::observed(arma, &cfg.observer, cfg.limits, sc, vessel);
+        let mut tick = ControllerTick::new(&mut keeper, units, None).with_limits(limits);
         let mut auto_steps = 0u64;
-        for _ in 0..per_episode {
-            if counted >= steps {
+        for seq in 0..per_episode {
+            if t.counted >= steps {
                 break;
             }
-            let obs = observe(units, &sim.state, sim.inputs, sim.t_s);
+            let mut s = state_sample(units, &sim.state, sim.inputs, sim.t_s);
+            s.seq = seq;
+            s.flags = state_flags::SOURCE_SIM | state_flags::VALID;
+            s.t_pub_ns = monotonic_ns();
             let a0 = if counting { thread_allocations() } else { None };
-            let t0 = Instant::now();
-            let d: Decision = keeper.step(black_box(&obs));
-            let core = t0.elapsed().as_nanos() as u64;
+            let recv = monotonic_ns();
+            let (cmd, timing) = tick.on_state(black_box(&s), recv, recv);
             let a1 = if counting { thread_allocations() } else { None };
-            let t_obs = Instant::now();
-            black_box(observer.step(black_box(&obs)));
-            let obs_ns = t_obs.elapsed().as_nanos() as u64;
-            let a2 = if counting { thread_allocations() } else { None };
-            if d.mode == Mode::Auto {
+            if cmd.mode == Mode::Auto as u32 {
                 auto_steps += 1;
                 // The first optimising steps of an episode are warm-up (first training).
                 if auto_steps > 2 {
-                    counted += 1;
-                    evaluations += u64::from(d.evaluations);
-                    for (hist, v) in
-                        h.iter_mut()
-                            .zip([d.train_ns, d.predict_ns, d.optimise_ns, core])
-                    {
+                    t.counted += 1;
+                    t.evaluations += u64::from(timing.optimiser_iterations);
+                    let v = [
+                        timing.train_ns,
+                        timing.predict_ns,
+                        timing.optimise_ns,
+                        timing.core_ns,
+                    ];
+                    for (hist, v) in t.h.iter_mut().zip(v) {
                         hist.saturating_record(v.max(1));
                     }
-                    h_obs.saturating_record(obs_ns.max(1));
-                    if let (Some(a0), Some(a1), Some(a2)) = (a0, a1, a2) {
+                    if let (Some(a0), Some(a1)) = (a0, a1) {
                         // `thread_allocations` itself allocates once (its probe box).
-                        allocs += a1.saturating_sub(a0).saturating_sub(1);
-                        obs_allocs += a2.saturating_sub(a1).saturating_sub(1);
+                        t.allocs += a1.saturating_sub(a0).saturating_sub(1);
                     }
                 }
             }
-            sim.step(clamp_to_vessel(vessel, d.u), dt_s)?;
+            sim.step(clamp_to_vessel(vessel, [cmd.rudder, cmd.thrust]), dt_s)?;
         }
     }
-    let scalar = scalar_rate();
-    let mean_evaluations = evaluations as f64 / counted.max(1) as f64;
+    let rates = peak_rate();
+    let counted = t.counted;
+    let mean_evaluations = t.evaluations as f64 / counted.max(1) as f64;
     let flops = flops_per_step(cfg, mean_evaluations);
-    let floor_ns =
-        flops.flops as f64 / scalar.dot_gflops + flops.transcendentals as f64 * scalar.tanh_ns;
-    let core = stats(&h[3]);
+    let total = flops.total();
+    let floor_gflops = rates.peak_fma_gflops.unwrap_or(rates.scalar_gflops);
+    let floor_ns = total as f64 / floor_gflops;
+    let core = stats(&t.h[3]);
     Ok(CoreReport {
         steps: counted,
-        train: stats(&h[0]),
-        predict: stats(&h[1]),
-        optimise: stats(&h[2]),
+        train: stats(&t.h[0]),
+        predict: stats(&t.h[1]),
+        optimise: stats(&t.h[2]),
         core,
-        observer: stats(&h_obs),
-        observer_allocations_per_step: counting.then(|| obs_allocs as f64 / counted.max(1) as f64),
-        allocations_per_step: counting.then(|| allocs as f64 / counted.max(1) as f64),
-        flops_per_step: flops.flops,
+        allocations_per_step: counting.then(|| t.allocs as f64 / counted.max(1) as f64),
+        kernel_path: path.name(),
+        flops_per_step: total,
         flops,
-        scalar,
-        scalar_gflops: scalar.independent_gflops,
+        rates,
+        floor_gflops,
         floor_ns,
         ratio_p50_to_floor: core.p50 as f64 / floor_ns,
-        instrumentation_ns_per_step: KEEPER_CLOCK_READS * scalar.clock_ns,
+        instrumentation_ns_per_step: KEEPER_CLOCK_READS * rates.clock_ns,
         mean_evaluations,
         episodes,
         scenario: sc.scenario.name.clone(),
@@ -421,7 +476,8 @@ mod tests {
         let mut wide = base;
         wide.predictor.n_f = 15;
         let w = flops_per_step(&wide, 2.0);
-        assert!(w.train > f.train && w.transcendentals > f.transcendentals);
+        assert!(w.train > f.train && w.tanh > f.tanh && w.atanh == f.atanh);
+        assert!(f.total() > f.flops);
     }
 
     /// Catches a core benchmark that counts warm-up steps, skips the optimiser or loses
@@ -441,6 +497,7 @@ mod tests {
             r.mean_evaluations >= 1.0 && r.mean_evaluations <= 2.0,
             "{r:?}"
         );
-        assert!(r.scalar.dot_gflops > 0.0 && r.floor_ns > 0.0);
+        assert!(r.rates.scalar_gflops > 0.0 && r.floor_ns > 0.0);
+        assert!(r.floor_gflops >= r.rates.scalar_gflops * 0.5, "{r:?}");
     }
 }

@@ -1,13 +1,17 @@
-//! `bench ipc`: the state → command round trip over four transports, against a trivial
-//! echo peer in another process.
+//! `bench ipc`: the state → command round trip over five transports, against a trivial
+//! echo peer in another process, compared like with like: the two busy-polled transports
+//! against each other, the three blocking ones against each other.
 //!
 //! The peer is this same executable re-entered as `bench ipc-echo` (as `bench run` starts
 //! its roles). Each request carries a [`StateSample`]-sized payload and each answer a
 //! [`CommandSample`]-sized one:
 //!
 //! * `iceoryx2_busy`: iceoryx2 publish–subscribe, both sides spinning on `receive`;
-//! * `iceoryx2_event`: the same services, each side blocking on its event listener until
-//!   the other notifies (the runtime's default wake-up);
+//! * `udp_busy`: UDP datagrams on loopback, both sockets non-blocking and both sides
+//!   spinning on `recv` (`WouldBlock` → spin): the socket counterpart of `iceoryx2_busy`;
+//! * `iceoryx2_event`: the iceoryx2 services, each side blocking on its event listener
+//!   until the other notifies (the runtime's default wake-up; on Linux the listener is
+//!   itself a Unix datagram socket);
 //! * `udp`: UDP datagrams on loopback (`127.0.0.1`), blocking `recv`;
 //! * `uds`: Unix datagram sockets, blocking `recv`.
 //!
@@ -31,7 +35,11 @@ use shared::{CommandSample, StateSample};
 use crate::run::launcher::{unique_instance, Proc};
 
 /// The transports, in their round-robin order.
-pub const TRANSPORTS: [&str; 4] = ["iceoryx2_busy", "iceoryx2_event", "udp", "uds"];
+pub const TRANSPORTS: [&str; 5] = ["iceoryx2_busy", "udp_busy", "iceoryx2_event", "udp", "uds"];
+const ICE_BUSY: usize = 0;
+const UDP_BUSY: usize = 1;
+const ICE_EVENT: usize = 2;
+const UDP: usize = 3;
 
 /// Bytes of a request (a state sample).
 pub const REQUEST_BYTES: usize = std::mem::size_of::<StateSample>();
@@ -103,16 +111,22 @@ pub struct RoundTrip {
 pub struct IpcReport {
     /// iceoryx2, busy-polling both ways.
     pub iceoryx2_busy: RoundTrip,
+    /// UDP on loopback, non-blocking, busy-polled both ways.
+    pub udp_busy: RoundTrip,
     /// iceoryx2 with event wake-ups both ways.
     pub iceoryx2_event: RoundTrip,
-    /// UDP on loopback.
+    /// UDP on loopback, blocking.
     pub udp: RoundTrip,
-    /// Unix datagram socket.
+    /// Unix datagram socket, blocking.
     pub uds: RoundTrip,
-    /// `udp.p50 / iceoryx2_busy.p50`.
-    pub ratio_p50: f64,
-    /// `udp.p99 / iceoryx2_busy.p99`.
-    pub ratio_p99: f64,
+    /// Busy against busy: `udp_busy.p50 / iceoryx2_busy.p50`.
+    pub busy_udp_over_iceoryx2_p50: f64,
+    /// Busy against busy: `udp_busy.p99 / iceoryx2_busy.p99`.
+    pub busy_udp_over_iceoryx2_p99: f64,
+    /// Blocking against blocking: `iceoryx2_event.p50 / uds.p50`.
+    pub event_over_uds_p50: f64,
+    /// Blocking against blocking: `iceoryx2_event.p50 / udp.p50`.
+    pub event_over_udp_p50: f64,
     /// Round trips measured per transport.
     pub samples: u64,
     /// Requests per round-robin batch.
@@ -259,6 +273,7 @@ fn run_in(
     for round in 0..rounds {
         let last_round = round + 1 == rounds;
         for (t, h) in hist.iter_mut().enumerate() {
+            udp_mode(&ends.udp, t)?;
             for i in 0..BATCH {
                 seq += 1;
                 let marker = if i + 1 < BATCH {
@@ -284,11 +299,21 @@ fn run_in(
         p999: h.value_at_quantile(0.999),
         max: h.max(),
     };
-    let (busy, event, udp, uds) = (rt(&hist[0]), rt(&hist[1]), rt(&hist[2]), rt(&hist[3]));
+    let (busy, udp_busy, event, udp, uds) = (
+        rt(&hist[ICE_BUSY]),
+        rt(&hist[UDP_BUSY]),
+        rt(&hist[ICE_EVENT]),
+        rt(&hist[UDP]),
+        rt(&hist[4]),
+    );
+    let ratio = |a: u64, b: u64| a as f64 / b.max(1) as f64;
     Ok(IpcReport {
-        ratio_p50: udp.p50 as f64 / busy.p50.max(1) as f64,
-        ratio_p99: udp.p99 as f64 / busy.p99.max(1) as f64,
+        busy_udp_over_iceoryx2_p50: ratio(udp_busy.p50, busy.p50),
+        busy_udp_over_iceoryx2_p99: ratio(udp_busy.p99, busy.p99),
+        event_over_uds_p50: ratio(event.p50, uds.p50),
+        event_over_udp_p50: ratio(event.p50, udp.p50),
         iceoryx2_busy: busy,
+        udp_busy,
         iceoryx2_event: event,
         udp,
         uds,
@@ -301,6 +326,31 @@ fn run_in(
     })
 }
 
+/// Receives on a non-blocking socket by spinning on `WouldBlock` (or until the timeout
+/// passes: then `TimedOut`).
+fn spin_recv(sock: &UdpSocket, buf: &mut [u8]) -> std::io::Result<usize> {
+    let start = Instant::now();
+    let mut n = 0u32;
+    loop {
+        match sock.recv(buf) {
+            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {
+                n = n.wrapping_add(1);
+                if n & 4095 == 0 && start.elapsed() > TIMEOUT {
+                    return Err(std::io::ErrorKind::TimedOut.into());
+                }
+                std::hint::spin_loop();
+            }
+            r => return r,
+        }
+    }
+}
+
+/// Puts the UDP socket in the mode transport `t` needs (non-blocking for `udp_busy`).
+fn udp_mode(sock: &UdpSocket, t: usize) -> Result<(), IpcBenchError> {
+    sock.set_nonblocking(t == UDP_BUSY)
+        .map_err(io("udp non-blocking mode"))
+}
+
 /// One request and its answer over transport `t`; the round trip in ns.
 fn round_trip(e: &Ends, t: usize, seq: u64, marker: f64) -> Result<u64, IpcBenchError> {
     let name = TRANSPORTS[t];
@@ -311,10 +361,10 @@ fn round_trip(e: &Ends, t: usize, seq: u64, marker: f64) -> Result<u64, IpcBench
     };
     let t0 = Instant::now();
     let got = match t {
-        0 | 1 => {
+        ICE_BUSY | ICE_EVENT => {
             ipc::send(&e.publ, state)?;
             let recv = || e.sub.receive().ok().flatten().map(|c| c.payload().seq);
-            if t == 1 {
+            if t == ICE_EVENT {
                 let _ = e.notifier.notify();
                 event_receive(&e.listener, recv)
             } else {
@@ -324,7 +374,9 @@ fn round_trip(e: &Ends, t: usize, seq: u64, marker: f64) -> Result<u64, IpcBench
         _ => {
             let d = datagram(seq, marker, REQUEST_BYTES);
             let mut buf = [0u8; 256];
-            let (sent, got) = if t == 2 {
+            let (sent, got) = if t == UDP_BUSY {
+                (e.udp.send(&d[..REQUEST_BYTES]), spin_recv(&e.udp, &mut buf))
+            } else if t == UDP {
                 (e.udp.send(&d[..REQUEST_BYTES]), e.udp.recv(&mut buf))
             } else {
                 (e.uds.send(&d[..REQUEST_BYTES]), e.uds.recv(&mut buf))
@@ -394,9 +446,9 @@ pub fn echo(
     let mut buf = [0u8; 256];
     loop {
         let (seq, marker) = match t {
-            0 | 1 => {
+            ICE_BUSY | ICE_EVENT => {
                 let recv = || sub.receive().ok().flatten().map(|s| *s.payload());
-                let s = if t == 1 {
+                let s = if t == ICE_EVENT {
                     event_receive(&listener, recv)
                 } else {
                     spin_receive(recv)
@@ -407,13 +459,15 @@ pub fn echo(
                     ..Default::default()
                 };
                 ipc::send(&publ, c)?;
-                if t == 1 {
+                if t == ICE_EVENT {
                     let _ = notifier.notify();
                 }
                 (s.seq, s.t_sim)
             }
             _ => {
-                let r = if t == 2 {
+                let r = if t == UDP_BUSY {
+                    spin_recv(&udp, &mut buf)
+                } else if t == UDP {
                     udp.recv(&mut buf)
                 } else {
                     uds.recv(&mut buf)
@@ -424,7 +478,7 @@ pub fn echo(
                 }
                 let (seq, marker) = seq_of(&buf);
                 let d = datagram(seq, 0.0, ANSWER_BYTES);
-                let sent = if t == 2 {
+                let sent = if t == UDP_BUSY || t == UDP {
                     udp.send(&d[..ANSWER_BYTES])
                 } else {
                     uds.send(&d[..ANSWER_BYTES])
@@ -439,6 +493,7 @@ pub fn echo(
         }
         if marker == NEXT {
             t = (t + 1) % TRANSPORTS.len();
+            udp_mode(&udp, t)?;
         }
     }
 }

@@ -46,10 +46,11 @@ fn row(name: &str, s: &Stats) {
 
 fn print(r: &CoreReport) {
     println!(
-        "bench core: {} steps of {} ({} episodes), load {:.2}",
+        "bench core: {} steps of {} ({} episodes), ControllerTick::on_state with the observer, kernels {}, load {:.2}",
         r.steps,
         r.scenario,
         r.episodes,
+        r.kernel_path,
         r.loadavg_1m.unwrap_or(f64::NAN)
     );
     println!("| stage (ns) | p50 | p90 | p99 | p99.9 | max | mean |");
@@ -58,25 +59,39 @@ fn print(r: &CoreReport) {
     row("predict", &r.predict);
     row("optimise", &r.optimise);
     row("core", &r.core);
-    row("observer", &r.observer);
-    if let Some(a) = r.observer_allocations_per_step {
-        println!("observer allocations per step: {a}");
-    }
     match r.allocations_per_step {
         Some(a) => println!("allocations per step: {a}"),
         None => println!("allocations per step: not counted (no counting allocator)"),
     }
     println!(
-        "arithmetic: {} flop/step (train {}, predict {}, optimise {}) + {} tanh/atanh",
-        r.flops_per_step, r.flops.train, r.flops.predict, r.flops.optimise, r.flops.transcendentals
+        "arithmetic: {} flop/step (observer {}, train {}, predict {}, optimise {}; {} tanh at {}, {} atanh at {} flop)",
+        r.flops_per_step,
+        r.flops.observe,
+        r.flops.train,
+        r.flops.predict,
+        r.flops.optimise,
+        r.flops.tanh,
+        core::TANH_FLOPS,
+        r.flops.atanh,
+        core::ATANH_FLOPS
     );
+    match r.rates.peak_fma_gflops {
+        Some(g) => println!(
+            "peak rate: {g:.2} Gflop/s (10 independent AVX2 FMA chains); scalar {:.2} Gflop/s; clock read {:.1} ns",
+            r.rates.scalar_gflops, r.rates.clock_ns
+        ),
+        None => println!(
+            "peak rate: no AVX2/FMA; scalar {:.2} Gflop/s; clock read {:.1} ns",
+            r.rates.scalar_gflops, r.rates.clock_ns
+        ),
+    }
     println!(
-        "scalar rate: {:.2} Gflop/s dependent dot, {:.2} Gflop/s independent; tanh {:.1} ns; clock read {:.1} ns",
-        r.scalar.dot_gflops, r.scalar.independent_gflops, r.scalar.tanh_ns, r.scalar.clock_ns
-    );
-    println!(
-        "floor {:.0} ns; core p50 / floor = {:.2}; stage timing costs {:.0} ns/step",
-        r.floor_ns, r.ratio_p50_to_floor, r.instrumentation_ns_per_step
+        "floor {:.0} ns ({} flop at {:.2} Gflop/s); core p50 / floor = {:.1}; stage timing costs {:.0} ns/step",
+        r.floor_ns,
+        r.flops_per_step,
+        r.floor_gflops,
+        r.ratio_p50_to_floor,
+        r.instrumentation_ns_per_step
     );
 }
 
@@ -90,7 +105,11 @@ pub fn run(a: CoreArgs) -> Result<(), CliError> {
     };
     let cfg = match &a.config {
         Some(p) => controller::cli::load_config(p)?,
-        None => ArmaConfig::default(),
+        // As `controller run` without `--config`: the scenario's cost weights.
+        None => ArmaConfig {
+            weights: controller::cost::CostWeights::for_scenario(&sc),
+            ..ArmaConfig::default()
+        },
     };
     if let Some(p) = a.rt_priority {
         check_range("--rt-priority", p as f64, 1.0, 99.0, false)?;

@@ -62,15 +62,22 @@ fn print(r: &IpcReport) {
     );
     println!("| transport (ns) | p50 | p90 | p99 | p99.9 | max |");
     println!("|---|---|---|---|---|---|");
-    for (name, rt) in TRANSPORTS
-        .iter()
-        .zip([&r.iceoryx2_busy, &r.iceoryx2_event, &r.udp, &r.uds])
-    {
+    for (name, rt) in TRANSPORTS.iter().zip([
+        &r.iceoryx2_busy,
+        &r.udp_busy,
+        &r.iceoryx2_event,
+        &r.udp,
+        &r.uds,
+    ]) {
         row(name, rt);
     }
     println!(
-        "udp / iceoryx2_busy: {:.1}x at p50, {:.1}x at p99",
-        r.ratio_p50, r.ratio_p99
+        "busy vs busy: udp_busy / iceoryx2_busy {:.1}x at p50, {:.1}x at p99",
+        r.busy_udp_over_iceoryx2_p50, r.busy_udp_over_iceoryx2_p99
+    );
+    println!(
+        "blocking vs blocking: iceoryx2_event / uds {:.2}x, iceoryx2_event / udp {:.2}x at p50",
+        r.event_over_uds_p50, r.event_over_udp_p50
     );
 }
 
