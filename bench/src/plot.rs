@@ -149,6 +149,10 @@ type DbError<DB> = DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>;
 /// of type `Y` (linear, or [`LogAxis`]).
 type Chart<'a, DB, X, Y = RangedCoordf64> = ChartContext<'a, DB, Cartesian2d<X, Y>>;
 
+/// Smallest value on a [`percentile_svg`] axis: smaller ones (a latency of 0) are drawn
+/// here (1 ns when the values are in µs).
+pub const LOG_FLOOR: f64 = 1e-3;
+
 /// Width of the legend band right of a [`percentile_svg`] plotting area (px).
 pub const LEGEND_BAND: u32 = 190;
 
@@ -260,8 +264,8 @@ pub fn xy_svg(
 /// whole number of nines at or above the largest q (at least 90%). The y position is
 /// `log10(value)`, ticks at the decades (and at 2 and 5 × each decade when the data
 /// span fewer than two), labelled with the value ([`LogAxis`]). Points with q outside
-/// `[0, 1)` or a value that is not finite and positive are skipped; [`PlotError::Empty`]
-/// if none remain. The legend (one entry per labelled series) is drawn in a band
+/// `[0, 1)` or a non-finite value are skipped, values below [`LOG_FLOOR`] (zero) are
+/// drawn at it; [`PlotError::Empty`] if none remain. The legend (one entry per labelled series) is drawn in a band
 /// [`LEGEND_BAND`] px wide right of the plotting area, outside the curves. The figure is
 /// [`FIG_WIDTH`] × [`XY_HEIGHT`] px.
 pub fn percentile_svg(
@@ -275,8 +279,8 @@ pub fn percentile_svg(
         .map(|(label, points)| {
             let mut points: Vec<(f64, f64)> = points
                 .iter()
-                .filter(|&&(q, v)| (0.0..1.0).contains(&q) && plottable(v) && v > 0.0)
-                .copied()
+                .filter(|&&(q, v)| (0.0..1.0).contains(&q) && plottable(v))
+                .map(|&(q, v)| (q, v.max(LOG_FLOOR)))
                 .collect();
             points.sort_by(|a, b| a.0.total_cmp(&b.0));
             let points = points
@@ -310,6 +314,7 @@ pub fn percentile_svg(
         let mut chart = xy_builder(&plot_area).build_cartesian_2d(x_axis, y_axis)?;
         let mut mesh = chart.configure_mesh();
         style_mesh(&mut mesh)
+            .y_label_formatter(&log_tick)
             .x_desc("percentile")
             .y_desc(svg_text(y_label));
         mesh.draw()?;
@@ -550,6 +555,11 @@ impl ValueFormatter<f64> for LogAxis {
     fn format(value: &f64) -> String {
         log_label(*value)
     }
+}
+
+/// [`log_label`] as a mesh label formatter.
+fn log_tick(x: &f64) -> String {
+    log_label(*x)
 }
 
 /// The value at log10 position `x`, rounded to one significant digit (ticks are at 1,

@@ -560,10 +560,6 @@ impl Model {
         self.commands.iter().rev().find(|c| c.seq == seq)
     }
 
-    fn timing_of(&self, seq: u64) -> Option<&TimingSample> {
-        self.timings.iter().rev().find(|t| t.seq == seq)
-    }
-
     fn record(&mut self, stage: usize, ts: u64, value: u64) {
         self.totals[stage].saturating_record(value);
         let second = ts / NS;
