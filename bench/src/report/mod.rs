@@ -388,7 +388,17 @@ fn add_bridge_faults(report: &mut Report, log: &RunLog, bridge: &serde_json::Val
     };
     let last = log.ticks.iter().map(|t| t.seq).max();
     let lost = faults::bridge_reference_lost(bridge, last, &t_of);
-    report.alarms.extend(alarms::derive(&lost, &[], 0.0, &t_of));
+    let no_excursions = alarms::Excursions {
+        position_l: &[],
+        heading_deg: &[],
+    };
+    report.alarms.extend(alarms::derive(
+        &lost,
+        &no_excursions,
+        0.0,
+        &alarms::AlarmLimits::default(),
+        &t_of,
+    ));
     report
         .alarms
         .sort_by(|a, b| a.tick.cmp(&b.tick).then(a.alarm.cmp(b.alarm)));
