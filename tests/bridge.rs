@@ -485,8 +485,9 @@ fn a_serial_input_over_a_socat_pty_pair_makes_valid_states() {
 /// Catches a real GNSS + gyro feed the controller holds on (the issue: a public
 /// recording replayed through `sensor-bridge run` with a controller was 150 of 150 ticks
 /// `DEGRADED`): the R/V Nathaniel B. Palmer Seapath 330 excerpt (GGA, RMC, VTG, ZDA, HDT
-/// behind a logger's timestamps; bridge/tests/data, OpenRVDAS, MIT) replayed at 5× its
-/// pace against a controller for 150 ticks at 50 Hz: no tick is `DEGRADED`, only the
+/// behind a logger's timestamps; bridge/tests/data, OpenRVDAS, MIT) replayed at twice its
+/// pace against a controller for 150 ticks at 50 Hz (the excerpt's 11 s last 5.5 s at
+/// that pace: the 3 s of ticks end before the file does; at 5× the file ended after 109): no tick is `DEGRADED`, only the
 /// start-up ticks before the first fix and heading are invalid, the hold limit never
 /// sends the safe orders, and an order goes out every tick.
 #[test]
@@ -507,7 +508,7 @@ fn a_public_seapath_recording_replayed_through_the_bridge_is_acted_on() {
         "150",
         &[
             "--replay-speed",
-            "5",
+            "2",
             "--stats-out",
             stats.to_str().unwrap(),
         ],

@@ -403,17 +403,27 @@ fn is_placeholder(w: &str) -> bool {
                 .all(|c| c.is_ascii_uppercase() || c.is_ascii_digit() || "_,.".contains(c)))
 }
 
-/// `words` without the flags whose value is a placeholder (and without the value).
+/// `words` as a command line to parse: a flag whose value is a placeholder is left out
+/// with its value, a positional placeholder (`decode FILE`) stands as a plain word, an
+/// ellipsis (`…`) is dropped, and of alternatives (`arma|exact|pid`) the first is taken.
 fn without_placeholders(words: &[String]) -> Vec<String> {
     let mut out: Vec<String> = Vec::new();
     for w in words {
+        if w == "…" || w == "..." {
+            continue;
+        }
         if is_placeholder(w) {
             if out.last().is_some_and(|f| f.starts_with("--")) {
                 out.pop();
+            } else {
+                out.push("placeholder".to_string());
             }
             continue;
         }
-        out.push(w.clone());
+        match w.split_once('|') {
+            Some((first, _)) if !first.is_empty() => out.push(first.to_string()),
+            _ => out.push(w.clone()),
+        }
     }
     out
 }

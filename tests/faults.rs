@@ -314,6 +314,11 @@ fn a_killed_logger_at_a_fixed_rate_does_not_slow_the_loop_and_is_restarted() {
             "--duration",
             "6",
             "--restart-on-crash",
+            // What is judged here is the loop's timing and the log, not the hold: on a
+            // loaded machine (the whole suite in parallel) 500 Hz overloads and the ship
+            // has drifted 1.25 L off, a `position_lost` and exit 1 unrelated to the kill.
+            "--position-alarm-l",
+            "10",
             "--out",
             out.to_str().unwrap_or("."),
             "--instance",
@@ -759,7 +764,14 @@ fn probe(p: Probe) -> (serde_json::Value, std::path::PathBuf) {
 /// in JSON), nothing counted lost by the logger unless the logger was hit, the same
 /// fault kinds as the run's own report.
 fn check_report_of_probe(p: Probe, out: &std::path::Path, run_report: &serde_json::Value) {
-    let o = run(&["report", out.to_str().unwrap_or("."), "--json"]);
+    // The run's own position alarm limit: the report re-derives the faults from it.
+    let o = run(&[
+        "report",
+        out.to_str().unwrap_or("."),
+        "--json",
+        "--position-alarm-l",
+        p.position_alarm_l(),
+    ]);
     assert!(o.status.success(), "{}", text(&o));
     let r = common::json_of(&o);
     let control = r["control"].as_object().cloned().unwrap_or_default();
@@ -770,7 +782,10 @@ fn check_report_of_probe(p: Probe, out: &std::path::Path, run_report: &serde_jso
             "{p:?}: station figure {k} = {v} (NaN?)"
         );
     }
-    if p.role != "logger" {
+    // At 1 kHz on a loaded machine (the suite in parallel) a healthy logger may really
+    // lose samples (seen once in a suite run, counted as it should be): there, only at
+    // 200 Hz, where it keeps up, is any loss a miscount.
+    if p.role != "logger" && p.hz == 200 {
         let lost = &r["log"]["logger_lost"];
         for k in ["state", "command", "timing", "tick"] {
             assert_eq!(

@@ -414,8 +414,38 @@ fn a_fifo_spinner_on_the_controllers_cpu_is_preempted_not_core_overrun() {
         preempted_cores.len(),
         a.misses.by_cause
     );
+    // A preempted core is never the code's overrun. Where the plant itself woke late
+    // (its wake is judged first) the miss is the plant's scheduling; where the core,
+    // preempted, still published its command by the deadline, the miss is not the
+    // core's at all and the hand-over's rule judges it (`ipc`: the plant does not yet
+    // measure its own run-queue delay, so a plant descheduled while waiting on the
+    // loaded machine still counts as transport — docs/timing.md, open).
+    let deadline_of = |seq: u64| {
+        log.ticks
+            .iter()
+            .find(|t| t.seq == seq)
+            .map(|t| t.deadline_ns)
+    };
+    let published_of = |seq: u64| {
+        log.commands
+            .iter()
+            .find(|c| c.seq == seq)
+            .map(|c| c.t_cmd_pub_ns)
+    };
     for (seq, c) in &missed {
-        assert_eq!(*c, Cause::Preempted, "seq {seq}: {missed:?}");
+        let in_time = matches!(
+            (published_of(*seq), deadline_of(*seq)),
+            (Some(p), Some(d)) if p != 0 && p <= d
+        );
+        assert!(
+            matches!(c, Cause::Preempted | Cause::LateWakeup) || (*c == Cause::Ipc && in_time),
+            "seq {seq}: {c:?} (command published in time: {in_time}): {missed:?}"
+        );
     }
+    let preempted = missed
+        .iter()
+        .filter(|(_, c)| *c == Cause::Preempted)
+        .count();
+    assert!(preempted >= 5, "{preempted} preempted: {missed:?}");
     assert_eq!(a.misses.by_cause.core_overrun, 0, "{:?}", a.misses.by_cause);
 }

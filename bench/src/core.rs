@@ -466,7 +466,7 @@ mod tests {
     fn flop_count_follows_the_sizes() {
         let base = ArmaConfig::default();
         let f = flops_per_step(&base, 2.0);
-        assert_eq!(f.flops, f.train + f.predict + f.optimise);
+        assert_eq!(f.flops, f.observe + f.train + f.predict + f.optimise);
         // Defaults: K = 15, P = 47: the Gram matrix alone is 120 · 94 = 11 280 flops.
         assert!(f.train > 11_280 && f.train < 40_000, "{f:?}");
         let mut big = base.clone();

@@ -37,7 +37,7 @@ fn decoded(name: &str) -> (serde_json::Value, Vec<serde_json::Value>) {
 /// Catches real GNSS + gyro feeds decoded as unusable (the issue: 0 of 6 573 states
 /// usable, every one `DEGRADED` for `rate_missing`/`speed_fallback`), or usable while
 /// hiding what was not measured: on each of the three recordings ≥ 90 % of the states
-/// after the first usable one are usable, the usable states name exactly the missing
+/// after the first usable one are usable, the last usable state names exactly the missing
 /// quantities, and the recording's sentences are accepted (not counted malformed).
 #[test]
 fn three_public_gnss_gyro_recordings_give_at_least_90_percent_usable_states() {
@@ -58,11 +58,13 @@ fn three_public_gnss_gyro_recordings_give_at_least_90_percent_usable_states() {
         assert!(after >= 20, "{name}: {s}");
         assert!(share >= 0.9, "{name}: {s}");
         assert_eq!(s["malformed"], 0, "{name}: {s}");
-        let first = records.iter().find(|r| r["usable"] == true).unwrap();
+        // Once every instrument has spoken (the last usable state: at the first, the
+        // gyro's ROT may not have arrived yet), exactly the recording's missing ones.
+        let last = records.iter().rev().find(|r| r["usable"] == true).unwrap();
         assert_eq!(
-            first["missing"],
+            last["missing"],
             serde_json::json!(missing),
-            "{name}: {first}"
+            "{name}: {last}"
         );
     }
 }

@@ -233,7 +233,9 @@ fn monitor_replays_a_file_to_its_end() {
 #[test]
 fn monitor_bad_arguments_exit_2() {
     for args in [
-        vec!["monitor", "--nmea-in", "serial:/dev/ttyS0"],
+        // Serial input exists: a device that does not is the bad argument.
+        vec!["monitor", "--nmea-in", "serial:/dev/no-such-tty"],
+        vec!["monitor", "--nmea-in", "serial:/dev/ttyS0?baud=12345"],
         vec!["monitor", "--nmea-in", "udp://0.0.0.0:70000"],
         vec!["monitor", "--nmea-in", "file:/nonexistent.nmea"],
         vec!["monitor", "--nmea-in", "file:x", "--replay-speed", "0"],

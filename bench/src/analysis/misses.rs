@@ -1225,13 +1225,13 @@ mod tests {
         },
         Row {
             name: "preempted core",
-            reason: "wall 700 µs, CPU 38 µs, 650 µs on the run queue and one involuntary switch: preempted, not the code's fault",
+            reason: "wall 810 µs, CPU 38 µs, 760 µs on the run queue and one involuntary switch: preempted, not the code's fault",
             log: || {
                 let mut l = run_with(|k| k);
                 let t = timing(&mut l, 5);
-                (t.core_cpu_ns, t.core_ns) = (38_000, 700_000);
-                (t.core_run_delay_ns, t.core_invol_switches, t.evidence) = (650_000, 1, 3);
-                let at = cmd(&mut l, 5).t_state_recv_ns + 705_000;
+                (t.core_cpu_ns, t.core_ns) = (38_000, 810_000);
+                (t.core_run_delay_ns, t.core_invol_switches, t.evidence) = (760_000, 1, 3);
+                let at = cmd(&mut l, 5).t_state_recv_ns + 815_000;
                 publish_at(&mut l, 5, at);
                 l
             },
@@ -1243,13 +1243,13 @@ mod tests {
         },
         Row {
             name: "preempted core whose CPU clock absorbed the wait",
-            reason: "CPU 690 µs of a 700 µs wall time, but 650 µs of it on the run queue: the code's own time is 50 µs, so preempted",
+            reason: "CPU 800 µs of an 810 µs wall time, but 760 µs of it on the run queue: the code's own time is 50 µs, so preempted",
             log: || {
                 let mut l = run_with(|k| k);
                 let t = timing(&mut l, 5);
-                (t.core_cpu_ns, t.core_ns) = (690_000, 700_000);
-                (t.core_run_delay_ns, t.core_invol_switches, t.evidence) = (650_000, 1, 3);
-                let at = cmd(&mut l, 5).t_state_recv_ns + 705_000;
+                (t.core_cpu_ns, t.core_ns) = (800_000, 810_000);
+                (t.core_run_delay_ns, t.core_invol_switches, t.evidence) = (760_000, 1, 3);
+                let at = cmd(&mut l, 5).t_state_recv_ns + 815_000;
                 publish_at(&mut l, 5, at);
                 l
             },

@@ -25,6 +25,9 @@ pub struct Cli {
 }
 
 /// Subcommands.
+// Parsed once at start-up: the size of the run variant (its flattened real-time and
+// pacing flags) costs nothing worth a box.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Standard manoeuvring trials (turning circle, zigzag).
