@@ -463,22 +463,7 @@ fn a_serial_input_over_a_socat_pty_pair_makes_valid_states() {
         ),
         ("serial:/dev/ttyS0?baud=4801", "baud must be one of"),
     ] {
-        let o = run(&[
-            "sensor-bridge",
-            "run",
-            "--nmea-in",
-            url,
-            "--commands-out",
-            "udp://127.0.0.1:9",
-            "--instance",
-            &instance("bridge-serial-bad"),
-        ]);
-        assert_eq!(o.status.code(), Some(2), "{}", text(&o));
-        assert!(
-            String::from_utf8_lossy(&o.stderr).contains(needle),
-            "{}",
-            text(&o)
-        );
+        refused_input(url, "bridge-serial-bad", needle);
     }
 }
 
@@ -551,27 +536,32 @@ fn a_datum_100_km_from_the_fixes_flags_every_state_and_is_counted() {
     assert!(v["degraded_ticks"].as_u64().unwrap() >= far, "{v}");
 }
 
+/// `sensor-bridge run --nmea-in URL` refused: exit 2, `needle` in the message.
+fn refused_input(url: &str, tag: &str, needle: &str) {
+    let o = run(&[
+        "sensor-bridge",
+        "run",
+        "--nmea-in",
+        url,
+        "--commands-out",
+        "udp://127.0.0.1:9",
+        "--instance",
+        &instance(tag),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains(needle),
+        "{}",
+        text(&o)
+    );
+}
+
 /// Catches a missing input file that starts a bridge anyway, fails with exit 1, or
 /// hides which file: exit 2 with the path in the message, before any IPC.
 #[test]
 fn a_missing_file_is_exit_2_with_the_path() {
     let p = "/nonexistent-dir/recording-404.nmea";
-    let o = run(&[
-        "sensor-bridge",
-        "run",
-        "--nmea-in",
-        &format!("file:{p}"),
-        "--commands-out",
-        "udp://127.0.0.1:9",
-        "--instance",
-        &instance("bridge-missing"),
-    ]);
-    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
-    assert!(
-        String::from_utf8_lossy(&o.stderr).contains(p),
-        "{}",
-        text(&o)
-    );
+    refused_input(&format!("file:{p}"), "bridge-missing", p);
     // And a bad datum is exit 2 naming the option.
     let o = run(&[
         "sensor-bridge",

@@ -144,43 +144,35 @@ pub fn exit_code(mut child: Child, limit: Duration) -> Option<i32> {
 /// `bench run` on dp-calm for `steps` ticks at `hz` into `out` on a fresh instance, with
 /// the JSON report and `extra` arguments; its output.
 pub fn bench_run(out: &Path, tag: &str, hz: &str, steps: &str, extra: &[&str]) -> Output {
-    let inst = instance(tag);
-    let mut args = vec![
-        "run",
-        "--scenario",
-        "dp-calm",
-        "--steps",
-        steps,
-        "--rate-hz",
-        hz,
-        "--out",
-        out.to_str().unwrap_or("."),
-        "--instance",
-        &inst,
-        "--json",
-    ];
-    args.extend_from_slice(extra);
-    run(&args)
+    let args = bench_run_args(out, tag, hz, &[&["--steps", steps], extra].concat());
+    run(&args.iter().map(String::as_str).collect::<Vec<_>>())
 }
 
 /// Spawns `bench run` on dp-calm at `hz` into `out` on a fresh instance, with the JSON
 /// report and `extra` arguments (the number of ticks or `--duration` among them).
 pub fn spawn_bench_run(out: &Path, tag: &str, hz: &str, extra: &[&str]) -> Child {
+    let args = bench_run_args(out, tag, hz, extra);
+    spawn(&args.iter().map(String::as_str).collect::<Vec<_>>())
+}
+
+/// `bench run` on dp-calm at `hz` into `out` on a fresh instance named after `tag`,
+/// with the JSON report and `extra` arguments.
+fn bench_run_args(out: &Path, tag: &str, hz: &str, extra: &[&str]) -> Vec<String> {
+    let out = out.to_str().unwrap_or(".");
     let inst = instance(tag);
-    let mut args = vec![
+    let fixed = [
         "run",
         "--scenario",
         "dp-calm",
         "--rate-hz",
         hz,
         "--out",
-        out.to_str().unwrap_or("."),
+        out,
         "--instance",
         &inst,
         "--json",
     ];
-    args.extend_from_slice(extra);
-    spawn(&args)
+    fixed.iter().chain(extra).map(|s| s.to_string()).collect()
 }
 
 /// The pid of the running `role` from the supervisor's record in `out` (its newest
