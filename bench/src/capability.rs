@@ -452,6 +452,21 @@ pub fn json(spec: &Spec, entries: &[Entry]) -> serde_json::Value {
 mod tests {
     use super::*;
 
+    /// The default tuning at horizon 1, default PID gains, no C4, the plant's integrator.
+    fn default_setup(v: &shared::VesselConfig) -> Setup<'_> {
+        Setup {
+            vessel: v,
+            tuning: crate::keepers::Tuning {
+                horizon: 1,
+                weights: controller::cost::CostWeights::default(),
+                search: controller::arma::ArmaConfig::default().search,
+            },
+            pid: controller::pid::PidGains::default(),
+            c4: None,
+            exact_step: crate::sweep::ExactStep::Plant,
+        }
+    }
+
     /// Catches a bisection that converges to the wrong end, stops early, or misreads the
     /// bracket's ends: a synthetic pass/fail with a known limit is found to within the
     /// tolerance (from below: the answer always passes), a limit outside the bracket is
@@ -490,17 +505,7 @@ mod tests {
     #[test]
     fn probe_holds_head_current_not_beam_current() {
         let v = shared::VesselConfig::mariner();
-        let setup = Setup {
-            vessel: &v,
-            tuning: crate::keepers::Tuning {
-                horizon: 1,
-                weights: controller::cost::CostWeights::default(),
-                search: controller::arma::ArmaConfig::default().search,
-            },
-            pid: controller::pid::PidGains::default(),
-            c4: None,
-            exact_step: crate::sweep::ExactStep::Plant,
-        };
+        let setup = default_setup(&v);
         let spec = Spec {
             directions_deg: vec![0.0, 90.0],
             controllers: vec![Kind::Pid],
@@ -558,17 +563,7 @@ mod tests {
     #[test]
     fn a_beam_load_breaks_a_hold_the_current_alone_keeps() {
         let v = shared::VesselConfig::mariner();
-        let setup = Setup {
-            vessel: &v,
-            tuning: crate::keepers::Tuning {
-                horizon: 1,
-                weights: controller::cost::CostWeights::default(),
-                search: controller::arma::ArmaConfig::default().search,
-            },
-            pid: controller::pid::PidGains::default(),
-            c4: None,
-            exact_step: crate::sweep::ExactStep::Plant,
-        };
+        let setup = default_setup(&v);
         let g = Grid {
             currents: vec![1.0],
             directions_deg: vec![0.0],
