@@ -227,12 +227,17 @@ impl Observer {
             return self.estimate();
         }
         self.predict(du, obs.has(5));
+        let mut updated = false;
         for i in 0..6 {
             if !obs.measured(i) {
                 continue; // missing or held: not a measurement
             }
             let var = self.noise.sigma[i].map_or(0.0, |sd| sd * sd);
-            self.update(i, obs.y[i], var);
+            updated |= self.update(i, obs.y[i], var);
+        }
+        if updated {
+            // Keep P symmetric against round-off (once per step, after the updates).
+            self.p = (self.p + self.p.transpose()) * 0.5;
         }
         for i in 0..6 {
             if obs.measured(i) && self.noise.sigma[i].is_none() {
@@ -255,16 +260,11 @@ impl Observer {
         }
         let (psi, u, v) = (self.s[2], self.s[3], self.s[4]);
         let (sn, cs) = psi.sin_cos();
-        let mut f = Mat8::identity();
-        f[(0, 2)] = dt * (-u * sn - v * cs);
-        f[(0, 3)] = dt * cs;
-        f[(0, 4)] = -dt * sn;
-        f[(0, 6)] = dt;
-        f[(1, 2)] = dt * (u * cs - v * sn);
-        f[(1, 3)] = dt * sn;
-        f[(1, 4)] = dt * cs;
-        f[(1, 7)] = dt;
-        f[(2, 5)] = dt;
+        let f = Jacobian {
+            x: [dt * (-u * sn - v * cs), dt * cs, -dt * sn],
+            y: [dt * (u * cs - v * sn), dt * sn, dt * cs],
+            dt,
+        };
         self.s[0] += dt * (u * cs - v * sn + self.s[6]);
         self.s[1] += dt * (u * sn + v * cs + self.s[7]);
         self.s[2] += dt * self.s[5];
@@ -272,24 +272,70 @@ impl Observer {
         if !rate_measured {
             q[5] = self.q_r_unmeasured;
         }
-        self.p = f * self.p * f.transpose() + Mat8::from_diagonal(&q);
+        f.propagate(&mut self.p, &q);
     }
 
-    /// Scalar update of state `i` with measurement `z` of variance `r`.
-    fn update(&mut self, i: usize, z: f64, r: f64) {
+    /// Scalar update of state `i` with measurement `z` of variance `r`; true if `P`
+    /// changed (the caller symmetrises it once after the step's updates).
+    fn update(&mut self, i: usize, z: f64, r: f64) -> bool {
         let innov_var = self.p[(i, i)] + r;
         if innov_var.is_nan() || innov_var <= 0.0 || !z.is_finite() {
             if r == 0.0 && z.is_finite() {
                 self.s[i] = z;
             }
-            return;
+            return false;
         }
         let k: Vec8 = self.p.column(i) / innov_var;
         self.s += k * (z - self.s[i]);
         let row = self.p.row(i).into_owned();
         self.p -= k * row;
-        // Keep P symmetric against round-off.
-        self.p = (self.p + self.p.transpose()) * 0.5;
+        true
+    }
+}
+
+/// The prediction's Jacobian `F = I + E`: the identity plus the nine entries the
+/// kinematics couple — rows x and y on ψ, u, v (and the drift: `dt` at columns 6 and
+/// 7), row ψ on r (`dt`). Kept as its entries so that `P ← F P Fᵀ + Q` touches only the
+/// three rows and columns that change (≈ 150 flops instead of the dense 2 × 512).
+struct Jacobian {
+    /// Row x at columns ψ, u, v.
+    x: [f64; 3],
+    /// Row y at columns ψ, u, v.
+    y: [f64; 3],
+    /// Row x at column 6, row y at column 7, row ψ at column 5.
+    dt: f64,
+}
+
+impl Jacobian {
+    /// `P ← F P Fᵀ + diag(q)`, in place: first the rows (`A = F P`), then the columns
+    /// (`A Fᵀ`), each from the values before it.
+    fn propagate(&self, p: &mut Mat8, q: &Vec8) {
+        let ([x2, x3, x4], [y2, y3, y4], dt) = (self.x, self.y, self.dt);
+        for c in 0..N {
+            let (p2, p3, p4) = (p[(2, c)], p[(3, c)], p[(4, c)]);
+            p[(0, c)] += x2 * p2 + x3 * p3 + x4 * p4 + dt * p[(6, c)];
+            p[(1, c)] += y2 * p2 + y3 * p3 + y4 * p4 + dt * p[(7, c)];
+            p[(2, c)] += dt * p[(5, c)];
+        }
+        for r in 0..N {
+            let (a2, a3, a4) = (p[(r, 2)], p[(r, 3)], p[(r, 4)]);
+            p[(r, 0)] += x2 * a2 + x3 * a3 + x4 * a4 + dt * p[(r, 6)];
+            p[(r, 1)] += y2 * a2 + y3 * a3 + y4 * a4 + dt * p[(r, 7)];
+            p[(r, 2)] += dt * p[(r, 5)];
+        }
+        for i in 0..N {
+            p[(i, i)] += q[i];
+        }
+    }
+
+    /// The dense `F` (tests compare the propagation with `F P Fᵀ + Q`).
+    #[cfg(test)]
+    fn dense(&self) -> Mat8 {
+        let mut f = Mat8::identity();
+        (f[(0, 2)], f[(0, 3)], f[(0, 4)], f[(0, 6)]) = (self.x[0], self.x[1], self.x[2], self.dt);
+        (f[(1, 2)], f[(1, 3)], f[(1, 4)], f[(1, 7)]) = (self.y[0], self.y[1], self.y[2], self.dt);
+        f[(2, 5)] = self.dt;
+        f
     }
 }
 
@@ -487,6 +533,28 @@ mod tests {
     use rand_chacha::ChaCha8Rng;
     use rand_distr::{Distribution, StandardNormal};
     use shared::sample::quantity;
+
+    /// Catches a wrong index or a stale value in the sparse covariance propagation:
+    /// it must equal the dense `F P Fᵀ + Q` (to round-off) for a random symmetric `P`
+    /// and a Jacobian with every coupling non-zero.
+    #[test]
+    fn the_sparse_propagation_is_the_dense_one() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let mut g = || -> f64 { StandardNormal.sample(&mut rng) };
+        let a = Mat8::from_fn(|_, _| g());
+        let p0 = a * a.transpose();
+        let f = Jacobian {
+            x: [g(), g(), g()],
+            y: [g(), g(), g()],
+            dt: 0.3,
+        };
+        let q = Vec8::from_fn(|_, _| g().abs());
+        let want = f.dense() * p0 * f.dense().transpose() + Mat8::from_diagonal(&q);
+        let mut got = p0;
+        f.propagate(&mut got, &q);
+        let err = (got - want).abs().max();
+        assert!(err <= 1e-12 * want.abs().max(), "max error {err}");
+    }
 
     fn noise() -> MeasurementNoise {
         MeasurementNoise::from_sensors(
