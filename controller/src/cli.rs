@@ -309,6 +309,7 @@ pub fn run_process(a: RunArgs) -> Result<(), CliError> {
     let settings = ControllerSettings {
         instance: a.instance,
         busy_poll: a.rt.knobs.busy_poll,
+        pre_spin_ns: a.rt.knobs.pre_spin_ns(),
         idle_timeout: Duration::from_secs_f64(a.idle_timeout),
         plant_timeout: Duration::from_secs_f64(a.plant_timeout_ms / 1000.0),
         inject,

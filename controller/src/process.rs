@@ -42,6 +42,10 @@ pub struct ControllerSettings {
     pub instance: String,
     /// Busy-poll instead of event wake-ups.
     pub busy_poll: bool,
+    /// Pre-spin (ns, 0: off): block until this long before the next state is expected
+    /// (the last state's publication plus the last interval between two), then poll
+    /// until it comes or as long again past the expected time, then block again.
+    pub pre_spin_ns: u64,
     /// Stop after this long without any state (s); the plant is gone for good.
     pub idle_timeout: Duration,
     /// After this long without a state the plant counts as lost: the controller says so
@@ -145,6 +149,9 @@ pub fn run(
     let mut wait_mark = probe.mark();
     // Blocking wait calls since the wait began (each may cost one voluntary switch).
     let mut blocking_waits: u64 = 0;
+    // Pre-spin: when the next state is expected (its publication time, 0: unknown).
+    let (mut expect_ns, mut prev_pub_ns) = (0u64, 0u64);
+    let spin_ns = settings.pre_spin_ns;
     shared::heartbeat::install();
     loop {
         // Progress for the supervisor's watchdog: every turn, idle ones included.
@@ -156,7 +163,8 @@ pub fn run(
         let (newest, stale) = ports.newest_state();
         sum.stale_skipped += stale;
         let Some(s) = newest else {
-            let quiet = monotonic_ns().saturating_sub(last_state_ns);
+            let now = monotonic_ns();
+            let quiet = now.saturating_sub(last_state_ns);
             if quiet > idle_ns {
                 sum.ended = "idle timeout: no state".into();
                 break;
@@ -170,16 +178,31 @@ pub fn run(
                     quiet / 1_000_000
                 );
             }
-            if settings.busy_poll {
+            let spinning = spin_ns > 0
+                && expect_ns != 0
+                && now.saturating_add(spin_ns) >= expect_ns
+                && now <= expect_ns.saturating_add(spin_ns);
+            if settings.busy_poll || spinning {
                 std::hint::spin_loop();
             } else {
                 blocking_waits += 1;
-                ports.wait_state_event(IDLE_WAIT);
+                // With the pre-spin, wake up in time to spin before the next state.
+                let until_spin = expect_ns.saturating_sub(spin_ns).saturating_sub(now);
+                let timeout = if spin_ns > 0 && until_spin > 0 {
+                    IDLE_WAIT.min(Duration::from_nanos(until_spin))
+                } else {
+                    IDLE_WAIT
+                };
+                ports.wait_state_event(timeout);
             }
             continue;
         };
         let recv = monotonic_ns();
         let recv_mark = probe.mark();
+        if spin_ns > 0 {
+            expect_ns = next_expected(prev_pub_ns, s.t_pub_ns);
+            prev_pub_ns = s.t_pub_ns;
+        }
         if plant_lost {
             plant_lost = false;
             sum.plant_returned += 1;
@@ -217,6 +240,36 @@ pub fn run(
     Ok(sum)
 }
 
+/// When the state after one published at `pub_ns` is expected, from the interval since
+/// the one before (`prev_ns`); 0 (unknown) without a plausible interval (none yet, not
+/// increasing, or a second or more: a plant that paused).
+fn next_expected(prev_ns: u64, pub_ns: u64) -> u64 {
+    let gap = pub_ns.saturating_sub(prev_ns);
+    if prev_ns == 0 || gap == 0 || gap >= 1_000_000_000 {
+        0
+    } else {
+        pub_ns + gap
+    }
+}
+
 fn sat32(v: u64) -> u32 {
     u32::try_from(v).unwrap_or(u32::MAX)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::next_expected;
+
+    /// Catches a pre-spin that would spin at the wrong time: the next state is expected
+    /// one interval after the last, and never from a first state, a repeated or
+    /// backwards timestamp, or a pause of a second or more (then the controller blocks
+    /// instead of burning the CPU).
+    #[test]
+    fn the_next_state_is_expected_one_interval_after_the_last() {
+        assert_eq!(next_expected(1_000_000, 6_000_000), 11_000_000);
+        assert_eq!(next_expected(0, 6_000_000), 0);
+        assert_eq!(next_expected(6_000_000, 6_000_000), 0);
+        assert_eq!(next_expected(7_000_000, 6_000_000), 0);
+        assert_eq!(next_expected(1_000_000, 1_001_000_000), 0);
+    }
 }

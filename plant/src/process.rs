@@ -36,6 +36,8 @@ pub struct PlantSettings {
     pub startup_timeout: Duration,
     /// Busy-poll for the command instead of waiting on the event.
     pub busy_poll: bool,
+    /// Wake this long (ns) before each due time and spin until it (0: off).
+    pub pre_spin_ns: u64,
     /// Print a progress line to stderr.
     pub progress: bool,
     /// Bad states to publish, for tests only (`--inject-bad`, see [`crate::inject`]).
@@ -112,6 +114,7 @@ pub fn run_source(
         safe_command: settings.safe_command,
         startup_timeout_ns: u64::try_from(settings.startup_timeout.as_nanos()).unwrap_or(u64::MAX),
         busy_poll: settings.busy_poll,
+        pre_spin_ns: settings.pre_spin_ns,
         progress: settings.progress,
         stop,
     };

@@ -17,6 +17,9 @@ pub struct RtReport {
     pub mlock: Option<Result<(), String>>,
     /// Busy-poll instead of event wake-ups (controller).
     pub busy_poll: bool,
+    /// The pre-spin asked for (µs), if any (`--pre-spin-us`; nothing to refuse).
+    #[serde(default)]
+    pub pre_spin_us: Option<u32>,
 }
 
 fn errno() -> String {
@@ -88,6 +91,7 @@ pub fn apply(
         fifo: priority.map(set_fifo),
         mlock: mlock.then(mlock_all),
         busy_poll,
+        pre_spin_us: None,
     }
 }
 
@@ -106,15 +110,28 @@ pub struct RtKnobs {
     /// command, the controller for the state).
     #[arg(long)]
     pub busy_poll: bool,
+    /// Wake this many µs early and spin until the moment itself (1-10000): the plant
+    /// before each due time, the controller before each state it expects. Keeps the
+    /// CPU out of idle for the hand-over, at a CPU cost of about pre-spin / period.
+    #[arg(long, value_name = "US")]
+    pub pre_spin_us: Option<u32>,
 }
 
 impl RtKnobs {
-    /// Checks the ranges: `--rt-priority` in [1, 99].
+    /// Checks the ranges: `--rt-priority` in [1, 99], `--pre-spin-us` in [1, 10000].
     pub fn check(&self) -> Result<(), crate::ConfigError> {
-        match self.rt_priority {
-            Some(p) => crate::config::check_range("--rt-priority", p as f64, 1.0, 99.0, false),
-            None => Ok(()),
+        if let Some(p) = self.rt_priority {
+            crate::config::check_range("--rt-priority", p as f64, 1.0, 99.0, false)?;
         }
+        if let Some(us) = self.pre_spin_us {
+            crate::config::check_range("--pre-spin-us", us as f64, 1.0, 10_000.0, false)?;
+        }
+        Ok(())
+    }
+
+    /// The pre-spin in ns (0: off).
+    pub fn pre_spin_ns(&self) -> u64 {
+        self.pre_spin_us.map_or(0, |us| u64::from(us) * 1_000)
     }
 
     /// The flags that give a child process these knobs.
@@ -128,6 +145,9 @@ impl RtKnobs {
         }
         if self.busy_poll {
             v.push("--busy-poll".into());
+        }
+        if let Some(us) = self.pre_spin_us {
+            v.extend(["--pre-spin-us".to_string(), us.to_string()]);
         }
         v
     }
@@ -157,7 +177,10 @@ impl RtArgs {
     /// Applies the knobs to the calling thread ([`apply`]) as `role`.
     pub fn apply(&self, role: &str) -> RtReport {
         let k = &self.knobs;
-        apply(role, self.cpu, k.rt_priority, k.mlock, k.busy_poll)
+        RtReport {
+            pre_spin_us: k.pre_spin_us,
+            ..apply(role, self.cpu, k.rt_priority, k.mlock, k.busy_poll)
+        }
     }
 
     /// Writes `report` as JSON to `--rt-report`, if given.
@@ -341,7 +364,8 @@ mod tests {
 
     /// Catches a flattened flag renamed or dropped (every process takes the same
     /// spelling), a child that would not get the flags it was given back from
-    /// `to_args` (the launcher's hand-over), and an out-of-range priority passing.
+    /// `to_args` (the launcher's hand-over), and an out-of-range priority or pre-spin
+    /// passing.
     #[test]
     fn the_real_time_flags_parse_and_round_trip() {
         let c = parse(&[
@@ -351,6 +375,8 @@ mod tests {
             "50",
             "--mlock",
             "--busy-poll",
+            "--pre-spin-us",
+            "150",
             "--rt-report",
             "r.json",
         ])
@@ -361,6 +387,7 @@ mod tests {
                 rt_priority: Some(50),
                 mlock: true,
                 busy_poll: true,
+                pre_spin_us: Some(150),
             },
             rt_report: Some("r.json".into()),
         };
@@ -380,6 +407,15 @@ mod tests {
             .rt
             .check()
             .is_err());
+        assert_eq!(c.rt.knobs.pre_spin_ns(), 150_000);
+        for bad in ["0", "10001"] {
+            let e = parse(&["--pre-spin-us", bad])
+                .unwrap()
+                .rt
+                .check()
+                .unwrap_err();
+            assert!(e.to_string().contains("--pre-spin-us"), "{e}");
+        }
         assert_eq!(parse(&[]).unwrap().rt, RtArgs::default());
     }
 

@@ -523,12 +523,6 @@ impl Model {
         if t.outcome == outcome::MISSED_SAFE {
             self.faults.safe_ticks += 1;
         }
-        if t.cmd_recv_ns != 0 {
-            let published = self.command_of(t.seq).map(|c| c.t_cmd_pub_ns);
-            if let Some(p) = published.filter(|&p| p != 0 && t.cmd_recv_ns >= p) {
-                self.record(5, t.cmd_recv_ns, t.cmd_recv_ns - p);
-            }
-        }
         // As the report: lateness from the tick's own due, overshoot of ticks that waited.
         if t.due_ns != 0 && self.period_ns(t).is_some() {
             self.record(6, t.wake_ns, t.wake_ns.saturating_sub(t.due_ns));
@@ -600,9 +594,13 @@ impl Model {
 
     fn attribute_ready(&mut self, all: bool) {
         while let Some(t) = self.pending.front().copied() {
+            // Its timing is in, and so is its command if the plant received one (the
+            // logger may write a step's timing before its command).
             let ready = all
                 || self.pending.len() > TICK_LAG
-                || self.timings.back().is_some_and(|x| x.seq >= t.seq);
+                || (self.timings.back().is_some_and(|x| x.seq >= t.seq)
+                    && (t.cmd_recv_ns == 0
+                        || self.commands.back().is_some_and(|c| c.seq >= t.seq)));
             if !ready {
                 break;
             }
@@ -618,6 +616,21 @@ impl Model {
     }
 
     fn attribute_tick(&mut self, t: &TickSample) {
+        // The hand-over to the plant, once the command is in (the logger may write a
+        // tick before its command): as the report, the command answering this very
+        // publication, else the first with the tick's seq.
+        if t.cmd_recv_ns != 0 {
+            let answer = self
+                .commands
+                .iter()
+                .find(|c| c.seq == t.seq && c.t_state_pub_ns == t.state_pub_ns)
+                .or_else(|| self.commands.iter().find(|c| c.seq == t.seq))
+                .map(|c| c.t_cmd_pub_ns)
+                .filter(|&p| p != 0 && t.cmd_recv_ns >= p);
+            if let Some(p) = answer {
+                self.record(5, t.cmd_recv_ns, t.cmd_recv_ns - p);
+            }
+        }
         let timed = t.due_ns != 0;
         let period = if timed { t.period } else { t.seq };
         let next = self.next_period.unwrap_or(if timed { 0 } else { period });

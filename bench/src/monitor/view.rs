@@ -169,11 +169,12 @@ pub fn text_lines(s: &Snapshot) -> Vec<String> {
     });
     if let Some(rt) = &s.realtime {
         out.push(format!(
-            "real time: pinned {}; SCHED_FIFO {}; mlockall {}; busy-poll {}",
+            "real time: pinned {}; SCHED_FIFO {}; mlockall {}; busy-poll {}; pre-spin {}",
             rt.pinned.summary(),
             rt.fifo.summary(),
             rt.mlock.summary(),
-            rt.busy_poll.summary()
+            rt.busy_poll.summary(),
+            rt.pre_spin.summary()
         ));
     }
     out

@@ -638,6 +638,7 @@ mod tests {
         for (v, words) in [
             (1u16, "an older build"),
             (3, "an older build"),
+            (5, "an older build"),
             (9, "a newer build"),
         ] {
             let mut bytes = write_log(&records(), true);
@@ -650,7 +651,7 @@ mod tests {
             let msg = e.to_string();
             assert!(msg.contains(&format!("version {v};")), "{msg}");
             assert!(
-                msg.contains("reads version 5 only") && msg.contains(words),
+                msg.contains("reads version 6 only") && msg.contains(words),
                 "{msg}"
             );
         }
@@ -668,7 +669,7 @@ mod tests {
         let e = read_log_from(&bytes[..], "v2.dplog").unwrap_err();
         let msg = e.to_string();
         assert!(
-            msg.starts_with("v2.dplog: run log format version 2; this build reads version 5"),
+            msg.starts_with("v2.dplog: run log format version 2; this build reads version 6"),
             "{msg}"
         );
     }

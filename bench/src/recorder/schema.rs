@@ -1,11 +1,11 @@
 //! The run log's on-disk schema: magic, format version, the header, the record kinds,
 //! the record framing, and the errors of reading and writing them.
 //!
-//! # File format (version 5)
+//! # File format (version 6)
 //!
 //! ```text
 //! b"DPLOG"                      5 bytes magic
-//! u16 little endian             format version (FORMAT_VERSION = 5)
+//! u16 little endian             format version (FORMAT_VERSION = 6)
 //! u32 LE length                 header length n
 //! n bytes postcard              Header
 //! u32 LE CRC-32                 of the length and the header bytes
@@ -38,6 +38,9 @@
 //! * 5: late command receipts in the tick sample (`TickSample/v3`: `late_seq`,
 //!   `late_recv_ns`) and preemption evidence in the timing sample (`TimingSample/v3`).
 //!   Version 4 has the old layouts and is refused the same way.
+//! * 6: the pre-spin knob (`--pre-spin-us`) in the real-time settings of the header
+//!   ([`RealtimeSettings::pre_spin`]) and of each process's report (`RtReport`, inside
+//!   [`Record::Description`]). Version 5 has the old layouts and is refused the same way.
 
 use serde::{Deserialize, Serialize};
 
@@ -48,9 +51,9 @@ use shared::{CommandSample, StateSample, TickSample, TimingSample};
 /// Magic bytes at the start of every run log.
 pub const MAGIC: &[u8; 5] = b"DPLOG";
 /// The format version this build writes.
-pub const FORMAT_VERSION: u16 = 5;
+pub const FORMAT_VERSION: u16 = 6;
 /// The format versions this build reads.
-pub const READABLE_VERSIONS: std::ops::RangeInclusive<u16> = 5..=5;
+pub const READABLE_VERSIONS: std::ops::RangeInclusive<u16> = 6..=6;
 /// The four bytes in front of every record (since version 4): where the reader picks up again
 /// after a bad record.
 pub const RECORD_SYNC: [u8; 4] = [0xD7, 0x5C, 0xA9, 0x3E];
@@ -87,7 +90,7 @@ pub enum RunLogError {
         if *found > FORMAT_VERSION {
             "a newer build: read it with that build"
         } else {
-            "an older build, without record checksums: read it with that build"
+            "an older build: read it with that build"
         }
     )]
     BadVersion {
@@ -183,6 +186,8 @@ pub struct RealtimeSettings {
     pub mlock: Knob,
     /// Busy-polling (instead of event wake-ups) in the controller.
     pub busy_poll: Knob,
+    /// The pre-spin before each due time (plant) and expected state (controller).
+    pub pre_spin: Knob,
 }
 
 impl RealtimeSettings {
@@ -219,6 +224,17 @@ impl RealtimeSettings {
                 Knob::applied("controller")
             } else {
                 Knob::default()
+            },
+            pre_spin: {
+                let us = |r: Option<&RtReport>| r.and_then(|r| r.pre_spin_us);
+                match (us(plant), us(ctl)) {
+                    (None, None) => Knob::default(),
+                    (p, c) => {
+                        let say =
+                            |v: Option<u32>| v.map_or("off".to_string(), |u| format!("{u} µs"));
+                        Knob::applied(format!("plant {}, controller {}", say(p), say(c)))
+                    }
+                }
             },
         }
     }

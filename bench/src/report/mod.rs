@@ -115,7 +115,7 @@ pub struct RunInfo {
 /// each of [`LATENCY_NAMES`], `control` (the [`Quality`], `null` without a usable
 /// scenario), `log.{records,dropped,seq_gaps,unanswered,logger_lost.{state,command,timing,tick},bad_records,untimed_timings,truncated}`,
 /// `faults[].{kind,tick,t_s,detected_after_ticks,recovered_after_ticks,detail}`,
-/// `realtime.{pinned,fifo,mlock,busy_poll}.{requested,applied,detail}`, `files`,
+/// `realtime.{pinned,fifo,mlock,busy_poll,pre_spin}.{requested,applied,detail}`, `files`,
 /// `warnings`.
 #[derive(Debug, Clone, Serialize)]
 pub struct Report {
@@ -642,7 +642,7 @@ mod tests {
         for k in ["state", "command", "timing", "tick"] {
             assert!(v["log"]["logger_lost"][k].is_u64(), "log.logger_lost.{k}");
         }
-        for k in ["pinned", "fifo", "mlock", "busy_poll"] {
+        for k in ["pinned", "fifo", "mlock", "busy_poll", "pre_spin"] {
             assert!(v["realtime"][k].get("applied").is_some(), "realtime.{k}");
         }
         assert_eq!(v["run"]["deadline_ns"], D);

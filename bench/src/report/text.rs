@@ -202,11 +202,12 @@ pub fn render(r: &Report) -> String {
     let rt = &r.realtime;
     let _ = writeln!(
         s,
-        "real time: pinned {}; SCHED_FIFO {}; mlockall {}; busy-poll {}",
+        "real time: pinned {}; SCHED_FIFO {}; mlockall {}; busy-poll {}; pre-spin {}",
         rt.pinned.summary(),
         rt.fifo.summary(),
         rt.mlock.summary(),
-        rt.busy_poll.summary()
+        rt.busy_poll.summary(),
+        rt.pre_spin.summary()
     );
     render_faults(&mut s, r);
     for w in &r.warnings {

@@ -170,6 +170,7 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
         safe_command: [0.0, 0.0],
         startup_timeout: Duration::from_secs_f64(a.startup_timeout),
         busy_poll: a.rt.knobs.busy_poll,
+        pre_spin_ns: a.rt.knobs.pre_spin_ns(),
         progress: a.progress,
         inject_bad,
     };

@@ -104,6 +104,8 @@ pub struct TickSettings {
     pub startup_timeout_ns: u64,
     /// Busy-poll for the command instead of waiting on the event.
     pub busy_poll: bool,
+    /// Wake this long (ns) before each due time and spin until it (0: off).
+    pub pre_spin_ns: u64,
     /// Print a progress line to stderr.
     pub progress: bool,
     /// Polled once per tick: true ends the run (with a final state).
@@ -192,7 +194,7 @@ where
             _ => Slot::default(),
         };
         if slot.due_ns != 0 {
-            clock.sleep_until(slot.due_ns);
+            clock.sleep_then_spin_until(slot.due_ns, settings.pre_spin_ns);
         }
         let wake = clock.now_ns();
         // 2. State.

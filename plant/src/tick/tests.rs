@@ -37,6 +37,10 @@ impl Clock for FakeClock {
     fn now_ns(&self) -> u64 {
         self.0.now.get()
     }
+    /// The fake clock only moves when slept on: a spin is a sleep to its end.
+    fn sleep_then_spin_until(&self, t: u64, _spin_ns: u64) {
+        self.sleep_until(t);
+    }
     fn sleep_until(&self, t: u64) {
         self.0.advance_to(t);
         let stall = self.0.sleep_stall.borrow().get(&t).copied().unwrap_or(0);
@@ -167,6 +171,7 @@ fn settings(steps: u64) -> TickSettings {
         safe_command: [0.25, -0.5],
         startup_timeout_ns: 1_000_000_000,
         busy_poll: false,
+        pre_spin_ns: 0,
         progress: false,
         stop: never_stop,
     }
