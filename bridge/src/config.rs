@@ -61,6 +61,71 @@ impl Limits {
     }
 }
 
+/// Position limits: the age limits, and the rejection limit between redundant receivers.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PositionLimits {
+    /// A fix older than this (s) is stale.
+    pub stale_s: f64,
+    /// A fix unchanged for this long (s) is frozen; `None` disables the check.
+    pub frozen_s: Option<f64>,
+    /// A receiver farther than this (m) from the others is rejected ([`crate::select`]).
+    #[serde(default = "default_reject_m")]
+    pub reject_m: f64,
+}
+
+/// Heading limits: the age limits, and the disagreement limit between redundant gyros.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HeadingLimits {
+    /// A heading older than this (s) is stale.
+    pub stale_s: f64,
+    /// A heading unchanged for this long (s) is frozen; `None` disables the check.
+    pub frozen_s: Option<f64>,
+    /// Two gyros farther apart than this (deg) disagree; with three or more, one this
+    /// far from the median is rejected ([`crate::select`]).
+    #[serde(default = "default_disagree_deg")]
+    pub disagree_deg: f64,
+}
+
+fn default_reject_m() -> f64 {
+    5.0
+}
+
+fn default_disagree_deg() -> f64 {
+    3.0
+}
+
+impl PositionLimits {
+    /// The age limits alone.
+    pub fn limits(&self) -> Limits {
+        Limits {
+            stale_s: self.stale_s,
+            frozen_s: self.frozen_s,
+        }
+    }
+
+    fn validate(&self) -> Result<(), ConfigError> {
+        self.limits().validate("position")?;
+        check("bridge.position.reject_m", self.reject_m, 0.1, 10_000.0)
+    }
+}
+
+impl HeadingLimits {
+    /// The age limits alone.
+    pub fn limits(&self) -> Limits {
+        Limits {
+            stale_s: self.stale_s,
+            frozen_s: self.frozen_s,
+        }
+    }
+
+    fn validate(&self) -> Result<(), ConfigError> {
+        self.limits().validate("heading")?;
+        check("bridge.heading.disagree_deg", self.disagree_deg, 0.1, 90.0)
+    }
+}
+
 /// Map from the controller's thrust order (non-dimensional X°) to one TRC RPM demand in
 /// per cent: `demand = clamp(offset_percent + percent_per_unit · X°, ±max_percent)`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -143,10 +208,10 @@ impl ThrustMap {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct BridgeConfig {
-    /// Position (GGA/RMC/GNS/GLL).
-    pub position: Limits,
-    /// Heading (THS/HDT/HDG).
-    pub heading: Limits,
+    /// Position (GGA/RMC/GNS/GLL), and the rejection limit between receivers.
+    pub position: PositionLimits,
+    /// Heading (THS/HDT/HDG), and the disagreement limit between gyros.
+    pub heading: HeadingLimits,
     /// Rate of turn (ROT).
     pub rate_of_turn: Limits,
     /// Speeds (VBW/VHW/RMC/VTG).
@@ -169,13 +234,15 @@ impl Default for BridgeConfig {
     /// held ship's rate of turn and speeds can legitimately read 0.0 for minutes.
     fn default() -> Self {
         Self {
-            position: Limits {
+            position: PositionLimits {
                 stale_s: 3.0,
                 frozen_s: Some(60.0),
+                reject_m: default_reject_m(),
             },
-            heading: Limits {
+            heading: HeadingLimits {
                 stale_s: 1.0,
                 frozen_s: Some(60.0),
+                disagree_deg: default_disagree_deg(),
             },
             rate_of_turn: Limits {
                 stale_s: 1.0,
@@ -199,8 +266,8 @@ impl Default for BridgeConfig {
 impl BridgeConfig {
     /// Checks every field's range.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        self.position.validate("position")?;
-        self.heading.validate("heading")?;
+        self.position.validate()?;
+        self.heading.validate()?;
         self.rate_of_turn.validate("rate_of_turn")?;
         self.speed.validate("speed")?;
         self.rudder.validate("rudder")?;
@@ -237,6 +304,37 @@ mod tests {
         assert!(c.validate().is_err());
     }
 
+    /// Catches a negative, zero, non-finite or absurd rejection or disagreement limit
+    /// accepted, or refused without the field's name and range.
+    #[test]
+    fn redundancy_limits_are_validated_with_field_and_range() {
+        for bad in [-1.0, 0.0, f64::NAN, 1e6] {
+            let mut c = BridgeConfig::default();
+            c.position.reject_m = bad;
+            let e = c.validate().unwrap_err().to_string();
+            assert!(
+                e.starts_with("bridge.position.reject_m: ") && e.ends_with("outside [0.1, 10000]"),
+                "{e}"
+            );
+        }
+        for bad in [-3.0, 0.0, f64::INFINITY, 180.0] {
+            let mut c = BridgeConfig::default();
+            c.heading.disagree_deg = bad;
+            let e = c.validate().unwrap_err().to_string();
+            assert!(
+                e.starts_with("bridge.heading.disagree_deg: ") && e.ends_with("outside [0.1, 90]"),
+                "{e}"
+            );
+        }
+        let c: BridgeConfig =
+            serde_json::from_str(r#"{"position": {"stale_s": 2.0, "reject_m": 12.5}}"#).unwrap();
+        assert_eq!((c.position.reject_m, c.heading.disagree_deg), (12.5, 3.0));
+        c.validate().unwrap();
+        let c: BridgeConfig =
+            serde_json::from_str(r#"{"position": {"stale_s": 2.0, "reject_m": -5}}"#).unwrap();
+        assert!(c.validate().is_err());
+    }
+
     /// Catches an unclamped or sign-flipped thrust map.
     #[test]
     fn thrust_map_scales_and_clamps() {
@@ -263,6 +361,7 @@ mod tests {
         let c: BridgeConfig = serde_json::from_str(r#"{"heading": {"stale_s": 0.5}}"#).unwrap();
         assert_eq!(c.heading.stale_s, 0.5);
         assert_eq!(c.heading.frozen_s, None);
+        assert_eq!(c.heading.disagree_deg, 3.0);
         assert_eq!(c.position, BridgeConfig::default().position);
         assert!(serde_json::from_str::<BridgeConfig>(r#"{"headng": {"stale_s": 0.5}}"#).is_err());
     }

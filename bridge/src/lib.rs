@@ -6,7 +6,8 @@
 //!   ([`nmea::encode`]), and the counting [`nmea::Reader`].
 //! * [`geo`]: latitude/longitude ↔ local metres about a datum (WGS-84).
 //! * [`state`]: the latest value and age of each quantity → a `StateSample`, with
-//!   staleness and frozen-value checks.
+//!   staleness and frozen-value checks; positions and headings per reference.
+//! * [`select`]: several GNSS receivers and gyros: voting, rejection, selection.
 //! * [`config`]: the limits, validated.
 //! * [`command`]: a controller command → ROR + TRC sentences.
 //! * [`io`]: line sources (UDP, TCP, file replay) on a reader thread with a lock-free
@@ -26,6 +27,7 @@ pub mod geo;
 pub mod hold;
 pub mod io;
 pub mod nmea;
+pub mod select;
 pub mod serve;
 pub mod source;
 pub mod state;

@@ -4,14 +4,18 @@
 //! Time is injected (monotonic ns from the caller), so the logic is testable without a
 //! clock. Choices, all documented in `docs/nmea.md`:
 //!
-//! * position from the latest fix of GGA/GNS, else of RMC/GLL: while a GGA/GNS fix is
-//!   fresh, RMC/GLL positions are not used, so one receiver's GGA and RMC of the same
-//!   epoch make one track, not two alternating ones (see [`StateAssembler::apply`]); in
-//!   metres about the datum (the first valid fix when none is given);
-//! * heading from the freshest-preferred source: THS, else HDT, else HDG corrected to
-//!   true (deviation + variation from HDG, else the last RMC variation; without any
-//!   variation it is magnetic + deviation and flagged). ψ is unwrapped (continuous
-//!   across 0°/360°) so the controller never sees a 2π jump;
+//! * position and heading per **reference** (a receiver or gyro: the input it came on and
+//!   its talker ID, [`RefKey`]); at each sample one is chosen by the rule of
+//!   [`crate::select`] (best-quality GNSS, outliers rejected; median of three gyros);
+//! * position of one reference from its latest fix of GGA/GNS, else of RMC/GLL: while a
+//!   GGA/GNS fix is fresh, RMC/GLL positions are not used, so one receiver's GGA and RMC
+//!   of the same epoch make one track, not two alternating ones (see
+//!   [`StateAssembler::apply`]); in metres about the datum (the first valid fix when
+//!   none is given);
+//! * heading of one reference from its freshest-preferred source: THS, else HDT, else
+//!   HDG corrected to true (deviation + variation from HDG, else the last RMC variation;
+//!   without any variation it is magnetic + deviation and flagged). ψ is unwrapped
+//!   (continuous across 0°/360°) so the controller never sees a 2π jump;
 //! * r from ROT (deg/min → rad/s; positive = bow to starboard, as ROT's sign);
 //! * u, v from VBW water speeds; else VBW ground speeds; else VHW (u only, v = 0); else
 //!   SOG/COG resolved on the heading. Every fallback is flagged degraded;
@@ -21,17 +25,22 @@
 //!
 //! Flags: `SOURCE_BRIDGE` always; `VALID` unless position or heading is missing or
 //! stale; `STALE` when a used value is older than its limit or frozen; `DEGRADED` for
-//! any [`reason`] except [`reason::RUDDER_FROM_COMMAND`].
+//! any [`reason`] except [`reason::RUDDER_FROM_COMMAND`], the reference switches
+//! ([`reason::INFORMATIVE`]) and what the `missing` mask says (no rate, no speed
+//! through the water).
 
-use std::f64::consts::PI;
-
+use serde::Serialize;
 use shared::sample::{quantity, state_flags};
 use shared::StateSample;
 
 use crate::clock::SourceClock;
 use crate::config::{BridgeConfig, Limits};
 use crate::geo::{LatLon, LocalFrame};
-use crate::nmea::sentences::{Data, Decoded, HeadingSource, SentenceKind};
+use crate::nmea::sentences::{Data, Decoded, FixQuality, HeadingSource, SentenceKind};
+use crate::select::{
+    vote_heading, vote_position, wrap_pi, HeadingCandidate, OwnTrack, PositionCandidate, RefCounts,
+    RefKey, MAX_REFERENCES,
+};
 
 /// Why a sample is not perfect: bits of [`Assessment::reasons`].
 pub mod reason {
@@ -72,9 +81,24 @@ pub mod reason {
     /// Rudder feedback was received but is older than its limit (the commanded rudder
     /// is reported instead).
     pub const RUDDER_STALE: u32 = 1 << 17;
+    /// Two position references disagree beyond `position.reject_m` and neither can be
+    /// told the outlier (the previously selected one is kept).
+    pub const POSITION_DISAGREE: u32 = 1 << 18;
+    /// Two heading references disagree beyond `heading.disagree_deg`.
+    pub const HEADING_DISAGREE: u32 = 1 << 19;
+    /// The selected position reference changed at this sample (the position may step by
+    /// the offset between the receivers).
+    pub const POSITION_SWITCHED: u32 = 1 << 20;
+    /// The selected heading reference changed at this sample.
+    pub const HEADING_SWITCHED: u32 = 1 << 21;
+    /// How many reasons there are (bits 0 .. COUNT).
+    pub const COUNT: usize = 22;
 
     /// Reasons that leave the sample usable (not `DEGRADED`).
     pub const BENIGN: u32 = RUDDER_FROM_COMMAND;
+    /// Reasons that only inform: a switch between references that agree (not
+    /// `DEGRADED`, but named in the decoder's output).
+    pub const INFORMATIVE: u32 = POSITION_SWITCHED | HEADING_SWITCHED;
     /// Reasons that clear `VALID`.
     pub const INVALIDATING: u32 =
         POSITION_MISSING | POSITION_STALE | HEADING_MISSING | HEADING_STALE;
@@ -91,7 +115,7 @@ pub mod reason {
 
     /// Names of the set bits, for reports and the decoder.
     pub fn names(bits: u32) -> Vec<&'static str> {
-        const NAMES: [&str; 18] = [
+        const NAMES: [&str; COUNT] = [
             "position_missing",
             "position_stale",
             "position_frozen",
@@ -110,6 +134,10 @@ pub mod reason {
             "speed_fallback",
             "rudder_from_command",
             "rudder_stale",
+            "position_disagree",
+            "heading_disagree",
+            "position_switched",
+            "heading_switched",
         ];
         (0..NAMES.len())
             .filter(|i| bits & (1 << i) != 0)
@@ -139,18 +167,23 @@ struct Stamp {
 }
 
 impl<T: Copy + PartialEq> Track<T> {
-    fn update(slot: &mut Option<Self>, value: T, marked: bool, at: Stamp) {
-        let changed_s = match slot {
+    /// The track after `value` arrives, from the previous one (if any).
+    fn next(prev: Option<Self>, value: T, marked: bool, at: Stamp) -> Self {
+        let changed_s = match prev {
             Some(t) if t.value == value => t.changed_s,
             _ => at.at_s,
         };
-        *slot = Some(Track {
+        Track {
             value,
             marked,
             at_s: at.at_s,
             changed_s,
             n: at.n,
-        });
+        }
+    }
+
+    fn update(slot: &mut Option<Self>, value: T, marked: bool, at: Stamp) {
+        *slot = Some(Self::next(*slot, value, marked, at));
     }
 
     fn stale(&self, limits: &Limits, now_s: f64) -> bool {
@@ -162,13 +195,120 @@ impl<T: Copy + PartialEq> Track<T> {
     }
 }
 
-/// Wraps an angle (rad) into (−π, π].
-fn wrap_pi(a: f64) -> f64 {
-    let w = a.rem_euclid(2.0 * PI);
-    if w > PI {
-        w - 2.0 * PI
-    } else {
-        w
+/// One position reference (a receiver): its latest fix by the one-track-per-epoch rule.
+#[derive(Debug, Clone, Copy)]
+struct PositionRef {
+    key: RefKey,
+    fix: Track<(f64, f64)>,
+    quality: FixQuality,
+    /// When its last GGA/GNS fix was valid (its preferred position sentences).
+    preferred_fix_s: Option<f64>,
+    /// Its own track, north and east (m), and its latest fix's departure from it.
+    track: [OwnTrack; 2],
+    departure_m: f64,
+    counts: RefCounts,
+    rejected: bool,
+}
+
+/// One heading reference (a gyro or compass): its latest THS, HDT and HDG.
+#[derive(Debug, Clone, Copy)]
+struct HeadingRef {
+    key: RefKey,
+    sources: [Option<Track<f64>>; 3],
+    /// Its own rate-integrated track (deg), and its latest reading's departure from it.
+    track: Option<OwnTrack>,
+    departure_deg: f64,
+    counts: RefCounts,
+    rejected: bool,
+}
+
+impl HeadingRef {
+    fn new(key: RefKey) -> Self {
+        Self {
+            key,
+            sources: [None; 3],
+            track: None,
+            departure_deg: 0.0,
+            counts: RefCounts::default(),
+            rejected: false,
+        }
+    }
+
+    /// Its first fresh source in order of preference (THS, HDT, HDG), else its newest;
+    /// with the source's index.
+    fn current(&self, lim: &Limits, now_s: f64) -> Option<(Track<f64>, u8)> {
+        let fresh = (0u8..)
+            .zip(self.sources.iter())
+            .find_map(|(i, t)| t.filter(|t| !t.stale(lim, now_s)).map(|t| (t, i)));
+        fresh.or_else(|| {
+            (0u8..)
+                .zip(self.sources.iter())
+                .filter_map(|(i, t)| t.map(|t| (t, i)))
+                .max_by(|a, b| a.0.at_s.total_cmp(&b.0.at_s))
+        })
+    }
+}
+
+/// The index of `key`'s slot in `refs`, or of the first free one; `None` when all are
+/// taken by others.
+fn slot_of<T>(
+    refs: &[Option<T>; MAX_REFERENCES],
+    key: RefKey,
+    key_of: fn(&T) -> RefKey,
+) -> Option<usize> {
+    refs.iter()
+        .position(|r| r.as_ref().is_some_and(|r| key_of(r) == key))
+        .or_else(|| refs.iter().position(Option::is_none))
+}
+
+/// What one reference did over the run, for the summary.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct ReferenceReport {
+    /// Index of the input it came on.
+    pub input: u8,
+    /// Talker ID.
+    pub talker: String,
+    /// Position: its latest fix's quality rank (`rtk_fixed`, `gps`, …); heading: `null`.
+    pub quality: Option<&'static str>,
+    /// Sentences of it used (positions or headings).
+    pub sentences: u64,
+    /// Samples (ticks) in which it was the selected reference.
+    pub selected_samples: u64,
+    /// Samples in which it was rejected (or set aside while two disagreed).
+    pub rejected_samples: u64,
+    /// Times it became rejected.
+    pub rejections: u64,
+    /// Times the selection switched to it from another reference.
+    pub switches_to: u64,
+}
+
+/// Every reference's counts, for the summary (allocates: not for the tick path).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct References {
+    /// Position references (receivers), in the order first seen.
+    pub position: Vec<ReferenceReport>,
+    /// Heading references (gyros, compasses), in the order first seen.
+    pub heading: Vec<ReferenceReport>,
+    /// Switches of the selected position reference.
+    pub position_switches: u64,
+    /// Switches of the selected heading reference.
+    pub heading_switches: u64,
+    /// Position sentences of references beyond the first [`MAX_REFERENCES`]: ignored.
+    pub position_sentences_ignored: u64,
+    /// Heading sentences of references beyond the first [`MAX_REFERENCES`]: ignored.
+    pub heading_sentences_ignored: u64,
+}
+
+fn report(key: RefKey, c: &RefCounts, quality: Option<&'static str>) -> ReferenceReport {
+    ReferenceReport {
+        input: key.input,
+        talker: String::from_utf8_lossy(&key.talker).into_owned(),
+        quality,
+        sentences: c.sentences,
+        selected_samples: c.selected,
+        rejected_samples: c.rejected,
+        rejections: c.rejections,
+        switches_to: c.switches_to,
     }
 }
 
@@ -187,7 +327,7 @@ pub struct Assessment {
 /// The latest decoded values, in the units they came in (for the offline decoder).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Latest {
-    /// Latitude (deg).
+    /// Latitude (deg) of the selected position reference (else the newest).
     pub lat_deg: Option<f64>,
     /// Longitude (deg).
     pub lon_deg: Option<f64>,
@@ -195,7 +335,8 @@ pub struct Latest {
     pub x: Option<f64>,
     /// East of the datum (m).
     pub y: Option<f64>,
-    /// Heading true (deg) from the preferred source present.
+    /// Heading true (deg) of the selected heading reference (else the first one), from
+    /// its preferred source present.
     pub heading_deg: Option<f64>,
     /// Rate of turn (deg/min).
     pub rot_deg_min: Option<f64>,
@@ -216,12 +357,16 @@ pub struct StateAssembler {
     /// Sentences applied so far, and how many of them the last sample had seen.
     applied: u64,
     sampled: u64,
-    position: Option<Track<(f64, f64)>>,
-    /// When the last GGA/GNS fix was valid (the preferred position sentences).
-    preferred_fix_s: Option<f64>,
-    ths: Option<Track<f64>>,
-    hdt: Option<Track<f64>>,
-    hdg: Option<Track<f64>>,
+    /// Position references (receivers) and heading references (gyros), in the order
+    /// first seen; the ones selected at the last sample.
+    positions: [Option<PositionRef>; MAX_REFERENCES],
+    headings: [Option<HeadingRef>; MAX_REFERENCES],
+    selected_position: Option<usize>,
+    selected_heading: Option<usize>,
+    position_switches: u64,
+    heading_switches: u64,
+    position_ignored: u64,
+    heading_ignored: u64,
     rot: Option<Track<f64>>,
     vbw_water: Option<Track<(f64, f64)>>,
     vbw_ground: Option<Track<(f64, f64)>>,
@@ -245,11 +390,14 @@ impl StateAssembler {
             clock: SourceClock::new(origin_ns),
             applied: 0,
             sampled: 0,
-            position: None,
-            preferred_fix_s: None,
-            ths: None,
-            hdt: None,
-            hdg: None,
+            positions: [None; MAX_REFERENCES],
+            headings: [None; MAX_REFERENCES],
+            selected_position: None,
+            selected_heading: None,
+            position_switches: 0,
+            heading_switches: 0,
+            position_ignored: 0,
+            heading_ignored: 0,
             rot: None,
             vbw_water: None,
             vbw_ground: None,
@@ -274,21 +422,33 @@ impl StateAssembler {
         self.commanded = (rudder_rad, thrust);
     }
 
-    /// Takes one decoded sentence received at `rx_ns` (monotonic).
-    ///
-    /// One track per epoch: a receiver usually sends GGA and RMC (or GLL) of the same
-    /// epoch, whose positions can differ in their last digits (different decimals, or
-    /// rounding). Taking each in turn would make the track alternate between them, so
-    /// the position comes from GGA/GNS (which carry quality, satellites and HDOP) while
-    /// one has arrived within the position's stale limit; RMC/GLL positions are used
-    /// only without a fresh GGA/GNS. Whatever the order of the sentences in an epoch,
-    /// the track then follows one sentence. RMC's speed, course and variation are taken
-    /// regardless.
+    /// Takes one decoded sentence received at `rx_ns` (monotonic) on the first (or only)
+    /// input: [`StateAssembler::apply_from`] input 0.
     pub fn apply(&mut self, d: &Decoded, rx_ns: u64) {
+        self.apply_from(0, d, rx_ns);
+    }
+
+    /// Takes one decoded sentence received at `rx_ns` (monotonic) on input `input` (the
+    /// index of its `--nmea-in`). Positions and headings are kept per reference, the
+    /// input and the talker ID ([`RefKey`]); the other quantities are shared.
+    ///
+    /// One track per epoch (per reference): a receiver usually sends GGA and RMC (or
+    /// GLL) of the same epoch, whose positions can differ in their last digits
+    /// (different decimals, or rounding). Taking each in turn would make the track
+    /// alternate between them, so the position comes from GGA/GNS (which carry quality,
+    /// satellites and HDOP) while one has arrived within the position's stale limit;
+    /// RMC/GLL positions are used only without a fresh GGA/GNS of that reference.
+    /// Whatever the order of the sentences in an epoch, the track then follows one
+    /// sentence. RMC's speed, course and variation are taken regardless.
+    pub fn apply_from(&mut self, input: u8, d: &Decoded, rx_ns: u64) {
         self.applied += 1;
         let at = Stamp {
             at_s: self.clock.stamp(d, rx_ns),
             n: self.applied,
+        };
+        let key = RefKey {
+            input,
+            talker: d.talker,
         };
         match d.data {
             Data::Fix {
@@ -298,24 +458,9 @@ impl StateAssembler {
                 sog_kn,
                 cog_deg,
                 variation_deg,
+                quality,
             } => {
-                let preferred = matches!(d.kind, SentenceKind::Gga | SentenceKind::Gns);
-                let preferred_fresh = self
-                    .preferred_fix_s
-                    .is_some_and(|t| at.at_s - t <= self.cfg.position.stale_s);
-                if preferred || !preferred_fresh {
-                    if self.frame.is_none() {
-                        match LatLon::new(lat_deg, lon_deg) {
-                            Ok(datum) => self.frame = Some(LocalFrame::new(datum)),
-                            // Polar fixes cannot be a datum: ignore them.
-                            Err(_) => return,
-                        }
-                    }
-                    if preferred {
-                        self.preferred_fix_s = Some(at.at_s);
-                    }
-                    Track::update(&mut self.position, (lat_deg, lon_deg), degraded, at);
-                }
+                self.apply_fix(key, d.kind, (lat_deg, lon_deg), degraded, quality, at);
                 if let Some(sog) = sog_kn {
                     // A ship at rest may send no course; a moving one must.
                     if let Some(cog) = cog_deg.or((sog == 0.0).then_some(0.0)) {
@@ -331,11 +476,11 @@ impl StateAssembler {
                 source,
                 degraded,
             } => {
-                let slot = match source {
-                    HeadingSource::Ths => &mut self.ths,
-                    HeadingSource::Hdt => &mut self.hdt,
+                let i = match source {
+                    HeadingSource::Ths => 0,
+                    HeadingSource::Hdt => 1,
                 };
-                Track::update(slot, true_deg, degraded, at);
+                self.apply_heading(key, i, true_deg, degraded, at);
             }
             Data::MagneticHeading {
                 magnetic_deg,
@@ -348,7 +493,7 @@ impl StateAssembler {
                 let var = variation_deg.or(self.variation_deg);
                 let t = (magnetic_deg + deviation_deg.unwrap_or(0.0) + var.unwrap_or(0.0))
                     .rem_euclid(360.0);
-                Track::update(&mut self.hdg, t, var.is_none(), at);
+                self.apply_heading(key, 2, t, var.is_none(), at);
             }
             Data::RateOfTurn { deg_per_min } => {
                 Track::update(&mut self.rot, deg_per_min, false, at);
@@ -389,22 +534,169 @@ impl StateAssembler {
         }
     }
 
+    /// The ground velocity (north, east; m/s) from a fresh SOG/COG, else zero.
+    fn ground_velocity(&self, now_s: f64) -> (f64, f64) {
+        match self.sog_cog {
+            Some(t) if !t.stale(&self.cfg.speed, now_s) => {
+                let (sog, cog) = (t.value.0 * KNOT_MPS, t.value.1.to_radians());
+                (sog * cog.cos(), sog * cog.sin())
+            }
+            _ => (0.0, 0.0),
+        }
+    }
+
+    /// A position fix of reference `key` (one track per epoch, its own track updated).
+    fn apply_fix(
+        &mut self,
+        key: RefKey,
+        kind: SentenceKind,
+        lat_lon: (f64, f64),
+        degraded: bool,
+        quality: FixQuality,
+        at: Stamp,
+    ) {
+        let Some(i) = slot_of(&self.positions, key, |r| r.key) else {
+            self.position_ignored += 1;
+            return;
+        };
+        let lim = self.cfg.position.limits();
+        let preferred = matches!(kind, SentenceKind::Gga | SentenceKind::Gns);
+        let preferred_fresh = self.positions[i]
+            .and_then(|r| r.preferred_fix_s)
+            .is_some_and(|t| at.at_s - t <= lim.stale_s);
+        if !preferred && preferred_fresh {
+            return;
+        }
+        let frame = match self.frame {
+            Some(f) => f,
+            None => match LatLon::new(lat_lon.0, lat_lon.1) {
+                Ok(datum) => *self.frame.insert(LocalFrame::new(datum)),
+                // Polar fixes cannot be a datum: ignore them.
+                Err(_) => return,
+            },
+        };
+        let (x, y) = frame.to_local(lat_lon.0, lat_lon.1);
+        let (vn, ve) = self.ground_velocity(at.at_s);
+        if let Some(r) = &mut self.positions[i] {
+            let ex = r.track[0].update(x, vn, at.at_s, lim.stale_s, false);
+            let ey = r.track[1].update(y, ve, at.at_s, lim.stale_s, false);
+            r.departure_m = ex.hypot(ey);
+            r.fix = Track::next(Some(r.fix), lat_lon, degraded, at);
+        } else {
+            self.positions[i] = Some(PositionRef {
+                key,
+                fix: Track::next(None, lat_lon, degraded, at),
+                quality,
+                preferred_fix_s: None,
+                track: [OwnTrack::new(x, at.at_s), OwnTrack::new(y, at.at_s)],
+                departure_m: 0.0,
+                counts: RefCounts::default(),
+                rejected: false,
+            });
+        }
+        let Some(r) = &mut self.positions[i] else {
+            return;
+        };
+        r.quality = quality;
+        r.counts.sentences += 1;
+        if preferred {
+            r.preferred_fix_s = Some(at.at_s);
+        }
+    }
+
+    /// A heading of reference `key` from source `source` (0 THS, 1 HDT, 2 HDG).
+    fn apply_heading(&mut self, key: RefKey, source: u8, deg: f64, marked: bool, at: Stamp) {
+        let Some(i) = slot_of(&self.headings, key, |r| r.key) else {
+            self.heading_ignored += 1;
+            return;
+        };
+        let lim = self.cfg.heading.limits();
+        let rate = match self.rot {
+            Some(t) if !t.stale(&self.cfg.rate_of_turn, at.at_s) => t.value / 60.0,
+            _ => 0.0,
+        };
+        let r = self.headings[i].get_or_insert_with(|| HeadingRef::new(key));
+        Track::update(&mut r.sources[usize::from(source)], deg, marked, at);
+        r.counts.sentences += 1;
+        // Its own track follows the reading it would publish (THS while fresh, …).
+        if r.current(&lim, at.at_s).is_some_and(|(_, s)| s == source) {
+            match r
+                .track
+                .as_mut()
+                .map(|t| t.update(deg, rate, at.at_s, lim.stale_s, true))
+            {
+                Some(departure) => r.departure_deg = departure,
+                None => r.track = Some(OwnTrack::new(deg, at.at_s)),
+            }
+        }
+    }
+
+    /// The references selected at the last sample: (position, heading).
+    pub fn selected(&self) -> (Option<RefKey>, Option<RefKey>) {
+        (
+            self.selected_position
+                .and_then(|i| self.positions[i].map(|r| r.key)),
+            self.selected_heading
+                .and_then(|i| self.headings[i].map(|r| r.key)),
+        )
+    }
+
+    /// Every reference's counts (allocates: for the summary at the end).
+    pub fn references(&self) -> References {
+        References {
+            position: self
+                .positions
+                .iter()
+                .flatten()
+                .map(|r| report(r.key, &r.counts, Some(r.quality.rank.as_str())))
+                .collect(),
+            heading: self
+                .headings
+                .iter()
+                .flatten()
+                .map(|r| report(r.key, &r.counts, None))
+                .collect(),
+            position_switches: self.position_switches,
+            heading_switches: self.heading_switches,
+            position_sentences_ignored: self.position_ignored,
+            heading_sentences_ignored: self.heading_ignored,
+        }
+    }
+
+    /// The position reference published (the selected one, else the newest).
+    fn position_ref(&self) -> Option<&PositionRef> {
+        self.selected_position
+            .and_then(|i| self.positions[i].as_ref())
+            .or_else(|| {
+                self.positions
+                    .iter()
+                    .flatten()
+                    .max_by(|a, b| a.fix.at_s.total_cmp(&b.fix.at_s))
+            })
+    }
+
     /// The latest values in their own units, whatever their age.
     pub fn latest(&self) -> Latest {
-        let (lat, lon) = match self.position {
+        let position = self.position_ref().map(|r| r.fix);
+        let (lat, lon) = match position {
             Some(p) => (Some(p.value.0), Some(p.value.1)),
             None => (None, None),
         };
-        let xy = match (self.position, self.frame) {
+        let xy = match (position, self.frame) {
             (Some(p), Some(f)) => Some(f.to_local(p.value.0, p.value.1)),
             _ => None,
         };
+        let heading = self
+            .selected_heading
+            .and_then(|i| self.headings[i].as_ref())
+            .or(self.headings.iter().flatten().next())
+            .and_then(|r| r.sources.iter().flatten().next().map(|t| t.value));
         Latest {
             lat_deg: lat,
             lon_deg: lon,
             x: xy.map(|v| v.0),
             y: xy.map(|v| v.1),
-            heading_deg: self.ths.or(self.hdt).or(self.hdg).map(|t| t.value),
+            heading_deg: heading,
             rot_deg_min: self.rot.map(|t| t.value),
             sog_kn: self.sog_cog.map(|t| t.value.0),
             cog_deg: self.sog_cog.map(|t| t.value.1),
@@ -425,14 +717,16 @@ impl StateAssembler {
         // Ages, staleness and frozen checks in the bridge's clock (the instruments' time).
         let now_s = self.clock.at(now_ns);
 
-        // Position.
-        let (x, y) = match (self.position, self.frame) {
+        // Position: the reference chosen by the rule of `crate::select`.
+        let position = self.select_position(now_s, &mut reasons);
+        let (x, y) = match (position, self.frame) {
             (Some(p), Some(f)) => {
+                let plim = cfg.position.limits();
                 let (x, y) = f.to_local(p.value.0, p.value.1);
-                if p.stale(&cfg.position, now_s) {
+                if p.stale(&plim, now_s) {
                     reasons |= reason::POSITION_STALE;
                 }
-                if p.frozen(&cfg.position, now_s) {
+                if p.frozen(&plim, now_s) {
                     reasons |= reason::POSITION_FROZEN;
                 }
                 if p.marked {
@@ -449,30 +743,23 @@ impl StateAssembler {
             }
         };
 
-        // Heading: the first fresh source in order of preference, else the newest.
-        let sources = [self.ths, self.hdt, self.hdg];
-        let fresh = sources
-            .iter()
-            .flatten()
-            .find(|t| !t.stale(&cfg.heading, now_s));
-        let heading = fresh.or_else(|| {
-            sources
-                .iter()
-                .flatten()
-                .max_by(|a, b| a.at_s.total_cmp(&b.at_s))
-        });
-        let psi = match heading {
-            Some(h) => {
-                if fresh.is_none() {
+        // Heading: the reference (or the median of three or more) chosen by the rule of
+        // `crate::select`; within a reference the first fresh source, else the newest.
+        let hlim = cfg.heading.limits();
+        let selected = self.select_heading(now_s, &mut reasons);
+        let heading = selected.map(|(t, _)| t);
+        let psi = match selected {
+            Some((h, deg)) => {
+                if h.stale(&hlim, now_s) {
                     reasons |= reason::HEADING_STALE;
                 }
-                if h.frozen(&cfg.heading, now_s) {
+                if h.frozen(&hlim, now_s) {
                     reasons |= reason::HEADING_FROZEN;
                 }
                 if h.marked {
                     reasons |= reason::HEADING_DEGRADED;
                 }
-                let raw = h.value.to_radians();
+                let raw = deg.to_radians();
                 // Continuous from the first heading on, and that one in (−π, π] like
                 // the plant's ψ: a first 359.9° is −0.1°, not 2π − 0.1° (which the
                 // controller's range check, |ψ| ≤ 2π, refused once noise pushed it over).
@@ -533,7 +820,7 @@ impl StateAssembler {
         // water) is said per quantity (`missing`), not by DEGRADED: the controller's
         // observer estimates them. DEGRADED is for inputs suspect beyond that.
         let in_masks = reason::RATE_MISSING | reason::SPEED_MISSING | reason::SPEED_FALLBACK;
-        if reasons & !(reason::BENIGN | in_masks) != 0 {
+        if reasons & !(reason::BENIGN | reason::INFORMATIVE | in_masks) != 0 {
             flags |= state_flags::DEGRADED;
         }
         self.last = Assessment { reasons, flags };
@@ -560,7 +847,7 @@ impl StateAssembler {
         let sampled = self.sampled;
         let mut held = 0;
         for (n, bits) in [
-            (self.position.map(|p| p.n), quantity::POSITION),
+            (position.map(|p| p.n), quantity::POSITION),
             (heading.map(|h| h.n), quantity::HEADING),
             (self.rot.map(|t| t.n), quantity::YAW_RATE),
             (speed_at.map(|s| s.n), quantity::SURGE | quantity::SWAY),
@@ -594,13 +881,127 @@ impl StateAssembler {
             flags,
             missing,
             held,
-            age_position_s: age(self.position.map(|p| p.at_s)),
+            age_position_s: age(position.map(|p| p.at_s)),
             age_heading_s: age(heading.map(|h| h.at_s)),
             age_yaw_rate_s: age(self.rot.map(|t| t.at_s)),
             age_speed_s: age(speed_at.map(|s| s.at_s)),
             time_source: self.clock.kind(),
             ..StateSample::default()
         }
+    }
+
+    /// Chooses the position reference for this sample ([`vote_position`]), counts the
+    /// verdict per reference and returns the chosen one's fix. Candidates: the fresh
+    /// references that are not frozen (the frozen ones too when no other is fresh);
+    /// without a fresh one, the newest (stale) is published.
+    fn select_position(&mut self, now_s: f64, reasons: &mut u32) -> Option<Track<(f64, f64)>> {
+        let cfg = self.cfg;
+        let lim = cfg.position.limits();
+        let frame = self.frame?;
+        let fresh = |r: &PositionRef| !r.fix.stale(&lim, now_s);
+        let live = |r: &PositionRef| fresh(r) && !r.fix.frozen(&lim, now_s);
+        let any_live = self.positions.iter().flatten().any(live);
+        let mut cand = [None; MAX_REFERENCES];
+        for (c, r) in cand.iter_mut().zip(&self.positions) {
+            if let Some(r) = r.filter(|r| if any_live { live(r) } else { fresh(r) }) {
+                let (x, y) = frame.to_local(r.fix.value.0, r.fix.value.1);
+                *c = Some(PositionCandidate {
+                    x,
+                    y,
+                    rank: r.quality.rank as u8,
+                    hdop: r.quality.hdop.unwrap_or(f64::INFINITY),
+                    departure_m: r.departure_m,
+                    was_rejected: r.rejected,
+                });
+            }
+        }
+        let previous = self.selected_position;
+        let verdict = vote_position(&cand, previous, cfg.position.reject_m);
+        if verdict.undecided {
+            *reasons |= reason::POSITION_DISAGREE;
+        }
+        let chosen = verdict.selected.or_else(|| {
+            (0..MAX_REFERENCES)
+                .filter_map(|i| self.positions[i].map(|r| (i, r.fix.at_s)))
+                .max_by(|a, b| a.1.total_cmp(&b.1))
+                .map(|(i, _)| i)
+        });
+        let switched = previous.is_some() && chosen.is_some() && chosen != previous;
+        if switched {
+            *reasons |= reason::POSITION_SWITCHED;
+            self.position_switches += 1;
+        }
+        for (i, r) in self.positions.iter_mut().enumerate() {
+            if let Some(r) = r {
+                let rejected = verdict.rejected[i];
+                let sel = chosen == Some(i);
+                r.counts.count(sel, rejected, r.rejected, sel && switched);
+                r.rejected = rejected;
+            }
+        }
+        self.selected_position = chosen;
+        chosen.and_then(|i| self.positions[i].map(|r| r.fix))
+    }
+
+    /// Chooses the heading for this sample ([`vote_heading`]), counts the verdict per
+    /// reference and returns the chosen reference's reading with the heading to publish
+    /// (deg; the median with three or more). Only the best class present votes: true
+    /// headings (THS, HDT) over magnetic ones (HDG); fresh, not frozen (frozen too when
+    /// no other is fresh); without a fresh one, the newest (stale) is published.
+    fn select_heading(&mut self, now_s: f64, reasons: &mut u32) -> Option<(Track<f64>, f64)> {
+        let cfg = self.cfg;
+        let lim = cfg.heading.limits();
+        let mut current = [None; MAX_REFERENCES];
+        for (c, r) in current.iter_mut().zip(&self.headings) {
+            *c = r.and_then(|r| r.current(&lim, now_s));
+        }
+        let fresh = |c: &(Track<f64>, u8)| !c.0.stale(&lim, now_s);
+        let any_true = current.iter().flatten().any(|c| fresh(c) && c.1 < 2);
+        let in_class = |c: &(Track<f64>, u8)| fresh(c) && (c.1 < 2) == any_true;
+        let live = |c: &(Track<f64>, u8)| in_class(c) && !c.0.frozen(&lim, now_s);
+        let any_live = current.iter().flatten().any(live);
+        let mut cand = [None; MAX_REFERENCES];
+        for i in 0..MAX_REFERENCES {
+            if let (Some(c), Some(r)) = (current[i], self.headings[i]) {
+                if (any_live && live(&c)) || (!any_live && in_class(&c)) {
+                    cand[i] = Some(HeadingCandidate {
+                        deg: c.0.value,
+                        source: c.1,
+                        departure_deg: r.departure_deg,
+                        was_rejected: r.rejected,
+                    });
+                }
+            }
+        }
+        let previous = self.selected_heading;
+        let verdict = vote_heading(&cand, previous, cfg.heading.disagree_deg);
+        if verdict.disagree {
+            *reasons |= reason::HEADING_DISAGREE;
+        }
+        let (chosen, deg) = match verdict.selected {
+            Some(i) => (Some(i), verdict.deg),
+            None => {
+                let newest = (0..MAX_REFERENCES)
+                    .filter_map(|i| current[i].map(|c| (i, c.0)))
+                    .max_by(|a, b| a.1.at_s.total_cmp(&b.1.at_s));
+                (newest.map(|n| n.0), newest.map_or(0.0, |n| n.1.value))
+            }
+        };
+        let switched = previous.is_some() && chosen.is_some() && chosen != previous;
+        if switched {
+            *reasons |= reason::HEADING_SWITCHED;
+            self.heading_switches += 1;
+        }
+        for (i, r) in self.headings.iter_mut().enumerate() {
+            if let Some(r) = r {
+                let rejected = verdict.rejected[i];
+                let sel = chosen == Some(i);
+                r.counts.count(sel, rejected, r.rejected, sel && switched);
+                r.rejected = rejected;
+            }
+        }
+        self.selected_heading = chosen;
+        chosen.and_then(|i| current[i].map(|c| (c.0, deg)))
     }
 
     /// u, v (m/s) from the preferred fresh speed source, and that source's reading;
@@ -682,6 +1083,7 @@ struct SpeedCandidate {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::f64::consts::PI;
 
     const S: u64 = 1_000_000_000;
 
@@ -704,6 +1106,7 @@ mod tests {
                 sog_kn: None,
                 cog_deg: None,
                 variation_deg: None,
+                quality: FixQuality::default(),
             },
         )
     }
@@ -884,7 +1287,9 @@ mod tests {
         };
         let mut a = StateAssembler::new(BridgeConfig::default(), None, 0);
         full(&mut a, S);
-        a.ths = None;
+        if let Some(r) = a.headings[0].as_mut() {
+            r.sources[0] = None;
+        }
         a.apply(&hdg(100.0, Some(1.0), None), S);
         a.sample_at(S, 0);
         assert_ne!(a.assessment().reasons & reason::HEADING_DEGRADED, 0);
@@ -899,6 +1304,7 @@ mod tests {
                     sog_kn: None,
                     cog_deg: None,
                     variation_deg: Some(-10.2),
+                    quality: FixQuality::default(),
                 },
             ),
             S,
@@ -1000,6 +1406,7 @@ mod tests {
                     sog_kn: Some(1.5),
                     cog_deg: Some(90.0),
                     variation_deg: None,
+                    quality: FixQuality::default(),
                 },
             )
         };

@@ -109,6 +109,51 @@ pub enum HeadingSource {
     Hdt,
 }
 
+/// How good a fix is, by its GGA quality or FAA mode: worst first, so `Ord` ranks them
+/// (RTK fixed > RTK float > differential > autonomous GPS > estimated/manual > unknown).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Default)]
+pub enum FixRank {
+    /// A quality code the standard does not define (GGA 9+), or none given.
+    #[default]
+    Unknown,
+    /// Dead reckoning or manual input (GGA 6/7, mode E/M).
+    Estimated,
+    /// Autonomous GNSS (GGA 1 and 8 (simulator), mode A, or a valid fix without a mode).
+    Gps,
+    /// Differential or precise (GGA 2 DGPS, 3 PPS; mode D, P).
+    Dgps,
+    /// RTK float (GGA 5, mode F).
+    FloatRtk,
+    /// RTK fixed, integer ambiguities (GGA 4, mode R).
+    FixedRtk,
+}
+
+impl FixRank {
+    /// The rank's name in reports.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Unknown => "unknown",
+            Self::Estimated => "estimated",
+            Self::Gps => "gps",
+            Self::Dgps => "dgps",
+            Self::FloatRtk => "rtk_float",
+            Self::FixedRtk => "rtk_fixed",
+        }
+    }
+}
+
+/// What a fix sentence says of its quality: the rank, and the satellites in use and the
+/// HDOP where it gives them (GGA, GNS; RMC and GLL give neither).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct FixQuality {
+    /// GGA quality / FAA mode, ranked.
+    pub rank: FixRank,
+    /// Satellites in use.
+    pub satellites: Option<u32>,
+    /// Horizontal dilution of precision, when given and in [0, 100].
+    pub hdop: Option<f64>,
+}
+
 /// The content of one accepted sentence. Angles in degrees, speeds in knots, as sent.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Data {
@@ -126,6 +171,8 @@ pub enum Data {
         cog_deg: Option<f64>,
         /// Magnetic variation (deg, east positive), RMC only.
         variation_deg: Option<f64>,
+        /// What the sentence says of the fix's quality (for choosing between receivers).
+        quality: FixQuality,
     },
     /// A true heading (THS, HDT).
     Heading {
@@ -418,6 +465,7 @@ fn position_fix(
     utc_s: Option<f64>,
     (lat_deg, lon_deg): (f64, f64),
     degraded: bool,
+    quality: FixQuality,
 ) -> Result<(Option<f64>, Data)> {
     Ok((
         utc_s,
@@ -428,6 +476,7 @@ fn position_fix(
             sog_kn: None,
             cog_deg: None,
             variation_deg: None,
+            quality,
         },
     ))
 }
@@ -461,6 +510,13 @@ fn parse_with_nmea_crate(frame: &Frame<'_>, kind: SentenceKind) -> Result<(Optio
                 return Err(SentenceError::InvalidStatus);
             }
             let degraded = matches!(r.faa_mode, Some(FaaMode::Estimated | FaaMode::Manual));
+            let rank = match r.faa_mode {
+                Some(FaaMode::FixedRtk) => FixRank::FixedRtk,
+                Some(FaaMode::FloatRtk) => FixRank::FloatRtk,
+                Some(FaaMode::Differential | FaaMode::Precise) => FixRank::Dgps,
+                Some(FaaMode::Estimated | FaaMode::Manual) => FixRank::Estimated,
+                _ => FixRank::Gps,
+            };
             let (lat_deg, lon_deg) = lat_lon_at(frame.fields, 2)?;
             Ok((
                 seconds_of(r.fix_time),
@@ -471,6 +527,11 @@ fn parse_with_nmea_crate(frame: &Frame<'_>, kind: SentenceKind) -> Result<(Optio
                     sog_kn: opt_range(opt_f32(r.speed_over_ground)?, 0.0, MAX_SPEED_KN)?,
                     cog_deg: opt_f32(r.true_course)?.map(normalise_heading).transpose()?,
                     variation_deg: opt_range(opt_f32(r.magnetic_variation)?, -180.0, 180.0)?,
+                    quality: FixQuality {
+                        rank,
+                        satellites: None,
+                        hdop: None,
+                    },
                 },
             ))
         }
@@ -668,6 +729,35 @@ fn gga_quality(q: &str) -> Result<FixStatus> {
     })
 }
 
+/// The rank of a GGA quality code that is a fix.
+fn gga_rank(q: &str) -> FixRank {
+    match count(q) {
+        Ok(4) => FixRank::FixedRtk,
+        Ok(5) => FixRank::FloatRtk,
+        Ok(2 | 3) => FixRank::Dgps,
+        Ok(1 | 8) => FixRank::Gps,
+        Ok(6 | 7) => FixRank::Estimated,
+        _ => FixRank::Unknown,
+    }
+}
+
+/// The rank of an FAA mode character that is a fix.
+fn faa_rank(c: u8) -> FixRank {
+    match c {
+        b'R' => FixRank::FixedRtk,
+        b'F' => FixRank::FloatRtk,
+        b'D' | b'P' => FixRank::Dgps,
+        b'A' => FixRank::Gps,
+        b'E' | b'M' => FixRank::Estimated,
+        _ => FixRank::Unknown,
+    }
+}
+
+/// An HDOP field: a number in [0, 100] (form already checked), else none.
+fn hdop(s: &str) -> Option<f64> {
+    num(s).ok().flatten().filter(|h| (0.0..=100.0).contains(h))
+}
+
 /// GGA needs this many satellites in use for a fix: gpsd 3.22's `processGGA` sets "no
 /// fix" below three, whatever the quality field says (an empty count reads as 0).
 pub const GGA_MIN_SATELLITES: u32 = 3;
@@ -717,34 +807,50 @@ fn parse_position(fields_text: &str, kind: SentenceKind) -> Result<(Option<f64>,
     let mut fields = [""; 16];
     let n = split_fields(fields_text, &mut fields)?;
     let f = &fields[..n];
-    let (utc, position, status) = match kind {
+    let (utc, position, status, quality) = match kind {
         // $--GGA,hhmmss.ss,ddmm.mm,a,dddmm.mm,a,q,ss,h.h,a.a,M,g.g,M,x.x,xxxx
         SentenceKind::Gga => {
             let utc = utc_time(field(f, 0))?;
             let position = lat_lon_fields(field(f, 1), field(f, 2), field(f, 3), field(f, 4))?;
             let mut status = gga_quality(field(f, 5))?;
-            if count(field(f, 6))? < GGA_MIN_SATELLITES {
+            let satellites = count(field(f, 6))?;
+            if satellites < GGA_MIN_SATELLITES {
                 status = FixStatus::NoFix;
             }
             num(field(f, 7))?; // HDOP
             num(field(f, 8))?; // altitude
-            (utc, position, status)
+            let quality = FixQuality {
+                rank: gga_rank(field(f, 5)),
+                satellites: Some(satellites),
+                hdop: hdop(field(f, 7)),
+            };
+            (utc, position, status, quality)
         }
         // $--GNS,hhmmss.ss,ddmm.mm,a,dddmm.mm,a,c--c,ss,h.h,a.a,g.g,x.x,xxxx,s
         SentenceKind::Gns => {
             let utc = utc_time(field(f, 0))?;
             let position = lat_lon_fields(field(f, 1), field(f, 2), field(f, 3), field(f, 4))?;
             let mut status = gns_modes(field(f, 5))?;
-            count(field(f, 6))?;
+            let satellites = count(field(f, 6))?;
             num(field(f, 7))?; // HDOP
-                               // NMEA 4.1 navigational status: S safe, C caution are usable; U unsafe and
-                               // V not valid are no fix, as in gpsd's `processGNS`.
+            let quality = FixQuality {
+                rank: field(f, 5)
+                    .bytes()
+                    .filter(|&c| !matches!(c, b'N' | b'S'))
+                    .map(faa_rank)
+                    .max()
+                    .unwrap_or_default(),
+                satellites: Some(satellites),
+                hdop: hdop(field(f, 7)),
+            };
+            // NMEA 4.1 navigational status: S safe, C caution are usable; U unsafe and
+            // V not valid are no fix, as in gpsd's `processGNS`.
             match field(f, 12) {
                 "" | "S" | "C" => {}
                 "U" | "V" => status = FixStatus::NoFix,
                 _ => return Err(SentenceError::Malformed),
             }
-            (utc, position, status)
+            (utc, position, status, quality)
         }
         // $--GLL,ddmm.mm,a,dddmm.mm,a,hhmmss.ss,A[,m]: status A/V; the mode (NMEA 2.3+)
         // may be absent (NMEA 2.0), and then status A alone is a fix, as in gpsd's
@@ -757,19 +863,34 @@ fn parse_position(fields_text: &str, kind: SentenceKind) -> Result<(Option<f64>,
                 "V" | "" => false,
                 _ => return Err(SentenceError::Malformed),
             };
-            let mode = match field(f, 6).as_bytes() {
-                [] => FixStatus::Fix(false),
-                [c] => faa_mode(*c)?,
+            let (mode, rank) = match field(f, 6).as_bytes() {
+                [] => (FixStatus::Fix(false), FixRank::Gps),
+                [c] => (faa_mode(*c)?, faa_rank(*c)),
                 _ => return Err(SentenceError::Malformed),
             };
-            (utc, position, if valid { mode } else { FixStatus::NoFix })
+            let quality = FixQuality {
+                rank,
+                satellites: None,
+                hdop: None,
+            };
+            (
+                utc,
+                position,
+                if valid { mode } else { FixStatus::NoFix },
+                quality,
+            )
         }
         _ => return Err(SentenceError::Unsupported),
     };
     let FixStatus::Fix(degraded) = status else {
         return Err(SentenceError::InvalidStatus);
     };
-    position_fix(utc, position.ok_or(SentenceError::InvalidStatus)?, degraded)
+    position_fix(
+        utc,
+        position.ok_or(SentenceError::InvalidStatus)?,
+        degraded,
+        quality,
+    )
 }
 
 /// `$--ZDA,hhmmss.ss,dd,mm,yyyy,zh,zm`: UTC time of day and date (local zone fields
@@ -1050,6 +1171,38 @@ mod tests {
             parse_line("$GPGGA,123519,4807.038,N,01131.000,E,1,x8,0.9,545.4,M,46.9,M,,"),
             Err(SentenceError::Malformed)
         );
+    }
+
+    /// Catches the fix quality lost or misranked (the redundant-receiver rule picks the
+    /// best one by it): GGA 4 is RTK fixed with its satellites and HDOP, GNS takes the
+    /// best of its per-system modes, RMC's FAA mode D is differential, GLL without a
+    /// mode is autonomous, and an HDOP out of range is none (the fix still accepted).
+    #[test]
+    fn fixes_carry_their_quality() {
+        let q = |body: &str| match parse_line(&format!("${body}")) {
+            Ok(Decoded {
+                data: Data::Fix { quality, .. },
+                ..
+            }) => quality,
+            other => panic!("{body}: {other:?}"),
+        };
+        let g = q("GPGGA,120000.00,5543.5012,N,01221.2129,E,4,15,0.6,10.0,M,41.7,M,,");
+        assert_eq!(
+            (g.rank, g.satellites, g.hdop),
+            (FixRank::FixedRtk, Some(15), Some(0.6))
+        );
+        let g = q("GPGGA,120000.00,5543.5012,N,01221.2129,E,5,09,1.3,10.0,M,41.7,M,,");
+        assert_eq!(g.rank, FixRank::FloatRtk);
+        let g = q("GPGGA,120000.00,5543.5012,N,01221.2129,E,1,09,150,10.0,M,41.7,M,,");
+        assert_eq!((g.rank, g.hdop), (FixRank::Gps, None));
+        let n = q("GNGNS,120000.00,5543.5012,N,01221.2129,E,NFA,12,0.9,10.0,41.7,,,S");
+        assert_eq!((n.rank, n.hdop), (FixRank::FloatRtk, Some(0.9)));
+        let r = q("GPRMC,120000.00,A,5543.5012,N,01221.2129,E,0.1,10.0,020126,,,D");
+        assert_eq!((r.rank, r.satellites), (FixRank::Dgps, None));
+        let l = q("GPGLL,5543.5012,N,01221.2129,E,120000.00,A");
+        assert_eq!(l.rank, FixRank::Gps);
+        assert!(FixRank::FixedRtk > FixRank::FloatRtk && FixRank::Dgps > FixRank::Gps);
+        assert!(FixRank::Gps > FixRank::Estimated);
     }
 
     /// Catches GGA quality codes handled unlike gpsd 3.22: 0 and empty are no fix, 1–5
