@@ -13,7 +13,10 @@
 //! "bad_tag_checksum", "missing_checksum", "malformed", "overlong", "unsupported",
 //! "invalid_status", "comments", "over_nominal", "unchecked", "resynced",
 //! "skipped_bytes", "tagged", "states", "states_after_first_usable",
-//! "usable_after_first_usable"}`.
+//! "usable_after_first_usable", "references"}` (`references`: each position and heading
+//! reference's `input`, `talker`, `sentences`, `selected_samples`, `rejected_samples`,
+//! `rejections`, `switches_to`, with the switch and ignored totals;
+//! [`crate::state::References`]).
 
 use std::io::{BufRead, Read, Write};
 use std::path::Path;
@@ -27,7 +30,7 @@ use crate::geo::LatLon;
 use crate::io::FileClock;
 use crate::nmea::line::ChecksumPolicy;
 use crate::nmea::{Counters, Reader};
-use crate::state::{reason, StateAssembler};
+use crate::state::{reason, References, StateAssembler};
 
 /// Decoder options.
 #[derive(Debug, Clone, Copy, Default)]
@@ -89,6 +92,8 @@ struct Summary {
     counters: Counters,
     #[serde(flatten)]
     usable: UsableCounts,
+    /// Per position and heading reference: sentences, states selected and rejected.
+    references: References,
 }
 
 /// How many decoded states the controller would act on.
@@ -177,6 +182,7 @@ pub fn decode_file(
     }
     let c = reader.counters();
     let u = em.usable;
+    let references = em.state.references();
     if opts.json {
         serde_json::to_writer(
             &mut *out,
@@ -184,6 +190,7 @@ pub fn decode_file(
                 summary: true,
                 counters: c,
                 usable: u,
+                references,
             },
         )
         .map_err(|e| DecodeError::Write(e.into()))?;
@@ -215,6 +222,26 @@ pub fn decode_file(
             u.states_after_first_usable
         )
         .map_err(DecodeError::Write)?;
+        for (kind, refs) in [
+            ("position", &references.position),
+            ("heading", &references.heading),
+        ] {
+            for r in refs {
+                writeln!(
+                    out,
+                    "{kind} reference input {} talker {}: sentences {} selected {} \
+                     rejected {} (rejections {}) switches_to {}",
+                    r.input,
+                    r.talker,
+                    r.sentences,
+                    r.selected_samples,
+                    r.rejected_samples,
+                    r.rejections,
+                    r.switches_to
+                )
+                .map_err(DecodeError::Write)?;
+            }
+        }
     }
     out.flush().map_err(DecodeError::Write)?;
     Ok(c)
@@ -309,7 +336,8 @@ mod tests {
     /// Catches a GNSS + gyro stream (no rate of turn, no log: most real vessels) decoded
     /// as unusable, or usable without saying what it lacks: after the first fix and
     /// heading every state is `usable`, with `missing` = yaw rate, surge, sway, and the
-    /// summary counts them; a state without a heading yet is not usable.
+    /// summary counts them; a state without a heading yet is not usable; and the
+    /// summary's per-reference counts missing or wrong.
     #[test]
     fn gnss_and_gyro_alone_make_usable_states_that_list_what_is_missing() {
         let mut text = String::new();
@@ -359,5 +387,22 @@ mod tests {
             summary["states_after_first_usable"],
             summary["usable_after_first_usable"]
         );
+        // One receiver and one gyro: each a reference, selected in every state after
+        // its first sentence, never rejected.
+        let refs = &summary["references"];
+        let gnss = &refs["position"][0];
+        assert_eq!(
+            (&gnss["talker"], &gnss["sentences"], &gnss["quality"]),
+            (
+                &serde_json::json!("GN"),
+                &serde_json::json!(20),
+                &serde_json::json!("gps")
+            ),
+            "{refs}"
+        );
+        assert_eq!(gnss["selected_samples"], records.len(), "{refs}");
+        assert_eq!(refs["heading"][0]["talker"], "HE", "{refs}");
+        assert_eq!(refs["heading"][0]["rejected_samples"], 0, "{refs}");
+        assert_eq!(refs["position_switches"], 0, "{refs}");
     }
 }

@@ -35,8 +35,13 @@ use crate::state::{Assessment, StateAssembler};
 /// How to open an [`NmeaSource`].
 #[derive(Debug, Clone)]
 pub struct NmeaSourceOptions {
-    /// Where NMEA comes from.
+    /// Where NMEA comes from (input 0).
     pub nmea_in: Endpoint,
+    /// Further inputs (a second receiver on its own port…): inputs 1, 2, …, each read by
+    /// its own reader thread. A reference is told apart by input and talker ID
+    /// ([`crate::select::RefKey`]), so two receivers that both speak `GP` on two inputs
+    /// are two references.
+    pub also_in: Vec<Endpoint>,
     /// Where ROR/TRC go (`None`: commands are only noted, e.g. replaying a file).
     pub commands_out: Option<Endpoint>,
     /// Datum of the local frame (`None`: the first valid fix).
@@ -65,7 +70,8 @@ pub enum SourceError {
 
 /// The NMEA bridge as a state source.
 pub struct NmeaSource {
-    input: LineSource,
+    /// Input 0 first; at most 255 (the input index is a `u8`).
+    inputs: Vec<LineSource>,
     state: StateAssembler,
     encoder: CommandEncoder,
     sink: Option<CommandSink>,
@@ -102,14 +108,20 @@ impl NmeaSource {
     /// `origin_ns` (monotonic) is `t_sim = 0`.
     pub fn open(opts: NmeaSourceOptions, origin_ns: u64) -> Result<Self, SourceError> {
         opts.config.validate()?;
-        let input = LineSource::spawn(&opts.nmea_in, opts.source)?;
+        let mut inputs = Vec::with_capacity(1 + opts.also_in.len());
+        for ep in std::iter::once(&opts.nmea_in)
+            .chain(&opts.also_in)
+            .take(255)
+        {
+            inputs.push(LineSource::spawn(ep, opts.source)?);
+        }
         let sink = opts
             .commands_out
             .as_ref()
             .map(CommandSink::open)
             .transpose()?;
         Ok(Self {
-            input,
+            inputs,
             state: StateAssembler::new(opts.config, opts.datum, origin_ns),
             encoder: CommandEncoder::new(opts.talker, opts.config.thrust),
             sink,
@@ -134,17 +146,19 @@ impl NmeaSource {
         let state = &mut self.state;
         let (link, unordered) = (&mut self.link, &mut self.link_unordered);
         let mut n = 0u64;
-        self.input.drain(|r| {
-            if let Data::LinkStamp { sent_ns, .. } = r.decoded.data {
-                match r.rx_ns.checked_sub(sent_ns) {
-                    Some(d) => link.saturating_record(d),
-                    None => *unordered += 1,
+        for (index, input) in (0u8..).zip(self.inputs.iter_mut()) {
+            input.drain(|r| {
+                if let Data::LinkStamp { sent_ns, .. } = r.decoded.data {
+                    match r.rx_ns.checked_sub(sent_ns) {
+                        Some(d) => link.saturating_record(d),
+                        None => *unordered += 1,
+                    }
+                } else {
+                    state.apply_from(index, &r.decoded, r.rx_ns);
                 }
-            } else {
-                state.apply(&r.decoded, r.rx_ns);
-            }
-            n += 1;
-        });
+                n += 1;
+            });
+        }
         self.received += n;
         let s = self.state.sample_at(now_ns, seq);
         let usable = s.flags & shared::sample::state_flags::VALID != 0;
@@ -230,14 +244,29 @@ impl NmeaSource {
         self.state.assessment()
     }
 
-    /// The reader's line counters.
+    /// The readers' line counters, summed over the inputs.
     pub fn counters(&self) -> Counters {
-        self.input.counters()
+        self.inputs
+            .iter()
+            .fold(Counters::default(), |acc, i| acc.plus(&i.counters()))
     }
 
-    /// Decoded sentences applied so far, and dropped because the handoff was full.
+    /// The line counters of each input (input 0 first).
+    pub fn counters_per_input(&self) -> Vec<Counters> {
+        self.inputs.iter().map(LineSource::counters).collect()
+    }
+
+    /// Every position and heading reference's counts (allocates: for the summary).
+    pub fn references(&self) -> crate::state::References {
+        self.state.references()
+    }
+
+    /// Decoded sentences applied so far, and dropped because a handoff was full.
     pub fn received_and_dropped(&self) -> (u64, u64) {
-        (self.received, self.input.dropped())
+        (
+            self.received,
+            self.inputs.iter().map(LineSource::dropped).sum(),
+        )
     }
 
     /// Command datagrams sent and not sent.
@@ -247,9 +276,9 @@ impl NmeaSource {
             .map_or((0, 0), |s| (s.sent(), s.dropped()))
     }
 
-    /// The file input has been read to its end.
+    /// Every input has been read to its end (only file inputs ever are).
     pub fn input_finished(&self) -> bool {
-        self.input.finished()
+        self.inputs.iter().all(LineSource::finished)
     }
 }
 
@@ -275,6 +304,7 @@ mod tests {
             .unwrap();
         let opts = NmeaSourceOptions {
             nmea_in: Endpoint::parse("--nmea-in", &format!("udp://{in_addr}")).unwrap(),
+            also_in: Vec::new(),
             commands_out: Some(
                 Endpoint::parse("--commands-out", &format!("udp://{}", free(&vessel_cmd))).unwrap(),
             ),
@@ -331,5 +361,54 @@ mod tests {
         assert!(buf[..n].starts_with(b"$AGTRC,1,20.0,P,,V,,B,C*"));
         assert_eq!(src.state(1, shared::clock::monotonic_ns()).rudder, 0.05);
         assert!(src.apply([f64::NAN, 0.0]).is_err());
+    }
+
+    /// Catches a second `--nmea-in` not read, or its sentences merged with the first
+    /// input's (the input index lost): the same `GPGGA` talker on two UDP inputs makes
+    /// two position references, inputs 0 and 1, and the summed line counters count both.
+    #[test]
+    fn two_inputs_with_one_talker_are_two_references() {
+        let free = || {
+            let p = UdpSocket::bind("127.0.0.1:0").unwrap();
+            p.local_addr().unwrap().to_string()
+        };
+        let (a, b) = (free(), free());
+        let opts = NmeaSourceOptions {
+            nmea_in: Endpoint::parse("--nmea-in", &format!("udp://{a}")).unwrap(),
+            also_in: vec![Endpoint::parse("--nmea-in", &format!("udp://{b}")).unwrap()],
+            commands_out: None,
+            datum: None,
+            config: BridgeConfig::default(),
+            source: SourceOptions::default(),
+            talker: *b"AG",
+        };
+        let mut src = NmeaSource::open(opts, shared::clock::monotonic_ns()).unwrap();
+        let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
+        let mut gga = crate::nmea::encode::SentenceBuf::new();
+        let t0 = Instant::now();
+        while src.references().position.len() < 2 && t0.elapsed() < Duration::from_secs(5) {
+            for (addr, lon) in [(&a, 12.6), (&b, 12.600_01)] {
+                crate::nmea::encode::encode_gga(*b"GP", 36_000.0, 55.7, lon, 12, 0.9, &mut gga)
+                    .unwrap();
+                tx.send_to(gga.as_bytes(), addr.as_str()).unwrap();
+            }
+            std::thread::sleep(Duration::from_millis(20));
+            src.state(0, shared::clock::monotonic_ns());
+        }
+        let refs = src.references();
+        let keys: Vec<(u8, &str)> = refs
+            .position
+            .iter()
+            .map(|r| (r.input, r.talker.as_str()))
+            .collect();
+        assert!(
+            keys.contains(&(0, "GP")) && keys.contains(&(1, "GP")),
+            "{refs:?}"
+        );
+        let per_input = src.counters_per_input();
+        assert_eq!(per_input.len(), 2);
+        assert!(per_input.iter().all(|c| c.accepted >= 1), "{per_input:?}");
+        // Read after the per-input counters (which only grow): at least their sum.
+        assert!(src.counters().accepted >= per_input[0].accepted + per_input[1].accepted);
     }
 }

@@ -63,6 +63,7 @@ mod tests {
         let vessel = VesselConfig::mariner();
         let opts = NmeaSourceOptions {
             nmea_in: Endpoint::parse("--nmea-in", &format!("udp://{in_addr}")).unwrap(),
+            also_in: Vec::new(),
             commands_out: Some(
                 Endpoint::parse(
                     "--commands-out",

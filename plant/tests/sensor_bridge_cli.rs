@@ -269,3 +269,41 @@ fn hdg_without_variation_warns_once() {
         "{first}"
     );
 }
+
+/// Catches a bad redundancy limit accepted (the run would start and reject every
+/// receiver, or none), refused as a runtime failure, or refused without naming the
+/// field and its range: exit 2 before any input or IPC is opened.
+#[test]
+fn run_refuses_bad_redundancy_limits_naming_the_field() {
+    for (flag, value, needle) in [
+        (
+            "--position-reject-m",
+            "-1",
+            "bridge.position.reject_m: -1 is outside [0.1, 10000]",
+        ),
+        (
+            "--heading-disagree-deg",
+            "0",
+            "bridge.heading.disagree_deg: 0 is outside [0.1, 90]",
+        ),
+    ] {
+        let out = bin()
+            .args([
+                "run",
+                // Never bound: the limits are refused before any input is opened.
+                "--nmea-in",
+                "udp://127.0.0.1:47901",
+                "--nmea-in",
+                "udp://127.0.0.1:47902",
+                "--commands-out",
+                "udp://127.0.0.1:9",
+                flag,
+                value,
+            ])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{flag} {value}: {err}");
+        assert!(err.contains(needle), "{err}");
+    }
+}

@@ -5,8 +5,9 @@
 //!
 //! * `decode FILE [--json] [--datum LAT,LON] [--accept-missing-checksum]`: the offline
 //!   decoder ([`decode`]).
-//! * `monitor --nmea-in URL [--replay-speed X] [--datum LAT,LON] [--rate-hz F]
-//!   [--duration-s S]`: the live input half, printing the state per tick ([`monitor`]).
+//! * `monitor --nmea-in URL [--nmea-in URL …] [--replay-speed X] [--datum LAT,LON]
+//!   [--rate-hz F] [--duration-s S]`: the live input half, printing the state per tick
+//!   ([`monitor`]), then the counters and the per-reference counts.
 
 pub mod decode;
 pub mod monitor;

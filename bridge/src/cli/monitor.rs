@@ -21,9 +21,10 @@ use crate::state::reason;
 #[derive(Debug, Args)]
 pub struct MonitorArgs {
     /// NMEA input: udp://ADDR:PORT (listen), tcp://HOST:PORT (connect),
-    /// serial:DEVICE[?baud=N] (8N1, 4800 baud by default) or file:PATH.
-    #[arg(long, value_name = "URL")]
-    pub nmea_in: String,
+    /// serial:DEVICE[?baud=N] (8N1, 4800 baud by default) or file:PATH. Repeatable (at
+    /// most 8): redundant receivers and gyros on several ports.
+    #[arg(long, value_name = "URL", required = true)]
+    pub nmea_in: Vec<String>,
     /// Replay speed of a file input (1 = recorded pace), in (0, 1000000].
     #[arg(long, default_value_t = 1.0)]
     pub replay_speed: f64,
@@ -65,10 +66,27 @@ pub fn run(a: MonitorArgs) -> Result<(), CliError> {
         .map(LatLon::parse)
         .transpose()
         .map_err(|e| CliError::BadInput(e.to_string()))?;
-    let nmea_in =
-        Endpoint::parse("--nmea-in", &a.nmea_in).map_err(|e| CliError::BadInput(e.to_string()))?;
+    if a.nmea_in.len() > 8 {
+        return Err(CliError::BadInput(format!(
+            "--nmea-in: {} inputs given, at most 8",
+            a.nmea_in.len()
+        )));
+    }
+    let mut inputs = a
+        .nmea_in
+        .iter()
+        .map(|u| Endpoint::parse("--nmea-in", u))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| CliError::BadInput(e.to_string()))?;
+    if inputs.is_empty() {
+        return Err(CliError::BadInput(
+            "--nmea-in: at least one input is required".into(),
+        ));
+    }
+    let nmea_in = inputs.remove(0);
     let opts = NmeaSourceOptions {
         nmea_in,
+        also_in: inputs,
         commands_out: None,
         datum,
         config: BridgeConfig::default(),
@@ -120,7 +138,11 @@ pub fn run(a: MonitorArgs) -> Result<(), CliError> {
             break;
         }
     }
-    let summary = json!({"summary": true, "counters": src.counters()});
+    let summary = json!({
+        "summary": true,
+        "counters": src.counters(),
+        "references": src.references(),
+    });
     let _ = writeln!(out, "{summary}");
     Ok(())
 }

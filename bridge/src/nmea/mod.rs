@@ -53,6 +53,27 @@ pub struct Counters {
 }
 
 impl Counters {
+    /// The field-by-field sum of two sets of counters (several inputs).
+    pub fn plus(&self, o: &Counters) -> Counters {
+        Counters {
+            lines: self.lines + o.lines,
+            accepted: self.accepted + o.accepted,
+            bad_checksum: self.bad_checksum + o.bad_checksum,
+            bad_tag_checksum: self.bad_tag_checksum + o.bad_tag_checksum,
+            missing_checksum: self.missing_checksum + o.missing_checksum,
+            malformed: self.malformed + o.malformed,
+            overlong: self.overlong + o.overlong,
+            unsupported: self.unsupported + o.unsupported,
+            invalid_status: self.invalid_status + o.invalid_status,
+            comments: self.comments + o.comments,
+            over_nominal: self.over_nominal + o.over_nominal,
+            unchecked: self.unchecked + o.unchecked,
+            resynced: self.resynced + o.resynced,
+            skipped_bytes: self.skipped_bytes + o.skipped_bytes,
+            tagged: self.tagged + o.tagged,
+        }
+    }
+
     /// Sum of the exclusive outcomes; equals `lines` (an invariant the tests check).
     pub fn outcomes(&self) -> u64 {
         self.comments

@@ -10,7 +10,8 @@
 //! `position_far_from_datum`, counted per tick in the stats.
 //!
 //! At the end the summary (ticks, misses, line counters, commands sent, ticks per
-//! flag reason, NMEA link latency) is printed as one JSON line and, with
+//! flag reason, per-reference counts of the redundant receivers and gyros, NMEA link
+//! latency) is printed as one JSON line and, with
 //! `--stats-out FILE`, written there (`bench run --bridge` reads it for the report).
 
 use std::path::PathBuf;
@@ -38,9 +39,19 @@ use crate::source::{SourceError, StateSource};
 #[derive(Debug, Args)]
 pub struct RunArgs {
     /// NMEA input: udp://ADDR:PORT (listen), tcp://HOST:PORT (connect),
-    /// serial:DEVICE[?baud=N] (8N1, 4800 baud by default) or file:PATH.
-    #[arg(long, value_name = "URL")]
-    pub nmea_in: String,
+    /// serial:DEVICE[?baud=N] (8N1, 4800 baud by default) or file:PATH. Repeatable (at
+    /// most 8): redundant receivers and gyros on several ports are told apart by input
+    /// and talker ID.
+    #[arg(long, value_name = "URL", required = true)]
+    pub nmea_in: Vec<String>,
+    /// Redundant receivers: one farther than this (m) from the others is rejected, in
+    /// [0.1, 10000].
+    #[arg(long, value_name = "M", allow_negative_numbers = true)]
+    pub position_reject_m: Option<f64>,
+    /// Redundant gyros: two farther apart than this (deg) disagree (flagged); with three
+    /// or more, one this far from the median is rejected, in [0.1, 90].
+    #[arg(long, value_name = "DEG", allow_negative_numbers = true)]
+    pub heading_disagree_deg: Option<f64>,
     /// Replay speed of a file input (1 = recorded pace), in (0, 1000000].
     #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     pub replay_speed: f64,
@@ -104,7 +115,7 @@ fn stop() -> bool {
 /// The bridge source with the run's bookkeeping: ticks per flag reason, end of file.
 struct Counted {
     inner: BridgeSource,
-    by_reason: [u64; 18],
+    by_reason: [u64; reason::COUNT],
     degraded: u64,
     invalid: u64,
     ticks: u64,
@@ -162,7 +173,22 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
         .map(LatLon::parse)
         .transpose()
         .map_err(bad)?;
-    let nmea_in = Endpoint::parse("--nmea-in", &a.nmea_in).map_err(bad)?;
+    if a.nmea_in.len() > 8 {
+        return Err(bad(format!(
+            "--nmea-in: {} inputs given, at most 8",
+            a.nmea_in.len()
+        )));
+    }
+    let mut inputs = a
+        .nmea_in
+        .iter()
+        .map(|u| Endpoint::parse("--nmea-in", u))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(bad)?;
+    if inputs.is_empty() {
+        return Err(bad("--nmea-in: at least one input is required"));
+    }
+    let nmea_in = inputs.remove(0);
     let commands_out = Endpoint::parse("--commands-out", &a.commands_out).map_err(bad)?;
     let nmea_serve = a
         .nmea_serve
@@ -174,13 +200,22 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
         Some(p) => VesselConfig::load(p)?,
         None => VesselConfig::mariner(),
     };
-    let config = BridgeConfig {
+    let mut config = BridgeConfig {
         thrust: bridge::config::ThrustMap::full_scale(vessel.limits.max_thrust),
         hold_limit_s: a.hold_limit,
         ..BridgeConfig::default()
     };
+    if let Some(m) = a.position_reject_m {
+        config.position.reject_m = m;
+    }
+    if let Some(d) = a.heading_disagree_deg {
+        config.heading.disagree_deg = d;
+    }
+    // Refused here (exit 2, the field and its range named) before anything is opened.
+    config.validate().map_err(bad)?;
     let opts = NmeaSourceOptions {
         nmea_in,
+        also_in: inputs,
         commands_out: Some(commands_out),
         datum,
         config,
@@ -211,7 +246,7 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
     }
     let mut source = Counted {
         inner: BridgeSource::new(nmea, vessel.clone()),
-        by_reason: [0; 18],
+        by_reason: [0; reason::COUNT],
         degraded: 0,
         invalid: 0,
         ticks: 0,
@@ -254,6 +289,8 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
         "invalid_ticks": source.invalid,
         "ticks_by_reason": by_reason,
         "lines": nmea.counters(),
+        "lines_per_input": nmea.counters_per_input(),
+        "references": nmea.references(),
         "sentences_received": received,
         "handoff_dropped": handoff_dropped,
         "commands_sent": sent,
@@ -292,7 +329,12 @@ fn description(
     d.vessel_toml = vessel.to_toml_string();
     d.pacing = Some(settings.pacing_description("rate", a.steps.unwrap_or(0)));
     d.settings = json!({
-        "nmea_in": a.nmea_in,
+        "nmea_in": match a.nmea_in.as_slice() {
+            [one] => json!(one),
+            more => json!(more),
+        },
+        "position_reject_m": a.position_reject_m,
+        "heading_disagree_deg": a.heading_disagree_deg,
         "commands_out": a.commands_out,
         "nmea_serve": a.nmea_serve,
         "datum": a.datum,
