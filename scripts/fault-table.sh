@@ -28,7 +28,7 @@ filters+=(
     a_read_only_out_folder_is_refused_before_any_child_starts
     one_changed_byte_in_a_recorded_log_is_one_bad_record
     a_run_on_a_busy_instance_is_refused_before_any_child_starts
-    silent_input_for_5_s_brings_the_safe_orders_after_the_hold_limit
+    silent_input_for_5_s_brings_the_safe_orders_after_the_hold_limit_and_the_alarm
 )
 echo "load before: $(cut -d' ' -f1-3 /proc/loadavg)" >&2
 cargo test -p bench "$@" --test faults --test containment --test bridge -- \
@@ -37,9 +37,9 @@ status=$?
 echo "load after: $(cut -d' ' -f1-3 /proc/loadavg); cargo test exit $status; log $log" >&2
 echo "| failure | detected after | recovered after | max excursion (at the fault) | exit | test | load |"
 echo "|---|---|---|---|---|---|---|"
-grep -a '^ROW ' "$log" | sed 's/^ROW //'
+grep -ao 'ROW |.*' "$log" | sed 's/^ROW //'
 # The bridge's silent input prints its reference_lost episode (tests/bridge.rs).
-grep -a '^reference_lost: .*; orders held ' "$log" | sed -E \
-    's/.*orders held ([0-9.]+) s.*/| silent NMEA input 5 s, bridge at 50 Hz | `reference_lost` after \1 s (hold limit 2 s): safe orders | at the first fix again (1 episode) | — (no plant: orders checked on the wire) | 0 | `silent_input_for_5_s_brings_the_safe_orders_after_the_hold_limit` | |/'
+grep -ao 'reference_lost: .*; orders held .*' "$log" | sed -E \
+    's/.*orders held ([0-9.]+) s.*/| silent NMEA input 5 s, bridge at 50 Hz | `reference_lost` after \1 s (hold limit 2 s): safe orders | at the first fix again (1 episode) | — (no plant: orders checked on the wire) | 0 | `silent_input_for_5_s_brings_the_safe_orders_after_the_hold_limit_and_the_alarm` | |/'
 grep -a -E '^test result|FAILED|panicked' "$log" >&2
 exit $status
