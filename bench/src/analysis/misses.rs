@@ -1242,6 +1242,24 @@ mod tests {
             disagreements: 0,
         },
         Row {
+            name: "preempted core, switches only (no schedstat)",
+            reason: "wall 810 µs, CPU 38 µs, one involuntary switch; the run-queue delay not readable (a kernel without CONFIG_SCHED_INFO: evidence bit 2 only, delay 0): the switch alone says preempted",
+            log: || {
+                let mut l = run_with(|k| k);
+                let t = timing(&mut l, 5);
+                (t.core_cpu_ns, t.core_ns) = (38_000, 810_000);
+                (t.core_run_delay_ns, t.core_invol_switches, t.evidence) = (0, 1, 2);
+                let at = cmd(&mut l, 5).t_state_recv_ns + 815_000;
+                publish_at(&mut l, 5, at);
+                l
+            },
+            misses: &[(5, 1, Cause::Preempted, &[])],
+            skipped: 0,
+            unknown: 0,
+            unanswered: 0,
+            disagreements: 0,
+        },
+        Row {
             name: "preempted core whose CPU clock absorbed the wait",
             reason: "CPU 800 µs of an 810 µs wall time, but 760 µs of it on the run queue: the code's own time is 50 µs, so preempted",
             log: || {
