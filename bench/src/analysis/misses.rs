@@ -1260,6 +1260,24 @@ mod tests {
             disagreements: 0,
         },
         Row {
+            name: "preempted core, run-queue delay only",
+            reason: "wall 810 µs, CPU 38 µs, 760 µs on the run queue but no involuntary switch counted in the core: the thread was preempted between the receipt mark's two reads (schedstat, then getrusage), so the switch fell before the core and the delay into it: preempted",
+            log: || {
+                let mut l = run_with(|k| k);
+                let t = timing(&mut l, 5);
+                (t.core_cpu_ns, t.core_ns) = (38_000, 810_000);
+                (t.core_run_delay_ns, t.core_invol_switches, t.evidence) = (760_000, 0, 3);
+                let at = cmd(&mut l, 5).t_state_recv_ns + 815_000;
+                publish_at(&mut l, 5, at);
+                l
+            },
+            misses: &[(5, 1, Cause::Preempted, &[])],
+            skipped: 0,
+            unknown: 0,
+            unanswered: 0,
+            disagreements: 0,
+        },
+        Row {
             name: "preempted core whose CPU clock absorbed the wait",
             reason: "CPU 800 µs of an 810 µs wall time, but 760 µs of it on the run queue: the code's own time is 50 µs, so preempted",
             log: || {
