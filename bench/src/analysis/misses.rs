@@ -1278,6 +1278,47 @@ mod tests {
             disagreements: 0,
         },
         Row {
+            name: "not received, the plant's wait ended past the deadline",
+            reason: "published 50 µs before the deadline, never received; the plant's timed wait ended 150 µs past the deadline (within its 200 µs share): the command was on its way for 200 µs of that wait, over the 100 µs share: ipc (measured to the wait's end, not to the deadline)",
+            log: || {
+                let mut l = run_with(|k| k);
+                let dl = tick(&mut l, 5).deadline_ns;
+                cmd(&mut l, 5).t_cmd_pub_ns = dl - 50_000;
+                let t = tick(&mut l, 5);
+                (t.cmd_recv_ns, t.wait_end_ns) = (0, dl + 150_000);
+                l
+            },
+            misses: &[(5, 1, Cause::Ipc, &[])],
+            skipped: 0,
+            unknown: 0,
+            unanswered: 0,
+            disagreements: 0,
+        },
+        Row {
+            name: "plant wake exactly at its share, then a preempted core",
+            reason: "the state published exactly 200 µs (the plant_wake share) after the due time — at the share is not over it — then a core preempted for 760 µs: preempted, not the plant's wake-up",
+            log: || {
+                let mut l = run_with(|k| k);
+                let due = tick(&mut l, 5).due_ns;
+                let (pub_ns, recv) = (due + 200_000, due + 205_000);
+                let t = tick(&mut l, 5);
+                (t.wake_ns, t.state_pub_ns) = (due + 195_000, pub_ns);
+                l.states[5].t_pub_ns = pub_ns;
+                let c = cmd(&mut l, 5);
+                (c.t_state_pub_ns, c.t_state_recv_ns) = (pub_ns, recv);
+                let t = timing(&mut l, 5);
+                (t.core_cpu_ns, t.core_ns) = (38_000, 810_000);
+                (t.core_run_delay_ns, t.core_invol_switches, t.evidence) = (760_000, 1, 3);
+                publish_at(&mut l, 5, recv + 815_000);
+                l
+            },
+            misses: &[(5, 1, Cause::Preempted, &[])],
+            skipped: 0,
+            unknown: 0,
+            unanswered: 0,
+            disagreements: 0,
+        },
+        Row {
             name: "preempted core whose CPU clock absorbed the wait",
             reason: "CPU 800 µs of an 810 µs wall time, but 760 µs of it on the run queue: the code's own time is 50 µs, so preempted",
             log: || {
