@@ -1319,6 +1319,26 @@ mod tests {
             disagreements: 0,
         },
         Row {
+            name: "state delivered exactly at its share, then a preempted core",
+            reason: "the state reached the waiting, running controller exactly 100 µs (the state_delivery share) after its publication — at the share is not over it, no flag — then a core preempted for 760 µs: preempted",
+            log: || {
+                let mut l = run_with(|k| k);
+                let pub_ns = tick(&mut l, 5).state_pub_ns;
+                let recv = pub_ns + 100_000;
+                cmd(&mut l, 5).t_state_recv_ns = recv;
+                let t = timing(&mut l, 5);
+                (t.core_cpu_ns, t.core_ns) = (38_000, 810_000);
+                (t.core_run_delay_ns, t.core_invol_switches, t.evidence) = (760_000, 1, 3);
+                publish_at(&mut l, 5, recv + 815_000);
+                l
+            },
+            misses: &[(5, 1, Cause::Preempted, &[])],
+            skipped: 0,
+            unknown: 0,
+            unanswered: 0,
+            disagreements: 0,
+        },
+        Row {
             name: "preempted core whose CPU clock absorbed the wait",
             reason: "CPU 800 µs of an 810 µs wall time, but 760 µs of it on the run queue: the code's own time is 50 µs, so preempted",
             log: || {
