@@ -275,6 +275,55 @@ fn resume_after_a_kill_completes_without_duplicates() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
+/// Catches rows files that mix runs of different settings: the rows header records the
+/// rudder-move cost, the `exact` integration and the PID gains beside the grid, so a
+/// `--resume` with another `--c4` is refused (exit 2, the file untouched) and shards run
+/// with different `--exact-step` do not merge (exit 2, naming both files).
+#[test]
+fn resume_and_merge_refuse_other_settings() {
+    let dir = out_dir("sweep-settings");
+    let (a, b) = (dir.join("a.rows"), dir.join("b.rows"));
+    sweep(&["--shard", "1/8", "--rows", p(&a), "--c4", "0.1"]);
+    let before = std::fs::read_to_string(&a).unwrap();
+    assert!(
+        before.lines().next().unwrap().contains(r#""c4":0.1"#),
+        "{before}"
+    );
+    let o = bench()
+        .arg("sweep")
+        .args(GRID)
+        .args(["--shard", "1/8", "--rows", p(&a), "--resume", "--c4", "0.2"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("written by another run"), "{}", text(&o));
+    assert_eq!(std::fs::read_to_string(&a).unwrap(), before);
+    sweep(&[
+        "--shard",
+        "2/8",
+        "--rows",
+        p(&b),
+        "--c4",
+        "0.1",
+        "--exact-step",
+        "rk4",
+    ]);
+    let o = bench()
+        .args([
+            "sweep",
+            "merge",
+            p(&a),
+            p(&b),
+            "--csv",
+            p(&dir.join("m.csv")),
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("rows of different runs"), "{}", text(&o));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
 /// Catches seeds not reported as a dimension: with two seeds the output has the
 /// over-seeds table with median / p90 / worst for every cell (3 directions × 2 starts ×
 /// 2 currents × 2 controllers = 24 lines).

@@ -206,7 +206,10 @@ pub fn run(a: CapabilityArgs) -> Result<(), CliError> {
         shard,
         items: jobs.len(),
         // A spec of numbers, lists and enums always serialises.
-        spec_json: serde_json::to_string(&spec).unwrap_or_default(),
+        spec_json: crate::sweep::journal::with_settings(
+            serde_json::to_value(&spec).unwrap_or_default(),
+            &setup.describe(),
+        ),
     };
     let work = a.job.sharding.work::<Entry, _>(&header, &jobs)?;
     let (journal, mut done) = (work.journal, work.done);

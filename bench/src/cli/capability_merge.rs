@@ -27,12 +27,15 @@ pub fn run(a: MergeArgs) -> Result<(), CliError> {
         MergeError::Journal(JournalError::Io { .. }) => CliError::Failed(e.to_string()),
         _ => CliError::BadInput(e.to_string()),
     })?;
-    let spec: Spec = serde_json::from_str(&header.spec_json).map_err(|e| {
-        CliError::BadInput(format!(
-            "{} line 1: the spec does not read: {e}",
-            a.files[0].display()
-        ))
-    })?;
+    let spec: Spec = header
+        .spec()
+        .and_then(|v| serde_json::from_value(v).map_err(|e| e.to_string()))
+        .map_err(|e| {
+            CliError::BadInput(format!(
+                "{} line 1: the spec does not read: {e}",
+                a.files[0].display()
+            ))
+        })?;
     let tail = format!(
         "{} bisections of {} files merged: every item exactly once",
         entries.len(),

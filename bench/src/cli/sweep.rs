@@ -165,7 +165,7 @@ pub fn run(a: SweepArgs) -> Result<(), CliError> {
         );
         return Ok(());
     }
-    let header = Header::of(&grid, shard);
+    let header = Header::of(&grid, &setup.describe(), shard);
     let work = a.job.sharding.work::<Row, _>(&header, &grid.items())?;
     let (journal, mut done) = (work.journal, work.done);
     let todo: Vec<(usize, sweep::Case, Kind)> =

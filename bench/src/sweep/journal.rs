@@ -186,21 +186,47 @@ pub struct Header {
 }
 
 impl Header {
-    /// The header of `grid`'s shard `shard`.
-    pub fn of(grid: &Grid, shard: Shard) -> Self {
+    /// The header of `grid`'s shard `shard`, run with `settings` (see [`with_settings`]).
+    pub fn of(grid: &Grid, settings: &serde_json::Value, shard: Shard) -> Self {
         Self {
             shard,
             items: grid.items().len(),
             // A grid of numbers, lists and enums always serialises.
-            spec_json: serde_json::to_string(grid).unwrap_or_default(),
+            spec_json: with_settings(serde_json::to_value(grid).unwrap_or_default(), settings),
         }
     }
 
     /// The sweep grid it names.
     pub fn grid(&self) -> Result<Grid, String> {
-        serde_json::from_str(&self.spec_json).map_err(|e| e.to_string())
+        serde_json::from_value(self.spec()?).map_err(|e| e.to_string())
     }
 
+    /// The job's spec without its `settings` (the grid, or a capability's spec).
+    pub fn spec(&self) -> Result<serde_json::Value, String> {
+        let mut v: serde_json::Value =
+            serde_json::from_str(&self.spec_json).map_err(|e| e.to_string())?;
+        if let Some(o) = v.as_object_mut() {
+            o.remove(SETTINGS_KEY);
+        }
+        Ok(v)
+    }
+}
+
+/// The key of the run settings inside a rows file's spec.
+pub const SETTINGS_KEY: &str = "settings";
+
+/// The spec text of a rows file: the job's `spec` (an object) with the settings every
+/// run shares beside it under [`SETTINGS_KEY`] — the rudder-move cost, the `exact`
+/// integration, the PID gains ([`crate::sweep::Setup::describe`]) — so that `--resume`
+/// and `merge` refuse files run with other settings as they refuse another grid.
+pub fn with_settings(mut spec: serde_json::Value, settings: &serde_json::Value) -> String {
+    if let Some(o) = spec.as_object_mut() {
+        o.insert(SETTINGS_KEY.into(), settings.clone());
+    }
+    spec.to_string()
+}
+
+impl Header {
     fn line<R: Record>(&self) -> String {
         format!(
             "{} shard={} items={} {}={}\n",

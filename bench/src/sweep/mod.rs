@@ -340,6 +340,18 @@ pub struct Setup<'a> {
     pub exact_step: ExactStep,
 }
 
+impl Setup<'_> {
+    /// What a rows file records of these settings (the vessel is the built-in one, the
+    /// tuning fixed): `c4`, `exact_step`, `pid`.
+    pub fn describe(&self) -> serde_json::Value {
+        serde_json::json!({
+            "c4": self.c4,
+            "exact_step": self.exact_step,
+            "pid": self.pid,
+        })
+    }
+}
+
 /// How the `exact` controller integrates each candidate over its horizon.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
