@@ -1339,6 +1339,47 @@ mod tests {
             disagreements: 0,
         },
         Row {
+            name: "busy with an overrunning step, the next state never answered",
+            reason: "step 5 overran (core_overrun) and state 6 came while it ran; the controller never answered 6 (no command at all): late wake-up of a running controller, its overrunning step flagged",
+            log: || {
+                let mut l = run_with(|k| k);
+                let t = timing(&mut l, 5);
+                (t.core_cpu_ns, t.core_ns) = (1_750_000, 1_755_000);
+                let p5 = cmd(&mut l, 5).t_state_recv_ns + 1_755_000;
+                publish_at(&mut l, 5, p5);
+                unanswered(&mut l, 6);
+                timing(&mut l, 7).wait_start_ns = p5 + 1_000;
+                l
+            },
+            misses: &[
+                (5, 1, Cause::CoreOverrun, &[]),
+                (6, 1, Cause::LateWakeup, &[Stage::Core]),
+            ],
+            skipped: 0,
+            unknown: 0,
+            unanswered: 1,
+            disagreements: 0,
+        },
+        Row {
+            name: "state late to a waiting controller, its run-queue delay bringing it to the share exactly",
+            reason: "state 5 reached the waiting controller 750 µs after its publication, 650 µs of it on the run queue: 100 µs of delivery is at (not over) the 100 µs share, so the controller was not running: late wake-up, not transport",
+            log: || {
+                let mut l = run_with(|k| k);
+                let pub_ns = tick(&mut l, 5).state_pub_ns;
+                let recv = pub_ns + 750_000;
+                cmd(&mut l, 5).t_state_recv_ns = recv;
+                let t = timing(&mut l, 5);
+                (t.wait_run_delay_ns, t.evidence) = (650_000, 3);
+                publish_at(&mut l, 5, recv + 45_000);
+                l
+            },
+            misses: &[(5, 1, Cause::LateWakeup, &[])],
+            skipped: 0,
+            unknown: 0,
+            unanswered: 0,
+            disagreements: 0,
+        },
+        Row {
             name: "preempted core whose CPU clock absorbed the wait",
             reason: "CPU 800 µs of an 810 µs wall time, but 760 µs of it on the run queue: the code's own time is 50 µs, so preempted",
             log: || {
