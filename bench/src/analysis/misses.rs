@@ -1380,6 +1380,24 @@ mod tests {
             disagreements: 0,
         },
         Row {
+            name: "the code's own time exactly at its share, the rest preempted",
+            reason: "CPU 400 µs of an 810 µs core, 410 µs on the run queue: its own time, min(400, 810 − 410) = 400 µs, is at (not over) the 400 µs share: preempted, not the code's overrun",
+            log: || {
+                let mut l = run_with(|k| k);
+                let t = timing(&mut l, 5);
+                (t.core_cpu_ns, t.core_ns) = (400_000, 810_000);
+                (t.core_run_delay_ns, t.core_invol_switches, t.evidence) = (410_000, 1, 3);
+                let at = cmd(&mut l, 5).t_state_recv_ns + 815_000;
+                publish_at(&mut l, 5, at);
+                l
+            },
+            misses: &[(5, 1, Cause::Preempted, &[])],
+            skipped: 0,
+            unknown: 0,
+            unanswered: 0,
+            disagreements: 0,
+        },
+        Row {
             name: "preempted core whose CPU clock absorbed the wait",
             reason: "CPU 800 µs of an 810 µs wall time, but 760 µs of it on the run queue: the code's own time is 50 µs, so preempted",
             log: || {
