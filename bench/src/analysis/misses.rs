@@ -1398,6 +1398,43 @@ mod tests {
             disagreements: 0,
         },
         Row {
+            name: "state slow to a running controller, the core's wall time exactly at its share",
+            reason: "state 5 reached the waiting, running controller 600 µs after its publication (transport); its core then took exactly its 400 µs share of wall time, 360 µs of it preempted — at the share is not over it: ipc (state delivery), not preempted",
+            log: || {
+                let mut l = run_with(|k| k);
+                let pub_ns = tick(&mut l, 5).state_pub_ns;
+                let recv = pub_ns + 600_000;
+                cmd(&mut l, 5).t_state_recv_ns = recv;
+                let t = timing(&mut l, 5);
+                (t.core_cpu_ns, t.core_ns) = (38_000, 400_000);
+                (t.core_run_delay_ns, t.core_invol_switches, t.evidence) = (360_000, 1, 3);
+                publish_at(&mut l, 5, recv + 405_000);
+                l
+            },
+            misses: &[(5, 1, Cause::Ipc, &[])],
+            skipped: 0,
+            unknown: 0,
+            unanswered: 0,
+            disagreements: 0,
+        },
+        Row {
+            name: "published in time, delivered in exactly its share, after the deadline",
+            reason: "the command was out 50 µs before the deadline and received exactly 100 µs (the command_delivery share) later, 50 µs past the deadline: at the share is not over it, so not transport; the time was lost outside the timed stages: late wake-up",
+            log: || {
+                let mut l = run_with(|k| k);
+                let dl = tick(&mut l, 5).deadline_ns;
+                cmd(&mut l, 5).t_cmd_pub_ns = dl - 50_000;
+                let t = tick(&mut l, 5);
+                (t.cmd_recv_ns, t.wait_end_ns) = (dl + 50_000, dl + 50_000);
+                l
+            },
+            misses: &[(5, 1, Cause::LateWakeup, &[])],
+            skipped: 0,
+            unknown: 0,
+            unanswered: 0,
+            disagreements: 0,
+        },
+        Row {
             name: "preempted core whose CPU clock absorbed the wait",
             reason: "CPU 800 µs of an 810 µs wall time, but 760 µs of it on the run queue: the code's own time is 50 µs, so preempted",
             log: || {
