@@ -1435,6 +1435,23 @@ mod tests {
             disagreements: 0,
         },
         Row {
+            name: "not received, the plant's wait overshoot exactly at its share",
+            reason: "published 50 µs before the deadline, never received; the plant's wait ended exactly 200 µs (the plant_wait share) past the deadline — at the share, not over it, so the plant was not late: the command was on its way for 250 µs of the wait, ipc",
+            log: || {
+                let mut l = run_with(|k| k);
+                let dl = tick(&mut l, 5).deadline_ns;
+                cmd(&mut l, 5).t_cmd_pub_ns = dl - 50_000;
+                let t = tick(&mut l, 5);
+                (t.cmd_recv_ns, t.wait_end_ns) = (0, dl + 200_000);
+                l
+            },
+            misses: &[(5, 1, Cause::Ipc, &[])],
+            skipped: 0,
+            unknown: 0,
+            unanswered: 0,
+            disagreements: 0,
+        },
+        Row {
             name: "preempted core whose CPU clock absorbed the wait",
             reason: "CPU 800 µs of an 810 µs wall time, but 760 µs of it on the run queue: the code's own time is 50 µs, so preempted",
             log: || {
