@@ -82,7 +82,24 @@ pub enum EndpointError {
         /// What is wrong.
         reason: &'static str,
     },
+    /// A repeated option given more often than [`MAX_INPUTS`].
+    #[error("{arg}: {given} inputs given, at most {MAX_INPUTS}")]
+    TooMany {
+        /// The option.
+        arg: &'static str,
+        /// How many were given.
+        given: usize,
+    },
+    /// A repeated option that needs at least one value got none.
+    #[error("{arg}: at least one input is required")]
+    NoneGiven {
+        /// The option.
+        arg: &'static str,
+    },
 }
+
+/// The most inputs one bridge reads (`--nmea-in` repeated).
+pub const MAX_INPUTS: usize = 8;
 
 fn host_port(arg: &'static str, given: &str, rest: &str) -> Result<String, EndpointError> {
     let bad = |reason| EndpointError::Address {
@@ -101,6 +118,29 @@ fn host_port(arg: &'static str, given: &str, rest: &str) -> Result<String, Endpo
 }
 
 impl Endpoint {
+    /// A repeated option `arg` (`--nmea-in`): 1 to [`MAX_INPUTS`] endpoints, returned as
+    /// the first and the rest.
+    pub fn parse_list(
+        arg: &'static str,
+        given: &[String],
+    ) -> Result<(Self, Vec<Self>), EndpointError> {
+        if given.len() > MAX_INPUTS {
+            return Err(EndpointError::TooMany {
+                arg,
+                given: given.len(),
+            });
+        }
+        let mut all = given
+            .iter()
+            .map(|u| Self::parse(arg, u))
+            .collect::<Result<Vec<_>, _>>()?;
+        if all.is_empty() {
+            return Err(EndpointError::NoneGiven { arg });
+        }
+        let first = all.remove(0);
+        Ok((first, all))
+    }
+
     /// Parses the argument of option `arg` (named in errors).
     pub fn parse(arg: &'static str, s: &str) -> Result<Self, EndpointError> {
         if let Some(rest) = s.strip_prefix("udp://") {
@@ -677,6 +717,25 @@ impl CommandSink {
 
 #[cfg(test)]
 mod tests {
+
+    /// Catches a repeated `--nmea-in` list that accepts none or more than eight inputs,
+    /// or loses its order: the first is the primary input, the rest follow as given.
+    #[test]
+    fn an_input_list_has_one_to_eight_endpoints_in_order() {
+        let l = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+        let (first, rest) =
+            Endpoint::parse_list("--nmea-in", &l(&["file:a.nmea", "file:b.nmea"])).unwrap();
+        assert_eq!(first, Endpoint::parse("--nmea-in", "file:a.nmea").unwrap());
+        assert_eq!(
+            rest,
+            vec![Endpoint::parse("--nmea-in", "file:b.nmea").unwrap()]
+        );
+        let e = Endpoint::parse_list("--nmea-in", &[]).unwrap_err();
+        assert_eq!(e.to_string(), "--nmea-in: at least one input is required");
+        let e = Endpoint::parse_list("--nmea-in", &l(&["file:a"; 9])).unwrap_err();
+        assert_eq!(e.to_string(), "--nmea-in: 9 inputs given, at most 8");
+    }
+
     use super::*;
     use std::io::Write;
 

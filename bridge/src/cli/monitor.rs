@@ -66,24 +66,8 @@ pub fn run(a: MonitorArgs) -> Result<(), CliError> {
         .map(LatLon::parse)
         .transpose()
         .map_err(|e| CliError::BadInput(e.to_string()))?;
-    if a.nmea_in.len() > 8 {
-        return Err(CliError::BadInput(format!(
-            "--nmea-in: {} inputs given, at most 8",
-            a.nmea_in.len()
-        )));
-    }
-    let mut inputs = a
-        .nmea_in
-        .iter()
-        .map(|u| Endpoint::parse("--nmea-in", u))
-        .collect::<Result<Vec<_>, _>>()
+    let (nmea_in, inputs) = Endpoint::parse_list("--nmea-in", &a.nmea_in)
         .map_err(|e| CliError::BadInput(e.to_string()))?;
-    if inputs.is_empty() {
-        return Err(CliError::BadInput(
-            "--nmea-in: at least one input is required".into(),
-        ));
-    }
-    let nmea_in = inputs.remove(0);
     let opts = NmeaSourceOptions {
         nmea_in,
         also_in: inputs,

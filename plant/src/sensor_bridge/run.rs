@@ -173,22 +173,7 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
         .map(LatLon::parse)
         .transpose()
         .map_err(bad)?;
-    if a.nmea_in.len() > 8 {
-        return Err(bad(format!(
-            "--nmea-in: {} inputs given, at most 8",
-            a.nmea_in.len()
-        )));
-    }
-    let mut inputs = a
-        .nmea_in
-        .iter()
-        .map(|u| Endpoint::parse("--nmea-in", u))
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(bad)?;
-    if inputs.is_empty() {
-        return Err(bad("--nmea-in: at least one input is required"));
-    }
-    let nmea_in = inputs.remove(0);
+    let (nmea_in, inputs) = Endpoint::parse_list("--nmea-in", &a.nmea_in).map_err(bad)?;
     let commands_out = Endpoint::parse("--commands-out", &a.commands_out).map_err(bad)?;
     let nmea_serve = a
         .nmea_serve
