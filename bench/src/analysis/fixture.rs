@@ -91,6 +91,18 @@ pub fn cmd(log: &mut RunLog, k: u64) -> &mut CommandSample {
 pub fn timing(log: &mut RunLog, k: u64) -> &mut TimingSample {
     log.timings.iter_mut().find(|t| t.seq == k).unwrap()
 }
+/// Step k's core: `(cpu, wall)` ns and its preemption evidence `(run-queue delay ns,
+/// involuntary switches, evidence bits)`.
+pub fn core_of(
+    log: &mut RunLog,
+    k: u64,
+    (cpu, wall): (u64, u64),
+    (rq, invol, bits): (u64, u32, u32),
+) {
+    let t = timing(log, k);
+    (t.core_cpu_ns, t.core_ns) = (cpu, wall);
+    (t.core_run_delay_ns, t.core_invol_switches, t.evidence) = (rq, invol, bits);
+}
 /// The controller published nothing for `k`: the plant waited in vain until 10 µs
 /// after the deadline.
 pub fn unanswered(log: &mut RunLog, k: u64) {

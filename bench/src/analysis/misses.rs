@@ -1228,9 +1228,7 @@ mod tests {
             reason: "wall 810 µs, CPU 38 µs, 760 µs on the run queue and one involuntary switch: preempted, not the code's fault",
             log: || {
                 let mut l = run_with(|k| k);
-                let t = timing(&mut l, 5);
-                (t.core_cpu_ns, t.core_ns) = (38_000, 810_000);
-                (t.core_run_delay_ns, t.core_invol_switches, t.evidence) = (760_000, 1, 3);
+                core_of(&mut l, 5, (38_000, 810_000), (760_000, 1, 3));
                 let at = cmd(&mut l, 5).t_state_recv_ns + 815_000;
                 publish_at(&mut l, 5, at);
                 l
@@ -1246,9 +1244,7 @@ mod tests {
             reason: "wall 810 µs, CPU 38 µs, one involuntary switch; the run-queue delay not readable (a kernel without CONFIG_SCHED_INFO: evidence bit 2 only, delay 0): the switch alone says preempted",
             log: || {
                 let mut l = run_with(|k| k);
-                let t = timing(&mut l, 5);
-                (t.core_cpu_ns, t.core_ns) = (38_000, 810_000);
-                (t.core_run_delay_ns, t.core_invol_switches, t.evidence) = (0, 1, 2);
+                core_of(&mut l, 5, (38_000, 810_000), (0, 1, 2));
                 let at = cmd(&mut l, 5).t_state_recv_ns + 815_000;
                 publish_at(&mut l, 5, at);
                 l
@@ -1264,9 +1260,7 @@ mod tests {
             reason: "wall 810 µs, CPU 38 µs, 760 µs on the run queue but no involuntary switch counted in the core: the thread was preempted between the receipt mark's two reads (schedstat, then getrusage), so the switch fell before the core and the delay into it: preempted",
             log: || {
                 let mut l = run_with(|k| k);
-                let t = timing(&mut l, 5);
-                (t.core_cpu_ns, t.core_ns) = (38_000, 810_000);
-                (t.core_run_delay_ns, t.core_invol_switches, t.evidence) = (760_000, 0, 3);
+                core_of(&mut l, 5, (38_000, 810_000), (760_000, 0, 3));
                 let at = cmd(&mut l, 5).t_state_recv_ns + 815_000;
                 publish_at(&mut l, 5, at);
                 l
@@ -1306,9 +1300,7 @@ mod tests {
                 l.states[5].t_pub_ns = pub_ns;
                 let c = cmd(&mut l, 5);
                 (c.t_state_pub_ns, c.t_state_recv_ns) = (pub_ns, recv);
-                let t = timing(&mut l, 5);
-                (t.core_cpu_ns, t.core_ns) = (38_000, 810_000);
-                (t.core_run_delay_ns, t.core_invol_switches, t.evidence) = (760_000, 1, 3);
+                core_of(&mut l, 5, (38_000, 810_000), (760_000, 1, 3));
                 publish_at(&mut l, 5, recv + 815_000);
                 l
             },
@@ -1326,9 +1318,7 @@ mod tests {
                 let pub_ns = tick(&mut l, 5).state_pub_ns;
                 let recv = pub_ns + 100_000;
                 cmd(&mut l, 5).t_state_recv_ns = recv;
-                let t = timing(&mut l, 5);
-                (t.core_cpu_ns, t.core_ns) = (38_000, 810_000);
-                (t.core_run_delay_ns, t.core_invol_switches, t.evidence) = (760_000, 1, 3);
+                core_of(&mut l, 5, (38_000, 810_000), (760_000, 1, 3));
                 publish_at(&mut l, 5, recv + 815_000);
                 l
             },
@@ -1384,9 +1374,7 @@ mod tests {
             reason: "CPU 400 µs of an 810 µs core, 410 µs on the run queue: its own time, min(400, 810 − 410) = 400 µs, is at (not over) the 400 µs share: preempted, not the code's overrun",
             log: || {
                 let mut l = run_with(|k| k);
-                let t = timing(&mut l, 5);
-                (t.core_cpu_ns, t.core_ns) = (400_000, 810_000);
-                (t.core_run_delay_ns, t.core_invol_switches, t.evidence) = (410_000, 1, 3);
+                core_of(&mut l, 5, (400_000, 810_000), (410_000, 1, 3));
                 let at = cmd(&mut l, 5).t_state_recv_ns + 815_000;
                 publish_at(&mut l, 5, at);
                 l
@@ -1405,9 +1393,7 @@ mod tests {
                 let pub_ns = tick(&mut l, 5).state_pub_ns;
                 let recv = pub_ns + 600_000;
                 cmd(&mut l, 5).t_state_recv_ns = recv;
-                let t = timing(&mut l, 5);
-                (t.core_cpu_ns, t.core_ns) = (38_000, 400_000);
-                (t.core_run_delay_ns, t.core_invol_switches, t.evidence) = (360_000, 1, 3);
+                core_of(&mut l, 5, (38_000, 400_000), (360_000, 1, 3));
                 publish_at(&mut l, 5, recv + 405_000);
                 l
             },
@@ -1456,9 +1442,7 @@ mod tests {
             reason: "CPU 800 µs of an 810 µs wall time, but 760 µs of it on the run queue: the code's own time is 50 µs, so preempted",
             log: || {
                 let mut l = run_with(|k| k);
-                let t = timing(&mut l, 5);
-                (t.core_cpu_ns, t.core_ns) = (800_000, 810_000);
-                (t.core_run_delay_ns, t.core_invol_switches, t.evidence) = (760_000, 1, 3);
+                core_of(&mut l, 5, (800_000, 810_000), (760_000, 1, 3));
                 let at = cmd(&mut l, 5).t_state_recv_ns + 815_000;
                 publish_at(&mut l, 5, at);
                 l
@@ -1474,9 +1458,7 @@ mod tests {
             reason: "CPU 790 µs, wall 810 µs, 15 µs on the run queue: the code's own time (790 µs) is over: core overrun",
             log: || {
                 let mut l = run_with(|k| k);
-                let t = timing(&mut l, 5);
-                (t.core_cpu_ns, t.core_ns) = (790_000, 810_000);
-                (t.core_run_delay_ns, t.core_invol_switches, t.evidence) = (15_000, 1, 3);
+                core_of(&mut l, 5, (790_000, 810_000), (15_000, 1, 3));
                 let at = cmd(&mut l, 5).t_state_recv_ns + 815_000;
                 publish_at(&mut l, 5, at);
                 l
