@@ -414,3 +414,86 @@ fn the_circle_check_finds_circles() {
     assert!(!graph["c::d"].contains_key("a"));
     assert!(!graph["c"].contains_key("a"));
 }
+
+/// The real-time flags and the one file allowed to define each as a clap argument.
+const RT_FLAGS: [(&str, &str); 5] = [
+    ("rt_priority", "shared/src/rt.rs"),
+    ("mlock", "shared/src/rt.rs"),
+    ("busy_poll", "shared/src/rt.rs"),
+    ("pre_spin_us", "shared/src/rt.rs"),
+    ("rt_report", "shared/src/rt.rs"),
+];
+
+/// The clap fields named `field` in `text`: a `pub field:` line whose attribute block
+/// (the lines above it, doc comments included) has an `#[arg(`, with its line number.
+fn clap_fields(text: &str, field: &str) -> Vec<usize> {
+    let lines: Vec<&str> = text.lines().collect();
+    let mut found = Vec::new();
+    for (i, l) in lines.iter().enumerate() {
+        if !l.trim_start().starts_with(&format!("pub {field}:")) {
+            continue;
+        }
+        let attrs = lines[..i]
+            .iter()
+            .rev()
+            .map(|l| l.trim_start())
+            .take_while(|l| l.starts_with("///") || l.starts_with("#["));
+        if attrs.into_iter().any(|l| l.starts_with("#[arg(")) {
+            found.push(i + 1);
+        }
+    }
+    found
+}
+
+/// Catches a real-time flag (`--rt-priority`, `--mlock`, `--busy-poll`, `--pre-spin-us`,
+/// `--rt-report`) defined again by some command instead of flattening `shared::rt`'s one
+/// definition (`bench core` and `bench ipc` had their own `--rt-priority`, with its own
+/// range check), and a scan that finds nothing.
+#[test]
+fn the_real_time_flags_are_defined_once() {
+    let mut files = Vec::new();
+    for name in ["shared", "plant", "controller", "bench", "bridge"] {
+        let src = crate_src(name);
+        fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
+            for e in std::fs::read_dir(dir).expect("read src").flatten() {
+                let p = e.path();
+                if p.is_dir() {
+                    walk(&p, out);
+                } else if p.extension().is_some_and(|x| x == "rs") {
+                    out.push(p);
+                }
+            }
+        }
+        walk(&src, &mut files);
+    }
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let mut bad = Vec::new();
+    for (field, home) in RT_FLAGS {
+        let mut defs = Vec::new();
+        for f in &files {
+            let text = std::fs::read_to_string(f).expect("read source");
+            let rel = f
+                .strip_prefix(&root)
+                .unwrap_or(f)
+                .display()
+                .to_string()
+                .replace("/../", "/");
+            for line in clap_fields(&text, field) {
+                defs.push(format!("{rel}:{line}"));
+            }
+        }
+        if defs.len() != 1 || !defs[0].starts_with(home) {
+            bad.push(format!(
+                "--{}: defined at {defs:?}, want once in {home}",
+                field.replace('_', "-")
+            ));
+        }
+    }
+    assert!(bad.is_empty(), "{}", bad.join("\n"));
+    // The scan itself: a local definition is found, a flattened one is not.
+    let local =
+        "    /// SCHED_FIFO priority.\n    #[arg(long)]\n    pub rt_priority: Option<i32>,\n";
+    let flat = "    #[command(flatten)]\n    pub rt_priority: RtPriority,\n";
+    assert_eq!(clap_fields(local, "rt_priority"), vec![3]);
+    assert!(clap_fields(flat, "rt_priority").is_empty());
+}

@@ -95,14 +95,42 @@ pub fn apply(
     }
 }
 
+/// `--rt-priority`, the one definition of the SCHED_FIFO flag: flattened into
+/// [`RtKnobs`] (plant, sensor bridge, controller, `bench run`) and into the measuring
+/// commands that run their own threads real-time (`bench core`, `bench ipc`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, clap::Args)]
+pub struct RtPriority {
+    /// SCHED_FIFO priority (1-99).
+    #[arg(long, allow_negative_numbers = true)]
+    pub rt_priority: Option<i32>,
+}
+
+impl RtPriority {
+    /// Checks the range: `--rt-priority` in [1, 99].
+    pub fn check(&self) -> Result<(), crate::ConfigError> {
+        if let Some(p) = self.rt_priority {
+            crate::config::check_range("--rt-priority", p as f64, 1.0, 99.0, false)?;
+        }
+        Ok(())
+    }
+
+    /// The flag that gives a child process this priority (none if unset).
+    pub fn to_args(&self) -> Vec<String> {
+        match self.rt_priority {
+            Some(p) => vec!["--rt-priority".to_string(), p.to_string()],
+            None => Vec::new(),
+        }
+    }
+}
+
 /// The real-time knobs every loop process takes (plant, sensor bridge, controller) and
 /// `bench run` hands to them: written once here, flattened into each command line
 /// (`#[command(flatten)]`).
 #[derive(Debug, Clone, Default, PartialEq, Eq, clap::Args)]
 pub struct RtKnobs {
-    /// SCHED_FIFO priority (1-99).
-    #[arg(long, allow_negative_numbers = true)]
-    pub rt_priority: Option<i32>,
+    /// SCHED_FIFO priority.
+    #[command(flatten)]
+    pub priority: RtPriority,
     /// mlockall.
     #[arg(long)]
     pub mlock: bool,
@@ -120,9 +148,7 @@ pub struct RtKnobs {
 impl RtKnobs {
     /// Checks the ranges: `--rt-priority` in [1, 99], `--pre-spin-us` in [1, 10000].
     pub fn check(&self) -> Result<(), crate::ConfigError> {
-        if let Some(p) = self.rt_priority {
-            crate::config::check_range("--rt-priority", p as f64, 1.0, 99.0, false)?;
-        }
+        self.priority.check()?;
         if let Some(us) = self.pre_spin_us {
             crate::config::check_range("--pre-spin-us", us as f64, 1.0, 10_000.0, false)?;
         }
@@ -136,10 +162,7 @@ impl RtKnobs {
 
     /// The flags that give a child process these knobs.
     pub fn to_args(&self) -> Vec<String> {
-        let mut v = Vec::new();
-        if let Some(p) = self.rt_priority {
-            v.extend(["--rt-priority".to_string(), p.to_string()]);
-        }
+        let mut v = self.priority.to_args();
         if self.mlock {
             v.push("--mlock".into());
         }
@@ -179,7 +202,7 @@ impl RtArgs {
         let k = &self.knobs;
         RtReport {
             pre_spin_us: k.pre_spin_us,
-            ..apply(role, self.cpu, k.rt_priority, k.mlock, k.busy_poll)
+            ..apply(role, self.cpu, k.priority.rt_priority, k.mlock, k.busy_poll)
         }
     }
 
@@ -384,7 +407,9 @@ mod tests {
         let want = RtArgs {
             cpu: Some(1),
             knobs: RtKnobs {
-                rt_priority: Some(50),
+                priority: RtPriority {
+                    rt_priority: Some(50),
+                },
                 mlock: true,
                 busy_poll: true,
                 pre_spin_us: Some(150),

@@ -27,11 +27,11 @@ pub struct CoreArgs {
     /// omitted.
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
-    /// Run the measuring thread SCHED_FIFO at this priority (1-99), pinned to CPU 0, as
-    /// the controller process runs with `--rt-priority` (keeps other work on the machine
+    /// With `--rt-priority`: the measuring thread runs SCHED_FIFO at that priority,
+    /// pinned to CPU 0, as the controller process does (keeps other work on the machine
     /// from preempting it).
-    #[arg(long)]
-    pub rt_priority: Option<i32>,
+    #[command(flatten)]
+    pub rt: shared::rt::RtPriority,
     /// Print JSON.
     #[arg(long)]
     pub json: bool,
@@ -111,8 +111,8 @@ pub fn run(a: CoreArgs) -> Result<(), CliError> {
             ..ArmaConfig::default()
         },
     };
-    if let Some(p) = a.rt_priority {
-        check_range("--rt-priority", p as f64, 1.0, 99.0, false)?;
+    a.rt.check()?;
+    if let Some(p) = a.rt.rt_priority {
         let rt = shared::rt::apply("bench-core", Some(0), Some(p), false, false);
         eprintln!(
             "real-time settings: {}",

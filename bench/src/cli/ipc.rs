@@ -15,9 +15,10 @@ pub struct IpcArgs {
     /// Round trips measured per transport (1..=10000000), after a warm-up batch each.
     #[arg(long, default_value_t = 20_000)]
     pub samples: u64,
-    /// Run both sides SCHED_FIFO at this priority (1-99), pinned to CPUs 0 and 1.
-    #[arg(long)]
-    pub rt_priority: Option<i32>,
+    /// With `--rt-priority`: both sides run SCHED_FIFO at that priority, pinned to
+    /// CPUs 0 and 1.
+    #[command(flatten)]
+    pub rt: shared::rt::RtPriority,
     /// Print JSON.
     #[arg(long)]
     pub json: bool,
@@ -35,9 +36,9 @@ pub struct EchoArgs {
     /// Directory of the Unix sockets.
     #[arg(long)]
     pub dir: PathBuf,
-    /// SCHED_FIFO priority (pinned to CPU 1).
-    #[arg(long)]
-    pub rt_priority: Option<i32>,
+    /// SCHED_FIFO (pinned to CPU 1).
+    #[command(flatten)]
+    pub rt: shared::rt::RtPriority,
 }
 
 fn failed(e: ipc::IpcBenchError) -> CliError {
@@ -84,10 +85,8 @@ fn print(r: &IpcReport) {
 /// Runs `bench ipc`.
 pub fn run(a: IpcArgs) -> Result<(), CliError> {
     check_range("--samples", a.samples as f64, 1.0, 1e7, false)?;
-    if let Some(p) = a.rt_priority {
-        check_range("--rt-priority", p as f64, 1.0, 99.0, false)?;
-    }
-    let r = ipc::run(a.samples, a.rt_priority).map_err(failed)?;
+    a.rt.check()?;
+    let r = ipc::run(a.samples, a.rt.rt_priority).map_err(failed)?;
     if a.json {
         let text = serde_json::to_string_pretty(&r).map_err(|e| CliError::Failed(e.to_string()))?;
         println!("{text}");
@@ -101,5 +100,6 @@ pub fn run(a: IpcArgs) -> Result<(), CliError> {
 pub fn echo(a: EchoArgs) -> Result<(), CliError> {
     shared::service::validate_instance(&a.instance)
         .map_err(|e| CliError::BadInput(e.to_string()))?;
-    ipc::echo(&a.instance, a.udp_port, &a.dir, a.rt_priority).map_err(failed)
+    a.rt.check()?;
+    ipc::echo(&a.instance, a.udp_port, &a.dir, a.rt.rt_priority).map_err(failed)
 }

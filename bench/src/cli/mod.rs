@@ -62,8 +62,14 @@ pub enum Command {
     /// Export a run log as CSV files (state, command, timing, tick) and its run descriptions.
     Export(export::ExportArgs),
     /// The controller core in process: stage percentiles, allocations, arithmetic floor.
+    ///
+    /// With `--rt-priority` the measuring thread runs SCHED_FIFO at that priority, pinned
+    /// to CPU 0, as the controller process does.
     Core(core::CoreArgs),
     /// State → command round trips: iceoryx2 (busy, event), UDP, Unix datagram socket.
+    ///
+    /// With `--rt-priority` both sides run SCHED_FIFO at that priority, pinned to CPUs 0
+    /// and 1.
     Ipc(ipc::IpcArgs),
     /// The echo peer of `bench ipc` (launcher use).
     #[command(name = "ipc-echo", hide = true)]

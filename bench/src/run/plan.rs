@@ -365,7 +365,7 @@ impl RunPlan {
         header.config = serde_json::json!({
             "horizon": a.horizon, "deadline_fraction": a.deadline_fraction,
             "cpu_plant": a.cpu_plant, "cpu_controller": a.cpu_controller,
-            "rt_priority": a.rt.rt_priority, "mlock": a.rt.mlock, "busy_poll": a.rt.busy_poll,
+            "rt_priority": a.rt.priority.rt_priority, "mlock": a.rt.mlock, "busy_poll": a.rt.busy_poll,
             "vessel_toml": vessel.to_toml_string(),
         })
         .to_string();
