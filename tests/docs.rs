@@ -1,12 +1,17 @@
 //! The README and `docs/` stay usable: the README stays a short front door, every
 //! relative link and every `docs/…` path they name resolves to a file, `docs/README.md`
-//! indexes every page, and every command they quote for `bench`, `plant`, `controller`
-//! or `sensor-bridge` names a subcommand and flags that the binary's `--help` still has.
+//! indexes every page, every command they quote for `bench`, `plant`, `controller` or
+//! `sensor-bridge` names a subcommand and flags that the binary's `--help` still has and
+//! parses as written, and every quoted `sh` block runs, in a short form, in a folder laid
+//! out like a clone (`every_quoted_command_runs_in_short_form`; what is not run is listed
+//! with its reason).
 
 mod common;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::{Duration, Instant};
 
 /// The README's length limit (issue 20: a front door, not a manual).
 const README_MAX_LINES: usize = 250;
@@ -498,5 +503,681 @@ fn every_quoted_command_parses_as_written() {
         "{} of {n} quoted commands do not parse:\n{}",
         bad.len(),
         bad.join("\n")
+    );
+}
+
+// ---------------------------------------------------------------------------------
+// Running the quoted commands, in their short form.
+
+/// Shell blocks (or, in a synopsis block, single lines) that are not run here, and why:
+/// (page, the start of the block's or line's first command, reason). Every entry must
+/// still match a block, so a stale one is noticed.
+const NOT_RUN: &[(&str, &str, &str)] = &[
+    (
+        "README.md",
+        "cargo test --workspace",
+        "the test suite itself",
+    ),
+    (
+        "docs/recorder.md",
+        "PROPTEST_CASES=",
+        "the test suite's own fuzz tests",
+    ),
+    (
+        "docs/running.md",
+        "cargo bench",
+        "a criterion benchmark (a release build of its own)",
+    ),
+    (
+        "docs/performance.md",
+        "valgrind",
+        "a profiling recipe (valgrind is not installed)",
+    ),
+    (
+        "docs/timing.md",
+        "cargo mutants",
+        "a mutation run of about an hour",
+    ),
+    (
+        "docs/sweep.md",
+        "sudo scripts/slurm/cluster.sh up",
+        "tests/sweep_slurm.rs runs it on a single-node Slurm cluster",
+    ),
+    (
+        "docs/sweep.md",
+        "export BENCH=$HOME/bin/bench",
+        "a real cluster's partition and scratch space",
+    ),
+    (
+        "docs/sweep.md",
+        "hq submit",
+        "needs HyperQueue (not installed)",
+    ),
+];
+
+/// A fenced `sh`/`bash` block: where it starts and its logical lines (continuations
+/// joined, comments dropped), each with its line number.
+#[derive(Debug)]
+struct ShBlock {
+    page: String,
+    line: usize,
+    lines: Vec<(usize, String)>,
+}
+
+/// The `sh`/`bash` blocks of `text`.
+fn sh_blocks(page: &str, text: &str) -> Vec<ShBlock> {
+    let mut out = Vec::new();
+    let mut cur: Option<ShBlock> = None;
+    let mut pending = String::new();
+    let mut pending_at = 0;
+    for (no, line) in text.lines().enumerate() {
+        let t = line.trim_start();
+        if t.starts_with("```") {
+            match cur.take() {
+                Some(b) => out.push(b),
+                None if t == "```sh" || t == "```bash" => {
+                    cur = Some(ShBlock {
+                        page: page.to_string(),
+                        line: no + 1,
+                        lines: Vec::new(),
+                    })
+                }
+                None => {}
+            }
+            continue;
+        }
+        let Some(b) = cur.as_mut() else { continue };
+        let code = match line.find(" #") {
+            Some(i) => &line[..i],
+            None if t.starts_with('#') => "",
+            None => line,
+        };
+        if pending.is_empty() {
+            pending_at = no + 1;
+        }
+        if let Some(c) = code.trim_end().strip_suffix('\\') {
+            pending.push_str(c.trim());
+            pending.push(' ');
+            continue;
+        }
+        pending.push_str(code.trim());
+        let full = std::mem::take(&mut pending);
+        if !full.trim().is_empty() {
+            b.lines.push((pending_at, full.trim().to_string()));
+        }
+    }
+    out
+}
+
+/// Whether a token is a synopsis's: an optional part (`[--json]`), an alternative
+/// (`arma|exact`, a bare `|` between two forms), an ellipsis, or a placeholder the prose
+/// explains (`N`, `FILE`, `HOST:PORT`) — not a shell variable (`$B`).
+fn is_synopsis_token(w: &str) -> bool {
+    w.starts_with('[')
+        || w.ends_with(']')
+        || w == "…"
+        || w.contains("HOST:PORT")
+        || w.contains("file:PATH")
+        || (!w.starts_with('$') && is_placeholder(w))
+}
+
+/// A value for a placeholder, by the flag it follows (or, positional, the subcommand).
+fn placeholder_value(flag: &str, instance: &str) -> Option<String> {
+    let v = match flag {
+        "--scenario" => "scenarios/dp-disturbed-noisy.toml",
+        "--controller" => "arma",
+        "--horizon" => "2",
+        "--steps" => "300",
+        "--samples" => "200",
+        "--rt-priority" => "10",
+        "--instance" => return Some(instance.to_string()),
+        "--datum" => "55.7,12.6",
+        "--replay-speed" => "20",
+        "--rate-hz" => "50",
+        "--newton-iterations" => "2",
+        "--csv" => "out/placeholder.csv",
+        "--markdown" => "out/placeholder.md",
+        "decode" => "bridge/tests/data/real_sentences.nmea",
+        _ => return None,
+    };
+    Some(v.to_string())
+}
+
+/// A synopsis line as one command to run: optional parts taken, the first of each set of
+/// alternatives, placeholders given a value ([`placeholder_value`]) or, with none known,
+/// their flag left out.
+fn fill_synopsis(line: &str, instance: &str) -> String {
+    let mut out: Vec<String> = Vec::new();
+    let mut depth = 0i32;
+    let mut skip_group = false;
+    let mut skip_next = false;
+    for raw in line.split_whitespace() {
+        let opens = raw.chars().take_while(|&c| c == '[').count() as i32;
+        let closes = raw.chars().rev().take_while(|&c| c == ']').count() as i32;
+        let w = raw.trim_matches(|c| c == '[' || c == ']');
+        depth += opens;
+        let was_skipping = skip_group;
+        if raw == "|" {
+            if depth > 0 {
+                skip_group = true;
+            } else {
+                skip_next = true;
+            }
+        }
+        depth -= closes;
+        if skip_group && depth <= 0 {
+            skip_group = false;
+        }
+        if raw == "|" || was_skipping || w.is_empty() || w == "…" || w == "..." {
+            continue;
+        }
+        if std::mem::take(&mut skip_next) {
+            continue;
+        }
+        let w = w.replace("HOST:PORT", "127.0.0.1:47199");
+        if !w.starts_with('$') && is_placeholder(&w) {
+            let key = out.last().cloned().unwrap_or_default();
+            match placeholder_value(&key, instance) {
+                Some(v) => out.push(v),
+                None if key.starts_with("--") => {
+                    out.pop();
+                }
+                None => out.push(w),
+            }
+            continue;
+        }
+        match w.split_once('|') {
+            Some((first, _)) if !first.is_empty() => out.push(first.to_string()),
+            _ => out.push(w),
+        }
+    }
+    out.join(" ")
+}
+
+/// The short form of one shell line: every quoted run made short enough for the suite
+/// (at most 3 s of `--duration`, 300 `--steps`, 200 `--samples`, one seed, one start,
+/// the first current and direction of a grid, one `--tune-pid` round, `repeat 1`), a
+/// `bench run` without a length given 300 ticks, `bench core` 2000 steps, `bench ipc`
+/// 200 samples, `bench monitor` one snapshot (`--once`; the terminal UI is
+/// `tests/monitor.rs`'s), a `--realtime` run 3 ticks; literal instance names made
+/// unique to this test process.
+fn short_form(line: &str, suffix: &str) -> String {
+    let toks: Vec<String> = line.split_whitespace().map(str::to_string).collect();
+    let num = |s: &str| s.parse::<f64>().ok();
+    let mut out: Vec<String> = Vec::new();
+    let mut i = 0;
+    while i < toks.len() {
+        let t = toks[i].clone();
+        let next = toks.get(i + 1).cloned();
+        let mut push2 = |a: String, b: String| {
+            out.push(a);
+            out.push(b);
+        };
+        match (t.as_str(), next) {
+            ("--duration" | "--duration-s", Some(v)) if num(&v).is_some_and(|x| x > 3.0) => {
+                push2(t, "3".into());
+                i += 2;
+            }
+            ("--steps", Some(v)) if num(&v).is_some_and(|x| x > 300.0) => {
+                push2(t, "300".into());
+                i += 2;
+            }
+            ("--samples", Some(v)) if num(&v).is_some_and(|x| x > 200.0) => {
+                push2(t, "200".into());
+                i += 2;
+            }
+            ("--seeds", Some(v)) => {
+                let s = match v.split_once('-') {
+                    Some((a, _)) => format!("{a}-{a}"),
+                    None => "1".into(),
+                };
+                push2(t, s);
+                i += 2;
+            }
+            ("--starts" | "--tune-pid", Some(_)) => {
+                push2(t, "1".into());
+                i += 2;
+            }
+            ("--currents" | "--directions", Some(v)) => {
+                let first = v.split(',').next().unwrap_or(&v).to_string();
+                push2(t, first);
+                i += 2;
+            }
+            ("repeat", Some(v)) if num(&v).is_some() => {
+                push2(t, "1".into());
+                i += 2;
+            }
+            ("--instance", Some(v)) if !v.starts_with('$') => {
+                push2(t, format!("{v}-{suffix}"));
+                i += 2;
+            }
+            _ => {
+                match t.split_once('=') {
+                    Some(("I", v)) if !v.is_empty() => out.push(format!("I={v}-{suffix}")),
+                    _ => out.push(t),
+                }
+                i += 1;
+            }
+        }
+    }
+    // Per command: the additions that need to know the program and subcommand.
+    let mut result: Vec<String> = Vec::new();
+    let mut seg: Vec<String> = Vec::new();
+    let flush = |seg: &mut Vec<String>, result: &mut Vec<String>| {
+        let mut s = std::mem::take(seg);
+        let head = s
+            .iter()
+            .position(|w| w != "do" && w != "then" && !w.contains('='))
+            .unwrap_or(0);
+        let prog = s.get(head).and_then(|w| program_of(w));
+        let words: Vec<String> = s.iter().skip(head + 1).cloned().collect();
+        let (prog, words) = match (s.get(head).map(String::as_str), prog) {
+            (Some("cargo"), _) if words.first().is_some_and(|w| w == "run") => {
+                let after = |f: &str| {
+                    let k = words.iter().position(|w| w == f)?;
+                    words.get(k + 1).cloned()
+                };
+                let prog = after("--bin").or_else(|| after("-p"));
+                match words.iter().position(|w| w == "--") {
+                    Some(p) => (prog.and_then(|b| program_of(&b)), words[p + 1..].to_vec()),
+                    None => (None, words),
+                }
+            }
+            (_, p) => (p, words),
+        };
+        let end = s
+            .iter()
+            .position(|w| w.starts_with('>') || w.starts_with("2>"))
+            .unwrap_or(s.len());
+        let has = |f: &str| words.iter().any(|w| w == f);
+        let sub = words.first().map(String::as_str);
+        let mut add: Vec<&str> = Vec::new();
+        if prog == Some("bench") {
+            match sub {
+                Some("run") if has("--realtime") && !has("--steps") => add.extend(["--steps", "3"]),
+                Some("run") if !has("--steps") && !has("--duration") => {
+                    add.extend(["--steps", "300"])
+                }
+                Some("core") if !has("--steps") => add.extend(["--steps", "2000"]),
+                Some("ipc") if !has("--samples") => add.extend(["--samples", "200"]),
+                Some("monitor") if !has("--once") => add.push("--once"),
+                _ => {}
+            }
+        }
+        if prog == Some("bench") && sub == Some("run") && has("--realtime") {
+            if let Some(k) = s.iter().position(|w| w == "--steps") {
+                if let Some(v) = s.get_mut(k + 1) {
+                    *v = "3".into();
+                }
+            }
+        }
+        for (k, a) in add.into_iter().enumerate() {
+            s.insert(end + k, a.to_string());
+        }
+        result.extend(s);
+    };
+    for t in out {
+        if matches!(t.as_str(), ";" | "&&" | "&" | "||" | "|") || t.ends_with(';') {
+            let (body, sep) = match t.strip_suffix(';') {
+                Some(b) if !b.is_empty() => (Some(b.to_string()), ";".to_string()),
+                _ => (None, t),
+            };
+            if let Some(b) = body {
+                seg.push(b);
+            }
+            flush(&mut seg, &mut result);
+            result.push(sep);
+        } else {
+            seg.push(t);
+        }
+    }
+    flush(&mut seg, &mut result);
+    result.join(" ")
+}
+
+/// The `NAME=value` assignments of a shell line (at the start of a command), which the
+/// page's later blocks may use (`$B`, `$I`), as a reader's shell would keep them.
+fn assignments(line: &str) -> Vec<String> {
+    let mut v = Vec::new();
+    let mut at_start = true;
+    for t in line.split_whitespace() {
+        if at_start {
+            if let Some((k, _)) = t.split_once('=') {
+                if !k.is_empty() && k.chars().all(|c| c.is_ascii_uppercase() || c == '_') {
+                    v.push(t.to_string());
+                }
+            }
+        }
+        at_start = matches!(t, ";" | "&&" | "&" | "||" | "|");
+    }
+    v
+}
+
+/// The program, its role and subcommand of a command line: `bench …`, `plant …`,
+/// `cargo run -p CRATE [--bin BIN] -- …`, `$B/sensor-bridge …`.
+fn role_of(cmd: &str) -> Option<(&'static str, String)> {
+    let w: Vec<&str> = cmd.split_whitespace().collect();
+    let (prog, rest): (&'static str, Vec<&str>) = if w.first() == Some(&"cargo") {
+        let after = |f: &str| w.iter().position(|x| *x == f).and_then(|k| w.get(k + 1));
+        let name = after("--bin").or_else(|| after("-p"))?;
+        let sep = w.iter().position(|x| *x == "--")?;
+        (program_of(name)?, w[sep + 1..].to_vec())
+    } else {
+        (program_of(w.first()?)?, w[1..].to_vec())
+    };
+    Some((prog, rest.first()?.to_string()))
+}
+
+/// A synopsis line of one loop role, with the peers it needs to run (the by-hand blocks
+/// show them): a plant gets a controller, a controller a plant, a sensor bridge a
+/// controller and the simulated NMEA vessel on the ports it names; a role given no length
+/// is given one (`--steps`; the bridge monitor `--duration-s 3`). Any other line as it is.
+fn with_peers(cmd: &str) -> String {
+    let Some((prog, sub)) = role_of(cmd) else {
+        return cmd.to_string();
+    };
+    let w: Vec<&str> = cmd.split_whitespace().collect();
+    let value = |f: &str| {
+        w.iter()
+            .position(|x| *x == f)
+            .and_then(|k| w.get(k + 1))
+            .copied()
+    };
+    let instance = value("--instance").unwrap_or("doc");
+    let steps = |n: u32| {
+        if value("--steps").is_some() {
+            String::new()
+        } else {
+            format!(" --steps {n}")
+        }
+    };
+    match (prog, sub.as_str()) {
+        ("plant", "run") if value("--nmea-out").is_none() => format!(
+            "controller run --instance {instance} &\nsleep 0.3\n{cmd}{}\nwait",
+            steps(400)
+        ),
+        ("controller", "run") => {
+            format!("{cmd} &\nsleep 0.3\nplant run --instance {instance} --steps 300\nwait")
+        }
+        ("sensor-bridge", "run") => {
+            let port = |url: Option<&str>| {
+                url.and_then(|u| u.rsplit(':').next())
+                    .unwrap_or("0")
+                    .to_string()
+            };
+            let nmea = port(value("--nmea-in"));
+            let cmds = port(value("--commands-out"));
+            format!(
+                "controller run --instance {instance} --scenario dp-disturbed &\n\
+                 plant run --scenario dp-disturbed --rate-hz 50 --steps 300 \
+                 --nmea-out udp://127.0.0.1:{nmea} --nmea-cmd-in udp://127.0.0.1:{cmds} \
+                 --nmea-datum 55.7,12.6 --startup-timeout 60 &\nsleep 0.5\n{cmd}{}\nwait",
+                // 6 s at the bridge's default 10 Hz, 1.2 s at the vessel's 50 Hz.
+                steps(if value("--rate-hz").is_some() {
+                    300
+                } else {
+                    60
+                })
+            )
+        }
+        ("sensor-bridge", "monitor") if value("--duration-s").is_none() => {
+            format!("{cmd} --duration-s 3")
+        }
+        _ => cmd.to_string(),
+    }
+}
+
+/// A folder laid out like a clone for the quoted commands to run in: the repository's
+/// input folders linked, `target/release` and `target/tune` (and `bin/`, put first on
+/// `PATH`) holding `bench`, `plant`, `controller` and `sensor-bridge` as the test's
+/// `bench` (which is each role), `docs/figures` and `out/` its own.
+fn sandbox(dir: &Path) {
+    let root = root();
+    let _ = std::fs::remove_dir_all(dir);
+    for d in [
+        "target/release",
+        "target/tune",
+        "bin",
+        "docs/figures",
+        "out",
+    ] {
+        std::fs::create_dir_all(dir.join(d)).expect("sandbox folder");
+    }
+    for d in ["scenarios", "sweeps", "vessels", "scripts", "bridge"] {
+        std::os::unix::fs::symlink(root.join(d), dir.join(d)).expect("sandbox link");
+    }
+    let bench = env!("CARGO_BIN_EXE_bench");
+    for (name, role) in [
+        ("bench", ""),
+        ("plant", "plant"),
+        ("controller", "controller"),
+        ("sensor-bridge", "sensor-bridge"),
+    ] {
+        let script = format!("#!/bin/sh\nexec '{bench}' {role} \"$@\"\n");
+        for d in ["target/release", "target/tune", "bin"] {
+            let p = dir.join(d).join(name);
+            std::fs::write(&p, &script).expect("wrapper");
+            use std::os::unix::fs::PermissionsExt;
+            std::fs::set_permissions(&p, std::fs::Permissions::from_mode(0o755)).expect("chmod");
+        }
+    }
+}
+
+/// The prelude of every script: fail on the first failing command, `cargo build` a no-op
+/// (the binaries are built), `cargo run -p CRATE [--bin BIN] -- …` the binary, any other
+/// cargo command refused (it must be in [`NOT_RUN`]), and `wait` failing if a background
+/// job failed.
+const PRELUDE: &str = r#"set -eo pipefail
+cargo() {
+  case "$1" in
+    build) return 0 ;;
+    run) shift; local bin="" krate=""
+         while [ $# -gt 0 ] && [ "$1" != "--" ]; do
+           case "$1" in -p) krate="$2"; shift ;; --bin) bin="$2"; shift ;; esac; shift
+         done
+         [ $# -gt 0 ] && shift
+         "${bin:-$krate}" "$@" ;;
+    *) echo "cargo $1: not run by the docs test (add it to NOT_RUN)" >&2; return 97 ;;
+  esac
+}
+wait() {
+  local rc=0 j
+  for j in $(jobs -p); do builtin wait "$j" || rc=$?; done
+  return $rc
+}
+"#;
+
+/// How one quoted block or line went.
+#[derive(Debug)]
+enum Outcome {
+    /// Ran to the end with exit 0, in this many seconds.
+    Ran(f64),
+    /// In [`NOT_RUN`], for this reason.
+    NotRun(&'static str),
+    /// Failed: why, and the end of its output.
+    Failed(String),
+}
+
+/// Runs `script` (after the prelude) with bash in `dir`, in its own process group, for
+/// at most `limit`; whatever it left running is stopped.
+fn run_script(dir: &Path, script: &str, limit: Duration) -> Outcome {
+    use std::os::unix::process::CommandExt;
+    let path_var = format!(
+        "{}:{}",
+        dir.join("bin").display(),
+        std::env::var("PATH").unwrap_or_default()
+    );
+    let log = dir.join("out/.script.log");
+    let file = std::fs::File::create(&log).expect("script log");
+    let err = file.try_clone().expect("script log");
+    let start = Instant::now();
+    let mut child = match Command::new("bash")
+        .arg("-c")
+        .arg(format!("{PRELUDE}{script}\nwait\n"))
+        .current_dir(dir)
+        .env("PATH", path_var)
+        .stdin(std::process::Stdio::null())
+        .stdout(file)
+        .stderr(err)
+        .process_group(0)
+        .spawn()
+    {
+        Ok(c) => c,
+        Err(e) => return Outcome::Failed(format!("spawn bash: {e}")),
+    };
+    let status = loop {
+        if let Ok(Some(s)) = child.try_wait() {
+            break Some(s);
+        }
+        if start.elapsed() > limit {
+            break None;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let kill = |sig: &str| {
+        let _ = Command::new("kill")
+            .args([sig, "--", &format!("-{}", child.id())])
+            .status();
+    };
+    let tail = || {
+        let t = std::fs::read_to_string(&log).unwrap_or_default();
+        let lines: Vec<&str> = t.lines().collect();
+        lines[lines.len().saturating_sub(15)..].join("\n")
+    };
+    match status {
+        Some(s) if s.success() => {
+            kill("-TERM");
+            Outcome::Ran(start.elapsed().as_secs_f64())
+        }
+        Some(s) => {
+            kill("-KILL");
+            Outcome::Failed(format!("exit {:?}:\n{}", s.code(), tail()))
+        }
+        None => {
+            kill("-KILL");
+            let _ = child.wait();
+            Outcome::Failed(format!("still running after {limit:?}:\n{}", tail()))
+        }
+    }
+}
+
+/// Catches a command in the README or `docs/` that no longer runs — a flag renamed, a
+/// file moved, a subcommand that now fails on the documented input, a by-hand
+/// multi-process recipe whose roles no longer meet — which the parse checks above cannot
+/// see. Every `sh` block runs as a script in a folder laid out like a clone, in its
+/// short form ([`short_form`]); the blocks of one page run in order in one folder (the
+/// README's report commands read the main job's `out/run`). A synopsis block (optional
+/// parts, placeholders) runs line by line ([`fill_synopsis`]); a single loop role
+/// (`plant run`, `controller run`, `sensor-bridge run|monitor`) from a synopsis must
+/// start and still run after 3 s — the by-hand blocks run the roles together. What is
+/// not run is listed in [`NOT_RUN`] with its reason.
+#[test]
+fn every_quoted_command_runs_in_short_form() {
+    let root = root();
+    let base = PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("doc-commands-{}", std::process::id()));
+    let suffix = format!("d{}", std::process::id());
+    let mut results: Vec<(String, String, Outcome)> = Vec::new();
+    let mut used = vec![false; NOT_RUN.len()];
+    for (page, text) in pages() {
+        let rel = page
+            .strip_prefix(&root)
+            .unwrap_or(&page)
+            .display()
+            .to_string();
+        let blocks = sh_blocks(&rel, &text);
+        if blocks.is_empty() {
+            continue;
+        }
+        let dir = base.join(rel.replace(['/', '.'], "_"));
+        sandbox(&dir);
+        let mut page_vars: Vec<String> = Vec::new();
+        for b in blocks {
+            let vars = page_vars.join("\n");
+            let not_run = |line: &str, used: &mut Vec<bool>| {
+                NOT_RUN.iter().enumerate().find_map(|(k, (p, start, why))| {
+                    (*p == rel && line.starts_with(start)).then(|| {
+                        used[k] = true;
+                        *why
+                    })
+                })
+            };
+            let first = b.lines.first().map(|l| l.1.clone()).unwrap_or_default();
+            if let Some(why) = not_run(&first, &mut used) {
+                results.push((
+                    format!("{}:{}", b.page, b.line),
+                    first,
+                    Outcome::NotRun(why),
+                ));
+                continue;
+            }
+            let synopsis = b
+                .lines
+                .iter()
+                .any(|(_, l)| l.split_whitespace().any(is_synopsis_token));
+            if !synopsis {
+                let script: Vec<String> = b
+                    .lines
+                    .iter()
+                    .map(|(_, l)| short_form(l, &suffix))
+                    .collect();
+                for l in &script {
+                    page_vars.extend(assignments(l));
+                }
+                let script = format!("{vars}\n{}", script.join("\n"));
+                let o = run_script(&dir, &script, Duration::from_secs(240));
+                results.push((format!("{}:{}", b.page, b.line), script, o));
+                continue;
+            }
+            for (no, l) in &b.lines {
+                let origin = format!("{}:{no}", b.page);
+                if let Some(why) = not_run(l, &mut used) {
+                    results.push((origin, l.clone(), Outcome::NotRun(why)));
+                    continue;
+                }
+                let instance = format!("doc-{no}");
+                let cmd = short_form(&fill_synopsis(l, &instance), &suffix);
+                let script = format!("{vars}\n{}", with_peers(&cmd));
+                let o = run_script(&dir, &script, Duration::from_secs(120));
+                results.push((origin, cmd, o));
+            }
+        }
+    }
+    let _ = std::fs::remove_dir_all(&base);
+    let mut failed = Vec::new();
+    let (mut ran, mut skipped) = (0, 0);
+    for (origin, cmd, o) in &results {
+        match o {
+            Outcome::Ran(s) => {
+                ran += 1;
+                eprintln!("ran   {origin} ({s:.1} s): {cmd}");
+            }
+            Outcome::NotRun(why) => {
+                skipped += 1;
+                eprintln!("not run {origin}: {why}");
+            }
+            Outcome::Failed(why) => failed.push(format!("{origin}: `{cmd}`: {why}")),
+        }
+    }
+    eprintln!("{ran} ran, {skipped} not run, {} failed", failed.len());
+    let stale: Vec<String> = NOT_RUN
+        .iter()
+        .zip(&used)
+        .filter(|(_, u)| !**u)
+        .map(|((p, s, _), _)| format!("{p}: {s}"))
+        .collect();
+    assert!(
+        stale.is_empty(),
+        "NOT_RUN entries that match no quoted command: {stale:?}"
+    );
+    assert!(
+        ran >= 30,
+        "only {ran} quoted commands ran: the block reader lost them"
+    );
+    assert!(
+        failed.is_empty(),
+        "{} quoted commands fail:\n\n{}",
+        failed.len(),
+        failed.join("\n\n")
     );
 }

@@ -284,8 +284,8 @@ fn run_in(
                     NEXT
                 };
                 let rtt = round_trip(&ends, t, seq, marker)?;
-                let counted = (round - 1) * BATCH + i;
-                if round > 0 && counted < samples {
+                // Round 0 warms up; the rest count until `samples` are in.
+                if round > 0 && (round - 1) * BATCH + i < samples {
                     h.saturating_record(rtt.max(1));
                 }
             }
