@@ -337,7 +337,18 @@ fn a_killed_logger_at_a_fixed_rate_does_not_slow_the_loop_and_is_restarted() {
     let (out_base, base) = go("logger-base", false);
     let (out, killed) = go("logger-kill", true);
     assert!(base.status.success(), "{}", text(&base));
-    assert!(killed.status.success(), "{}", text(&killed));
+    // The record misses the ticks between the segments: exit 3, control unaffected.
+    assert_eq!(
+        killed.status.code(),
+        Some(shared::cli::EXIT_RECORD_INCOMPLETE),
+        "{}",
+        text(&killed)
+    );
+    assert!(
+        String::from_utf8_lossy(&killed.stderr).contains("the record is incomplete: logger_lost"),
+        "{}",
+        text(&killed)
+    );
     let (pb, pk) = (plant_summary(&out_base), plant_summary(&out));
     let misses = |p: &serde_json::Value| {
         p["misses"].as_u64().unwrap_or(u64::MAX / 4)
@@ -635,21 +646,21 @@ impl Probe {
                 "SIGKILL",
                 Some("logger_restarted"),
                 "logging_fault",
-                0,
+                3,
             ),
             ("logger", Act::Term) => e(
                 "logger_lost",
                 "exit code 0 before",
                 Some("logger_restarted"),
                 "logging_fault",
-                0,
+                3,
             ),
             ("logger", Act::Stop3s) => e(
                 "logger_hung",
                 "killed and restarted",
                 Some("logger_restarted"),
                 "logging_fault",
-                0,
+                3,
             ),
             ("plant", Act::Kill) => e("plant_lost", "SIGKILL", None, "plant_fault", 1),
             ("plant", Act::Term) => e(
@@ -752,12 +763,33 @@ fn probe(p: Probe) -> (serde_json::Value, std::path::PathBuf) {
             assert!(of(k).is_empty(), "{p:?}: {}", j["faults"]);
         }
     }
-    if ex.exit == 0 {
+    if ex.exit != 1 {
         assert!(faults_of(&j, "position_lost").is_empty(), "{}", j["faults"]);
     }
     check_report_of_probe(p, &out, &j);
+    check_restart_delay(p, &out);
     print_row(p, &o, f);
     (j, out)
+}
+
+/// The restart's recorded back-off (`faults.jsonl`, the role's second start): a role
+/// killed as hung is restarted at once (0 ms: it ran for the hang limit already), a
+/// killed or terminated one after the first back-off (100 ms). Catches the hang's
+/// restart waiting out the back-off on top of the hang limit (an excursion 2.2–3× a
+/// SIGKILL's), and a back-off recorded that was not the one applied.
+fn check_restart_delay(p: Probe, out: &std::path::Path) {
+    if p.role == "plant" {
+        return;
+    }
+    let text = std::fs::read_to_string(out.join("faults.jsonl")).unwrap_or_default();
+    let second = text
+        .lines()
+        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+        .filter(|e| e["role"] == p.role && e["event"] == "started")
+        .nth(1)
+        .unwrap_or_else(|| panic!("{p:?}: no restart in {text}"));
+    let want = if p.act == Act::Stop3s { 0 } else { 100 };
+    assert_eq!(second["backoff_ms"].as_u64(), Some(want), "{p:?}: {second}");
 }
 
 /// `bench report` on a probe's folder: every station figure a number (a NaN is `null`

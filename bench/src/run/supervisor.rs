@@ -123,6 +123,8 @@ struct Slot {
     watch: Watch,
     /// The watchdog killed this start as hung.
     killed_hung: bool,
+    /// The delay of the restart scheduled at `restart_at` (recorded with its start).
+    restart_delay: Option<Duration>,
 }
 
 /// Runs a plan: [`Supervisor::start_support`], [`Supervisor::start_main`],
@@ -157,6 +159,7 @@ impl<'a> Supervisor<'a> {
                 heartbeat: None,
                 watch: Watch::new(p.hang_limit),
                 killed_hung: false,
+                restart_delay: None,
             })
             .collect();
         Ok(Self {
@@ -438,7 +441,7 @@ impl<'a> Supervisor<'a> {
                     self.slots[i].restart_at = None;
                     self.slots[i].attempt += 1;
                     let backoff = match spec.restart {
-                        Restart::OnCrash(b) => Some(b.delay(self.slots[i].attempt)),
+                        Restart::OnCrash(_) => self.slots[i].restart_delay,
                         Restart::Never => None,
                     };
                     if let Err(e) = self.spawn(i, backoff) {
@@ -503,8 +506,17 @@ impl<'a> Supervisor<'a> {
             );
             match spec.restart {
                 Restart::OnCrash(b) if self.slots[i].attempt < b.max_restarts => {
-                    let delay = b.delay(self.slots[i].attempt + 1);
+                    // The back-off spaces the restarts of a process that dies as it
+                    // starts; one killed as hung ran for the hang limit first, which
+                    // spaces them already, and the ship is without control meanwhile:
+                    // it is restarted at once.
+                    let delay = if self.slots[i].killed_hung {
+                        Duration::ZERO
+                    } else {
+                        b.delay(self.slots[i].attempt + 1)
+                    };
                     self.slots[i].restart_at = Some(now + delay);
+                    self.slots[i].restart_delay = Some(delay);
                     self.slots[i].proc = None;
                     self.slots[i].heartbeat = None;
                 }
