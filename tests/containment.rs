@@ -248,6 +248,36 @@ impl ReadOnlyDir {
     }
 }
 
+impl ReadOnlyDir {
+    /// `dir` (with what it holds) made read-only: for a user, its permission bits; for
+    /// root, a read-only bind mount of the folder on itself.
+    fn over(dir: std::path::PathBuf) -> Option<Self> {
+        use std::os::unix::fs::PermissionsExt;
+        // SAFETY: geteuid has no preconditions.
+        if unsafe { libc::geteuid() } != 0 {
+            std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o555)).ok()?;
+            return Some(Self {
+                dir,
+                mounted: false,
+            });
+        }
+        let d = dir.to_str()?.to_string();
+        let d = d.as_str();
+        let mount = |args: &[&str]| {
+            std::process::Command::new("mount")
+                .args(args)
+                .stderr(Stdio::null())
+                .status()
+                .is_ok_and(|s| s.success())
+        };
+        if !mount(&["--bind", d, d]) {
+            return None;
+        }
+        let me = Self { dir, mounted: true };
+        mount(&["-o", "remount,ro,bind", d]).then_some(me)
+    }
+}
+
 impl Drop for ReadOnlyDir {
     fn drop(&mut self) {
         if self.mounted {
@@ -295,4 +325,186 @@ fn a_read_only_out_folder_is_refused_before_any_child_starts() {
         o.status.code(),
         common::load1()
     );
+}
+
+/// `bench report` on a run folder that cannot be written: without `--out` the report is
+/// still printed (text and `--json`, exit 0) with a warning naming the folder and
+/// `--out`, and nothing is written; with `--out DIR` every report file goes there, the
+/// same report as in a writable folder. Catches the report that failed on a read-only
+/// folder (it wrote report.json beside the log, and had no `--out`).
+#[test]
+fn a_read_only_run_folder_can_be_reported() {
+    let dir = out_dir("report-read-only");
+    let inst = common::instance("report-read-only");
+    let d = dir.to_str().unwrap_or(".").to_string();
+    let d = d.as_str();
+    let o = common::run(&[
+        "run",
+        "--lockstep",
+        "--steps",
+        "200",
+        "--out",
+        d,
+        "--instance",
+        &inst,
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let want: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).unwrap()).unwrap();
+    let before: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name())
+        .collect();
+    let Some(ro) = ReadOnlyDir::over(dir.clone()) else {
+        eprintln!("SKIPPED: no read-only folder can be made here (root without mount)");
+        return;
+    };
+    let o = common::run(&["report", d]);
+    assert!(o.status.success(), "{}", text(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        out.contains(&format!("the run folder {d} cannot be written")),
+        "{out}"
+    );
+    assert!(
+        out.contains("--out DIR") && out.contains("files: none written"),
+        "{out}"
+    );
+    let o = common::run(&["report", d, "--json"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let j = common::json_of(&o);
+    assert_eq!(j["periods_scheduled"], want["periods_scheduled"], "{j}");
+    assert!(
+        j["warnings"].to_string().contains("cannot be written"),
+        "{j}"
+    );
+    let elsewhere = out_dir("report-read-only-out").join("report");
+    let e = elsewhere.to_str().unwrap_or(".");
+    let o = common::run(&["report", d, "--out", e]);
+    assert!(o.status.success(), "{}", text(&o));
+    let got: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(elsewhere.join("report.json")).unwrap())
+            .unwrap();
+    for k in [
+        "periods_scheduled",
+        "deadline_misses",
+        "control",
+        "faults",
+        "log",
+    ] {
+        assert_eq!(got[k], want[k], "{k}");
+    }
+    for f in ["core.hgrm", "latency.hlog", "path.svg"] {
+        assert!(elsewhere.join(f).exists(), "{f} not in --out");
+    }
+    let after: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name())
+        .collect();
+    assert_eq!(before, after, "the read-only run folder changed");
+    drop(ro);
+}
+
+/// A small file system of its own (a 200 KiB tmpfs, unmounted when dropped), for a
+/// full disk under the run folder; `None` where it cannot be mounted (not root).
+struct SmallDisk {
+    dir: std::path::PathBuf,
+}
+
+impl SmallDisk {
+    fn new(tag: &str) -> Option<Self> {
+        let dir = out_dir(tag);
+        let d = dir.to_str()?.to_string();
+        let ok = std::process::Command::new("mount")
+            .args(["-t", "tmpfs", "-o", "size=200k", "tmpfs", &d])
+            .stderr(Stdio::null())
+            .status()
+            .is_ok_and(|s| s.success());
+        ok.then_some(Self { dir })
+    }
+}
+
+impl Drop for SmallDisk {
+    fn drop(&mut self) {
+        let _ = std::process::Command::new("umount").arg(&self.dir).status();
+    }
+}
+
+/// `bench run --out` on a disk that fills during the run (a 200 KiB file system; the
+/// log needs ~1.2 MB), with `--restart-on-crash`: the loop runs every planned tick with
+/// no miss and no controller or plant fault; the logger's failed write is a `log_lost`
+/// fault naming the ticks not in the record (a restarted logger that cannot write its
+/// header either is left out, counted); the report is still printed (its files could not
+/// be written, said as a warning); the exit code is 3, "the record is incomplete".
+/// Catches the logger's write error as an anonymous crash (`logger_lost`, exit 1), the
+/// run that died on writing `realtime.json` with no report, an empty restarted segment
+/// that made the report refuse the whole log, and a full disk reported as success.
+#[test]
+fn a_full_disk_under_the_run_log_costs_the_record_never_the_control() {
+    let Some(disk) = SmallDisk::new("full-run-log") else {
+        eprintln!("SKIPPED: no small file system can be mounted here (not root)");
+        return;
+    };
+    let inst = common::instance("full-run-log");
+    let d = disk.dir.to_str().unwrap_or(".").to_string();
+    let o = common::run(&[
+        "run",
+        "--lockstep",
+        "--steps",
+        "3000",
+        "--restart-on-crash",
+        "--out",
+        &d,
+        "--instance",
+        &inst,
+        "--json",
+    ]);
+    assert_eq!(
+        o.status.code(),
+        Some(shared::cli::EXIT_RECORD_INCOMPLETE),
+        "{}",
+        text(&o)
+    );
+    let err = String::from_utf8_lossy(&o.stderr).replace('\r', "\n");
+    assert!(err.contains("the record is incomplete: log_lost"), "{err}");
+    assert!(
+        err.contains("tick 3000/3000, misses 0"),
+        "the loop did not run to its end: {err}"
+    );
+    let j = common::json_of(&o);
+    let faults = j["faults"].as_array().cloned().unwrap_or_default();
+    let kinds: Vec<&str> = faults.iter().filter_map(|f| f["kind"].as_str()).collect();
+    assert!(kinds.contains(&"log_lost"), "{kinds:?}");
+    for k in [
+        "controller_lost",
+        "controller_hung",
+        "plant_lost",
+        "plant_stalled",
+        "logger_lost",
+    ] {
+        assert!(!kinds.contains(&k), "{k} in {kinds:?}");
+    }
+    let last = faults
+        .iter()
+        .rev()
+        .find(|f| f["kind"] == "log_lost")
+        .and_then(|f| f["detail"].as_str())
+        .unwrap_or_default();
+    assert!(
+        last.contains("to the end of the run are not in the record"),
+        "{last}"
+    );
+    let logged = j["steps"].as_u64().unwrap_or(u64::MAX);
+    assert!(logged > 0 && logged < 3000, "ticks logged {logged}");
+    let warnings = j["warnings"].to_string();
+    assert!(warnings.contains("no report files written"), "{warnings}");
+    assert!(warnings.contains("could not be read"), "{warnings}");
+    eprintln!(
+        "ROW | full disk under the run log (`--out` on a 200 KiB tmpfs), lock-step, `--restart-on-crash` | at the logger's failed write (`log_lost`, 0 ticks) | — (the loop never stopped: 3000 of 3000 ticks, 0 misses) | the record: {logged} of 3000 ticks; the report printed, its files not written | {:?} | `a_full_disk_under_the_run_log_costs_the_record_never_the_control` | {} |",
+        o.status.code(),
+        common::load1()
+    );
+    drop(disk);
 }

@@ -12,7 +12,16 @@ pub enum CliError {
     /// Anything else: exit code 1.
     #[error("{0}")]
     Failed(String),
+    /// The job ran, but its record is incomplete (a run log that could not be written,
+    /// ticks missing from it): exit code [`EXIT_RECORD_INCOMPLETE`].
+    #[error("{0}")]
+    RecordIncomplete(String),
 }
+
+/// The exit code of a job whose record is incomplete (a logger that could not write the
+/// run log; a `bench run` whose log misses ticks), distinct from a failure (1) and bad
+/// input (2).
+pub const EXIT_RECORD_INCOMPLETE: i32 = 3;
 
 impl CliError {
     /// The process exit code for this error.
@@ -20,6 +29,7 @@ impl CliError {
         match self {
             CliError::BadInput(_) => 2,
             CliError::Failed(_) => 1,
+            CliError::RecordIncomplete(_) => EXIT_RECORD_INCOMPLETE,
         }
     }
 }

@@ -110,7 +110,9 @@ pub fn derive(
             let alarm = match f.kind {
                 FaultKind::ReferenceLost => "reference_lost",
                 FaultKind::ControllerLost | FaultKind::ControllerHung => "controller_fault",
-                FaultKind::LoggerLost | FaultKind::LoggerHung => "logging_fault",
+                FaultKind::LoggerLost | FaultKind::LoggerHung | FaultKind::LogLost => {
+                    "logging_fault"
+                }
                 FaultKind::PlantLost | FaultKind::PlantStalled => "plant_fault",
                 FaultKind::Overload => "overload",
                 FaultKind::PositionLost => "position_alarm",

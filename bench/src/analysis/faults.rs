@@ -65,6 +65,10 @@ pub enum FaultKind {
     /// The ship went further from the station than the position alarm limit, after it
     /// had first come within it.
     PositionLost,
+    /// The run log could not be written (a full disk, an I/O error: the logger ended
+    /// with [`shared::cli::EXIT_RECORD_INCOMPLETE`]); the detail gives the ticks that are
+    /// not in the record. The loop is not affected.
+    LogLost,
 }
 
 impl FaultKind {
@@ -83,6 +87,7 @@ impl FaultKind {
             FaultKind::LoggerHung => "logger_hung",
             FaultKind::PlantStalled => "plant_stalled",
             FaultKind::PositionLost => "position_lost",
+            FaultKind::LogLost => "log_lost",
         }
     }
 }
@@ -623,22 +628,49 @@ fn process_events(tl: &Timeline, out: &mut Vec<Fault>) {
                 out.push(f);
             }
             ("logger", EventKind::Crashed) if !killed_as_hung(e) => {
-                let mut f = fault(
-                    FaultKind::LoggerLost,
-                    k,
-                    t_s,
-                    format!("the logger (pid {}) ended by {exit}", e.pid.unwrap_or(0)),
-                );
-                f.detected_after_ticks = Some(0);
-                if let Some(s) = next_start("logger") {
-                    let back = tl.ticks.iter().find(|t| t.wake_ns >= s.t_ns).map(|t| t.seq);
-                    if let Some(b) = back {
-                        f.detail += &format!("; logging resumed at tick {b}");
-                    }
-                    f.recovered_after_ticks = back.map(|b| b.saturating_sub(k));
+                let write_failed = e.exit.as_deref()
+                    == Some(format!("exit code {}", shared::cli::EXIT_RECORD_INCOMPLETE).as_str());
+                let mut f = if write_failed {
+                    fault(
+                        FaultKind::LogLost,
+                        k,
+                        t_s,
+                        format!(
+                            "the logger (pid {}) could not write the run log after tick {k} ({exit}: a full disk or an I/O error)",
+                            e.pid.unwrap_or(0)
+                        ),
+                    )
                 } else {
-                    f.detail += "; not restarted: later ticks are not in the log";
+                    fault(
+                        FaultKind::LoggerLost,
+                        k,
+                        t_s,
+                        format!("the logger (pid {}) ended by {exit}", e.pid.unwrap_or(0)),
+                    )
+                };
+                f.detected_after_ticks = Some(0);
+                let back = next_start("logger")
+                    .and_then(|s| tl.ticks.iter().find(|t| t.wake_ns >= s.t_ns))
+                    .map(|t| t.seq);
+                match back {
+                    Some(b) if write_failed => {
+                        f.detail += &format!(
+                            "; logging resumed at tick {b}: ticks {}–{} are not in the record",
+                            k + 1,
+                            b.saturating_sub(1)
+                        );
+                    }
+                    Some(b) => f.detail += &format!("; logging resumed at tick {b}"),
+                    None if next_start("logger").is_some() => {}
+                    None if write_failed => {
+                        f.detail += &format!(
+                            "; not logged again: ticks {} to the end of the run are not in the record",
+                            k + 1
+                        );
+                    }
+                    None => f.detail += "; not restarted: later ticks are not in the log",
                 }
+                f.recovered_after_ticks = back.map(|b| b.saturating_sub(k));
                 out.push(f);
             }
             ("logger", EventKind::Hung) => {

@@ -84,6 +84,11 @@ pub fn run(a: LoggerArgs) -> Result<(), CliError> {
     let stop = install_signal_handlers();
     let fail = |e: LoggerError| match e {
         LoggerError::Invalid { .. } => CliError::BadInput(e.to_string()),
+        // The log could not be written (a full disk, an I/O error): the record is lost
+        // from here on, which the supervisor tells apart by the exit code.
+        LoggerError::Log(crate::recorder::RunLogError::Io { .. }) => {
+            CliError::RecordIncomplete(format!("{e} (the run log is incomplete)"))
+        }
         other => CliError::Failed(other.to_string()),
     };
     let logger = Logger::open(cfg).map_err(fail)?;

@@ -6,14 +6,20 @@ use std::path::PathBuf;
 
 use super::CliError;
 use crate::analysis::{Budgets, Settings};
-use crate::report::{build_report, print_report, ReportError};
+use crate::report::{build_report_to, print_report, run_dir_of, ReportError};
 
 /// `bench report` arguments.
 #[derive(Debug, Args)]
 pub struct ReportArgs {
-    /// Run directory holding `run.dplog` (or the log file itself); files are written there.
+    /// Run directory holding `run.dplog` (or the log file itself); files are written there
+    /// (unless `--out`). A run folder that cannot be written is still reported: the
+    /// report is printed, no files are written, and a warning says so.
     #[arg(value_name = "DIR")]
     pub dir: PathBuf,
+    /// Write the report files (report.json, the histograms, the figures) into this folder
+    /// (created if needed) instead of the run folder, e.g. for a read-only run folder.
+    #[arg(long, value_name = "OUT")]
+    pub out: Option<PathBuf>,
     /// Print `report.json` instead of the text summary.
     #[arg(long)]
     pub json: bool,
@@ -82,13 +88,44 @@ impl From<ReportError> for CliError {
     }
 }
 
+/// Whether files can be created in `dir` (tried, not inferred from permission bits,
+/// which do not stop root, nor from a read-only mount's flags).
+fn writable(dir: &std::path::Path) -> Result<(), std::io::Error> {
+    let probe = dir.join(".bench-report-write-check");
+    match std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&probe)
+    {
+        // A probe left by a report that was killed between the two calls.
+        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
+        Err(e) => return Err(e),
+        Ok(_) => {}
+    }
+    std::fs::remove_file(&probe)
+}
+
 /// Runs `bench report`.
 pub fn run(a: ReportArgs) -> Result<(), CliError> {
     let settings = a.settings();
     // Checked before the log is read: a bad setting is a usage error (exit 2).
     settings.budgets.validate().map_err(CliError::BadInput)?;
     settings.alarms.validate().map_err(CliError::BadInput)?;
-    let r = build_report(&a.dir, &settings)?;
+    let run_dir = run_dir_of(&a.dir);
+    let (out, unwritable) = match &a.out {
+        Some(o) => (Some(o.clone()), None),
+        None => match writable(&run_dir) {
+            Ok(()) => (Some(run_dir.clone()), None),
+            Err(e) => (None, Some(e)),
+        },
+    };
+    let mut r = build_report_to(&a.dir, out.as_deref(), &settings)?;
+    if let Some(e) = unwritable {
+        r.warnings.push(format!(
+            "the run folder {} cannot be written ({e}): no report files written; give --out DIR to write them elsewhere",
+            run_dir.display()
+        ));
+    }
     if a.json {
         let text = serde_json::to_string_pretty(&r).map_err(|e| CliError::Failed(e.to_string()))?;
         println!("{text}");

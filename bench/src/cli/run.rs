@@ -125,12 +125,16 @@ pub fn run(a: RunSpec) -> Result<(), CliError> {
         read_rt(&out.join("rt-plant.json")).as_ref(),
         read_rt(&out.join("rt-controller.json")).as_ref(),
     );
+    // A full disk costs the record, never the report: what cannot be written is said.
+    let mut unwritten: Vec<String> = Vec::new();
     let realtime = out.join("realtime.json");
-    std::fs::write(
+    let rt_written = std::fs::write(
         &realtime,
         serde_json::to_string_pretty(&rt).unwrap_or_default(),
-    )
-    .map_err(|e| CliError::Failed(format!("cannot write {}: {e}", realtime.display())))?;
+    );
+    if let Err(e) = &rt_written {
+        unwritten.push(format!("cannot write {}: {e}", realtime.display()));
+    }
     let settings = crate::analysis::Settings {
         faults: crate::analysis::FaultRules {
             position_alarm_l: a.position_alarm_l,
@@ -139,13 +143,31 @@ pub fn run(a: RunSpec) -> Result<(), CliError> {
         alarms: alarm_limits,
         ..crate::analysis::Settings::default()
     };
-    let report = crate::report::build_report(&out, &settings)
-        .map_err(|e| CliError::Failed(e.to_string()))?;
+    let (mut report, files) = match crate::report::build_report(&out, &settings) {
+        Ok(r) => (r, true),
+        Err(e @ crate::report::ReportError::Write { .. }) => {
+            unwritten.push(format!("{e}: no report files written"));
+            let r = crate::report::build_report_to(&out, None, &settings)
+                .map_err(|e| CliError::Failed(e.to_string()))?;
+            (r, false)
+        }
+        Err(e) => return Err(CliError::Failed(e.to_string())),
+    };
+    if rt_written.is_err() {
+        report.realtime = rt.clone();
+    }
+    for w in &unwritten {
+        report
+            .warnings
+            .push(format!("the run folder is not writable: {w}"));
+    }
     if a.json {
-        shared::outln!(
-            "{}",
+        let text = if files && unwritten.is_empty() {
             std::fs::read_to_string(out.join("report.json")).unwrap_or_default()
-        );
+        } else {
+            serde_json::to_string_pretty(&report).unwrap_or_default()
+        };
+        shared::outln!("{text}");
     } else {
         crate::report::print_report(&report);
     }
@@ -190,9 +212,24 @@ pub fn run(a: RunSpec) -> Result<(), CliError> {
             plan.steps
         );
     }
-    match failure {
-        Some(f) => Err(CliError::Failed(f)),
-        None => Ok(()),
+    // A run that kept station but whose record misses ticks (the logger lost, hung or
+    // unable to write) ends with its own exit code: the data are incomplete.
+    let incomplete = report.faults.iter().find(|f| {
+        use crate::analysis::FaultKind as K;
+        matches!(f.kind, K::LogLost | K::LoggerLost | K::LoggerHung)
+    });
+    match (failure, incomplete) {
+        (Some(f), _) => Err(CliError::Failed(f)),
+        (None, Some(f)) => Err(CliError::RecordIncomplete(format!(
+            "the record is incomplete: {} at tick {} (see faults; control was not affected)",
+            f.kind.name(),
+            f.tick
+        ))),
+        (None, None) if !unwritten.is_empty() => Err(CliError::RecordIncomplete(format!(
+            "the record is incomplete: {}",
+            unwritten.join("; ")
+        ))),
+        (None, None) => Ok(()),
     }
 }
 

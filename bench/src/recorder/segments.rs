@@ -46,6 +46,9 @@ pub struct JoinInfo {
     pub segments: usize,
     /// Ticks between segments that no segment holds.
     pub gap_ticks: u64,
+    /// Later segments that could not be read at all (a restarted logger that could not
+    /// write even its header, e.g. on a full disk): left out, each with its error.
+    pub unreadable: usize,
 }
 
 fn max_min(log: &RunLog, topic: LogTopic) -> (Option<u64>, Option<u64>) {
@@ -67,7 +70,7 @@ fn max_min(log: &RunLog, topic: LogTopic) -> (Option<u64>, Option<u64>) {
 pub fn join(segments: Vec<RunLog>) -> (RunLog, JoinInfo) {
     let mut info = JoinInfo {
         segments: segments.len(),
-        gap_ticks: 0,
+        ..JoinInfo::default()
     };
     let mut it = segments.into_iter();
     let Some(mut log) = it.next() else {
@@ -104,12 +107,27 @@ pub fn join(segments: Vec<RunLog>) -> (RunLog, JoinInfo) {
 }
 
 /// Reads `base` and every later segment of it, joined.
+///
+/// The first segment must be readable; a later one that is not (no header: a restarted
+/// logger that could not write, e.g. on a full disk) is left out and counted in
+/// [`JoinInfo::unreadable`], and the joined log is then truncated (its end is unknown).
 pub fn read_segments(base: &Path) -> Result<(RunLog, JoinInfo), RunLogError> {
-    let logs = segment_paths(base)
-        .iter()
-        .map(|p| read_log(p))
-        .collect::<Result<Vec<_>, _>>()?;
-    Ok(join(logs))
+    let paths = segment_paths(base);
+    let mut logs = Vec::with_capacity(paths.len());
+    let mut unreadable = 0;
+    for (i, p) in paths.iter().enumerate() {
+        match read_log(p) {
+            Ok(l) => logs.push(l),
+            Err(e) if i == 0 => return Err(e),
+            Err(_) => unreadable += 1,
+        }
+    }
+    let (mut log, mut info) = join(logs);
+    info.unreadable = unreadable;
+    if unreadable > 0 {
+        log.truncated = true;
+    }
+    Ok((log, info))
 }
 
 #[cfg(test)]
@@ -141,6 +159,31 @@ mod tests {
         assert_eq!(info.gap_ticks, 30);
         assert_eq!(log.gaps, vec![(LogTopic::Tick, 100, 129)]);
         assert!(!log.truncated);
+    }
+
+    /// Catches a report refused because a restarted logger left an empty segment (a full
+    /// disk: it could not write its header): the readable segments are joined, the
+    /// empty one counted, the log truncated; an unreadable first segment is still an
+    /// error.
+    #[test]
+    fn an_empty_later_segment_is_left_out_and_counted() {
+        let dir = std::env::temp_dir().join(format!("dp-seg-empty-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let base = dir.join("run.dplog");
+        let mut w =
+            crate::recorder::LogWriter::create(&base, &crate::recorder::Header::new("x")).unwrap();
+        w.write(&crate::recorder::Record::Tick(TickSample::default()))
+            .unwrap();
+        w.finish().unwrap();
+        std::fs::write(segment_path(&base, 1), b"").unwrap();
+        let (log, info) = read_segments(&base).unwrap();
+        assert_eq!((info.segments, info.unreadable), (1, 1));
+        assert_eq!(log.ticks.len(), 1);
+        assert!(log.truncated);
+        std::fs::write(&base, b"").unwrap();
+        assert!(read_segments(&base).is_err());
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     /// Catches segment names that a restarted logger and the report would disagree on.

@@ -267,7 +267,31 @@ impl Report {
 /// Reads `dir/run.dplog` (or `dir` itself if it is a file), writes the report files into
 /// the log's directory, and returns the report.
 pub fn build_report(dir: &Path, settings: &Settings) -> Result<Report, ReportError> {
-    let (log_path, out_dir) = if dir.is_file() {
+    let run_dir = run_dir_of(dir);
+    build_report_to(dir, Some(&run_dir), settings)
+}
+
+/// The run folder of `dir` (the folder itself, or a log file's folder).
+pub fn run_dir_of(dir: &Path) -> PathBuf {
+    if dir.is_file() {
+        dir.parent()
+            .filter(|p| !p.as_os_str().is_empty())
+            .unwrap_or(Path::new("."))
+            .to_path_buf()
+    } else {
+        dir.to_path_buf()
+    }
+}
+
+/// As [`build_report`], with the report files written into `out` (created if needed)
+/// instead of the run folder, or, with `None`, nowhere (the report is only returned:
+/// a run folder that cannot be written can still be reported).
+pub fn build_report_to(
+    dir: &Path,
+    out: Option<&Path>,
+    settings: &Settings,
+) -> Result<Report, ReportError> {
+    let (log_path, run_dir) = if dir.is_file() {
         let parent = dir
             .parent()
             .filter(|p| !p.as_os_str().is_empty())
@@ -278,13 +302,24 @@ pub fn build_report(dir: &Path, settings: &Settings) -> Result<Report, ReportErr
     };
     // A restarted logger's later segments (run.1.dplog, …) are joined to the first.
     let (log, joined) = crate::recorder::segments::read_segments(&log_path)?;
-    let mut report = report_from_log(&log, &out_dir, settings)?;
+    let mut report = report_in(&log, &run_dir, out, settings)?;
+    if joined.unreadable > 0 {
+        report.warnings.push(format!(
+            "{} later log segments could not be read (no header: a restarted logger that could not write) and are left out",
+            joined.unreadable
+        ));
+        if out.is_some() {
+            rewrite_json(&report)?;
+        }
+    }
     if joined.segments > 1 {
         report.warnings.push(format!(
             "the log is joined from {} segments (the logger was restarted); {} ticks between them were not logged and count as lost by the logger",
             joined.segments, joined.gap_ticks
         ));
-        rewrite_json(&report)?;
+        if out.is_some() {
+            rewrite_json(&report)?;
+        }
     }
     Ok(report)
 }
@@ -299,6 +334,18 @@ fn rewrite_json(report: &Report) -> Result<(), ReportError> {
 pub fn report_from_log(
     log: &RunLog,
     dir: &Path,
+    settings: &Settings,
+) -> Result<Report, ReportError> {
+    report_in(log, dir, Some(dir), settings)
+}
+
+/// Analyses `log` with the files of its run folder `dir` (the supervisor's record, the
+/// real-time settings, a bridge run's truth and summary) and writes the report files
+/// into `out` (none with `None`).
+fn report_in(
+    log: &RunLog,
+    dir: &Path,
+    out: Option<&Path>,
     settings: &Settings,
 ) -> Result<Report, ReportError> {
     settings.budgets.validate().map_err(ReportError::Setting)?;
@@ -325,8 +372,11 @@ pub fn report_from_log(
         report.warnings.push(w);
     }
     add_bridge_run(&mut report, log, &a, dir);
-    std::fs::create_dir_all(dir).map_err(|e| write_err(dir, e))?;
-    write_outputs(&mut report, log, &a)?;
+    if let Some(out) = out {
+        std::fs::create_dir_all(out).map_err(|e| write_err(out, e))?;
+        report.dir = out.to_path_buf();
+        write_outputs(&mut report, log, &a)?;
+    }
     Ok(report)
 }
 

@@ -213,7 +213,11 @@ pub fn render(r: &Report) -> String {
     for w in &r.warnings {
         let _ = writeln!(s, "warning: {w}");
     }
-    let _ = writeln!(s, "files in {}: {}", r.dir.display(), r.files.join(", "));
+    if r.files.is_empty() {
+        let _ = writeln!(s, "files: none written");
+    } else {
+        let _ = writeln!(s, "files in {}: {}", r.dir.display(), r.files.join(", "));
+    }
     s
 }
 
