@@ -5,7 +5,7 @@
 # probe tests of tests/faults.rs (SIGKILL, SIGTERM and a 3 s SIGSTOP of the plant,
 # the controller and the logger at 200 Hz and 1 kHz under `bench run
 # --restart-on-crash`), the single-failure tests of tests/containment.rs (full disk
-# under the consoles, one flipped byte in the log, a busy instance, a read-only output
+# under the consoles and under the run log, one flipped byte in the log, a busy instance, a read-only output
 # folder) and, if tests/bridge.rs has it, the silent-NMEA-input test. Each of those
 # tests prints its row as `ROW | … |`; this script collects them. A failing test still
 # prints the rows measured so far and the script exits non-zero.
@@ -25,6 +25,7 @@ for role in controller logger plant; do
 done
 filters+=(
     a_full_disk_under_stdout_and_stderr_stops_no_control_process
+    a_full_disk_under_the_run_log_costs_the_record_never_the_control
     a_read_only_out_folder_is_refused_before_any_child_starts
     one_changed_byte_in_a_recorded_log_is_one_bad_record
     a_run_on_a_busy_instance_is_refused_before_any_child_starts

@@ -844,6 +844,12 @@ fn silent_input_for_5_s_brings_the_safe_orders_after_the_hold_limit_and_the_alar
         "{}",
         j["alarms"]
     );
+    eprintln!(
+        "ROW | silent NMEA input for 5 s (bridge, 50 Hz) | at the hold limit: safe orders {at:.3} s after the last usable state (tick {first}), `reference_lost` fault and alarm | when the feed came back (tick {}) | — (orders: the last ones for {before:.3} s, then rudder 0, thrust 0) | {:?} | `silent_input_for_5_s_brings_the_safe_orders_after_the_hold_limit_and_the_alarm` | {} |",
+        last + 1,
+        o.status.code(),
+        common::load1()
+    );
 }
 
 /// Catches a simulated vessel that a real NMEA client cannot use (the issue: gpsd read
