@@ -415,3 +415,57 @@ fn a_run_started_by_hand_reports_what_bench_run_reports() {
         );
     }
 }
+
+/// `bench run` on a scenario with `[sensors]` (GNSS and gyro only, noisy, dropouts):
+/// the plant publishes what the instruments report and writes its truth file, and the
+/// report judges the station keeping on the truth — the same hold figure, to 1e-9, as
+/// the in-process `bench sim` of the scenario (lock-step: the controller answers every
+/// state, so both runs are the same closed loop). Catches a plant that publishes the
+/// exact state whatever the scenario's instruments (the earlier "direct" GNSS + gyro
+/// figures were exact-instrument runs), a report judged on the measured states, and a
+/// truth file that is not the plant's.
+#[test]
+fn a_run_with_instruments_publishes_measured_states_and_is_judged_on_the_truth() {
+    let out = common::out_dir("run-sensors");
+    let inst = common::instance("run-sensors");
+    let sc = "scenarios/dp-disturbed-gnss-gyro.toml";
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let scenario = root.join(sc);
+    let scenario = scenario.to_str().unwrap_or(sc);
+    let o = common::run(&[
+        "run",
+        "--lockstep",
+        "--scenario",
+        scenario,
+        "--out",
+        out.to_str().unwrap_or("."),
+        "--instance",
+        &inst,
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let j = common::json_of(&o);
+    assert_eq!(j["control_source"], "vessel truth (truth.csv)", "{j}");
+    let truth = std::fs::read_to_string(out.join("truth.csv")).expect("truth.csv");
+    // A row per tick, and the final state's.
+    let rows = truth.lines().count() as u64 - 1;
+    assert_eq!(rows, j["steps"].as_u64().unwrap_or(0) + 1, "truth rows");
+    let measured = j["control_measured"]["hold_rms_pos_err_L"]
+        .as_f64()
+        .unwrap_or(f64::NAN);
+    let on_truth = j["control"]["hold_rms_pos_err_L"]
+        .as_f64()
+        .unwrap_or(f64::NAN);
+    assert!(
+        (measured - on_truth).abs() > 1e-6,
+        "the measured states are the truth: {measured} {on_truth}"
+    );
+    let s = common::run(&["sim", "--scenario", scenario, "--json"]);
+    assert!(s.status.success(), "{}", text(&s));
+    let sim = common::json_of(&s);
+    let in_process = sim["hold_rms_pos_err_L"].as_f64().unwrap_or(f64::NAN);
+    assert!(
+        (on_truth - in_process).abs() < 1e-9,
+        "bench run {on_truth} against bench sim {in_process}"
+    );
+}

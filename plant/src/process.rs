@@ -88,15 +88,27 @@ pub enum PlantError {
     StoppedBeforeStart(String),
 }
 
-/// Runs the plant for `sc` until `settings.steps` ticks have run (or a stop signal).
+/// Runs the plant for `sc` until `settings.steps` ticks have run (or a stop signal);
+/// with `record_truth` also returns the true state of every tick (the published ones
+/// are the instruments' when the scenario has `[sensors]`).
 pub fn run(
     sc: &Scenario,
     vessel: &VesselConfig,
     settings: &PlantSettings,
-) -> Result<PlantSummary, PlantError> {
+    record_truth: bool,
+) -> Result<(PlantSummary, Vec<crate::nmea_vessel::TruthRow>), PlantError> {
     let mut source = SimSource::for_scenario(sc, vessel)?;
-    run_source(&mut source, settings, shared::rt::stop::requested)
+    if record_truth {
+        let ticks = usize::try_from(settings.steps.saturating_add(1)).unwrap_or(usize::MAX);
+        source = source.record_truth(ticks.min(MAX_TRUTH_TICKS));
+    }
+    let s = run_source(&mut source, settings, shared::rt::stop::requested)?;
+    Ok((s, source.truth().to_vec()))
 }
+
+/// The most ticks whose truth a plant keeps for `--truth-out` (~90 MB; a longer run's
+/// later ticks are not in the truth file).
+pub const MAX_TRUTH_TICKS: usize = 1_000_000;
 
 /// Runs any state source (the simulator, the NMEA bridge) on the tick loop over the
 /// instance's iceoryx2 ports until `settings.steps` ticks have run or `stop` says so.

@@ -53,14 +53,19 @@ pub trait StateSource {
     fn apply(&mut self, command: [f64; 2]) -> Result<[f64; 2], SourceError>;
 }
 
-/// The Mariner simulator as a state source: states are the exact simulated states
-/// (`SOURCE_SIM | VALID`), and each applied command integrates one step `dt`.
+/// The Mariner simulator as a state source: states are the simulated states
+/// (`SOURCE_SIM | VALID`) as the scenario's instruments report them (`[sensors]`, see
+/// [`crate::sensors::Instruments`]; the exact state without it), and each applied
+/// command integrates one step `dt`. With [`SimSource::record_truth`] the true states
+/// are kept, for the truth file the report judges the station keeping on.
 #[derive(Debug, Clone)]
 pub struct SimSource {
     /// The simulator (state, simulated time, inputs in force).
     pub sim: Simulator,
     vessel: VesselConfig,
     dt_s: f64,
+    instruments: Option<crate::sensors::Instruments>,
+    truth: Option<Vec<crate::nmea_vessel::TruthRow>>,
 }
 
 impl SimSource {
@@ -73,14 +78,33 @@ impl SimSource {
             sim: Simulator::for_scenario(sc, vessel)?,
             vessel: vessel.clone(),
             dt_s: vessel.units().time_to_si(sc.scenario.dt),
+            instruments: sc.sensors.as_ref().map(crate::sensors::Instruments::new),
+            truth: None,
         })
+    }
+
+    /// Keeps the true state of each of the first `ticks` ticks (reserved now: recording
+    /// allocates nothing per tick; ticks beyond it are not kept).
+    pub fn record_truth(mut self, ticks: usize) -> Self {
+        self.truth = Some(Vec::with_capacity(ticks));
+        self
+    }
+
+    /// The true states kept ([`Self::record_truth`]), in tick order.
+    pub fn truth(&self) -> &[crate::nmea_vessel::TruthRow] {
+        self.truth.as_deref().unwrap_or(&[])
+    }
+
+    /// Whether the states are the instruments' (the scenario has `[sensors]`).
+    pub fn measured(&self) -> bool {
+        self.instruments.is_some()
     }
 }
 
 impl StateSource for SimSource {
     fn state(&mut self, seq: u64, _now_ns: u64) -> Result<StateSample, SourceError> {
         let st = self.sim.state;
-        Ok(StateSample {
+        let truth = StateSample {
             seq,
             t_sim: self.sim.t_s,
             x: st.x,
@@ -93,6 +117,15 @@ impl StateSource for SimSource {
             thrust: self.sim.inputs.thrust,
             flags: state_flags::SOURCE_SIM | state_flags::VALID,
             ..StateSample::default()
+        };
+        if let Some(rows) = self.truth.as_mut() {
+            if rows.len() < rows.capacity() {
+                rows.push(crate::nmea_vessel::TruthRow { seq, state: truth });
+            }
+        }
+        Ok(match self.instruments.as_mut() {
+            Some(ins) => ins.observe(&truth),
+            None => truth,
         })
     }
 

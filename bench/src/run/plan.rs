@@ -435,6 +435,14 @@ impl RunPlan {
         if let Some(v) = &a.vessel {
             pl.extend([s("--vessel"), path(v)]);
         }
+        // With instruments the published states are measured ones: the report judges
+        // the station keeping on the plant's truth file instead (as in a bridge run).
+        if sc.sensors.is_some() && !a.bridge {
+            pl.extend([
+                s("--truth-out"),
+                path(&out.join(crate::analysis::truth::TRUTH_FILE)),
+            ]);
+        }
         pl.extend(rt_args(a, a.cpu_plant));
         let mut plant = ProcSpec::new(Role::Plant, pl);
         plant.stderr = Stderr::Inherit;

@@ -63,8 +63,10 @@ pub struct RunArgs {
         default_value = "55.7,12.6"
     )]
     pub nmea_datum: String,
-    /// Write the NMEA vessel's true state per tick (CSV) here at the end.
-    #[arg(long, value_name = "FILE", requires = "nmea_out")]
+    /// Write the true state per tick (CSV: seq,t_sim,x,y,psi,u,v,r,rudder,thrust) here at
+    /// the end: the NMEA vessel's, or the simulated plant's (whose published states are
+    /// the scenario's instruments' when it has `[sensors]`).
+    #[arg(long, value_name = "FILE")]
     pub truth_out: Option<std::path::PathBuf>,
     /// FAULT INJECTION FOR TESTS: publish a corrupted state at these ticks
     /// (KIND@TICK[,KIND@TICK…]; kinds nan, inf, range, heading, jump, repeat-seq,
@@ -193,8 +195,12 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
     }
     // What this plant runs, for the logger's header (kept published while it runs).
     let _described = describe::publish_or_warn(&description(&a, &sc, &vessel, &settings, rt));
-    match process::run(&sc, &vessel, &settings) {
-        Ok(s) => {
+    match process::run(&sc, &vessel, &settings, a.truth_out.is_some()) {
+        Ok((s, truth)) => {
+            if let Some(p) = &a.truth_out {
+                crate::nmea_vessel::write_truth(p, &truth)
+                    .map_err(|e| CliError::Failed(e.to_string()))?;
+            }
             shared::outln!("{}", serde_json::to_string(&s).unwrap_or_default());
             Ok(())
         }

@@ -1,0 +1,90 @@
+//! Proves that the simulated plant's per-tick source allocates nothing, with the
+//! scenario's instruments and the truth recording on: a counting global allocator
+//! records allocations made on this test's thread while `state` + `apply` run.
+
+use plant::source::{SimSource, StateSource};
+use shared::{Scenario, VesselConfig};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+struct Counting;
+
+static ALLOCS: AtomicU64 = AtomicU64::new(0);
+
+thread_local! {
+    static ARMED: Cell<bool> = const { Cell::new(false) };
+}
+
+fn armed() -> bool {
+    ARMED.try_with(Cell::get).unwrap_or(false)
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        if armed() {
+            ALLOCS.fetch_add(1, Ordering::Relaxed);
+        }
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        if armed() {
+            ALLOCS.fetch_add(1, Ordering::Relaxed);
+        }
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        if armed() {
+            ALLOCS.fetch_add(1, Ordering::Relaxed);
+        }
+        unsafe { System.alloc_zeroed(layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// Catches an allocation per tick in the plant's source — the instruments' readings,
+/// the per-quantity contract, or the truth recording (reserved up front; a `Vec` that
+/// grew would allocate) — and a source whose states are not the instruments' (the
+/// GNSS + gyro scenario reports no rate of turn).
+#[test]
+fn the_sim_source_with_instruments_and_truth_allocates_nothing_per_tick() {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../scenarios/dp-disturbed-gnss-gyro.toml"
+    );
+    let sc = Scenario::load(std::path::Path::new(path)).expect("scenario");
+    let vessel = VesselConfig::mariner();
+    let mut src = SimSource::for_scenario(&sc, &vessel)
+        .expect("source")
+        .record_truth(2000);
+    assert!(src.measured());
+    // Warm-up outside the count (first readings).
+    for k in 0..10 {
+        src.state(k, 0).expect("state");
+        src.apply([0.05, 0.0]).expect("apply");
+    }
+    ARMED.with(|a| a.set(true));
+    let mut r_sum = 0.0;
+    for k in 10..1500 {
+        let s = src.state(k, 0).expect("state");
+        r_sum += s.r.abs();
+        src.apply([0.05 * ((k as f64) * 0.01).sin(), 0.0])
+            .expect("apply");
+    }
+    ARMED.with(|a| a.set(false));
+    assert_eq!(ALLOCS.load(Ordering::Relaxed), 0, "allocations per tick");
+    assert_eq!(src.truth().len(), 1500);
+    assert!(
+        src.truth().iter().any(|t| t.state.r != 0.0),
+        "no yaw in the truth"
+    );
+    assert_eq!(
+        r_sum, 0.0,
+        "a rate of turn was published without a ROT sensor"
+    );
+}
