@@ -97,7 +97,7 @@ pub fn run(
     settings: &PlantSettings,
     record_truth: bool,
 ) -> Result<(PlantSummary, Vec<crate::nmea_vessel::TruthRow>), PlantError> {
-    let mut source = SimSource::for_scenario(sc, vessel)?;
+    let mut source = SimSource::measured_for_scenario(sc, vessel)?;
     if record_truth {
         let ticks = usize::try_from(settings.steps.saturating_add(1)).unwrap_or(usize::MAX);
         source = source.record_truth(ticks.min(MAX_TRUTH_TICKS));

@@ -53,9 +53,10 @@ pub trait StateSource {
     fn apply(&mut self, command: [f64; 2]) -> Result<[f64; 2], SourceError>;
 }
 
-/// The Mariner simulator as a state source: states are the simulated states
-/// (`SOURCE_SIM | VALID`) as the scenario's instruments report them (`[sensors]`, see
-/// [`crate::sensors::Instruments`]; the exact state without it), and each applied
+/// The Mariner simulator as a state source: states are the exact simulated states
+/// (`SOURCE_SIM | VALID`) or, built with [`SimSource::measured_for_scenario`], as the
+/// scenario's instruments report them (`[sensors]`, see
+/// [`crate::sensors::Instruments`]), and each applied
 /// command integrates one step `dt`. With [`SimSource::record_truth`] the true states
 /// are kept, for the truth file the report judges the station keeping on.
 #[derive(Debug, Clone)]
@@ -78,9 +79,21 @@ impl SimSource {
             sim: Simulator::for_scenario(sc, vessel)?,
             vessel: vessel.clone(),
             dt_s: vessel.units().time_to_si(sc.scenario.dt),
-            instruments: sc.sensors.as_ref().map(crate::sensors::Instruments::new),
+            instruments: None,
             truth: None,
         })
+    }
+
+    /// [`Self::for_scenario`], its states reported through the scenario's instruments
+    /// (`[sensors]`; the exact state without it): what the simulated plant process
+    /// publishes. (The NMEA vessel, which encodes its own readings, uses the exact one.)
+    pub fn measured_for_scenario(
+        sc: &shared::Scenario,
+        vessel: &VesselConfig,
+    ) -> Result<Self, shared::ConfigError> {
+        let mut s = Self::for_scenario(sc, vessel)?;
+        s.instruments = sc.sensors.as_ref().map(crate::sensors::Instruments::new);
+        Ok(s)
     }
 
     /// Keeps the true state of each of the first `ticks` ticks (reserved now: recording

@@ -59,10 +59,14 @@ fn the_sim_source_with_instruments_and_truth_allocates_nothing_per_tick() {
     );
     let sc = Scenario::load(std::path::Path::new(path)).expect("scenario");
     let vessel = VesselConfig::mariner();
-    let mut src = SimSource::for_scenario(&sc, &vessel)
+    let mut src = SimSource::measured_for_scenario(&sc, &vessel)
         .expect("source")
         .record_truth(2000);
     assert!(src.measured());
+    // The exact source (the NMEA vessel's, which encodes its own readings) is not.
+    assert!(!SimSource::for_scenario(&sc, &vessel)
+        .expect("source")
+        .measured());
     // Warm-up outside the count (first readings).
     for k in 0..10 {
         src.state(k, 0).expect("state");
