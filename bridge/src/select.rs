@@ -43,11 +43,20 @@
 //! * with one, it.
 //!
 //! A switch of the selected reference sets `position_switched` / `heading_switched` on
-//! that sample (not degraded). The published value then steps by the offset between
-//! the two references (at most `reject_m` when both were compared, since neither was
-//! rejected; unbounded when the old one went silent and only the new one is left).
+//! that sample (not degraded). A position switch between two healthy references (the
+//! old one still fresh and not rejected: a better rank or HDOP) is **bumpless**: the
+//! published position keeps its value and the offset between the two references decays
+//! with the time constant [`POSITION_BLEND_S`]; a switch away from a rejected or silent
+//! reference takes the new one at once (its offset is the error being removed). A heading
+//! switch steps by the offset between the two gyros (at most `disagree_deg`).
 
 use std::f64::consts::PI;
+
+/// Time constant (s, the instruments' time) of the blend after a bumpless position
+/// switch: the published position moves from the old reference's to the new one's as
+/// `1 − e^(−t/τ)` (95 % after 3τ). Slow enough that a metre's offset moves the ship's
+/// estimate at ~0.1 m/s, far below what the observer takes for motion.
+pub const POSITION_BLEND_S: f64 = 10.0;
 
 /// At most this many position references and this many heading references are tracked.
 pub const MAX_REFERENCES: usize = 4;

@@ -39,7 +39,7 @@ use crate::geo::{LatLon, LocalFrame};
 use crate::nmea::sentences::{Data, Decoded, FixQuality, HeadingSource, SentenceKind};
 use crate::select::{
     vote_heading, vote_position, wrap_pi, HeadingCandidate, OwnTrack, PositionCandidate, RefCounts,
-    RefKey, MAX_REFERENCES,
+    RefKey, MAX_REFERENCES, POSITION_BLEND_S,
 };
 
 /// Why a sample is not perfect: bits of [`Assessment::reasons`].
@@ -363,6 +363,9 @@ pub struct StateAssembler {
     headings: [Option<HeadingRef>; MAX_REFERENCES],
     selected_position: Option<usize>,
     selected_heading: Option<usize>,
+    /// The offset (north, east m) still added to the published position after a switch
+    /// between two healthy references, and the time it was set ([`POSITION_BLEND_S`]).
+    position_blend: Option<(f64, f64, f64)>,
     position_switches: u64,
     heading_switches: u64,
     position_ignored: u64,
@@ -394,6 +397,7 @@ impl StateAssembler {
             headings: [None; MAX_REFERENCES],
             selected_position: None,
             selected_heading: None,
+            position_blend: None,
             position_switches: 0,
             heading_switches: 0,
             position_ignored: 0,
@@ -723,6 +727,7 @@ impl StateAssembler {
             (Some(p), Some(f)) => {
                 let plim = cfg.position.limits();
                 let (x, y) = f.to_local(p.value.0, p.value.1);
+                let (x, y) = self.blended(x, y, now_s);
                 if p.stale(&plim, now_s) {
                     reasons |= reason::POSITION_STALE;
                 }
@@ -890,6 +895,27 @@ impl StateAssembler {
         }
     }
 
+    /// The blending offset still in force at `now_s` (0 once decayed below 1 mm).
+    fn blend_offset(&self, now_s: f64) -> (f64, f64) {
+        match self.position_blend {
+            Some((dx, dy, t0)) => {
+                let w = (-(now_s - t0).max(0.0) / POSITION_BLEND_S).exp();
+                (dx * w, dy * w)
+            }
+            None => (0.0, 0.0),
+        }
+    }
+
+    /// The published position for the selected reference's (`x`, `y`): with the
+    /// blending offset of the last switch added while it lasts.
+    fn blended(&mut self, x: f64, y: f64, now_s: f64) -> (f64, f64) {
+        let (dx, dy) = self.blend_offset(now_s);
+        if dx.hypot(dy) < 1e-3 {
+            self.position_blend = None;
+        }
+        (x + dx, y + dy)
+    }
+
     /// Chooses the position reference for this sample ([`vote_position`]), counts the
     /// verdict per reference and returns the chosen one's fix. Candidates: the fresh
     /// references that are not frozen (the frozen ones too when no other is fresh);
@@ -930,6 +956,18 @@ impl StateAssembler {
         if switched {
             *reasons |= reason::POSITION_SWITCHED;
             self.position_switches += 1;
+            // Bumpless: from one healthy reference to another, the published position
+            // keeps its value and moves to the new reference over POSITION_BLEND_S; from
+            // a rejected (or silent) one it takes the new reference at once.
+            let from = previous.and_then(|i| cand[i].filter(|_| !verdict.rejected[i]));
+            let to = chosen.and_then(|i| cand[i]);
+            self.position_blend = match (from, to) {
+                (Some(a), Some(b)) => {
+                    let (dx, dy) = self.blend_offset(now_s);
+                    Some((a.x + dx - b.x, a.y + dy - b.y, now_s))
+                }
+                _ => None,
+            };
         }
         for (i, r) in self.positions.iter_mut().enumerate() {
             if let Some(r) = r {

@@ -403,3 +403,58 @@ fn a_receiver_going_silent_hands_over_to_the_other() {
     let second = refs.position.iter().find(|r| r.input == 1).unwrap();
     assert_eq!(second.switches_to, 1, "{second:?}");
 }
+
+/// Two healthy receivers 1.0 m north and 0.5 m east apart, 1 Hz; receiver A (HDOP 0.6)
+/// is selected until its HDOP worsens to 2.0 at 30 s while it keeps sending, and the
+/// selection switches to B (HDOP 1.4). Catches the published position stepping by the
+/// receivers' offset at the switch (1.1 m before the bumpless transfer: a jump the
+/// observer takes for motion), a blend that never ends (still off B after 5τ), and a
+/// blend applied when the old reference was the faulty one (that switch is the
+/// correction: `one_of_two_gnss_receivers_drifting_20_m_is_rejected` would then exceed
+/// its 5 m).
+#[test]
+fn a_switch_between_healthy_receivers_is_bumpless() {
+    use bridge::select::POSITION_BLEND_S;
+    let mut b = Bridge::new(2, BridgeConfig::default());
+    let mut last: Option<(f64, f64)> = None;
+    let mut largest_step = 0.0f64;
+    let mut switched_at = None;
+    let end_s = 30.0 + 6.0 * POSITION_BLEND_S;
+    let mut k = 0u32;
+    loop {
+        let t = f64::from(k) * 0.1;
+        if t > end_s {
+            break;
+        }
+        if k.is_multiple_of(10) {
+            let hdop_a = if t < 30.0 { 0.6 } else { 2.0 };
+            b.gga(0, b"GP", t, (0.0, 0.0), hdop_a);
+            b.gga(1, b"GP", t, (1.0, 0.5), 1.4);
+        }
+        b.ths(0, b"HE", t, 33.0);
+        let s = b.state.sample_at((t * 1e9) as u64 + 1, u64::from(k));
+        if b.state.assessment().reasons & reason::POSITION_SWITCHED != 0 {
+            switched_at.get_or_insert(t);
+        }
+        if let Some((x, y)) = last {
+            largest_step = largest_step.max((s.x - x).hypot(s.y - y));
+        }
+        last = Some((s.x, s.y));
+        k += 1;
+    }
+    let t_switch = switched_at.expect("no switch");
+    assert!((30.0..30.2).contains(&t_switch), "switched at {t_switch}");
+    assert_eq!(b.state.selected().0, Some(key(1, b"GP")));
+    // A 1 Hz fix of a still ship moves nothing; the blend moves at most 1.1 m / τ · 0.1 s.
+    assert!(
+        largest_step < 0.05,
+        "the published position stepped {largest_step} m"
+    );
+    let (x, y) = last.unwrap_or_default();
+    // After 6τ the offset is e^-6 ≈ 0.25 % of 1.1 m: on B's fix.
+    assert!(
+        (x - 1.0).hypot(y - 0.5) < 0.01,
+        "not on the new reference after 6τ: ({x}, {y})"
+    );
+    eprintln!("bumpless switch at {t_switch} s: largest step {largest_step:.4} m");
+}
