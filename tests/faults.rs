@@ -127,6 +127,7 @@ fn bad_arguments_are_named_with_exit_code_2() {
         (&["sim", "--c1", "nan"], "--c1"),
         (&["sim", "--x-ahead=-3"], "--x-ahead"),
         (&["sim", "--c4", "2"], "--c4"),
+        (&["sim", "--c5", "2"], "--c5"),
         (&["plant", "run", "--steps", "0"], "--steps"),
     ];
     for (args, needle) in cases {

@@ -14,7 +14,7 @@
 //!   scenario's current including its scheduled changes, the exact disturbance time
 //!   series and the steady loads. An upper bound, not a baseline any ship could run.
 
-use controller::cost::{phi, CostWeights, Target};
+use controller::cost::{phi_moves, CostWeights, Target};
 use controller::estimator::EstimatorConfig;
 use controller::guidance::{Guidance, HeadingMode};
 use controller::optimiser::{minimise, ActuatorLimits, Search};
@@ -203,12 +203,12 @@ impl StationKeeper for Exact {
                     return f64::INFINITY;
                 }
             }
-            phi(
+            phi_moves(
                 &w,
                 &target,
                 psi_d,
                 &nd_outputs(units, &scratch.state),
-                u[0] - prev[0],
+                [u[0] - prev[0], u[1] - prev[1]],
             )
         });
         let ns = t0.elapsed().as_nanos() as u64;

@@ -234,11 +234,14 @@ mod tests {
         assert_ne!(run_on(Kind::Arma, &other).steps, a.steps);
     }
 
-    /// Catches the noise cure breaking (C4 lost on the way from the scenario's
-    /// `[sensors]` to the cost, or a change that lets the rudder follow the noise again):
-    /// on `dp-disturbed-noisy`, with the weights `bench sim` and `controller run` derive
-    /// from the scenario, `arma` holds at RMS < 0.03 L with at most twice the rudder
-    /// reversals of the same case with exact instruments (C4 = 0 gave 552 against 43).
+    /// Catches the noise cure breaking (C4, C5 or the noisy heading weight lost on the
+    /// way from the scenario's `[sensors]` to the cost, or a change that lets the rudder
+    /// or the thrust follow the noise again): on `dp-disturbed-noisy` (sensor seed 1),
+    /// with the weights `bench sim` and `controller run` derive from the scenario,
+    /// `arma` holds at RMS < 0.03 L with at most twice the rudder reversals and 1.5× the
+    /// thrust total variation of the same case with exact instruments (C4 = 0 gave 552
+    /// reversals against 43; C5 = 0 a thrust TV of 1.9× the exact run's; measured now
+    /// 0.0227 L, 58 reversals, TV 1.32×).
     #[test]
     fn noisy_instruments_hold_without_the_rudder_following_the_noise() {
         let v = VesselConfig::mariner();
@@ -258,6 +261,10 @@ mod tests {
         assert!(noisy.hold_rms_pos_err_l < 0.03, "{noisy:?}");
         assert!(
             noisy.rudder_reversals <= 2 * exact.rudder_reversals,
+            "noisy {noisy:?} exact {exact:?}"
+        );
+        assert!(
+            noisy.thrust_total_variation <= 1.5 * exact.thrust_total_variation,
             "noisy {noisy:?} exact {exact:?}"
         );
     }

@@ -15,12 +15,12 @@ use shared::sample::{rejection, Mode};
 use shared::Units;
 
 use crate::cost::{
-    phi, quadratic_model, AffinePrediction, CostWeights, Target, PSI, R, U, V, X, Y,
+    phi_moves, quadratic_model, AffinePrediction, CostWeights, Target, PSI, R, U, V, X, Y,
 };
 use crate::estimator::EstimatorConfig;
 use crate::guidance::{Aim, Guidance, HeadingMode};
 use crate::observer::ObserverConfig;
-use crate::optimiser::{minimise, minimise_quadratic_l1, ActuatorLimits, Search};
+use crate::optimiser::{minimise, minimise_quadratic_l1_moves, ActuatorLimits, Search};
 use crate::predictor::{LagState, Predictor, PredictorConfig, PredictorError, Rejection};
 use crate::station::{is_finite, Decision, Observation, StationKeeper};
 use crate::Decomposition;
@@ -367,12 +367,12 @@ impl StationKeeper for Arma {
                 }
                 (None, _) => predictor.predict(u),
             };
-            phi(&w, &target, psi_d, &pred, du[0])
+            phi_moves(&w, &target, psi_d, &pred, du)
         };
         let sol = match (self.cfg.search, affine) {
             (Search::Exact, Some(a)) => {
                 let q = quadratic_model(&w, &target, psi_d, &a);
-                minimise_quadratic_l1(&self.cfg.limits, prev, &q, w.c4, cost)
+                minimise_quadratic_l1_moves(&self.cfg.limits, prev, &q, [w.c4, w.c5], cost)
             }
             (search, _) => minimise(&self.cfg.limits, search, prev, cost),
         };
@@ -655,7 +655,7 @@ mod tests {
                     .expect("affine");
                 let cost = |c: [f64; 2]| {
                     let du = [c[0] - u[0], c[1] - u[1]];
-                    phi(&w, &target, psi_d, &aff.at(du), du[0])
+                    phi_moves(&w, &target, psi_d, &aff.at(du), du)
                 };
                 let q = quadratic_model(&w, &target, psi_d, &aff);
                 let e = minimise_quadratic(&a.cfg.limits, u, &q, cost);

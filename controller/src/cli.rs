@@ -383,20 +383,26 @@ mod tests {
         );
     }
 
-    /// Catches `controller run` losing the noisy-instrument rudder-move cost that
-    /// `bench sim` applies: C4 is on exactly when the scenario's instruments add noise.
+    /// Catches `controller run` losing the noisy-instrument weights that `bench sim`
+    /// applies: C4, C5 and the heading weight for noise are on exactly when the
+    /// scenario's instruments add noise, the defaults otherwise.
     #[test]
     fn noisy_instruments_turn_the_rudder_move_cost_on() {
         let sc = Scenario::resolve("dp-disturbed").expect("built-in scenario");
-        assert_eq!(CostWeights::for_scenario(&sc).c4, 0.0);
+        assert_eq!(CostWeights::for_scenario(&sc), CostWeights::default());
         let mut noisy = sc.clone();
         noisy.sensors = Some(shared::scenario::Sensors::reference_noise());
+        let w = CostWeights::for_scenario(&noisy);
         assert_eq!(
-            CostWeights::for_scenario(&noisy).c4,
-            crate::cost::NOISY_INSTRUMENTS_C4
+            (w.c4, w.c5, w.cpsi),
+            (
+                crate::cost::NOISY_INSTRUMENTS_C4,
+                crate::cost::NOISY_INSTRUMENTS_C5,
+                crate::cost::NOISY_INSTRUMENTS_CPSI
+            )
         );
         let mut exact = sc;
         exact.sensors = Some(shared::scenario::Sensors::default());
-        assert_eq!(CostWeights::for_scenario(&exact).c4, 0.0);
+        assert_eq!(CostWeights::for_scenario(&exact), CostWeights::default());
     }
 }

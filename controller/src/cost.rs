@@ -57,6 +57,13 @@ pub struct CostWeights {
     /// L1 rudder-rate weight: λ·|δR(t+dt) − δR(t)| (beyond the paper; 0 = off). Makes
     /// the rudder hold against measurement noise ([`crate::optimiser::minimise_quadratic_l1`]).
     pub c4: f64,
+    /// L1 thrust-move weight: λ·|X°(t+dt) − X°(t)| (beyond the paper; 0 = off), the
+    /// thrust's counterpart of C4. One thrust step moves the surge speed by only ~1e-4
+    /// U0 (the vessel's sensitivity), so without it the one-step optimiser answers any
+    /// error of the measured or held surge speed — a speed-log reading's noise is 60×
+    /// that — with a full rate-limit thrust move, and the thrust chatters between its
+    /// limits ([`crate::optimiser::minimise_quadratic_l1_moves`]).
+    pub c5: f64,
     /// Weight of ṽ² (1 in the paper; 0.1 by default here).
     pub cv: f64,
     /// Weight of the heading error (1 in the paper; 5 by default here).
@@ -100,6 +107,7 @@ impl Default for CostWeights {
             c2: 0.2,
             c3: 0.001,
             c4: 0.0,
+            c5: 0.0,
             cv: 0.1,
             cpsi: 5.0,
             u1: 1.0,
@@ -114,24 +122,49 @@ impl Default for CostWeights {
     }
 }
 
-/// The L1 rudder-rate weight C4 for noisy instruments (GNSS ~1 m, gyro ~0.1°). Chosen
-/// on a held-out grid (`sweeps/c4-tuning.toml`: other currents, start points, wave phases
-/// and noise seeds) as the smallest C4 that kept every held case within twice its
-/// noise-free rudder reversals; on dp-disturbed-noisy, never used to pick it, `arma`
-/// then holds at 0.026 L with 65 reversals (C4 = 0: 552; exact instruments: 43). With
-/// exact instruments it leaves a dead band (dp-calm 0.19 L at 3e-4), so the default C4
-/// is 0 and [`CostWeights::for_scenario`] switches it on (docs/tuning.md §8).
-pub const NOISY_INSTRUMENTS_C4: f64 = 3.5e-4;
+/// The L1 rudder-rate weight C4 for noisy instruments (GNSS ~1 m, gyro ~0.1°). First
+/// chosen (3.5e-4) on a held-out grid (`sweeps/c4-tuning.toml`) as the smallest C4 that
+/// kept every held case within twice its noise-free rudder reversals. Re-chosen (4e-4)
+/// together with [`NOISY_INSTRUMENTS_C5`] and [`NOISY_INSTRUMENTS_CPSI`] on held-out
+/// noisy cases (`scenarios/tuning/*.toml` and `dp-disturbed-noisy`, sensor seeds 21–40
+/// and 41–60; never seeds 1–20): without it the rudder reverses 550 times instead of
+/// 70 (docs/observer.md, "Noisy hold"). With exact instruments it leaves a dead band
+/// (dp-calm 0.19 L at 3e-4), so the default C4 is 0 and [`CostWeights::for_scenario`]
+/// switches it on (docs/tuning.md §8).
+pub const NOISY_INSTRUMENTS_C4: f64 = 4e-4;
+
+/// The L1 thrust-move weight C5 for noisy instruments: the thrust holds unless the
+/// surge-speed and along-track error it answers exceeds roughly 0.01 U0 (the speed
+/// log's noise is 0.0065 U0). Chosen on the held-out noisy cases of
+/// [`NOISY_INSTRUMENTS_C4`]: 1.5e-5 / 2e-5 / 3e-5 gave thrust total variation 1.76 /
+/// 1.65 / 1.23 on `dp-disturbed-noisy` seeds 21–40 (median; 2.46 without), but 3e-5
+/// loosened the weaker-current case's hold from 0.040 to 0.048 L.
+pub const NOISY_INSTRUMENTS_C5: f64 = 2e-5;
+
+/// The heading weight Cψ for noisy instruments (5 with exact ones). With the dead bands
+/// of C4 and C5 the heading loop must be stiffer, or the cross-track error wanders
+/// between rudder moves: Cψ 5 / 8 / 12 / 16 gave `dp-disturbed-noisy` seeds 21–40 hold
+/// RMS worst 0.033 / 0.030 / 0.024 / 0.024 L at C4 3.5e-4, the rudder reversals rising
+/// with it (C4 = 4e-4 brings them back: median 66 at Cψ 12).
+pub const NOISY_INSTRUMENTS_CPSI: f64 = 12.0;
 
 impl CostWeights {
-    /// The default weights for a scenario's instruments: C4 =
-    /// [`NOISY_INSTRUMENTS_C4`] where its `[sensors]` add noise, 0 with exact
-    /// instruments. `bench sim`, `bench sweep` and `controller run` all start from this.
+    /// The default weights for a scenario's instruments: C4 = [`NOISY_INSTRUMENTS_C4`],
+    /// C5 = [`NOISY_INSTRUMENTS_C5`] and Cψ = [`NOISY_INSTRUMENTS_CPSI`] where its
+    /// `[sensors]` add noise; the defaults (C4 = C5 = 0) with exact instruments. `bench
+    /// sim`, `bench sweep` and `controller run` all start from this.
     pub fn for_scenario(sc: &shared::Scenario) -> Self {
         let noisy = sc.sensors.as_ref().is_some_and(|s| !s.is_exact());
-        Self {
-            c4: if noisy { NOISY_INSTRUMENTS_C4 } else { 0.0 },
-            ..Self::default()
+        let d = Self::default();
+        if noisy {
+            Self {
+                c4: NOISY_INSTRUMENTS_C4,
+                c5: NOISY_INSTRUMENTS_C5,
+                cpsi: NOISY_INSTRUMENTS_CPSI,
+                ..d
+            }
+        } else {
+            d
         }
     }
 }
@@ -204,6 +237,18 @@ pub fn phi(w: &CostWeights, target: &Target, psi_d: f64, pred: &[f64; 6], d_rudd
         + w.c2 * pred[R] * pred[R]
         + w.c3 * d_rudder * d_rudder
         + w.c4 * d_rudder.abs()
+}
+
+/// Eq. (21) with every move term: [`phi`] for the rudder change `du[0]` plus the L1
+/// thrust move C5·|ΔX°| for `du[1]`.
+pub fn phi_moves(
+    w: &CostWeights,
+    target: &Target,
+    psi_d: f64,
+    pred: &[f64; 6],
+    du: [f64; 2],
+) -> f64 {
+    phi(w, target, psi_d, pred, du[0]) + w.c5 * du[1].abs()
 }
 
 /// A prediction affine in the candidate's change `Δu = u − prev`:

@@ -393,7 +393,43 @@ pub fn minimise_quadratic_l1<F>(
 where
     F: FnMut([f64; 2]) -> f64,
 {
+    minimise_quadratic_l1_moves(limits, prev, q, [lambda, 0.0], cost)
+}
+
+/// The sign regions of one input's change for an L1 move cost `lambda`: with
+/// `lambda > 0` the input holds (zero-width interval at 0, or the nearest edge), moves
+/// up (linear term + λ/2) or moves down (− λ/2); without, the whole interval.
+fn l1_regions(lo: f64, hi: f64, lambda: f64) -> ([(f64, f64, f64); 3], usize) {
     if lambda <= 0.0 {
+        return ([(lo, hi, 0.0); 3], 1);
+    }
+    let z = 0.0f64.clamp(lo, hi);
+    (
+        [
+            (z, z, 0.0),
+            (lo.max(0.0).min(hi), hi, 0.5 * lambda),
+            (lo, hi.min(0.0).max(lo), -0.5 * lambda),
+        ],
+        3,
+    )
+}
+
+/// As [`minimise_quadratic_l1`] with an L1 move cost on each input:
+/// `lambda[0]·|ΔδR| + lambda[1]·|ΔX°|` (the true `cost` must include both). The exact
+/// minimum over the sign regions of both changes (3 × 3 candidates when both weights
+/// are positive, 3 with one), each evaluated with the true cost, with the hold point.
+/// With `lambda[1] = 0` it is [`minimise_quadratic_l1`] exactly.
+pub fn minimise_quadratic_l1_moves<F>(
+    limits: &ActuatorLimits,
+    prev: [f64; 2],
+    q: &QuadraticModel,
+    lambda: [f64; 2],
+    cost: F,
+) -> Solution
+where
+    F: FnMut([f64; 2]) -> f64,
+{
+    if lambda[0] <= 0.0 && lambda[1] <= 0.0 {
         return minimise_quadratic(limits, prev, q, cost);
     }
     let b = limits.feasible_box(prev);
@@ -403,30 +439,21 @@ where
     let p = DVec2::from(prev);
     let lo = DVec2::new(b[0].0, b[1].0) - p;
     let hi = DVec2::new(b[0].1, b[1].1) - p;
-    let halves = [
-        (lo.x.min(0.0).max(lo.x), lo.x.max(0.0).min(hi.x), 0.0),
-        (lo.x.max(0.0).min(hi.x), hi.x, 0.5 * lambda),
-        (lo.x, hi.x.min(0.0).max(lo.x), -0.5 * lambda),
-    ];
-    for (dlo, dhi, shift) in halves {
-        // The rudder-holds candidate is the zero-width interval around 0 (when 0 is in
-        // the box; otherwise the nearest edge).
-        let (dlo, dhi) = if shift == 0.0 {
-            let z = 0.0f64.clamp(lo.x, hi.x);
-            (z, z)
-        } else {
-            (dlo, dhi)
-        };
-        let qs = QuadraticModel {
-            g: DVec2::new(q.g.x + shift, q.g.y),
-            ..*q
-        };
-        if let Some(du) = box_qp(&qs, DVec2::new(dlo, lo.y), DVec2::new(dhi, hi.y)) {
-            let cand = clamp_box((p + du).to_array(), &b);
-            if cand != best.0 {
-                let c = ev.eval(cand);
-                if c < best.1 {
-                    best = (cand, c);
+    let (rx, nx) = l1_regions(lo.x, hi.x, lambda[0]);
+    let (ry, ny) = l1_regions(lo.y, hi.y, lambda[1]);
+    for &(xlo, xhi, xs) in &rx[..nx] {
+        for &(ylo, yhi, ys) in &ry[..ny] {
+            let qs = QuadraticModel {
+                g: DVec2::new(q.g.x + xs, q.g.y + ys),
+                ..*q
+            };
+            if let Some(du) = box_qp(&qs, DVec2::new(xlo, ylo), DVec2::new(xhi, yhi)) {
+                let cand = clamp_box((p + du).to_array(), &b);
+                if cand != best.0 {
+                    let c = ev.eval(cand);
+                    if c < best.1 {
+                        best = (cand, c);
+                    }
                 }
             }
         }
@@ -488,6 +515,67 @@ mod tests {
         assert_eq!(minimise_quadratic_l1(&l, prev, &q, 1e-5, cost).u[0], 0.01);
         let cost0 = |u: [f64; 2]| q.value(DVec2::new(u[0] - 0.01, u[1]));
         assert!(minimise_quadratic(&l, prev, &q, cost0).u[0] < 0.01);
+    }
+
+    /// Catches an L1 solve on both inputs that is not the minimum of quadratic +
+    /// λ₀|ΔδR| + λ₁|ΔX°| (a thrust shift of the wrong sign, a sign region left out, a
+    /// region on the wrong side): on random convex models it is never beaten by a dense
+    /// grid; a thrust λ above the gradient holds the thrust exactly while the rudder
+    /// still moves; and with λ₁ = 0 it is the rudder-only solve bit for bit.
+    #[test]
+    fn l1_solve_on_both_inputs_is_the_minimum_and_holds_the_thrust() {
+        let l = ActuatorLimits::default();
+        let mut rng = Lcg(23);
+        for _ in 0..200 {
+            let a = DVec2::new(rng.next() - 0.5, rng.next() - 0.5);
+            let bb = DVec2::new(rng.next() - 0.5, rng.next() - 0.5);
+            let h = glam::DMat2::from_cols(a * a.x + bb * bb.x, a * a.y + bb * bb.y) * 1e-2
+                + glam::DMat2::from_diagonal(DVec2::new(1e-3, 1e-4));
+            let q = QuadraticModel {
+                h,
+                g: DVec2::new(rng.next() - 0.5, rng.next() - 0.5) * 1e-4,
+                c: 1.0,
+            };
+            let prev = [0.1 * (rng.next() - 0.5), 0.02 * (rng.next() - 0.5)];
+            let lambda = [1e-5 * rng.next(), 1e-5 * rng.next()];
+            let cost = |u: [f64; 2]| {
+                let du = DVec2::new(u[0] - prev[0], u[1] - prev[1]);
+                q.value(du) + lambda[0] * du.x.abs() + lambda[1] * du.y.abs()
+            };
+            let e = minimise_quadratic_l1_moves(&l, prev, &q, lambda, cost);
+            let g = minimise(
+                &l,
+                Search::Grid {
+                    n: 41,
+                    refinements: 3,
+                },
+                prev,
+                cost,
+            );
+            assert!(e.cost <= g.cost + 1e-12, "{e:?} {g:?}");
+            let rudder_only = |u: [f64; 2]| {
+                q.value(DVec2::new(u[0] - prev[0], u[1] - prev[1]))
+                    + lambda[0] * (u[0] - prev[0]).abs()
+            };
+            assert_eq!(
+                minimise_quadratic_l1_moves(&l, prev, &q, [lambda[0], 0.0], rudder_only),
+                minimise_quadratic_l1(&l, prev, &q, lambda[0], rudder_only)
+            );
+        }
+        // The thrust's gradient (1e-6) is below λ₁/2: it holds; the rudder's is not.
+        let q = QuadraticModel {
+            h: glam::DMat2::from_diagonal(DVec2::new(1e-3, 1e-3)),
+            g: DVec2::new(-1e-5, 1e-6),
+            c: 0.0,
+        };
+        let prev = [0.0, 0.01];
+        let cost =
+            |u: [f64; 2]| q.value(DVec2::new(u[0], u[1] - 0.01)) + 1e-5 * (u[1] - 0.01).abs();
+        let s = minimise_quadratic_l1_moves(&l, prev, &q, [0.0, 1e-5], cost);
+        assert_eq!(s.u[1], 0.01, "{s:?}");
+        assert!(s.u[0] > 0.0, "{s:?}");
+        let cost0 = |u: [f64; 2]| q.value(DVec2::new(u[0], u[1] - 0.01));
+        assert!(minimise_quadratic(&l, prev, &q, cost0).u[1] < 0.01);
     }
 
     /// A tiny deterministic generator for the fuzz tests.

@@ -7,7 +7,7 @@ use super::CliError;
 use crate::keepers::{build_with, target_of, Kind, Tuning};
 use crate::sim;
 use controller::arma::{ArmaConfig, InputResponse};
-use controller::cost::{intermediate_heading, phi, CostWeights};
+use controller::cost::{intermediate_heading, phi_moves, CostWeights};
 use controller::guidance::look_ahead;
 use controller::observer::{ObserverConfig, ObserverMode};
 use controller::optimiser::Search;
@@ -50,6 +50,10 @@ pub struct SimArgs {
     /// `controller::cost::NOISY_INSTRUMENTS_C4` when the scenario's `[sensors]` add noise).
     #[arg(long)]
     pub c4: Option<f64>,
+    /// Override the L1 thrust-move weight C5 (default: 0 with exact instruments,
+    /// `controller::cost::NOISY_INSTRUMENTS_C5` when the scenario's `[sensors]` add noise).
+    #[arg(long)]
+    pub c5: Option<f64>,
     /// Override the sway-speed weight.
     #[arg(long)]
     pub cv: Option<f64>,
@@ -337,6 +341,7 @@ pub fn run(a: SimArgs) -> Result<(), CliError> {
         ("--c2", &mut weights.c2, a.c2, false, 1e6),
         ("--c3", &mut weights.c3, a.c3, false, 1e6),
         ("--c4", &mut weights.c4, a.c4, false, 1.0),
+        ("--c5", &mut weights.c5, a.c5, false, 1.0),
         ("--cv", &mut weights.cv, a.cv, false, 1e6),
         ("--cpsi", &mut weights.cpsi, a.cpsi, false, 1e6),
         ("--x-ahead", &mut weights.x_ahead, a.x_ahead, true, 1e4),
@@ -421,7 +426,13 @@ pub fn run(a: SimArgs) -> Result<(), CliError> {
         let y0 = [s0.x, s0.y, s0.psi, s0.u, s0.v, s0.r];
         let psi_d = intermediate_heading(&target, s0.x, s0.y, look_ahead(&weights, &target, &y0));
         let y = [s1.x, s1.y, s1.psi, s1.u, s1.v, s1.r];
-        phi_sum += phi(&weights, &target, psi_d, &y, s1.rudder - s0.rudder);
+        phi_sum += phi_moves(
+            &weights,
+            &target,
+            psi_d,
+            &y,
+            [s1.rudder - s0.rudder, s1.thrust - s0.thrust],
+        );
         phi_n += 1;
     }
     let mean_phi = phi_sum / phi_n.max(1) as f64;
