@@ -172,19 +172,29 @@ pub struct EventResponse {
     /// (L): how well the ship held before.
     #[serde(rename = "pre_event_max_L")]
     pub pre_event_max_l: f64,
-    /// Time after `end` (L/U0) from which the distance stays within
-    /// [`pre_event_max_l`](Self::pre_event_max_l) to the end of the run: back to holding as
-    /// before; 0 if it never left; `None` if still outside at the end.
+    /// Time after `end` (L/U0) until the ship is back within
+    /// [`pre_event_max_l`](Self::pre_event_max_l), the band it held before: the first
+    /// time from which the distance stays within it for [`RECOVERY_CONFIRM`] (or to the
+    /// end of the run, if that is sooner); 0 if it was within at `end`; `None` if never.
+    /// (Not "within to the end of the run": a noisy hold leaves a band taken as the
+    /// maximum over 5 L/U0 again at some time over a long run, and the recovery would
+    /// then read the last noise peak.)
     pub recovered_after: Option<f64>,
-    /// Time after `end` (L/U0) from which the distance stays below 0.1 L (the settling
-    /// band of [`Quality::settling_time`], position only); `None` if still outside.
+    /// The same for 0.1 L (the settling band of [`Quality::settling_time`], position
+    /// only); `None` if never back below it.
     pub resettled_after: Option<f64>,
 }
 
 /// The window (L/U0) before an event over which [`EventResponse::pre_event_max_l`] is
-/// taken. 5: `gnss-outage`'s outage starts 7 L/U0 after the ship settles; 10 reached
-/// back into the approach (0.37 L), which made every recovery trivially immediate.
+/// taken. 5: `gnss-outage`'s outage starts 23 L/U0 after the ship settles. (With the
+/// outage 7 L/U0 after settling, 10 and even 5 reached back into the approach, 0.37 and
+/// 0.074 L, which made every recovery trivially immediate.)
 pub const PRE_EVENT_WINDOW: f64 = 5.0;
+
+/// How long (L/U0) the ship must stay within a band for [`EventResponse`] to count it as
+/// back (1 L/U0 ≈ 21 s on the Mariner, 25 control steps): a single step inside while
+/// still swinging out is not a recovery.
+pub const RECOVERY_CONFIRM: f64 = 1.0;
 
 /// The [`EventResponse`] of a run toward the station `target` (x, y in L) to an event
 /// from `start` to `end` (L/U0).
@@ -201,10 +211,15 @@ pub fn event_response(steps: &[Step], target: (f64, f64), start: f64, end: f64) 
         .map(d)
         .fold(0.0, f64::max);
     let after: Vec<&Step> = steps.iter().filter(|s| s.t >= end).collect();
-    let back_within = |band: f64| match after.iter().rposition(|s| d(s) > band) {
-        None => Some(0.0),
-        Some(i) if i + 1 < after.len() => Some(after[i + 1].t - end),
-        Some(_) => None,
+    let back_within = |band: f64| {
+        (0..after.len()).find_map(|i| {
+            let until = after[i].t + RECOVERY_CONFIRM;
+            after[i..]
+                .iter()
+                .take_while(|s| s.t <= until)
+                .all(|s| d(s) <= band)
+                .then(|| after[i].t - end)
+        })
     };
     EventResponse {
         start,
@@ -289,15 +304,20 @@ mod tests {
 
     /// Catches an event response that reads the wrong window or off-by-one recovery
     /// times: a ship 0.02 L off until t = 20.5, pushed out to 0.3 L, back to 0.05 L at
-    /// t = 22.5 and to 0.02 L from t = 24.5: excursion 0.3, pre-event max 0.02, back
-    /// below 0.1 L 2.5 L/U0 after the event (t = 20), back to 0.02 L 4.5 after; a run
-    /// that ends outside the band has not recovered.
+    /// t = 22.5 and to 0.02 L from t = 24.5, with one later noise peak of 0.03 L at
+    /// t = 27 and a one-step dip to 0.02 L at t = 23 while still out: excursion 0.3,
+    /// pre-event max 0.02, back below 0.1 L 2.5 L/U0 after the event (t = 20), back to
+    /// 0.02 L 4.5 after — neither the dip (not held for 1 L/U0) nor the later peak (the
+    /// ship was back before it; "within to the end" read 7.1) moves it; a run that ends
+    /// outside the band has not recovered.
     #[test]
     fn event_response_measures_excursion_and_recovery() {
         let d = |t: f64| match t {
             t if t < 20.5 => 0.02,
             t if t < 22.5 => 0.3,
+            t if (22.95..23.05).contains(&t) => 0.02,
             t if t < 24.5 => 0.05,
+            t if (26.95..27.05).contains(&t) => 0.03,
             _ => 0.02,
         };
         let steps: Vec<Step> = (0..=300)

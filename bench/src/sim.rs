@@ -269,6 +269,30 @@ mod tests {
         );
     }
 
+    /// Catches dead reckoning through a GNSS outage that lets the ship drift, or a
+    /// recovery figure that reads the wrong window: on `gnss-outage` (a 30 s outage from
+    /// 60 L/U0, sensor seed 1) the event's pre-event band is a settled hold's (below
+    /// 0.1 L, measured 0.040 L), the excursion stays below 0.1 L (measured 0.048 L) and
+    /// the ship is back within the pre-event band within 5 L/U0 of the outage's end
+    /// (measured 0.01 L/U0: the first step after it).
+    #[test]
+    fn a_gnss_outage_in_the_hold_is_weathered_and_recovered_from() {
+        let v = VesselConfig::mariner();
+        let sc = scenario_file("gnss-outage.toml");
+        let tuning = Tuning {
+            horizon: 1,
+            weights: CostWeights::for_scenario(&sc),
+            search: Search::Exact,
+        };
+        let mut k = build(Kind::Arma, &sc, &v, tuning).unwrap();
+        let r = run(&sc, &v, k.as_mut()).unwrap();
+        let e = event_of(&sc, v.units(), &r).expect("the outage is the event");
+        assert!((e.start - 60.0).abs() < 0.01, "{e:?}");
+        assert!(e.pre_event_max_l < 0.1, "{e:?}");
+        assert!(e.excursion_l < 0.1, "{e:?}");
+        assert!(e.recovered_after.is_some_and(|t| t <= 5.0), "{e:?}");
+    }
+
     #[test]
     fn runs_are_deterministic() {
         let a = run_kind(Kind::Arma, "dp-disturbed");
