@@ -113,7 +113,7 @@ fn a_second_plant_on_the_same_instance_is_refused() {
 /// 76 L off with exit 0), and of the plant and controller.
 #[test]
 fn bad_arguments_are_named_with_exit_code_2() {
-    let cases: [(&[&str], &str); 11] = [
+    let cases: [(&[&str], &str); 12] = [
         (
             &["run", "--vessel", "/nonexistent/v.toml"],
             "/nonexistent/v.toml",
