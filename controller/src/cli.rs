@@ -385,7 +385,8 @@ mod tests {
 
     /// Catches `controller run` losing the noisy-instrument weights that `bench sim`
     /// applies: C4, C5 and the heading weight for noise are on exactly when the
-    /// scenario's instruments add noise, the defaults otherwise.
+    /// scenario's instruments add noise, the defaults otherwise; without a rate-of-turn
+    /// sensor the yaw-rate weight for it replaces the heading weight.
     #[test]
     fn noisy_instruments_turn_the_rudder_move_cost_on() {
         let sc = Scenario::resolve("dp-disturbed").expect("built-in scenario");
@@ -399,6 +400,22 @@ mod tests {
                 crate::cost::NOISY_INSTRUMENTS_C4,
                 crate::cost::NOISY_INSTRUMENTS_C5,
                 crate::cost::NOISY_INSTRUMENTS_CPSI
+            )
+        );
+        let mut gnss_gyro = noisy.clone();
+        if let Some(s) = gnss_gyro.sensors.as_mut() {
+            s.absent = shared::scenario::Absent(
+                shared::scenario::instrument::ROT | shared::scenario::instrument::LOG,
+            );
+        }
+        let w = CostWeights::for_scenario(&gnss_gyro);
+        assert_eq!(
+            (w.c2, w.c4, w.c5, w.cpsi),
+            (
+                crate::cost::UNMEASURED_YAW_RATE_C2,
+                crate::cost::NOISY_INSTRUMENTS_C4,
+                crate::cost::NOISY_INSTRUMENTS_C5,
+                CostWeights::default().cpsi
             )
         );
         let mut exact = sc;

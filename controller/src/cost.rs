@@ -141,30 +141,50 @@ pub const NOISY_INSTRUMENTS_C4: f64 = 4e-4;
 /// loosened the weaker-current case's hold from 0.040 to 0.048 L.
 pub const NOISY_INSTRUMENTS_C5: f64 = 2e-5;
 
-/// The heading weight Cψ for noisy instruments (5 with exact ones). With the dead bands
-/// of C4 and C5 the heading loop must be stiffer, or the cross-track error wanders
-/// between rudder moves: Cψ 5 / 8 / 12 / 16 gave `dp-disturbed-noisy` seeds 21–40 hold
-/// RMS worst 0.033 / 0.030 / 0.024 / 0.024 L at C4 3.5e-4, the rudder reversals rising
-/// with it (C4 = 4e-4 brings them back: median 66 at Cψ 12).
+/// The heading weight Cψ for noisy instruments with a rate-of-turn sensor (5 with
+/// exact ones). With the dead bands of C4 and C5 the heading loop must be stiffer, or
+/// the cross-track error wanders between rudder moves: Cψ 5 / 8 / 12 / 16 gave
+/// `dp-disturbed-noisy` seeds 21–40 hold RMS worst 0.036 / 0.030 / 0.024 / 0.024 L, the
+/// rudder reversals rising with it (C4 = 4e-4 brings them back: median 66 at Cψ 12).
+/// Without a rate-of-turn sensor the yaw rate is estimated from the heading and lags, and
+/// a stiffer heading loop oscillates (Cψ 12 on `dp-disturbed-gnss-gyro` seeds 21–40:
+/// 0.106 L median against 0.042 at 5): there the default 5 stays.
 pub const NOISY_INSTRUMENTS_CPSI: f64 = 12.0;
 
+/// The yaw-rate weight C2 without a rate-of-turn sensor (0.2 otherwise): the estimated
+/// yaw rate lags the heading, and a lighter weight on it keeps the heading loop from
+/// reacting to the lag. Chosen on held-out GNSS + gyro cases (`dp-disturbed-gnss-gyro`
+/// seeds 21–40 and `scenarios/tuning/*-gnss-gyro.toml`): C2 0.2 / 0.15 / 0.1 gave
+/// hold RMS medians 0.042 / 0.036 / 0.037, 0.066 / 0.061 / 0.068 and 0.121 / 0.112 /
+/// 0.114 L; 0.05 lost the heading loop (2.5 L off).
+pub const UNMEASURED_YAW_RATE_C2: f64 = 0.15;
+
 impl CostWeights {
-    /// The default weights for a scenario's instruments: C4 = [`NOISY_INSTRUMENTS_C4`],
-    /// C5 = [`NOISY_INSTRUMENTS_C5`] and Cψ = [`NOISY_INSTRUMENTS_CPSI`] where its
-    /// `[sensors]` add noise; the defaults (C4 = C5 = 0) with exact instruments. `bench
-    /// sim`, `bench sweep` and `controller run` all start from this.
+    /// The default weights for a scenario's instruments: where its `[sensors]` add noise,
+    /// C4 = [`NOISY_INSTRUMENTS_C4`], C5 = [`NOISY_INSTRUMENTS_C5`] and, with a
+    /// rate-of-turn sensor, Cψ = [`NOISY_INSTRUMENTS_CPSI`]; without one, C2 =
+    /// [`UNMEASURED_YAW_RATE_C2`]. The defaults (C4 = C5 = 0) with exact instruments.
+    /// `bench sim`, `bench sweep` and `controller run` all start from this.
     pub fn for_scenario(sc: &shared::Scenario) -> Self {
-        let noisy = sc.sensors.as_ref().is_some_and(|s| !s.is_exact());
         let d = Self::default();
-        if noisy {
+        let Some(s) = sc.sensors.as_ref().filter(|s| !s.is_exact()) else {
+            return d;
+        };
+        let noisy = Self {
+            c4: NOISY_INSTRUMENTS_C4,
+            c5: NOISY_INSTRUMENTS_C5,
+            ..d
+        };
+        if s.absent.contains(shared::scenario::instrument::ROT) {
             Self {
-                c4: NOISY_INSTRUMENTS_C4,
-                c5: NOISY_INSTRUMENTS_C5,
-                cpsi: NOISY_INSTRUMENTS_CPSI,
-                ..d
+                c2: UNMEASURED_YAW_RATE_C2,
+                ..noisy
             }
         } else {
-            d
+            Self {
+                cpsi: NOISY_INSTRUMENTS_CPSI,
+                ..noisy
+            }
         }
     }
 }

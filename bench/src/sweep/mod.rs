@@ -386,6 +386,7 @@ pub fn keeper(
             if sc.sensors.as_ref().is_some_and(|s| !s.is_exact()) {
                 tuning.weights.c5 = for_instruments.c5;
                 tuning.weights.cpsi = for_instruments.cpsi;
+                tuning.weights.c2 = for_instruments.c2;
             }
             let integration = match setup.exact_step {
                 ExactStep::Rk4 => Some(crate::exact::RK4_AT_PLANT_STEP),
