@@ -415,7 +415,7 @@ mod tests {
                 crate::cost::UNMEASURED_YAW_RATE_C2,
                 crate::cost::NOISY_INSTRUMENTS_C4,
                 crate::cost::NOISY_INSTRUMENTS_C5,
-                CostWeights::default().cpsi
+                crate::cost::UNMEASURED_YAW_RATE_CPSI
             )
         );
         let mut exact = sc;

@@ -148,22 +148,30 @@ pub const NOISY_INSTRUMENTS_C5: f64 = 2e-5;
 /// rudder reversals rising with it (C4 = 4e-4 brings them back: median 66 at Cψ 12).
 /// Without a rate-of-turn sensor the yaw rate is estimated from the heading and lags, and
 /// a stiffer heading loop oscillates (Cψ 12 on `dp-disturbed-gnss-gyro` seeds 21–40:
-/// 0.106 L median against 0.042 at 5): there the default 5 stays.
+/// 0.106 L median against 0.042 at 5, before the observer's yaw model): there
+/// [`UNMEASURED_YAW_RATE_CPSI`] applies.
 pub const NOISY_INSTRUMENTS_CPSI: f64 = 12.0;
 
 /// The yaw-rate weight C2 without a rate-of-turn sensor (0.2 otherwise): the estimated
 /// yaw rate lags the heading, and a lighter weight on it keeps the heading loop from
 /// reacting to the lag. Chosen on held-out GNSS + gyro cases (`dp-disturbed-gnss-gyro`
-/// seeds 21–40 and `scenarios/tuning/*-gnss-gyro.toml`): C2 0.2 / 0.15 / 0.1 gave
-/// hold RMS medians 0.042 / 0.036 / 0.037, 0.066 / 0.061 / 0.068 and 0.121 / 0.112 /
-/// 0.114 L; 0.05 lost the heading loop (2.5 L off).
+/// seeds 21–40 and `scenarios/tuning/*-gnss-gyro.toml`), before the observer's yaw
+/// model: C2 0.2 / 0.15 / 0.1 gave hold RMS medians 0.042 / 0.036 / 0.037, 0.066 / 0.061
+/// / 0.068 and 0.121 / 0.112 / 0.114 L; 0.05 lost the heading loop (2.5 L off). With
+/// the yaw model 0.15 stays (0.2 doubled the reversals; 0.1 held worse on two cases).
 pub const UNMEASURED_YAW_RATE_C2: f64 = 0.15;
+
+/// The heading weight Cψ without a rate-of-turn sensor, with the observer's yaw model:
+/// Cψ 5 / 8 / 12 gave `dp-disturbed-gnss-gyro` seeds 21–40 hold RMS median 0.034 /
+/// 0.032 / 0.030 L, but the held-out 1.1 U0 oblique case 0.094 / 0.088 / 0.098 (worst
+/// 0.145 at 12).
+pub const UNMEASURED_YAW_RATE_CPSI: f64 = 8.0;
 
 impl CostWeights {
     /// The default weights for a scenario's instruments: where its `[sensors]` add noise,
     /// C4 = [`NOISY_INSTRUMENTS_C4`], C5 = [`NOISY_INSTRUMENTS_C5`] and, with a
     /// rate-of-turn sensor, Cψ = [`NOISY_INSTRUMENTS_CPSI`]; without one, C2 =
-    /// [`UNMEASURED_YAW_RATE_C2`]. The defaults (C4 = C5 = 0) with exact instruments.
+    /// [`UNMEASURED_YAW_RATE_C2`] and Cψ = [`UNMEASURED_YAW_RATE_CPSI`]. The defaults (C4 = C5 = 0) with exact instruments.
     /// `bench sim`, `bench sweep` and `controller run` all start from this.
     pub fn for_scenario(sc: &shared::Scenario) -> Self {
         let d = Self::default();
@@ -178,6 +186,7 @@ impl CostWeights {
         if s.absent.contains(shared::scenario::instrument::ROT) {
             Self {
                 c2: UNMEASURED_YAW_RATE_C2,
+                cpsi: UNMEASURED_YAW_RATE_CPSI,
                 ..noisy
             }
         } else {

@@ -51,7 +51,7 @@ use crate::decomposition::Decomposition;
 use crate::optimiser::ActuatorLimits;
 use crate::station::{is_finite, Decision, Observation, StationKeeper};
 
-const N: usize = 8;
+const N: usize = 9;
 type Vec8 = SVector<f64, N>;
 type Mat8 = SMatrix<f64, N, N>;
 
@@ -107,13 +107,19 @@ pub struct ProcessNoise {
     /// Yaw rate.
     pub yaw_rate: f64,
     /// Yaw rate while no rate-of-turn sensor measures it: the rate then comes from the
-    /// heading alone, and the random walk must follow the rudder's effect quickly or its
-    /// lag destabilises the heading loop (2e-3 made the ship yaw ±8° and end 2.5 L off).
-    /// 2e-2 was picked on held-out GNSS + gyro cases as the smallest value within 30 %
-    /// of the best hold (the table is in docs/observer.md, "Measured").
+    /// heading and the yaw model, and the random walk must follow what the model misses
+    /// quickly or its lag destabilises the heading loop (2e-3 without the yaw model made
+    /// the ship yaw ±8° and end 2.5 L off). 2e-2 was picked without the yaw model on
+    /// held-out GNSS + gyro cases as the smallest value within 30 % of the best hold;
+    /// with the yaw model 1e-2 (with `yaw_bias` 1e-3) kept the hold and cut the rudder
+    /// reversals by a third (docs/observer.md, "GNSS + gyro").
     pub yaw_rate_unmeasured: f64,
     /// Ground drift (how fast the current may change).
     pub drift: f64,
+    /// Yaw-acceleration bias (per step, per step) of the yaw model used while no
+    /// rate-of-turn sensor measures the yaw rate: how fast the neutral rudder and the
+    /// steady yaw moment may change.
+    pub yaw_bias: f64,
 }
 
 impl Default for ProcessNoise {
@@ -122,8 +128,9 @@ impl Default for ProcessNoise {
             pose: 1e-5,
             speed: 2e-3,
             yaw_rate: 2e-3,
-            yaw_rate_unmeasured: 2e-2,
+            yaw_rate_unmeasured: 1e-2,
             drift: 1e-4,
+            yaw_bias: 1e-3,
         }
     }
 }
@@ -146,6 +153,10 @@ pub struct Observer {
 /// Initial variance (non-dimensional²) of a quantity with no reading at the start.
 const UNKNOWN_VARIANCE: f64 = 1.0;
 
+/// Initial variance of the yaw-acceleration bias (per step)²: a neutral rudder of up to
+/// ~10° times the held rudder's yaw acceleration (~0.06 per rad per step).
+const YAW_BIAS_INITIAL_VARIANCE: f64 = 1e-4;
+
 impl Observer {
     /// A filter for control step `dt` (non-dimensional), not yet initialised.
     pub fn new(noise: MeasurementNoise, process: ProcessNoise, dt: f64) -> Self {
@@ -158,6 +169,7 @@ impl Observer {
             process.yaw_rate,
             process.drift,
             process.drift,
+            process.yaw_bias,
         ]);
         Self {
             noise,
@@ -203,10 +215,8 @@ impl Observer {
     /// Returns the estimate of `(x, y, ψ, u, v, r)`.
     pub fn step(&mut self, obs: &Observation) -> [f64; 6] {
         let applied = obs.applied;
-        let du = [
-            applied[0] - self.last_applied[0],
-            applied[1] - self.last_applied[1],
-        ];
+        let before = self.last_applied;
+        let du = [applied[0] - before[0], applied[1] - before[1]];
         self.last_applied = applied;
         if !self.started {
             // First observation: start at what it has, with the instruments'
@@ -223,10 +233,11 @@ impl Observer {
             }
             self.p[(6, 6)] = 0.01;
             self.p[(7, 7)] = 0.01;
+            self.p[(8, 8)] = YAW_BIAS_INITIAL_VARIANCE;
             self.started = true;
             return self.estimate();
         }
-        self.predict(du, obs.has(5));
+        self.predict(du, before[0], obs.has(5));
         let mut updated = false;
         for i in 0..6 {
             if !obs.measured(i) {
@@ -247,8 +258,18 @@ impl Observer {
         self.estimate()
     }
 
-    fn predict(&mut self, du: [f64; 2], rate_measured: bool) {
+    fn predict(&mut self, du: [f64; 2], rudder_before: f64, rate_measured: bool) {
         let dt = self.dt;
+        // Without a rate-of-turn sensor the yaw rate follows the yaw model: the held
+        // rudder accelerates the yaw (HELD_OVER_RAMP × the one-step ramp response per
+        // step) against a slowly varying bias (the neutral rudder, a steady moment).
+        let yaw_model = match (&self.inputs, rate_measured) {
+            (Some(d), false) => {
+                self.s[5] += crate::arma::HELD_OVER_RAMP * d.rudder[5] * rudder_before + self.s[8];
+                true
+            }
+            _ => false,
+        };
         if let Some(d) = &self.inputs {
             let (sn, cs) = self.s[2].sin_cos();
             let e = |i: usize| d.rudder[i] * du[0] + d.thrust[i] * du[1];
@@ -264,6 +285,7 @@ impl Observer {
             x: [dt * (-u * sn - v * cs), dt * cs, -dt * sn],
             y: [dt * (u * cs - v * sn), dt * sn, dt * cs],
             dt,
+            yaw_bias: yaw_model,
         };
         self.s[0] += dt * (u * cs - v * sn + self.s[6]);
         self.s[1] += dt * (u * sn + v * cs + self.s[7]);
@@ -272,6 +294,10 @@ impl Observer {
         if !rate_measured {
             q[5] = self.q_r_unmeasured;
         }
+        if !yaw_model {
+            q[8] = 0.0;
+        }
+
         f.propagate(&mut self.p, &q);
     }
 
@@ -304,6 +330,8 @@ struct Jacobian {
     y: [f64; 3],
     /// Row x at column 6, row y at column 7, row ψ at column 5.
     dt: f64,
+    /// Row r at column 8 (1): the yaw model's bias.
+    yaw_bias: bool,
 }
 
 impl Jacobian {
@@ -316,12 +344,18 @@ impl Jacobian {
             p[(0, c)] += x2 * p2 + x3 * p3 + x4 * p4 + dt * p[(6, c)];
             p[(1, c)] += y2 * p2 + y3 * p3 + y4 * p4 + dt * p[(7, c)];
             p[(2, c)] += dt * p[(5, c)];
+            if self.yaw_bias {
+                p[(5, c)] += p[(8, c)];
+            }
         }
         for r in 0..N {
             let (a2, a3, a4) = (p[(r, 2)], p[(r, 3)], p[(r, 4)]);
             p[(r, 0)] += x2 * a2 + x3 * a3 + x4 * a4 + dt * p[(r, 6)];
             p[(r, 1)] += y2 * a2 + y3 * a3 + y4 * a4 + dt * p[(r, 7)];
             p[(r, 2)] += dt * p[(r, 5)];
+            if self.yaw_bias {
+                p[(r, 5)] += p[(r, 8)];
+            }
         }
         for i in 0..N {
             p[(i, i)] += q[i];
@@ -335,6 +369,9 @@ impl Jacobian {
         (f[(0, 2)], f[(0, 3)], f[(0, 4)], f[(0, 6)]) = (self.x[0], self.x[1], self.x[2], self.dt);
         (f[(1, 2)], f[(1, 3)], f[(1, 4)], f[(1, 7)]) = (self.y[0], self.y[1], self.y[2], self.dt);
         f[(2, 5)] = self.dt;
+        if self.yaw_bias {
+            f[(5, 8)] = 1.0;
+        }
         f
     }
 }
@@ -541,19 +578,92 @@ mod tests {
     fn the_sparse_propagation_is_the_dense_one() {
         let mut rng = ChaCha8Rng::seed_from_u64(7);
         let mut g = || -> f64 { StandardNormal.sample(&mut rng) };
-        let a = Mat8::from_fn(|_, _| g());
-        let p0 = a * a.transpose();
-        let f = Jacobian {
-            x: [g(), g(), g()],
-            y: [g(), g(), g()],
-            dt: 0.3,
+        for yaw_bias in [false, true] {
+            let a = Mat8::from_fn(|_, _| g());
+            let p0 = a * a.transpose();
+            let f = Jacobian {
+                x: [g(), g(), g()],
+                y: [g(), g(), g()],
+                dt: 0.3,
+                yaw_bias,
+            };
+            let q = Vec8::from_fn(|_, _| g().abs());
+            let want = f.dense() * p0 * f.dense().transpose() + Mat8::from_diagonal(&q);
+            let mut got = p0;
+            f.propagate(&mut got, &q);
+            let err = (got - want).abs().max();
+            assert!(
+                err <= 1e-12 * want.abs().max(),
+                "yaw bias {yaw_bias}: max error {err}"
+            );
+        }
+    }
+
+    /// The Mariner's one-step input response in the controller's units.
+    fn mariner_inputs() -> Decomposition {
+        let v = shared::VesselConfig::mariner();
+        crate::arma::decomposition_from(v.sensitivity.as_ref().unwrap(), v.units())
+    }
+
+    /// Catches a yaw model that is missing, of the wrong sign or scale, or whose bias
+    /// does not converge: a ship at rest yawing under a swinging rudder about a neutral
+    /// rudder of 3° (truth stepped by the model itself: the held rudder's yaw
+    /// acceleration, HELD_OVER_RAMP × the one-step ramp response per step, about the
+    /// neutral rudder), seen by GNSS and gyro only. The bias estimate, averaged over the
+    /// last 2000 steps, converges to the neutral rudder's (within 10 %; measured 0.04 %;
+    /// without the model it stays 0), and the yaw-rate estimate's RMS error is under a
+    /// tenth of the yaw rate's amplitude (measured 0.011 against 0.64).
+    #[test]
+    fn without_a_rate_of_turn_sensor_the_yaw_model_finds_the_rudder_and_its_bias() {
+        let (dt, d) = (0.04, mariner_inputs());
+        let k_r = crate::arma::HELD_OVER_RAMP * d.rudder[5];
+        let neutral = 3f64.to_radians();
+        let b_true = -k_r * neutral;
+        let n = noise();
+        let run = || {
+            let mut obs =
+                Observer::new(gnss_and_gyro_only(true), ProcessNoise::default(), dt).with_inputs(d);
+            let mut rng = ChaCha8Rng::seed_from_u64(3);
+            let (mut psi, mut r, mut rudder_before) = (0.0, 0.0, neutral);
+            let (mut err2, mut amp, mut m, mut bias) = (0.0, 0.0f64, 0, 0.0);
+            for k in 0..4000 {
+                let rudder = neutral + 0.1 * (0.5 * k as f64 * dt).sin();
+                if k > 0 {
+                    r += k_r * rudder_before + b_true + d.rudder[5] * (rudder - rudder_before);
+                    psi += d.rudder[2] * (rudder - rudder_before) + dt * r;
+                }
+                rudder_before = rudder;
+                let mut g = || -> f64 { StandardNormal.sample(&mut rng) };
+                let y = [
+                    g() * n.sigma[0].unwrap(),
+                    g() * n.sigma[1].unwrap(),
+                    psi + g() * n.sigma[2].unwrap(),
+                    0.0,
+                    0.0,
+                    0.0,
+                ];
+                let e = obs.step(&Observation {
+                    t: k as f64 * dt,
+                    y,
+                    applied: [rudder, 0.0],
+                    missing: quantity::YAW_RATE | quantity::SURGE | quantity::SWAY,
+                    ..Default::default()
+                });
+                if k > 2000 {
+                    bias += obs.s[8];
+                    err2 += (e[5] - r).powi(2);
+                    amp = amp.max(r.abs());
+                    m += 1;
+                }
+            }
+            ((err2 / m as f64).sqrt(), amp, bias / m as f64)
         };
-        let q = Vec8::from_fn(|_, _| g().abs());
-        let want = f.dense() * p0 * f.dense().transpose() + Mat8::from_diagonal(&q);
-        let mut got = p0;
-        f.propagate(&mut got, &q);
-        let err = (got - want).abs().max();
-        assert!(err <= 1e-12 * want.abs().max(), "max error {err}");
+        let (err, amp, bias) = run();
+        assert!(
+            (bias - b_true).abs() < 0.1 * b_true.abs(),
+            "bias {bias} vs {b_true}"
+        );
+        assert!(err < 0.1 * amp, "yaw-rate error {err}, amplitude {amp}");
     }
 
     fn noise() -> MeasurementNoise {
