@@ -151,10 +151,11 @@ impl FlopCount {
 /// With `K` rows, window `W = K + max(m_u, m_y)`, `P = 2(m_u + 1) + 6 m_y + N_f` features
 /// and 6 outputs:
 ///
-/// * the observer (8 states): `F P Fᵀ` on the sparse Jacobian, rows then columns
-///   (`2·8·18`: two rows of four couplings and one of one, 2 flops each), plus the
-///   process noise (8) and the kinematics (40), six scalar updates (gain 8, state 16,
-///   `P −= k·row` `2·8²`) and symmetrising once (`2·8²`);
+/// * the observer (9 states): `F P Fᵀ` on the sparse Jacobian, rows then columns
+///   (`2·9·18`: two rows of four couplings and one of one, 2 flops each; the yaw
+///   model's one more coupling without a rate-of-turn sensor is not counted), plus the
+///   process noise (9) and the kinematics (40), six scalar updates (gain 9, state 18,
+///   `P −= k·row` `2·9²`) and symmetrising once (`2·9²`);
 /// * training: scaling over the window (`8W` compare-subtracts, 2 each), the design matrix
 ///   (`K(P − N_f)` normalisations, 2 each; `K·N_f` nodes, 4 + a `tanh`), targets (`6K`:
 ///   increment 2, decomposition 4, scale 1, `atanh`, centre 2), centring the columns
@@ -170,7 +171,7 @@ pub fn flops_per_step(cfg: &ArmaConfig, evaluations: f64) -> FlopCount {
     let (k, nf) = (p.k as u64, p.n_f as u64);
     let w = k + p.m_u.max(p.m_y) as u64;
     let np = (2 * (p.m_u + 1) + 6 * p.m_y + p.n_f) as u64;
-    let observe = 2 * 8 * 18 + 8 + 40 + 6 * (8 + 16 + 2 * 64) + 2 * 64;
+    let observe = 2 * 9 * 18 + 9 + 40 + 6 * (9 + 18 + 2 * 81) + 2 * 81;
     let train = 8 * w * 2
         + k * (np - nf) * 2
         + k * nf * 4
