@@ -11,11 +11,19 @@
 //! vessel file, eq. 20) only, so it needs nothing of the plant's equations of motion:
 //!
 //! ```text
-//! state s = (x, y, ψ, u, v, r, c_x, c_y)           non-dimensional, per control step dt
+//! state s = (x, y, ψ, u, v, r, c_x, c_y, b_r)      non-dimensional, per control step dt
 //! x' = x + dt·(u·cosψ − v·sinψ + c_x)               c = ground drift (the current),
 //! y' = y + dt·(u·sinψ + v·cosψ + c_y)               a slow random walk
 //! ψ' = ψ + dt·r,   u' = u,  v' = v,  r' = r           random walks (process noise)
+//! r' = r + 2·S_r·δ + b_r                             instead, while no rate-of-turn
+//!                                                    sensor measures r (yaw model)
 //! ```
+//!
+//! plus, on every line, the one-step response to the step's input change (S·Δu). The
+//! yaw model: a held rudder δ accelerates the yaw by [`crate::arma::HELD_OVER_RAMP`] ×
+//! the one-step ramp response S_r per step, against the yaw-acceleration bias b_r (a
+//! slow random walk: the neutral rudder and any steady yaw moment). With a rate-of-turn
+//! sensor b_r is never coupled and the filter is the eight-state one bit for bit.
 //!
 //! The state says per quantity what was measured this step
 //! ([`Observation::measured`]); each measured quantity updates its own state (scalar
