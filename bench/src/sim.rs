@@ -293,6 +293,24 @@ mod tests {
         assert!(e.recovered_after.is_some_and(|t| t <= 5.0), "{e:?}");
     }
 
+    /// Catches the GNSS + gyro hold breaking (the observer's yaw model lost or wrong,
+    /// or the weights for a ship without a rate-of-turn sensor lost on the way from the
+    /// scenario's `absent` to the cost): on `dp-disturbed-gnss-gyro` (sensor seed 1)
+    /// `arma` holds at RMS < 0.04 L (measured 0.0336 L; without the yaw model 0.597 L).
+    #[test]
+    fn gnss_and_gyro_only_hold_with_the_yaw_model() {
+        let v = VesselConfig::mariner();
+        let sc = scenario_file("dp-disturbed-gnss-gyro.toml");
+        let tuning = Tuning {
+            horizon: 1,
+            weights: CostWeights::for_scenario(&sc),
+            search: Search::Exact,
+        };
+        let mut k = build(Kind::Arma, &sc, &v, tuning).unwrap();
+        let q = run(&sc, &v, k.as_mut()).unwrap().quality;
+        assert!(q.hold_rms_pos_err_l < 0.04, "{q:?}");
+    }
+
     #[test]
     fn runs_are_deterministic() {
         let a = run_kind(Kind::Arma, "dp-disturbed");
