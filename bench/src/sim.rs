@@ -171,9 +171,10 @@ mod tests {
 
     /// Catches the load heading (the steady-load axis of the guidance) breaking: with a
     /// constant side force fy = 3e-4 under weathervane (`side-force`), `arma` ends within
-    /// 0.01 L of the station (measured 0.0036 L), and with the load heading switched off
+    /// 0.01 L of the station (measured 0.0001 L; 0.0036 L before the weathervane Cψ 15),
+    /// and with the load heading switched off
     /// (`kb = 0`, the heading into the current alone) the standing offset of
-    /// X_ahead·tan β returns (measured 0.056 L). A wrong sign winds the heading to its
+    /// X_ahead·tan β returns (measured 0.047 L; 0.056 L at Cψ 5). A wrong sign winds the heading to its
     /// 30° bound and fails the first bound.
     #[test]
     fn a_steady_side_force_is_held_without_offset_by_turning_into_the_total_load() {
