@@ -171,9 +171,10 @@ mod tests {
 
     /// Catches the load heading (the steady-load axis of the guidance) breaking: with a
     /// constant side force fy = 3e-4 under weathervane (`side-force`), `arma` ends within
-    /// 0.01 L of the station (measured 0.0036 L), and with the load heading switched off
+    /// 0.01 L of the station (measured 0.0001 L; 0.0036 L before the weathervane Cψ 15),
+    /// and with the load heading switched off
     /// (`kb = 0`, the heading into the current alone) the standing offset of
-    /// X_ahead·tan β returns (measured 0.056 L). A wrong sign winds the heading to its
+    /// X_ahead·tan β returns (measured 0.047 L; 0.056 L at Cψ 5). A wrong sign winds the heading to its
     /// 30° bound and fails the first bound.
     #[test]
     fn a_steady_side_force_is_held_without_offset_by_turning_into_the_total_load() {
@@ -234,11 +235,14 @@ mod tests {
         assert_ne!(run_on(Kind::Arma, &other).steps, a.steps);
     }
 
-    /// Catches the noise cure breaking (C4 lost on the way from the scenario's
-    /// `[sensors]` to the cost, or a change that lets the rudder follow the noise again):
-    /// on `dp-disturbed-noisy`, with the weights `bench sim` and `controller run` derive
-    /// from the scenario, `arma` holds at RMS < 0.03 L with at most twice the rudder
-    /// reversals of the same case with exact instruments (C4 = 0 gave 552 against 43).
+    /// Catches the noise cure breaking (C4, C5 or the noisy heading weight lost on the
+    /// way from the scenario's `[sensors]` to the cost, or a change that lets the rudder
+    /// or the thrust follow the noise again): on `dp-disturbed-noisy` (sensor seed 1),
+    /// with the weights `bench sim` and `controller run` derive from the scenario,
+    /// `arma` holds at RMS < 0.03 L with at most twice the rudder reversals and 1.5× the
+    /// thrust total variation of the same case with exact instruments (C4 = 0 gave 552
+    /// reversals against 43; C5 = 0 a thrust TV of 1.9× the exact run's; measured now
+    /// 0.0227 L, 58 reversals, TV 1.32×).
     #[test]
     fn noisy_instruments_hold_without_the_rudder_following_the_noise() {
         let v = VesselConfig::mariner();
@@ -260,6 +264,73 @@ mod tests {
             noisy.rudder_reversals <= 2 * exact.rudder_reversals,
             "noisy {noisy:?} exact {exact:?}"
         );
+        assert!(
+            noisy.thrust_total_variation <= 1.5 * exact.thrust_total_variation,
+            "noisy {noisy:?} exact {exact:?}"
+        );
+    }
+
+    /// Catches dead reckoning through a GNSS outage that lets the ship drift, or a
+    /// recovery figure that reads the wrong window: on `gnss-outage` (a 30 s outage from
+    /// 60 L/U0, sensor seed 1) the event's pre-event band is a settled hold's (below
+    /// 0.1 L, measured 0.040 L), the excursion stays below 0.1 L (measured 0.048 L) and
+    /// the ship is back within the pre-event band within 5 L/U0 of the outage's end
+    /// (measured 0.01 L/U0: the first step after it).
+    #[test]
+    fn a_gnss_outage_in_the_hold_is_weathered_and_recovered_from() {
+        let v = VesselConfig::mariner();
+        let sc = scenario_file("gnss-outage.toml");
+        let tuning = Tuning {
+            horizon: 1,
+            weights: CostWeights::for_scenario(&sc),
+            search: Search::Exact,
+        };
+        let mut k = build(Kind::Arma, &sc, &v, tuning).unwrap();
+        let r = run(&sc, &v, k.as_mut()).unwrap();
+        let e = event_of(&sc, v.units(), &r).expect("the outage is the event");
+        assert!((e.start - 60.0).abs() < 0.01, "{e:?}");
+        assert!(e.pre_event_max_l < 0.1, "{e:?}");
+        assert!(e.excursion_l < 0.1, "{e:?}");
+        assert!(e.recovered_after.is_some_and(|t| t <= 5.0), "{e:?}");
+    }
+
+    /// Catches the GNSS + gyro hold breaking (the observer's yaw model lost or wrong,
+    /// or the weights for a ship without a rate-of-turn sensor lost on the way from the
+    /// scenario's `absent` to the cost): on `dp-disturbed-gnss-gyro` (sensor seed 1)
+    /// `arma` holds at RMS < 0.04 L (measured 0.0336 L; without the yaw model 0.597 L).
+    #[test]
+    fn gnss_and_gyro_only_hold_with_the_yaw_model() {
+        let v = VesselConfig::mariner();
+        let sc = scenario_file("dp-disturbed-gnss-gyro.toml");
+        let tuning = Tuning {
+            horizon: 1,
+            weights: CostWeights::for_scenario(&sc),
+            search: Search::Exact,
+        };
+        let mut k = build(Kind::Arma, &sc, &v, tuning).unwrap();
+        let q = run(&sc, &v, k.as_mut()).unwrap().quality;
+        assert!(q.hold_rms_pos_err_l < 0.04, "{q:?}");
+    }
+
+    /// Catches the weathervane heading weight lost (or the heading loop too soft to
+    /// follow a turning current): on `current-turn` (1.0 U0 from ahead turning 20° at
+    /// t = 60) `arma` stays within 0.8 L of the station (measured 0.72 L; 1.13 L with
+    /// Cψ 5) and is back below 0.1 L, for 1 L/U0, within 10 L/U0 (measured 9.6; 16.4
+    /// with Cψ 5).
+    #[test]
+    fn a_turning_current_is_followed_under_weathervane() {
+        let v = VesselConfig::mariner();
+        let sc = scenario_file("current-turn.toml");
+        let tuning = Tuning {
+            horizon: 1,
+            weights: CostWeights::for_scenario(&sc),
+            search: Search::Exact,
+        };
+        let mut k = build(Kind::Arma, &sc, &v, tuning).unwrap();
+        let r = run(&sc, &v, k.as_mut()).unwrap();
+        let e = event_of(&sc, v.units(), &r).expect("the turn is the event");
+        assert!(e.excursion_l < 0.8, "{e:?}");
+        assert!(e.resettled_after.is_some_and(|t| t <= 10.0), "{e:?}");
     }
 
     #[test]
