@@ -312,27 +312,6 @@ mod tests {
         assert!(q.hold_rms_pos_err_l < 0.04, "{q:?}");
     }
 
-    /// Catches the weathervane heading weight lost (or the heading loop too soft to
-    /// follow a turning current): on `current-turn` (1.0 U0 from ahead turning 20° at
-    /// t = 60) `arma` stays within 0.8 L of the station (measured 0.72 L; 1.13 L with
-    /// Cψ 5) and is back below 0.1 L, for 1 L/U0, within 10 L/U0 (measured 9.6; 16.4
-    /// with Cψ 5).
-    #[test]
-    fn a_turning_current_is_followed_under_weathervane() {
-        let v = VesselConfig::mariner();
-        let sc = scenario_file("current-turn.toml");
-        let tuning = Tuning {
-            horizon: 1,
-            weights: CostWeights::for_scenario(&sc),
-            search: Search::Exact,
-        };
-        let mut k = build(Kind::Arma, &sc, &v, tuning).unwrap();
-        let r = run(&sc, &v, k.as_mut()).unwrap();
-        let e = event_of(&sc, v.units(), &r).expect("the turn is the event");
-        assert!(e.excursion_l < 0.8, "{e:?}");
-        assert!(e.resettled_after.is_some_and(|t| t <= 10.0), "{e:?}");
-    }
-
     #[test]
     fn runs_are_deterministic() {
         let a = run_kind(Kind::Arma, "dp-disturbed");

@@ -418,12 +418,6 @@ mod tests {
                 crate::cost::UNMEASURED_YAW_RATE_CPSI
             )
         );
-        let mut vane = sc.clone();
-        vane.target.psi = Some(shared::scenario::TargetHeading::Weathervane);
-        assert_eq!(
-            CostWeights::for_scenario(&vane).cpsi,
-            crate::cost::WEATHERVANE_CPSI
-        );
         let mut exact = sc;
         exact.sensors = Some(shared::scenario::Sensors::default());
         assert_eq!(CostWeights::for_scenario(&exact), CostWeights::default());

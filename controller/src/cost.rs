@@ -167,35 +167,16 @@ pub const UNMEASURED_YAW_RATE_C2: f64 = 0.15;
 /// 0.145 at 12).
 pub const UNMEASURED_YAW_RATE_CPSI: f64 = 8.0;
 
-/// The heading weight Cψ under weathervane with exact instruments (5 with a fixed
-/// heading). Under weathervane the reference heading turns with the current estimate;
-/// after a turn of the current the ship is pushed sideways until it has turned, and a
-/// stiffer heading loop turns it sooner. Chosen on held-out turns
-/// (`scenarios/tuning/turn-*.toml`: 0.9 U0 turning −25°, 1.05 U0 +15°, 1.1 U0 −20°):
-/// Cψ 5 / 10 / 15 / 20 / 30 gave excursions 1.33 / 0.97 / 0.85 / 0.78 / 1.12, 0.84 /
-/// 0.63 / 0.54 / 0.50 / 2.87 and 1.72 / 1.78 / 1.84 / 1.93 / 5.90 L (30 unstable); 15
-/// is the middle of the range that helps, away from the edge.
-pub const WEATHERVANE_CPSI: f64 = 15.0;
-
 impl CostWeights {
     /// The default weights for a scenario's instruments: where its `[sensors]` add noise,
     /// C4 = [`NOISY_INSTRUMENTS_C4`], C5 = [`NOISY_INSTRUMENTS_C5`] and, with a
     /// rate-of-turn sensor, Cψ = [`NOISY_INSTRUMENTS_CPSI`]; without one, C2 =
-    /// [`UNMEASURED_YAW_RATE_C2`] and Cψ = [`UNMEASURED_YAW_RATE_CPSI`]. The defaults
-    /// (C4 = C5 = 0) with exact instruments, and Cψ = [`WEATHERVANE_CPSI`] under
-    /// weathervane.
+    /// [`UNMEASURED_YAW_RATE_C2`] and Cψ = [`UNMEASURED_YAW_RATE_CPSI`]. The defaults (C4 = C5 = 0) with exact instruments.
     /// `bench sim`, `bench sweep` and `controller run` all start from this.
     pub fn for_scenario(sc: &shared::Scenario) -> Self {
         let d = Self::default();
         let Some(s) = sc.sensors.as_ref().filter(|s| !s.is_exact()) else {
-            return if sc.target.is_weathervane() {
-                Self {
-                    cpsi: WEATHERVANE_CPSI,
-                    ..d
-                }
-            } else {
-                d
-            };
+            return d;
         };
         let noisy = Self {
             c4: NOISY_INSTRUMENTS_C4,

@@ -377,16 +377,17 @@ pub fn keeper(
             sc,
             controller::arma::ArmaConfig::default().estimator,
         ))),
-        // The weights for the scenario's instruments and heading mode (the move costs
-        // and heading weight for noise, the heading weight under weathervane), as
-        // `bench sim` applies them.
+        // With noisy instruments the rudder- and thrust-move costs and the heading
+        // weight for noise, as `bench sim` applies them.
         _ => {
             let mut tuning = setup.tuning;
             let for_instruments = controller::cost::CostWeights::for_scenario(sc);
             tuning.weights.c4 = setup.c4.unwrap_or(for_instruments.c4);
-            tuning.weights.c5 = for_instruments.c5;
-            tuning.weights.cpsi = for_instruments.cpsi;
-            tuning.weights.c2 = for_instruments.c2;
+            if sc.sensors.as_ref().is_some_and(|s| !s.is_exact()) {
+                tuning.weights.c5 = for_instruments.c5;
+                tuning.weights.cpsi = for_instruments.cpsi;
+                tuning.weights.c2 = for_instruments.c2;
+            }
             let integration = match setup.exact_step {
                 ExactStep::Rk4 => Some(crate::exact::RK4_AT_PLANT_STEP),
                 ExactStep::Plant => None,
