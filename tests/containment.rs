@@ -398,6 +398,15 @@ fn a_read_only_run_folder_can_be_reported() {
     for f in ["core.hgrm", "latency.hlog", "path.svg"] {
         assert!(elsewhere.join(f).exists(), "{f} not in --out");
     }
+    // An --out that is a file is bad input naming it, before anything is read.
+    let file = elsewhere.join("report.json");
+    let o = common::run(&["report", d, "--out", file.to_str().unwrap_or(".")]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("exists and is not a folder"),
+        "{}",
+        text(&o)
+    );
     let after: Vec<_> = std::fs::read_dir(&dir)
         .unwrap()
         .flatten()

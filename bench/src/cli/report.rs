@@ -113,6 +113,12 @@ pub fn run(a: ReportArgs) -> Result<(), CliError> {
     settings.alarms.validate().map_err(CliError::BadInput)?;
     let run_dir = run_dir_of(&a.dir);
     let (out, unwritable) = match &a.out {
+        Some(o) if o.exists() && !o.is_dir() => {
+            return Err(CliError::BadInput(format!(
+                "--out {}: exists and is not a folder",
+                o.display()
+            )))
+        }
         Some(o) => (Some(o.clone()), None),
         None => match writable(&run_dir) {
             Ok(()) => (Some(run_dir.clone()), None),
