@@ -309,6 +309,10 @@ pub struct CoreReport {
     pub predict: Stats,
     /// The optimiser.
     pub optimise: Stats,
+    /// The DP observer's step: from the observed keeper's entry to the ARMA keeper's
+    /// (the filter, the dead-reckoning checks and the merged observation), timed by two
+    /// probe keepers around it in this command only (two clock reads per step).
+    pub observe: Stats,
     /// The whole per-tick body (`on_state`: validation, observer, keeper), from receipt to
     /// the end of the core, as `TimingSample::core_ns` in a HIL run.
     pub core: Stats,
@@ -342,8 +346,9 @@ pub struct CoreReport {
     pub loadavg_1m: Option<f64>,
 }
 
-/// Clock reads the ARMA keeper makes per optimising step (train | predict | optimise).
-pub const KEEPER_CLOCK_READS: f64 = 4.0;
+/// Clock reads per optimising step: the ARMA keeper's four (train | predict |
+/// optimise) and the observer probes' two.
+pub const KEEPER_CLOCK_READS: f64 = 6.0;
 
 /// `/proc/loadavg`'s 1-minute load, if readable.
 pub fn loadavg() -> Option<f64> {
@@ -355,9 +360,29 @@ pub fn loadavg() -> Option<f64> {
         .ok()
 }
 
+/// A keeper wrapper that stores the monotonic time each step enters it (`bench core`'s
+/// probe for the observer stage: one outside the observed keeper, one inside it).
+struct Entered<'a, K> {
+    inner: K,
+    at: &'a Cell<u64>,
+}
+
+impl<K: controller::station::StationKeeper> controller::station::StationKeeper for Entered<'_, K> {
+    fn name(&self) -> &'static str {
+        self.inner.name()
+    }
+    fn step(&mut self, obs: &controller::station::Observation) -> controller::station::Decision {
+        self.at.set(monotonic_ns());
+        self.inner.step(obs)
+    }
+    fn reset(&mut self) {
+        self.inner.reset();
+    }
+}
+
 /// What one episode's per-tick loop accumulates.
 struct Tally {
-    h: [Histogram<u64>; 4],
+    h: [Histogram<u64>; 5],
     counted: u64,
     allocs: u64,
     evaluations: u64,
@@ -376,7 +401,13 @@ pub fn run(
     let per_episode = sc.steps().max(1);
     let limits = Limits::for_vessel(units, sc.scenario.dt);
     let mut t = Tally {
-        h: [histogram(), histogram(), histogram(), histogram()],
+        h: [
+            histogram(),
+            histogram(),
+            histogram(),
+            histogram(),
+            histogram(),
+        ],
         counted: 0,
         allocs: 0,
         evaluations: 0,
@@ -389,7 +420,15 @@ pub fn run(
         let mut sim = scenario_simulator(sc, vessel)?;
         let arma = controller::cli::build_arma(cfg.clone(), sc, vessel)?;
         path = arma.predictor().path();
-        let mut keeper = controller::cli::observed(arma, &cfg.observer, cfg.limits, sc, vessel);
+        let (outer_at, inner_at) = (Cell::new(0u64), Cell::new(0u64));
+        let inner = Entered {
+            inner: arma,
+            at: &inner_at,
+        };
+        let mut keeper = Entered {
+            inner: controller::cli::observed(inner, &cfg.observer, cfg.limits, sc, vessel),
+            at: &outer_at,
+        };
         let mut tick = ControllerTick::new(&mut keeper, units, None).with_limits(limits);
         let mut auto_steps = 0u64;
         for seq in 0..per_episode {
@@ -415,6 +454,7 @@ pub fn run(
                         timing.predict_ns,
                         timing.optimise_ns,
                         timing.core_ns,
+                        inner_at.get().saturating_sub(outer_at.get()),
                     ];
                     for (hist, v) in t.h.iter_mut().zip(v) {
                         hist.saturating_record(v.max(1));
@@ -441,6 +481,7 @@ pub fn run(
         train: stats(&t.h[0]),
         predict: stats(&t.h[1]),
         optimise: stats(&t.h[2]),
+        observe: stats(&t.h[4]),
         core,
         allocations_per_step: counting.then(|| t.allocs as f64 / counted.max(1) as f64),
         kernel_path: path.name(),
@@ -483,7 +524,8 @@ mod tests {
     }
 
     /// Catches a core benchmark that counts warm-up steps, skips the optimiser or loses
-    /// the stage times: a short run on the built-in scenario counts exactly the requested
+    /// the stage times (the observer's included: probes swapped or not entered read 0,
+    /// recorded as 1): a short run on the built-in scenario counts exactly the requested
     /// steps, restarts the scenario to get them, and every stage has a time.
     #[test]
     fn short_run_counts_steady_state_steps() {
@@ -495,6 +537,8 @@ mod tests {
         assert_eq!(r.episodes, 2);
         assert!(r.train.p50 > 0 && r.predict.p50 > 0 && r.optimise.p50 > 0);
         assert!(r.core.p50 >= r.train.p50);
+        // The observer's stage is timed (its probes entered in order) and inside the core.
+        assert!(r.observe.p50 > 1 && r.observe.p50 < r.core.p50, "{r:?}");
         assert!(
             r.mean_evaluations >= 1.0 && r.mean_evaluations <= 2.0,
             "{r:?}"

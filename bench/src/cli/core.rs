@@ -55,6 +55,7 @@ fn print(r: &CoreReport) {
     );
     println!("| stage (ns) | p50 | p90 | p99 | p99.9 | max | mean |");
     println!("|---|---|---|---|---|---|---|");
+    row("observe", &r.observe);
     row("train", &r.train);
     row("predict", &r.predict);
     row("optimise", &r.optimise);
