@@ -441,9 +441,9 @@ impl Drop for SmallDisk {
     }
 }
 
-/// `bench run --out` on a disk that fills during the run (a 200 KiB file system; the
-/// log needs ~1.2 MB), with `--restart-on-crash`: the loop runs every planned tick with
-/// no miss and no controller or plant fault; the logger's failed write is a `log_lost`
+/// `bench run --out` on a disk that fills during the run (a 200 KiB file system; it
+/// holds the log of ~600 of the 3000 ticks), with `--restart-on-crash`: the loop runs
+/// every planned tick with no miss and no controller or plant fault; the logger's failed write is a `log_lost`
 /// fault naming the ticks not in the record (a restarted logger that cannot write its
 /// header either is left out, counted); the report is still printed (its files could not
 /// be written, said as a warning); the exit code is 3, "the record is incomplete".

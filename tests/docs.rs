@@ -44,6 +44,14 @@ fn pages() -> Vec<(PathBuf, String)> {
         .collect()
 }
 
+/// `page`'s path from the workspace root, as the failures name it.
+fn relative(root: &Path, page: &Path) -> String {
+    page.strip_prefix(root)
+        .unwrap_or(page)
+        .display()
+        .to_string()
+}
+
 /// The text outside fenced code blocks.
 fn prose(text: &str) -> String {
     let mut out = String::new();
@@ -308,11 +316,7 @@ fn every_quoted_command_names_existing_subcommands_and_flags() {
     let root = root();
     let mut quoted = Vec::new();
     for (page, text) in pages() {
-        let rel = page
-            .strip_prefix(&root)
-            .unwrap_or(&page)
-            .display()
-            .to_string();
+        let rel = relative(&root, &page);
         quoted.extend(quoted_commands(&rel, &text));
     }
     assert!(
@@ -476,11 +480,7 @@ fn every_quoted_command_parses_as_written() {
     let mut n = 0;
     let mut bad = Vec::new();
     for (page, text) in pages() {
-        let rel = page
-            .strip_prefix(&root)
-            .unwrap_or(&page)
-            .display()
-            .to_string();
+        let rel = relative(&root, &page);
         for q in quoted_commands(&rel, &text) {
             let words = without_placeholders(&command_words(&q.words));
             n += 1;
@@ -1080,11 +1080,7 @@ fn every_quoted_command_runs_in_short_form() {
     let mut results: Vec<(String, String, Outcome)> = Vec::new();
     let mut used = vec![false; NOT_RUN.len()];
     for (page, text) in pages() {
-        let rel = page
-            .strip_prefix(&root)
-            .unwrap_or(&page)
-            .display()
-            .to_string();
+        let rel = relative(&root, &page);
         let blocks = sh_blocks(&rel, &text);
         if blocks.is_empty() {
             continue;

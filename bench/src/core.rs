@@ -20,10 +20,8 @@
 //! CPU's measured **peak** FMA rate ([`peak_rate`]: ten independent 4-lane fused
 //! multiply-add chains, AVX2; the scalar rate where the CPU has no AVX2/FMA).
 
-use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::hint::black_box;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use controller::arma::ArmaConfig;
@@ -39,51 +37,7 @@ use shared::{Scenario, VesselConfig};
 
 use crate::sim::{scenario_simulator, state_sample, RunError};
 
-thread_local! {
-    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
-}
-static INSTALLED: AtomicBool = AtomicBool::new(false);
-
-/// A global allocator that counts allocations (and reallocations) per thread, then
-/// defers to the system allocator. Cost: one thread-local increment per allocation.
-pub struct CountingAlloc;
-
-#[inline]
-fn count() {
-    let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
-    if !INSTALLED.load(Ordering::Relaxed) {
-        INSTALLED.store(true, Ordering::Relaxed);
-    }
-}
-
-// SAFETY: every method defers to `System` with the same arguments.
-unsafe impl GlobalAlloc for CountingAlloc {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        count();
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        count();
-        unsafe { System.alloc_zeroed(layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        count();
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-/// Allocations made so far on this thread, or `None` if [`CountingAlloc`] is not the
-/// global allocator of this binary.
-pub fn thread_allocations() -> Option<u64> {
-    // Make sure at least one allocation went through the allocator before asking.
-    drop(black_box(Box::new(0u8)));
-    INSTALLED
-        .load(Ordering::Relaxed)
-        .then(|| ALLOCATIONS.with(Cell::get))
-}
+pub use shared::alloc_count::{thread_allocations, CountingAlloc};
 
 /// Percentiles of one stage (ns).
 #[derive(Debug, Clone, Copy, Serialize)]

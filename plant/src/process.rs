@@ -103,7 +103,7 @@ pub fn run(
         source = source.record_truth(ticks.min(MAX_TRUTH_TICKS));
     }
     let s = run_source(&mut source, settings, shared::rt::stop::requested)?;
-    Ok((s, source.truth().to_vec()))
+    Ok((s, source.take_truth()))
 }
 
 /// The most ticks whose truth a plant keeps for `--truth-out` (~90 MB; a longer run's

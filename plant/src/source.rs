@@ -108,6 +108,11 @@ impl SimSource {
         self.truth.as_deref().unwrap_or(&[])
     }
 
+    /// Takes the true states kept (leaving none), without copying them.
+    pub fn take_truth(&mut self) -> Vec<crate::nmea_vessel::TruthRow> {
+        self.truth.take().unwrap_or_default()
+    }
+
     /// Whether the states are the instruments' (the scenario has `[sensors]`).
     pub fn measured(&self) -> bool {
         self.instruments.is_some()

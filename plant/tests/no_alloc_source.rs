@@ -3,49 +3,11 @@
 //! records allocations made on this test's thread while `state` + `apply` run.
 
 use plant::source::{SimSource, StateSource};
+use shared::alloc_count::{thread_allocations, CountingAlloc};
 use shared::{Scenario, VesselConfig};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-use std::sync::atomic::{AtomicU64, Ordering};
-
-struct Counting;
-
-static ALLOCS: AtomicU64 = AtomicU64::new(0);
-
-thread_local! {
-    static ARMED: Cell<bool> = const { Cell::new(false) };
-}
-
-fn armed() -> bool {
-    ARMED.try_with(Cell::get).unwrap_or(false)
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if armed() {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
-        }
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if armed() {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
-        }
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        if armed() {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
-        }
-        unsafe { System.alloc_zeroed(layout) }
-    }
-}
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: CountingAlloc = CountingAlloc;
 
 /// Catches an allocation per tick in the plant's source — the instruments' readings,
 /// the per-quantity contract, or the truth recording (reserved up front; a `Vec` that
@@ -72,7 +34,7 @@ fn the_sim_source_with_instruments_and_truth_allocates_nothing_per_tick() {
         src.state(k, 0).expect("state");
         src.apply([0.05, 0.0]).expect("apply");
     }
-    ARMED.with(|a| a.set(true));
+    let before = thread_allocations().expect("the counting allocator is installed");
     let mut r_sum = 0.0;
     for k in 10..1500 {
         let s = src.state(k, 0).expect("state");
@@ -80,8 +42,9 @@ fn the_sim_source_with_instruments_and_truth_allocates_nothing_per_tick() {
         src.apply([0.05 * ((k as f64) * 0.01).sin(), 0.0])
             .expect("apply");
     }
-    ARMED.with(|a| a.set(false));
-    assert_eq!(ALLOCS.load(Ordering::Relaxed), 0, "allocations per tick");
+    let after = thread_allocations().expect("the counting allocator is installed");
+    // The second call's own probe is the one allocation between them.
+    assert_eq!(after - before - 1, 0, "allocations per tick");
     assert_eq!(src.truth().len(), 1500);
     assert!(
         src.truth().iter().any(|t| t.state.r != 0.0),

@@ -15,6 +15,7 @@
 //!
 //! Light dependencies only: this crate is linked by every process.
 
+pub mod alloc_count;
 pub mod cli;
 pub mod clock;
 pub mod config;

@@ -291,14 +291,11 @@ pub fn build_report_to(
     out: Option<&Path>,
     settings: &Settings,
 ) -> Result<Report, ReportError> {
-    let (log_path, run_dir) = if dir.is_file() {
-        let parent = dir
-            .parent()
-            .filter(|p| !p.as_os_str().is_empty())
-            .unwrap_or(Path::new("."));
-        (dir.to_path_buf(), parent.to_path_buf())
+    let run_dir = run_dir_of(dir);
+    let log_path = if dir.is_file() {
+        dir.to_path_buf()
     } else {
-        (dir.join(LOG_FILE), dir.to_path_buf())
+        dir.join(LOG_FILE)
     };
     // A restarted logger's later segments (run.1.dplog, …) are joined to the first.
     let (log, joined) = crate::recorder::segments::read_segments(&log_path)?;
@@ -328,15 +325,6 @@ fn rewrite_json(report: &Report) -> Result<(), ReportError> {
     let p = report.dir.join("report.json");
     let json = serde_json::to_string_pretty(report).map_err(|e| write_err(&p, e))?;
     std::fs::write(&p, json + "\n").map_err(|e| write_err(&p, e))
-}
-
-/// Analyses `log` and writes its report files into `dir`.
-pub fn report_from_log(
-    log: &RunLog,
-    dir: &Path,
-    settings: &Settings,
-) -> Result<Report, ReportError> {
-    report_in(log, dir, Some(dir), settings)
 }
 
 /// Analyses `log` with the files of its run folder `dir` (the supervisor's record, the
