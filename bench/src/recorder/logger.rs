@@ -579,11 +579,13 @@ mod tests {
         // Seq 2 of the state topic is skipped; seq 4 is final.
         for k in 0..5u64 {
             if k == 4 {
-                // Before the final state: the live counts show the gap.
+                // Before the final state: the live counts show the gap. A poll can be
+                // preempted between topics (the tick topic drained later than the state
+                // topic, CI saw [1, 1, 1, 4]), so wait for every topic's count, not one.
                 let t = Instant::now();
                 let status = loop {
                     let s = shared::logstatus::read(&node, &inst).unwrap();
-                    if s.is_some_and(|s| s.received[3] == 4) || t.elapsed().as_secs() > 10 {
+                    if s.is_some_and(|s| s.received == [3, 4, 4, 4]) || t.elapsed().as_secs() > 10 {
                         break s;
                     }
                     std::thread::sleep(Duration::from_millis(5));
