@@ -10,8 +10,8 @@
 //! steady-state steps. Warm-up steps (window not yet full, first trainings) are not counted.
 //!
 //! Per counted step it records the keeper's own stage times (train, predict, optimise:
-//! read at the stage boundaries), the body's wall time from the state's receipt to the end
-//! of the core (`TimingSample::core_ns`, what a HIL run reports as *core*), and the heap
+//! read at the stage boundaries), the body's wall time from the core's start to its end
+//! (`TimingSample::core_ns`, what a HIL run reports as *core*), and the heap
 //! allocations made inside `on_state` (a counting global allocator, [`CountingAlloc`],
 //! which the `bench` binary installs: one thread-local increment per allocation).
 //!
@@ -171,6 +171,9 @@ pub struct Rates {
     pub scalar_gflops: f64,
     /// One `Instant::now()` (ns).
     pub clock_ns: f64,
+    /// One read of the thread's CPU clock (`CLOCK_THREAD_CPUTIME_ID`, a syscall; ns): what
+    /// each of the two reads around `on_state`'s timed window costs the step.
+    pub cpu_clock_ns: f64,
 }
 
 fn best_of<F: FnMut() -> f64>(mut f: F) -> f64 {
@@ -245,10 +248,19 @@ pub fn peak_rate() -> Rates {
         }
         t.elapsed().as_secs_f64()
     });
+    const CPU_REPS: usize = 20_000;
+    let cpu_clock_s = best_of(|| {
+        let t = Instant::now();
+        for _ in 0..CPU_REPS {
+            black_box(shared::clock::thread_cpu_ns());
+        }
+        t.elapsed().as_secs_f64()
+    });
     Rates {
         peak_fma_gflops: peak_fma(),
         scalar_gflops: (2 * N * REPS) as f64 / ind_s / 1e9,
         clock_ns: clock_s / REPS as f64 * 1e9,
+        cpu_clock_ns: cpu_clock_s / CPU_REPS as f64 * 1e9,
     }
 }
 
@@ -267,8 +279,8 @@ pub struct CoreReport {
     /// (the filter, the dead-reckoning checks and the merged observation), timed by two
     /// probe keepers around it in this command only (two clock reads per step).
     pub observe: Stats,
-    /// The whole per-tick body (`on_state`: validation, observer, keeper), from receipt to
-    /// the end of the core, as `TimingSample::core_ns` in a HIL run.
+    /// The whole per-tick body (`on_state`: validation, observer, keeper), from the core's
+    /// start to its end, as `TimingSample::core_ns` in a HIL run.
     pub core: Stats,
     /// Heap allocations per counted `on_state` call (`null` without the counting
     /// allocator).

@@ -3,10 +3,13 @@
 //! it answers, and the allocation test calls the same function.
 //!
 //! The body converts the state to an observation, runs the station keeper (train →
-//! predict → optimise) and times it: wall time from the state's receipt to the end of
-//! the core (`core_ns`) and the thread's CPU time over the core (`core_cpu_ns`,
-//! `CLOCK_THREAD_CPUTIME_ID`). It allocates nothing and does no I/O; its only syscalls
-//! are the clock reads.
+//! predict → optimise) and times it: the core's wall time (`core_ns`, two
+//! `CLOCK_MONOTONIC` reads, vDSO, no syscall) and the thread's CPU time over the core
+//! (`core_cpu_ns`, `CLOCK_THREAD_CPUTIME_ID`). The CPU clock is a real syscall (0.5–1.6 µs
+//! each on the development VM, `bench core` prints it), so it is read just **outside**
+//! the timed window, before its start and after its end: the measurement is not counted
+//! as the core (it is in the state→command latency, which covers the whole step). It
+//! allocates nothing and does no I/O; its only syscalls are the two CPU clock reads.
 //!
 //! Every state is first checked by the [`Validator`] (NaN/inf, physical ranges, jumps,
 //! `seq` order, the source's VALID/DEGRADED/STALE flags; see [`crate::validate`]). A
@@ -120,7 +123,9 @@ impl<'k> ControllerTick<'k> {
         wait_start_ns: u64,
     ) -> (CommandSample, TimingSample) {
         self.answered += 1;
+        // The CPU clock (a syscall) before the window, the window on the vDSO clock.
         let cpu0 = thread_cpu_ns();
+        let start = monotonic_ns();
         let d = match self.validator.check(s) {
             Ok(()) => {
                 // A new source (the validator accepted a restarted sequence): what the
@@ -151,7 +156,7 @@ impl<'k> ControllerTick<'k> {
             train_ns: d.train_ns,
             predict_ns: d.predict_ns,
             optimise_ns: d.optimise_ns,
-            core_ns: end.saturating_sub(recv_ns),
+            core_ns: end.saturating_sub(start),
             core_cpu_ns,
             wait_start_ns,
             optimiser_iterations: d.evaluations,
@@ -223,6 +228,24 @@ mod tests {
         assert_eq!(c.mode, Mode::Auto as u32);
         assert_eq!((tm.seq, tm.train_ns, tm.wait_start_ns), (42, 7, recv - 5));
         assert!(tm.core_ns < 1_000_000_000);
+    }
+
+    /// Catches a core window that starts at the state's receipt instead of the core's own
+    /// start (the receipt mark's reads and the CPU clock read would count as the core):
+    /// a state received a second ago still has a core of microseconds.
+    #[test]
+    fn the_core_is_timed_from_its_own_start_not_from_the_receipt() {
+        let mut k = Echo;
+        let mut t = ControllerTick::new(&mut k, Units::new(160.93, 7.7175), None);
+        let s = StateSample {
+            seq: 1,
+            flags: state_flags::VALID,
+            ..StateSample::default()
+        };
+        let recv = monotonic_ns().saturating_sub(1_000_000_000);
+        let (c, tm) = t.on_state(&s, recv, recv);
+        assert_eq!(c.t_state_recv_ns, recv, "the receipt is still the state's");
+        assert!(tm.core_ns < 500_000_000, "core {} ns", tm.core_ns);
     }
 
     /// The injection spins on exactly every N-th answered state and burns at least X of

@@ -388,7 +388,10 @@ pub struct TimingSample {
     pub predict_ns: u64,
     /// Wall time spent optimising (ns), predictions inside it included.
     pub optimise_ns: u64,
-    /// Wall time of the whole core: train → predict → optimise (ns).
+    /// Wall time of the whole core (ns): validation, observer, train → predict →
+    /// optimise, from the core's own start to its end. The receipt's preemption-evidence
+    /// reads and the CPU clock read before the core are outside it (they are in the
+    /// state→command latency, `t_cmd_pub_ns − t_state_recv_ns`).
     pub core_ns: u64,
     /// Thread CPU time of the whole core (ns); far below `core_ns` means preemption.
     pub core_cpu_ns: u64,

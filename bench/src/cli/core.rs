@@ -78,12 +78,12 @@ fn print(r: &CoreReport) {
     );
     match r.rates.peak_fma_gflops {
         Some(g) => println!(
-            "peak rate: {g:.2} Gflop/s (10 independent AVX2 FMA chains); scalar {:.2} Gflop/s; clock read {:.1} ns",
-            r.rates.scalar_gflops, r.rates.clock_ns
+            "peak rate: {g:.2} Gflop/s (10 independent AVX2 FMA chains); scalar {:.2} Gflop/s; clock read {:.1} ns, CPU clock read {:.0} ns (twice a step, outside the core)",
+            r.rates.scalar_gflops, r.rates.clock_ns, r.rates.cpu_clock_ns
         ),
         None => println!(
-            "peak rate: no AVX2/FMA; scalar {:.2} Gflop/s; clock read {:.1} ns",
-            r.rates.scalar_gflops, r.rates.clock_ns
+            "peak rate: no AVX2/FMA; scalar {:.2} Gflop/s; clock read {:.1} ns, CPU clock read {:.0} ns (twice a step, outside the core)",
+            r.rates.scalar_gflops, r.rates.clock_ns, r.rates.cpu_clock_ns
         ),
     }
     println!(
