@@ -120,6 +120,16 @@ impl Scaling {
         }
     }
 
+    /// The normalised output `(y − y_latest) / spread`, per component.
+    #[inline]
+    pub(crate) fn y_hat(&self, y: [f64; N_OUTPUTS]) -> [f64; N_OUTPUTS] {
+        let mut out = [0.0; N_OUTPUTS];
+        for l in 0..N_OUTPUTS {
+            out[l] = (y[l] - self.ref_y[l]) * self.inv_sy[l];
+        }
+        out
+    }
+
     #[inline]
     pub(crate) fn u_hat(&self, u: [f64; N_INPUTS]) -> [f64; N_INPUTS] {
         [
@@ -149,11 +159,8 @@ pub(crate) fn fill_row(
     }
     let ys = lay.y_start();
     for q in 1..=lay.m_y {
-        let y = y_lag(q);
         let base = ys + N_OUTPUTS * (q - 1);
-        for l in 0..N_OUTPUTS {
-            out[base + l] = (y[l] - sc.ref_y[l]) * sc.inv_sy[l];
-        }
+        out[base..base + N_OUTPUTS].copy_from_slice(&sc.y_hat(y_lag(q)));
     }
     let es = lay.enh_start();
     enh.eval(sc.u_hat(u_lag(0)), &mut out[es..es + lay.n_f], activate);

@@ -44,6 +44,9 @@ pub use rng::SplitMix64;
 use crate::decomposition::Decomposition;
 use features::{fill_row, Enhancements, Layout, Scaling};
 use kernels::{dot_scalar as dot, padded, STRIDE};
+
+/// The longest training window: `MAX_K` rows and `MAX_MEM` lags before the first.
+const WINDOW_MAX: usize = MAX_K + MAX_MEM;
 use solve::{Dual, Rows, Solver, Targets, Weights};
 use thiserror::Error;
 use window::{wrap_pi, Window, PSI};
@@ -427,24 +430,35 @@ impl Predictor {
         let sc = Scaling::from_window(&self.window, &self.cfg);
         let w = &self.window;
 
-        // Design matrix.
-        for i in 0..k {
-            let t = mem + i;
-            fill_row(
-                &self.layout,
-                &self.enh,
-                &sc,
-                |r| w.u(t - r),
-                |q| w.y(t - q),
-                &mut self.phi[i][..p],
-                false,
-            );
+        // Design matrix (the layout of `fill_row`, which the predictions use): each
+        // sample of the window is normalised once, then copied into the up to
+        // `1 + mem` rows that hold it as a lag.
+        let (us, ys) = (w.us(), w.ys());
+        let n_s = us.len().min(WINDOW_MAX);
+        let mut uh = [[0.0; N_INPUTS]; WINDOW_MAX];
+        let mut yh = [[0.0; N_OUTPUTS]; WINDOW_MAX];
+        for t in 0..n_s {
+            uh[t] = sc.u_hat(us[t]);
+            yh[t] = sc.y_hat(ys[t]);
         }
-        // The enhancement nodes' tanh in one vectorised pass over all rows.
-        let (es, nf) = (self.layout.enh_start(), self.layout.n_f);
+        let (ys0, es, nf) = (
+            self.layout.y_start(),
+            self.layout.enh_start(),
+            self.layout.n_f,
+        );
+        let (m_u, m_y) = (self.layout.m_u, self.layout.m_y);
         let args = &mut self.enh_args[..k * nf];
-        for (i, a) in args.chunks_exact_mut(nf.max(1)).enumerate().take(k) {
-            a.copy_from_slice(&self.phi[i][es..es + nf]);
+        for (i, row) in self.phi[..k].iter_mut().enumerate() {
+            let t = mem + i;
+            for r in 0..=m_u {
+                row[N_INPUTS * r..N_INPUTS * (r + 1)].copy_from_slice(&uh[t - r]);
+            }
+            for q in 1..=m_y {
+                let b = ys0 + N_OUTPUTS * (q - 1);
+                row[b..b + N_OUTPUTS].copy_from_slice(&yh[t - q]);
+            }
+            // The enhancement nodes' pre-activations, for one vectorised tanh pass.
+            self.enh.eval(uh[t], &mut args[i * nf..(i + 1) * nf], false);
         }
         transcendental::tanh_slice(self.path, args);
         for (i, a) in args.chunks_exact(nf.max(1)).enumerate().take(k) {
@@ -482,20 +496,19 @@ impl Predictor {
             }
         }
 
-        // Centre the columns (unpenalised bias).
+        // Centre the columns (unpenalised bias), over the padded length (the padding
+        // is zero in every row and stays zero): `m + 1·x` and `x + (−1)·m` round as
+        // `m + x` and `x − m` do, fused or not.
+        let n = padded(p);
         self.mu.fill(0.0);
         for row in &self.phi[..k] {
-            for (m, x) in self.mu[..p].iter_mut().zip(&row[..p]) {
-                *m += x;
-            }
+            kernels::axpy(self.path, 1.0, &row[..n], &mut self.mu[..n]);
         }
         for m in self.mu[..p].iter_mut() {
             *m /= k as f64;
         }
         for row in self.phi[..k].iter_mut() {
-            for (x, m) in row[..p].iter_mut().zip(&self.mu[..p]) {
-                *x -= m;
-            }
+            kernels::axpy(self.path, -1.0, &self.mu[..n], &mut row[..n]);
         }
 
         let lambda = self.cfg.ridge;

@@ -22,11 +22,17 @@ pub(crate) fn wrap_pi(a: f64) -> f64 {
 }
 
 /// Ring buffer of samples `(U(k), Y(k))`, ψ stored unwrapped (continuous).
+///
+/// Mirrored: every sample is written twice, at its slot `s` and at `s + cap`, so the
+/// window's samples are always one contiguous run starting at the oldest (`head`) and
+/// a logical index is a plain offset — no `%` (an integer division, ~25 cycles) on the
+/// training path's ~150 reads per step.
 #[derive(Debug, Clone)]
 pub(crate) struct Window {
     u: Vec<[f64; N_INPUTS]>,
     y: Vec<[f64; N_OUTPUTS]>,
-    /// Physical index of the oldest sample.
+    cap: usize,
+    /// Physical index of the oldest sample (`< cap`).
     head: usize,
     len: usize,
     /// ψ of the latest sample as the caller gave it.
@@ -37,8 +43,9 @@ impl Window {
     /// An empty window holding at most `cap` samples (`cap ≥ 1`).
     pub(crate) fn new(cap: usize) -> Self {
         Self {
-            u: vec![[0.0; N_INPUTS]; cap],
-            y: vec![[0.0; N_OUTPUTS]; cap],
+            u: vec![[0.0; N_INPUTS]; 2 * cap],
+            y: vec![[0.0; N_OUTPUTS]; 2 * cap],
+            cap,
             head: 0,
             len: 0,
             last_raw_psi: 0.0,
@@ -46,7 +53,7 @@ impl Window {
     }
 
     pub(crate) fn capacity(&self) -> usize {
-        self.u.len()
+        self.cap
     }
 
     pub(crate) fn len(&self) -> usize {
@@ -80,16 +87,32 @@ impl Window {
         };
         self.u[slot] = u;
         self.y[slot] = y;
+        self.u[slot + cap] = u;
+        self.y[slot + cap] = y;
     }
 
-    /// Input of logical sample `i` (0 = oldest).
+    /// Input of logical sample `i` (0 = oldest, `i < len`).
+    #[inline]
     pub(crate) fn u(&self, i: usize) -> [f64; N_INPUTS] {
-        self.u[(self.head + i) % self.capacity()]
+        self.u[self.head + i]
     }
 
-    /// Output of logical sample `i` (0 = oldest), ψ unwrapped.
+    /// Output of logical sample `i` (0 = oldest, `i < len`), ψ unwrapped.
+    #[inline]
     pub(crate) fn y(&self, i: usize) -> [f64; N_OUTPUTS] {
-        self.y[(self.head + i) % self.capacity()]
+        self.y[self.head + i]
+    }
+
+    /// The inputs of the window's samples, oldest first (contiguous).
+    #[inline]
+    pub(crate) fn us(&self) -> &[[f64; N_INPUTS]] {
+        &self.u[self.head..self.head + self.len]
+    }
+
+    /// The outputs of the window's samples, oldest first (contiguous, ψ unwrapped).
+    #[inline]
+    pub(crate) fn ys(&self) -> &[[f64; N_OUTPUTS]] {
+        &self.y[self.head..self.head + self.len]
     }
 
     pub(crate) fn latest_y(&self) -> Option<[f64; N_OUTPUTS]> {
@@ -132,6 +155,17 @@ mod tests {
         // 3.1 after -2.9 goes back down across the cut.
         assert!((w.y(2)[PSI] - 3.1).abs() < 1e-12);
         assert!(w.psi_offset().abs() < 1e-12);
+        // The contiguous views are the logical samples, oldest first, after wrapping.
+        let us: Vec<f64> = w.us().iter().map(|u| u[0]).collect();
+        assert_eq!(us, [1.0, 2.0, 3.0]);
+        assert_eq!(w.ys().len(), 3);
+        assert_eq!(w.ys()[2], w.y(2));
+        for _ in 0..4 {
+            let n = w.u(2)[0] + 1.0;
+            w.push([n, 0.0], [0.0; 6]);
+            let us: Vec<f64> = w.us().iter().map(|u| u[0]).collect();
+            assert_eq!(us, [n - 2.0, n - 1.0, n], "after pushing {n}");
+        }
         assert!((wrap_pi(3.0 * PI) - PI).abs() < 1e-12);
         assert!((wrap_pi(-PI) - PI).abs() < 1e-12);
     }
