@@ -134,6 +134,61 @@ mod avx2 {
         hsum(_mm256_add_pd(s0, s1))
     }
 
+    /// Four dot products `a·b[c]` at once, each summed exactly as [`dot4`] sums it (two
+    /// accumulators over alternate vectors, the same horizontal reduction), so the
+    /// results are bit-identical to four `dot4` calls; `n` a multiple of 4, at most the
+    /// length of every slice (checked by the caller). Loads `a` once for four rows and
+    /// keeps eight independent FMA chains in flight instead of two.
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) fn dot4x4(a: &[f64], b: [&[f64]; 4], n: usize) -> [f64; 4] {
+        let z = _mm256_setzero_pd();
+        let (mut s0, mut s1) = ([z; 4], [z; 4]);
+        let n = n / 4 * 4;
+        let ok = a.len() >= n && b.iter().all(|r| r.len() >= n);
+        if !ok {
+            return [f64::NAN; 4];
+        }
+        let mut i = 0;
+        while i + 8 <= n {
+            // SAFETY: i + 8 ≤ n ≤ the length of every slice (checked above).
+            unsafe {
+                let a0 = _mm256_loadu_pd(a.as_ptr().add(i));
+                let a1 = _mm256_loadu_pd(a.as_ptr().add(i + 4));
+                for c in 0..4 {
+                    let p = b[c].as_ptr();
+                    s0[c] = _mm256_fmadd_pd(a0, _mm256_loadu_pd(p.add(i)), s0[c]);
+                    s1[c] = _mm256_fmadd_pd(a1, _mm256_loadu_pd(p.add(i + 4)), s1[c]);
+                }
+            }
+            i += 8;
+        }
+        if i < n {
+            // SAFETY: i + 4 ≤ n.
+            unsafe {
+                let a0 = _mm256_loadu_pd(a.as_ptr().add(i));
+                for c in 0..4 {
+                    s0[c] = _mm256_fmadd_pd(a0, _mm256_loadu_pd(b[c].as_ptr().add(i)), s0[c]);
+                }
+            }
+        }
+        let v: [__m256d; 4] = std::array::from_fn(|c| _mm256_add_pd(s0[c], s1[c]));
+        // Per vector v: (v0 + v2) + (v1 + v3), as `hsum`: the 128-bit halves of v[0] and
+        // v[2] (and v[1], v[3]) added pairwise, then the pairs summed by `hadd`.
+        let ac = _mm256_add_pd(
+            _mm256_permute2f128_pd::<0x20>(v[0], v[2]),
+            _mm256_permute2f128_pd::<0x31>(v[0], v[2]),
+        );
+        let bd = _mm256_add_pd(
+            _mm256_permute2f128_pd::<0x20>(v[1], v[3]),
+            _mm256_permute2f128_pd::<0x31>(v[1], v[3]),
+        );
+        let r = _mm256_hadd_pd(ac, bd);
+        let mut out = [0.0; 4];
+        // SAFETY: `out` holds four f64.
+        unsafe { _mm256_storeu_pd(out.as_mut_ptr(), r) };
+        out
+    }
+
     /// `y += a·x` over the common length rounded down to 4.
     #[target_feature(enable = "avx2,fma")]
     pub(super) fn axpy4(a: f64, x: &[f64], y: &mut [f64]) {
@@ -193,6 +248,24 @@ pub(crate) fn gram<const S: usize, const K: usize>(
     n: usize,
     g: &mut [[f64; K]],
 ) {
+    #[cfg(target_arch = "x86_64")]
+    if path == Path::Avx2Fma && n.is_multiple_of(4) && n <= S {
+        // Four rows against one at a time (a short block repeats its last row).
+        for j in 0..k {
+            let mut i = j;
+            while i < k {
+                let r = |c: usize| &phi[(i + c).min(k - 1)][..n];
+                // SAFETY: `Path::Avx2Fma` exists only after AVX2 and FMA were detected.
+                let d = unsafe { avx2::dot4x4(&phi[j][..n], [r(0), r(1), r(2), r(3)], n) };
+                for (c, s) in d.iter().enumerate().take(k - i) {
+                    g[i + c][j] = *s;
+                    g[j][i + c] = *s;
+                }
+                i += 4;
+            }
+        }
+        return;
+    }
     for j in 0..k {
         for i in j..k {
             let s = dot(path, &phi[i][..n], &phi[j][..n]);
@@ -255,6 +328,42 @@ mod tests {
                 }
                 let direct: f64 = (0..47).map(|f| phi[i][f] * phi[i][f]).sum();
                 assert!((g[i][i] - direct).abs() < 1e-12);
+            }
+        }
+    }
+
+    /// The blocked Gram of the vector path (four rows against one) gives bit for bit the
+    /// Gram of one `dot` per pair, for every row count (short last blocks included) and
+    /// for lengths with and without a half-block tail (n % 8 = 4): the trained network,
+    /// and with it every closed-loop figure, is unchanged by the blocking. Catches a block
+    /// that sums in another order, writes a padded row's result, or drops the tail.
+    #[test]
+    fn the_blocked_gram_equals_one_dot_per_pair_bit_for_bit() {
+        let mut rng = SplitMix64::new(29);
+        for &p in &Path::available() {
+            for n in [4usize, 8, 12, 48, 84] {
+                for k in 1..=MAX_K {
+                    let mut phi = vec![[0.0; STRIDE]; k];
+                    for row in phi.iter_mut() {
+                        for x in row[..n].iter_mut() {
+                            *x = rng.uniform(-1.0, 1.0);
+                        }
+                    }
+                    let mut g = [[f64::NAN; MAX_K]; MAX_K];
+                    gram(p, &phi, k, n, &mut g);
+                    for i in 0..k {
+                        for j in 0..k {
+                            let d = dot(p, &phi[i][..n], &phi[j][..n]);
+                            assert_eq!(
+                                g[i][j].to_bits(),
+                                d.to_bits(),
+                                "{p:?} n={n} k={k} ({i},{j})"
+                            );
+                        }
+                        assert!(g[i][k..].iter().all(|x| x.is_nan()), "wrote past k");
+                    }
+                    assert!(g[k..].iter().flatten().all(|x| x.is_nan()), "wrote past k");
+                }
             }
         }
     }

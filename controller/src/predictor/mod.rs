@@ -47,6 +47,10 @@ use kernels::{dot_scalar as dot, padded, STRIDE};
 
 /// The longest training window: `MAX_K` rows and `MAX_MEM` lags before the first.
 const WINDOW_MAX: usize = MAX_K + MAX_MEM;
+
+/// The candidate's columns of a row (two inputs, up to `MAX_NF` nodes), padded to whole
+/// vectors.
+const CANDIDATE_COLS: usize = padded(N_INPUTS + MAX_NF);
 use solve::{Dual, Rows, Solver, Targets, Weights};
 use thiserror::Error;
 use window::{wrap_pi, Window, PSI};
@@ -638,14 +642,31 @@ impl Predictor {
                 }
                 let mut g = [0.0; MAX_K];
                 md.row_products(self.path, k, &d[..n], &mut g);
+                // The candidate's weights `Σ_i α_il Φc_i[j]` for its columns j (the two
+                // inputs, then the nodes), row by row: each row's candidate columns
+                // gathered once into a padded vector and added, scaled by α_il, into
+                // every output's accumulator (the same sums in the same order as one
+                // output at a time).
+                let nc = padded(N_INPUTS + nf);
+                let mut acc = [[0.0; CANDIDATE_COLS]; N_OUTPUTS];
+                let mut cg = [0.0; N_OUTPUTS];
+                for (i, (row, a)) in md.phi_c[..k].iter().zip(&md.alpha[..k]).enumerate() {
+                    let mut rc = [0.0; CANDIDATE_COLS];
+                    rc[..N_INPUTS].copy_from_slice(&row[..N_INPUTS]);
+                    rc[N_INPUTS..N_INPUTS + nf].copy_from_slice(&row[es..es + nf]);
+                    for l in 0..N_OUTPUTS {
+                        cg[l] += a[l] * g[i];
+                        // Separate multiply and add (not the fused axpy): the sums round
+                        // exactly as before.
+                        for (s, x) in acc[l][..nc].iter_mut().zip(&rc[..nc]) {
+                            *s += a[l] * x;
+                        }
+                    }
+                }
                 for l in 0..N_OUTPUTS {
-                    cache.c[l] = md.c[l] + md.combine(k, l, |i| g[i]);
-                    for j in 0..N_INPUTS {
-                        cache.w_u0[l][j] = md.combine(k, l, |i| md.phi_c[i][j]);
-                    }
-                    for j in 0..nf {
-                        cache.w_enh[l][j] = md.combine(k, l, |i| md.phi_c[i][es + j]);
-                    }
+                    cache.c[l] = md.c[l] + cg[l];
+                    cache.w_u0[l] = [acc[l][0], acc[l][1]];
+                    cache.w_enh[l][..nf].copy_from_slice(&acc[l][N_INPUTS..N_INPUTS + nf]);
                 }
             } else {
                 for l in 0..N_OUTPUTS {
