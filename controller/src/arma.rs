@@ -330,16 +330,20 @@ impl StationKeeper for Arma {
             return Decision::hold(prev, Mode::Hold, rejection::NON_FINITE);
         }
         self.guidance.observe(&obs.y);
-        if let Err(r) = self.predictor.push(prev, obs.y) {
+        // The prediction cache is refreshed once, by the training (or below where there
+        // is none): after every step it describes the latest sample.
+        if let Err(r) = self.predictor.push_deferred(prev, obs.y) {
             return Decision::hold(prev, Mode::Hold, rejection_code(&r));
         }
         if !self.predictor.is_ready() {
+            self.predictor.refresh();
             return Decision::hold(prev, Mode::WarmingUp, rejection::NONE);
         }
         // Instrumentation at the stage boundaries only: four clock reads per step
         // (train | predict | optimise), none inside the optimiser's cost.
         let t0 = std::time::Instant::now();
         if self.predictor.train().is_err() {
+            self.predictor.refresh();
             return Decision::hold(prev, Mode::Hold, rejection::TRAINING_FAILED);
         }
         let t1 = std::time::Instant::now();

@@ -353,6 +353,35 @@ impl Predictor {
     ///
     /// A sample with a non-finite or implausible value is rejected, counted and not stored.
     pub fn push(&mut self, u: [f64; N_INPUTS], y: [f64; N_OUTPUTS]) -> Result<(), Rejection> {
+        self.push_inner(u, y, true)
+    }
+
+    /// [`push`](Self::push) without refreshing the prediction cache, for a caller that
+    /// trains next: [`train`](Self::train) refreshes it on success, and the caller must
+    /// call [`refresh`](Self::refresh) before predicting when it does not train or the
+    /// training fails. Saves one cache refresh per step (a third of the predictor's
+    /// arithmetic outside the solve). A rejected sample leaves the cache as it was (the
+    /// window did not change); a persistent jump that resets the window refreshes it.
+    pub fn push_deferred(
+        &mut self,
+        u: [f64; N_INPUTS],
+        y: [f64; N_OUTPUTS],
+    ) -> Result<(), Rejection> {
+        self.push_inner(u, y, false)
+    }
+
+    /// Recomputes the prediction cache from the window and the trained network (what
+    /// [`push`](Self::push) and a successful [`train`](Self::train) do).
+    pub fn refresh(&mut self) {
+        self.refresh_cache();
+    }
+
+    fn push_inner(
+        &mut self,
+        u: [f64; N_INPUTS],
+        y: [f64; N_OUTPUTS],
+        refresh: bool,
+    ) -> Result<(), Rejection> {
         if let Err(rej) = self.check(&u, &y) {
             self.rejected += 1;
             if matches!(rej, Rejection::Jump { .. }) {
@@ -370,7 +399,9 @@ impl Predictor {
         }
         self.jump_streak = 0;
         self.window.push(u, y);
-        self.refresh_cache();
+        if refresh {
+            self.refresh_cache();
+        }
         Ok(())
     }
 

@@ -528,3 +528,34 @@ fn scalar_and_simd_paths_predict_the_same() {
         fast.path()
     );
 }
+
+/// A deferred push followed by a training (or by `refresh`) leaves the predictor exactly
+/// as a plain push does: the same predictions, bit for bit, after every step of a zigzag,
+/// through warm-up (refresh) and training alike. Catches a deferred push that loses or
+/// reorders the sample, a `refresh` that does not refresh (warm-up predictions would stay
+/// those of the previous sample), and a cache that depends on being refreshed twice.
+#[test]
+fn a_deferred_push_then_training_predicts_as_a_push_does() {
+    let cfg = cfg_with(TrainingMethod::DualRidge);
+    let mut plain = Predictor::new(cfg.clone(), Some(toy::decomposition())).unwrap();
+    let mut deferred = Predictor::new(cfg, Some(toy::decomposition())).unwrap();
+    let mut s = toy::START;
+    for k in 0..200u32 {
+        let d = if (k / 30) % 2 == 0 { 0.3 } else { -0.3 };
+        let u = [d, 0.0];
+        s = toy::step(&s, u[0], u[1]);
+        plain.push(u, s).unwrap();
+        deferred.push_deferred(u, s).unwrap();
+        if plain.is_ready() {
+            plain.train().unwrap();
+            deferred.train().unwrap();
+        } else {
+            deferred.refresh();
+        }
+        for cand in [[0.0, 0.0], [0.35, 0.01]] {
+            let (a, b) = (plain.predict(cand), deferred.predict(cand));
+            assert_eq!(a.map(f64::to_bits), b.map(f64::to_bits), "step {k}");
+        }
+    }
+    assert!(plain.is_trained());
+}
