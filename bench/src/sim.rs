@@ -171,7 +171,7 @@ mod tests {
 
     /// Catches the load heading (the steady-load axis of the guidance) breaking: with a
     /// constant side force fy = 3e-4 under weathervane (`side-force`), `arma` ends within
-    /// 0.01 L of the station (measured 0.0001 L; 0.0036 L before the weathervane Cψ 15),
+    /// 0.01 L of the station (measured 0.0036 L; 0.0001 L with the reverted weathervane Cψ 15),
     /// and with the load heading switched off
     /// (`kb = 0`, the heading into the current alone) the standing offset of
     /// X_ahead·tan β returns (measured 0.047 L; 0.056 L at Cψ 5). A wrong sign winds the heading to its
@@ -292,6 +292,48 @@ mod tests {
         assert!(e.pre_event_max_l < 0.1, "{e:?}");
         assert!(e.excursion_l < 0.1, "{e:?}");
         assert!(e.recovered_after.is_some_and(|t| t <= 5.0), "{e:?}");
+    }
+
+    /// Catches the turn response breaking (the weathervane heading's lead on the turning
+    /// estimate or the heading weight's stiffening while the load turns lost, or acting
+    /// the wrong way): on `current-turn` (1.0 U0 turning 20° at t = 60 after settling)
+    /// `arma` is pushed at most 0.7 L off and is last above 0.1 L within 10 L/U0 of the
+    /// turn (measured 0.512 L, 7.2 L/U0), and without both (`cpsi_turn` and `turn_lead`
+    /// 0, the weights before) it is pushed more than 1 L off (measured 1.127 L).
+    #[test]
+    fn a_turning_current_is_followed_under_weathervane() {
+        let sc = scenario_file("current-turn.toml");
+        let v = VesselConfig::mariner();
+        let turn = |weights: CostWeights| {
+            let tuning = Tuning {
+                horizon: 1,
+                weights,
+                search: Search::Exact,
+            };
+            let mut k = build(Kind::Arma, &sc, &v, tuning).unwrap();
+            let r = run(&sc, &v, k.as_mut()).unwrap();
+            let e = event_of(&sc, v.units(), &r).expect("the current change is the event");
+            let last_out = r
+                .steps
+                .iter()
+                .filter(|s| s.t >= e.start && (s.x - sc.target.x).hypot(s.y - sc.target.y) > 0.1)
+                .map(|s| s.t - e.start)
+                .fold(0.0, f64::max);
+            (e.excursion_l, last_out)
+        };
+        let w = CostWeights::for_scenario(&sc);
+        let (excursion, settled) = turn(w);
+        assert!(excursion <= 0.7, "excursion {excursion} L");
+        assert!(settled <= 10.0, "last above 0.1 L after {settled} L/U0");
+        let (before, _) = turn(CostWeights {
+            cpsi_turn: 0.0,
+            turn_lead: 0.0,
+            ..w
+        });
+        assert!(
+            before > 1.0,
+            "excursion without the turn response {before} L"
+        );
     }
 
     /// Catches the GNSS + gyro hold breaking (the observer's yaw model lost or wrong,

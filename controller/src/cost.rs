@@ -94,6 +94,26 @@ pub struct CostWeights {
     /// other than the current needs the ship at an angle to the current, which eq. 22
     /// would otherwise buy with a standing cross-track offset of X_ahead·tan(angle).
     pub kb: f64,
+    /// Extra heading weight under weathervane while the estimated load turns (beyond
+    /// the paper; 0 = off). Cψ becomes Cψ + `cpsi_turn`·a·d²/(d² + `turn_drift`²): d =
+    /// |c|·|sin(ψ_t − ψ)| is the sideways drift the ship's misalignment with the
+    /// reference heading gives in the estimated current, and a ∈ [0, 1] the guidance's
+    /// turn activity, 1 while the estimated load direction turns faster than
+    /// [`crate::guidance::TURN_RATE_SCALE`] and decaying over
+    /// [`crate::guidance::TURN_MEMORY`] after. A turning current pushes the ship
+    /// sideways until it has turned; a stiffer heading loop turns it sooner. In a steady
+    /// load a = 0, so the hold and the capability footprint keep Cψ (a Cψ of 15 under
+    /// weathervane everywhere lost capability; docs/observer.md, "A turning current").
+    pub cpsi_turn: f64,
+    /// The sideways drift (U0) at which half of `cpsi_turn` applies.
+    pub turn_drift: f64,
+    /// Lead (L/U0) of the weathervane heading on the estimated load direction (beyond
+    /// the paper; 0 = off): the reference heading is the filtered heading into the load
+    /// plus `turn_lead` times the filtered rate at which the estimate turns
+    /// ([`crate::guidance::TURN_RATE_TIME_CONSTANT`]; at most
+    /// [`crate::guidance::TURN_LEAD_LIMIT`]), so a turning estimate is followed without
+    /// the weathervane filter's lag; 0 in a steady load.
+    pub turn_lead: f64,
 }
 
 impl Default for CostWeights {
@@ -118,6 +138,9 @@ impl Default for CostWeights {
             ki: 0.0,
             ki_zone: 1.0,
             kb: 0.02,
+            cpsi_turn: 20.0,
+            turn_drift: 0.05,
+            turn_lead: 1.5,
         }
     }
 }

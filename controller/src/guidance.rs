@@ -65,9 +65,37 @@ pub struct Guidance {
     estimator: CurrentEstimator,
     heading: Option<f64>,
     load_heading: f64,
+    /// The last heading into the estimated current the weathervane filter followed.
+    into_last: Option<f64>,
+    /// Filtered rate (rad per L/U0) at which that heading turns.
+    into_rate: f64,
+    /// The lead (L/U0) applied to `into_rate` in the target heading (the weights' `turn_lead`).
+    lead: f64,
     integrator: StationIntegrator,
     dt: f64,
+    /// How recently the estimated load turned: 1 while it turns faster than
+    /// [`TURN_RATE_SCALE`], decaying over [`TURN_MEMORY`] after (see [`CostWeights::cpsi_turn`]).
+    turn_activity: f64,
 }
+
+/// Time constant (L/U0) of the filter on the rate at which the estimated load direction
+/// turns (the signal of [`CostWeights::turn_lead`]).
+pub const TURN_RATE_TIME_CONSTANT: f64 = 0.5;
+
+/// Rate (rad per L/U0) at which the estimated load direction counts as turning: the
+/// turn activity is `rate² / (rate² + TURN_RATE_SCALE²)` (0.01–0.05 gave the held-out
+/// turns within 0.005 L of each other; docs/observer.md).
+pub const TURN_RATE_SCALE: f64 = 0.02;
+
+/// How long (L/U0) the turn activity lasts after the estimate stops turning (a linear
+/// decay of 1/TURN_MEMORY per L/U0 of the latest peak): the ship is still turning and
+/// returning after the estimate has settled (3 / 5 / 10 gave the same held-out turns
+/// within 0.006 L). In a steady load it is 0 by the hold, so the stiffer heading loop
+/// never touches the capability footprint (docs/observer.md).
+pub const TURN_MEMORY: f64 = 5.0;
+
+/// Largest lead (rad) [`CostWeights::turn_lead`] may add to the weathervane heading (20°).
+pub const TURN_LEAD_LIMIT: f64 = 0.35;
 
 /// Ground speed (U0) below which the ship counts as still for the load-heading
 /// integrator (picked on held-out force cases: 0.005 left offsets of 0.011–0.014 L,
@@ -88,8 +116,12 @@ impl Guidance {
             estimator: CurrentEstimator::new(estimator, dt),
             heading: None,
             load_heading: 0.0,
+            into_last: None,
+            into_rate: 0.0,
+            lead: 0.0,
             integrator: StationIntegrator::default(),
             dt,
+            turn_activity: 0.0,
         }
     }
 
@@ -99,6 +131,9 @@ impl Guidance {
         self.estimator.reset();
         self.heading = None;
         self.load_heading = 0.0;
+        self.into_last = None;
+        self.into_rate = 0.0;
+        self.turn_activity = 0.0;
         self.integrator = StationIntegrator::default();
     }
 
@@ -123,7 +158,10 @@ impl Guidance {
         match self.mode {
             HeadingMode::Fixed => self.station.psi,
             HeadingMode::Weathervane => match self.heading {
-                Some(h) => wrap_pi(h + self.load_heading),
+                Some(h) => wrap_pi(
+                    h + self.load_heading
+                        + (self.lead * self.into_rate).clamp(-TURN_LEAD_LIMIT, TURN_LEAD_LIMIT),
+                ),
                 None => self.station.psi,
             },
         }
@@ -155,14 +193,30 @@ impl Guidance {
             let start = *self.heading.get_or_insert(y[PSI]);
             let e = self.estimator.estimate();
             if self.estimator.sigma() < WEATHERVANE_MIN_SIGMA && e.speed > WEATHERVANE_MIN_SPEED {
+                let into = e.heading_into();
                 let a = (self.dt / WEATHERVANE_TIME_CONSTANT).min(1.0);
-                self.heading = Some(wrap_pi(start + a * wrap_pi(e.heading_into() - start)));
+                self.heading = Some(wrap_pi(start + a * wrap_pi(into - start)));
+                if let Some(last) = self.into_last {
+                    let raw = wrap_pi(into - last) / self.dt;
+                    let ar = (self.dt / TURN_RATE_TIME_CONSTANT).min(1.0);
+                    self.into_rate += ar * (raw - self.into_rate);
+                }
+                let r2 = self.into_rate * self.into_rate;
+                let now = r2 / (r2 + TURN_RATE_SCALE * TURN_RATE_SCALE);
+                let decay = (1.0 - self.dt / TURN_MEMORY).max(0.0);
+                self.turn_activity = now.max(self.turn_activity * decay);
+                self.into_last = Some(into);
             }
         }
     }
 
     /// The aim for the step whose observation `y` has just been [`observe`](Self::observe)d.
     pub fn aim(&mut self, w: &CostWeights, y: &[f64; 6]) -> Aim {
+        self.lead = if self.mode == HeadingMode::Weathervane {
+            w.turn_lead
+        } else {
+            0.0
+        };
         if self.mode == HeadingMode::Weathervane && self.heading.is_some() && w.kb > 0.0 {
             let line = Target {
                 psi: self.target_heading(),
@@ -192,11 +246,27 @@ impl Guidance {
         // measured heading the sway reference follows every heading error and loosens
         // the paper cases' hold: 0.016 / 0.019 L against 0.011 / 0.015; docs/tuning.md §8.)
         let (u1, v1) = current.holding_water_speed(target.psi);
+        let cpsi = w.cpsi + self.turn_weight(w, &current, target.psi, y[PSI]);
         Aim {
             target,
             psi_d,
-            weights: CostWeights { u1, v1, ..*w },
+            weights: CostWeights { u1, v1, cpsi, ..*w },
             current,
+        }
+    }
+
+    /// The extra heading weight of [`CostWeights::cpsi_turn`] at heading `psi` with the
+    /// reference heading `psi_t` in the estimated `current`: 0 in [`HeadingMode::Fixed`].
+    fn turn_weight(&self, w: &CostWeights, current: &CurrentEstimate, psi_t: f64, psi: f64) -> f64 {
+        if self.mode != HeadingMode::Weathervane || w.cpsi_turn <= 0.0 {
+            return 0.0;
+        }
+        let d = current.speed * wrap_pi(psi_t - psi).sin().abs();
+        let (d2, h2) = (d * d, w.turn_drift * w.turn_drift);
+        if d2 + h2 > 0.0 {
+            self.turn_activity * w.cpsi_turn * d2 / (d2 + h2)
+        } else {
+            0.0
         }
     }
 }
@@ -265,6 +335,82 @@ mod tests {
         assert!((a.weights.u1 - 0.5).abs() < 0.01, "{:?}", a.weights);
         assert!(a.weights.v1.abs() < 0.01, "{:?}", a.weights);
         assert!((a.target.psi - PI / 2.0).abs() < 0.01);
+    }
+
+    /// Catches the turn stiffening or the lead acting in a steady current (they would
+    /// cost the hold and the capability footprint), not acting while the estimate turns,
+    /// or acting under a fixed heading: a ship drifting in a steady current gets Cψ and
+    /// the heading into the current exactly, even pointing 6° off it; after the current turns 20° the target
+    /// heading leads the unled one toward the new current and Cψ rises while the ship
+    /// still points the old way; long after the turn both are back.
+    #[test]
+    fn a_turning_current_stiffens_and_leads_the_heading_only_while_it_turns() {
+        let t = Target {
+            x: 0.0,
+            y: 0.0,
+            psi: 0.0,
+        };
+        let w = CostWeights::default();
+        let unled = CostWeights {
+            turn_lead: 0.0,
+            ..w
+        };
+        let dt = 0.04;
+        let mut led = Guidance::new(t, HeadingMode::Weathervane, EstimatorConfig::default(), dt);
+        let mut plain = led.clone();
+        // A ship still through the water at heading 0 drifting with a 1.0 U0 current
+        // toward −x (from ahead), turning at step 1500 to flow toward 200° (from 20°).
+        let (mut x, mut y) = (0.0, 0.0);
+        let mut cur = [-1.0, 0.0];
+        let mut turned = None;
+        for k in 0..4000 {
+            if k == 1500 {
+                let a = 200f64.to_radians();
+                cur = [a.cos(), a.sin()];
+            }
+            let obs = [x, y, 0.0, 0.0, 0.0, 0.0];
+            led.observe(&obs);
+            plain.observe(&obs);
+            let a_led = led.aim(&w, &obs);
+            let a_plain = plain.aim(&unled, &obs);
+            if k == 1499 {
+                // Steady: no stiffening, no lead.
+                assert_eq!(a_led.weights.cpsi, w.cpsi, "{:?}", a_led.weights);
+                assert!((a_led.target.psi - a_plain.target.psi).abs() < 1e-9);
+                assert!(a_led.target.psi.abs() < 1e-3, "{}", a_led.target.psi);
+                // Nor when the ship points 6° off a steady current (a gust, the
+                // disturbances of a hold): the stiffening needs the load to turn.
+                let off = [x, y, 0.1, 0.0, 0.0, 0.0];
+                assert_eq!(led.clone().aim(&w, &off).weights.cpsi, w.cpsi);
+            }
+            if k == 1500 + 25 {
+                turned = Some((a_led, a_plain));
+            }
+            if k == 3999 {
+                assert!(a_led.weights.cpsi - w.cpsi < 1e-6, "{:?}", a_led.weights);
+                assert!((a_led.target.psi - 20f64.to_radians()).abs() < 1e-3);
+            }
+            x += dt * cur[0];
+            y += dt * cur[1];
+        }
+        let (a_led, a_plain) = turned.expect("recorded");
+        // 1 L/U0 after the turn: ahead of the unled heading toward +20°, and stiffer.
+        assert!(
+            a_led.target.psi > a_plain.target.psi + 0.02,
+            "led {} unled {}",
+            a_led.target.psi,
+            a_plain.target.psi
+        );
+        assert!(
+            a_led.weights.cpsi > w.cpsi + 0.5 * w.cpsi_turn,
+            "{:?}",
+            a_led.weights
+        );
+        // A fixed heading is never stiffened.
+        let mut fixed = Guidance::new(t, HeadingMode::Fixed, EstimatorConfig::default(), dt);
+        let obs = [0.0, 0.3, 0.3, 0.0, 0.0, 0.0];
+        fixed.observe(&obs);
+        assert_eq!(fixed.aim(&w, &obs).weights.cpsi, w.cpsi);
     }
 
     /// Catches a look-ahead that does not shrink near the station or changes the approach.

@@ -79,6 +79,17 @@ pub struct SimArgs {
     /// heading into the current only).
     #[arg(long)]
     pub kb: Option<f64>,
+    /// Override the extra heading weight under weathervane while the heading is off the
+    /// load (`CostWeights::cpsi_turn`; 0 = off).
+    #[arg(long)]
+    pub cpsi_turn: Option<f64>,
+    /// Override the sideways drift (U0) at which half the extra heading weight applies.
+    #[arg(long)]
+    pub turn_drift: Option<f64>,
+    /// Override the lead (L/U0) of the weathervane heading on the rate at which the
+    /// estimated load turns (`CostWeights::turn_lead`; 0 = off).
+    #[arg(long)]
+    pub turn_lead: Option<f64>,
     /// Vessel file; the built-in Mariner if omitted.
     #[arg(long, value_name = "FILE")]
     pub vessel: Option<PathBuf>,
@@ -362,6 +373,27 @@ pub fn run(a: SimArgs) -> Result<(), CliError> {
         ("--ki", &mut weights.ki, a.ki, false, 1e6),
         ("--ki-zone", &mut weights.ki_zone, a.ki_zone, false, 1e4),
         ("--kb", &mut weights.kb, a.kb, false, 10.0),
+        (
+            "--cpsi-turn",
+            &mut weights.cpsi_turn,
+            a.cpsi_turn,
+            false,
+            1e6,
+        ),
+        (
+            "--turn-drift",
+            &mut weights.turn_drift,
+            a.turn_drift,
+            true,
+            10.0,
+        ),
+        (
+            "--turn-lead",
+            &mut weights.turn_lead,
+            a.turn_lead,
+            false,
+            100.0,
+        ),
     ] {
         if let Some(v) = v {
             check_range(flag, v, 0.0, hi, lo_open)?;
