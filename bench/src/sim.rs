@@ -339,7 +339,8 @@ mod tests {
     /// Catches the GNSS + gyro hold breaking (the observer's yaw model lost or wrong,
     /// or the weights for a ship without a rate-of-turn sensor lost on the way from the
     /// scenario's `absent` to the cost): on `dp-disturbed-gnss-gyro` (sensor seed 1)
-    /// `arma` holds at RMS < 0.04 L (measured 0.0336 L; without the yaw model 0.597 L).
+    /// `arma` holds at RMS < 0.04 L (measured 0.0313 L, 0.0336 L before the no-log C5;
+    /// without the yaw model 0.597 L).
     #[test]
     fn gnss_and_gyro_only_hold_with_the_yaw_model() {
         let v = VesselConfig::mariner();

@@ -386,7 +386,8 @@ mod tests {
     /// Catches `controller run` losing the noisy-instrument weights that `bench sim`
     /// applies: C4, C5 and the heading weight for noise are on exactly when the
     /// scenario's instruments add noise, the defaults otherwise; without a rate-of-turn
-    /// sensor the yaw-rate weight for it replaces the heading weight.
+    /// sensor the yaw-rate weight for it replaces the heading weight; without a speed
+    /// log the thrust-move weight for it replaces C5 (with or without a rate of turn).
     #[test]
     fn noisy_instruments_turn_the_rudder_move_cost_on() {
         let sc = Scenario::resolve("dp-disturbed").expect("built-in scenario");
@@ -414,8 +415,21 @@ mod tests {
             (
                 crate::cost::UNMEASURED_YAW_RATE_C2,
                 crate::cost::NOISY_INSTRUMENTS_C4,
-                crate::cost::NOISY_INSTRUMENTS_C5,
+                crate::cost::UNMEASURED_SPEED_C5,
                 crate::cost::UNMEASURED_YAW_RATE_CPSI
+            )
+        );
+        let mut no_log = noisy.clone();
+        if let Some(s) = no_log.sensors.as_mut() {
+            s.absent = shared::scenario::Absent(shared::scenario::instrument::LOG);
+        }
+        let w = CostWeights::for_scenario(&no_log);
+        assert_eq!(
+            (w.c2, w.c5, w.cpsi),
+            (
+                CostWeights::default().c2,
+                crate::cost::UNMEASURED_SPEED_C5,
+                crate::cost::NOISY_INSTRUMENTS_CPSI
             )
         );
         let mut exact = sc;

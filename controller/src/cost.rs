@@ -190,11 +190,24 @@ pub const UNMEASURED_YAW_RATE_C2: f64 = 0.15;
 /// 0.145 at 12).
 pub const UNMEASURED_YAW_RATE_CPSI: f64 = 8.0;
 
+/// The L1 thrust-move weight C5 without a speed log (the surge speed is then the
+/// observer's, from the GNSS fixes, not a log reading): half of
+/// [`NOISY_INSTRUMENTS_C5`]. The dead band sized to the log's noise left the thrust
+/// answering only large along-track errors, and the along-track error dominated the
+/// hold (seed 26 of `dp-disturbed-gnss-gyro`: x RMS 0.034 L against y 0.017). Chosen on
+/// held-out GNSS + gyro cases (`dp-disturbed-gnss-gyro` seeds 21–40, checked on 41–60,
+/// and `scenarios/tuning/*-gnss-gyro.toml` seeds 21–40), never seeds 1–20: C5 2e-5 /
+/// 1e-5 / 5e-6 gave hold RMS median 0.0320 / 0.0279 / 0.0275 L (worst 0.0381 / 0.0331 /
+/// 0.0316), weaker-offset 0.0586 / 0.0578 / 0.0564, stronger-oblique 0.0881 / 0.0822 /
+/// 0.0814, thrust total variation 1.25 / 1.45 / 1.55 (docs/observer.md).
+pub const UNMEASURED_SPEED_C5: f64 = 1e-5;
+
 impl CostWeights {
     /// The default weights for a scenario's instruments: where its `[sensors]` add noise,
     /// C4 = [`NOISY_INSTRUMENTS_C4`], C5 = [`NOISY_INSTRUMENTS_C5`] and, with a
     /// rate-of-turn sensor, Cψ = [`NOISY_INSTRUMENTS_CPSI`]; without one, C2 =
-    /// [`UNMEASURED_YAW_RATE_C2`] and Cψ = [`UNMEASURED_YAW_RATE_CPSI`]. The defaults (C4 = C5 = 0) with exact instruments.
+    /// [`UNMEASURED_YAW_RATE_C2`] and Cψ = [`UNMEASURED_YAW_RATE_CPSI`]; without a speed log,
+    /// C5 = [`UNMEASURED_SPEED_C5`]. The defaults (C4 = C5 = 0) with exact instruments.
     /// `bench sim`, `bench sweep` and `controller run` all start from this.
     pub fn for_scenario(sc: &shared::Scenario) -> Self {
         let d = Self::default();
@@ -205,6 +218,14 @@ impl CostWeights {
             c4: NOISY_INSTRUMENTS_C4,
             c5: NOISY_INSTRUMENTS_C5,
             ..d
+        };
+        let noisy = if s.absent.contains(shared::scenario::instrument::LOG) {
+            Self {
+                c5: UNMEASURED_SPEED_C5,
+                ..noisy
+            }
+        } else {
+            noisy
         };
         if s.absent.contains(shared::scenario::instrument::ROT) {
             Self {
