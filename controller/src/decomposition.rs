@@ -62,7 +62,10 @@ impl Decomposition {
     /// The sensitivity columns rotated into the ground frame for heading `psi`:
     /// `(∂Y/∂δR, ∂Y/∂X°)` with `Y = (x_g, y_g, ψ, u, v, r)`.
     pub fn ground_frame(&self, psi: f64) -> ([f64; 6], [f64; 6]) {
-        (rotate(&self.rudder, psi), rotate(&self.thrust, psi))
+        // One rotation for both columns: one `sin_cos` instead of two (the training
+        // evaluates this for every row).
+        let rot = DMat2::from_angle(psi);
+        (rotate(&self.rudder, &rot), rotate(&self.thrust, &rot))
     }
 
     /// The linear part of eq. 20 for an input change `du = (ΔδR, ΔX°)` over a step that
@@ -79,8 +82,8 @@ impl Decomposition {
 
 /// The ship-frame displacement rows rotated into the ground frame by ψ (a planar
 /// rotation, glam's `DMat2::from_angle`); the other rows are frame-independent.
-fn rotate(col: &[f64; 6], psi: f64) -> [f64; 6] {
-    let g = DMat2::from_angle(psi) * DVec2::new(col[0], col[1]);
+fn rotate(col: &[f64; 6], rot: &DMat2) -> [f64; 6] {
+    let g = *rot * DVec2::new(col[0], col[1]);
     [g.x, g.y, col[2], col[3], col[4], col[5]]
 }
 

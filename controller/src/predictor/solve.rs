@@ -49,7 +49,9 @@ pub(crate) type Dual = [[f64; N_OUTPUTS]; MAX_K];
 /// non-positive or non-finite pivot is an error (a NaN or ∞ anywhere reaches a pivot).
 pub(crate) fn cholesky(a: &mut Square, k: usize) -> Result<(), NotPositiveDefinite> {
     for j in 0..k {
-        let rj = &mut a[j];
+        // Row j (being finished) and the rows below it, borrowed apart (no row copy).
+        let (upper, lower) = a.split_at_mut(j + 1);
+        let rj = &mut upper[j];
         let d = rj[j] - kernels::dot_scalar(&rj[..j], &rj[..j]);
         if !(d > 0.0 && d.is_finite()) {
             return Err(NotPositiveDefinite);
@@ -57,9 +59,9 @@ pub(crate) fn cholesky(a: &mut Square, k: usize) -> Result<(), NotPositiveDefini
         let d = d.sqrt();
         rj[j] = d;
         let inv = 1.0 / d;
-        let lj = *rj;
-        for row in a[j + 1..k].iter_mut() {
-            row[j] = (row[j] - kernels::dot_scalar(&row[..j], &lj[..j])) * inv;
+        let lj = &rj[..j];
+        for row in lower[..k - j - 1].iter_mut() {
+            row[j] = (row[j] - kernels::dot_scalar(&row[..j], lj)) * inv;
         }
     }
     Ok(())
