@@ -770,12 +770,20 @@ fn process_events(tl: &Timeline, out: &mut Vec<Fault>) {
     }
 }
 
-/// The ship further from the station than the position alarm limit, after it had first
-/// come within it: one fault per excursion beyond the limit.
+/// The share of the position alarm limit within which the ship is *on station* and the
+/// alarm armed: half (the position warning limit, 0.25 L, with the default 0.5 L).
+pub const POSITION_ARM_SHARE: f64 = 0.5;
+
+/// The ship further from the station than the position alarm limit, once on station:
+/// one fault per excursion beyond the limit. On station = first within
+/// [`POSITION_ARM_SHARE`] of the limit, as a DP console arms its position alarm only
+/// once the vessel is on position: an approach that crosses the limit and, on the
+/// measured (noisy) position, grazes back over it before it has arrived is no loss of
+/// position (GNSS noise of σ 1 m did that on 4 of 20 GNSS + gyro runs).
 fn position_lost(tl: &Timeline, rules: &FaultRules, out: &mut Vec<Fault>) {
     let limit = rules.position_alarm_l;
     let e = tl.input.station_error;
-    let Some(arm) = e.iter().position(|&(_, d)| d <= limit) else {
+    let Some(arm) = e.iter().position(|&(_, d)| d <= POSITION_ARM_SHARE * limit) else {
         return;
     };
     let mut i = arm;
@@ -1575,6 +1583,45 @@ mod tests {
             },
         );
         assert!(a.faults.iter().all(|f| f.kind != FaultKind::PositionLost));
+    }
+
+    /// Catches a position alarm armed at the first entry into its limit: an approach
+    /// whose measured position crosses 0.5 L and grazes back over it (noise) before the
+    /// ship has come within half the limit is no fault; once on station (within 0.25 L)
+    /// the same excursion is one. Distances are the shapes a GNSS + gyro run recorded
+    /// (0.494 L at entry, 0.5013 L a tick later).
+    #[test]
+    fn the_position_alarm_arms_on_station_not_at_the_limit() {
+        let shape = |d: &dyn Fn(u64) -> f64| {
+            let mut log = controller_gap();
+            let t = shared::Scenario::builtin("dp-calm").unwrap().target;
+            for s in &mut log.states {
+                s.x = (t.x + d(s.seq)) * 160.93;
+            }
+            faults_of(&log, &[])
+                .into_iter()
+                .filter(|f| f.kind == FaultKind::PositionLost)
+                .collect::<Vec<_>>()
+        };
+        // Approaching from 0.8 L: in at 0.494, out to 0.5013 on the next state, then on in.
+        let graze = |k: u64| match k {
+            0..20 => 0.8 - 0.015 * k as f64,
+            20 => 0.494,
+            21 => 0.5013,
+            _ => (0.49 - 0.01 * (k - 22) as f64).max(0.05),
+        };
+        assert!(shape(&graze).is_empty(), "the approach's graze is a fault");
+        // The same graze after the ship had been at 0.2 L: a loss of position.
+        let lost = |k: u64| match k {
+            0..10 => 0.2,
+            10..20 => 0.45,
+            20 => 0.494,
+            21 => 0.5013,
+            _ => 0.1,
+        };
+        let f = shape(&lost);
+        assert_eq!(f.len(), 1, "{f:#?}");
+        assert!((f[0].max_excursion_l.unwrap() - 0.5013).abs() < 1e-6);
     }
 
     /// Catches station figures and the position alarm computed from a state the
