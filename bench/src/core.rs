@@ -302,6 +302,10 @@ pub struct CoreReport {
     pub ratio_p50_to_floor: f64,
     /// The keeper's own clock reads per step × their cost (ns): what the stage timing costs.
     pub instrumentation_ns_per_step: f64,
+    /// One `ControllerTick::warm` (ns): what the controller's pre-spin spends once per
+    /// wait reading the keeper's working set back into the caches; the fastest of 100
+    /// calls per episode, so with the caches already warm (a lower bound).
+    pub warm_ns: f64,
     /// Mean optimiser cost evaluations per counted step.
     pub mean_evaluations: f64,
     /// Scenario restarts needed.
@@ -341,10 +345,16 @@ impl<K: controller::station::StationKeeper> controller::station::StationKeeper f
         self.at.set(monotonic_ns());
         self.inner.step(obs)
     }
+    fn warm(&self) -> f64 {
+        self.inner.warm()
+    }
     fn reset(&mut self) {
         self.inner.reset();
     }
 }
+
+/// Calls of `ControllerTick::warm` timed per episode.
+const WARM_REPS: usize = 100;
 
 /// What one episode's per-tick loop accumulates.
 struct Tally {
@@ -352,6 +362,8 @@ struct Tally {
     counted: u64,
     allocs: u64,
     evaluations: u64,
+    /// The fastest `ControllerTick::warm` seen (ns; caches already warm: a lower bound).
+    warm_ns: f64,
 }
 
 /// Runs `steps` steady-state steps of the controller's per-tick body around the ARMA
@@ -377,6 +389,7 @@ pub fn run(
         counted: 0,
         allocs: 0,
         evaluations: 0,
+        warm_ns: f64::INFINITY,
     };
     let mut episodes = 0u64;
     let counting = thread_allocations().is_some();
@@ -433,6 +446,14 @@ pub fn run(
             }
             sim.step(clamp_to_vessel(vessel, [cmd.rudder, cmd.thrust]), dt_s)?;
         }
+        // What the pre-spin's warm-up of the working set costs (`StationKeeper::warm`).
+        let w0 = Instant::now();
+        for _ in 0..WARM_REPS {
+            black_box(black_box(&tick).warm());
+        }
+        t.warm_ns = t
+            .warm_ns
+            .min(w0.elapsed().as_secs_f64() * 1e9 / WARM_REPS as f64);
     }
     let rates = peak_rate();
     let counted = t.counted;
@@ -458,6 +479,7 @@ pub fn run(
         floor_ns,
         ratio_p50_to_floor: core.p50 as f64 / floor_ns,
         instrumentation_ns_per_step: KEEPER_CLOCK_READS * rates.clock_ns,
+        warm_ns: t.warm_ns,
         mean_evaluations,
         episodes,
         scenario: sc.scenario.name.clone(),

@@ -324,6 +324,10 @@ impl StationKeeper for Arma {
         self.last_aim = None;
     }
 
+    fn warm(&self) -> f64 {
+        self.predictor.warm()
+    }
+
     fn step(&mut self, obs: &Observation) -> Decision {
         let prev = obs.applied;
         if !is_finite(obs) {
@@ -521,6 +525,24 @@ mod tests {
             }
             u = d.u;
         }
+    }
+
+    /// Catches an ARMA keeper whose warm-up reads nothing (the default of the trait) or
+    /// not the predictor's buffers: zero before any sample, the predictor's own sum
+    /// (non-zero) once it has trained, and unchanged by reading it (it writes nothing).
+    #[test]
+    fn the_warm_up_reads_the_trained_predictor() {
+        let mut a = arma();
+        assert_eq!(a.warm(), 0.0);
+        let window = a.predictor().config().window_len();
+        let mut u = [0.0, 0.0];
+        for k in 0..window + 5 {
+            u = a.step(&obs(k, u)).u;
+        }
+        let w = a.warm();
+        assert!(w != 0.0 && w.is_finite(), "{w}");
+        assert_eq!(w.to_bits(), a.predictor().warm().to_bits());
+        assert_eq!(w.to_bits(), a.warm().to_bits());
     }
 
     /// Catches a reset that leaves the old source's window, network or current estimate

@@ -536,6 +536,10 @@ impl<K: StationKeeper> StationKeeper for Observed<K> {
         self.at_fix = [None; 3];
     }
 
+    fn warm(&self) -> f64 {
+        self.inner.warm()
+    }
+
     fn step(&mut self, obs: &Observation) -> Decision {
         if !is_finite(obs) {
             // The inner keeper rejects and counts it; never filter a NaN in.
@@ -568,6 +572,10 @@ impl StationKeeper for Box<dyn StationKeeper> {
 
     fn reset(&mut self) {
         self.as_mut().reset()
+    }
+
+    fn warm(&self) -> f64 {
+        self.as_ref().warm()
     }
 }
 
@@ -795,6 +803,27 @@ mod tests {
             self.0.push(*obs);
             Decision::hold(obs.applied, Mode::Auto, rejection::NONE)
         }
+        fn warm(&self) -> f64 {
+            42.0 + self.0.len() as f64
+        }
+    }
+
+    /// Catches a wrapper on the controller's keeper stack (the observer's, the boxed
+    /// keeper the process holds) that does not pass the pre-spin's warm-up through: the
+    /// inner keeper's working set would never be read back into the caches.
+    #[test]
+    fn the_warm_up_reaches_the_inner_keeper_through_every_wrapper() {
+        let obs = Observer::new(gnss_and_gyro_only(false), ProcessNoise::default(), 0.04);
+        let w = Observed::new(
+            Spy(vec![Observation::default()]),
+            obs,
+            ObserverMode::Fill,
+            1.0,
+            ActuatorLimits::default(),
+        );
+        assert_eq!(w.warm(), 43.0);
+        let boxed: Box<dyn StationKeeper> = Box::new(w);
+        assert_eq!(boxed.warm(), 43.0);
     }
 
     fn gnss_and_gyro_only(noisy: bool) -> MeasurementNoise {

@@ -87,6 +87,15 @@ pub trait StationKeeper {
     /// current estimate, integrators): called when the state sequence restarts, i.e. a
     /// new plant or sensor bridge. No allocation. Default: nothing to forget.
     fn reset(&mut self) {}
+    /// Reads the keeper's working set — one value per 64-byte cache line of its
+    /// buffers — so that the next step finds it in the CPU's caches, and returns a value
+    /// that depends on every read (so none is optimised away). Writes nothing, allocates
+    /// nothing. The controller calls it once per wait, when its pre-spin begins
+    /// (`--pre-spin-us`): between two steps the plant, the logger and the kernel run on
+    /// the controller's CPU and evict what the core works on. Default: nothing to warm.
+    fn warm(&self) -> f64 {
+        0.0
+    }
 }
 
 /// The observation of a state sample (SI on the wire → non-dimensional). The bench's

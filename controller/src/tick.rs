@@ -102,6 +102,12 @@ impl<'k> ControllerTick<'k> {
         }
     }
 
+    /// Warms the keeper's working set into the caches ([`StationKeeper::warm`]); the
+    /// value only keeps the reads from being optimised away.
+    pub fn warm(&self) -> f64 {
+        self.keeper.warm()
+    }
+
     /// States answered so far.
     pub fn answered(&self) -> u64 {
         self.answered

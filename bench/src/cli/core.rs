@@ -87,12 +87,13 @@ fn print(r: &CoreReport) {
         ),
     }
     println!(
-        "floor {:.0} ns ({} flop at {:.2} Gflop/s); core p50 / floor = {:.1}; stage timing costs {:.0} ns/step",
+        "floor {:.0} ns ({} flop at {:.2} Gflop/s); core p50 / floor = {:.1}; stage timing costs {:.0} ns/step; the pre-spin's warm-up {:.0} ns",
         r.floor_ns,
         r.flops_per_step,
         r.floor_gflops,
         r.ratio_p50_to_floor,
-        r.instrumentation_ns_per_step
+        r.instrumentation_ns_per_step,
+        r.warm_ns
     );
 }
 

@@ -170,6 +170,16 @@ impl Solver {
         }
     }
 
+    /// One value per 64-byte line of the Gram matrix and its factor, summed (see
+    /// `Predictor::warm`).
+    pub(crate) fn warm(&self) -> f64 {
+        let mut s = 0.0;
+        for r in self.gram.iter().chain(self.fac.iter()) {
+            s += r.iter().step_by(8).sum::<f64>();
+        }
+        s
+    }
+
     /// Switches the kernels' code path.
     pub(crate) fn set_path(&mut self, path: Path) {
         self.path = path;
