@@ -147,6 +147,27 @@ fn timed_run(
     (out, log, report)
 }
 
+/// The controller's pre-spin engages and warms the keeper's working set back into the
+/// caches once per wait: with `--pre-spin-us 500` at 200 Hz at least a tenth of the
+/// answered states were preceded by a warm-up (about half on a quiet machine: a state
+/// that comes before the spin begins has none), and never more than one per state.
+/// Catches a pre-spin that never begins (the listener's imprecise timeout once ran past
+/// the spin's start every time: 2 warm-ups in 19 988 states), a warm-up never called,
+/// or one called on every spin turn (hundreds per wait) instead of once.
+#[test]
+fn the_pre_spin_warms_the_working_set_once_per_wait() {
+    let (out, log, _) = timed_run("warm", 200, 200, &["--pre-spin-us", "500"], |_, _, _| {});
+    assert_eq!(log.ticks.len(), 200);
+    let ctl: serde_json::Value =
+        serde_json::from_str(read(&out, "controller.out").trim()).expect("controller summary");
+    let warmed = ctl["warmed"].as_u64().unwrap_or(0);
+    let answered = ctl["answered"].as_u64().unwrap_or(0);
+    assert!(
+        warmed >= answered / 10 && warmed <= answered,
+        "{warmed} warm-ups for {answered} states: {ctl}"
+    );
+}
+
 /// 200 Hz (P = 5 ms, deadline due + 4 ms) with the controller's core made to burn
 /// 4.5 ms of CPU on every 50th answered state: each of those steps overruns the whole
 /// deadline offset, so its tick must be a miss attributed to the core, and nothing else
@@ -171,6 +192,11 @@ fn injected_core_overruns_are_each_one_core_overrun_miss() {
         serde_json::from_str(read(&out, "controller.out").trim()).expect("controller summary");
     let spun = ctl["injected_stalls"].as_u64().unwrap_or(0);
     let answered = ctl["answered"].as_u64().unwrap_or(0);
+    assert_eq!(
+        ctl["warmed"].as_u64(),
+        Some(0),
+        "no pre-spin, no warm-up: {ctl}"
+    );
     assert_eq!(spun, answered / 50, "{ctl}");
     let heavy: Vec<u64> = log
         .timings

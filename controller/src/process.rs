@@ -35,6 +35,9 @@ use crate::validate::{Counts, Limits};
 /// hang limit (100 ms).
 pub const IDLE_WAIT: Duration = Duration::from_millis(20);
 
+/// [`IDLE_WAIT`] in ns.
+const IDLE_WAIT_NS: u64 = 20_000_000;
+
 /// Controller process settings.
 #[derive(Debug, Clone)]
 pub struct ControllerSettings {
@@ -196,14 +199,18 @@ pub fn run(
                 std::hint::spin_loop();
             } else {
                 blocking_waits += 1;
-                // With the pre-spin, wake up in time to spin before the next state.
+                // With the pre-spin, wake up in time to spin before the next state. The
+                // listener's timeout is not precise enough for that (on Linux it rounds
+                // to the scheduler tick: a 4.4 ms timeout returned only with the state
+                // 0.5 ms later, so the spin never began — 2 warm-ups in 19 988 states),
+                // so the last stretch before the spin is a plain high-resolution sleep;
+                // a state that comes more than the pre-spin early waits for its end.
                 let until_spin = expect_ns.saturating_sub(spin_ns).saturating_sub(now);
-                let timeout = if spin_ns > 0 && until_spin > 0 {
-                    IDLE_WAIT.min(Duration::from_nanos(until_spin))
+                if spin_ns > 0 && until_spin > 0 && until_spin < IDLE_WAIT_NS {
+                    std::thread::sleep(Duration::from_nanos(until_spin));
                 } else {
-                    IDLE_WAIT
-                };
-                ports.wait_state_event(timeout);
+                    ports.wait_state_event(IDLE_WAIT);
+                }
             }
             continue;
         };

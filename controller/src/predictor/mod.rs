@@ -44,6 +44,9 @@ pub use rng::SplitMix64;
 use crate::decomposition::Decomposition;
 use features::{fill_row, Enhancements, Layout, Scaling};
 use kernels::{dot_scalar as dot, padded, STRIDE};
+use solve::{Dual, Rows, Solver, Targets, Weights};
+use thiserror::Error;
+use window::{wrap_pi, Window, PSI};
 
 /// The longest training window: `MAX_K` rows and `MAX_MEM` lags before the first.
 const WINDOW_MAX: usize = MAX_K + MAX_MEM;
@@ -51,9 +54,6 @@ const WINDOW_MAX: usize = MAX_K + MAX_MEM;
 /// The candidate's columns of a row (two inputs, up to `MAX_NF` nodes), padded to whole
 /// vectors.
 const CANDIDATE_COLS: usize = padded(N_INPUTS + MAX_NF);
-use solve::{Dual, Rows, Solver, Targets, Weights};
-use thiserror::Error;
-use window::{wrap_pi, Window, PSI};
 
 /// Why the predictor could not be built or trained.
 #[derive(Debug, Clone, PartialEq, Error)]
