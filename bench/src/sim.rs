@@ -155,6 +155,18 @@ mod tests {
         run(sc, &v, k.as_mut()).unwrap()
     }
 
+    /// `arma` on `sc` with `weights`, horizon 1, the exact search, the Mariner.
+    fn run_arma(sc: &Scenario, weights: CostWeights) -> Run {
+        let v = VesselConfig::mariner();
+        let tuning = Tuning {
+            horizon: 1,
+            weights,
+            search: Search::Exact,
+        };
+        let mut k = build(Kind::Arma, sc, &v, tuning).unwrap();
+        run(sc, &v, k.as_mut()).unwrap()
+    }
+
     /// Catches a current estimate that does not follow a change of the current (or a
     /// weathervane heading that does not turn into it): on `current-change` (1.0 U0 from
     /// ahead → 0.9 U0 from 5° off the bow at t = 30) `arma` settles again and holds within
@@ -179,18 +191,12 @@ mod tests {
     #[test]
     fn a_steady_side_force_is_held_without_offset_by_turning_into_the_total_load() {
         let sc = scenario_file("side-force.toml");
-        let v = VesselConfig::mariner();
         let run_kb = |kb: f64| {
-            let tuning = Tuning {
-                horizon: 1,
-                weights: CostWeights {
-                    kb,
-                    ..CostWeights::for_scenario(&sc)
-                },
-                search: Search::Exact,
+            let w = CostWeights {
+                kb,
+                ..CostWeights::for_scenario(&sc)
             };
-            let mut k = build(Kind::Arma, &sc, &v, tuning).unwrap();
-            run(&sc, &v, k.as_mut()).unwrap().quality
+            run_arma(&sc, w).quality
         };
         let with = run_kb(CostWeights::default().kb);
         let without = run_kb(0.0);
@@ -245,19 +251,10 @@ mod tests {
     /// 0.0227 L, 58 reversals, TV 1.32×).
     #[test]
     fn noisy_instruments_hold_without_the_rudder_following_the_noise() {
-        let v = VesselConfig::mariner();
         let noisy_sc = scenario_file("dp-disturbed-noisy.toml");
         let mut exact_sc = noisy_sc.clone();
         exact_sc.sensors = None;
-        let run_with = |sc: &Scenario| {
-            let tuning = Tuning {
-                horizon: 1,
-                weights: CostWeights::for_scenario(sc),
-                search: Search::Exact,
-            };
-            let mut k = build(Kind::Arma, sc, &v, tuning).unwrap();
-            run(sc, &v, k.as_mut()).unwrap().quality
-        };
+        let run_with = |sc: &Scenario| run_arma(sc, CostWeights::for_scenario(sc)).quality;
         let (noisy, exact) = (run_with(&noisy_sc), run_with(&exact_sc));
         assert!(noisy.hold_rms_pos_err_l < 0.03, "{noisy:?}");
         assert!(
@@ -280,13 +277,7 @@ mod tests {
     fn a_gnss_outage_in_the_hold_is_weathered_and_recovered_from() {
         let v = VesselConfig::mariner();
         let sc = scenario_file("gnss-outage.toml");
-        let tuning = Tuning {
-            horizon: 1,
-            weights: CostWeights::for_scenario(&sc),
-            search: Search::Exact,
-        };
-        let mut k = build(Kind::Arma, &sc, &v, tuning).unwrap();
-        let r = run(&sc, &v, k.as_mut()).unwrap();
+        let r = run_arma(&sc, CostWeights::for_scenario(&sc));
         let e = event_of(&sc, v.units(), &r).expect("the outage is the event");
         assert!((e.start - 60.0).abs() < 0.01, "{e:?}");
         assert!(e.pre_event_max_l < 0.1, "{e:?}");
@@ -305,13 +296,7 @@ mod tests {
         let sc = scenario_file("current-turn.toml");
         let v = VesselConfig::mariner();
         let turn = |weights: CostWeights| {
-            let tuning = Tuning {
-                horizon: 1,
-                weights,
-                search: Search::Exact,
-            };
-            let mut k = build(Kind::Arma, &sc, &v, tuning).unwrap();
-            let r = run(&sc, &v, k.as_mut()).unwrap();
+            let r = run_arma(&sc, weights);
             let e = event_of(&sc, v.units(), &r).expect("the current change is the event");
             let last_out = r
                 .steps
@@ -343,15 +328,8 @@ mod tests {
     /// without the yaw model 0.597 L).
     #[test]
     fn gnss_and_gyro_only_hold_with_the_yaw_model() {
-        let v = VesselConfig::mariner();
         let sc = scenario_file("dp-disturbed-gnss-gyro.toml");
-        let tuning = Tuning {
-            horizon: 1,
-            weights: CostWeights::for_scenario(&sc),
-            search: Search::Exact,
-        };
-        let mut k = build(Kind::Arma, &sc, &v, tuning).unwrap();
-        let q = run(&sc, &v, k.as_mut()).unwrap().quality;
+        let q = run_arma(&sc, CostWeights::for_scenario(&sc)).quality;
         assert!(q.hold_rms_pos_err_l < 0.04, "{q:?}");
     }
 

@@ -477,16 +477,7 @@ mod tests {
         let l = ActuatorLimits::default();
         let mut rng = Lcg(11);
         for _ in 0..200 {
-            let a = DVec2::new(rng.next() - 0.5, rng.next() - 0.5);
-            let bb = DVec2::new(rng.next() - 0.5, rng.next() - 0.5);
-            let h = glam::DMat2::from_cols(a * a.x + bb * bb.x, a * a.y + bb * bb.y) * 1e-2
-                + glam::DMat2::from_diagonal(DVec2::new(1e-3, 1e-4));
-            let q = QuadraticModel {
-                h,
-                g: DVec2::new(rng.next() - 0.5, rng.next() - 0.5) * 1e-4,
-                c: 1.0,
-            };
-            let prev = [0.1 * (rng.next() - 0.5), 0.02 * (rng.next() - 0.5)];
+            let (q, prev) = rng.convex_model();
             let lambda = 1e-5 * rng.next();
             let cost = |u: [f64; 2]| {
                 let du = DVec2::new(u[0] - prev[0], u[1] - prev[1]);
@@ -527,16 +518,7 @@ mod tests {
         let l = ActuatorLimits::default();
         let mut rng = Lcg(23);
         for _ in 0..200 {
-            let a = DVec2::new(rng.next() - 0.5, rng.next() - 0.5);
-            let bb = DVec2::new(rng.next() - 0.5, rng.next() - 0.5);
-            let h = glam::DMat2::from_cols(a * a.x + bb * bb.x, a * a.y + bb * bb.y) * 1e-2
-                + glam::DMat2::from_diagonal(DVec2::new(1e-3, 1e-4));
-            let q = QuadraticModel {
-                h,
-                g: DVec2::new(rng.next() - 0.5, rng.next() - 0.5) * 1e-4,
-                c: 1.0,
-            };
-            let prev = [0.1 * (rng.next() - 0.5), 0.02 * (rng.next() - 0.5)];
+            let (q, prev) = rng.convex_model();
             let lambda = [1e-5 * rng.next(), 1e-5 * rng.next()];
             let cost = |u: [f64; 2]| {
                 let du = DVec2::new(u[0] - prev[0], u[1] - prev[1]);
@@ -581,6 +563,21 @@ mod tests {
     /// A tiny deterministic generator for the fuzz tests.
     struct Lcg(u64);
     impl Lcg {
+        /// A random convex quadratic model of the cost in the move (a positive
+        /// semi-definite rank-2 part plus a small diagonal) and a previous command.
+        fn convex_model(&mut self) -> (QuadraticModel, [f64; 2]) {
+            let a = DVec2::new(self.next() - 0.5, self.next() - 0.5);
+            let bb = DVec2::new(self.next() - 0.5, self.next() - 0.5);
+            let h = glam::DMat2::from_cols(a * a.x + bb * bb.x, a * a.y + bb * bb.y) * 1e-2
+                + glam::DMat2::from_diagonal(DVec2::new(1e-3, 1e-4));
+            let q = QuadraticModel {
+                h,
+                g: DVec2::new(self.next() - 0.5, self.next() - 0.5) * 1e-4,
+                c: 1.0,
+            };
+            let prev = [0.1 * (self.next() - 0.5), 0.02 * (self.next() - 0.5)];
+            (q, prev)
+        }
         fn next(&mut self) -> f64 {
             self.0 = self
                 .0

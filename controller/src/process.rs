@@ -35,9 +35,6 @@ use crate::validate::{Counts, Limits};
 /// hang limit (100 ms).
 pub const IDLE_WAIT: Duration = Duration::from_millis(20);
 
-/// [`IDLE_WAIT`] in ns.
-const IDLE_WAIT_NS: u64 = 20_000_000;
-
 /// Controller process settings.
 #[derive(Debug, Clone)]
 pub struct ControllerSettings {
@@ -206,7 +203,7 @@ pub fn run(
                 // so the last stretch before the spin is a plain high-resolution sleep;
                 // a state that comes more than the pre-spin early waits for its end.
                 let until_spin = expect_ns.saturating_sub(spin_ns).saturating_sub(now);
-                if spin_ns > 0 && until_spin > 0 && until_spin < IDLE_WAIT_NS {
+                if spin_ns > 0 && until_spin > 0 && u128::from(until_spin) < IDLE_WAIT.as_nanos() {
                     std::thread::sleep(Duration::from_nanos(until_spin));
                 } else {
                     ports.wait_state_event(IDLE_WAIT);

@@ -5,7 +5,7 @@
 //! The body converts the state to an observation, runs the station keeper (train →
 //! predict → optimise) and times it: the core's wall time (`core_ns`, two
 //! `CLOCK_MONOTONIC` reads, vDSO, no syscall) and the thread's CPU time over the core
-//! (`core_cpu_ns`, `CLOCK_THREAD_CPUTIME_ID`). The CPU clock is a real syscall (0.5–1.6 µs
+//! (`core_cpu_ns`, `CLOCK_THREAD_CPUTIME_ID`). The CPU clock is a real syscall (1.3 µs
 //! each on the development VM, `bench core` prints it), so it is read just **outside**
 //! the timed window, before its start and after its end: the measurement is not counted
 //! as the core (it is in the state→command latency, which covers the whole step). It

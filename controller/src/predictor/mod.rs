@@ -345,7 +345,7 @@ impl Predictor {
         self.window.clear();
         self.model.trained = false;
         self.jump_streak = 0;
-        self.refresh_cache();
+        self.refresh();
     }
 
     /// Offers sample `(U(k), Y(k))`: `u = (δR, X°)` in force over the step that ended at
@@ -401,12 +401,6 @@ impl Predictor {
             .sum::<f64>()
     }
 
-    /// Recomputes the prediction cache from the window and the trained network (what
-    /// [`push`](Self::push) and a successful [`train`](Self::train) do).
-    pub fn refresh(&mut self) {
-        self.refresh_cache();
-    }
-
     fn push_inner(
         &mut self,
         u: [f64; N_INPUTS],
@@ -422,7 +416,7 @@ impl Predictor {
                     self.resets += 1;
                     self.reset();
                     self.window.push(u, y);
-                    self.refresh_cache();
+                    self.refresh();
                     return Ok(());
                 }
             }
@@ -431,7 +425,7 @@ impl Predictor {
         self.jump_streak = 0;
         self.window.push(u, y);
         if refresh {
-            self.refresh_cache();
+            self.refresh();
         }
         Ok(())
     }
@@ -603,7 +597,7 @@ impl Predictor {
                 self.model.sc = sc;
                 self.model.st = st;
                 self.model.trained = true;
-                self.refresh_cache();
+                self.refresh();
                 return Ok(());
             }
             TrainingMethod::PrimalRidge => {
@@ -646,7 +640,7 @@ impl Predictor {
         self.model.sc = sc;
         self.model.st = st;
         self.model.trained = true;
-        self.refresh_cache();
+        self.refresh();
         Ok(())
     }
 
@@ -659,8 +653,10 @@ impl Predictor {
         }
     }
 
-    /// Recomputes the candidate-independent part of the next prediction.
-    fn refresh_cache(&mut self) {
+    /// Recomputes the prediction cache (the candidate-independent part of the next
+    /// prediction) from the window and the trained network: what [`push`](Self::push)
+    /// and a successful [`train`](Self::train) do.
+    pub fn refresh(&mut self) {
         let (Some(y), Some(u)) = (self.window.latest_y(), self.window.latest_u()) else {
             self.cache = Cache::default();
             return;
