@@ -8,6 +8,11 @@
 //!   shows no command was published is *unanswered*; every other seq in a gap (its tick
 //!   was lost too, or its tick received the command) is a logger loss.
 //!
+//! * A controller that ended abnormally (killed, crashed, killed hung) between
+//!   publishing a command and its timing record never published that record: the
+//!   timing of the last command before each such end, when absent, is *cut*, counted
+//!   apart (`timings_cut`), not as a logger loss.
+//!
 //! * The head: seqs below a topic's first logged one (every topic starts at the plant's
 //!   tick 0) count as above, so a logger started after the plant reports what it missed.
 //!
@@ -15,6 +20,8 @@
 //! walked, so a corrupted seq cannot make this slow.
 
 use serde::Serialize;
+
+use shared::sample::CommandSample;
 
 use crate::recorder::{LogTopic, RunLog};
 
@@ -48,6 +55,9 @@ pub struct LogHealth {
     pub bad_records: u64,
     /// Timing records left out of the histograms for want of any timestamp.
     pub untimed_timings: u64,
+    /// Timing records a controller never published: it ended abnormally between its
+    /// last command and that command's timing record (module doc).
+    pub timings_cut: u64,
     /// The log was cut short or not closed (a killed logger).
     pub truncated: bool,
 }
@@ -60,14 +70,51 @@ fn gap_minus(from: u64, to: u64, skip: &[u64]) -> u64 {
     len.saturating_sub((hi - lo) as u64)
 }
 
+/// The seqs (sorted) of the timing records cut by a controller's abnormal end at each of
+/// `ends` (CLOCK_MONOTONIC ns): per end, the last command published at or before it,
+/// when `has_timing` says its timing record is absent.
+pub fn cut_timings(
+    commands: &[&CommandSample],
+    ends: &[u64],
+    has_timing: impl Fn(u64) -> bool,
+) -> Vec<u64> {
+    let mut cut: Vec<u64> = ends
+        .iter()
+        .filter_map(|&end| {
+            commands
+                .iter()
+                .filter(|c| c.t_cmd_pub_ns != 0 && c.t_cmd_pub_ns <= end)
+                .max_by_key(|c| (c.t_cmd_pub_ns, c.seq))
+                .map(|c| c.seq)
+        })
+        .filter(|&seq| !has_timing(seq))
+        .collect();
+    cut.sort_unstable();
+    cut.dedup();
+    cut
+}
+
 /// The health of `log`; `unanswered` are the sorted seqs of logged ticks no command
-/// answered.
-pub fn of(log: &RunLog, unanswered: &[u64], bad_records: u64, untimed_timings: u64) -> LogHealth {
+/// answered, `cut` the sorted seqs of timing records a dying controller never published
+/// ([`cut_timings`]).
+pub fn of(
+    log: &RunLog,
+    unanswered: &[u64],
+    cut: &[u64],
+    bad_records: u64,
+    untimed_timings: u64,
+) -> LogHealth {
     let mut lost = LoggerLost::default();
+    // A timing record is not the logger's loss if its state went unanswered or the
+    // controller died before publishing it.
+    let mut timing_skip: Vec<u64> = unanswered.iter().chain(cut).copied().collect();
+    timing_skip.sort_unstable();
+    timing_skip.dedup();
     for &(topic, from, to) in &log.gaps {
         let n = match topic {
             LogTopic::State | LogTopic::Tick => to.saturating_sub(from).saturating_add(1),
-            LogTopic::Command | LogTopic::Timing => gap_minus(from, to, unanswered),
+            LogTopic::Command => gap_minus(from, to, unanswered),
+            LogTopic::Timing => gap_minus(from, to, &timing_skip),
         };
         add(&mut lost, topic, n);
     }
@@ -86,7 +133,8 @@ pub fn of(log: &RunLog, unanswered: &[u64], bad_records: u64, untimed_timings: u
         if let Some(first) = first.filter(|&f| f > 0) {
             let n = match topic {
                 LogTopic::State | LogTopic::Tick => first,
-                LogTopic::Command | LogTopic::Timing => gap_minus(0, first - 1, unanswered),
+                LogTopic::Command => gap_minus(0, first - 1, unanswered),
+                LogTopic::Timing => gap_minus(0, first - 1, &timing_skip),
             };
             add(&mut lost, topic, n);
         }
@@ -99,6 +147,7 @@ pub fn of(log: &RunLog, unanswered: &[u64], bad_records: u64, untimed_timings: u
         logger_lost: lost,
         bad_records,
         untimed_timings,
+        timings_cut: cut.len() as u64,
         truncated: log.truncated,
     }
 }
@@ -141,6 +190,51 @@ mod tests {
         let clean = run_n(20, |k| k);
         let a = crate::analysis::analyse_run(&clean, &[], &crate::analysis::Settings::default());
         assert_eq!(a.health.logger_lost, LoggerLost::default());
+    }
+
+    /// Catches a controller killed between its command and its timing record (seen in a
+    /// suite run: SIGSTOP landed there, the watchdog then killed it) counted as a timing
+    /// record the logger lost: the recorded shape — command 5 logged, its timing absent,
+    /// ticks 6–9 unanswered, the crash after command 5 — counts the record cut, not
+    /// lost; the same log without the crash counts it lost, and a crash after a
+    /// complete command and timing cuts nothing.
+    #[test]
+    fn a_timing_record_a_killed_controller_never_published_is_cut_not_lost() {
+        use crate::analysis::fixture::{cmd, run_n, unanswered};
+        use crate::recorder::events::{EventKind, SupervisorEvent};
+        let mut log = run_n(20, |k| k);
+        for k in 6..=9 {
+            unanswered(&mut log, k);
+        }
+        log.timings.retain(|t| t.seq != 5);
+        log.gaps = vec![(LogTopic::Command, 6, 9), (LogTopic::Timing, 5, 9)];
+        let crash = |t_ns| SupervisorEvent {
+            t_ns,
+            role: "controller".into(),
+            event: EventKind::Crashed,
+            attempt: 0,
+            pid: None,
+            exit: Some("signal 9 (SIGKILL)".into()),
+            backoff_ms: None,
+            stalled_ms: None,
+        };
+        let settings = crate::analysis::Settings::default();
+        let after_5 = cmd(&mut log, 5).t_cmd_pub_ns + 1_000;
+        let a = crate::analysis::analyse_run(&log, &[crash(after_5)], &settings);
+        assert_eq!(
+            a.health.logger_lost,
+            LoggerLost::default(),
+            "{:?}",
+            a.health
+        );
+        assert_eq!((a.health.timings_cut, a.health.unanswered), (1, 4));
+        // No crash on record: the missing record is the logger's loss.
+        let a = crate::analysis::analyse_run(&log, &[], &settings);
+        assert_eq!((a.health.logger_lost.timing, a.health.timings_cut), (1, 0));
+        // A crash after command 4 (whose timing is logged) cuts nothing; record 5 is lost.
+        let after_4 = cmd(&mut log, 4).t_cmd_pub_ns + 1_000;
+        let a = crate::analysis::analyse_run(&log, &[crash(after_4)], &settings);
+        assert_eq!((a.health.logger_lost.timing, a.health.timings_cut), (1, 0));
     }
 
     /// Catches a range count that walks the range or miscounts its ends.

@@ -268,9 +268,25 @@ pub fn analyse_run(
                 .map_or(String::new(), |o| format!(", the first at byte {o}"))
         ));
     }
+    // A controller's abnormal end (killed, crashed, killed hung): the timing record of its
+    // last command may never have been published.
+    let controller_ends: Vec<u64> = events
+        .iter()
+        .filter(|e| e.role == "controller")
+        .filter(|e| {
+            matches!(
+                e.event,
+                crate::recorder::events::EventKind::Crashed
+                    | crate::recorder::events::EventKind::GaveUp
+            )
+        })
+        .map(|e| e.t_ns)
+        .collect();
+    let cut = health::cut_timings(&commands, &controller_ends, |seq| j.timing(seq).is_some());
     let health = health::of(
         log,
         &m.unanswered,
+        &cut,
         bad as u64 + log.bad_records,
         lat.untimed_timings,
     );
@@ -310,7 +326,8 @@ pub fn analyse_run(
     let states_rejected = (all_states - states.len()) as u64;
     if states_rejected > 0 {
         warnings.push(format!(
-            "{states_rejected} logged states the controller rejected are left out of the              station-keeping figures (they are no loss of the logger's)"
+            "{states_rejected} logged states the controller rejected are left out of the \
+             station-keeping figures (they are no loss of the logger's)"
         ));
     }
     let steps = station::steps_of(&states, &vessel);

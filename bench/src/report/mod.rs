@@ -113,7 +113,7 @@ pub struct RunInfo {
 /// `budgets.*` (shares), `budgets_ns.*`, `longest_miss_run`, `late_commands_dropped`,
 /// `outcome_disagreements`, `latency_ns.<name>.{p50,p90,p99,p999,max,mean,count}` for
 /// each of [`LATENCY_NAMES`], `control` (the [`Quality`], `null` without a usable
-/// scenario), `log.{records,dropped,seq_gaps,unanswered,logger_lost.{state,command,timing,tick},bad_records,untimed_timings,truncated}`,
+/// scenario), `log.{records,dropped,seq_gaps,unanswered,logger_lost.{state,command,timing,tick},bad_records,untimed_timings,timings_cut,truncated}`,
 /// `faults[].{kind,tick,t_s,detected_after_ticks,recovered_after_ticks,detail}`,
 /// `realtime.{pinned,fifo,mlock,busy_poll,pre_spin}.{requested,applied,detail}`, `files`,
 /// `warnings`.
@@ -673,6 +673,7 @@ mod tests {
             "unanswered",
             "bad_records",
             "untimed_timings",
+            "timings_cut",
             "truncated",
         ] {
             assert!(v["log"].get(k).is_some(), "log.{k}");

@@ -199,6 +199,13 @@ pub fn render(r: &Report) -> String {
         l.unanswered,
         l.bad_records
     );
+    if l.timings_cut > 0 {
+        let _ = writeln!(
+            s,
+            "  timing records never published (the controller ended between a command and its timing): {}",
+            l.timings_cut
+        );
+    }
     let rt = &r.realtime;
     let _ = writeln!(
         s,
