@@ -469,3 +469,20 @@ fn a_run_with_instruments_publishes_measured_states_and_is_judged_on_the_truth()
         "bench run {on_truth} against bench sim {in_process}"
     );
 }
+
+/// Catches `bench ipc` failing over any transport (an event wake-up that loses a
+/// notification times out: "the echo peer did not answer"), a pause that is not
+/// recorded, or a transport missing from the report: a short run with a 200 µs pause
+/// before each request, every transport's quantiles numbers.
+#[test]
+fn bench_ipc_runs_every_transport_with_a_pause() {
+    let o = run(&["ipc", "--samples", "300", "--gap-us", "200", "--json"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let j = common::json_of(&o);
+    assert_eq!(j["gap_us"].as_u64(), Some(200), "{j}");
+    for t in ["iceoryx2_busy", "udp_busy", "iceoryx2_event", "udp", "uds"] {
+        for q in ["p50", "p99", "max"] {
+            assert!(j[t][q].as_u64().is_some_and(|v| v > 0), "{t}.{q}: {j}");
+        }
+    }
+}

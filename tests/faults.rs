@@ -113,7 +113,7 @@ fn a_second_plant_on_the_same_instance_is_refused() {
 /// 76 L off with exit 0), and of the plant and controller.
 #[test]
 fn bad_arguments_are_named_with_exit_code_2() {
-    let cases: [(&[&str], &str); 12] = [
+    let cases: [(&[&str], &str); 13] = [
         (
             &["run", "--vessel", "/nonexistent/v.toml"],
             "/nonexistent/v.toml",
@@ -129,6 +129,7 @@ fn bad_arguments_are_named_with_exit_code_2() {
         (&["sim", "--c4", "2"], "--c4"),
         (&["sim", "--c5", "2"], "--c5"),
         (&["plant", "run", "--steps", "0"], "--steps"),
+        (&["ipc", "--gap-us", "200000"], "--gap-us"),
     ];
     for (args, needle) in cases {
         let o = run(args);

@@ -10,8 +10,9 @@
 //! * `udp_busy`: UDP datagrams on loopback, both sockets non-blocking and both sides
 //!   spinning on `recv` (`WouldBlock` → spin): the socket counterpart of `iceoryx2_busy`;
 //! * `iceoryx2_event`: the iceoryx2 services, each side blocking on its event listener
-//!   until the other notifies (the runtime's default wake-up; on Linux the listener is
-//!   itself a Unix datagram socket);
+//!   until the other notifies, the runtime's default wake-up: `ppoll` on the listener's
+//!   descriptor, then a non-blocking drain ([`shared::ipc::EventWait`]; on Linux the
+//!   listener is itself a Unix datagram socket, and the notification one datagram);
 //! * `udp`: UDP datagrams on loopback (`127.0.0.1`), blocking `recv`;
 //! * `uds`: Unix datagram sockets, blocking `recv`.
 //!
@@ -28,7 +29,7 @@ use std::time::{Duration, Instant};
 
 use hdrhistogram::Histogram;
 use serde::Serialize;
-use shared::ipc::{self, IpcError, Listen, Notif, Pub, Sub};
+use shared::ipc::{self, EventWait, IpcError, Notif, Pub, Sub};
 use shared::service::Topic;
 use shared::{CommandSample, StateSample};
 
@@ -129,6 +130,8 @@ pub struct IpcReport {
     pub event_over_udp_p50: f64,
     /// Round trips measured per transport.
     pub samples: u64,
+    /// The pause before each request (µs).
+    pub gap_us: u64,
     /// Requests per round-robin batch.
     pub batch: u64,
     /// Request and answer sizes (bytes).
@@ -146,7 +149,7 @@ struct Ends {
     publ: Pub<StateSample>,
     sub: Sub<CommandSample>,
     notifier: Notif,
-    listener: Listen,
+    listener: EventWait,
     udp: UdpSocket,
     uds: UnixDatagram,
 }
@@ -183,8 +186,13 @@ fn spin_receive<T>(mut receive: impl FnMut() -> Option<T>) -> Option<T> {
     }
 }
 
-/// Blocks on `listener` until `receive` has a sample (or the timeout passes).
-fn event_receive<T>(listener: &Listen, mut receive: impl FnMut() -> Option<T>) -> Option<T> {
+/// Blocks on `listener` until `receive` has a sample (or the timeout passes);
+/// `pending` says whether the queue holds one without taking it.
+fn event_receive<T>(
+    listener: &EventWait,
+    pending: impl Fn() -> bool,
+    mut receive: impl FnMut() -> Option<T>,
+) -> Option<T> {
     let start = Instant::now();
     loop {
         if let Some(s) = receive() {
@@ -193,8 +201,7 @@ fn event_receive<T>(listener: &Listen, mut receive: impl FnMut() -> Option<T>) -
         if start.elapsed() > TIMEOUT {
             return None;
         }
-        // Drain the events inside the wait so the next wait blocks again.
-        let _ = listener.timed_wait(|_| {}, Duration::from_millis(100));
+        listener.wait(100_000_000, &pending);
     }
 }
 
@@ -202,20 +209,25 @@ fn event_receive<T>(listener: &Listen, mut receive: impl FnMut() -> Option<T>) -
 /// sides run SCHED_FIFO at that priority, this process pinned to CPU 0 and the peer to
 /// CPU 1 (the runtime's real-time settings; on a busy machine a spinning side that is
 /// preempted otherwise waits for the scheduler, not for the transport).
-pub fn run(samples: u64, rt_priority: Option<i32>) -> Result<IpcReport, IpcBenchError> {
+pub fn run(
+    samples: u64,
+    gap_us: u64,
+    rt_priority: Option<i32>,
+) -> Result<IpcReport, IpcBenchError> {
     let instance = unique_instance("ipcb");
     let dir = std::env::temp_dir().join(&instance);
     std::fs::create_dir_all(&dir).map_err(io("socket directory"))?;
     if rt_priority.is_some() {
         let _ = shared::rt::apply("bench-ipc", Some(0), rt_priority, false, true);
     }
-    let result = run_in(samples, rt_priority, &instance, &dir);
+    let result = run_in(samples, gap_us, rt_priority, &instance, &dir);
     let _ = std::fs::remove_dir_all(&dir);
     result
 }
 
 fn run_in(
     samples: u64,
+    gap_us: u64,
     rt_priority: Option<i32>,
     instance: &str,
     dir: &Path,
@@ -225,7 +237,7 @@ fn run_in(
     let publ = ipc::publisher::<StateSample>(&node, instance, Topic::State)?;
     let sub = ipc::subscriber::<CommandSample>(&node, instance, Topic::Command, 4)?;
     let notifier = ipc::notifier(&node, instance, Topic::StateEvent)?;
-    let listener = ipc::listener(&node, instance, Topic::CommandEvent)?;
+    let listener = EventWait::new(ipc::listener(&node, instance, Topic::CommandEvent)?);
     let udp = UdpSocket::bind("127.0.0.1:0").map_err(io("udp bind"))?;
     let udp_port = udp.local_addr().map_err(io("udp address"))?.port();
     let uds_path = dir.join("ping.sock");
@@ -283,6 +295,9 @@ fn run_in(
                 } else {
                     NEXT
                 };
+                if gap_us > 0 {
+                    shared::rt::sleep_until(shared::clock::monotonic_ns() + gap_us * 1_000);
+                }
                 let rtt = round_trip(&ends, t, seq, marker)?;
                 // Round 0 warms up; the rest count until `samples` are in.
                 if round > 0 && (round - 1) * BATCH + i < samples {
@@ -318,6 +333,7 @@ fn run_in(
         udp,
         uds,
         samples,
+        gap_us,
         batch: BATCH,
         request_bytes: REQUEST_BYTES,
         answer_bytes: ANSWER_BYTES,
@@ -366,7 +382,7 @@ fn round_trip(e: &Ends, t: usize, seq: u64, marker: f64) -> Result<u64, IpcBench
             let recv = || e.sub.receive().ok().flatten().map(|c| c.payload().seq);
             if t == ICE_EVENT {
                 let _ = e.notifier.notify();
-                event_receive(&e.listener, recv)
+                event_receive(&e.listener, || e.sub.has_samples().unwrap_or(true), recv)
             } else {
                 spin_receive(recv)
             }
@@ -425,7 +441,7 @@ pub fn echo(
     let sub = ipc::subscriber::<StateSample>(&node, instance, Topic::State, 4)?;
     let publ = ipc::publisher::<CommandSample>(&node, instance, Topic::Command)?;
     let notifier = ipc::notifier(&node, instance, Topic::CommandEvent)?;
-    let listener = ipc::listener(&node, instance, Topic::StateEvent)?;
+    let listener = EventWait::new(ipc::listener(&node, instance, Topic::StateEvent)?);
     let udp = UdpSocket::bind("127.0.0.1:0").map_err(io("udp bind"))?;
     udp.connect(("127.0.0.1", udp_port))
         .map_err(io("udp connect"))?;
@@ -449,7 +465,7 @@ pub fn echo(
             ICE_BUSY | ICE_EVENT => {
                 let recv = || sub.receive().ok().flatten().map(|s| *s.payload());
                 let s = if t == ICE_EVENT {
-                    event_receive(&listener, recv)
+                    event_receive(&listener, || sub.has_samples().unwrap_or(true), recv)
                 } else {
                     spin_receive(recv)
                 }

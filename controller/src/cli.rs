@@ -301,6 +301,11 @@ pub fn run_process(a: RunArgs) -> Result<(), CliError> {
     };
     shared::rt::stop::install();
     let rt = a.rt.apply("controller");
+    // The pre-spin's wait ends at the spin's start: Linux's default 50 µs timer slack
+    // would shorten the spin by up to that much.
+    if let Err(e) = shared::rt::set_timer_slack_ns(1) {
+        shared::errln!("warning: timer slack not reduced: {e}");
+    }
     a.rt.write_report(&rt)
         .map_err(|e| CliError::Failed(e.to_string()))?;
     // What this controller runs, for the logger's header (kept published while it runs).

@@ -82,7 +82,7 @@ pub struct ControllerSummary {
 /// The controller's iceoryx2 ports on one instance.
 pub struct ControllerPorts {
     state: ipc::Sub<StateSample>,
-    state_event: ipc::Listen,
+    state_event: ipc::EventWait,
     command: ipc::Pub<CommandSample>,
     timing: ipc::Pub<TimingSample>,
     command_event: ipc::Notif,
@@ -93,7 +93,7 @@ impl ControllerPorts {
     pub fn open(node: &ipc::IpcNode, instance: &str) -> Result<Self, IpcError> {
         Ok(Self {
             state: ipc::subscriber::<StateSample>(node, instance, Topic::State, 16)?,
-            state_event: ipc::listener(node, instance, Topic::StateEvent)?,
+            state_event: ipc::EventWait::new(ipc::listener(node, instance, Topic::StateEvent)?),
             command: ipc::publisher::<CommandSample>(node, instance, Topic::Command)?,
             timing: ipc::publisher::<TimingSample>(node, instance, Topic::Timing)?,
             command_event: ipc::notifier(node, instance, Topic::CommandEvent)?,
@@ -113,10 +113,14 @@ impl ControllerPorts {
         (newest, stale)
     }
 
-    /// Waits for the plant's state event (at most `timeout`), draining the listener so
-    /// that the next wait blocks again.
+    /// Waits for the plant's state event (at most `timeout`, a high-resolution timeout),
+    /// draining the listener so that the next wait blocks again.
     pub fn wait_state_event(&self, timeout: Duration) {
-        let _ = self.state_event.timed_wait(|_| {}, timeout);
+        let state = &self.state;
+        self.state_event.wait(
+            u64::try_from(timeout.as_nanos()).unwrap_or(u64::MAX),
+            || state.has_samples().unwrap_or(true),
+        );
     }
 
     /// Publishes the command (and wakes the plant), then the timing record.
@@ -196,15 +200,15 @@ pub fn run(
                 std::hint::spin_loop();
             } else {
                 blocking_waits += 1;
-                // With the pre-spin, wake up in time to spin before the next state. The
-                // listener's timeout is not precise enough for that (on Linux it rounds
-                // to the scheduler tick: a 4.4 ms timeout returned only with the state
-                // 0.5 ms later, so the spin never began — 2 warm-ups in 19 988 states),
-                // so the last stretch before the spin is a plain high-resolution sleep;
-                // a state that comes more than the pre-spin early waits for its end.
+                // With the pre-spin, wake up in time to spin before the next state (or
+                // at the state, if it comes early). The wait's timeout is a
+                // high-resolution timer (`ipc::EventWait`): the listener's own timeout
+                // rounded to the scheduler tick — a 4.4 ms timeout returned only with
+                // the state 0.5 ms later, so the spin never began (2 warm-ups in 19 988
+                // states).
                 let until_spin = expect_ns.saturating_sub(spin_ns).saturating_sub(now);
                 if spin_ns > 0 && until_spin > 0 && u128::from(until_spin) < IDLE_WAIT.as_nanos() {
-                    std::thread::sleep(Duration::from_nanos(until_spin));
+                    ports.wait_state_event(Duration::from_nanos(until_spin));
                 } else {
                     ports.wait_state_event(IDLE_WAIT);
                 }

@@ -48,7 +48,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         timed.push((monotonic_ns() - t).saturating_sub(timeout_ns));
 
         let t = monotonic_ns();
-        plant::tick::port::poll_readable(fd, timeout_ns);
+        shared::ipc::poll_readable(fd, timeout_ns);
         let _ = listener.try_wait(|_| {});
         polled.push((monotonic_ns() - t).saturating_sub(timeout_ns));
 

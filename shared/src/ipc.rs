@@ -447,6 +447,66 @@ pub fn listener(node: &Node<Svc>, instance: &str, topic: Topic) -> Result<Listen
         .map_err(|source| IpcError::Listener { service, source })
 }
 
+/// An event listener waited on the cheap way: a non-blocking drain, then `ppoll` on its
+/// file descriptor.
+///
+/// The listener's own `timed_wait` costs seven system calls a wake-up on Linux (it
+/// switches the Unix datagram socket to blocking and back with two `fcntl` pairs and sets
+/// `SO_RCVTIMEO` before each receive, then receives until the queue is empty), and the
+/// kernel rounds that receive timeout up to scheduler ticks (a 2.2 ms wait measured
+/// 7–12 ms). Here the socket stays non-blocking and `ppoll`'s timeout is a
+/// high-resolution timer; and the notifications are drained *before* the wait, not
+/// after the wake-up, so between the wake-up and the caller's work there is one system
+/// call (`ppoll` returning), as with a blocking socket receive. The drain runs while the
+/// other side is still working on its answer.
+pub struct EventWait {
+    listener: Listener<Svc>,
+    fd: i32,
+}
+
+impl EventWait {
+    /// Waits on `listener`.
+    pub fn new(listener: Listener<Svc>) -> Self {
+        // SAFETY: the descriptor stays owned by the listener, which lives as long as
+        // `self`; it is only polled here, never closed or read.
+        let fd = unsafe { listener.file_descriptor().native_handle() };
+        Self { listener, fd }
+    }
+
+    /// Drains the notifications received so far, then returns at once if `pending()`
+    /// (the caller's queue has what it waits for), else blocks until a notification
+    /// comes or `timeout_ns` has passed. May return early (a signal): the caller
+    /// re-checks its queue and clock.
+    ///
+    /// No notification is lost: a sample published after `pending()` looked is followed
+    /// by a notification the drain did not take, which ends the wait.
+    pub fn wait(&self, timeout_ns: u64, pending: impl FnOnce() -> bool) {
+        let _ = self.listener.try_wait(|_| {});
+        if pending() {
+            return;
+        }
+        poll_readable(self.fd, timeout_ns);
+    }
+}
+
+/// Waits until `fd` is readable or `timeout_ns` has passed (`ppoll`, high-resolution
+/// timeout). Interrupted waits and errors just return: the caller re-checks.
+pub fn poll_readable(fd: i32, timeout_ns: u64) {
+    let mut pfd = libc::pollfd {
+        fd,
+        events: libc::POLLIN,
+        revents: 0,
+    };
+    let ts = libc::timespec {
+        tv_sec: (timeout_ns / 1_000_000_000) as libc::time_t,
+        tv_nsec: (timeout_ns % 1_000_000_000) as libc::c_long,
+    };
+    // SAFETY: one valid pollfd, a valid timespec, no signal mask.
+    unsafe {
+        libc::ppoll(&mut pfd, 1, &ts, std::ptr::null());
+    }
+}
+
 /// Sends one sample (loan, write, send), with no allocation.
 pub fn send<T: ZeroCopySend + core::fmt::Debug + Copy + 'static>(
     p: &Publisher<Svc, T, ()>,
@@ -470,6 +530,61 @@ mod tests {
             std::process::id(),
             crate::clock::monotonic_ns() % 1_000_000_007
         )
+    }
+
+    /// Catches an event wait that does not return on a notification (it would sit out
+    /// its 60 s timeout), that leaves earlier notifications undrained (a wait with
+    /// nothing pending would return at once instead of blocking for its 20 ms), or that
+    /// blocks although its caller's queue already holds a sample whose notification the
+    /// drain took (a lost wake-up: again the 60 s). The bounds are one-sided, so a slow
+    /// machine cannot fail them.
+    #[test]
+    fn an_event_wait_drains_checks_the_queue_and_returns_on_a_notification() {
+        let inst = unique("ev");
+        let n = node("test").unwrap();
+        let wait = EventWait::new(listener(&n, &inst, Topic::StateEvent).unwrap());
+        let notif = notifier(&n, &inst, Topic::StateEvent).unwrap();
+        let sub = subscriber::<StateSample>(&n, &inst, Topic::State, 4).unwrap();
+        let pubr = publisher::<StateSample>(&n, &inst, Topic::State).unwrap();
+        let long = std::time::Duration::from_secs(30);
+        for _ in 0..3 {
+            notif.notify().unwrap();
+        }
+        let t = std::time::Instant::now();
+        wait.wait(20_000_000, || false);
+        assert!(
+            t.elapsed() >= std::time::Duration::from_millis(20),
+            "returned after {:?}: the three notifications were not drained",
+            t.elapsed()
+        );
+        // A sample and its notification before the wait: the drain takes the
+        // notification, the queue check sees the sample.
+        send(&pubr, StateSample::default()).unwrap();
+        notif.notify().unwrap();
+        let t = std::time::Instant::now();
+        wait.wait(60_000_000_000, || sub.has_samples().unwrap_or(true));
+        assert!(
+            t.elapsed() < long,
+            "a pending sample waited {:?}",
+            t.elapsed()
+        );
+        // A notification during the wait ends it.
+        let t = std::time::Instant::now();
+        std::thread::scope(|sc| {
+            let inst = inst.clone();
+            sc.spawn(move || {
+                let n = node("test-notifier").unwrap();
+                let notif = notifier(&n, &inst, Topic::StateEvent).unwrap();
+                std::thread::sleep(std::time::Duration::from_millis(50));
+                notif.notify().unwrap();
+            });
+            wait.wait(60_000_000_000, || false);
+        });
+        assert!(
+            t.elapsed() < long,
+            "a notification waited {:?}",
+            t.elapsed()
+        );
     }
 
     #[test]

@@ -15,6 +15,12 @@ pub struct IpcArgs {
     /// Round trips measured per transport (1..=10000000), after a warm-up batch each.
     #[arg(long, default_value_t = 20_000)]
     pub samples: u64,
+    /// A pause before each request, µs (0..=100000): with a pause both sides are asleep
+    /// when the request comes, as in the control loop (whose period is 1–5 ms);
+    /// without it the round trips run back to back and the event wake-up's drain may
+    /// find the answer already there.
+    #[arg(long, default_value_t = 0)]
+    pub gap_us: u64,
     /// With `--rt-priority`: both sides run SCHED_FIFO at that priority, pinned to
     /// CPUs 0 and 1.
     #[command(flatten)]
@@ -54,11 +60,12 @@ fn row(name: &str, r: &RoundTrip) {
 
 fn print(r: &IpcReport) {
     println!(
-        "bench ipc: {} round trips per transport ({} B → {} B), batches of {}, load {:.2}",
+        "bench ipc: {} round trips per transport ({} B → {} B), batches of {}, a {} µs pause before each, load {:.2}",
         r.samples,
         r.request_bytes,
         r.answer_bytes,
         r.batch,
+        r.gap_us,
         r.loadavg_1m.unwrap_or(f64::NAN)
     );
     println!("| transport (ns) | p50 | p90 | p99 | p99.9 | max |");
@@ -85,8 +92,9 @@ fn print(r: &IpcReport) {
 /// Runs `bench ipc`.
 pub fn run(a: IpcArgs) -> Result<(), CliError> {
     check_range("--samples", a.samples as f64, 1.0, 1e7, false)?;
+    check_range("--gap-us", a.gap_us as f64, 0.0, 1e5, false)?;
     a.rt.check()?;
-    let r = ipc::run(a.samples, a.rt.rt_priority).map_err(failed)?;
+    let r = ipc::run(a.samples, a.gap_us, a.rt.rt_priority).map_err(failed)?;
     if a.json {
         let text = serde_json::to_string_pretty(&r).map_err(|e| CliError::Failed(e.to_string()))?;
         println!("{text}");

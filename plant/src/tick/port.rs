@@ -6,14 +6,12 @@
 //! kernel rounds up to scheduler ticks, so a 2.2 ms wait measured 7–12 ms and the plant
 //! overslept its deadlines. Instead it polls the listener's file descriptor with
 //! `ppoll`, whose timeout is a high-resolution timer (precise to the timer slack, which
-//! `plant run` sets to 1 ns), then drains the listener without blocking. See
-//! `docs/tick-loop.md` for the measurements.
+//! `plant run` sets to 1 ns), then drains the listener without blocking
+//! ([`shared::ipc::EventWait`]). See `docs/tick-loop.md` for the measurements.
 
 use shared::ipc::{self, IpcError};
 use shared::service::Topic;
 use shared::{CommandSample, StateSample, TickSample};
-
-use iceoryx2::prelude::FileDescriptorBased;
 
 /// The plant's ports.
 pub trait CommandPort {
@@ -35,8 +33,7 @@ pub struct IpcPorts {
     tick: ipc::Pub<TickSample>,
     state_event: ipc::Notif,
     command: ipc::Sub<CommandSample>,
-    command_event: ipc::Listen,
-    fd: i32,
+    command_event: ipc::EventWait,
     _node: ipc::IpcNode,
 }
 
@@ -50,16 +47,12 @@ impl IpcPorts {
         let state = ipc::publisher::<StateSample>(&node, instance, Topic::State)?;
         let tick = ipc::publisher::<TickSample>(&node, instance, Topic::Tick)?;
         let state_event = ipc::notifier(&node, instance, Topic::StateEvent)?;
-        // SAFETY: the descriptor stays owned by the listener, which lives as long as
-        // `self`; it is only polled, never closed or read here.
-        let fd = unsafe { command_event.file_descriptor().native_handle() };
         Ok(Self {
             state,
             tick,
             state_event,
             command,
-            command_event,
-            fd,
+            command_event: ipc::EventWait::new(command_event),
             _node: node,
         })
     }
@@ -85,26 +78,8 @@ impl CommandPort for IpcPorts {
     }
 
     fn wait(&mut self, timeout_ns: u64) {
-        poll_readable(self.fd, timeout_ns);
-        // Drain the listener so that the next poll blocks again.
-        let _ = self.command_event.try_wait(|_| {});
-    }
-}
-
-/// Waits until `fd` is readable or `timeout_ns` has passed (`ppoll`, high-resolution
-/// timeout). Interrupted waits and errors just return: the caller re-checks.
-pub fn poll_readable(fd: i32, timeout_ns: u64) {
-    let mut pfd = libc::pollfd {
-        fd,
-        events: libc::POLLIN,
-        revents: 0,
-    };
-    let ts = libc::timespec {
-        tv_sec: (timeout_ns / 1_000_000_000) as libc::time_t,
-        tv_nsec: (timeout_ns % 1_000_000_000) as libc::c_long,
-    };
-    // SAFETY: one valid pollfd, a valid timespec, no signal mask.
-    unsafe {
-        libc::ppoll(&mut pfd, 1, &ts, std::ptr::null());
+        let command = &self.command;
+        self.command_event
+            .wait(timeout_ns, || command.has_samples().unwrap_or(true));
     }
 }
