@@ -113,8 +113,9 @@ impl ControllerPorts {
         (newest, stale)
     }
 
-    /// Waits for the plant's state event (at most `timeout`, a high-resolution timeout),
-    /// draining the listener so that the next wait blocks again.
+    /// Waits for the plant's state event (at most `timeout`, a high-resolution timeout):
+    /// drains the earlier notifications, returns at once if a state is pending, else
+    /// blocks ([`ipc::EventWait`]).
     pub fn wait_state_event(&self, timeout: Duration) {
         let state = &self.state;
         self.state_event.wait(

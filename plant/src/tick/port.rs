@@ -6,8 +6,9 @@
 //! kernel rounds up to scheduler ticks, so a 2.2 ms wait measured 7–12 ms and the plant
 //! overslept its deadlines. Instead it polls the listener's file descriptor with
 //! `ppoll`, whose timeout is a high-resolution timer (precise to the timer slack, which
-//! `plant run` sets to 1 ns), then drains the listener without blocking
-//! ([`shared::ipc::EventWait`]). See `docs/tick-loop.md` for the measurements.
+//! `plant run` sets to 1 ns), having drained the earlier notifications without blocking
+//! and checked the command queue ([`shared::ipc::EventWait`]). See `docs/tick-loop.md`
+//! for the measurements.
 
 use shared::ipc::{self, IpcError};
 use shared::service::Topic;
