@@ -509,7 +509,21 @@ fn a_full_disk_under_the_run_log_costs_the_record_never_the_control() {
     assert!(logged > 0 && logged < 3000, "ticks logged {logged}");
     let warnings = j["warnings"].to_string();
     assert!(warnings.contains("no report files written"), "{warnings}");
-    assert!(warnings.contains("could not be read"), "{warnings}");
+    // A restarted logger that could not write even its header leaves a segment that
+    // cannot be read; whether one is left depends on how much room the first logger left
+    // and on whether the restart came before the run's end (a suite run had none): the
+    // warning must say exactly what the folder holds.
+    let base = disk.dir.join("run.dplog");
+    let unreadable = bench::recorder::segments::segment_paths(&base)
+        .iter()
+        .skip(1)
+        .filter(|p| bench::recorder::read_log(p).is_err())
+        .count();
+    assert_eq!(
+        warnings.contains("could not be read"),
+        unreadable > 0,
+        "{unreadable} unreadable segments: {warnings}"
+    );
     eprintln!(
         "ROW | full disk under the run log (`--out` on a 200 KiB tmpfs), lock-step, `--restart-on-crash` | at the logger's failed write (`log_lost`, 0 ticks) | — (the loop never stopped: 3000 of 3000 ticks, 0 misses) | the record: {logged} of 3000 ticks; the report printed, its files not written | {:?} | `a_full_disk_under_the_run_log_costs_the_record_never_the_control` | {} |",
         o.status.code(),

@@ -78,14 +78,19 @@ pub fn cut_timings(
     ends: &[u64],
     has_timing: impl Fn(u64) -> bool,
 ) -> Vec<u64> {
+    // Sorted once, then one binary search per end: a corrupted record of many ends
+    // cannot make this slow.
+    let mut by_time: Vec<(u64, u64)> = commands
+        .iter()
+        .filter(|c| c.t_cmd_pub_ns != 0)
+        .map(|c| (c.t_cmd_pub_ns, c.seq))
+        .collect();
+    by_time.sort_unstable();
     let mut cut: Vec<u64> = ends
         .iter()
         .filter_map(|&end| {
-            commands
-                .iter()
-                .filter(|c| c.t_cmd_pub_ns != 0 && c.t_cmd_pub_ns <= end)
-                .max_by_key(|c| (c.t_cmd_pub_ns, c.seq))
-                .map(|c| c.seq)
+            let i = by_time.partition_point(|&(t, _)| t <= end);
+            i.checked_sub(1).map(|i| by_time[i].1)
         })
         .filter(|&seq| !has_timing(seq))
         .collect();
