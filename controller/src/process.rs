@@ -208,11 +208,12 @@ pub fn run(
                 // the state 0.5 ms later, so the spin never began (2 warm-ups in 19 988
                 // states).
                 let until_spin = expect_ns.saturating_sub(spin_ns).saturating_sub(now);
-                if spin_ns > 0 && until_spin > 0 && u128::from(until_spin) < IDLE_WAIT.as_nanos() {
-                    ports.wait_state_event(Duration::from_nanos(until_spin));
+                let timeout = if spin_ns > 0 && until_spin > 0 {
+                    IDLE_WAIT.min(Duration::from_nanos(until_spin))
                 } else {
-                    ports.wait_state_event(IDLE_WAIT);
-                }
+                    IDLE_WAIT
+                };
+                ports.wait_state_event(timeout);
             }
             continue;
         };

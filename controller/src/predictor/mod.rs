@@ -374,9 +374,7 @@ impl Predictor {
     /// window, both design matrices, the Gram matrix and its factor, the targets and the
     /// model's coefficients) and returns their sum: see `StationKeeper::warm`.
     pub fn warm(&self) -> f64 {
-        fn lines(v: &[f64]) -> f64 {
-            v.iter().step_by(8).sum()
-        }
+        let lines = kernels::sum_per_line;
         let mut s = 0.0;
         for r in self.phi.iter().chain(self.model.phi_c.iter()) {
             s += lines(r);

@@ -175,7 +175,7 @@ impl Solver {
     pub(crate) fn warm(&self) -> f64 {
         let mut s = 0.0;
         for r in self.gram.iter().chain(self.fac.iter()) {
-            s += r.iter().step_by(8).sum::<f64>();
+            s += kernels::sum_per_line(r);
         }
         s
     }
