@@ -62,16 +62,26 @@ impl Decomposition {
     /// The sensitivity columns rotated into the ground frame for heading `psi`:
     /// `(∂Y/∂δR, ∂Y/∂X°)` with `Y = (x_g, y_g, ψ, u, v, r)`.
     pub fn ground_frame(&self, psi: f64) -> ([f64; 6], [f64; 6]) {
-        // One rotation for both columns: one `sin_cos` instead of two (the training
-        // evaluates this for every row).
-        let rot = DMat2::from_angle(psi);
-        (rotate(&self.rudder, &rot), rotate(&self.thrust, &rot))
+        // One rotation for both columns: one `sin_cos` instead of two.
+        self.ground_frame_rotated(&DMat2::from_angle(psi))
+    }
+
+    /// [`ground_frame`](Self::ground_frame) for a heading given by its rotation
+    /// `DMat2::from_angle(ψ)` (made once per sample by a caller that needs it often).
+    pub fn ground_frame_rotated(&self, rot: &DMat2) -> ([f64; 6], [f64; 6]) {
+        (rotate(&self.rudder, rot), rotate(&self.thrust, rot))
     }
 
     /// The linear part of eq. 20 for an input change `du = (ΔδR, ΔX°)` over a step that
     /// starts at heading `psi`.
     pub fn linear_response(&self, psi: f64, du: [f64; 2]) -> [f64; 6] {
-        let (rud, thr) = self.ground_frame(psi);
+        self.linear_response_rotated(&DMat2::from_angle(psi), du)
+    }
+
+    /// [`linear_response`](Self::linear_response) for a heading given by its rotation
+    /// `DMat2::from_angle(ψ)`.
+    pub fn linear_response_rotated(&self, rot: &DMat2, du: [f64; 2]) -> [f64; 6] {
+        let (rud, thr) = self.ground_frame_rotated(rot);
         let mut out = [0.0; 6];
         for ((o, a), b) in out.iter_mut().zip(rud).zip(thr) {
             *o = a * du[0] + b * du[1];

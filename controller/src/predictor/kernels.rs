@@ -13,6 +13,9 @@
 //!
 //! The two paths round differently (fused vs separate multiply-add, other summation
 //! order): they agree to a relative 1e-13 of the sum of |products| (the tests below).
+//! The factorisation and the triangular solves of the dual ridge are the exception: their
+//! AVX2 kernels compute each scalar operation lane by lane in the scalar order, so both
+//! paths give the same bits there (`solve`'s tests).
 
 use super::config::MAX_FEATURES;
 
@@ -92,7 +95,7 @@ pub(crate) fn dot_scalar(a: &[f64], b: &[f64]) -> f64 {
 }
 
 #[cfg(target_arch = "x86_64")]
-mod avx2 {
+pub(crate) mod avx2 {
     use std::arch::x86_64::*;
 
     /// Horizontal sum of a 4-lane vector.
@@ -142,26 +145,25 @@ mod avx2 {
 
     /// Four dot products `a·b[c]` at once, each summed exactly as [`dot4`] sums it (two
     /// accumulators over alternate vectors, the same horizontal reduction), so the
-    /// results are bit-identical to four `dot4` calls; `n` a multiple of 4, at most the
-    /// length of every slice (checked by the caller). Loads `a` once for four rows and
+    /// results are bit-identical to four `dot4` calls. Loads `a` once for four rows and
     /// keeps eight independent FMA chains in flight instead of two.
+    ///
+    /// # Safety
+    /// `a` and every `b[c]` must be valid for `n / 4 * 4` reads.
     #[target_feature(enable = "avx2,fma")]
-    pub(super) fn dot4x4(a: &[f64], b: [&[f64]; 4], n: usize) -> [f64; 4] {
+    #[inline]
+    unsafe fn dot4x4(a: *const f64, b: [*const f64; 4], n: usize) -> [f64; 4] {
         let z = _mm256_setzero_pd();
         let (mut s0, mut s1) = ([z; 4], [z; 4]);
         let n = n / 4 * 4;
-        let ok = a.len() >= n && b.iter().all(|r| r.len() >= n);
-        if !ok {
-            return [f64::NAN; 4];
-        }
         let mut i = 0;
         while i + 8 <= n {
-            // SAFETY: i + 8 ≤ n ≤ the length of every slice (checked above).
+            // SAFETY: i + 8 ≤ n, valid for every pointer (the caller's contract).
             unsafe {
-                let a0 = _mm256_loadu_pd(a.as_ptr().add(i));
-                let a1 = _mm256_loadu_pd(a.as_ptr().add(i + 4));
+                let a0 = _mm256_loadu_pd(a.add(i));
+                let a1 = _mm256_loadu_pd(a.add(i + 4));
                 for c in 0..4 {
-                    let p = b[c].as_ptr();
+                    let p = b[c];
                     s0[c] = _mm256_fmadd_pd(a0, _mm256_loadu_pd(p.add(i)), s0[c]);
                     s1[c] = _mm256_fmadd_pd(a1, _mm256_loadu_pd(p.add(i + 4)), s1[c]);
                 }
@@ -171,9 +173,9 @@ mod avx2 {
         if i < n {
             // SAFETY: i + 4 ≤ n.
             unsafe {
-                let a0 = _mm256_loadu_pd(a.as_ptr().add(i));
+                let a0 = _mm256_loadu_pd(a.add(i));
                 for c in 0..4 {
-                    s0[c] = _mm256_fmadd_pd(a0, _mm256_loadu_pd(b[c].as_ptr().add(i)), s0[c]);
+                    s0[c] = _mm256_fmadd_pd(a0, _mm256_loadu_pd(b[c].add(i)), s0[c]);
                 }
             }
         }
@@ -193,6 +195,143 @@ mod avx2 {
         // SAFETY: `out` holds four f64.
         unsafe { _mm256_storeu_pd(out.as_mut_ptr(), r) };
         out
+    }
+
+    /// The Gram matrix of [`super::gram`]'s vector path, the loop itself compiled for
+    /// AVX2 so that [`dot4x4`] is inlined and the lengths are checked once: the same
+    /// blocks (four rows against one, a short block repeating its last row), so the same
+    /// bits. `n` a multiple of 4, at most `S`.
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) fn gram<const S: usize, const K: usize>(
+        phi: &[[f64; S]],
+        k: usize,
+        n: usize,
+        g: &mut [[f64; K]],
+    ) {
+        let k = k.min(phi.len()).min(g.len()).min(K);
+        let n = n.min(S);
+        for j in 0..k {
+            let a = phi[j].as_ptr();
+            let mut i = j;
+            while i < k {
+                let r = |c: usize| phi[(i + c).min(k - 1)].as_ptr();
+                // SAFETY: every row holds S ≥ n values.
+                let d = unsafe { dot4x4(a, [r(0), r(1), r(2), r(3)], n) };
+                for (c, s) in d.iter().enumerate().take(k - i) {
+                    g[i + c][j] = *s;
+                    g[j][i + c] = *s;
+                }
+                i += 4;
+            }
+        }
+    }
+
+    /// `a·b` over `n` values summed exactly as [`super::dot_scalar`] sums them: four
+    /// lanes over whole 4-blocks (multiply, then add: no fusion), reduced as
+    /// `(l0 + l1) + (l2 + l3)`, then the tail added one product at a time — bit for bit
+    /// the scalar result, in a quarter of the instructions.
+    ///
+    /// # Safety
+    /// `a` and `b` must be valid for `n` reads.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    unsafe fn dot_as_scalar(a: *const f64, b: *const f64, n: usize) -> f64 {
+        let q = n / 4 * 4;
+        let mut acc = _mm256_setzero_pd();
+        let mut i = 0;
+        while i < q {
+            // SAFETY: i + 4 ≤ q ≤ n.
+            let (x, y) = unsafe { (_mm256_loadu_pd(a.add(i)), _mm256_loadu_pd(b.add(i))) };
+            acc = _mm256_add_pd(acc, _mm256_mul_pd(x, y));
+            i += 4;
+        }
+        let h = _mm_hadd_pd(_mm256_castpd256_pd128(acc), _mm256_extractf128_pd::<1>(acc));
+        let mut s = _mm_cvtsd_f64(_mm_add_sd(h, _mm_unpackhi_pd(h, h)));
+        while i < n {
+            // SAFETY: i < n.
+            s += unsafe { *a.add(i) * *b.add(i) };
+            i += 1;
+        }
+        s
+    }
+
+    /// The Cholesky factorisation of `super::super::solve::cholesky`, the same operations
+    /// in the same order with its dot products as [`dot_as_scalar`]: bit for bit the
+    /// baseline factor. Returns `false` on a non-positive or non-finite pivot.
+    #[target_feature(enable = "avx2")]
+    pub(in crate::predictor) fn cholesky<const K: usize>(a: &mut [[f64; K]], k: usize) -> bool {
+        let k = k.min(K).min(a.len());
+        for j in 0..k {
+            let pj = a[j].as_ptr();
+            // SAFETY: j ≤ k ≤ K values in row j.
+            let d = a[j][j] - unsafe { dot_as_scalar(pj, pj, j) };
+            if !(d > 0.0 && d.is_finite()) {
+                return false;
+            }
+            let d = d.sqrt();
+            a[j][j] = d;
+            let inv = 1.0 / d;
+            let (upper, lower) = a.split_at_mut(j + 1);
+            let lj = upper[j].as_ptr();
+            for row in lower[..k - j - 1].iter_mut() {
+                // SAFETY: j < K values in both rows.
+                let s = unsafe { dot_as_scalar(row.as_ptr(), lj, j) };
+                row[j] = (row[j] - s) * inv;
+            }
+        }
+        true
+    }
+
+    /// The two triangular solves of `super::super::solve::cholesky_solve` for six
+    /// right-hand sides, each row's six values as one 4-lane and one 2-lane vector:
+    /// `x − l·b` and `x·(1/l_ii)` per lane as the scalar loop rounds them (no fusion).
+    #[target_feature(enable = "avx2")]
+    pub(in crate::predictor) fn cholesky_solve6<const K: usize>(
+        l: &[[f64; K]],
+        k: usize,
+        b: &mut [[f64; 6]],
+    ) {
+        let k = k.min(K).min(l.len()).min(b.len());
+        let load = |r: &[f64; 6]| {
+            // SAFETY: six values in r.
+            unsafe { (_mm256_loadu_pd(r.as_ptr()), _mm_loadu_pd(r.as_ptr().add(4))) }
+        };
+        let store = |r: &mut [f64; 6], (lo, hi): (__m256d, __m128d)| {
+            // SAFETY: six values in r.
+            unsafe {
+                _mm256_storeu_pd(r.as_mut_ptr(), lo);
+                _mm_storeu_pd(r.as_mut_ptr().add(4), hi);
+            }
+        };
+        let row_step = |x: (__m256d, __m128d), f: f64, r: &[f64; 6]| {
+            let (blo, bhi) = load(r);
+            (
+                _mm256_sub_pd(x.0, _mm256_mul_pd(_mm256_set1_pd(f), blo)),
+                _mm_sub_pd(x.1, _mm_mul_pd(_mm_set1_pd(f), bhi)),
+            )
+        };
+        let scale = |x: (__m256d, __m128d), inv: f64| {
+            (
+                _mm256_mul_pd(x.0, _mm256_set1_pd(inv)),
+                _mm_mul_pd(x.1, _mm_set1_pd(inv)),
+            )
+        };
+        for i in 0..k {
+            let inv = 1.0 / l[i][i];
+            let mut x = load(&b[i]);
+            for c in 0..i {
+                x = row_step(x, l[i][c], &b[c]);
+            }
+            store(&mut b[i], scale(x, inv));
+        }
+        for i in (0..k).rev() {
+            let inv = 1.0 / l[i][i];
+            let mut x = load(&b[i]);
+            for c in i + 1..k {
+                x = row_step(x, l[c][i], &b[c]);
+            }
+            store(&mut b[i], scale(x, inv));
+        }
     }
 
     /// `y += a·x` over the common length rounded down to 4.
@@ -257,19 +396,8 @@ pub(crate) fn gram<const S: usize, const K: usize>(
     #[cfg(target_arch = "x86_64")]
     if path == Path::Avx2Fma && n.is_multiple_of(4) && n <= S {
         // Four rows against one at a time (a short block repeats its last row).
-        for j in 0..k {
-            let mut i = j;
-            while i < k {
-                let r = |c: usize| &phi[(i + c).min(k - 1)][..n];
-                // SAFETY: `Path::Avx2Fma` exists only after AVX2 and FMA were detected.
-                let d = unsafe { avx2::dot4x4(&phi[j][..n], [r(0), r(1), r(2), r(3)], n) };
-                for (c, s) in d.iter().enumerate().take(k - i) {
-                    g[i + c][j] = *s;
-                    g[j][i + c] = *s;
-                }
-                i += 4;
-            }
-        }
+        // SAFETY: `Path::Avx2Fma` exists only after AVX2 and FMA were detected.
+        unsafe { avx2::gram(phi, k, n, g) };
         return;
     }
     for j in 0..k {

@@ -258,7 +258,7 @@ impl Predictor {
         let path = Path::detect();
         Ok(Self {
             enh: Enhancements::new(cfg.n_f, cfg.seed),
-            window: Window::new(cfg.window_len()),
+            window: Window::new(cfg.window_len(), decomposition.is_some()),
             solver: Solver::new(k, p, path),
             path,
             phi: Box::new([[0.0; STRIDE]; MAX_K]),
@@ -477,6 +477,27 @@ impl Predictor {
     /// Trains the network on the current window (`K` rows). On error the previous network,
     /// if any, stays in use.
     pub fn train(&mut self) -> Result<(), PredictorError> {
+        match self.path {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `Path::Avx2Fma` exists only after AVX2 and FMA were detected.
+            Path::Avx2Fma => unsafe { self.train_avx2() },
+            Path::Scalar => self.train_body(),
+        }
+    }
+
+    /// [`train`](Self::train)'s body compiled for AVX2 + FMA: the compiler may widen its
+    /// element-wise loops to 256-bit vectors and inlines the vector kernels it calls.
+    /// Rust never fuses a multiply and an add by itself (only the kernels' explicit FMAs,
+    /// which both builds call) and never reorders a sum, so every value is bit for bit the
+    /// baseline build's (`the_avx2_builds_of_training_and_refresh_are_bit_identical`).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn train_avx2(&mut self) -> Result<(), PredictorError> {
+        self.train_body()
+    }
+
+    #[inline(always)]
+    fn train_body(&mut self) -> Result<(), PredictorError> {
         if !self.window.is_full() {
             return Err(PredictorError::NotReady {
                 have: self.window.len(),
@@ -528,7 +549,14 @@ impl Predictor {
         for i in 0..k {
             let t = mem + i;
             let (y, yp) = (w.y(t), w.y(t - 1));
-            let lin = self.linear(yp[PSI], w.u(t), w.u(t - 1));
+            // The rotation by yp's ψ, kept by the window since yp entered it.
+            let lin = match &self.decomposition {
+                Some(d) => {
+                    let (u, u_prev) = (w.u(t), w.u(t - 1));
+                    d.linear_response_rotated(w.rot(t - 1), [u[0] - u_prev[0], u[1] - u_prev[1]])
+                }
+                None => [0.0; N_OUTPUTS],
+            };
             for l in 0..N_OUTPUTS {
                 let d = y[l] - yp[l] - lin[l];
                 self.tau[l][i] = d;
@@ -545,9 +573,11 @@ impl Predictor {
             for i in 0..k {
                 self.tau[l][i] *= inv;
             }
+            // The whole row (a fixed-size copy), `atanh` over whole 4-lane vectors: the
+            // lanes past K are never read, and each lane is computed on its own.
+            self.z[l] = self.tau[l];
+            transcendental::atanh_slice(self.path, &mut self.z[l][..padded(k)]);
             let z = &mut self.z[l][..k];
-            z.copy_from_slice(&self.tau[l][..k]);
-            transcendental::atanh_slice(self.path, z);
             zbar[l] = z.iter().sum::<f64>() / k as f64;
             for x in z.iter_mut() {
                 *x -= zbar[l];
@@ -655,6 +685,25 @@ impl Predictor {
     /// prediction) from the window and the trained network: what [`push`](Self::push)
     /// and a successful [`train`](Self::train) do.
     pub fn refresh(&mut self) {
+        match self.path {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `Path::Avx2Fma` exists only after AVX2 and FMA were detected.
+            Path::Avx2Fma => unsafe { self.refresh_avx2() },
+            Path::Scalar => self.refresh_body(),
+        }
+    }
+
+    /// [`refresh`](Self::refresh)'s body compiled for AVX2 + FMA, as
+    /// [`train`](Self::train)'s (no fusion the source does not write, no reordered sum:
+    /// the same bits).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn refresh_avx2(&mut self) {
+        self.refresh_body()
+    }
+
+    #[inline(always)]
+    fn refresh_body(&mut self) {
         let (Some(y), Some(u)) = (self.window.latest_y(), self.window.latest_u()) else {
             self.cache = Cache::default();
             return;
@@ -667,7 +716,9 @@ impl Predictor {
         };
         cache.base[PSI] = self.window.last_raw_psi();
         if let Some(d) = &self.decomposition {
-            (cache.lin_rudder, cache.lin_thrust) = d.ground_frame(y[PSI]);
+            // The latest sample's rotation, kept by the window: `ground_frame(y[PSI])`.
+            (cache.lin_rudder, cache.lin_thrust) =
+                d.ground_frame_rotated(self.window.rot(self.window.len() - 1));
         }
         if self.model.trained {
             let p = self.layout.p;

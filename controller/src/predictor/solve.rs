@@ -200,14 +200,58 @@ impl Solver {
         lambda: f64,
         alpha: &mut Dual,
     ) -> Result<(), NotPositiveDefinite> {
+        match self.path {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `Path::Avx2Fma` exists only after AVX2 and FMA were detected.
+            Path::Avx2Fma => unsafe { self.dual_coefficients_avx2(z, lambda, alpha) },
+            Path::Scalar => self.dual_coefficients_body(z, lambda, alpha),
+        }
+    }
+
+    /// [`Solver::dual_coefficients`] on AVX2 vectors: the factorisation and the six solves
+    /// as the scalar loops compute them, lane by lane (separate multiplies and adds, the
+    /// same summation order), so the result is bit for bit the scalar code's
+    /// (`the_avx2_dual_solve_is_bit_identical_to_the_scalar_one`).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn dual_coefficients_avx2(
+        &mut self,
+        z: &Targets,
+        lambda: f64,
+        alpha: &mut Dual,
+    ) -> Result<(), NotPositiveDefinite> {
+        let k = self.fill_dual(z, lambda, alpha);
+        if !kernels::avx2::cholesky(&mut self.fac[..], k) {
+            return Err(NotPositiveDefinite);
+        }
+        kernels::avx2::cholesky_solve6(&self.fac[..], k, &mut alpha[..]);
+        Ok(())
+    }
+
+    /// The ridged Gram matrix into the factor's storage and the targets into `alpha`
+    /// (row `i`, column `m`); returns `K`.
+    #[inline(always)]
+    fn fill_dual(&mut self, z: &Targets, lambda: f64, alpha: &mut Dual) -> usize {
         let k = self.k;
         for i in 0..k {
-            self.fac[i][..k].copy_from_slice(&self.gram[i][..k]);
+            // Whole rows (a fixed-size copy): the factorisation reads only the first K.
+            self.fac[i] = self.gram[i];
             self.fac[i][i] += lambda;
             for m in 0..N_OUTPUTS {
                 alpha[i][m] = z[m][i];
             }
         }
+        k
+    }
+
+    #[inline(always)]
+    fn dual_coefficients_body(
+        &mut self,
+        z: &Targets,
+        lambda: f64,
+        alpha: &mut Dual,
+    ) -> Result<(), NotPositiveDefinite> {
+        let k = self.fill_dual(z, lambda, alpha);
         cholesky(&mut self.fac, k)?;
         cholesky_solve(&self.fac, k, alpha);
         Ok(())
@@ -461,6 +505,56 @@ mod tests {
                     assert!(g.abs() < 1e-10, "{path:?} output {m} feature {f}: {g}");
                 }
             }
+        }
+    }
+
+    /// The AVX2 factorisation and six-column solves give bit for bit the scalar loops'
+    /// factor and coefficients at every size `1..=MAX_K` (every tail length of the dot
+    /// products), and reject what the scalar factorisation rejects: the dual ridge's
+    /// coefficients, and with them every closed-loop figure, do not depend on the path of
+    /// these kernels. Catches a lane reduction in another order, a fused multiply-add, a
+    /// dropped tail product, a solve against the wrong triangle or with the wrong pivot.
+    #[test]
+    fn the_avx2_dual_solve_is_bit_identical_to_the_scalar_one() {
+        #[cfg(target_arch = "x86_64")]
+        if Path::detect() == Path::Avx2Fma {
+            use super::kernels::avx2;
+            for k in 1..=MAX_K {
+                let (phi, z) = random(k, 47, 100 + k as u64);
+                let mut a = [[0.0; MAX_K]; MAX_K];
+                for i in 0..k {
+                    for j in 0..k {
+                        a[i][j] = (0..47).map(|f| phi[i][f] * phi[j][f]).sum();
+                    }
+                    a[i][i] += 1e-3;
+                }
+                let mut b: Dual = [[0.0; N_OUTPUTS]; MAX_K];
+                for i in 0..k {
+                    for m in 0..N_OUTPUTS {
+                        b[i][m] = z[m][i];
+                    }
+                }
+                let (mut a_s, mut b_s) = (a, b);
+                cholesky(&mut a_s, k).unwrap();
+                cholesky_solve(&a_s, k, &mut b_s);
+                let (mut a_v, mut b_v) = (a, b);
+                // SAFETY: AVX2 detected above.
+                assert!(unsafe { avx2::cholesky(&mut a_v[..], k) }, "k={k}");
+                unsafe { avx2::cholesky_solve6(&a_v[..], k, &mut b_v[..]) };
+                let bits = |m: &[[f64; MAX_K]; MAX_K]| m.map(|r| r.map(f64::to_bits));
+                assert_eq!(bits(&a_v), bits(&a_s), "factor, k={k}");
+                let bits6 = |m: &Dual| m.map(|r| r.map(f64::to_bits));
+                assert_eq!(bits6(&b_v), bits6(&b_s), "coefficients, k={k}");
+            }
+            let mut bad = [[0.0; MAX_K]; MAX_K];
+            bad[0][..2].copy_from_slice(&[1.0, 2.0]);
+            bad[1][..2].copy_from_slice(&[2.0, 1.0]);
+            assert!(cholesky(&mut bad.clone(), 2).is_err());
+            assert!(!unsafe { avx2::cholesky(&mut bad[..], 2) }, "indefinite");
+            let mut nan = [[0.0; MAX_K]; MAX_K];
+            nan[0][0] = 1.0;
+            nan[1][..2].copy_from_slice(&[f64::NAN, 1.0]);
+            assert!(!unsafe { avx2::cholesky(&mut nan[..], 2) }, "NaN");
         }
     }
 }

@@ -559,3 +559,107 @@ fn a_deferred_push_then_training_predicts_as_a_push_does() {
     }
     assert!(plain.is_trained());
 }
+
+/// The AVX2 builds of training and of the prediction cache (`train_avx2`, `refresh_avx2`:
+/// the same source compiled with 256-bit vectors) give bit for bit what the baseline build
+/// of that source gives, on the same kernel path, step after step of a zigzag with the
+/// decomposition: the trained model and every closed-loop figure do not depend on the
+/// build. Catches a widened loop that reorders a sum or fuses a multiply-add, and a
+/// dispatch that trains or refreshes anything else.
+#[test]
+fn the_avx2_builds_of_training_and_refresh_are_bit_identical() {
+    if Path::detect() == Path::Scalar {
+        return;
+    }
+    let cfg = cfg_with(TrainingMethod::DualRidge);
+    let mut wide = Predictor::new(cfg.clone(), Some(toy::decomposition())).unwrap();
+    let mut base = Predictor::new(cfg, Some(toy::decomposition())).unwrap();
+    let model_bits = |p: &Predictor| {
+        let m = &p.model;
+        let mut v: Vec<u64> = m.alpha.iter().flatten().map(|x| x.to_bits()).collect();
+        v.extend(
+            m.phi_c
+                .iter()
+                .flatten()
+                .chain(&m.mu)
+                .chain(&m.c)
+                .chain(&m.st)
+                .map(|x| x.to_bits()),
+        );
+        v
+    };
+    let cache_bits = |p: &Predictor| {
+        let c = &p.cache;
+        let mut v: Vec<u64> =
+            c.c.iter()
+                .chain(&c.lin_rudder)
+                .chain(&c.lin_thrust)
+                .map(|x| x.to_bits())
+                .collect();
+        v.extend(
+            c.w_u0
+                .iter()
+                .flatten()
+                .chain(c.w_enh.iter().flatten())
+                .map(|x| x.to_bits()),
+        );
+        v
+    };
+    let mut s = toy::START;
+    let mut trained = 0;
+    for k in 0..300u32 {
+        let d = if (k / 35) % 2 == 0 { 0.3 } else { -0.3 };
+        let u = [d, 0.01 * (k % 7) as f64];
+        s = toy::step(&s, u[0], u[1]);
+        wide.push_deferred(u, s).unwrap();
+        base.push_deferred(u, s).unwrap();
+        if wide.is_ready() {
+            wide.train().unwrap();
+            base.train_body().unwrap();
+            assert_eq!(model_bits(&wide), model_bits(&base), "model after step {k}");
+            trained += 1;
+        }
+        wide.refresh();
+        base.refresh_body();
+        assert!(wide.cache.valid && base.cache.valid);
+        assert_eq!(cache_bits(&wide), cache_bits(&base), "cache after step {k}");
+    }
+    assert!(trained > 250 && wide.cache.net, "trained {trained} times");
+}
+
+/// Training's targets take the decomposition's linear terms at the heading the step
+/// started from, through the rotation the window kept for that sample: each target is
+/// bit for bit `(y − y_prev − linear_response(ψ_prev, Δu)) / s` recomputed from the
+/// window here. Catches the kept rotation of the wrong sample (the step's end instead of
+/// its start) and a rotation kept from another ψ than the unwrapped one.
+#[test]
+fn training_targets_use_the_rotation_of_each_steps_starting_heading() {
+    let cfg = cfg_with(TrainingMethod::DualRidge);
+    let dec = toy::decomposition();
+    let mut p = Predictor::new(cfg, Some(dec)).unwrap();
+    let mut s = toy::START;
+    for k in 0..120u32 {
+        let d = if (k / 20) % 2 == 0 { 0.35 } else { -0.35 };
+        let u = [d, 0.02 * (k % 3) as f64];
+        s = toy::step(&s, u[0], u[1]);
+        p.push(u, s).unwrap();
+        if !p.is_ready() {
+            continue;
+        }
+        p.train().unwrap();
+        let (w, mem) = (&p.window, p.cfg.memory());
+        for i in 0..p.cfg.k {
+            let t = mem + i;
+            let (y, yp, ut, up) = (w.y(t), w.y(t - 1), w.u(t), w.u(t - 1));
+            let lin = dec.linear_response(yp[PSI], [ut[0] - up[0], ut[1] - up[1]]);
+            for l in 0..N_OUTPUTS {
+                let want = (y[l] - yp[l] - lin[l]) * (1.0 / p.model.st[l]);
+                assert_eq!(
+                    p.tau[l][i].to_bits(),
+                    want.to_bits(),
+                    "step {k} row {i} output {l}"
+                );
+            }
+        }
+    }
+}

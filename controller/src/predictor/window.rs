@@ -4,6 +4,7 @@
 //! Storage is allocated once, at construction; pushing never allocates.
 
 use super::config::{N_INPUTS, N_OUTPUTS};
+use glam::DMat2;
 
 /// Index of ψ in the output vector.
 pub(crate) const PSI: usize = 2;
@@ -27,10 +28,17 @@ pub(crate) fn wrap_pi(a: f64) -> f64 {
 /// window's samples are always one contiguous run starting at the oldest (`head`) and
 /// a logical index is a plain offset — no `%` (an integer division, ~25 cycles) on the
 /// training path's ~150 reads per step.
+///
+/// With `rotations`, each sample also keeps the ground-frame rotation of its (unwrapped)
+/// heading, `DMat2::from_angle(ψ)`, made once as the sample enters: the decomposition's
+/// linear terms need it for every row of every training, and a `sin_cos` is the dearest
+/// scalar call of the step (the same value, so the same rotation, as one made per row).
 #[derive(Debug, Clone)]
 pub(crate) struct Window {
     u: Vec<[f64; N_INPUTS]>,
     y: Vec<[f64; N_OUTPUTS]>,
+    /// Rotations by each sample's ψ (mirrored as `u` and `y`; empty without `rotations`).
+    rot: Vec<DMat2>,
     cap: usize,
     /// Physical index of the oldest sample (`< cap`).
     head: usize,
@@ -40,11 +48,13 @@ pub(crate) struct Window {
 }
 
 impl Window {
-    /// An empty window holding at most `cap` samples (`cap ≥ 1`).
-    pub(crate) fn new(cap: usize) -> Self {
+    /// An empty window holding at most `cap` samples (`cap ≥ 1`), keeping each sample's
+    /// heading rotation when `rotations`.
+    pub(crate) fn new(cap: usize, rotations: bool) -> Self {
         Self {
             u: vec![[0.0; N_INPUTS]; 2 * cap],
             y: vec![[0.0; N_OUTPUTS]; 2 * cap],
+            rot: vec![DMat2::IDENTITY; if rotations { 2 * cap } else { 0 }],
             cap,
             head: 0,
             len: 0,
@@ -89,6 +99,18 @@ impl Window {
         self.y[slot] = y;
         self.u[slot + cap] = u;
         self.y[slot + cap] = y;
+        if !self.rot.is_empty() {
+            let r = DMat2::from_angle(y[PSI]);
+            self.rot[slot] = r;
+            self.rot[slot + cap] = r;
+        }
+    }
+
+    /// The rotation by the heading of logical sample `i` (`i < len`; a window made with
+    /// `rotations`).
+    #[inline]
+    pub(crate) fn rot(&self, i: usize) -> &DMat2 {
+        &self.rot[self.head + i]
     }
 
     /// Input of logical sample `i` (0 = oldest, `i < len`).
@@ -151,7 +173,7 @@ mod tests {
 
     #[test]
     fn drops_oldest_and_unwraps_heading() {
-        let mut w = Window::new(3);
+        let mut w = Window::new(3, false);
         let psis = [3.0, -3.0, -2.9, 3.1];
         for (i, p) in psis.iter().enumerate() {
             w.push([i as f64, 0.0], [0.0, 0.0, *p, 0.0, 0.0, 0.0]);
@@ -177,6 +199,32 @@ mod tests {
             assert_eq!(us, [n - 2.0, n - 1.0, n], "after pushing {n}");
         }
         assert!((wrap_pi(3.0 * PI) - PI).abs() < 1e-12);
+        assert!(w.rot.is_empty(), "no rotations kept unless asked for");
         assert!((wrap_pi(-PI) - PI).abs() < 1e-12);
+    }
+
+    /// Each sample's kept rotation is exactly the one its unwrapped heading gives, at
+    /// every logical index, across the ±π cut, as the ring wraps and after a clear.
+    /// Catches a rotation stored at the wrong slot (or only in one mirror half), made from
+    /// the raw instead of the unwrapped ψ, or not refreshed as samples are dropped.
+    #[test]
+    fn kept_rotations_are_those_of_the_unwrapped_headings() {
+        let mut w = Window::new(4, true);
+        let check = |w: &Window, when: &str| {
+            for i in 0..w.len() {
+                let want = DMat2::from_angle(w.y(i)[PSI]);
+                assert_eq!(*w.rot(i), want, "sample {i} {when}");
+            }
+        };
+        for k in 0..11 {
+            // Steps of 1.3 rad cross the cut every few samples.
+            let raw = wrap_pi(1.3 * k as f64);
+            w.push([k as f64, 0.0], [0.0, 0.0, raw, 0.0, 0.0, 0.0]);
+            check(&w, &format!("after {} pushes", k + 1));
+        }
+        assert!(w.y(3)[PSI] > PI, "the headings were unwrapped past π");
+        w.clear();
+        w.push([0.0; 2], [0.0, 0.0, -2.0, 0.0, 0.0, 0.0]);
+        check(&w, "after a clear");
     }
 }
