@@ -156,6 +156,8 @@ pub struct Observer {
     last_applied: [f64; 2],
     /// Yaw-rate process variance per step without a rate-of-turn reading.
     q_r_unmeasured: f64,
+    /// The CPU has AVX2 and FMA: [`Observer::step`] runs its AVX2 build.
+    wide: bool,
 }
 
 /// Initial variance (non-dimensional²) of a quantity with no reading at the start.
@@ -189,6 +191,7 @@ impl Observer {
             inputs: None,
             last_applied: [0.0; 2],
             q_r_unmeasured: process.yaw_rate_unmeasured * process.yaw_rate_unmeasured,
+            wide: crate::predictor::Path::detect() != crate::predictor::Path::Scalar,
         }
     }
 
@@ -222,6 +225,25 @@ impl Observer {
     /// One step: predict over `dt`, then update with what `obs` measured this step.
     /// Returns the estimate of `(x, y, ψ, u, v, r)`.
     pub fn step(&mut self, obs: &Observation) -> [f64; 6] {
+        #[cfg(target_arch = "x86_64")]
+        if self.wide {
+            // SAFETY: `wide` is set only after AVX2 and FMA were detected.
+            return unsafe { self.step_avx2(obs) };
+        }
+        self.step_body(obs)
+    }
+
+    /// [`Observer::step`] compiled for AVX2 + FMA: the matrix arithmetic may widen to
+    /// 256-bit vectors; Rust fuses and reorders nothing by itself, so every value is bit
+    /// for bit the baseline build's (`the_avx2_build_of_the_observer_is_bit_identical`).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn step_avx2(&mut self, obs: &Observation) -> [f64; 6] {
+        self.step_body(obs)
+    }
+
+    #[inline(always)]
+    fn step_body(&mut self, obs: &Observation) -> [f64; 6] {
         let applied = obs.applied;
         let before = self.last_applied;
         let du = [applied[0] - before[0], applied[1] - before[1]];
@@ -266,6 +288,7 @@ impl Observer {
         self.estimate()
     }
 
+    #[inline(always)]
     fn predict(&mut self, du: [f64; 2], rudder_before: f64, rate_measured: bool) {
         let dt = self.dt;
         // Without a rate-of-turn sensor the yaw rate follows the yaw model: the held
@@ -311,6 +334,7 @@ impl Observer {
 
     /// Scalar update of state `i` with measurement `z` of variance `r`; true if `P`
     /// changed (the caller symmetrises it once after the step's updates).
+    #[inline(always)]
     fn update(&mut self, i: usize, z: f64, r: f64) -> bool {
         let innov_var = self.p[(i, i)] + r;
         if innov_var.is_nan() || innov_var <= 0.0 || !z.is_finite() {
@@ -345,6 +369,7 @@ struct Jacobian {
 impl Jacobian {
     /// `P ← F P Fᵀ + diag(q)`, in place: first the rows (`A = F P`), then the columns
     /// (`A Fᵀ`), each from the values before it.
+    #[inline(always)]
     fn propagate(&self, p: &mut Mat8, q: &Vec8) {
         let ([x2, x3, x4], [y2, y3, y4], dt) = (self.x, self.y, self.dt);
         for c in 0..N {
@@ -990,5 +1015,62 @@ mod tests {
             }),
             y
         );
+    }
+
+    /// The AVX2 build of the filter step (`step_avx2`: the same source compiled with
+    /// 256-bit vectors) gives bit for bit the baseline build's estimate and covariance,
+    /// step after step, with and without a rate-of-turn reading, with the yaw model and
+    /// through a dropout: the closed-loop figures do not depend on the build. Catches a
+    /// widened loop that reorders a sum or fuses a multiply-add, and a dispatch that
+    /// steps anything else.
+    #[test]
+    fn the_avx2_build_of_the_observer_is_bit_identical() {
+        let (dt, d) = (0.04, mariner_inputs());
+        for rate in [true, false] {
+            let make = || {
+                Observer::new(gnss_and_gyro_only(true), ProcessNoise::default(), dt).with_inputs(d)
+            };
+            let (mut wide, mut base) = (make(), make());
+            base.wide = false;
+            let mut rng = ChaCha8Rng::seed_from_u64(5);
+            for k in 0..600 {
+                let mut g = || -> f64 { StandardNormal.sample(&mut rng) };
+                let y = [
+                    0.01 * g(),
+                    0.01 * g(),
+                    0.3 + 0.002 * g(),
+                    1.0 + 0.001 * g(),
+                    0.001 * g(),
+                    0.001 * g(),
+                ];
+                let mut missing = quantity::SURGE | quantity::SWAY;
+                if !rate {
+                    missing |= quantity::YAW_RATE;
+                }
+                if (200..260).contains(&k) {
+                    missing |= quantity::POSITION;
+                }
+                let o = Observation {
+                    t: k as f64 * dt,
+                    y,
+                    applied: [0.05 * (0.1 * k as f64).sin(), 0.01],
+                    missing,
+                    ..Default::default()
+                };
+                let (a, b) = (wide.step(&o), base.step_body(&o));
+                assert_eq!(
+                    a.map(f64::to_bits),
+                    b.map(f64::to_bits),
+                    "estimate, step {k}"
+                );
+                let bits = |m: &Mat8| m.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&wide.p), bits(&base.p), "covariance, step {k}");
+            }
+            #[cfg(target_arch = "x86_64")]
+            assert_eq!(
+                wide.wide,
+                crate::predictor::Path::detect() != crate::predictor::Path::Scalar
+            );
+        }
     }
 }

@@ -97,6 +97,7 @@ pub(crate) struct Scaling {
 
 impl Scaling {
     /// Reference = latest sample; spread = `max |s − s_latest|` floored at the resolution.
+    #[inline(always)]
     pub(crate) fn from_window(w: &Window, cfg: &PredictorConfig) -> Self {
         let last = w.len() - 1;
         let ref_u = w.u(last);

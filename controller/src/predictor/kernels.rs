@@ -110,6 +110,7 @@ pub(crate) mod avx2 {
 
     /// `a·b`, `a.len() == b.len()` a multiple of 4 (checked by the caller).
     #[target_feature(enable = "avx2,fma")]
+    #[inline]
     pub(super) fn dot4(a: &[f64], b: &[f64]) -> f64 {
         let n = a.len().min(b.len()) / 4 * 4;
         let (mut s0, mut s1) = (_mm256_setzero_pd(), _mm256_setzero_pd());
@@ -210,18 +211,32 @@ pub(crate) mod avx2 {
     ) {
         let k = k.min(phi.len()).min(g.len()).min(K);
         let n = n.min(S);
+        let rows = phi.as_ptr().cast::<f64>();
+        let out = g.as_mut_ptr().cast::<f64>();
+        // SAFETY (every pointer below): rows and columns < k ≤ phi.len(), g.len() and K;
+        // each row holds S ≥ n values; `phi` and `g` do not overlap (& and &mut).
+        let row = |r: usize| unsafe { rows.add(r * S) };
+        let put = |i: usize, j: usize, v: f64| unsafe {
+            *out.add(i * K + j) = v;
+            *out.add(j * K + i) = v;
+        };
         for j in 0..k {
-            let a = phi[j].as_ptr();
+            let a = row(j);
             let mut i = j;
-            while i < k {
-                let r = |c: usize| phi[(i + c).min(k - 1)].as_ptr();
-                // SAFETY: every row holds S ≥ n values.
-                let d = unsafe { dot4x4(a, [r(0), r(1), r(2), r(3)], n) };
-                for (c, s) in d.iter().enumerate().take(k - i) {
-                    g[i + c][j] = *s;
-                    g[j][i + c] = *s;
+            while i + 4 <= k {
+                let d = unsafe { dot4x4(a, [row(i), row(i + 1), row(i + 2), row(i + 3)], n) };
+                for (c, v) in d.into_iter().enumerate() {
+                    put(i + c, j, v);
                 }
                 i += 4;
+            }
+            if i < k {
+                // A short last block repeats its last row; only the real results are kept.
+                let r = |c: usize| row((i + c).min(k - 1));
+                let d = unsafe { dot4x4(a, [r(0), r(1), r(2), r(3)], n) };
+                for (c, v) in d.into_iter().enumerate().take(k - i) {
+                    put(i + c, j, v);
+                }
             }
         }
     }
@@ -247,10 +262,23 @@ pub(crate) mod avx2 {
         }
         let h = _mm_hadd_pd(_mm256_castpd256_pd128(acc), _mm256_extractf128_pd::<1>(acc));
         let mut s = _mm_cvtsd_f64(_mm_add_sd(h, _mm_unpackhi_pd(h, h)));
-        while i < n {
-            // SAFETY: i < n.
-            s += unsafe { *a.add(i) * *b.add(i) };
-            i += 1;
+        // The tail (at most three products), one at a time in order, unrolled.
+        // SAFETY: i + t < n for every read.
+        unsafe {
+            let p = |t: usize| *a.add(i + t) * *b.add(i + t);
+            match n - i {
+                1 => s += p(0),
+                2 => {
+                    s += p(0);
+                    s += p(1);
+                }
+                3 => {
+                    s += p(0);
+                    s += p(1);
+                    s += p(2);
+                }
+                _ => {}
+            }
         }
         s
     }

@@ -187,7 +187,7 @@ struct Model {
 
 impl Model {
     /// Dual form: `g_i = Φc_i·d` for the first `k` rows (`d` padded to whole vectors).
-    #[inline]
+    #[inline(always)]
     fn row_products(&self, path: Path, k: usize, d: &[f64], g: &mut [f64; MAX_K]) {
         for (gi, row) in g[..k].iter_mut().zip(&self.phi_c[..k]) {
             *gi = kernels::dot(path, &row[..d.len()], d);
@@ -725,7 +725,9 @@ impl Predictor {
             let mut row = [0.0; MAX_FEATURES];
             let w = &self.window;
             let n = w.len();
-            // Candidate slot filled with the reference: its features are overwritten below.
+            // Candidate slot filled with the reference: only the candidate-independent
+            // columns (`N_INPUTS..es`) are read below, so the nodes are left as their
+            // pre-activations (no `tanh` for columns nobody reads).
             let sc = &self.model.sc;
             fill_row(
                 &self.layout,
@@ -734,7 +736,7 @@ impl Predictor {
                 |r| if r == 0 { sc.ref_u } else { w.u(n - r) },
                 |q| w.y(n - q),
                 &mut row[..p],
-                true,
+                false,
             );
             let (es, nf) = (self.layout.enh_start(), self.layout.n_f);
             let md = &self.model;
@@ -758,9 +760,11 @@ impl Predictor {
                 let mut acc = [[0.0; CANDIDATE_COLS]; N_OUTPUTS];
                 let mut cg = [0.0; N_OUTPUTS];
                 for (i, (row, a)) in md.phi_c[..k].iter().zip(&md.alpha[..k]).enumerate() {
+                    // Fixed-size copies: the nodes are the row's last columns, so the
+                    // values past them are the row's zero padding (es + MAX_NF ≤ STRIDE).
                     let mut rc = [0.0; CANDIDATE_COLS];
                     rc[..N_INPUTS].copy_from_slice(&row[..N_INPUTS]);
-                    rc[N_INPUTS..N_INPUTS + nf].copy_from_slice(&row[es..es + nf]);
+                    rc[N_INPUTS..N_INPUTS + MAX_NF].copy_from_slice(&row[es..es + MAX_NF]);
                     for l in 0..N_OUTPUTS {
                         cg[l] += a[l] * g[i];
                         // Separate multiply and add (not the fused axpy): the sums round
@@ -773,7 +777,8 @@ impl Predictor {
                 for l in 0..N_OUTPUTS {
                     cache.c[l] = md.c[l] + cg[l];
                     cache.w_u0[l] = [acc[l][0], acc[l][1]];
-                    cache.w_enh[l][..nf].copy_from_slice(&acc[l][N_INPUTS..N_INPUTS + nf]);
+                    // Past the nodes `acc` holds zeros (zero padding times α).
+                    cache.w_enh[l].copy_from_slice(&acc[l][N_INPUTS..N_INPUTS + MAX_NF]);
                 }
             } else {
                 for l in 0..N_OUTPUTS {
