@@ -361,7 +361,12 @@ impl StationKeeper for Arma {
         let affine = self.affine_prediction(obs, prev, horizon);
         let t2 = std::time::Instant::now();
         let predictor = &self.predictor;
-        let lag0 = predictor.lag_state();
+        // The lag state only for the one case that rolls the network out.
+        let lag0 = if affine.is_none() && horizon > 1 {
+            predictor.lag_state()
+        } else {
+            None
+        };
         let cost = |u: [f64; 2]| {
             let du = [u[0] - prev[0], u[1] - prev[1]];
             let pred = match (affine, lag0) {
@@ -425,7 +430,13 @@ impl Arma {
             return None;
         }
         let predictor = &self.predictor;
-        match (horizon, predictor.lag_state(), predictor.decomposition()) {
+        // The lag state is read only over a horizon (one step needs none).
+        let lag = if horizon > 1 {
+            predictor.lag_state()
+        } else {
+            None
+        };
+        match (horizon, lag, predictor.decomposition()) {
             (n, Some(lag), Some(d)) if n > 1 => {
                 let (free, forced) = free_and_forced(
                     predictor,

@@ -813,14 +813,22 @@ impl Predictor {
         if c.net {
             let uh = self.model.sc.u_hat(u_next);
             let nf = self.layout.n_f;
+            // The nodes' and the outputs' `tanh` each as one slice over whole vectors (the
+            // element function of the scalar `tanh`, lane by lane: the same values; the
+            // lanes past the real ones hold zeros and are not read).
             let mut e = [0.0; MAX_NF];
-            self.enh.eval(uh, &mut e[..nf], true);
-            for (l, yl) in y.iter_mut().enumerate() {
-                let o = c.c[l]
+            self.enh.eval(uh, &mut e[..nf], false);
+            transcendental::tanh_slice(self.path, &mut e[..padded(nf)]);
+            let mut o = [0.0; padded(N_OUTPUTS)];
+            for (l, ol) in o.iter_mut().enumerate().take(N_OUTPUTS) {
+                *ol = c.c[l]
                     + c.w_u0[l][0] * uh[0]
                     + c.w_u0[l][1] * uh[1]
                     + dot(&c.w_enh[l][..nf], &e[..nf]);
-                *yl += self.model.st[l] * transcendental::tanh(o);
+            }
+            transcendental::tanh_slice(self.path, &mut o);
+            for (l, yl) in y.iter_mut().enumerate() {
+                *yl += self.model.st[l] * o[l];
             }
         }
         y
