@@ -510,15 +510,17 @@ impl Predictor {
         let w = &self.window;
 
         // Design matrix (the layout of `fill_row`, which the predictions use): each
-        // sample of the window is normalised once, then copied into the up to
-        // `1 + mem` rows that hold it as a lag.
+        // sample of the window is normalised once, newest first, so that a row's lags
+        // (`Û(t) … Û(t−m_u)`, then `Ŷ(t−1) … Ŷ(t−m_y)`) are two contiguous runs: two
+        // copies a row instead of one per lag.
         let (us, ys) = (w.us(), w.ys());
         let n_s = us.len().min(WINDOW_MAX);
-        let mut uh = [[0.0; N_INPUTS]; WINDOW_MAX];
-        let mut yh = [[0.0; N_OUTPUTS]; WINDOW_MAX];
+        let mut uh = [0.0; N_INPUTS * WINDOW_MAX];
+        let mut yh = [0.0; N_OUTPUTS * WINDOW_MAX];
         for t in 0..n_s {
-            uh[t] = sc.u_hat(us[t]);
-            yh[t] = sc.y_hat(ys[t]);
+            let s = n_s - 1 - t;
+            uh[N_INPUTS * s..N_INPUTS * (s + 1)].copy_from_slice(&sc.u_hat(us[t]));
+            yh[N_OUTPUTS * s..N_OUTPUTS * (s + 1)].copy_from_slice(&sc.y_hat(ys[t]));
         }
         let (ys0, es, nf) = (
             self.layout.y_start(),
@@ -526,18 +528,16 @@ impl Predictor {
             self.layout.n_f,
         );
         let (m_u, m_y) = (self.layout.m_u, self.layout.m_y);
+        let (nu, ny) = (N_INPUTS * (m_u + 1), N_OUTPUTS * m_y);
         let args = &mut self.enh_args[..k * nf];
         for (i, row) in self.phi[..k].iter_mut().enumerate() {
-            let t = mem + i;
-            for r in 0..=m_u {
-                row[N_INPUTS * r..N_INPUTS * (r + 1)].copy_from_slice(&uh[t - r]);
-            }
-            for q in 1..=m_y {
-                let b = ys0 + N_OUTPUTS * (q - 1);
-                row[b..b + N_OUTPUTS].copy_from_slice(&yh[t - q]);
-            }
+            // Sample t = mem + i sits at s (t ≥ mem ≥ m_u, m_y: every lag is stored).
+            let s = n_s - 1 - (mem + i);
+            row[..nu].copy_from_slice(&uh[N_INPUTS * s..N_INPUTS * s + nu]);
+            row[ys0..ys0 + ny].copy_from_slice(&yh[N_OUTPUTS * (s + 1)..N_OUTPUTS * (s + 1) + ny]);
             // The enhancement nodes' pre-activations, for one vectorised tanh pass.
-            self.enh.eval(uh[t], &mut args[i * nf..(i + 1) * nf], false);
+            let u_t = [uh[N_INPUTS * s], uh[N_INPUTS * s + 1]];
+            self.enh.eval(u_t, &mut args[i * nf..(i + 1) * nf], false);
         }
         transcendental::tanh_slice(self.path, args);
         for (i, a) in args.chunks_exact(nf.max(1)).enumerate().take(k) {
