@@ -244,7 +244,7 @@ pub(crate) mod avx2 {
     /// `a·b` over `n` values summed exactly as [`super::dot_scalar`] sums them: four
     /// lanes over whole 4-blocks (multiply, then add: no fusion), reduced as
     /// `(l0 + l1) + (l2 + l3)`, then the tail added one product at a time — bit for bit
-    /// the scalar result, in a quarter of the instructions.
+    /// the scalar result, one vector multiply and add per four products.
     ///
     /// # Safety
     /// `a` and `b` must be valid for `n` reads.
