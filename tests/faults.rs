@@ -464,7 +464,8 @@ fn a_new_run_starts_at_once_on_an_instance_whose_processes_were_all_killed() {
 
 /// A CPU hog on every core during a 200 Hz run: catches a crash under load, samples
 /// lost without being counted, or extra misses blamed on the controller's compute when
-/// the OS scheduling (late wake-ups, preempted core) caused them.
+/// the OS scheduling (late wake-ups, preempted core) caused them, and an `overload` fault
+/// missing where its rule must find one.
 #[test]
 fn an_overloaded_machine_misses_on_late_wake_ups_and_loses_nothing_uncounted() {
     use std::sync::atomic::{AtomicBool, Ordering};
@@ -533,6 +534,15 @@ fn an_overloaded_machine_misses_on_late_wake_ups_and_loses_nothing_uncounted() {
             cause("late_wakeup") > cause("core_overrun"),
             "misses under a CPU hog blamed on the core: {c}"
         );
+    }
+    // The overload fault is owed where its rule must find a cluster: with more than
+    // `min − 1` misses in every one of the run's windows of `window` periods, some window
+    // holds `min`, all within `window` of each other (pigeonhole). Fewer, spread out, need
+    // not cluster (CI: 10 misses over 1 200 periods, none within 200 of four others).
+    let rules = bench::analysis::faults::FaultRules::default();
+    let windows = n("periods_scheduled").div_ceil(rules.overload_window_ticks);
+    let machine_misses = n("deadline_misses") - cause("controller_absent");
+    if machine_misses > (rules.overload_min_misses - 1) * windows {
         assert!(!faults_of(&j, "overload").is_empty(), "{}", j["faults"]);
     }
 }
