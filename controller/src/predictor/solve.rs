@@ -200,38 +200,6 @@ impl Solver {
         lambda: f64,
         alpha: &mut Dual,
     ) -> Result<(), NotPositiveDefinite> {
-        match self.path {
-            #[cfg(target_arch = "x86_64")]
-            // SAFETY: `Path::Avx2Fma` exists only after AVX2 and FMA were detected.
-            Path::Avx2Fma => unsafe { self.dual_coefficients_avx2(z, lambda, alpha) },
-            Path::Scalar => self.dual_coefficients_body(z, lambda, alpha),
-        }
-    }
-
-    /// [`Solver::dual_coefficients`] on AVX2 vectors: the factorisation and the six solves
-    /// as the scalar loops compute them, lane by lane (separate multiplies and adds, the
-    /// same summation order), so the result is bit for bit the scalar code's
-    /// (`the_avx2_dual_solve_is_bit_identical_to_the_scalar_one`).
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    unsafe fn dual_coefficients_avx2(
-        &mut self,
-        z: &Targets,
-        lambda: f64,
-        alpha: &mut Dual,
-    ) -> Result<(), NotPositiveDefinite> {
-        let k = self.fill_dual(z, lambda, alpha);
-        if !kernels::avx2::cholesky(&mut self.fac[..], k) {
-            return Err(NotPositiveDefinite);
-        }
-        kernels::avx2::cholesky_solve6(&self.fac[..], k, &mut alpha[..]);
-        Ok(())
-    }
-
-    /// The ridged Gram matrix into the factor's storage and the targets into `alpha`
-    /// (row `i`, column `m`); returns `K`.
-    #[inline(always)]
-    fn fill_dual(&mut self, z: &Targets, lambda: f64, alpha: &mut Dual) -> usize {
         let k = self.k;
         for i in 0..k {
             // Whole rows (a fixed-size copy): the factorisation reads only the first K.
@@ -241,19 +209,23 @@ impl Solver {
                 alpha[i][m] = z[m][i];
             }
         }
-        k
-    }
-
-    #[inline(always)]
-    fn dual_coefficients_body(
-        &mut self,
-        z: &Targets,
-        lambda: f64,
-        alpha: &mut Dual,
-    ) -> Result<(), NotPositiveDefinite> {
-        let k = self.fill_dual(z, lambda, alpha);
-        cholesky(&mut self.fac, k)?;
-        cholesky_solve(&self.fac, k, alpha);
+        match self.path {
+            // The AVX2 kernels compute each scalar operation lane by lane in the scalar
+            // order: bit for bit the scalar factor and coefficients
+            // (`the_avx2_dual_solve_is_bit_identical_to_the_scalar_one`).
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `Path::Avx2Fma` exists only after AVX2 and FMA were detected.
+            Path::Avx2Fma => unsafe {
+                if !kernels::avx2::cholesky(&mut self.fac[..], k) {
+                    return Err(NotPositiveDefinite);
+                }
+                kernels::avx2::cholesky_solve6(&self.fac[..], k, &mut alpha[..]);
+            },
+            Path::Scalar => {
+                cholesky(&mut self.fac, k)?;
+                cholesky_solve(&self.fac, k, alpha);
+            }
+        }
         Ok(())
     }
 
