@@ -158,6 +158,24 @@ fn a_bad_injection_spec_exits_2_naming_the_option() {
     }
 }
 
+/// `bench core --gap-us` outside [0, 100000] is refused, exit 2, naming the option and
+/// its range, before any step runs; `--rehearse` without a gap is accepted and said on
+/// the report. Catches a gap that is not range-checked (a 10⁹ µs wait would hang the
+/// benchmark) or a pacing that the report does not state.
+#[test]
+fn bench_core_refuses_a_gap_out_of_range_and_states_its_pacing() {
+    let o = common::run(&["core", "--gap-us", "200000", "--steps", "10"]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(e.contains("--gap-us") && e.contains("[0, 100000]"), "{e}");
+    let o = common::run(&["core", "--rehearse", "--steps", "50", "--json"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    assert_eq!(j["rehearsed"], serde_json::json!(true), "{j}");
+    assert_eq!(j["gap_us"], serde_json::json!(0), "{j}");
+    assert!(j["rehearse_ns"].as_f64().unwrap_or(0.0) > 0.0, "{j}");
+}
+
 /// A controller limits file with an unknown key or a bad value is refused at start,
 /// exit 2, naming the key. Catches limits that are silently ignored.
 #[test]

@@ -147,24 +147,30 @@ fn timed_run(
     (out, log, report)
 }
 
-/// The controller's pre-spin engages and warms the keeper's working set back into the
-/// caches once per wait: with `--pre-spin-us 500` at 200 Hz at least a tenth of the
-/// answered states were preceded by a warm-up (about half on a quiet machine: a state
-/// that comes before the spin begins has none), and never more than one per state.
-/// Catches a pre-spin that never begins (the listener's imprecise timeout once ran past
-/// the spin's start every time: 2 warm-ups in 19 988 states), a warm-up never called,
-/// or one called on every spin turn (hundreds per wait) instead of once.
+/// The controller's pre-spin engages and rehearses the keeper's last step once per
+/// wait: with `--pre-spin-us 500` at 200 Hz at least a tenth of the answered states
+/// were preceded by a rehearsal (about half on a quiet machine: a state that comes
+/// before the spin begins has none), and never more than one per state. Catches a
+/// pre-spin that never begins (the listener's imprecise timeout once ran past the
+/// spin's start every time: 2 warm-ups in 19 988 states), a rehearsal never called, or
+/// one called on every spin turn (hundreds per wait) instead of once.
 #[test]
-fn the_pre_spin_warms_the_working_set_once_per_wait() {
-    let (out, log, _) = timed_run("warm", 200, 200, &["--pre-spin-us", "500"], |_, _, _| {});
+fn the_pre_spin_rehearses_the_last_step_once_per_wait() {
+    let (out, log, _) = timed_run(
+        "rehearse",
+        200,
+        200,
+        &["--pre-spin-us", "500"],
+        |_, _, _| {},
+    );
     assert_eq!(log.ticks.len(), 200);
     let ctl: serde_json::Value =
         serde_json::from_str(read(&out, "controller.out").trim()).expect("controller summary");
-    let warmed = ctl["warmed"].as_u64().unwrap_or(0);
+    let rehearsed = ctl["rehearsed"].as_u64().unwrap_or(0);
     let answered = ctl["answered"].as_u64().unwrap_or(0);
     assert!(
-        warmed >= answered / 10 && warmed <= answered,
-        "{warmed} warm-ups for {answered} states: {ctl}"
+        rehearsed >= answered / 10 && rehearsed <= answered,
+        "{rehearsed} rehearsals for {answered} states: {ctl}"
     );
 }
 
@@ -193,9 +199,9 @@ fn injected_core_overruns_are_each_one_core_overrun_miss() {
     let spun = ctl["injected_stalls"].as_u64().unwrap_or(0);
     let answered = ctl["answered"].as_u64().unwrap_or(0);
     assert_eq!(
-        ctl["warmed"].as_u64(),
+        ctl["rehearsed"].as_u64(),
         Some(0),
-        "no pre-spin, no warm-up: {ctl}"
+        "no pre-spin, no rehearsal: {ctl}"
     );
     assert_eq!(spun, answered / 50, "{ctl}");
     let heavy: Vec<u64> = log

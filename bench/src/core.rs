@@ -302,10 +302,14 @@ pub struct CoreReport {
     pub ratio_p50_to_floor: f64,
     /// The keeper's own clock reads per step × their cost (ns): what the stage timing costs.
     pub instrumentation_ns_per_step: f64,
-    /// One `ControllerTick::warm` (ns): what the controller's pre-spin spends once per
-    /// wait reading the keeper's working set back into the caches; the fastest of 100
-    /// calls per episode, so with the caches already warm (a lower bound).
-    pub warm_ns: f64,
+    /// One `ControllerTick::rehearse` (ns): what the controller's pre-spin spends once
+    /// per wait running the keeper's last step again; the fastest of 100 calls per
+    /// episode, so with the caches already warm (a lower bound).
+    pub rehearse_ns: f64,
+    /// The busy wait before each step (µs; 0: none), [`Pacing::gap_us`].
+    pub gap_us: u64,
+    /// Whether each step was preceded by a rehearsal, [`Pacing::rehearse`].
+    pub rehearsed: bool,
     /// Mean optimiser cost evaluations per counted step.
     pub mean_evaluations: f64,
     /// Scenario restarts needed.
@@ -345,16 +349,29 @@ impl<K: controller::station::StationKeeper> controller::station::StationKeeper f
         self.at.set(monotonic_ns());
         self.inner.step(obs)
     }
-    fn warm(&self) -> f64 {
-        self.inner.warm()
+    fn rehearse(&mut self) {
+        self.inner.rehearse()
     }
     fn reset(&mut self) {
         self.inner.reset();
     }
 }
 
-/// Calls of `ControllerTick::warm` timed per episode.
-const WARM_REPS: usize = 100;
+/// Calls of `ControllerTick::rehearse` timed per episode.
+const REHEARSE_REPS: usize = 100;
+
+/// What comes before each measured step: back to back by default, as the core's own
+/// speed; with a gap, as a controller that busy-polls for a state due every `gap_us`
+/// (the host evicts the working set meanwhile, see `docs/hil-results.md`); with a
+/// rehearsal, as the controller's pre-spin does just before the state.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Pacing {
+    /// Busy wait before each step (µs; spin-loop hints, as `--busy-poll` waits).
+    pub gap_us: u64,
+    /// Rehearse the keeper's last step once just before each step
+    /// (`ControllerTick::rehearse`, after the gap).
+    pub rehearse: bool,
+}
 
 /// What one episode's per-tick loop accumulates.
 struct Tally {
@@ -362,18 +379,20 @@ struct Tally {
     counted: u64,
     allocs: u64,
     evaluations: u64,
-    /// The fastest `ControllerTick::warm` seen (ns; caches already warm: a lower bound).
-    warm_ns: f64,
+    /// The fastest `ControllerTick::rehearse` seen (ns; caches already warm: a lower bound).
+    rehearse_ns: f64,
 }
 
 /// Runs `steps` steady-state steps of the controller's per-tick body around the ARMA
-/// keeper built from `cfg` on scenario `sc`.
+/// keeper built from `cfg` on scenario `sc`, each step paced by `pacing`.
 pub fn run(
     sc: &Scenario,
     vessel: &VesselConfig,
     cfg: &ArmaConfig,
     steps: u64,
+    pacing: Pacing,
 ) -> Result<CoreReport, RunError> {
+    let gap_ns = pacing.gap_us.saturating_mul(1_000);
     let units = vessel.units();
     let dt_s = units.time_to_si(sc.scenario.dt);
     let per_episode = sc.steps().max(1);
@@ -389,7 +408,7 @@ pub fn run(
         counted: 0,
         allocs: 0,
         evaluations: 0,
-        warm_ns: f64::INFINITY,
+        rehearse_ns: f64::INFINITY,
     };
     let mut episodes = 0u64;
     let counting = thread_allocations().is_some();
@@ -417,6 +436,15 @@ pub fn run(
             let mut s = state_sample(units, &sim.state, sim.inputs, sim.t_s);
             s.seq = seq;
             s.flags = state_flags::SOURCE_SIM | state_flags::VALID;
+            if gap_ns > 0 {
+                let until = monotonic_ns().saturating_add(gap_ns);
+                while monotonic_ns() < until {
+                    std::hint::spin_loop();
+                }
+            }
+            if pacing.rehearse {
+                tick.rehearse();
+            }
             s.t_pub_ns = monotonic_ns();
             let a0 = if counting { thread_allocations() } else { None };
             let recv = monotonic_ns();
@@ -446,14 +474,14 @@ pub fn run(
             }
             sim.step(clamp_to_vessel(vessel, [cmd.rudder, cmd.thrust]), dt_s)?;
         }
-        // What the pre-spin's warm-up of the working set costs (`StationKeeper::warm`).
+        // What the pre-spin's rehearsal costs (`StationKeeper::rehearse`).
         let w0 = Instant::now();
-        for _ in 0..WARM_REPS {
-            black_box(black_box(&tick).warm());
+        for _ in 0..REHEARSE_REPS {
+            black_box(&mut tick).rehearse();
         }
-        t.warm_ns = t
-            .warm_ns
-            .min(w0.elapsed().as_secs_f64() * 1e9 / WARM_REPS as f64);
+        t.rehearse_ns = t
+            .rehearse_ns
+            .min(w0.elapsed().as_secs_f64() * 1e9 / REHEARSE_REPS as f64);
     }
     let rates = peak_rate();
     let counted = t.counted;
@@ -479,7 +507,9 @@ pub fn run(
         floor_ns,
         ratio_p50_to_floor: core.p50 as f64 / floor_ns,
         instrumentation_ns_per_step: KEEPER_CLOCK_READS * rates.clock_ns,
-        warm_ns: t.warm_ns,
+        rehearse_ns: t.rehearse_ns,
+        gap_us: pacing.gap_us,
+        rehearsed: pacing.rehearse,
         mean_evaluations,
         episodes,
         scenario: sc.scenario.name.clone(),
@@ -511,6 +541,69 @@ mod tests {
         assert!(f.total() > f.flops);
     }
 
+    /// The commands (bits) of a closed-loop run of `controller run`'s keeper stack on
+    /// `sc`, with `rehearsals` rehearsals before every step, and how many of them ran.
+    fn closed_loop(sc: &Scenario, v: &VesselConfig, rehearsals: usize) -> (Vec<[u64; 2]>, u64) {
+        let units = v.units();
+        let dt_s = units.time_to_si(sc.scenario.dt);
+        let cfg = ArmaConfig {
+            weights: controller::cost::CostWeights::for_scenario(sc),
+            ..ArmaConfig::default()
+        };
+        let arma = controller::cli::build_arma(cfg.clone(), sc, v).expect("keeper");
+        let mut keeper = controller::cli::observed(arma, &cfg.observer, cfg.limits, sc, v);
+        let mut sim = scenario_simulator(sc, v).expect("plant");
+        let mut out = Vec::new();
+        let mut tick = ControllerTick::new(&mut keeper, units, None)
+            .with_limits(Limits::for_vessel(units, sc.scenario.dt));
+        for seq in 0..sc.steps() {
+            for _ in 0..rehearsals {
+                tick.rehearse();
+            }
+            let mut s = state_sample(units, &sim.state, sim.inputs, sim.t_s);
+            s.seq = seq;
+            s.flags = state_flags::SOURCE_SIM | state_flags::VALID;
+            let (cmd, _) = tick.on_state(&s, 0, 0);
+            out.push([cmd.rudder.to_bits(), cmd.thrust.to_bits()]);
+            sim.step(clamp_to_vessel(v, [cmd.rudder, cmd.thrust]), dt_s)
+                .expect("steps");
+        }
+        (out, keeper.inner().rehearsals())
+    }
+
+    /// Catches a rehearsal (the pre-spin's, `ControllerTick::rehearse`) that changes
+    /// what the ARMA keeper holds — a training that is not a pure function of its
+    /// window, the guidance's state or the window's push run again (each checked to
+    /// fail here) — or that never runs: `controller run`'s keeper stack, rehearsed twice
+    /// before every step, commands bit for bit what it commands unrehearsed, in closed
+    /// loop with the plant, on a turning current under weathervane heading (the
+    /// guidance's state moves) and on GNSS + gyro only; and its rehearsals ran on nearly
+    /// every step. (A filter stepped in place instead of on a copy does not change these
+    /// commands: `the_rehearsal_reaches_the_inner_keeper_and_leaves_the_filter_as_it_was`
+    /// catches it.)
+    #[test]
+    fn rehearsed_steps_command_bit_for_bit_what_unrehearsed_ones_do() {
+        let v = VesselConfig::mariner();
+        for name in ["current-turn.toml", "dp-disturbed-gnss-gyro.toml"] {
+            let path = format!("{}/../scenarios/{name}", env!("CARGO_MANIFEST_DIR"));
+            let sc = Scenario::resolve(&path).expect("scenario");
+            let (plain, none) = closed_loop(&sc, &v, 0);
+            let (rehearsed, ran) = closed_loop(&sc, &v, 2);
+            assert_eq!(none, 0);
+            assert!(plain.len() > 1_000, "{name}: {} steps", plain.len());
+            let first = plain.iter().zip(&rehearsed).position(|(a, b)| a != b);
+            assert_eq!(
+                first, None,
+                "{name}: the first rehearsed command that differs"
+            );
+            let steps = plain.len() as u64;
+            assert!(
+                ran > 2 * (steps - 100),
+                "{name}: {ran} rehearsals over {steps} steps"
+            );
+        }
+    }
+
     /// Catches a core benchmark that counts warm-up steps, skips the optimiser or loses
     /// the stage times (the observer's included: probes swapped or not entered read 0,
     /// recorded as 1): a short run on the built-in scenario counts exactly the requested
@@ -520,7 +613,7 @@ mod tests {
         let sc = Scenario::builtin("dp-calm").expect("built-in");
         let v = VesselConfig::mariner();
         let n = sc.steps() + 100;
-        let r = run(&sc, &v, &ArmaConfig::default(), n).expect("runs");
+        let r = run(&sc, &v, &ArmaConfig::default(), n, Pacing::default()).expect("runs");
         assert_eq!(r.steps, n);
         assert_eq!(r.episodes, 2);
         assert!(r.train.p50 > 0 && r.predict.p50 > 0 && r.optimise.p50 > 0);

@@ -132,6 +132,11 @@ pub struct Arma {
     predictor: Predictor,
     guidance: Guidance,
     last_aim: Option<Aim>,
+    /// The observation and aim of the last step that optimised (`None` after any other
+    /// step): what [`StationKeeper::rehearse`] runs the step on again.
+    rehearsal: Option<(Observation, Aim)>,
+    /// Rehearsals that ran the step again (see [`Arma::rehearsals`]).
+    rehearsals: u64,
 }
 
 impl Arma {
@@ -154,6 +159,8 @@ impl Arma {
             predictor,
             guidance,
             last_aim: None,
+            rehearsal: None,
+            rehearsals: 0,
         })
     }
 
@@ -176,6 +183,12 @@ impl Arma {
     /// What the last optimising step aimed at (`None` before the first).
     pub fn last_aim(&self) -> Option<&Aim> {
         self.last_aim.as_ref()
+    }
+
+    /// Rehearsals ([`StationKeeper::rehearse`]) that ran the last step again: one per
+    /// call after a step that optimised, none after any other step.
+    pub fn rehearsals(&self) -> u64 {
+        self.rehearsals
     }
 
     /// The predictor (for counters and tests).
@@ -322,14 +335,25 @@ impl StationKeeper for Arma {
         self.predictor.reset();
         self.guidance.reset();
         self.last_aim = None;
+        self.rehearsal = None;
     }
 
-    fn warm(&self) -> f64 {
-        self.predictor.warm()
+    fn rehearse(&mut self) {
+        let Some((obs, aim)) = self.rehearsal else {
+            return;
+        };
+        // The window is the one the last step trained on, so this training computes the
+        // same model bit for bit (and the same prediction cache); what follows writes
+        // nothing.
+        if self.predictor.train().is_ok() {
+            std::hint::black_box(self.plan(&obs, obs.applied, &aim));
+            self.rehearsals += 1;
+        }
     }
 
     fn step(&mut self, obs: &Observation) -> Decision {
         let prev = obs.applied;
+        self.rehearsal = None;
         if !is_finite(obs) {
             return Decision::hold(prev, Mode::Hold, rejection::NON_FINITE);
         }
@@ -352,8 +376,33 @@ impl StationKeeper for Arma {
         }
         let t1 = std::time::Instant::now();
         let aim = self.guidance.aim(&self.cfg.weights, &obs.y);
-        let (w, target, psi_d) = (aim.weights, aim.target, aim.psi_d);
         self.last_aim = Some(aim);
+        let (sol, t2) = self.plan(obs, prev, &aim);
+        let t3 = std::time::Instant::now();
+        self.rehearsal = Some((*obs, aim));
+        Decision {
+            u: sol.u,
+            mode: Mode::Auto,
+            evaluations: sol.evaluations,
+            rejection: rejection::NONE,
+            train_ns: (t1 - t0).as_nanos() as u64,
+            predict_ns: (t2 - t1).as_nanos() as u64,
+            optimise_ns: (t3 - t2).as_nanos() as u64,
+        }
+    }
+}
+
+impl Arma {
+    /// The predict and optimise stages of a step whose network is trained and whose aim
+    /// is `aim`: the command from `prev` for observation `obs`, and the instant the
+    /// prediction was ready (the stage boundary). Reads the keeper, writes nothing.
+    fn plan(
+        &self,
+        obs: &Observation,
+        prev: [f64; 2],
+        aim: &Aim,
+    ) -> (crate::optimiser::Solution, std::time::Instant) {
+        let (w, target, psi_d) = (aim.weights, aim.target, aim.psi_d);
         // Predict stage: with the decomposition the prediction is affine in the candidate's
         // change, `free + forced·Δu`, and everything the predictor contributes is computed
         // here, once per step.
@@ -389,20 +438,9 @@ impl StationKeeper for Arma {
             }
             (search, _) => minimise(&self.cfg.limits, search, prev, cost),
         };
-        let t3 = std::time::Instant::now();
-        Decision {
-            u: sol.u,
-            mode: Mode::Auto,
-            evaluations: sol.evaluations,
-            rejection: rejection::NONE,
-            train_ns: (t1 - t0).as_nanos() as u64,
-            predict_ns: (t2 - t1).as_nanos() as u64,
-            optimise_ns: (t3 - t2).as_nanos() as u64,
-        }
+        (sol, t2)
     }
-}
 
-impl Arma {
     /// The prediction as an affine function of the candidate's change `Δu = u − prev`,
     /// when the input response makes it one (`Decomposition`, `Shadow`): at horizon 1
     /// the network's free response `predict(prev)` plus the ground-frame sensitivities
@@ -538,22 +576,37 @@ mod tests {
         }
     }
 
-    /// Catches an ARMA keeper whose warm-up reads nothing (the default of the trait) or
-    /// not the predictor's buffers: zero before any sample, the predictor's own sum
-    /// (non-zero) once it has trained, and unchanged by reading it (it writes nothing).
+    /// Catches a rehearsal that never runs the step again (nothing kept for it), one
+    /// that runs after a step that did not optimise (warming up, a rejected sample, a
+    /// reset), or one that changes what the next step sees: none before the first
+    /// optimising step, one per call after it, none after a rejected sample or a reset;
+    /// and the steps after two rehearsals command bit for bit what an unrehearsed twin
+    /// commands.
     #[test]
-    fn the_warm_up_reads_the_trained_predictor() {
-        let mut a = arma();
-        assert_eq!(a.warm(), 0.0);
+    fn a_rehearsal_runs_only_after_an_optimising_step_and_changes_nothing() {
+        let (mut a, mut twin) = (arma(), arma());
         let window = a.predictor().config().window_len();
         let mut u = [0.0, 0.0];
-        for k in 0..window + 5 {
-            u = a.step(&obs(k, u)).u;
+        for k in 0..window + 20 {
+            a.rehearse();
+            a.rehearse();
+            let (d, e) = (a.step(&obs(k, u)), twin.step(&obs(k, u)));
+            assert_eq!(d.u.map(f64::to_bits), e.u.map(f64::to_bits), "step {k}");
+            assert_eq!(d.mode, e.mode, "step {k}");
+            u = d.u;
         }
-        let w = a.warm();
-        assert!(w != 0.0 && w.is_finite(), "{w}");
-        assert_eq!(w.to_bits(), a.predictor().warm().to_bits());
-        assert_eq!(w.to_bits(), a.warm().to_bits());
+        // Rehearsed before steps window-1 … window+19 that followed an optimising step.
+        let optimised_before = 20;
+        assert_eq!(a.rehearsals(), 2 * optimised_before);
+        let mut bad = obs(window + 20, u);
+        bad.y[0] = f64::NAN;
+        a.step(&bad);
+        a.rehearse();
+        assert_eq!(a.rehearsals(), 2 * optimised_before);
+        a.step(&obs(window + 21, u));
+        a.reset();
+        a.rehearse();
+        assert_eq!(a.rehearsals(), 2 * optimised_before);
     }
 
     /// Catches a reset that leaves the old source's window, network or current estimate

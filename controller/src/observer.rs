@@ -461,6 +461,8 @@ pub struct Observed<K> {
     lost_steps: u64,
     /// The estimate of `(x, y, ψ)` when each was last measured.
     at_fix: [Option<f64>; 3],
+    /// The last finite observation the filter stepped on (for [`StationKeeper::rehearse`]).
+    last: Option<Observation>,
 }
 
 impl<K: StationKeeper> Observed<K> {
@@ -482,6 +484,7 @@ impl<K: StationKeeper> Observed<K> {
             limits,
             lost_steps: 0,
             at_fix: [None; 3],
+            last: None,
         }
     }
 
@@ -559,18 +562,26 @@ impl<K: StationKeeper> StationKeeper for Observed<K> {
         self.observer.reset();
         self.inner.reset();
         self.at_fix = [None; 3];
+        self.last = None;
     }
 
-    fn warm(&self) -> f64 {
-        self.inner.warm()
+    fn rehearse(&mut self) {
+        // The filter's step on a copy (a plain value, no heap): the live estimate stays.
+        if let Some(obs) = self.last {
+            let mut o = self.observer.clone();
+            std::hint::black_box(o.step(&obs));
+        }
+        self.inner.rehearse()
     }
 
     fn step(&mut self, obs: &Observation) -> Decision {
         if !is_finite(obs) {
             // The inner keeper rejects and counts it; never filter a NaN in.
+            self.last = None;
             return self.inner.step(obs);
         }
         let est = self.observer.step(obs);
+        self.last = Some(*obs);
         let reference_missing = !obs.has(0) || !obs.has(2);
         let too_old = |i: usize, age: f64| !obs.measured(i) && age > self.limit;
         if reference_missing || too_old(0, obs.age[0]) || too_old(2, obs.age[1]) {
@@ -599,8 +610,8 @@ impl StationKeeper for Box<dyn StationKeeper> {
         self.as_mut().reset()
     }
 
-    fn warm(&self) -> f64 {
-        self.as_ref().warm()
+    fn rehearse(&mut self) {
+        self.as_mut().rehearse()
     }
 }
 
@@ -818,8 +829,8 @@ mod tests {
         assert!(MeasurementNoise::from_sensors(&Sensors::default(), units).is_none());
     }
 
-    /// A keeper that records what it was shown.
-    struct Spy(Vec<Observation>);
+    /// A keeper that records what it was shown and counts its rehearsals.
+    struct Spy(Vec<Observation>, std::rc::Rc<std::cell::Cell<u64>>);
     impl StationKeeper for Spy {
         fn name(&self) -> &'static str {
             "spy"
@@ -828,27 +839,54 @@ mod tests {
             self.0.push(*obs);
             Decision::hold(obs.applied, Mode::Auto, rejection::NONE)
         }
-        fn warm(&self) -> f64 {
-            42.0 + self.0.len() as f64
+        fn rehearse(&mut self) {
+            self.1.set(self.1.get() + 1);
         }
     }
 
     /// Catches a wrapper on the controller's keeper stack (the observer's, the boxed
-    /// keeper the process holds) that does not pass the pre-spin's warm-up through: the
-    /// inner keeper's working set would never be read back into the caches.
+    /// keeper the process holds) that does not pass the pre-spin's rehearsal through
+    /// (the inner keeper's step would never be rehearsed), and an observer rehearsal
+    /// that steps the live filter instead of a copy: after rehearsals between the steps
+    /// of a noisy run the estimate is bit for bit an unrehearsed twin's, and the inner
+    /// keeper was shown the same observations.
     #[test]
-    fn the_warm_up_reaches_the_inner_keeper_through_every_wrapper() {
-        let obs = Observer::new(gnss_and_gyro_only(false), ProcessNoise::default(), 0.04);
-        let w = Observed::new(
-            Spy(vec![Observation::default()]),
-            obs,
-            ObserverMode::Fill,
-            1.0,
-            ActuatorLimits::default(),
-        );
-        assert_eq!(w.warm(), 43.0);
-        let boxed: Box<dyn StationKeeper> = Box::new(w);
-        assert_eq!(boxed.warm(), 43.0);
+    fn the_rehearsal_reaches_the_inner_keeper_and_leaves_the_filter_as_it_was() {
+        let count = std::rc::Rc::new(std::cell::Cell::new(0));
+        let wrap = |c: &std::rc::Rc<std::cell::Cell<u64>>| {
+            let obs = Observer::new(gnss_and_gyro_only(true), ProcessNoise::default(), 0.04);
+            Observed::new(
+                Spy(Vec::new(), c.clone()),
+                obs,
+                ObserverMode::Fill,
+                1.0,
+                ActuatorLimits::default(),
+            )
+        };
+        let (mut w, mut twin) = (wrap(&count), wrap(&Default::default()));
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        for k in 0..200 {
+            let (y, applied) = truth(k, 0.04);
+            let mut o = Observation {
+                y,
+                applied,
+                ..Default::default()
+            };
+            for v in o.y.iter_mut().take(3) {
+                let n: f64 = StandardNormal.sample(&mut rng);
+                *v += 1e-3 * n;
+            }
+            w.rehearse();
+            w.step(&o);
+            twin.step(&o);
+            let (a, b) = (w.observer().estimate(), twin.observer().estimate());
+            assert_eq!(a.map(f64::to_bits), b.map(f64::to_bits), "step {k}");
+        }
+        assert_eq!(w.inner().0, twin.inner().0);
+        assert_eq!(count.get(), 200);
+        let mut boxed: Box<dyn StationKeeper> = Box::new(w);
+        boxed.rehearse();
+        assert_eq!(count.get(), 201);
     }
 
     fn gnss_and_gyro_only(noisy: bool) -> MeasurementNoise {
@@ -873,7 +911,7 @@ mod tests {
         let run = |garbage: f64| {
             let obs = Observer::new(gnss_and_gyro_only(true), ProcessNoise::default(), dt);
             let mut w = Observed::new(
-                Spy(Vec::new()),
+                Spy(Vec::new(), Default::default()),
                 obs,
                 ObserverMode::Fill,
                 100.0,
@@ -938,7 +976,13 @@ mod tests {
         let limit = 1.0; // L/U0: 25 steps
         let obs = Observer::new(gnss_and_gyro_only(false), ProcessNoise::default(), dt);
         let lim = ActuatorLimits::default();
-        let mut w = Observed::new(Spy(Vec::new()), obs, ObserverMode::Fill, limit, lim);
+        let mut w = Observed::new(
+            Spy(Vec::new(), Default::default()),
+            obs,
+            ObserverMode::Fill,
+            limit,
+            lim,
+        );
         let mut fix = [0.0; 2];
         let applied = [0.3, 0.04];
         let mut decisions = Vec::new();

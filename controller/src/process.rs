@@ -67,8 +67,8 @@ pub struct ControllerSummary {
     pub stale_skipped: u64,
     /// Steps on which the fault injection spun (0 without `--inject-*`).
     pub injected_stalls: u64,
-    /// Waits whose pre-spin warmed the keeper's working set (0 without `--pre-spin-us`).
-    pub warmed: u64,
+    /// Waits whose pre-spin rehearsed the keeper's last step (0 without `--pre-spin-us`).
+    pub rehearsed: u64,
     /// Times the plant was lost (no state for `plant_timeout`).
     pub plant_lost: u64,
     /// Times a plant published again after being lost.
@@ -159,7 +159,7 @@ pub fn run(
     // Pre-spin: when the next state is expected (its publication time, 0: unknown).
     let (mut expect_ns, mut prev_pub_ns) = (0u64, 0u64);
     let spin_ns = settings.pre_spin_ns;
-    let mut warmed = false;
+    let mut rehearsed = false;
     shared::heartbeat::install();
     loop {
         // Progress for the supervisor's watchdog: every turn, idle ones included.
@@ -190,12 +190,13 @@ pub fn run(
                 && expect_ns != 0
                 && now.saturating_add(spin_ns) >= expect_ns
                 && now <= expect_ns.saturating_add(spin_ns);
-            if spinning && !warmed {
-                // Once per wait, as the pre-spin begins: the working set back into the
-                // caches before the state comes.
-                warmed = true;
-                sum.warmed += 1;
-                std::hint::black_box(body.warm());
+            if spinning && !rehearsed {
+                // Once per wait, as the pre-spin begins: the keeper's last step run
+                // again (nothing changes), its code and data back in the caches before
+                // the state comes.
+                rehearsed = true;
+                sum.rehearsed += 1;
+                body.rehearse();
             }
             if settings.busy_poll || spinning {
                 std::hint::spin_loop();
@@ -219,7 +220,7 @@ pub fn run(
         };
         let recv = monotonic_ns();
         let recv_mark = probe.mark();
-        warmed = false;
+        rehearsed = false;
         if spin_ns > 0 {
             expect_ns = next_expected(prev_pub_ns, s.t_pub_ns);
             prev_pub_ns = s.t_pub_ns;

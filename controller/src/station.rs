@@ -87,15 +87,16 @@ pub trait StationKeeper {
     /// current estimate, integrators): called when the state sequence restarts, i.e. a
     /// new plant or sensor bridge. No allocation. Default: nothing to forget.
     fn reset(&mut self) {}
-    /// Reads the keeper's working set — one value per 64-byte cache line of its
-    /// buffers — so that the next step finds it in the CPU's caches, and returns a value
-    /// that depends on every read (so none is optimised away). Writes nothing, allocates
-    /// nothing. The controller calls it once per wait, when its pre-spin begins
-    /// (`--pre-spin-us`): between two steps the plant, the logger and the kernel run on
-    /// the controller's CPU and evict what the core works on. Default: nothing to warm.
-    fn warm(&self) -> f64 {
-        0.0
-    }
+    /// Runs the last step's work again on the keeper's own state — the same training on
+    /// the same window, the same filter step, prediction and optimisation — and throws
+    /// the result away, so that the next step finds its code, its data and the branch
+    /// predictors' history warm; what the keeper holds afterwards is bit for bit what it
+    /// held before. Allocates nothing. The controller calls it once per wait, as its
+    /// pre-spin begins (`--pre-spin-us`): after a 5 ms busy wait the next step takes
+    /// about four times as long as back to back (`bench core --gap-us 5000`,
+    /// docs/hil-results.md), and reading the buffers back alone did not help — the code
+    /// and the branch history go cold too. Default: nothing to rehearse.
+    fn rehearse(&mut self) {}
 }
 
 /// The observation of a state sample (SI on the wire → non-dimensional). The bench's

@@ -102,10 +102,10 @@ impl<'k> ControllerTick<'k> {
         }
     }
 
-    /// Warms the keeper's working set into the caches ([`StationKeeper::warm`]); the
-    /// value only keeps the reads from being optimised away.
-    pub fn warm(&self) -> f64 {
-        self.keeper.warm()
+    /// Rehearses the keeper's last step ([`StationKeeper::rehearse`]): nothing it holds
+    /// changes, its code and data come back into the caches.
+    pub fn rehearse(&mut self) {
+        self.keeper.rehearse()
     }
 
     /// States answered so far.

@@ -3,7 +3,8 @@
 //! own per-tick body (`ControllerTick::on_state`: convert, run the DP observer and the ARMA station keeper
 //! train → predict → optimise, time it) answers it, and the ports publish the command
 //! and the timing sample — the same calls, in the same order, as
-//! `controller::process::run`. Then the same for states the validator rejects (the
+//! `controller::process::run`, with the pre-spin's rehearsal of the last step
+//! (`ControllerTick::rehearse`) in every wait. Then the same for states the validator rejects (the
 //! hold path). A counting
 //! global allocator counts allocations made on this thread, separately for our code and
 //! for the iceoryx2 calls.
@@ -122,6 +123,8 @@ fn run_loop_with(
     make: fn(u64) -> StateSample,
 ) {
     for k in steps {
+        // The pre-spin's rehearsal of the last step, once per wait (`--pre-spin-us`).
+        body.rehearse();
         // The plant's side of the exchange, not part of the controller's tick.
         let armed_before = ARMED.with(|a| a.replace(false));
         ipc::send(&ctx.state_pub, make(k)).expect("send state");

@@ -139,8 +139,11 @@ pub struct RtKnobs {
     #[arg(long)]
     pub busy_poll: bool,
     /// Wake this many µs early and spin until the moment itself (1-10000): the plant
-    /// before each due time, the controller before each state it expects. Keeps the
-    /// CPU out of idle for the hand-over, at a CPU cost of about pre-spin / period.
+    /// before each due time, the controller before each state it expects, rehearsing
+    /// its last step once as the spin begins (code and data back in the caches; nothing
+    /// it holds changes). Keeps the CPU out of idle for the hand-over, at a CPU cost of
+    /// about pre-spin / period plus one step per period. With `--busy-poll` at 200 Hz,
+    /// 30 µs halved the core's p50 (docs/hil-results.md).
     #[arg(long, value_name = "US")]
     pub pre_spin_us: Option<u32>,
 }

@@ -32,6 +32,15 @@ pub struct CoreArgs {
     /// from preempting it).
     #[command(flatten)]
     pub rt: shared::rt::RtPriority,
+    /// Busy-wait this many µs before each step (0..=100000), as a controller that
+    /// busy-polls for a state due every so often: measures the core after its working set
+    /// has had that long to go cold. 0: steps back to back.
+    #[arg(long, value_name = "US", default_value_t = 0)]
+    pub gap_us: u64,
+    /// Rehearse the keeper's last step once just before each step (after the gap), as
+    /// the controller's pre-spin does (`--pre-spin-us`).
+    #[arg(long)]
+    pub rehearse: bool,
     /// Print JSON.
     #[arg(long)]
     pub json: bool,
@@ -53,6 +62,17 @@ fn print(r: &CoreReport) {
         r.kernel_path,
         r.loadavg_1m.unwrap_or(f64::NAN)
     );
+    if r.gap_us > 0 || r.rehearsed {
+        println!(
+            "pacing: a {} µs busy wait before each step{}",
+            r.gap_us,
+            if r.rehearsed {
+                ", then a rehearsal of the last step"
+            } else {
+                ""
+            }
+        );
+    }
     println!("| stage (ns) | p50 | p90 | p99 | p99.9 | max | mean |");
     println!("|---|---|---|---|---|---|---|");
     row("observe", &r.observe);
@@ -87,19 +107,20 @@ fn print(r: &CoreReport) {
         ),
     }
     println!(
-        "floor {:.0} ns ({} flop at {:.2} Gflop/s); core p50 / floor = {:.1}; stage timing costs {:.0} ns/step; the pre-spin's warm-up {:.0} ns",
+        "floor {:.0} ns ({} flop at {:.2} Gflop/s); core p50 / floor = {:.1}; stage timing costs {:.0} ns/step; the pre-spin's rehearsal {:.0} ns (caches warm)",
         r.floor_ns,
         r.flops_per_step,
         r.floor_gflops,
         r.ratio_p50_to_floor,
         r.instrumentation_ns_per_step,
-        r.warm_ns
+        r.rehearse_ns
     );
 }
 
 /// Runs `bench core`.
 pub fn run(a: CoreArgs) -> Result<(), CliError> {
     check_range("--steps", a.steps as f64, 1.0, 1e8, false)?;
+    check_range("--gap-us", a.gap_us as f64, 0.0, 1e5, false)?;
     let sc = Scenario::resolve(&a.scenario)?;
     let vessel = match &a.vessel {
         Some(p) => VesselConfig::load(p)?,
@@ -121,7 +142,11 @@ pub fn run(a: CoreArgs) -> Result<(), CliError> {
             serde_json::to_string(&rt).unwrap_or_default()
         );
     }
-    let r = core::run(&sc, &vessel, &cfg, a.steps).map_err(|e| match e {
+    let pacing = core::Pacing {
+        gap_us: a.gap_us,
+        rehearse: a.rehearse,
+    };
+    let r = core::run(&sc, &vessel, &cfg, a.steps, pacing).map_err(|e| match e {
         crate::sim::RunError::Config(c) => CliError::from(c),
         e => CliError::Failed(e.to_string()),
     })?;

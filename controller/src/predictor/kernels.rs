@@ -67,12 +67,6 @@ impl Path {
     }
 }
 
-/// One value per 64-byte cache line of `v` (every eighth), summed: a read of the whole
-/// buffer into the caches whose result depends on every line (`Predictor::warm`).
-pub(crate) fn sum_per_line(v: &[f64]) -> f64 {
-    v.iter().step_by(8).sum()
-}
-
 /// `a·b` over the common length, four scalar accumulators.
 #[inline(always)]
 pub(crate) fn dot_scalar(a: &[f64], b: &[f64]) -> f64 {

@@ -370,35 +370,6 @@ impl Predictor {
         self.push_inner(u, y, false)
     }
 
-    /// Reads one value per 64-byte line of the buffers a training step works on (the
-    /// window, both design matrices, the Gram matrix and its factor, the targets and the
-    /// model's coefficients) and returns their sum: see `StationKeeper::warm`.
-    pub fn warm(&self) -> f64 {
-        let lines = kernels::sum_per_line;
-        let mut s = 0.0;
-        for r in self.phi.iter().chain(self.model.phi_c.iter()) {
-            s += lines(r);
-        }
-        s += self.solver.warm();
-        for u in self.window.raw_u() {
-            s += u[0];
-        }
-        for y in self.window.raw_y().iter().step_by(2) {
-            s += y[0];
-        }
-        for t in self.z.iter().chain(self.tau.iter()) {
-            s += lines(t);
-        }
-        s += lines(self.enh_args.as_slice());
-        s + self
-            .model
-            .alpha
-            .iter()
-            .step_by(2)
-            .map(|a| a[0])
-            .sum::<f64>()
-    }
-
     fn push_inner(
         &mut self,
         u: [f64; N_INPUTS],

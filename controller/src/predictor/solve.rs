@@ -170,16 +170,6 @@ impl Solver {
         }
     }
 
-    /// One value per 64-byte line of the Gram matrix and its factor, summed (see
-    /// `Predictor::warm`).
-    pub(crate) fn warm(&self) -> f64 {
-        let mut s = 0.0;
-        for r in self.gram.iter().chain(self.fac.iter()) {
-            s += kernels::sum_per_line(r);
-        }
-        s
-    }
-
     /// Switches the kernels' code path.
     pub(crate) fn set_path(&mut self, path: Path) {
         self.path = path;

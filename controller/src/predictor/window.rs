@@ -125,16 +125,6 @@ impl Window {
         self.y[self.head + i]
     }
 
-    /// The whole storage of the inputs (both mirror halves), for `Predictor::warm`.
-    pub(crate) fn raw_u(&self) -> &[[f64; N_INPUTS]] {
-        &self.u
-    }
-
-    /// The whole storage of the outputs (both mirror halves), for `Predictor::warm`.
-    pub(crate) fn raw_y(&self) -> &[[f64; N_OUTPUTS]] {
-        &self.y
-    }
-
     /// The inputs of the window's samples, oldest first (contiguous).
     #[inline]
     pub(crate) fn us(&self) -> &[[f64; N_INPUTS]] {
