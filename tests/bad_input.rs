@@ -159,9 +159,10 @@ fn a_bad_injection_spec_exits_2_naming_the_option() {
 }
 
 /// `bench core --gap-us` outside [0, 100000] is refused, exit 2, naming the option and
-/// its range, before any step runs; `--rehearse` without a gap is accepted and said on
-/// the report. Catches a gap that is not range-checked (a 10⁹ µs wait would hang the
-/// benchmark) or a pacing that the report does not state.
+/// its range, before any step runs; `--rehearse` without a gap is accepted, said on the
+/// report, and rehearses before every counted step. Catches a gap that is not
+/// range-checked (a 10⁹ µs wait would hang the benchmark), a pacing that the report
+/// does not state, or a `--rehearse` that rehearses nothing.
 #[test]
 fn bench_core_refuses_a_gap_out_of_range_and_states_its_pacing() {
     let o = common::run(&["core", "--gap-us", "200000", "--steps", "10"]);
@@ -173,7 +174,13 @@ fn bench_core_refuses_a_gap_out_of_range_and_states_its_pacing() {
     let j: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
     assert_eq!(j["rehearsed"], serde_json::json!(true), "{j}");
     assert_eq!(j["gap_us"], serde_json::json!(0), "{j}");
-    assert!(j["rehearse_ns"].as_f64().unwrap_or(0.0) > 0.0, "{j}");
+    // Every counted step was rehearsed (and the 100 timed per episode ran the step).
+    let (steps, episodes) = (j["steps"].as_u64(), j["episodes"].as_u64());
+    let ran = j["rehearsals"].as_u64().unwrap_or(0);
+    assert!(
+        ran >= steps.unwrap_or(u64::MAX) + 100 * episodes.unwrap_or(1),
+        "{j}"
+    );
 }
 
 /// A controller limits file with an unknown key or a bad value is refused at start,

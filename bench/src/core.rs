@@ -310,6 +310,9 @@ pub struct CoreReport {
     pub gap_us: u64,
     /// Whether each step was preceded by a rehearsal, [`Pacing::rehearse`].
     pub rehearsed: bool,
+    /// Rehearsals that ran the last step again, all episodes: those before the steps
+    /// (with [`Pacing::rehearse`]) and the 100 per episode timed for `rehearse_ns`.
+    pub rehearsals: u64,
     /// Mean optimiser cost evaluations per counted step.
     pub mean_evaluations: f64,
     /// Scenario restarts needed.
@@ -381,6 +384,8 @@ struct Tally {
     evaluations: u64,
     /// The fastest `ControllerTick::rehearse` seen (ns; caches already warm: a lower bound).
     rehearse_ns: f64,
+    /// Rehearsals that ran the last step again (`Arma::rehearsals`), all episodes.
+    rehearsals: u64,
 }
 
 /// Runs `steps` steady-state steps of the controller's per-tick body around the ARMA
@@ -409,6 +414,7 @@ pub fn run(
         allocs: 0,
         evaluations: 0,
         rehearse_ns: f64::INFINITY,
+        rehearsals: 0,
     };
     let mut episodes = 0u64;
     let counting = thread_allocations().is_some();
@@ -482,6 +488,7 @@ pub fn run(
         t.rehearse_ns = t
             .rehearse_ns
             .min(w0.elapsed().as_secs_f64() * 1e9 / REHEARSE_REPS as f64);
+        t.rehearsals += keeper.inner.inner().inner.rehearsals();
     }
     let rates = peak_rate();
     let counted = t.counted;
@@ -510,6 +517,7 @@ pub fn run(
         rehearse_ns: t.rehearse_ns,
         gap_us: pacing.gap_us,
         rehearsed: pacing.rehearse,
+        rehearsals: t.rehearsals,
         mean_evaluations,
         episodes,
         scenario: sc.scenario.name.clone(),

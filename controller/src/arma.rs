@@ -524,12 +524,16 @@ mod tests {
     }
 
     fn arma() -> Arma {
+        arma_with(ArmaConfig::default())
+    }
+
+    fn arma_with(cfg: ArmaConfig) -> Arma {
         let d = Decomposition {
             rudder: [0.0, -4e-5, 4e-4, 1e-4, -3e-3, 1e-2],
             thrust: [2.7e-4, 0.0, 0.0, 2e-2, 0.0, 0.0],
         };
         Arma::new(
-            ArmaConfig::default(),
+            cfg,
             Some(d),
             Target {
                 x: 1.0,
@@ -581,18 +585,35 @@ mod tests {
     /// reset), or one that changes what the next step sees: none before the first
     /// optimising step, one per call after it, none after a rejected sample or a reset;
     /// and the steps after two rehearsals command bit for bit what an unrehearsed twin
-    /// commands.
+    /// commands, with every training method (Gauss–Newton refines from a start the
+    /// training must set afresh, not from the weights a swap left behind).
     #[test]
     fn a_rehearsal_runs_only_after_an_optimising_step_and_changes_nothing() {
-        let (mut a, mut twin) = (arma(), arma());
+        for method in [
+            crate::TrainingMethod::DualRidge,
+            crate::TrainingMethod::PrimalRidge,
+            crate::TrainingMethod::GaussNewton,
+        ] {
+            rehearsals_change_nothing(method);
+        }
+    }
+
+    fn rehearsals_change_nothing(method: crate::TrainingMethod) {
+        let mut cfg = ArmaConfig::default();
+        cfg.predictor.method = method;
+        let (mut a, mut twin) = (arma_with(cfg.clone()), arma_with(cfg));
         let window = a.predictor().config().window_len();
         let mut u = [0.0, 0.0];
         for k in 0..window + 20 {
             a.rehearse();
             a.rehearse();
             let (d, e) = (a.step(&obs(k, u)), twin.step(&obs(k, u)));
-            assert_eq!(d.u.map(f64::to_bits), e.u.map(f64::to_bits), "step {k}");
-            assert_eq!(d.mode, e.mode, "step {k}");
+            assert_eq!(
+                d.u.map(f64::to_bits),
+                e.u.map(f64::to_bits),
+                "{method:?} step {k}"
+            );
+            assert_eq!(d.mode, e.mode, "{method:?} step {k}");
             u = d.u;
         }
         // Rehearsed before steps window-1 … window+19 that followed an optimising step.
