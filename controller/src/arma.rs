@@ -132,9 +132,9 @@ pub struct Arma {
     predictor: Predictor,
     guidance: Guidance,
     last_aim: Option<Aim>,
-    /// The observation and aim of the last step that optimised (`None` after any other
-    /// step): what [`StationKeeper::rehearse`] runs the step on again.
-    rehearsal: Option<(Observation, Aim)>,
+    /// The observation of the last step, if it optimised (`None` after any other step):
+    /// what [`StationKeeper::rehearse`] runs the step on again, with `last_aim`.
+    rehearsal: Option<Observation>,
     /// Rehearsals that ran the step again (see [`Arma::rehearsals`]).
     rehearsals: u64,
 }
@@ -339,7 +339,7 @@ impl StationKeeper for Arma {
     }
 
     fn rehearse(&mut self) {
-        let Some((obs, aim)) = self.rehearsal else {
+        let (Some(obs), Some(aim)) = (self.rehearsal, self.last_aim) else {
             return;
         };
         // The window is the one the last step trained on, so this training computes the
@@ -379,7 +379,7 @@ impl StationKeeper for Arma {
         self.last_aim = Some(aim);
         let (sol, t2) = self.plan(obs, prev, &aim);
         let t3 = std::time::Instant::now();
-        self.rehearsal = Some((*obs, aim));
+        self.rehearsal = Some(*obs);
         Decision {
             u: sol.u,
             mode: Mode::Auto,
@@ -411,8 +411,8 @@ impl Arma {
         let t2 = std::time::Instant::now();
         let predictor = &self.predictor;
         // The lag state only for the one case that rolls the network out.
-        let lag0 = if affine.is_none() && horizon > 1 {
-            predictor.lag_state()
+        let lag0 = if affine.is_none() {
+            self.rollout_lag(horizon)
         } else {
             None
         };
@@ -458,6 +458,16 @@ impl Arma {
         }
     }
 
+    /// The network's lag state where a horizon of `horizon` steps rolls it out; `None`
+    /// for one step, which needs none (and is not worth reading).
+    fn rollout_lag(&self, horizon: usize) -> Option<LagState> {
+        if horizon > 1 {
+            self.predictor.lag_state()
+        } else {
+            None
+        }
+    }
+
     fn affine_prediction(
         &self,
         obs: &Observation,
@@ -468,13 +478,11 @@ impl Arma {
             return None;
         }
         let predictor = &self.predictor;
-        // The lag state is read only over a horizon (one step needs none).
-        let lag = if horizon > 1 {
-            predictor.lag_state()
-        } else {
-            None
-        };
-        match (horizon, lag, predictor.decomposition()) {
+        match (
+            horizon,
+            self.rollout_lag(horizon),
+            predictor.decomposition(),
+        ) {
             (n, Some(lag), Some(d)) if n > 1 => {
                 let (free, forced) = free_and_forced(
                     predictor,
